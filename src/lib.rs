@@ -1,14 +1,9 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! compliant_pivot: in-hand pivoting with a compliant grasp against a surface,
+//! estimated from a wrist force/torque sensor (Almeida & Karayiannidis, IROS 2017).
+//!
+//! The library is the math, free of ROS types; `src/bin/compliant_pivot.rs`
+//! and `src/node/` do the ROS 2 I/O.
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub mod engine;
+pub mod params;
+pub mod supervisor;

@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.21)
+project(tf2_msgs C CXX)
+
+# Test-only shim: the tf2_msgs wheel does not exist on PyPI, so Python peers
+# that publish /tf build this one message (same name, same definition as the
+# real tf2_msgs/msg/TFMessage, so it matches the real type on the wire).
+
+# Built against the ROS 2 (Kilted) wheels from PyPI by scripts/setup_venv.sh,
+# which configures with AMENT_PREFIX_PATH=<venv>, CMAKE_PREFIX_PATH=<venv>,
+# Python3_EXECUTABLE=<venv>/bin/python and installs into the venv prefix, so
+# rclpy imports the result with no environment variables (DESIGN.md section 9).
+
+if(NOT CMAKE_CXX_STANDARD)
+  set(CMAKE_CXX_STANDARD 17)
+endif()
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TFMessage.msg"
+  DEPENDENCIES geometry_msgs
+)
+
+# The wheels' <pkg>::<pkg>__rosidl_generator_py CMake exports carry the Python
+# and NumPy include directories of the machine that built the wheels
+# (/opt/python/cp311-cp311/...), which do not exist here: point them at this
+# interpreter's.  Usage requirements are read at generate time, so fixing
+# every imported target here, after all find_package calls (including those
+# made inside rosidl_generate_interfaces), covers them all.
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
+get_property(_imported DIRECTORY PROPERTY IMPORTED_TARGETS)
+foreach(_t IN LISTS _imported)
+  if(_t MATCHES "__rosidl_generator_py$")
+    set_target_properties(${_t} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES
+      "${Python3_INCLUDE_DIRS};${Python3_NumPy_INCLUDE_DIRS}")
+  endif()
+endforeach()
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,331 @@
+#!/usr/bin/env python3
+"""Self-test of the Python ROS 2 set-up made by scripts/setup_venv.sh.
+
+Run with the venv's interpreter (no other environment needed):
+
+    .venv/bin/python scripts/check_interfaces.py [--domain N] [--timeout S]
+
+Checks, in one process:
+  1. imports: rclpy, the custom interfaces (compliant_pivot_msgs ContactState,
+     GroundTruth, Manipulate; the tf2_msgs TFMessage shim) and the message
+     packages of the wheels the project uses;
+  2. a publish/subscribe round trip of ContactState (and TFMessage);
+  3. an action round trip of Manipulate (ActionServer and ActionClient),
+     goal -> feedback -> result.
+DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a random
+private ROS_DOMAIN_ID, so parallel runs do not cross.  Exit status 0 when every
+check passed, 1 otherwise.
+
+tests/python/test_interfaces.py imports this file and runs the same checks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import random
+import sys
+import threading
+import time
+
+# Modules that must import (module, attributes that must exist in it).
+REQUIRED_IMPORTS = [
+    ("rclpy", ["init", "create_node"]),
+    ("rclpy.action", ["ActionServer", "ActionClient"]),
+    ("compliant_pivot_msgs.msg", ["ContactState", "GroundTruth"]),
+    ("compliant_pivot_msgs.action", ["Manipulate"]),
+    ("tf2_msgs.msg", ["TFMessage"]),
+    ("std_msgs.msg", ["Header"]),
+    ("builtin_interfaces.msg", ["Time"]),
+    ("geometry_msgs.msg", ["WrenchStamped", "PoseStamped", "TwistStamped",
+                           "PoseWithCovarianceStamped", "TransformStamped"]),
+    ("std_srvs.srv", ["Trigger"]),
+    ("diagnostic_msgs.msg", ["DiagnosticArray", "DiagnosticStatus", "KeyValue"]),
+    ("visualization_msgs.msg", ["MarkerArray", "Marker"]),
+    ("action_msgs.msg", ["GoalStatus"]),
+]
+
+# Fast DDS accepts domain ids 0..232; keep clear of 0 (everybody's default).
+DOMAIN_RANGE = (100, 232)
+
+
+def pick_domain_id() -> int:
+    """A random domain id, unlikely to be shared with another run."""
+    return random.SystemRandom().randint(*DOMAIN_RANGE)
+
+
+def configure_environment(domain_id: int | None = None) -> int:
+    """Keep DDS on loopback and pick a private domain; returns the domain id.
+
+    Must run before rclpy creates a context (rcl and the rmw read both
+    variables from the environment).
+    """
+    if domain_id is None:
+        domain_id = pick_domain_id()
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return domain_id
+
+
+def check_imports() -> None:
+    missing = []
+    for module_name, attributes in REQUIRED_IMPORTS:
+        try:
+            module = importlib.import_module(module_name)
+        except Exception as exc:  # ImportError, or a typesupport load error
+            missing.append(f"{module_name}: {type(exc).__name__}: {exc}")
+            continue
+        for attribute in attributes:
+            if not hasattr(module, attribute):
+                missing.append(f"{module_name}.{attribute}: missing")
+    if missing:
+        raise AssertionError("imports failed:\n  " + "\n  ".join(missing))
+    # Constants and field names of the contract (DESIGN.md section 8).
+    from compliant_pivot_msgs.action import Manipulate
+    from compliant_pivot_msgs.msg import ContactState
+
+    assert ContactState.MODE_FAULT == 5 and ContactState.MODE_PIVOT == 3
+    assert Manipulate.Goal.MODE_PIVOT == 1
+    state = ContactState()
+    assert len(state.covariance) == 16 and len(state.innovation) == 3
+    assert isinstance(Manipulate.Result().final_state, ContactState)
+    assert isinstance(Manipulate.Feedback().state, ContactState)
+
+
+class RosSession:
+    """An rclpy context of its own (so checks do not touch the default one)."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+
+        self.rclpy = rclpy
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.nodes = []
+
+    def node(self, name: str):
+        node = self.rclpy.create_node(name, context=self.context)
+        self.nodes.append(node)
+        return node
+
+    def close(self) -> None:
+        for node in self.nodes:
+            node.destroy_node()
+        self.nodes.clear()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> "RosSession":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _sample_contact_state(stamp_sec: int):
+    from compliant_pivot_msgs.msg import ContactState
+
+    msg = ContactState()
+    msg.header.stamp.sec = stamp_sec
+    msg.header.stamp.nanosec = 123_456_789
+    msg.header.frame_id = "surface"
+    msg.mode = ContactState.MODE_PIVOT
+    msg.x_c = 0.0125
+    msg.theta_c = -0.25
+    msg.f_c = -3.5
+    msg.k_s = 1.75
+    msg.covariance = [float(i) for i in range(16)]
+    msg.innovation = [0.1, -0.2, 0.3]
+    msg.command = [0.001, -0.002, 0.05]
+    msg.in_contact = True
+    msg.saturated = True
+    msg.update = "applied"
+    msg.fault = ""
+    return msg
+
+
+def _spin_until(executor, predicate, timeout: float, step=None) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if step is not None:
+            step()
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return predicate()
+
+
+def check_pubsub(domain_id: int, timeout: float = 10.0) -> None:
+    """ContactState and TFMessage, publisher and subscriber on two nodes."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from compliant_pivot_msgs.msg import ContactState
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    with RosSession(domain_id) as ros:
+        talker = ros.node("check_interfaces_talker")
+        listener = ros.node("check_interfaces_listener")
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        got_state, got_tf = [], []
+        listener.create_subscription(ContactState, "check/state", got_state.append, qos)
+        listener.create_subscription(TFMessage, "check/tf", got_tf.append, qos)
+        pub_state = talker.create_publisher(ContactState, "check/state", qos)
+        pub_tf = talker.create_publisher(TFMessage, "check/tf", qos)
+
+        sent = _sample_contact_state(stamp_sec=42)
+        transform = TransformStamped()
+        transform.header.frame_id = "base_link"
+        transform.child_frame_id = "tag_0"
+        transform.transform.translation.x = 0.5
+        transform.transform.rotation.w = 1.0
+        tf_msg = TFMessage(transforms=[transform, transform])
+
+        executor = SingleThreadedExecutor(context=ros.context)
+        for node in ros.nodes:
+            executor.add_node(node)
+        last = [0.0]
+
+        def publish_every_50ms():
+            now = time.monotonic()
+            if now - last[0] >= 0.05:
+                last[0] = now
+                pub_state.publish(sent)
+                pub_tf.publish(tf_msg)
+
+        try:
+            ok = _spin_until(executor, lambda: got_state and got_tf, timeout,
+                             step=publish_every_50ms)
+        finally:
+            executor.shutdown()
+        if not ok:
+            raise AssertionError(
+                f"pub/sub: nothing received within {timeout} s "
+                f"(ContactState: {len(got_state)}, TFMessage: {len(got_tf)})")
+        received = got_state[0]
+        assert received == sent, f"ContactState changed on the wire: {received}"
+        assert received.header.stamp.sec == 42 and received.mode == ContactState.MODE_PIVOT
+        assert list(received.covariance) == [float(i) for i in range(16)]
+        tf_received = got_tf[0]
+        assert len(tf_received.transforms) == 2
+        assert tf_received.transforms[1].child_frame_id == "tag_0"
+
+
+def check_action(domain_id: int, timeout: float = 10.0) -> None:
+    """Manipulate: goal accepted, feedback received, result succeeded."""
+    from rclpy.action import ActionClient, ActionServer, GoalResponse
+    from rclpy.callback_groups import ReentrantCallbackGroup
+    from rclpy.executors import MultiThreadedExecutor
+
+    from action_msgs.msg import GoalStatus
+    from compliant_pivot_msgs.action import Manipulate
+
+    with RosSession(domain_id) as ros:
+        server_node = ros.node("check_interfaces_action_server")
+        client_node = ros.node("check_interfaces_action_client")
+        received_goals = []
+
+        def goal_callback(goal):
+            received_goals.append(goal)
+            return GoalResponse.ACCEPT
+
+        def execute(goal_handle):
+            goal = goal_handle.request
+            # A few feedback messages: the client's feedback reader may match
+            # a little after the goal service did.
+            for i in range(5):
+                state = _sample_contact_state(stamp_sec=i)
+                state.theta_d = goal.theta_d
+                goal_handle.publish_feedback(Manipulate.Feedback(state=state))
+                time.sleep(0.02)
+            goal_handle.succeed()
+            final = _sample_contact_state(stamp_sec=99)
+            final.theta_d = goal.theta_d
+            final.mode = final.MODE_HOLD
+            return Manipulate.Result(success=True, message="reached theta_d",
+                                     final_state=final)
+
+        group = ReentrantCallbackGroup()
+        server = ActionServer(server_node, Manipulate, "check/manipulate", execute,
+                              goal_callback=goal_callback, callback_group=group)
+        client = ActionClient(client_node, Manipulate, "check/manipulate",
+                              callback_group=group)
+        executor = MultiThreadedExecutor(num_threads=2, context=ros.context)
+        for node in ros.nodes:
+            executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        feedback = []
+        try:
+            if not client.wait_for_server(timeout_sec=timeout):
+                raise AssertionError(f"action: server not found within {timeout} s")
+            goal = Manipulate.Goal(mode=Manipulate.Goal.MODE_PIVOT, approach=True,
+                                   x_d=0.01, theta_d=0.35, f_d=-2.0, duration=0.1)
+            send_future = client.send_goal_async(goal, feedback_callback=feedback.append)
+            goal_handle = _wait_future(send_future, timeout, "goal response")
+            if not goal_handle.accepted:
+                raise AssertionError("action: goal rejected")
+            result = _wait_future(goal_handle.get_result_async(), timeout, "result")
+        finally:
+            executor.shutdown(timeout_sec=2.0)
+            spinner.join(timeout=2.0)
+            client.destroy()
+            server.destroy()
+        assert result.status == GoalStatus.STATUS_SUCCEEDED, f"status {result.status}"
+        assert result.result.success and result.result.message == "reached theta_d"
+        assert result.result.final_state.theta_d == 0.35
+        assert result.result.final_state.mode == result.result.final_state.MODE_HOLD
+        assert received_goals and received_goals[0].mode == Manipulate.Goal.MODE_PIVOT
+        assert received_goals[0].approach is True and received_goals[0].f_d == -2.0
+        if not feedback:
+            raise AssertionError("action: no feedback received")
+        assert feedback[0].feedback.state.theta_d == 0.35
+
+
+def _wait_future(future, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    if not future.done():
+        raise AssertionError(f"action: no {what} within {timeout} s")
+    return future.result()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--domain", type=int, default=None,
+                        help="ROS_DOMAIN_ID to use (default: random in %d..%d)"
+                        % DOMAIN_RANGE)
+    parser.add_argument("--timeout", type=float, default=10.0,
+                        help="seconds each round trip may take (default 10)")
+    args = parser.parse_args(argv)
+    domain_id = configure_environment(args.domain)
+    print(f"check_interfaces: python {sys.executable}, ROS_DOMAIN_ID={domain_id}, "
+          "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", flush=True)
+
+    checks = [
+        ("imports", check_imports),
+        ("pub/sub ContactState + TFMessage", lambda: check_pubsub(domain_id, args.timeout)),
+        ("action Manipulate", lambda: check_action(domain_id, args.timeout)),
+    ]
+    failed = 0
+    for name, check in checks:
+        start = time.monotonic()
+        try:
+            check()
+        except Exception as exc:
+            failed += 1
+            print(f"  FAIL  {name}: {type(exc).__name__}: {exc}", flush=True)
+            if name == "imports":
+                break  # nothing else can work
+        else:
+            print(f"  ok    {name} ({time.monotonic() - start:.2f} s)", flush=True)
+    print("check_interfaces: " + ("all checks passed" if not failed
+                                  else f"{failed} check(s) FAILED"), flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
