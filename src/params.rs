@@ -236,6 +236,8 @@ pub struct Frames {
 pub struct SurfaceConfig {
     pub tangent_axis: Axis,
     pub normal_axis: Axis,
+    /// Time constant of the low-pass filter on the surface pose [s]; 0: none.
+    pub filter_time: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -268,6 +270,8 @@ pub struct SensorConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorConfig {
     pub nominal_rate: f64,
+    /// Grasp rest offset `theta_0` [rad]: `tau_e = Ks (theta_c - theta_e + theta_0)`.
+    pub theta_0: f64,
     pub measurement_form: MeasurementForm,
     /// Variance of `tau_e / fey`, `theta_e`, `fey` per sample at the nominal rate.
     pub measurement_noise: Vector3<f64>,
@@ -286,6 +290,12 @@ pub struct EstimatorConfig {
     pub ks_max: f64,
     /// Below this `|fey|` [N] the update is skipped: no contact.
     pub contact_force_min: f64,
+    /// The filter initialises from the mean of `init_samples` consecutive
+    /// samples with `|fey|` above `init_force` [N].
+    pub init_force: f64,
+    pub init_samples: usize,
+    /// Contact lost for longer than this [s] aborts a goal and re-initialises.
+    pub contact_loss_time: f64,
     /// Below this `|dx|` [m] the update is skipped: near the singularity.
     pub dx_min: f64,
     /// Reject an update whose NIS exceeds this; 0 disables gating.
@@ -367,6 +377,7 @@ impl Default for Config {
             surface: SurfaceConfig {
                 tangent_axis: Axis::X,
                 normal_axis: Axis::Z,
+                filter_time: 0.2,
             },
             end_effector: EndEffectorConfig {
                 angle_axis: Axis::X,
@@ -383,6 +394,7 @@ impl Default for Config {
             },
             estimator: EstimatorConfig {
                 nominal_rate: 1000.0,
+                theta_0: 0.0,
                 measurement_form: MeasurementForm::Ratio,
                 measurement_noise: Vector3::new(200.0, 10.0, 5e3),
                 torque_noise: 300.0,
@@ -396,6 +408,9 @@ impl Default for Config {
                 ks_min: 0.01,
                 ks_max: 10.0,
                 contact_force_min: 0.2,
+                init_force: 0.5,
+                init_samples: 50,
+                contact_loss_time: 0.1,
                 dx_min: 0.005,
                 nis_gate: 0.0,
                 max_dt: 0.1,
@@ -581,6 +596,13 @@ pub static PARAMS: &[ParamDef] = &[
         |m, v| m.surface.normal_axis = Axis::parse(v.as_str()?)?
     ),
     p!(
+        "surface.filter_time",
+        true,
+        "Time constant of the low-pass filter on the surface (tag) pose [s]; 0 disables (tag jitter then reaches the estimate).",
+        |c| ParamValue::Double(c.surface.filter_time),
+        |m, v| m.surface.filter_time = non_negative(v.as_f64()?)?
+    ),
+    p!(
         "end_effector.angle_axis",
         false,
         "End-effector axis whose planar angle to t is theta_e.",
@@ -656,6 +678,13 @@ pub static PARAMS: &[ParamDef] = &[
         "Rate the per-step noise values are given at [Hz] (Table I: 1000).",
         |c| ParamValue::Double(c.estimator.nominal_rate),
         |m, v| m.estimator.nominal_rate = positive(v.as_f64()?)?
+    ),
+    p!(
+        "estimator.theta_0",
+        true,
+        "Grasp rest offset theta_0 [rad] (0 for a grasp taken at rest).",
+        |c| ParamValue::Double(c.estimator.theta_0),
+        |m, v| m.estimator.theta_0 = finite(v.as_f64()?)?
     ),
     p!(
         "estimator.measurement_form",
@@ -754,6 +783,30 @@ pub static PARAMS: &[ParamDef] = &[
         "|fey| below which there is no contact and the update is skipped [N].",
         |c| ParamValue::Double(c.estimator.contact_force_min),
         |m, v| m.estimator.contact_force_min = positive(v.as_f64()?)?
+    ),
+    p!(
+        "estimator.init_force",
+        true,
+        "|fey| above which samples count towards initialisation [N].",
+        |c| ParamValue::Double(c.estimator.init_force),
+        |m, v| m.estimator.init_force = positive(v.as_f64()?)?
+    ),
+    p!(
+        "estimator.init_samples",
+        true,
+        "Consecutive in-contact samples averaged to initialise the filter (section 4).",
+        |c| ParamValue::Integer(c.estimator.init_samples as i64),
+        |m, v| m.estimator.init_samples = match v {
+            ParamValue::Integer(i) if (1..=10_000).contains(i) => *i as usize,
+            _ => return Err("must be an integer from 1 to 10000".into()),
+        }
+    ),
+    p!(
+        "estimator.contact_loss_time",
+        true,
+        "Contact lost for longer than this [s] aborts the goal and re-initialises the filter.",
+        |c| ParamValue::Double(c.estimator.contact_loss_time),
+        |m, v| m.estimator.contact_loss_time = positive(v.as_f64()?)?
     ),
     p!(
         "estimator.dx_min",
@@ -1043,6 +1096,13 @@ impl Config {
                 "surface.normal_axis",
                 s(&self.surface.normal_axis.to_string()),
                 "must be a different axis from surface.tangent_axis",
+            );
+        }
+        if e.init_force <= e.contact_force_min {
+            return bad(
+                "estimator.init_force",
+                ParamValue::Double(e.init_force),
+                "must exceed estimator.contact_force_min",
             );
         }
         if self.approach.force_threshold <= e.contact_force_min {
