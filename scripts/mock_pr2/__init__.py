@@ -1,0 +1,7 @@
+"""Mock PR2 for compliant_pivot: honest quasi-static physics (physics.py) and
+its configuration loader (config.py).  The rclpy node is scripts/mock_pr2.py.
+
+Nothing here imports rclpy: the physics runs and is tested with plain numpy.
+"""
+
+from .physics import MockPR2Physics, PhysicsParams, TrueState, spring_torque  # noqa: F401
