@@ -3,6 +3,7 @@
 //! for regulation and for pivoting, the force guard, direction-preserving
 //! saturation, a deadband and the `dx -> 0` guard.
 
+use crate::measurement::LowPass;
 use crate::model::{self, FCY, State, THETA, XC};
 use crate::params::ControllerConfig;
 use nalgebra::Vector3;
@@ -140,11 +141,15 @@ fn finish(cfg: &ControllerConfig, u: Vector3<f64>, e: Vector3<f64>, force_guard:
 }
 
 /// The approach (section 5): move along `-n` at `speed`; contact once the
-/// pushing force `-fey` has exceeded `threshold` for `dwell` seconds.
+/// pushing force `-fey`, low-passed over [`Approach::FILTER_TIME`] against the
+/// sensor noise, has stayed above `threshold` for `dwell` seconds. The
+/// descent goes on during the dwell, as the authors did: stopping at the first
+/// crossing leaves the force at the threshold, where noise resets the dwell.
 #[derive(Debug, Clone, Default)]
 pub struct Approach {
     above_since: Option<f64>,
     started: Option<f64>,
+    filtered: LowPass,
 }
 
 /// Where an approach stands after a sample.
@@ -156,6 +161,9 @@ pub enum ApproachStatus {
 }
 
 impl Approach {
+    /// Time constant of the force low-pass [s].
+    pub const FILTER_TIME: f64 = 0.01;
+
     pub fn step(
         &mut self,
         cfg: &crate::params::ApproachConfig,
@@ -163,7 +171,9 @@ impl Approach {
         fey: f64,
     ) -> ApproachStatus {
         let started = *self.started.get_or_insert(now);
-        if -fey > cfg.force_threshold {
+        self.filtered.tau = Self::FILTER_TIME;
+        let push = self.filtered.update(now, -fey);
+        if push > cfg.force_threshold {
             let since = *self.above_since.get_or_insert(now);
             if now - since >= cfg.dwell {
                 return ApproachStatus::Contact;
@@ -174,11 +184,6 @@ impl Approach {
         if now - started > cfg.timeout {
             return ApproachStatus::TimedOut;
         }
-        // Stop descending while the force is above the threshold: dwell without pushing harder.
-        if self.above_since.is_some() {
-            ApproachStatus::Moving(Vector3::zeros())
-        } else {
-            ApproachStatus::Moving(Vector3::new(0.0, -cfg.speed, 0.0))
-        }
+        ApproachStatus::Moving(Vector3::new(0.0, -cfg.speed, 0.0))
     }
 }

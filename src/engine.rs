@@ -6,7 +6,7 @@
 
 use crate::controller::{Approach, ApproachStatus, Command, Controller, Targets};
 use crate::ekf::{Ekf, UpdateInfo};
-use crate::measurement::{Planar, SurfaceFrame, Tare, ToolGeometry};
+use crate::measurement::{LowPass, Planar, SurfaceFrame, Tare, ToolGeometry};
 use crate::params::{Config, ParamError, ParamValue};
 use nalgebra::{Isometry3, Matrix6, Rotation3, UnitQuaternion, Vector3};
 
@@ -112,6 +112,9 @@ pub struct Health {
     pub tared: bool,
 }
 
+/// Time constant of the low-pass on `|fey|` that decides contact loss [s].
+const CONTACT_FILTER_TIME: f64 = 0.01;
+
 /// The goal being worked on.
 #[derive(Debug, Clone)]
 struct ActiveGoal {
@@ -153,6 +156,8 @@ pub struct Engine {
     init_sum: [f64; 5],
     init_count: usize,
     contact_lost_since: Option<f64>,
+    /// `|fey|` low-passed, for the contact-loss decision.
+    contact_force: LowPass,
     last_fey: f64,
     report: Report,
     health: Health,
@@ -198,6 +203,7 @@ impl Engine {
             init_sum: [0.0; 5],
             init_count: 0,
             contact_lost_since: None,
+            contact_force: LowPass::new(CONTACT_FILTER_TIME),
             last_fey: 0.0,
             report,
             health: Health {
@@ -503,11 +509,10 @@ impl Engine {
         // Control (section 5).
         let (planar, cmd) = self.control(s.stamp, &m);
         let twist = if self.goal_active() {
-            let (v_k, w_out) = self.out_of_plane(&s.ee_pose, &surface, &grasp, m.theta_e);
+            let oop = self.out_of_plane(&s.ee_pose, &surface, &grasp, m.theta_e);
             let tw = self.geom.twist_3d(
                 &planar,
-                v_k,
-                &w_out,
+                oop,
                 &s.ee_pose,
                 &surface,
                 self.cfg.output.twist_frame,
@@ -605,7 +610,7 @@ impl Engine {
     /// Contact bookkeeping: a contact lost for `contact_loss_time` resets the filter.
     fn track_contact(&mut self, now: f64, m: &Planar) {
         let e = &self.cfg.estimator;
-        if m.fey.abs() >= e.contact_force_min {
+        if self.contact_force.update(now, m.fey.abs()) >= e.contact_force_min {
             self.contact_lost_since = None;
             return;
         }

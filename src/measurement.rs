@@ -144,14 +144,13 @@ impl ToolGeometry {
     }
 
     /// A planar command `[xe_dot, ye_dot, theta_e_dot]` of the grasp point,
-    /// plus out-of-plane terms (`v_k` along `k`, `w_out` perpendicular to `k`),
+    /// plus out-of-plane terms `(v_k, w_out)` (`v_k` along `k`, `w_out` perpendicular to `k`),
     /// to the 3D twist the robot is sent: the velocity of the chosen point, in
     /// the chosen frame.
     pub fn twist_3d(
         &self,
         planar: &Vector3<f64>,
-        v_k: f64,
-        w_out: &Vector3<f64>,
+        (v_k, w_out): (f64, Vector3<f64>),
         ee: &Isometry3<f64>,
         s: &SurfaceFrame,
         frame: TwistFrame,
@@ -233,5 +232,35 @@ impl Tare {
             force: self.sum.force / self.count as f64,
             torque: self.sum.torque / self.count as f64,
         })
+    }
+}
+
+/// First-order low-pass on irregularly spaced samples, `y += (dt / tau) (x - y)`
+/// (the step clipped at 1), for decisions that sensor noise must not flip.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LowPass {
+    pub tau: f64,
+    last: Option<(f64, f64)>,
+}
+
+impl LowPass {
+    pub fn new(tau: f64) -> LowPass {
+        LowPass { tau, last: None }
+    }
+
+    pub fn update(&mut self, now: f64, x: f64) -> f64 {
+        let y = match self.last {
+            Some((t, y)) if now > t && self.tau > 0.0 => {
+                y + ((now - t) / self.tau).min(1.0) * (x - y)
+            }
+            Some((t, y)) if now <= t => y,
+            _ => x,
+        };
+        self.last = Some((now, y));
+        y
+    }
+
+    pub fn reset(&mut self) {
+        self.last = None;
     }
 }
