@@ -11,5 +11,6 @@ pub mod ekf;
 pub mod engine;
 pub mod measurement;
 pub mod model;
+pub mod node;
 pub mod params;
 pub mod supervisor;

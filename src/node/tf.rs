@@ -1,0 +1,204 @@
+//! A minimal TF buffer: the latest transform of every frame from `/tf` and
+//! `/tf_static`, and chain lookups between two frames through their common
+//! ancestor. No interpolation in time (the node follows the latest pose, as it
+//! would from the PoseStamped topics); ages are measured from arrival, and a
+//! chain is as old as its oldest non-static link.
+
+use nalgebra::Isometry3;
+use std::collections::HashMap;
+use std::time::Instant;
+
+#[derive(Debug, Clone)]
+struct Link {
+    parent: String,
+    /// Pose of the child in the parent frame.
+    transform: Isometry3<f64>,
+    arrival: Instant,
+    is_static: bool,
+}
+
+/// A resolved lookup.
+#[derive(Debug, Clone, Copy)]
+pub struct Lookup {
+    /// Pose of the target frame in the source frame.
+    pub pose: Isometry3<f64>,
+    /// Arrival of the oldest non-static link (`None` if all are static).
+    pub oldest: Option<Instant>,
+}
+
+#[derive(Debug, Default)]
+pub struct TfBuffer {
+    links: HashMap<String, Link>,
+}
+
+const MAX_DEPTH: usize = 64;
+
+fn strip(frame: &str) -> &str {
+    frame.strip_prefix('/').unwrap_or(frame)
+}
+
+impl TfBuffer {
+    pub fn new() -> TfBuffer {
+        TfBuffer::default()
+    }
+
+    /// Store the transform `child` in `parent`. Returns an error text for
+    /// transforms that cannot be stored (empty or equal frames).
+    pub fn insert(
+        &mut self,
+        parent: &str,
+        child: &str,
+        transform: Isometry3<f64>,
+        is_static: bool,
+        arrival: Instant,
+    ) -> Result<(), String> {
+        let (parent, child) = (strip(parent), strip(child));
+        if parent.is_empty() || child.is_empty() {
+            return Err(format!(
+                "transform with an empty frame ('{parent}' -> '{child}')"
+            ));
+        }
+        if parent == child {
+            return Err(format!("transform from '{parent}' to itself"));
+        }
+        self.links.insert(
+            child.to_string(),
+            Link {
+                parent: parent.to_string(),
+                transform,
+                arrival,
+                is_static,
+            },
+        );
+        Ok(())
+    }
+
+    /// Chain from `frame` up to its root: (frame names, pose of `frame` in each ancestor).
+    fn chain(&self, frame: &str) -> Result<Vec<(String, Isometry3<f64>, Option<Instant>)>, String> {
+        // entry i: ancestor name, pose of `frame` in that ancestor, oldest dynamic link so far
+        let mut out = vec![(frame.to_string(), Isometry3::identity(), None)];
+        let mut current = frame.to_string();
+        let mut pose = Isometry3::identity();
+        let mut oldest: Option<Instant> = None;
+        while let Some(link) = self.links.get(&current) {
+            if out.len() > MAX_DEPTH {
+                return Err(format!(
+                    "TF loop or chain longer than {MAX_DEPTH} at '{current}'"
+                ));
+            }
+            pose = link.transform * pose;
+            if !link.is_static {
+                oldest = Some(oldest.map_or(link.arrival, |o: Instant| o.min(link.arrival)));
+            }
+            current = link.parent.clone();
+            out.push((current.clone(), pose, oldest));
+        }
+        Ok(out)
+    }
+
+    /// Pose of `target` in `source`.
+    pub fn lookup(&self, source: &str, target: &str) -> Result<Lookup, String> {
+        let (source, target) = (strip(source), strip(target));
+        if source == target {
+            return Ok(Lookup {
+                pose: Isometry3::identity(),
+                oldest: None,
+            });
+        }
+        let up_t = self.chain(target)?;
+        let up_s = self.chain(source)?;
+        if up_t.len() == 1 && !self.links.values().any(|l| l.parent == target) {
+            return Err(format!("frame '{target}' does not exist in TF"));
+        }
+        if up_s.len() == 1 && !self.links.values().any(|l| l.parent == source) {
+            return Err(format!("frame '{source}' does not exist in TF"));
+        }
+        for (name_t, pose_t, oldest_t) in &up_t {
+            if let Some((_, pose_s, oldest_s)) = up_s.iter().find(|(n, _, _)| n == name_t) {
+                // pose_t: target in ancestor; pose_s: source in ancestor.
+                let oldest = match (oldest_t, oldest_s) {
+                    (Some(a), Some(b)) => Some(*a.min(b)),
+                    (a, b) => a.or(*b),
+                };
+                return Ok(Lookup {
+                    pose: pose_s.inverse() * pose_t,
+                    oldest,
+                });
+            }
+        }
+        Err(format!(
+            "frames '{source}' and '{target}' are not connected in TF (roots '{}' and '{}')",
+            up_s.last().map(|x| x.0.as_str()).unwrap_or(""),
+            up_t.last().map(|x| x.0.as_str()).unwrap_or("")
+        ))
+    }
+
+    pub fn len(&self) -> usize {
+        self.links.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.links.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    fn iso(x: f64, y: f64, z: f64, yaw: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+        )
+    }
+
+    #[test]
+    fn chains_through_a_common_ancestor() {
+        let now = Instant::now();
+        let mut tf = TfBuffer::new();
+        tf.insert("odom", "base_link", iso(1.0, 0.0, 0.0, 0.3), false, now)
+            .unwrap();
+        tf.insert("base_link", "arm", iso(0.0, 0.5, 0.2, -0.2), true, now)
+            .unwrap();
+        tf.insert("arm", "tool", iso(0.3, 0.0, 0.0, 0.1), false, now)
+            .unwrap();
+        tf.insert("odom", "camera", iso(2.0, 1.0, 1.0, 1.0), true, now)
+            .unwrap();
+        tf.insert("camera", "tag", iso(0.0, 0.0, 0.5, 0.0), false, now)
+            .unwrap();
+        let ee = tf.lookup("base_link", "tool").unwrap();
+        let expected = iso(0.0, 0.5, 0.2, -0.2) * iso(0.3, 0.0, 0.0, 0.1);
+        assert!((ee.pose.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-12);
+        let tag = tf.lookup("/base_link", "tag").unwrap();
+        let expected =
+            iso(1.0, 0.0, 0.0, 0.3).inverse() * iso(2.0, 1.0, 1.0, 1.0) * iso(0.0, 0.0, 0.5, 0.0);
+        assert!((tag.pose.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-12);
+        assert!(tag.oldest.is_some());
+        assert!(tf.lookup("base_link", "nowhere").is_err());
+        tf.insert("elsewhere", "lonely", iso(0.0, 0.0, 0.0, 0.0), true, now)
+            .unwrap();
+        assert!(
+            tf.lookup("base_link", "lonely")
+                .unwrap_err()
+                .contains("not connected")
+        );
+    }
+
+    #[test]
+    fn static_chain_has_no_age_and_loops_are_caught() {
+        let now = Instant::now();
+        let mut tf = TfBuffer::new();
+        tf.insert("a", "b", iso(1.0, 0.0, 0.0, 0.0), true, now)
+            .unwrap();
+        assert!(tf.lookup("a", "b").unwrap().oldest.is_none());
+        tf.insert("b", "a", iso(1.0, 0.0, 0.0, 0.0), true, now)
+            .unwrap();
+        assert!(tf.lookup("a", "c").is_err());
+        assert!(
+            tf.insert("x", "x", iso(0.0, 0.0, 0.0, 0.0), true, now)
+                .is_err()
+        );
+    }
+}
