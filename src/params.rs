@@ -1008,13 +1008,29 @@ pub fn find(name: &str) -> Option<&'static ParamDef> {
     PARAMS.iter().find(|p| p.name == name)
 }
 
+/// Edit distance, for "did you mean" hints.
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
 fn unknown(key: &str) -> ParamError {
-    // Suggest the declared name sharing the longest common suffix (typos are usually in one segment).
-    let last = key.rsplit('.').next().unwrap_or(key);
     let hint = PARAMS
         .iter()
-        .find(|p| p.name.ends_with(last) || p.name.rsplit('.').next() == Some(last))
-        .map(|p| format!(" (did you mean '{}'?)", p.name))
+        .map(|p| (levenshtein(key, p.name), p.name))
+        .min()
+        .filter(|(d, _)| *d <= 3.max(key.len() / 4))
+        .map(|(_, name)| format!(" (did you mean '{name}'?)"))
         .unwrap_or_default();
     ParamError::Unknown {
         key: key.to_string(),

@@ -1,0 +1,76 @@
+# compliant_pivot: default parameters (a ROS 2 parameter file).
+# The estimator and controller values are the paper's Table I and the authors'
+# settings (DESIGN.md sections 4 and 5); tests check this file equals the
+# node's built-in defaults, and that every declared parameter appears here.
+# "runtime" marks what `ros2 param set` may change while the node runs.
+compliant_pivot:
+  ros__parameters:
+    frames:
+      base: base_link                  # poses and the twist are expressed in it
+      end_effector: l_gripper_tool_frame   # the twist is the velocity of its origin
+      sensor: l_force_torque_link      # F/T sensor frame (wrench header frame_id)
+      surface: table_tag               # the surface (AprilTag) frame, followed live
+    pose_source: topics                # 'topics' (~/ee_pose, ~/surface_pose) or 'tf'
+    surface:
+      tangent_axis: x                  # tag axis used as t (AprilTag: x)
+      normal_axis: z                   # tag axis used as n, out of the surface (AprilTag: z)
+      filter_time: 0.2                 # runtime; low-pass of the tag pose [s]; 0 = none
+    end_effector:
+      angle_axis: x                    # end-effector axis whose planar angle is theta_e
+      grasp_offset: [0.0, 0.0, 0.0]    # grasp point in the end-effector frame [m]
+    sensor:
+      translation: [-0.18, 0.0, 0.0]   # sensor origin in the end-effector frame [m]
+      rotation_rpy: [0.0, 0.0, 0.0]    # sensor orientation in the end-effector frame [rad]
+      sign: 1.0                        # +1: reports the wrench on the robot; -1: the opposite
+      tool_mass: 0.0                   # runtime; mass below the sensor [kg]; 0: rely on the tare
+      tool_com: [0.0, 0.0, 0.0]        # runtime; its centre of mass, sensor frame [m]
+      gravity: [0.0, 0.0, -9.81]       # in the base frame [m/s^2]
+      tare_samples: 200                # runtime; samples averaged by ~/tare
+    estimator:
+      nominal_rate: 1000.0             # the rate the per-step noise values below are given at [Hz]
+      theta_0: 0.0                     # runtime; grasp rest offset [rad]
+      measurement_form: ratio          # runtime; 'ratio' (tau_e/fey, the paper) or 'torque' (tau_e)
+      measurement_noise: [200.0, 10.0, 5000.0]  # runtime; Table I: variances of [tau_e/fey, theta_e, fey]
+      torque_noise: 300.0              # runtime; variance of tau_e in the 'torque' form
+      use_height: false                # runtime; add ye = dx tan(theta_c) as a measurement
+      height_noise: 10.0               # runtime; its variance
+      process_noise: [0.01, 0.01, 0.001]  # runtime; Table I: [xc, theta_c, fcy] per step
+      adapt_stiffness: false           # runtime; adapt Ks online
+      stiffness_noise: 3.0e-5          # runtime; Table I: Ks process noise per step when adapting
+      initial_covariance: [0.1, 0.1, 0.1, 1.0e-5]  # runtime; authors' code: [xc, theta_c, fcy, Ks]
+      ks_initial: 0.17                 # runtime; Table I: initial Ks [N m/rad]
+      ks_min: 0.01                     # runtime; bounds of the Ks estimate [N m/rad]
+      ks_max: 10.0
+      contact_force_min: 0.2           # runtime; |fey| below this: no contact, update skipped [N]
+      init_force: 0.5                  # runtime; |fey| above this counts towards initialisation [N]
+      init_samples: 50                 # runtime; samples averaged for the initial estimate
+      contact_loss_time: 0.1           # runtime; contact lost this long aborts the goal [s]
+      dx_min: 0.005                    # runtime; |dx| below this: update skipped [m]
+      nis_gate: 0.0                    # runtime; NIS above this rejects the sample; 0 = off
+      max_dt: 0.1                      # runtime; a longer gap between samples re-starts prediction [s]
+    controller:
+      regulation_gains: [1.0, 1.0, 0.7]   # runtime; paper: Gamma for [xc, theta_c, fcy] [1/s]
+      pivot_gains: [0.7, 0.7, 0.0]        # runtime; paper: Gamma for pivoting [1/s]
+      force_guard: [-3.0, -0.5]           # runtime; [f_lower, f_upper] [N] for pivoting
+      max_twist: [0.1, 0.1, 0.05]         # runtime; authors: [m/s, m/s, rad/s], scaled as a whole
+      deadband: [0.0, 0.0, 0.0]           # runtime; task errors below these give no command
+      dx_min: 0.01                        # runtime; Jt^-1 evaluated at |dx| >= this [m]
+      out_of_plane_position_gain: 1.0     # runtime; hold along k [1/s]
+      out_of_plane_orientation_gain: 1.0  # runtime; hold about t and n [1/s]
+    approach:
+      speed: 0.01                      # runtime; along -n [m/s]
+      force_threshold: 1.0             # runtime; paper: contact at 1 N
+      dwell: 0.1                       # runtime; authors: for 0.1 s
+      timeout: 30.0                    # runtime; give up after [s]
+    timeouts:
+      wrench: 0.05                     # runtime; older input: zero twist, goal aborted [s]
+      ee_pose: 0.1
+      surface_pose: 0.5
+    output:
+      twist_frame: base                # 'base' or 'end_effector'
+      twist_point: end_effector        # 'end_effector' (frame origin) or 'grasp'
+      twist_rate: 0.0                  # [Hz]; 0: one twist per wrench sample
+      state_rate: 100.0                # ~/state, ~/object_pose, ~/contact_wrench [Hz]; 0: every sample
+      feedback_rate: 50.0              # action feedback [Hz]
+      markers_rate: 10.0               # ~/markers [Hz]
+      diagnostics_rate: 1.0            # /diagnostics [Hz]
