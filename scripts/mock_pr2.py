@@ -1,0 +1,623 @@
+#!/usr/bin/env python3
+"""Mock PR2 for compliant_pivot: a ROS 2 (rclpy) node standing in for the
+robot, its wrist force/torque sensor, the table's AprilTag detector and the
+ground truth, driven by the quasi-static physics of
+``scripts/mock_pr2/physics.py``.
+
+Run (with the venv of scripts/setup_venv.sh)::
+
+    .venv/bin/python scripts/mock_pr2.py [--config config/mock_pr2.yaml]
+        [--profile paper|hard|ideal] [--set section.key=value ...]
+        [--initial-planar xe,ye,theta_e | --initial-ee x,y,z[,qx,qy,qz,qw]]
+        [--duration S] [--seed N] [--stop-wrench-after S] [--print-config]
+        [--ros-args -r from:=to ...]
+
+Exit status 0 after ``--duration`` or on SIGINT/SIGTERM (the achieved rates
+are printed on exit); 2 for a bad argument or configuration (the message
+names the key).
+
+Topics (names are the ``node.*_topic`` parameters; remappable with
+``--ros-args -r``)
+---------------------------------------------------------------------------
+Published:
+
+================================  ==============================  ===================================
+``/pr2/l_wrist_ft``               geometry_msgs/WrenchStamped     F/T reading, frame
+                                                                  ``l_force_torque_link``, 1 kHz,
+                                                                  sensor QoS (best effort, keep last 10)
+``/pr2/l_gripper_tool_pose``      geometry_msgs/PoseStamped       ee (``l_gripper_tool_frame``) pose in
+                                                                  ``base_link``, ``node.pose_rate``
+                                                                  (1 kHz), sensor QoS
+``/pr2/table_tag_pose``           geometry_msgs/PoseStamped       surface tag pose in ``base_link``,
+                                                                  20 Hz, ~1 mm / 2 mrad jitter, sensor QoS
+``/tf``                           tf2_msgs/TFMessage              base_link -> l_gripper_tool_frame with
+                                                                  each ee pose, base_link -> table_tag
+                                                                  with each tag pose (reliable, depth 100)
+``/tf_static``                    tf2_msgs/TFMessage              l_gripper_tool_frame ->
+                                                                  l_force_torque_link (reliable,
+                                                                  transient local)
+``/pr2/ground_truth``             compliant_pivot_msgs/           true contact state with every
+                                  GroundTruth                     ``node.ground_truth_every``-th wrench
+                                                                  sample, same stamp, frame table_tag
+                                                                  (reliable, depth 100).  Evaluation only.
+================================  ==============================  ===================================
+
+Subscribed: ``/pr2/l_arm_twist`` (geometry_msgs/TwistStamped, reliable,
+depth 10): the twist of the ee origin (linear velocity of the
+``l_gripper_tool_frame`` origin, angular velocity), expressed in
+``header.frame_id`` = ``base_link`` (or empty) or ``l_gripper_tool_frame``
+(the ee frame).  Other frames and non-finite commands are ignored (treated
+as zero, warned once).  A command older than ``node.cmd_timeout`` (0.1 s, by
+arrival time) counts as zero, like a real arm controller's watchdog.
+
+Stamps are the node clock (system time) at the physics step; the ground
+truth of a sample carries the wrench's stamp.
+
+Timing
+------
+The 1 kHz loop runs on the main thread, paced to absolute deadlines
+(``time.perf_counter`` + sleep), doing only physics and publishing; the
+physics step uses the measured wall-clock interval (clamped to
+``node.max_dt``).  The twist subscription is served by its own executor in a
+second thread (DESIGN.md section 9: a subscriber competing with the 1 kHz
+loop loses samples).  On exit the node prints the achieved loop and wrench
+rates and the loop's period jitter.
+
+Parameters
+----------
+``config/mock_pr2.yaml`` (sections ``physics`` = ``PhysicsParams`` of
+physics.py, ``node`` = ``NodeParams`` below, and ``profiles``), overridden by
+``--profile`` and ``--set``.  Faults for tests (``node.*``): ``drop_wrench``,
+``drop_ee_pose``, ``drop_tag_pose`` (probability per sample),
+``delay_wrench``, ``delay_ee_pose``, ``delay_tag_pose`` (seconds between the
+stamp and the publication), ``stop_wrench_after`` (seconds; also
+``--stop-wrench-after``), ``nan_probability`` (per wrench sample, one
+component becomes NaN).
+
+Physics (details and signs in physics.py)
+-----------------------------------------
+Surface frame o, t, n (out of the surface), k = t x n; grasp point pe = ee
+origin (+ offset); theta_e the in-plane angle of the ee x axis.  A rigid bar
+of length L hangs from the grasp axis at theta_c (tip at pe - L[cos, sin]),
+on a torsional spring tau = K0 d (1 + c3 d^2), d = theta_c - theta_e +
+theta_0.  With the tip on the surface: sin theta_c = ye/L, and the massless
+bar's moment balance tau(d) = -dx N + ye f_t with Coulomb friction
+f_t = -mu N tanh(v/v_s) gives N = -tau/(dx + mu ye s); f_c = -N.  The arm
+follows the commanded twist through a first-order lag and deflects by F/K.
+The sensor reports the contact wrench moved to its origin
+(M_s = M_g + d x F), in its frame, with sign, bias, optional tool gravity
+and white noise (0.13 N, 0.007 N m per sample, from the real PR2 recording).
+
+What the estimator does not model (and this mock does): the stiffening
+spring (c3), the grasp rest offset theta_0, tangential friction, the arm's
+velocity lag and deflection under load (the pose it reports is the actual,
+deflected one, encoder-accurate), tag jitter, sensor noise correlated at the
+sensor origin, optional bias / gravity / opposite sign, drops, delays, NaNs.
+Not modelled here: dynamics (inertia, impacts: contact onset is quasi-static),
+the bar's own weight, slip of the object in the grasp, out-of-plane bar
+motion, sticking friction (the tip slides as the kinematics dictate), and
+the PR2's real joint-level controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, List, Mapping, Optional
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from mock_pr2.config import ConfigError, load_config, physics_params  # noqa: E402
+from mock_pr2.physics import MockPR2Physics, quat_multiply, rotvec_to_quat  # noqa: E402
+
+REPO = HERE.parent
+DEFAULT_CONFIG = REPO / "config" / "mock_pr2.yaml"
+
+
+@dataclass
+class NodeParams:
+    """The node's parameters (``node:`` section of config/mock_pr2.yaml)."""
+    loop_rate: float = 1000.0
+    pose_rate: float = 1000.0
+    tag_rate: float = 20.0
+    tag_jitter_position: float = 0.001
+    tag_jitter_angle: float = 0.002
+    ee_pose_noise: float = 0.0
+    ground_truth_every: int = 1
+    cmd_timeout: float = 0.1
+    publish_tf: bool = True
+    max_dt: float = 0.02
+    status_period: float = 0.0
+    base_frame: str = "base_link"
+    ee_frame: str = "l_gripper_tool_frame"
+    sensor_frame: str = "l_force_torque_link"
+    tag_frame: str = "table_tag"
+    wrench_topic: str = "/pr2/l_wrist_ft"
+    ee_pose_topic: str = "/pr2/l_gripper_tool_pose"
+    tag_pose_topic: str = "/pr2/table_tag_pose"
+    ground_truth_topic: str = "/pr2/ground_truth"
+    twist_topic: str = "/pr2/l_arm_twist"
+    drop_wrench: float = 0.0
+    drop_ee_pose: float = 0.0
+    drop_tag_pose: float = 0.0
+    delay_wrench: float = 0.0
+    delay_ee_pose: float = 0.0
+    delay_tag_pose: float = 0.0
+    stop_wrench_after: Optional[float] = None
+    nan_probability: float = 0.0
+
+    @classmethod
+    def field_names(cls) -> List[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "NodeParams":
+        unknown = sorted(set(d) - set(cls.field_names()))
+        if unknown:
+            raise ConfigError(f"unknown node parameter(s): {', '.join(unknown)}")
+        p = cls(**dict(d))
+        p.validate()
+        return p
+
+    def validate(self) -> None:
+        def bad(key, why):
+            raise ConfigError(f"node.{key}: {why} (got {getattr(self, key)!r})")
+
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.type in ("float", "Optional[float]"):
+                if v is None and f.type.startswith("Optional"):
+                    continue
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    bad(f.name, "must be a finite number")
+                setattr(self, f.name, float(v))
+            elif f.type == "int":
+                if isinstance(v, bool) or not isinstance(v, int):
+                    bad(f.name, "must be an integer")
+            elif f.type == "bool":
+                if not isinstance(v, bool):
+                    bad(f.name, "must be true or false")
+            elif f.type == "str":
+                if not isinstance(v, str) or not v:
+                    bad(f.name, "must be a non-empty string")
+        for key in ("loop_rate", "pose_rate", "tag_rate", "cmd_timeout", "max_dt"):
+            if getattr(self, key) <= 0:
+                bad(key, "must be > 0")
+        if self.pose_rate > self.loop_rate:
+            bad("pose_rate", "must be <= loop_rate")
+        if self.tag_rate > self.loop_rate:
+            bad("tag_rate", "must be <= loop_rate")
+        if self.ground_truth_every < 1:
+            bad("ground_truth_every", "must be >= 1")
+        for key in ("tag_jitter_position", "tag_jitter_angle", "ee_pose_noise", "status_period",
+                    "delay_wrench", "delay_ee_pose", "delay_tag_pose"):
+            if getattr(self, key) < 0:
+                bad(key, "must be >= 0")
+        for key in ("drop_wrench", "drop_ee_pose", "drop_tag_pose", "nan_probability"):
+            if not 0.0 <= getattr(self, key) <= 1.0:
+                bad(key, "must be a probability in [0, 1]")
+        if self.stop_wrench_after is not None and self.stop_wrench_after < 0:
+            bad("stop_wrench_after", "must be >= 0 or null")
+
+
+# ---------------------------------------------------------------------------
+# Command line
+
+def _floats(text: str, counts, what: str) -> List[float]:
+    try:
+        vals = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: expected comma-separated numbers, got {text!r}")
+    if len(vals) not in counts or not all(math.isfinite(v) for v in vals):
+        raise argparse.ArgumentTypeError(f"{what}: expected {' or '.join(map(str, counts))} finite numbers")
+    return vals
+
+
+def build_arg_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="mock_pr2.py", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Everything after --ros-args goes to ROS (remaps, __ns, __node).")
+    ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="YAML file (default: %(default)s)")
+    ap.add_argument("--profile", default=None, help="profile of the config file (default: its `profile:`)")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a parameter: physics.friction_mu=0.1, node.loop_rate=500 (repeatable)")
+    ap.add_argument("--initial-planar", type=lambda s: _floats(s, (3,), "--initial-planar"),
+                    metavar="XE,YE,THETA_E", help="start: grasp point in the surface frame and ee angle")
+    ap.add_argument("--initial-ee", type=lambda s: _floats(s, (3, 7), "--initial-ee"),
+                    metavar="X,Y,Z[,QX,QY,QZ,QW]", help="start: ee pose in the base frame")
+    ap.add_argument("--duration", type=float, default=None, help="exit (status 0) after this many seconds")
+    ap.add_argument("--seed", type=int, default=None, help="seed of all random draws (noise, jitter, faults)")
+    ap.add_argument("--stop-wrench-after", type=float, default=None, metavar="S",
+                    help="fault: stop publishing the wrench after S seconds")
+    ap.add_argument("--print-config", action="store_true", help="print the merged configuration and exit")
+    return ap
+
+
+def parse_args(argv: List[str]):
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        own, ros = argv[:i], argv[i:]
+    else:
+        own, ros = argv, []
+    args = build_arg_parser().parse_args(own)
+    overrides = list(args.sets)
+    if args.initial_planar is not None:
+        overrides.append(f"physics.initial_planar={args.initial_planar}")
+    if args.initial_ee is not None:
+        overrides.append(f"physics.initial_ee_position={args.initial_ee[:3]}")
+        if len(args.initial_ee) == 7:
+            overrides.append(f"physics.initial_ee_quaternion={args.initial_ee[3:]}")
+    if args.seed is not None:
+        overrides.append(f"physics.seed={args.seed}")
+    if args.stop_wrench_after is not None:
+        overrides.append(f"node.stop_wrench_after={args.stop_wrench_after}")
+    cfg = load_config(args.config, args.profile, overrides, node_fields=NodeParams.field_names())
+    phys = physics_params(cfg)
+    node = NodeParams.from_dict(cfg.get("node") or {})
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        raise ConfigError(f"--duration: must be > 0 (got {args.duration})")
+    return args, ros, cfg, phys, node
+
+
+# ---------------------------------------------------------------------------
+# The node
+
+class MockPR2:
+    def __init__(self, phys_params, node_params: NodeParams, ros_args: List[str], seed: Optional[int]):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+        from rclpy.signals import SignalHandlerOptions
+        from geometry_msgs.msg import PoseStamped, TransformStamped, TwistStamped, WrenchStamped
+        from tf2_msgs.msg import TFMessage
+        from compliant_pivot_msgs.msg import GroundTruth
+
+        self.rclpy = rclpy
+        self.P = node_params
+        self.M = dict(PoseStamped=PoseStamped, TransformStamped=TransformStamped,
+                      WrenchStamped=WrenchStamped, TFMessage=TFMessage, GroundTruth=GroundTruth)
+        self.sim = MockPR2Physics(phys_params)
+        # Separate stream for the node's own draws (jitter, faults), so that
+        # changing a fault does not change the physics noise.
+        self.rng = np.random.default_rng(None if seed is None else seed + 1)
+
+        self.context = rclpy.Context()
+        rclpy.init(args=["mock_pr2"] + ros_args, context=self.context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("mock_pr2", context=self.context)
+        self.log = self.node.get_logger()
+        self.clock = self.node.get_clock()
+
+        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+        reliable10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                reliability=ReliabilityPolicy.RELIABLE)
+        reliable100 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                 reliability=ReliabilityPolicy.RELIABLE)
+        static_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        P = node_params
+        n = self.node
+        self.pub_wrench = n.create_publisher(WrenchStamped, P.wrench_topic, sensor_qos)
+        self.pub_pose = n.create_publisher(PoseStamped, P.ee_pose_topic, sensor_qos)
+        self.pub_tag = n.create_publisher(PoseStamped, P.tag_pose_topic, sensor_qos)
+        self.pub_gt = n.create_publisher(GroundTruth, P.ground_truth_topic, reliable100)
+        self.pub_tf = n.create_publisher(TFMessage, "/tf", reliable100) if P.publish_tf else None
+        self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", static_qos) if P.publish_tf else None
+
+        # Command state, written by the subscription thread.
+        self._cmd_lock = threading.Lock()
+        self._cmd = np.zeros(6)
+        self._cmd_frame = "base"
+        self._cmd_arrival = -math.inf
+        self._warned = set()
+        self.cmd_count = 0
+        n.create_subscription(TwistStamped, P.twist_topic, self._on_twist, reliable10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(n)
+        self._spin_thread = threading.Thread(target=self._spin, name="mock_pr2_subscriptions", daemon=True)
+
+        self.stop_event = threading.Event()
+        self._delayed: deque = deque()
+        self.counts = dict(loop=0, wrench=0, pose=0, tag=0, gt=0, dropped=0, overruns=0)
+
+        # Pre-built messages (publish serialises, so reuse is safe when
+        # nothing is delayed).
+        self._msg_wrench = WrenchStamped()
+        self._msg_wrench.header.frame_id = P.sensor_frame
+        self._msg_pose = PoseStamped()
+        self._msg_pose.header.frame_id = P.base_frame
+        self._msg_gt = GroundTruth()
+        self._msg_gt.header.frame_id = P.tag_frame
+        self._tf_ee = TransformStamped()
+        self._tf_ee.header.frame_id = P.base_frame
+        self._tf_ee.child_frame_id = P.ee_frame
+        self._msg_tf_ee = TFMessage(transforms=[self._tf_ee])
+
+    # ---- subscription thread -------------------------------------------------
+    def _spin(self):
+        try:
+            while self.context.ok() and not self.stop_event.is_set():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception as e:  # pragma: no cover - shutdown races
+            if not self.stop_event.is_set():
+                self.log.error(f"subscription thread: {e!r}")
+
+    def _warn_once(self, key, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.log.warning(text)
+
+    def _on_twist(self, msg):
+        frame_id = msg.header.frame_id
+        if frame_id in ("", self.P.base_frame):
+            frame = "base"
+        elif frame_id == self.P.ee_frame:
+            frame = "ee"
+        else:
+            self._warn_once(("frame", frame_id),
+                            f"twist in frame {frame_id!r} ignored (accepted: {self.P.base_frame!r}, "
+                            f"{self.P.ee_frame!r})")
+            return
+        v = msg.twist.linear
+        w = msg.twist.angular
+        cmd = np.array([v.x, v.y, v.z, w.x, w.y, w.z], dtype=float)
+        if not np.all(np.isfinite(cmd)):
+            self._warn_once("nan", "non-finite twist command ignored (treated as zero)")
+            cmd = np.zeros(6)
+        with self._cmd_lock:
+            self._cmd = cmd
+            self._cmd_frame = frame
+            self._cmd_arrival = time.perf_counter()
+            self.cmd_count += 1
+
+    def command(self, now: float):
+        with self._cmd_lock:
+            if now - self._cmd_arrival > self.P.cmd_timeout:
+                return None, "base"
+            return self._cmd, self._cmd_frame
+
+    # ---- message filling ---------------------------------------------------
+    @staticmethod
+    def _set_pose(pose, p, q):
+        pose.position.x, pose.position.y, pose.position.z = float(p[0]), float(p[1]), float(p[2])
+        o = pose.orientation
+        o.x, o.y, o.z, o.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+
+    @staticmethod
+    def _set_transform(tf, p, q):
+        t = tf.transform.translation
+        t.x, t.y, t.z = float(p[0]), float(p[1]), float(p[2])
+        r = tf.transform.rotation
+        r.x, r.y, r.z, r.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+
+    def _publish(self, pub, msg, delay: float, now: float):
+        if delay > 0.0:
+            self._delayed.append((now + delay, pub, msg))
+        else:
+            pub.publish(msg)
+
+    def _flush_delayed(self, now: float):
+        q = self._delayed
+        while q and q[0][0] <= now:
+            _, pub, msg = q.popleft()
+            pub.publish(msg)
+
+    def _publish_static_tf(self):
+        if self.pub_tf_static is None:
+            return
+        tf = self.M["TransformStamped"]()
+        tf.header.stamp = self.clock.now().to_msg()
+        tf.header.frame_id = self.P.ee_frame
+        tf.child_frame_id = self.P.sensor_frame
+        t, q = self.sim.sensor_pose_in_ee()
+        self._set_transform(tf, t, q)
+        self.pub_tf_static.publish(self.M["TFMessage"](transforms=[tf]))
+
+    def _publish_sample(self, k: int, now: float, t_run: float, tag_due: bool):
+        P, sim, M, rng = self.P, self.sim, self.M, self.rng
+        stamp = self.clock.now().to_msg()
+        fresh = P.delay_wrench > 0 or P.delay_ee_pose > 0
+
+        # Wrench.
+        stopped = P.stop_wrench_after is not None and t_run >= P.stop_wrench_after
+        if not stopped:
+            if P.drop_wrench > 0 and rng.random() < P.drop_wrench:
+                self.counts["dropped"] += 1
+            else:
+                w = sim.sensor_wrench()
+                if P.nan_probability > 0 and rng.random() < P.nan_probability:
+                    w[int(rng.integers(6))] = math.nan
+                msg = M["WrenchStamped"]() if P.delay_wrench > 0 else self._msg_wrench
+                msg.header.stamp = stamp
+                msg.header.frame_id = P.sensor_frame
+                f, m = msg.wrench.force, msg.wrench.torque
+                f.x, f.y, f.z = float(w[0]), float(w[1]), float(w[2])
+                m.x, m.y, m.z = float(w[3]), float(w[4]), float(w[5])
+                self._publish(self.pub_wrench, msg, P.delay_wrench, now)
+                self.counts["wrench"] += 1
+
+        # Ee pose (+ /tf).
+        if k % self._pose_div == 0:
+            if P.drop_ee_pose > 0 and rng.random() < P.drop_ee_pose:
+                self.counts["dropped"] += 1
+            else:
+                p, q = sim.ee_pose()
+                if P.ee_pose_noise > 0:
+                    p = p + rng.normal(0.0, P.ee_pose_noise, 3)
+                msg = M["PoseStamped"]() if fresh else self._msg_pose
+                msg.header.stamp = stamp
+                msg.header.frame_id = P.base_frame
+                self._set_pose(msg.pose, p, q)
+                self._publish(self.pub_pose, msg, P.delay_ee_pose, now)
+                if self.pub_tf is not None:
+                    if fresh:
+                        tf = M["TransformStamped"]()
+                        tf.header.frame_id, tf.child_frame_id = P.base_frame, P.ee_frame
+                        tfm = M["TFMessage"](transforms=[tf])
+                    else:
+                        tf, tfm = self._tf_ee, self._msg_tf_ee
+                    tf.header.stamp = stamp
+                    self._set_transform(tf, p, q)
+                    self._publish(self.pub_tf, tfm, P.delay_ee_pose, now)
+                self.counts["pose"] += 1
+
+        # Tag pose (+ /tf), with jitter.
+        if tag_due:
+            if P.drop_tag_pose > 0 and rng.random() < P.drop_tag_pose:
+                self.counts["dropped"] += 1
+            else:
+                o, q = sim.surface_pose()
+                if P.tag_jitter_position > 0:
+                    o = o + rng.normal(0.0, P.tag_jitter_position, 3)
+                if P.tag_jitter_angle > 0:
+                    q = quat_multiply(rotvec_to_quat(rng.normal(0.0, P.tag_jitter_angle, 3)), q)
+                msg = M["PoseStamped"]()
+                msg.header.stamp = stamp
+                msg.header.frame_id = P.base_frame
+                self._set_pose(msg.pose, o, q)
+                self._publish(self.pub_tag, msg, P.delay_tag_pose, now)
+                if self.pub_tf is not None:
+                    tf = M["TransformStamped"]()
+                    tf.header.stamp = stamp
+                    tf.header.frame_id, tf.child_frame_id = P.base_frame, P.tag_frame
+                    self._set_transform(tf, o, q)
+                    self._publish(self.pub_tf, M["TFMessage"](transforms=[tf]), P.delay_tag_pose, now)
+                self.counts["tag"] += 1
+
+        # Ground truth, with the wrench's stamp (published on time: evaluation only).
+        if k % P.ground_truth_every == 0:
+            s = sim.true_state()
+            g = self._msg_gt
+            g.header.stamp = stamp
+            g.in_contact = bool(s.in_contact)
+            g.x_c, g.theta_c, g.f_c, g.k_s = float(s.x_c), float(s.theta_c), float(s.f_c), float(s.k_s)
+            g.x_e, g.y_e, g.theta_e = float(s.x_e), float(s.y_e), float(s.theta_e)
+            g.deflection = float(s.deflection)
+            self.pub_gt.publish(g)
+            self.counts["gt"] += 1
+
+        self._flush_delayed(now)
+
+    # ---- main loop -----------------------------------------------------------
+    def run(self, duration: Optional[float]) -> dict:
+        P = self.P
+        period = 1.0 / P.loop_rate
+        self._pose_div = max(1, int(round(P.loop_rate / P.pose_rate)))
+        tag_period = 1.0 / P.tag_rate
+        self._spin_thread.start()
+        self._publish_static_tf()
+        self.log.info(f"mock PR2 up: {P.loop_rate:g} Hz wrench on {P.wrench_topic}, ee pose every "
+                      f"{self._pose_div} sample(s), tag {P.tag_rate:g} Hz, twist on {P.twist_topic}")
+        t0 = time.perf_counter()
+        base = t0
+        last = t0
+        next_tag = t0
+        next_status = t0 + P.status_period if P.status_period > 0 else math.inf
+        k = 0
+        intervals = []          # loop periods, for jitter statistics
+        prev_iter = None
+        while not self.stop_event.is_set():
+            k += 1
+            deadline = base + k * period
+            now = time.perf_counter()
+            if deadline > now:
+                time.sleep(deadline - now)
+            elif now - deadline > 0.05:
+                # Far behind (a stall): start a new schedule instead of bursting.
+                self.counts["overruns"] += 1
+                base = now - k * period
+            now = time.perf_counter()
+            t_run = now - t0
+            if duration is not None and t_run >= duration:
+                break
+            if prev_iter is not None and len(intervals) < 2_000_000:
+                intervals.append(now - prev_iter)
+            prev_iter = now
+            dt = min(now - last, P.max_dt)
+            last = now
+            cmd, frame = self.command(now)
+            self.sim.step(dt, cmd if cmd is not None else np.zeros(6), frame)
+            tag_due = now >= next_tag
+            if tag_due:
+                next_tag += tag_period
+                if next_tag < now:
+                    next_tag = now + tag_period
+            self._publish_sample(k, now, t_run, tag_due)
+            self.counts["loop"] += 1
+            if now >= next_status:
+                next_status += P.status_period
+                s = self.sim.true_state()
+                print(f"mock_pr2: t={t_run:.1f}s contact={s.in_contact} x_c={s.x_c:.4f} "
+                      f"theta_c={s.theta_c:.3f} f_c={s.f_c:.3f} y_e={s.y_e:.4f} theta_e={s.theta_e:.3f}",
+                      file=sys.stderr, flush=True)
+        elapsed = time.perf_counter() - t0
+        iv = np.asarray(intervals) if intervals else np.zeros(1)
+        return dict(elapsed=elapsed, loop_rate=self.counts["loop"] / elapsed,
+                    wrench_rate=self.counts["wrench"] / elapsed,
+                    period_p50=float(np.percentile(iv, 50)), period_p99=float(np.percentile(iv, 99)),
+                    period_max=float(iv.max()), commands=self.cmd_count, **self.counts)
+
+    def shutdown(self):
+        self.stop_event.set()
+        if self._spin_thread.is_alive():
+            self._spin_thread.join(timeout=2.0)
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            if self.context.ok():
+                self.rclpy.shutdown(context=self.context)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args, ros_args, cfg, phys, node_params = parse_args(argv)
+    except ConfigError as e:
+        print(f"mock_pr2.py: error: {e}", file=sys.stderr)
+        return 2
+    if args.print_config:
+        import yaml
+        out = {"profile": cfg["profile"], "physics": dataclasses.asdict(phys),
+               "node": dataclasses.asdict(node_params)}
+        print(yaml.safe_dump(out, sort_keys=False), end="")
+        return 0
+
+    mock = MockPR2(phys, node_params, ros_args, args.seed)
+
+    def on_signal(signum, _frame):
+        mock.stop_event.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        stats = mock.run(args.duration)
+    finally:
+        mock.shutdown()
+    print(f"mock_pr2: {stats['elapsed']:.2f} s, loop {stats['loop_rate']:.1f} Hz "
+          f"(target {node_params.loop_rate:g}), wrench published {stats['wrench']} = "
+          f"{stats['wrench_rate']:.1f} Hz, ee poses {stats['pose']}, tag poses {stats['tag']}, "
+          f"ground truth {stats['gt']}, dropped {stats['dropped']}, commands received {stats['commands']}; "
+          f"period p50 {stats['period_p50'] * 1e3:.3f} ms p99 {stats['period_p99'] * 1e3:.3f} ms "
+          f"max {stats['period_max'] * 1e3:.2f} ms, stalls {stats['overruns']}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

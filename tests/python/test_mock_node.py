@@ -1,0 +1,276 @@
+"""Tests of the mock PR2 node (scripts/mock_pr2.py) over real DDS.
+
+Needs rclpy and the project's interfaces: run with the venv of
+scripts/setup_venv.sh (``.venv/bin/python -m pytest tests/python``).  The
+mock runs as a subprocess on a private random ROS_DOMAIN_ID with discovery
+kept on this machine.
+"""
+
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+MOCK = REPO / "scripts" / "mock_pr2.py"
+
+try:
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+    from compliant_pivot_msgs.msg import GroundTruth
+    from tf2_msgs.msg import TFMessage
+except Exception as exc:  # ImportError, or a typesupport library that fails to load
+    pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
+                "run scripts/setup_venv.sh and use .venv/bin/python -m pytest", allow_module_level=True)
+
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+RELIABLE100 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Listener:
+    """A test-side node: records what the mock publishes, sends twists."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node("mock_pr2_test_listener", context=context)
+        self.lock = threading.Lock()
+        self.wrench, self.pose, self.tag, self.gt, self.tf_static, self.tf = [], [], [], [], [], []
+        self.record_wrench_stamps = True
+        self.wrench_stamps = set()
+        n = self.node
+        n.create_subscription(WrenchStamped, "/pr2/l_wrist_ft", self._on(self.wrench, wrench=True), SENSOR_QOS)
+        n.create_subscription(PoseStamped, "/pr2/l_gripper_tool_pose", self._on(self.pose), SENSOR_QOS)
+        n.create_subscription(PoseStamped, "/pr2/table_tag_pose", self._on(self.tag), SENSOR_QOS)
+        n.create_subscription(GroundTruth, "/pr2/ground_truth", self._on(self.gt), RELIABLE100)
+        n.create_subscription(TFMessage, "/tf_static", self._on(self.tf_static), STATIC_QOS)
+        self.twist_pub = n.create_publisher(TwistStamped, "/pr2/l_arm_twist", RELIABLE10)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(n)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _on(self, store, wrench=False):
+        def cb(msg):
+            t = time.monotonic()
+            with self.lock:
+                store.append((t, msg))
+                if wrench:
+                    self.wrench_stamps.add(stamp_ns(msg))
+        return cb
+
+    def _spin(self):
+        while not self.stop.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:
+                if self.stop.is_set():
+                    return
+                raise
+
+    def count(self, store, since):
+        with self.lock:
+            return sum(1 for t, _ in store if t >= since)
+
+    def last(self, store):
+        with self.lock:
+            return store[-1][1] if store else None
+
+    def wait_for(self, predicate, timeout, what):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return
+            time.sleep(0.02)
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def send_twist(self, vz=0.0, frame="base_link", vx=0.0):
+        msg = TwistStamped()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = frame
+        msg.twist.linear.x = vx
+        msg.twist.linear.z = vz
+        self.twist_pub.publish(msg)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=2)
+        self.executor.shutdown(timeout_sec=1)
+        self.node.destroy_node()
+
+
+@pytest.fixture(scope="module")
+def ros_env():
+    domain = random.SystemRandom().randint(100, 232)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env = dict(os.environ)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    listener = Listener(context)
+    yield env, listener
+    listener.close()
+    rclpy.shutdown(context=context)
+
+
+def start_mock(env, *args):
+    return subprocess.Popen([sys.executable, str(MOCK), "--seed", "7", *args], env=env, cwd=str(REPO),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.fixture(scope="module")
+def mock(ros_env):
+    env, listener = ros_env
+    proc = start_mock(env, "--duration", "60")
+    try:
+        listener.wait_for(lambda: listener.count(listener.wrench, 0) > 50 and proc.poll() is None, 15,
+                          "the first wrench samples")
+    except AssertionError:
+        proc.kill()
+        out, err = proc.communicate(timeout=5)
+        raise AssertionError(f"mock did not come up (rc={proc.returncode}):\n{out}\n{err}")
+    yield proc, listener
+    if proc.poll() is None:
+        proc.kill()
+        proc.communicate(timeout=5)
+
+
+def test_rates_frames_and_static_tf(mock):
+    proc, L = mock
+    time.sleep(0.5)                       # let discovery and the first bursts settle
+    t0 = time.monotonic()
+    time.sleep(2.0)
+    t1 = time.monotonic()
+    n_w = L.count(L.wrench, t0) - L.count(L.wrench, t1)
+    n_p = L.count(L.pose, t0) - L.count(L.pose, t1)
+    n_tag = L.count(L.tag, t0) - L.count(L.tag, t1)
+    n_gt = L.count(L.gt, t0) - L.count(L.gt, t1)
+    dt = t1 - t0
+    print(f"received over {dt:.2f} s: wrench {n_w / dt:.0f} Hz, ee pose {n_p / dt:.0f} Hz, "
+          f"tag {n_tag / dt:.1f} Hz, ground truth {n_gt / dt:.0f} Hz")
+    assert n_w / dt > 800, f"wrench received at {n_w / dt:.0f} Hz"
+    assert 15 <= n_tag / dt <= 25, f"tag pose received at {n_tag / dt:.1f} Hz"
+    assert n_p / dt > 500, f"ee pose received at {n_p / dt:.0f} Hz"
+    assert n_gt / dt > 500, f"ground truth received at {n_gt / dt:.0f} Hz"
+    w, p, tag = L.last(L.wrench), L.last(L.pose), L.last(L.tag)
+    assert w.header.frame_id == "l_force_torque_link"
+    assert p.header.frame_id == "base_link" and tag.header.frame_id == "base_link"
+    # Tag: the default table pose with ~1 mm / 2 mrad jitter.
+    with L.lock:
+        tags = [m for _, m in L.tag]
+    xs = [m.pose.position.x for m in tags]
+    zs = [m.pose.position.z for m in tags]
+    assert abs(sum(xs) / len(xs) - 0.6) < 0.002 and abs(sum(zs) / len(zs) - 0.75) < 0.002
+    spread = (sum((x - 0.6) ** 2 for x in xs) / len(xs)) ** 0.5
+    assert 0.0003 < spread < 0.003, spread
+    # Free bar: the reading is noise around zero (0.13 N per axis).
+    with L.lock:
+        fz = [m.wrench.force.z for _, m in L.wrench[-500:]]
+    mean = sum(fz) / len(fz)
+    std = (sum((f - mean) ** 2 for f in fz) / len(fz)) ** 0.5
+    assert abs(mean) < 0.05 and 0.09 < std < 0.18, (mean, std)
+    # Ground truth carries the stamp of a published wrench sample.
+    gt = L.last(L.gt)
+    assert gt.header.frame_id == "table_tag" and not gt.in_contact
+    L.wait_for(lambda: stamp_ns(L.last(L.gt)) in L.wrench_stamps, 2, "a ground truth stamp equal to a wrench stamp")
+    # /tf_static: the sensor 0.18 m behind the tool frame.
+    L.wait_for(lambda: L.tf_static, 5, "/tf_static")
+    tf = L.last(L.tf_static).transforms[0]
+    assert (tf.header.frame_id, tf.child_frame_id) == ("l_gripper_tool_frame", "l_force_torque_link")
+    assert tf.transform.translation.x == pytest.approx(-0.18)
+
+
+def test_downward_twist_makes_contact_and_watchdog_stops(mock):
+    proc, L = mock
+    start = L.last(L.pose).pose.position.z
+    gt0 = L.last(L.gt)
+    assert not gt0.in_contact
+    # The tip starts 2 cm above the table: move down at 3 cm/s until the true
+    # contact force passes -0.5 N.
+    deadline = time.monotonic() + 8
+    contact = None
+    while time.monotonic() < deadline:
+        L.send_twist(vz=-0.03)
+        time.sleep(0.02)
+        g = L.last(L.gt)
+        if g.in_contact and g.f_c < -0.5:
+            contact = g
+            break
+    assert contact is not None, f"no contact; last ground truth {L.last(L.gt)}"
+    assert contact.theta_c < contact.theta_e          # pushed: the bar flattens
+    assert math.sin(contact.theta_c) == pytest.approx(contact.y_e / 0.12, abs=1e-6)
+    assert contact.f_c < 0 and contact.deflection < 0
+    # The measured wrench feels it: force magnitude well above the noise.
+    time.sleep(0.1)
+    with L.lock:
+        recent = [m for _, m in L.wrench[-50:]]
+    fmag = sum(math.sqrt(m.wrench.force.x ** 2 + m.wrench.force.y ** 2 + m.wrench.force.z ** 2)
+               for m in recent) / len(recent)
+    assert fmag > 0.4, fmag
+    # Stop commanding: after the 0.1 s watchdog and the lag the ee stands still.
+    time.sleep(0.4)
+    z1 = L.last(L.pose).pose.position.z
+    time.sleep(0.3)
+    z2 = L.last(L.pose).pose.position.z
+    assert z1 < start - 0.02
+    assert abs(z2 - z1) < 2e-5, (z1, z2)
+    # A twist in the ee frame is accepted too (lift along the ee z axis).
+    for _ in range(25):
+        L.send_twist(vz=0.03, frame="l_gripper_tool_frame")
+        time.sleep(0.02)
+    time.sleep(0.2)
+    assert L.last(L.pose).pose.position.z > z2 + 0.005
+
+
+def test_sigint_exits_cleanly_with_rate_report(mock):
+    proc, L = mock
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}\n{err}"
+    line = [s for s in out.splitlines() if s.startswith("mock_pr2:") and "wrench published" in s]
+    assert line, out
+    print(line[0])
+    rate = float(line[0].split("wrench published")[1].split("=")[1].split("Hz")[0])
+    assert rate > 900, line[0]
+
+
+def test_stop_wrench_fault_and_duration_exit(ros_env):
+    env, L = ros_env
+    t_start = time.monotonic()
+    proc = start_mock(env, "--duration", "4", "--stop-wrench-after", "2.0")
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}\n{err}"
+    # The mock's own count: 2 s of samples, then none.
+    line = [s for s in out.splitlines() if "wrench published" in s]
+    assert line, out
+    published = int(line[0].split("wrench published")[1].split("=")[0])
+    assert 1900 <= published <= 2005, line[0]
+    # Received: wrench samples, then silence while the poses went on.
+    with L.lock:
+        w_times = [t for t, _ in L.wrench if t >= t_start]
+        p_times = [t for t, _ in L.pose if t >= t_start]
+    assert len(w_times) > 100, len(w_times)
+    assert p_times and p_times[-1] - w_times[-1] > 1.5, (p_times[-1] - w_times[-1])
+
+
+def test_bad_configuration_exits_2(ros_env):
+    env, _ = ros_env
+    r = subprocess.run([sys.executable, str(MOCK), "--set", "physics.spring_k0=-1", "--duration", "1"],
+                       env=env, capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "spring_k0" in r.stderr
