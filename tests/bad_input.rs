@@ -281,3 +281,46 @@ fn repeated_stamps_do_not_move_the_robot() {
     assert!(out.twist.is_zero());
     assert!(out.report.update.contains("stamp"));
 }
+
+#[test]
+fn an_approach_that_finds_nothing_times_out_with_zero_twist() {
+    let mut cfg = Config::default();
+    cfg.approach.timeout = 0.5;
+    let mut e = Engine::new(cfg);
+    // Far above the table: 0.5 s at 1 cm/s cannot reach it.
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.4, 1.1);
+    let mut t = 0.0;
+    e.step(&plant.sample(t));
+    let g = Goal {
+        kind: GoalKind::Pivot,
+        approach: true,
+        x_d: 0.2,
+        theta_d: 0.3,
+        f_d: -1.25,
+        duration: 5.0,
+    };
+    e.start_goal(g).unwrap();
+    let mut moved = false;
+    let mut outcome = None;
+    for _ in 0..1000 {
+        t += DT;
+        let out = e.step(&plant.sample(t));
+        plant.apply(&out.twist, DT);
+        if let Some(o) = e.take_outcome() {
+            outcome = Some(o);
+        }
+        if outcome.is_some() {
+            assert!(out.twist.is_zero());
+        } else {
+            moved |= out.twist.linear.z < 0.0;
+        }
+    }
+    assert!(moved, "the approach never moved down");
+    let o = outcome.expect("approach timed out");
+    assert!(
+        !o.success && o.message.contains("no contact"),
+        "{}",
+        o.message
+    );
+    assert_eq!(e.mode(), Mode::Idle);
+}

@@ -192,3 +192,24 @@ fn runtime_sets_are_validated_and_atomic() {
         .unwrap();
     assert_eq!(c.approach.timeout, 20.0);
 }
+
+/// The README's parameter reference is the generated table, so the docs cannot drift.
+#[test]
+fn readme_parameter_reference_is_current() {
+    let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+    let begin = "<!-- parameters:begin -->\n";
+    let end = "<!-- parameters:end -->";
+    let start = readme
+        .find(begin)
+        .expect("README lacks the parameters:begin marker")
+        + begin.len();
+    let stop = readme[start..]
+        .find(end)
+        .expect("README lacks the parameters:end marker")
+        + start;
+    let expected = compliant_pivot::params::reference_table();
+    assert!(
+        readme[start..stop].trim() == expected.trim(),
+        "README parameter table is stale; regenerate it with\n  cargo run --bin compliant_pivot -- --print-params\n"
+    );
+}
