@@ -67,9 +67,10 @@ fn run(cfg: &Config, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
             start = Some(t);
         }
         let tr = plant.truth();
-        if start.is_some() && ((tr.theta_c - theta_d).abs() > 0.02 || (tr.x_c - x_d).abs() > 0.002)
+        if let Some(t0) = start
+            && ((tr.theta_c - theta_d).abs() > 0.02 || (tr.x_c - x_d).abs() > 0.002)
         {
-            last_out = t - start.unwrap();
+            last_out = t - t0;
         }
         t += DT;
         if let Some(o) = e.take_outcome() {
