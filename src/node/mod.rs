@@ -15,6 +15,7 @@ pub mod goals;
 pub mod logging;
 pub mod msg;
 pub mod params_srv;
+pub mod replies;
 pub mod runtime;
 pub mod signal;
 pub mod tf;

@@ -10,6 +10,7 @@
 //! `/parameter_events`.
 
 use super::args::Names;
+use super::replies::{Gate, Pending};
 use crate::engine::Engine;
 use crate::params::{self, ParamValue};
 use log::{info, warn};
@@ -29,6 +30,12 @@ pub struct ParamServices {
     pub describe: Srv<DescribeParametersRequest, DescribeParametersResponse>,
     events: Publisher<raw::ParameterEvent>,
     fqn: String,
+    r_get: Pending<GetParametersResponse>,
+    r_get_types: Pending<GetParameterTypesResponse>,
+    r_set: Pending<SetParametersResponse>,
+    r_set_atomically: Pending<SetParametersAtomicallyResponse>,
+    r_list: Pending<ListParametersResponse>,
+    r_describe: Pending<DescribeParametersResponse>,
 }
 
 /// `use_sim_time` is declared (every ROS 2 node has it) but only `false` is
@@ -148,6 +155,12 @@ impl ParamServices {
             list,
             describe,
             events,
+            r_get: Pending::new(&format!("{fqn}/get_parameters")),
+            r_get_types: Pending::new(&format!("{fqn}/get_parameter_types")),
+            r_set: Pending::new(&format!("{fqn}/set_parameters")),
+            r_set_atomically: Pending::new(&format!("{fqn}/set_parameters_atomically")),
+            r_list: Pending::new(&format!("{fqn}/list_parameters")),
+            r_describe: Pending::new(&format!("{fqn}/describe_parameters")),
             fqn,
         })
     }
@@ -198,7 +211,7 @@ impl ParamServices {
     }
 
     /// Answer every pending request. Returns the names that changed.
-    pub fn serve(&self, engine: &mut Engine) -> Vec<String> {
+    pub fn serve(&mut self, engine: &mut Engine, gate: &Gate) -> Vec<String> {
         let mut changed = Vec::new();
         while let Ok(Some((id, req))) = self.get.receive_request() {
             let values = req
@@ -210,7 +223,9 @@ impl ParamServices {
                         .unwrap_or_else(|| ros2_client::ParameterValue::NotSet.into())
                 })
                 .collect();
-            let _ = self.get.send_response(id, GetParametersResponse { values });
+            let resp = GetParametersResponse { values };
+            self.r_get
+                .reply(gate, id, resp, |id, r| drop(self.get.send_response(id, r)));
         }
         while let Ok(Some((id, req))) = self.get_types.receive_request() {
             let values = req
@@ -222,23 +237,24 @@ impl ParamServices {
                         .unwrap_or(raw::ParameterType::NOT_SET)
                 })
                 .collect();
-            let _ = self
-                .get_types
-                .send_response(id, GetParameterTypesResponse { values });
+            let resp = GetParameterTypesResponse { values };
+            self.r_get_types.reply(gate, id, resp, |id, r| {
+                drop(self.get_types.send_response(id, r))
+            });
         }
         while let Ok(Some((id, req))) = self.list.receive_request() {
-            let _ = self.list.send_response(
-                id,
-                ListParametersResponse {
-                    result: list(&req.prefixes, req.depth),
-                },
-            );
+            let resp = ListParametersResponse {
+                result: list(&req.prefixes, req.depth),
+            };
+            self.r_list
+                .reply(gate, id, resp, |id, r| drop(self.list.send_response(id, r)));
         }
         while let Ok(Some((id, req))) = self.describe.receive_request() {
             let values = req.names.iter().map(|n| describe(engine, n)).collect();
-            let _ = self
-                .describe
-                .send_response(id, DescribeParametersResponse { values });
+            let resp = DescribeParametersResponse { values };
+            self.r_describe.reply(gate, id, resp, |id, r| {
+                drop(self.describe.send_response(id, r))
+            });
         }
         while let Ok(Some((id, req))) = self.set.receive_request() {
             let mut results = Vec::new();
@@ -270,9 +286,9 @@ impl ParamServices {
             if !applied.is_empty() {
                 self.publish_event(Vec::new(), applied);
             }
-            let _ = self
-                .set
-                .send_response(id, SetParametersResponse { results });
+            let resp = SetParametersResponse { results };
+            self.r_set
+                .reply(gate, id, resp, |id, r| drop(self.set.send_response(id, r)));
         }
         while let Ok(Some((id, req))) = self.set_atomically.receive_request() {
             // All or nothing: check the whole batch on a copy first.
@@ -309,14 +325,42 @@ impl ParamServices {
             } else if let Err(reason) = &result {
                 warn!(target: "compliant_pivot", "parameters refused: {reason}");
             }
-            let _ = self.set_atomically.send_response(
-                id,
-                SetParametersAtomicallyResponse {
-                    result: raw::SetParametersResult::from(result),
-                },
-            );
+            let resp = SetParametersAtomicallyResponse {
+                result: raw::SetParametersResult::from(result),
+            };
+            self.r_set_atomically.reply(gate, id, resp, |id, r| {
+                drop(self.set_atomically.send_response(id, r))
+            });
         }
         changed
+    }
+}
+
+impl ParamServices {
+    /// Send the replies whose clients can now hear them.
+    pub fn flush(&mut self, gate: &Gate, now: std::time::Instant) {
+        self.r_get
+            .flush(gate, now, |id, r| drop(self.get.send_response(id, r)));
+        self.r_get_types
+            .flush(gate, now, |id, r| drop(self.get_types.send_response(id, r)));
+        self.r_set
+            .flush(gate, now, |id, r| drop(self.set.send_response(id, r)));
+        self.r_set_atomically.flush(gate, now, |id, r| {
+            drop(self.set_atomically.send_response(id, r))
+        });
+        self.r_list
+            .flush(gate, now, |id, r| drop(self.list.send_response(id, r)));
+        self.r_describe
+            .flush(gate, now, |id, r| drop(self.describe.send_response(id, r)));
+    }
+
+    pub fn pending(&self) -> bool {
+        !(self.r_get.is_empty()
+            && self.r_get_types.is_empty()
+            && self.r_set.is_empty()
+            && self.r_set_atomically.is_empty()
+            && self.r_list.is_empty()
+            && self.r_describe.is_empty())
     }
 }
 

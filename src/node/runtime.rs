@@ -9,6 +9,7 @@ use super::convert::{self, fin};
 use super::goals::{self, Goals};
 use super::msg::*;
 use super::params_srv::ParamServices;
+use super::replies::{Gate, Pending};
 use super::tf::TfBuffer;
 use super::{logging, signal};
 use crate::engine::{Engine, Goal, GoalKind, Output, Report, Sample};
@@ -258,7 +259,32 @@ pub fn make_context() -> Result<Context, String> {
     Context::from_domain_participant(dp).map_err(|e| format!("ROS 2 context: {e:?}"))
 }
 
+/// Replies held until their clients can hear them (see [`super::replies`]).
+struct Replies {
+    gate: Gate,
+    tare: Pending<TriggerResponse>,
+    stop: Pending<TriggerResponse>,
+    goal: Pending<SendGoalResponse>,
+    cancel: Pending<ros2_client::action::CancelGoalResponse>,
+    result: Pending<GetResultResponse<ManipulateResult>>,
+}
+
+impl Replies {
+    fn new(gate: Gate, t: &Topics) -> Replies {
+        let action = |s: &str| format!("{}/_action/{s}", t.manipulate);
+        Replies {
+            gate,
+            tare: Pending::new(&t.tare),
+            stop: Pending::new(&t.stop),
+            goal: Pending::new(&action("send_goal")),
+            cancel: Pending::new(&action("cancel_goal")),
+            result: Pending::new(&action("get_result")),
+        }
+    }
+}
+
 pub struct Runtime {
+    replies: Replies,
     engine: Engine,
     names: Names,
     topics: Topics,
@@ -332,6 +358,7 @@ impl Runtime {
             IDLE_TWIST_RATE
         };
         let rt = Runtime {
+            replies: Replies::new(Gate::new(context.domain_participant()), &topics),
             twist_rate: Rate::new(o.twist_rate, now),
             idle_rate: Rate::new(idle_hz, now),
             state_rate: Rate::new(o.state_rate, now),
@@ -584,13 +611,18 @@ impl Runtime {
             if wrench {
                 self.drain_wrench();
             }
+            if services || action {
+                self.replies.gate.update();
+            }
             if services {
                 self.serve_services();
             }
             if action {
                 self.serve_action();
             }
-            self.timers(Instant::now());
+            let now = Instant::now();
+            self.flush_replies(now);
+            self.timers(now);
         }
         self.shutdown();
         Ok(())
@@ -884,15 +916,17 @@ impl Runtime {
         };
         if let Some((id, waiting)) = self.goals.finish_active(status, result.clone()) {
             info!(target: "compliant_pivot", "goal {id:?} {status:?}: {message}");
-            let ep = self.ep();
+            let ep = self.ep.as_ref().expect("endpoints");
             for req in waiting {
-                let _ = ep.action.send_result(
-                    req,
-                    GetResultResponse {
-                        status,
-                        result: result.clone(),
-                    },
-                );
+                let resp = GetResultResponse {
+                    status,
+                    result: result.clone(),
+                };
+                self.replies
+                    .result
+                    .reply(&self.replies.gate, req, resp, |id, r| {
+                        drop(ep.action.send_result(id, r))
+                    });
             }
             let _ = ep.action.send_goal_statuses(self.goals.status_array());
         }
@@ -1387,7 +1421,12 @@ impl Runtime {
                     }
                 }
             };
-            let _ = self.ep().tare.send_response(id, resp);
+            let ep = self.ep.as_ref().expect("endpoints");
+            self.replies
+                .tare
+                .reply(&self.replies.gate, id, resp, |id, r| {
+                    drop(ep.tare.send_response(id, r))
+                });
         }
         loop {
             let Ok(Some((id, _))) = self.ep().stop.receive_request() else {
@@ -1415,16 +1454,28 @@ impl Runtime {
             } else {
                 "zero twist commanded"
             };
-            let _ = self.ep().stop.send_response(
-                id,
-                TriggerResponse {
-                    success: true,
-                    message: message.into(),
-                },
-            );
+            let resp = TriggerResponse {
+                success: true,
+                message: message.into(),
+            };
+            let ep = self.ep.as_ref().expect("endpoints");
+            self.replies
+                .stop
+                .reply(&self.replies.gate, id, resp, |id, r| {
+                    drop(ep.stop.send_response(id, r))
+                });
         }
-        let Runtime { ep, engine, .. } = self;
-        let changed = ep.as_ref().expect("endpoints").params.serve(engine);
+        let Runtime {
+            ep,
+            engine,
+            replies,
+            ..
+        } = self;
+        let changed = ep
+            .as_mut()
+            .expect("endpoints")
+            .params
+            .serve(engine, &replies.gate);
         if !changed.is_empty() {
             debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
         }
@@ -1498,10 +1549,13 @@ impl Runtime {
             });
             let stamp = ros2_client::builtin_interfaces::Time::now();
             let accepted = verdict.is_ok();
-            let _ = self
-                .ep()
-                .action
-                .send_goal_response(req_id, SendGoalResponse { accepted, stamp });
+            let ep = self.ep.as_ref().expect("endpoints");
+            let resp = SendGoalResponse { accepted, stamp };
+            self.replies
+                .goal
+                .reply(&self.replies.gate, req_id, resp, |id, r| {
+                    drop(ep.action.send_goal_response(id, r))
+                });
             match verdict {
                 Ok(()) => {
                     if self.goals.active.is_some() {
@@ -1560,7 +1614,12 @@ impl Runtime {
                         return_code: ros2_client::action_msgs::CancelGoalResponseEnum::None,
                         goals_canceling: vec![info],
                     };
-                    let _ = self.ep().action.send_cancel_response(req_id, resp);
+                    let ep = self.ep.as_ref().expect("endpoints");
+                    self.replies
+                        .cancel
+                        .reply(&self.replies.gate, req_id, resp, |id, r| {
+                            drop(ep.action.send_cancel_response(id, r))
+                        });
                     let report = self.engine.idle_output(stamp.seconds()).report;
                     let state =
                         convert::contact_state(&report, stamp, &self.cfg().frames.surface.clone());
@@ -1571,7 +1630,12 @@ impl Runtime {
                     self.finish(GoalStatusEnum::Canceled, false, msg, state);
                 }
                 Err(resp) => {
-                    let _ = self.ep().action.send_cancel_response(req_id, resp);
+                    let ep = self.ep.as_ref().expect("endpoints");
+                    self.replies
+                        .cancel
+                        .reply(&self.replies.gate, req_id, resp, |id, r| {
+                            drop(ep.action.send_cancel_response(id, r))
+                        });
                 }
             }
         }
@@ -1580,11 +1644,39 @@ impl Runtime {
                 break;
             };
             if let Some((status, result)) = self.goals.result_request(req_id, req.goal_id) {
-                let _ = self
-                    .ep()
-                    .action
-                    .send_result(req_id, GetResultResponse { status, result });
+                let ep = self.ep.as_ref().expect("endpoints");
+                let resp = GetResultResponse { status, result };
+                self.replies
+                    .result
+                    .reply(&self.replies.gate, req_id, resp, |id, r| {
+                        drop(ep.action.send_result(id, r))
+                    });
             }
+        }
+    }
+
+    fn flush_replies(&mut self, now: Instant) {
+        let Runtime { ep, replies, .. } = self;
+        replies.gate.update();
+        let ep = ep.as_mut().expect("endpoints");
+        let g = &replies.gate;
+        replies
+            .tare
+            .flush(g, now, |id, r| drop(ep.tare.send_response(id, r)));
+        replies
+            .stop
+            .flush(g, now, |id, r| drop(ep.stop.send_response(id, r)));
+        replies
+            .goal
+            .flush(g, now, |id, r| drop(ep.action.send_goal_response(id, r)));
+        replies
+            .cancel
+            .flush(g, now, |id, r| drop(ep.action.send_cancel_response(id, r)));
+        replies
+            .result
+            .flush(g, now, |id, r| drop(ep.action.send_result(id, r)));
+        if ep.params.pending() {
+            ep.params.flush(g, now);
         }
     }
 

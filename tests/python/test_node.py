@@ -1,0 +1,661 @@
+"""Integration tests of the compliant_pivot node binary against a real rclpy peer.
+
+Run with the venv of scripts/setup_venv.sh:
+
+    .venv/bin/python -m pytest tests/python/test_node.py
+
+The node binary is built by the session fixture (`cargo build --bin
+compliant_pivot`, a no-op when up to date); set COMPLIANT_PIVOT_BIN to test
+another binary (e.g. target/release/compliant_pivot) without building.
+Every test runs the real binary and an rclpy peer on a private random
+ROS_DOMAIN_ID with discovery on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST);
+the peer plays a simple robot: a wrench (free air, zero force), an
+end-effector pose above a flat table and the table's pose, at fixed rates.
+Waits are for matching and for messages, with deadlines; no fixed sleeps
+beyond small margins.
+"""
+
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+try:
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from geometry_msgs.msg import PoseStamped, TransformStamped, TwistStamped, WrenchStamped
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from diagnostic_msgs.msg import DiagnosticArray
+    from visualization_msgs.msg import MarkerArray
+    from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+    from std_srvs.srv import Trigger
+    from action_msgs.msg import GoalStatus
+    from compliant_pivot_msgs.action import Manipulate
+    from compliant_pivot_msgs.msg import ContactState
+    from tf2_msgs.msg import TFMessage
+except Exception as exc:  # ImportError, or a typesupport library that fails to load
+    pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
+                "run scripts/setup_venv.sh and use .venv/bin/python -m pytest", allow_module_level=True)
+
+SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
+STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Timeouts the node runs with in these tests (a loaded 2-core machine and a
+# Python feeder: the defaults 50/100/500 ms are tighter than the feeder's jitter).
+TIMEOUTS = {"wrench": 0.15, "ee_pose": 0.25, "surface_pose": 0.6}
+MARGIN = 0.2  # transport + Python scheduling allowance on top of a timeout
+
+APPROACH_GOAL = dict(mode=0, approach=True, x_d=0.0, theta_d=0.3, f_d=-1.25, duration=10.0)
+
+
+@pytest.fixture(scope="session")
+def binary():
+    env_bin = os.environ.get("COMPLIANT_PIVOT_BIN")
+    if env_bin:
+        return env_bin
+    subprocess.run(["cargo", "build", "--quiet", "--bin", "compliant_pivot"], cwd=REPO, check=True)
+    return str(REPO / "target" / "debug" / "compliant_pivot")
+
+
+@pytest.fixture
+def domain(monkeypatch):
+    d = random.randint(1, 200)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(d))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return d
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def twist_values(t):
+    v = t.twist
+    return (v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z)
+
+
+def is_zero(t):
+    return all(c == 0.0 for c in twist_values(t))
+
+
+def wait_for(pred, timeout, what, step=0.01):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        r = pred()
+        if r:
+            return r
+        time.sleep(step)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class NodeProcess:
+    """The node binary as a subprocess; its output is collected by a thread."""
+
+    def __init__(self, binary, ros_args=(), own_args=(), timeouts=True):
+        args = [binary, *own_args, "--ros-args", *ros_args]
+        if timeouts:
+            for k, v in TIMEOUTS.items():
+                args += ["-p", f"timeouts.{k}:={v}"]
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "info")))
+        self.lines = []
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip())
+
+    def output(self):
+        return "\n".join(self.lines)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.reader.join(timeout=2)
+
+
+class Peer:
+    """The rclpy side: a simple robot feeding the node, and a recorder of its outputs."""
+
+    def __init__(self, domain, ns="/test", node="compliant_pivot", wrench_topic=None, tf=False):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node("test_peer", context=self.ctx)
+        self.ns, self.name = ns, node
+        self.priv = f"{ns.rstrip('/')}/{node}"
+        self.lock = threading.Lock()
+        self.twists, self.states, self.feedback, self.diagnostics, self.logs = [], [], [], [], []
+        self.object_poses, self.contact_wrenches, self.markers = [], [], []
+        n = self.node
+        n.create_subscription(TwistStamped, f"{self.priv}/cmd_twist", self._rec(self.twists), RELIABLE)
+        n.create_subscription(ContactState, f"{self.priv}/state", self._rec(self.states), RELIABLE)
+        n.create_subscription(PoseWithCovarianceStamped, f"{self.priv}/object_pose", self._rec(self.object_poses), RELIABLE)
+        n.create_subscription(WrenchStamped, f"{self.priv}/contact_wrench", self._rec(self.contact_wrenches), RELIABLE)
+        n.create_subscription(MarkerArray, f"{self.priv}/markers", self._rec(self.markers), RELIABLE)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self._rec(self.diagnostics), RELIABLE)
+        n.create_subscription(Log, "/rosout", self._rec(self.logs), QoSProfile(depth=100))
+        self.pub_w = n.create_publisher(WrenchStamped, wrench_topic or f"{self.priv}/wrench", SENSOR_QOS)
+        self.tf = tf
+        if tf:
+            self.pub_tf = n.create_publisher(TFMessage, "/tf", QoSProfile(depth=100))
+            self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", STATIC_QOS)
+        else:
+            self.pub_e = n.create_publisher(PoseStamped, f"{self.priv}/ee_pose", SENSOR_QOS)
+            self.pub_s = n.create_publisher(PoseStamped, f"{self.priv}/surface_pose", SENSOR_QOS)
+        self.action = ActionClient(n, Manipulate, f"{self.priv}/manipulate")
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(n)
+        self.done = threading.Event()
+        self.spinner = threading.Thread(target=self._spin, daemon=True)
+        self.spinner.start()
+        # What the feeder publishes.
+        self.feed = {"wrench": True, "ee": True, "surface": True}
+        self.nan = False
+        self.feeder = None
+
+    def _rec(self, store):
+        def cb(msg):
+            with self.lock:
+                store.append((time.monotonic(), msg))
+        return cb
+
+    def _spin(self):
+        while not self.done.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.02)
+            except Exception:
+                if self.done.is_set():
+                    return
+                raise
+
+    # --- feeding -------------------------------------------------------------------------
+
+    def start_feeding(self, wrench_hz=500.0, pose_hz=100.0):
+        self.last_fed = {}
+        self.feeder = threading.Thread(target=self._feed, args=(wrench_hz, pose_hz), daemon=True)
+        self.feeder.start()
+
+    def _feed(self, wrench_hz, pose_hz):
+        period = 1.0 / wrench_hz
+        every = max(1, int(round(wrench_hz / pose_hz)))
+        i = 0
+        t_next = time.monotonic()
+        if self.tf:
+            s = TransformStamped()
+            s.header.stamp = self.node.get_clock().now().to_msg()
+            s.header.frame_id, s.child_frame_id = "base_link", "table_tag"
+            s.transform.translation.x, s.transform.translation.z = 0.6, 0.75
+            s.transform.rotation.w = 1.0
+            self.pub_tf_static.publish(TFMessage(transforms=[s]))
+        while not self.done.is_set():
+            now_msg = self.node.get_clock().now().to_msg()
+            if self.feed["wrench"]:
+                w = WrenchStamped()
+                w.header.stamp = now_msg
+                w.header.frame_id = "l_force_torque_link"
+                w.wrench.force.z = float("nan") if self.nan else 0.0
+                self.pub_w.publish(w)
+                self.last_fed["wrench"] = time.monotonic()
+            if i % every == 0:
+                if self.tf:
+                    if self.feed["ee"]:
+                        e = TransformStamped()
+                        e.header.stamp = now_msg
+                        e.header.frame_id, e.child_frame_id = "base_link", "l_gripper_tool_frame"
+                        e.transform.translation.x, e.transform.translation.z = 0.6, 0.9
+                        e.transform.rotation.w = 1.0
+                        self.pub_tf.publish(TFMessage(transforms=[e]))
+                        self.last_fed["ee"] = time.monotonic()
+                else:
+                    if self.feed["ee"]:
+                        self.pub_e.publish(self._pose(now_msg, 0.9))
+                        self.last_fed["ee"] = time.monotonic()
+                    if self.feed["surface"]:
+                        self.pub_s.publish(self._pose(now_msg, 0.75))
+                        self.last_fed["surface"] = time.monotonic()
+            i += 1
+            t_next += period
+            delay = t_next - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                t_next = time.monotonic()
+
+    @staticmethod
+    def _pose(stamp, z):
+        p = PoseStamped()
+        p.header.stamp = stamp
+        p.header.frame_id = "base_link"
+        p.pose.position.x, p.pose.position.z = 0.6, z
+        p.pose.orientation.w = 1.0
+        return p
+
+    # --- graph and outputs ---------------------------------------------------------------
+
+    def wait_node(self, timeout=15.0):
+        wait_for(lambda: (self.name, self.ns) in self.node.get_node_names_and_namespaces(), timeout,
+                 f"node {self.priv} in the graph")
+
+    def wait_matched(self, timeout=15.0):
+        """The node publishes to us and hears our wrench publisher."""
+        wait_for(lambda: self.twists, timeout, "a first twist from the node")
+        wait_for(lambda: self.pub_w.get_subscription_count() > 0, timeout, "the node's wrench subscription")
+
+    def twists_since(self, t):
+        with self.lock:
+            return [(ts, m) for ts, m in self.twists if ts >= t]
+
+    def wait_nonzero_twist(self, timeout=5.0):
+        t0 = time.monotonic()
+        return wait_for(lambda: next((m for ts, m in self.twists_since(t0) if not is_zero(m)), None), timeout,
+                        "a non-zero twist")
+
+    def send_goal(self, timeout=10.0, **fields):
+        assert self.action.wait_for_server(timeout_sec=timeout), "action server not found"
+        goal = Manipulate.Goal()
+        for k, v in {**APPROACH_GOAL, **fields}.items():
+            setattr(goal, k, v)
+        fb = []
+        fut = self.action.send_goal_async(goal, feedback_callback=lambda m: fb.append((time.monotonic(), m)))
+        wait_for(fut.done, timeout, "the goal response")
+        handle = fut.result()
+        return handle, fb
+
+    def result(self, handle, timeout=10.0):
+        fut = handle.get_result_async()
+        wait_for(fut.done, timeout, "the goal result")
+        return fut.result()
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        cli = self.node.create_client(srv_type, name)
+        assert cli.wait_for_service(timeout_sec=timeout), f"service {name} not available"
+        fut = cli.call_async(request)
+        wait_for(fut.done, timeout, f"a response from {name}")
+        self.node.destroy_client(cli)
+        return fut.result()
+
+    def close(self):
+        self.done.set()
+        if self.feeder:
+            self.feeder.join(timeout=2)
+        self.spinner.join(timeout=2)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def system(binary, domain):
+    """Start (node, peer) with the given options; stop both at the end."""
+    started = []
+
+    def start(ros_args=("-r", "__ns:=/test"), peer_kw=None, feed=True, **node_kw):
+        peer = Peer(domain, **(peer_kw or {}))
+        node = NodeProcess(binary, ros_args=ros_args, **node_kw)
+        started.append((node, peer))
+        if feed:
+            peer.start_feeding()
+        return node, peer
+
+    yield start
+    for node, peer in started:
+        node.stop()
+        peer.close()
+        # Captured; pytest shows it for a failing test.
+        print(f"--- node output (rc={node.proc.returncode}) ---\n{node.output()[-5000:]}")
+
+
+# --- the tests ----------------------------------------------------------------------------
+
+EXPECTED_TOPICS = {
+    "cmd_twist": "geometry_msgs/msg/TwistStamped",
+    "object_pose": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "contact_wrench": "geometry_msgs/msg/WrenchStamped",
+    "state": "compliant_pivot_msgs/msg/ContactState",
+    "markers": "visualization_msgs/msg/MarkerArray",
+    "wrench": "geometry_msgs/msg/WrenchStamped",
+    "ee_pose": "geometry_msgs/msg/PoseStamped",
+    "surface_pose": "geometry_msgs/msg/PoseStamped",
+    "manipulate/_action/feedback": "compliant_pivot_msgs/action/Manipulate_FeedbackMessage",
+    "manipulate/_action/status": "action_msgs/msg/GoalStatusArray",
+}
+EXPECTED_SERVICES = {
+    "tare": "std_srvs/srv/Trigger",
+    "stop": "std_srvs/srv/Trigger",
+    "manipulate/_action/send_goal": "compliant_pivot_msgs/action/Manipulate_SendGoal",
+    "manipulate/_action/cancel_goal": "action_msgs/srv/CancelGoal",
+    "manipulate/_action/get_result": "compliant_pivot_msgs/action/Manipulate_GetResult",
+    "get_parameters": "rcl_interfaces/srv/GetParameters",
+    "get_parameter_types": "rcl_interfaces/srv/GetParameterTypes",
+    "set_parameters": "rcl_interfaces/srv/SetParameters",
+    "set_parameters_atomically": "rcl_interfaces/srv/SetParametersAtomically",
+    "list_parameters": "rcl_interfaces/srv/ListParameters",
+    "describe_parameters": "rcl_interfaces/srv/DescribeParameters",
+}
+
+
+def test_graph_shows_the_contract(system):
+    node, peer = system()
+    peer.wait_node()
+    priv = peer.priv
+
+    def complete():
+        topics = dict(peer.node.get_topic_names_and_types())
+        services = dict(peer.node.get_service_names_and_types())
+        t_ok = all(v in topics.get(f"{priv}/{k}", []) for k, v in EXPECTED_TOPICS.items())
+        s_ok = all(v in services.get(f"{priv}/{k}", []) for k, v in EXPECTED_SERVICES.items())
+        d_ok = "diagnostic_msgs/msg/DiagnosticArray" in topics.get("/diagnostics", [])
+        return (t_ok and s_ok and d_ok), topics, services
+
+    try:
+        wait_for(lambda: complete()[0], 10, "every contract topic and service")
+    except AssertionError:
+        _, topics, services = complete()
+        raise AssertionError(f"topics {topics}\nservices {services}")
+    # QoS: sensor inputs best effort, outputs reliable, depth 10.
+    subs = peer.node.get_subscriptions_info_by_topic(f"{priv}/wrench")
+    node_subs = [s for s in subs if s.node_name == "compliant_pivot"]
+    assert node_subs and node_subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    pubs = [p for p in peer.node.get_publishers_info_by_topic(f"{priv}/cmd_twist") if p.node_name == "compliant_pivot"]
+    assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    # Outputs flow: state, object pose, contact wrench, markers, diagnostics, rosout.
+    peer.wait_matched()
+    wait_for(lambda: peer.states and peer.object_poses and peer.contact_wrenches and peer.markers, 10,
+             "state, object_pose, contact_wrench and markers")
+    diag = wait_for(lambda: peer.diagnostics, 5, "/diagnostics")[-1][1]
+    names = [s.name for s in diag.status]
+    assert f"{priv}: inputs" in names and f"{priv}: estimator" in names and f"{priv}: controller" in names, names
+    wait_for(lambda: any(m.name.endswith("compliant_pivot") for _, m in peer.logs), 10, "a /rosout message from the node")
+    # Stamps: a twist carries the stamp of the wrench it came from (the feeder's clock).
+    _, t = peer.twists[-1]
+    assert abs(stamp_ns(t) / 1e9 - time.time()) < 5
+    assert t.header.frame_id == "base_link"
+
+
+def test_goal_feedback_and_cancel(system):
+    node, peer = system()
+    peer.wait_matched()
+    # Not in contact and no approach asked: rejected, with the reason in the log.
+    handle, _ = peer.send_goal(approach=False)
+    assert not handle.accepted
+    wait_for(lambda: "not in contact and approach not asked" in node.output(), 5, "the rejection reason in the log")
+    # An approach: accepted, the arm moves down the surface normal, feedback at ~50 Hz.
+    handle, feedback = peer.send_goal()
+    assert handle.accepted
+    moving = peer.wait_nonzero_twist()
+    assert moving.twist.linear.z < 0, twist_values(moving)
+    wait_for(lambda: len(feedback) >= 10, 5, "feedback")
+    assert feedback[-1][1].feedback.state.mode == ContactState.MODE_APPROACH
+    span = feedback[-1][0] - feedback[0][0]
+    rate = (len(feedback) - 1) / span if span > 0 else 0
+    assert 20 < rate < 80, rate
+    # Cancel: zero twist at once, result CANCELED.
+    t_cancel = time.monotonic()
+    fut = handle.cancel_goal_async()
+    wait_for(fut.done, 5, "the cancel response")
+    assert len(fut.result().goals_canceling) == 1
+    zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_cancel) if is_zero(m)), None), 2,
+                    "a zero twist after cancel")
+    assert zero - t_cancel < 0.5
+    res = peer.result(handle)
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert not res.result.success
+    time.sleep(0.1)
+    late = peer.twists_since(zero + 0.05)
+    assert late and all(is_zero(m) for _, m in late), "non-zero twist after the cancel"
+
+
+def test_stop_and_tare_services(system):
+    node, peer = system()
+    peer.wait_matched()
+    r = peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request())
+    assert r.success, r.message
+    wait_for(lambda: peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request()).success or True, 1, "tare")
+    time.sleep(0.6)  # let the tare (200 samples at 500 Hz) finish
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+    peer.wait_nonzero_twist()
+    t_stop = time.monotonic()
+    r = peer.call(Trigger, f"{peer.priv}/stop", Trigger.Request())
+    assert r.success
+    wait_for(lambda: any(is_zero(m) for _, m in peer.twists_since(t_stop)), 2, "a zero twist after ~/stop")
+    res = peer.result(handle)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    time.sleep(0.1)
+    assert all(is_zero(m) for _, m in peer.twists_since(time.monotonic() - 0.05))
+
+
+@pytest.mark.parametrize("which", ["wrench", "ee", "surface"])
+def test_stale_input_gives_zero_twist(system, which):
+    node, peer = system()
+    peer.wait_matched()
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+    peer.wait_nonzero_twist()
+    timeout = TIMEOUTS[{"wrench": "wrench", "ee": "ee_pose", "surface": "surface_pose"}[which]]
+    peer.feed[which] = False
+    time.sleep(0.05)
+    t_last = peer.last_fed[which]
+    zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_last) if is_zero(m)), None),
+                    timeout + 2, "a zero twist after the input stopped")
+    assert zero - t_last < timeout + MARGIN, f"zero twist {zero - t_last:.3f} s after the last {which} (timeout {timeout})"
+    time.sleep(0.1)
+    assert all(is_zero(m) for _, m in peer.twists_since(zero + 0.05))
+    res = peer.result(handle)
+    assert res.status == GoalStatus.STATUS_ABORTED
+    assert "stale" in res.result.message
+    # The state reports the fault.
+    wait_for(lambda: peer.states and peer.states[-1][1].mode == ContactState.MODE_FAULT, 3, "mode FAULT on ~/state")
+    assert "stale" in peer.states[-1][1].fault
+    # Input back: the fault clears, a new goal is accepted.
+    peer.feed[which] = True
+    wait_for(lambda: peer.states[-1][1].mode == ContactState.MODE_IDLE, 3, "mode IDLE again")
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+
+
+def test_nan_wrench_gives_no_nan_and_zero_twist(system):
+    node, peer = system()
+    peer.wait_matched()
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+    peer.wait_nonzero_twist()
+    t0 = time.monotonic()
+    peer.nan = True
+    zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t0) if is_zero(m)), None), 2, "a zero twist")
+    time.sleep(0.5)
+    assert all(is_zero(m) for _, m in peer.twists_since(zero + 0.02))
+    with peer.lock:
+        since = lambda store: [m for ts, m in store if ts >= t0]
+        twists, states = since(peer.twists), since(peer.states)
+        poses, wrenches, markers = since(peer.object_poses), since(peer.contact_wrenches), since(peer.markers)
+    assert states and poses and wrenches and markers
+    numbers = []
+    for t in twists:
+        numbers += twist_values(t)
+    for s in states:
+        numbers += [s.x_c, s.theta_c, s.f_c, s.k_s, s.x_e, s.y_e, s.theta_e, s.f_e, s.tau_e, s.nis,
+                    s.x_d, s.theta_d, s.f_d, *s.covariance, *s.innovation, *s.error, *s.command]
+    for p in poses:
+        q = p.pose.pose
+        numbers += [q.position.x, q.position.y, q.position.z, q.orientation.x, q.orientation.y,
+                    q.orientation.z, q.orientation.w, *p.pose.covariance]
+    for w in wrenches:
+        numbers += [w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]
+    for m in markers:
+        for k in m.markers:
+            numbers += [k.pose.position.x, k.pose.position.y, k.pose.position.z, k.pose.orientation.w]
+    assert all(math.isfinite(x) for x in numbers), "a NaN or infinity on an output topic"
+    assert states[-1].mode == ContactState.MODE_FAULT
+    assert peer.result(handle).status == GoalStatus.STATUS_ABORTED
+
+
+def test_sigint_final_zero_twist_exit_0_and_gone(system):
+    node, peer = system()
+    peer.wait_node()
+    peer.wait_matched()
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+    peer.wait_nonzero_twist()
+    peer.feed.update(wrench=True, ee=True, surface=True)
+    t_sig = time.monotonic()
+    node.proc.send_signal(signal.SIGINT)
+    rc = node.proc.wait(timeout=5)
+    assert rc == 0, node.output()[-3000:]
+    time.sleep(0.2)
+    after = peer.twists_since(t_sig)
+    assert after, "no twist after SIGINT"
+    assert is_zero(after[-1][1]), f"last twist {twist_values(after[-1][1])}"
+    wait_for(lambda: (peer.name, peer.ns) not in peer.node.get_node_names_and_namespaces(), 5,
+             "the node to leave the graph")
+
+
+def write_params(text):
+    f = tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False, prefix="cp_params_")
+    f.write(text)
+    f.close()
+    return f.name
+
+
+@pytest.mark.parametrize("body,key", [
+    ("compliant_pivot:\n  ros__parameters:\n    controller:\n      regulation_gains: [-1.0, 1.0, 0.7]\n",
+     "controller.regulation_gains"),
+    ("/**:\n  ros__parameters:\n    timeouts:\n      wrench: -0.5\n", "timeouts.wrench"),
+    ("compliant_pivot:\n  ros__parameters:\n    controller:\n      regulaton_gains: [1.0, 1.0, 0.7]\n",
+     "controller.regulaton_gains"),
+])
+def test_bad_parameter_file_exits_non_zero_naming_the_key(binary, domain, body, key):
+    path = write_params(body)
+    try:
+        p = subprocess.run([binary, "--ros-args", "--params-file", path], capture_output=True, text=True, timeout=20)
+        out = p.stdout + p.stderr
+        assert p.returncode != 0
+        assert key in out and os.path.basename(path) in out, out
+        p = subprocess.run([binary, "--check-params", path], capture_output=True, text=True, timeout=20)
+        assert p.returncode != 0 and key in p.stdout + p.stderr
+    finally:
+        os.unlink(path)
+
+
+def test_good_parameter_file_checks_and_p_overrides(binary, domain):
+    path = write_params("/**:\n  ros__parameters:\n    use_sim_time: false\n"
+                        "compliant_pivot:\n  ros__parameters:\n    controller:\n      regulation_gains: [0.5, 0.5, 0.5]\n")
+    try:
+        p = subprocess.run([binary, "--check-params", path], capture_output=True, text=True, timeout=20)
+        assert p.returncode == 0, p.stdout + p.stderr
+    finally:
+        os.unlink(path)
+    p = subprocess.run([binary, "--ros-args", "-p", "controller.max_twist:=[0.1, -1.0, 0.05]"],
+                       capture_output=True, text=True, timeout=20)
+    assert p.returncode != 0 and "controller.max_twist" in p.stdout + p.stderr
+    p = subprocess.run([binary, "--help"], capture_output=True, text=True, timeout=20)
+    assert p.returncode == 0 and "controller.regulation_gains" in p.stdout and "timeouts.wrench" in p.stdout
+
+
+def param_value(v):
+    return {ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(v.double_array_value),
+            ParameterType.PARAMETER_DOUBLE: lambda: v.double_value,
+            ParameterType.PARAMETER_STRING: lambda: v.string_value,
+            ParameterType.PARAMETER_BOOL: lambda: v.bool_value,
+            ParameterType.PARAMETER_INTEGER: lambda: v.integer_value}.get(v.type, lambda: None)()
+
+
+def test_runtime_parameters_validated(system):
+    node, peer = system(feed=False)
+    priv = peer.priv
+
+    def get(name):
+        r = peer.call(GetParameters, f"{priv}/get_parameters", GetParameters.Request(names=[name]))
+        return param_value(r.values[0])
+
+    def set_(name, value):
+        p = Parameter(name=name)
+        if isinstance(value, list):
+            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=value)
+        elif isinstance(value, str):
+            p.value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        else:
+            p.value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        return peer.call(SetParameters, f"{priv}/set_parameters", SetParameters.Request(parameters=[p])).results[0]
+
+    assert get("controller.regulation_gains") == [1.0, 1.0, 0.7]
+    r = set_("controller.regulation_gains", [-1.0, 1.0, 0.7])
+    assert not r.successful and "controller.regulation_gains" in r.reason, r.reason
+    assert get("controller.regulation_gains") == [1.0, 1.0, 0.7]
+    r = set_("controller.regulation_gains", [2.0, 1.0, 0.7])
+    assert r.successful, r.reason
+    assert get("controller.regulation_gains") == [2.0, 1.0, 0.7]
+    r = set_("frames.base", "odom")
+    assert not r.successful and "read-only" in r.reason
+    assert get("frames.base") == "base_link"
+    assert get("timeouts.wrench") == TIMEOUTS["wrench"]  # the -p override
+    # With a prefix: the reply of an unfiltered list (all ~60 names, 1.6 kB) is
+    # fragmented, and RustDDS 0.15.1 writes fragmented replies malformed (see README).
+    names = peer.call(ListParameters, f"{priv}/list_parameters",
+                      ListParameters.Request(prefixes=["controller"])).result.names
+    assert "controller.regulation_gains" in names and all(n.startswith("controller.") for n in names)
+    d = peer.call(DescribeParameters, f"{priv}/describe_parameters",
+                  DescribeParameters.Request(names=["frames.base", "controller.regulation_gains"])).descriptors
+    assert d[0].read_only and not d[1].read_only and d[1].description
+
+
+def test_remap_and_namespace(system):
+    node, peer = system(ros_args=("-r", "__ns:=/left_arm", "-r", "~/wrench:=/ft"),
+                        peer_kw=dict(ns="/left_arm", wrench_topic="/ft"))
+    peer.wait_node()
+    wait_for(lambda: "geometry_msgs/msg/WrenchStamped" in dict(peer.node.get_topic_names_and_types()).get("/ft", []),
+             10, "the node's subscription on /ft")
+    subs = [s for s in peer.node.get_subscriptions_info_by_topic("/ft") if s.node_name == "compliant_pivot"]
+    assert subs and subs[0].node_namespace == "/left_arm"
+    assert not [s for s in peer.node.get_subscriptions_info_by_topic("/left_arm/compliant_pivot/wrench")
+                if s.node_name == "compliant_pivot"]
+    peer.wait_matched()
+    # The wrench on /ft drives the node: a goal is accepted (inputs fresh) and it moves.
+    handle, _ = peer.send_goal()
+    assert handle.accepted
+    peer.wait_nonzero_twist()
+
+
+def test_node_rename(system):
+    node, peer = system(ros_args=("-r", "__ns:=/x", "-r", "__node:=cp2"), peer_kw=dict(ns="/x", node="cp2"))
+    peer.wait_node()
+    peer.wait_matched()
+    assert peer.twists[-1][1].header.frame_id == "base_link"
+
+
+def test_poses_from_tf(system):
+    node, peer = system(ros_args=("-r", "__ns:=/test", "-p", "pose_source:=tf"), peer_kw=dict(tf=True))
+    peer.wait_matched()
+    # /tf_static is transient local: it reaches the node once the readers match.
+    handle = wait_for(lambda: (lambda h: h if h.accepted else None)(peer.send_goal()[0]), 10,
+                      "a goal accepted with poses from TF", step=0.3)
+    peer.wait_nonzero_twist()
+    # The end-effector transform stops: stale after timeouts.ee_pose, zero twist.
+    peer.feed["ee"] = False
+    time.sleep(0.05)
+    t_last = peer.last_fed["ee"]
+    zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_last) if is_zero(m)), None), 3,
+                    "a zero twist after the TF stopped")
+    assert zero - t_last < TIMEOUTS["ee_pose"] + MARGIN
+    assert peer.result(handle).status == GoalStatus.STATUS_ABORTED
