@@ -1,0 +1,80 @@
+//! A bare ros2-client relay, the baseline of `scripts/bench_latency.py`:
+//! subscribe `geometry_msgs/WrenchStamped`, publish a `geometry_msgs/TwistStamped`
+//! with the same stamp for every sample, with the node's QoS (input best
+//! effort, output reliable, keep last 10) and the node's event loop shape (one
+//! mio poll, no executor), but no engine, no other topics.
+//!
+//!     cargo run --release --example relay -- [WRENCH_TOPIC] [TWIST_TOPIC]
+//!
+//! Defaults `/relay/wrench` and `/relay/cmd_twist`. Honours `ROS_DOMAIN_ID`
+//! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
+//! SIGINT/SIGTERM.
+
+use compliant_pivot::node::msg::{Header, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::node::{runtime, signal};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use std::time::Duration;
+
+fn main() {
+    env_logger::Builder::new().parse_filters("warn,rustdds=error").init();
+    let args: Vec<String> = std::env::args().collect();
+    let wrench_topic = args.get(1).cloned().unwrap_or_else(|| "/relay/wrench".into());
+    let twist_topic = args.get(2).cloned().unwrap_or_else(|| "/relay/cmd_twist".into());
+    signal::install().expect("signal handlers");
+
+    let context = runtime::make_context().expect("context");
+    let mut node = context
+        .new_node(
+            NodeName::new("/", "relay").unwrap(),
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .expect("node");
+    let sensor_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
+    let output_qos = QosProfile::publisher_default()
+        .reliability(Reliability::Reliable { when_full: WhenFull::Fail })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 });
+    let wt = node
+        .create_topic(
+            &Name::parse(&wrench_topic).unwrap(),
+            MessageTypeName::new("geometry_msgs", "WrenchStamped"),
+            &sensor_qos,
+        )
+        .unwrap();
+    let tt = node
+        .create_topic(
+            &Name::parse(&twist_topic).unwrap(),
+            MessageTypeName::new("geometry_msgs", "TwistStamped"),
+            &output_qos,
+        )
+        .unwrap();
+    let mut sub = node.create_subscription::<WrenchStamped>(&wt, Some(sensor_qos)).unwrap();
+    let publ = node.create_publisher::<TwistStamped>(&tt, Some(output_qos)).unwrap();
+
+    let mut poll = Poll::new().unwrap();
+    poll.registry().register(&mut sub, Token(0), Interest::READABLE).unwrap();
+    let mut events = Events::with_capacity(8);
+    eprintln!("relay: {wrench_topic} -> {twist_topic}");
+    while signal::received().is_none() {
+        if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(10))) {
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                panic!("poll: {e}");
+            }
+        }
+        while let Ok(Some((w, _))) = sub.take() {
+            let msg = TwistStamped {
+                header: Header {
+                    stamp: w.header.stamp,
+                    frame_id: "base_link".into(),
+                },
+                twist: Twist::default(),
+            };
+            let _ = publ.publish(msg);
+        }
+    }
+    drop(sub);
+    drop(publ);
+    drop(node);
+}

@@ -1,0 +1,270 @@
+#!/usr/bin/env python3
+"""Round-trip latency wrench-in -> twist-out: the compliant_pivot node against a
+bare ros2-client relay (examples/relay.rs), in one run.
+
+    .venv/bin/python scripts/bench_latency.py [--seconds 20] [--rate 1000] [--no-build]
+
+For each target (relay, then node) it starts the target (release build), an
+rclpy subscriber process and an rclpy publisher process (separate processes:
+a subscriber sharing the publisher's interpreter lock sees a fraction of the
+samples), on a private ROS_DOMAIN_ID on loopback. The publisher sends
+WrenchStamped at --rate Hz, each stamped with its wall-clock send time (and,
+for the node, end-effector and surface poses at 100 Hz, so every sample runs
+the whole engine); the target publishes a TwistStamped carrying the same stamp;
+the subscriber records receive time - stamp. After a 2 s warm-up, --seconds of
+samples are measured: p50, p99, max latency, lost samples (sent in the window,
+never received), the rate actually sent, and the target's CPU (utime+stime
+from /proc over the window) and RSS (VmRSS at the end, VmHWM).
+Prints a Markdown table.
+"""
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+WARMUP = 2.0
+
+
+def qos():
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    sensor = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    return sensor, reliable
+
+
+def role_sub(args):
+    """Record (stamp_ns, receive_ns) of every twist; dump them at SIGTERM."""
+    import rclpy
+    from geometry_msgs.msg import TwistStamped
+    rclpy.init()
+    node = rclpy.create_node("bench_sub")
+    _, reliable = qos()
+    got = []
+
+    def cb(msg):
+        now = time.time_ns()
+        got.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, now))
+
+    sub = node.create_subscription(TwistStamped, args.twist, cb, reliable)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    ready = False
+    while not stop:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if not ready and sub.get_publisher_count() > 0:
+            print("ready", flush=True)
+            ready = True
+    with open(args.out, "w") as f:
+        json.dump(got, f)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def role_pub(args):
+    """Publish the wrench at the rate, stamped with the send time; print the window."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    rclpy.init()
+    node = rclpy.create_node("bench_pub")
+    sensor, _ = qos()
+    pub_w = node.create_publisher(WrenchStamped, args.wrench, sensor)
+    pub_e = pub_s = None
+    if args.poses:
+        pub_e = node.create_publisher(PoseStamped, args.poses + "/ee_pose", sensor)
+        pub_s = node.create_publisher(PoseStamped, args.poses + "/surface_pose", sensor)
+    t_end = time.time() + 20
+    while pub_w.get_subscription_count() == 0 or (pub_e and (pub_e.get_subscription_count() == 0 or pub_s.get_subscription_count() == 0)):
+        if time.time() > t_end:
+            print(json.dumps({"error": "target subscriptions not matched"}), flush=True)
+            return
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.3)
+    print("go", flush=True)
+    w = WrenchStamped()
+    w.header.frame_id = "l_force_torque_link"
+    e, s = PoseStamped(), PoseStamped()
+    for p, z in ((e, 0.9), (s, 0.75)):
+        p.header.frame_id = "base_link"
+        p.pose.position.x, p.pose.position.z = 0.6, z
+        p.pose.orientation.w = 1.0
+    period = 1.0 / args.rate
+    every = max(1, int(round(args.rate / 100)))
+    t0 = time.monotonic()
+    start_ns = end_ns = None
+    sent = 0
+    i = 0
+    t_next = t0
+    while True:
+        now_m = time.monotonic()
+        if now_m - t0 > WARMUP + args.seconds + 0.5:
+            break
+        in_window = WARMUP <= now_m - t0 < WARMUP + args.seconds
+        if pub_e and i % every == 0:
+            stamp = divmod(time.time_ns(), 1_000_000_000)
+            for p in (e, s):
+                p.header.stamp.sec, p.header.stamp.nanosec = stamp
+            pub_e.publish(e)
+            pub_s.publish(s)
+        ns = time.time_ns()
+        w.header.stamp.sec, w.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        if in_window:
+            start_ns = ns if start_ns is None else start_ns
+            end_ns = ns
+            sent += 1
+        pub_w.publish(w)
+        i += 1
+        t_next += period
+        d = t_next - time.monotonic()
+        if d > 0:
+            time.sleep(d)
+        elif d < -0.05:
+            t_next = time.monotonic()
+    print(json.dumps({"start_ns": start_ns, "end_ns": end_ns, "sent": sent,
+                      "rate": sent / args.seconds}), flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def proc_cpu_ticks(pid):
+    """utime + stime of a process and all its threads, in clock ticks."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def proc_mem(pid):
+    out = {}
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            k, _, v = line.partition(":")
+            if k in ("VmRSS", "VmHWM"):
+                out[k] = int(v.split()[0])  # kB
+    return out
+
+
+def percentile(sorted_vals, q):
+    if not sorted_vals:
+        return float("nan")
+    k = min(len(sorted_vals) - 1, max(0, int(round(q / 100.0 * (len(sorted_vals) - 1)))))
+    return sorted_vals[k]
+
+
+def run_target(name, cmd, wrench, twist, poses, args, env):
+    me = [sys.executable, str(Path(__file__).resolve())]
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        out = f.name
+    target = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sub = subprocess.Popen(me + ["--role", "sub", "--twist", twist, "--out", out], env=env,
+                           stdout=subprocess.PIPE, text=True)
+    try:
+        line = sub.stdout.readline().strip()
+        if line != "ready":
+            raise RuntimeError(f"{name}: subscriber did not match the target's twist publisher")
+        pub = subprocess.Popen(me + ["--role", "pub", "--wrench", wrench, "--seconds", str(args.seconds),
+                                     "--rate", str(args.rate)] + (["--poses", poses] if poses else []),
+                               env=env, stdout=subprocess.PIPE, text=True)
+        # CPU over the measured window: sample at its start and end.
+        go = pub.stdout.readline().strip()
+        if go != "go":
+            raise RuntimeError(f"{name}: publisher: {go}")
+        time.sleep(WARMUP)
+        c0, w0 = proc_cpu_ticks(target.pid), time.monotonic()
+        time.sleep(args.seconds)
+        c1, w1 = proc_cpu_ticks(target.pid), time.monotonic()
+        mem = proc_mem(target.pid)
+        window = json.loads(pub.stdout.readline() or "{}")
+        pub.wait(timeout=30)
+        if "error" in window or not window:
+            raise RuntimeError(f"{name}: publisher: {window}")
+        time.sleep(0.5)
+    finally:
+        sub.send_signal(signal.SIGTERM)
+        sub.wait(timeout=30)
+        target.send_signal(signal.SIGINT)
+        try:
+            target.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            target.kill()
+    with open(out) as f:
+        got = json.load(f)
+    os.unlink(out)
+    lo, hi = window["start_ns"], window["end_ns"]
+    seen = {}
+    for stamp, recv in got:
+        if lo <= stamp <= hi and stamp not in seen:
+            seen[stamp] = (recv - stamp) / 1000.0  # us
+    lat = sorted(seen.values())
+    tck = os.sysconf("SC_CLK_TCK")
+    return {
+        "target": name,
+        "sent": window["sent"],
+        "rate": window["rate"],
+        "received": len(lat),
+        "lost": window["sent"] - len(lat),
+        "p50": percentile(lat, 50),
+        "p99": percentile(lat, 99),
+        "max": lat[-1] if lat else float("nan"),
+        "cpu": 100.0 * (c1 - c0) / tck / (w1 - w0),
+        "rss_mb": mem.get("VmRSS", 0) / 1024.0,
+        "hwm_mb": mem.get("VmHWM", 0) / 1024.0,
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--role", choices=["sub", "pub"])
+    ap.add_argument("--twist")
+    ap.add_argument("--wrench")
+    ap.add_argument("--poses")
+    ap.add_argument("--out")
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--no-build", action="store_true", help="use the existing release binaries")
+    args = ap.parse_args()
+    if args.role == "sub":
+        return role_sub(args)
+    if args.role == "pub":
+        return role_pub(args)
+
+    if not args.no_build:
+        subprocess.run(["cargo", "build", "--release", "--quiet", "--bin", "compliant_pivot", "--example", "relay"],
+                       cwd=REPO, check=True)
+    rel = REPO / "target" / "release"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               RUST_LOG="warn")
+    results = [
+        run_target("bare ros2-client relay", [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist"],
+                   "/relay/wrench", "/relay/cmd_twist", None, args, env),
+        run_target("compliant_pivot node", [str(rel / "compliant_pivot"), "--ros-args", "-r", "__ns:=/bench"],
+                   "/bench/compliant_pivot/wrench", "/bench/compliant_pivot/cmd_twist", "/bench/compliant_pivot",
+                   args, env),
+    ]
+    cpu = os.cpu_count()
+    model = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((l.split(":", 1)[1].strip() for l in f if l.startswith("model name")), "")
+    except OSError:
+        pass
+    print(f"\nRound trip wrench -> twist, rclpy peer at {args.rate:.0f} Hz, {args.seconds:.0f} s measured "
+          f"after {WARMUP:.0f} s warm-up; {time.strftime('%Y-%m-%d')}, {cpu} CPUs, {model}\n")
+    print("| target | sent (rate) | lost | p50 [us] | p99 [us] | max [us] | CPU [% of a core] | RSS [MB] (peak) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in results:
+        print(f"| {r['target']} | {r['sent']} ({r['rate']:.0f} Hz) | {r['lost']} | {r['p50']:.0f} | {r['p99']:.0f} "
+              f"| {r['max']:.0f} | {r['cpu']:.1f} | {r['rss_mb']:.1f} ({r['hwm_mb']:.1f}) |")
+    a, b = results
+    print(f"\nnode - relay: p50 {b['p50'] - a['p50']:+.0f} us, p99 {b['p99'] - a['p99']:+.0f} us; "
+          f"CPU node/relay {b['cpu'] / a['cpu'] if a['cpu'] else float('nan'):.2f}x")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
