@@ -258,9 +258,15 @@ class Peer:
                  f"node {self.priv} in the graph")
 
     def wait_matched(self, timeout=15.0):
-        """The node publishes to us and hears our wrench publisher."""
+        """The node publishes to us, hears our publishers and, while we feed it,
+        forms samples (the grasp point height y_e on ~/state is that of the
+        fed poses: 0.15 m above the table)."""
         wait_for(lambda: self.twists, timeout, "a first twist from the node")
-        wait_for(lambda: self.pub_w.get_subscription_count() > 0, timeout, "the node's wrench subscription")
+        pubs = [self.pub_w] + ([self.pub_tf] if self.tf else [self.pub_e, self.pub_s])
+        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout, "the node's subscriptions")
+        if self.feeder:
+            wait_for(lambda: self.states and abs(self.states[-1][1].y_e - 0.15) < 1e-6, timeout,
+                     "samples formed from the fed wrench and poses")
 
     def twists_since(self, t):
         with self.lock:
