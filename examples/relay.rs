@@ -18,22 +18,34 @@ use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use std::time::Duration;
 
 fn main() {
-    env_logger::Builder::new().parse_filters("warn,rustdds=error").init();
+    env_logger::Builder::new()
+        .parse_filters("warn,rustdds=error")
+        .init();
     let args: Vec<String> = std::env::args().collect();
-    let wrench_topic = args.get(1).cloned().unwrap_or_else(|| "/relay/wrench".into());
-    let twist_topic = args.get(2).cloned().unwrap_or_else(|| "/relay/cmd_twist".into());
+    let wrench_topic = args
+        .get(1)
+        .cloned()
+        .unwrap_or_else(|| "/relay/wrench".into());
+    let twist_topic = args
+        .get(2)
+        .cloned()
+        .unwrap_or_else(|| "/relay/cmd_twist".into());
     signal::install().expect("signal handlers");
 
     let context = runtime::make_context().expect("context");
     let mut node = context
         .new_node(
             NodeName::new("/", "relay").unwrap(),
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
         )
         .expect("node");
     let sensor_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
     let output_qos = QosProfile::publisher_default()
-        .reliability(Reliability::Reliable { when_full: WhenFull::Fail })
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        })
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 10 });
     let wt = node
@@ -50,11 +62,17 @@ fn main() {
             &output_qos,
         )
         .unwrap();
-    let mut sub = node.create_subscription::<WrenchStamped>(&wt, Some(sensor_qos)).unwrap();
-    let publ = node.create_publisher::<TwistStamped>(&tt, Some(output_qos)).unwrap();
+    let mut sub = node
+        .create_subscription::<WrenchStamped>(&wt, Some(sensor_qos))
+        .unwrap();
+    let publ = node
+        .create_publisher::<TwistStamped>(&tt, Some(output_qos))
+        .unwrap();
 
     let mut poll = Poll::new().unwrap();
-    poll.registry().register(&mut sub, Token(0), Interest::READABLE).unwrap();
+    poll.registry()
+        .register(&mut sub, Token(0), Interest::READABLE)
+        .unwrap();
     let mut events = Events::with_capacity(8);
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
     while signal::received().is_none() {

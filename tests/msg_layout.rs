@@ -29,7 +29,10 @@ fn parse_fields(text: &str, package: &str) -> Vec<(String, String)> {
         let (Some(ty), Some(name)) = (toks.next(), toks.next()) else {
             panic!("unparsable line: {line}");
         };
-        if name.contains('=') || toks.clone().next() == Some("=") || toks.clone().next().is_some_and(|t| t.starts_with('=')) {
+        if name.contains('=')
+            || toks.clone().next() == Some("=")
+            || toks.clone().next().is_some_and(|t| t.starts_with('='))
+        {
             continue; // a constant
         }
         let (base, suffix) = match ty.find('[') {
@@ -48,7 +51,10 @@ fn parse_fields(text: &str, package: &str) -> Vec<(String, String)> {
 }
 
 fn rust_fields<T: RosMsg>() -> Vec<(String, String)> {
-    T::fields().into_iter().map(|(n, t)| (n.to_string(), t)).collect()
+    T::fields()
+        .into_iter()
+        .map(|(n, t)| (n.to_string(), t))
+        .collect()
 }
 
 fn assert_same<T: RosMsg>(file: &Path, expected: Vec<(String, String)>) {
@@ -72,7 +78,10 @@ fn read(path: &Path) -> String {
 }
 
 fn check_msg<T: RosMsg>(root: &Path) {
-    let file = root.join(T::PACKAGE).join("msg").join(format!("{}.msg", T::NAME));
+    let file = root
+        .join(T::PACKAGE)
+        .join("msg")
+        .join(format!("{}.msg", T::NAME));
     assert_same::<T>(&file, parse_fields(&read(&file), T::PACKAGE));
 }
 
@@ -106,23 +115,34 @@ fn constants_match() {
         ("MODE_HOLD", ContactState::MODE_HOLD),
         ("MODE_FAULT", ContactState::MODE_FAULT),
     ] {
-        assert!(text.contains(&format!("uint8 {name}={value}")), "{name}={value}");
+        assert!(
+            text.contains(&format!("uint8 {name}={value}")),
+            "{name}={value}"
+        );
     }
     // The engine's modes are numbered as the message's constants.
     use compliant_pivot::engine::Mode;
     assert_eq!(Mode::Fault as u8, ContactState::MODE_FAULT);
     assert_eq!(Mode::Pivot as u8, ContactState::MODE_PIVOT);
     let action = read(&repo().join("msg/compliant_pivot_msgs/action/Manipulate.action"));
-    assert!(action.contains(&format!("uint8 MODE_REGULATE={}", ManipulateGoal::MODE_REGULATE)));
+    assert!(action.contains(&format!(
+        "uint8 MODE_REGULATE={}",
+        ManipulateGoal::MODE_REGULATE
+    )));
     assert!(action.contains(&format!("uint8 MODE_PIVOT={}", ManipulateGoal::MODE_PIVOT)));
 }
 
 fn ros_share() -> Option<PathBuf> {
-    let dir = std::env::var_os("ROS_SHARE_DIR").map(PathBuf::from).unwrap_or_else(|| repo().join(".venv/share"));
+    let dir = std::env::var_os("ROS_SHARE_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join(".venv/share"));
     if dir.join("geometry_msgs/msg/Pose.msg").exists() {
         Some(dir)
     } else {
-        eprintln!("note: no ROS 2 interface files at {} (run scripts/setup_venv.sh); standard message checks skipped", dir.display());
+        eprintln!(
+            "note: no ROS 2 interface files at {} (run scripts/setup_venv.sh); standard message checks skipped",
+            dir.display()
+        );
         None
     }
 }
@@ -171,14 +191,20 @@ fn trigger_service_matches_the_wheels() {
     assert!(parse_fields(req, "std_srvs").is_empty());
     assert_eq!(
         rust_fields::<TriggerRequest>(),
-        vec![("structure_needs_at_least_one_member".to_string(), "uint8".to_string())]
+        vec![(
+            "structure_needs_at_least_one_member".to_string(),
+            "uint8".to_string()
+        )]
     );
     assert_same::<TriggerResponse>(&file, parse_fields(resp, "std_srvs"));
 }
 
 #[test]
 fn the_parser_sees_what_it_should() {
-    let f = parse_fields("uint8 A=1\nfloat64[36] covariance # c\nPoint[] points\nstd_msgs/msg/Header header\nbyte level\nint32 x 5\n", "geometry_msgs");
+    let f = parse_fields(
+        "uint8 A=1\nfloat64[36] covariance # c\nPoint[] points\nstd_msgs/msg/Header header\nbyte level\nint32 x 5\n",
+        "geometry_msgs",
+    );
     assert_eq!(
         f,
         vec![

@@ -13,8 +13,8 @@
 
 use ros2_client::RmwRequestId;
 use ros2_client::dds::rustdds::{
-    DomainParticipant, DomainParticipantStatusEvent, DomainParticipantStatusListener,
-    GUID, StatusEvented,
+    DomainParticipant, DomainParticipantStatusEvent, DomainParticipantStatusListener, GUID,
+    StatusEvented,
 };
 use std::collections::HashSet;
 use std::time::{Duration, Instant};
