@@ -1,0 +1,337 @@
+#!/usr/bin/env python3
+"""Run the paper's experiments (Almeida & Karayiannidis, IROS 2017, section
+VI; DESIGN.md section 10) against the compliant_pivot node and the mock PR2
+through real DDS, and print the results table beside the paper's figures.
+
+    .venv/bin/python scripts/run_experiments.py [--runs 20] [--duration 15]
+        [--experiments regulation,pivoting_adapt,...] [--out results]
+        [--profile paper] [--seed 1000] [--node-bin target/release/compliant_pivot]
+        [--node-param key:=value ...] [--domain ID]
+
+Each experiment starts the node once (its estimator configuration: the
+paper's config/default.yaml, or with config/recommended.yaml; Ks adaptation
+on or off); each run starts a fresh mock PR2 (seed = base seed + run index,
+printed) at the start pose (grasp at (0.315, 0.10) in the surface frame,
+hand angle 0.75 rad, bar tip 2 cm above the table), waits until the node
+sees the mock's inputs, tares in free air, sends a Manipulate goal (approach
+along the normal until 1 N, then --duration s of regulation or pivoting
+toward targets drawn uniformly from Table I with the run's seed: the same
+targets and noise seed in every experiment, so runs are paired), records
+~/state and /pr2/ground_truth until the result, checks that the twist after
+it is zero and that contact was kept, and stops the mock.
+
+Output under --out (default results/): <experiment>/run_<k>.csv (time
+series: state and ground truth side by side), run_<k>.json (seed, targets,
+result, metrics), node.log, mock_run_<k>.log; summary.json; results.md (the
+table, seeds, date, machine, durations, per-run rows).  A run that fails
+(goal rejected or aborted, contact lost, non-zero twist after the goal,
+inputs missing) is counted and listed, never dropped; the error statistics
+are over the runs that succeeded.  Exit status 0 when every run succeeded,
+1 when some failed, 2 for a bad argument or set-up, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import hashlib
+import json
+import os
+import platform
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List
+
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from experiments import analysis, protocol  # noqa: E402
+from experiments.protocol import EXPERIMENTS, REPO  # noqa: E402
+
+DEFINITIONS = f"""\
+Definitions. *Estimate error*: |x_hat - x_true| (node's ~/state against the mock's
+ground truth at the same wrench stamp); *task error*: |x_true - x_d|. *Final*: the
+signed error averaged over the last {analysis.FINAL_WINDOW:g} s of the goal, then its
+absolute value. Cells are "mean / worst" over the successful runs. f_c task error is
+not given for pivoting (the pivoting controller does not control the force).
+*Converged*: the time from the end of the approach after which
+|theta_true - theta_d| < {analysis.CONV_THETA:g} rad and |x_true - x_d| < {analysis.CONV_X * 1e3:g} mm hold
+until the end of the goal; "k/n" runs converged, then mean / worst time over those.
+*Failed run*: goal rejected or not successful (aborted), contact lost (ground truth out
+of contact at any sample after the approach), no twist or a non-zero twist on
+/pr2/l_arm_twist after the result; failed runs are counted and listed, not in the
+statistics. The paper's figures (DESIGN.md section 7) are estimate errors (the paper's
+ground truth is the geometric contact point and angle)."""
+
+
+def parse_args(argv: List[str]):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="experiments:\n" + "\n".join(
+                                     f"  {k:30s} {e.label}" for k, e in EXPERIMENTS.items()))
+    ap.add_argument("--runs", type=int, default=20, help="runs per experiment (default %(default)s)")
+    ap.add_argument("--duration", type=float, default=15.0,
+                    help="seconds of regulation / pivoting per run (default %(default)s)")
+    ap.add_argument("--experiments", default="all",
+                    help="comma-separated subset of the names below (default: all)")
+    ap.add_argument("--out", type=Path, default=REPO / "results", help="output directory (default %(default)s)")
+    ap.add_argument("--profile", default="paper", help="mock PR2 profile (paper, hard, ideal; default %(default)s)")
+    ap.add_argument("--seed", type=int, default=1000, help="base seed: run k uses seed+k (default %(default)s)")
+    ap.add_argument("--node-bin", type=Path, default=protocol.NODE_BIN, help="node binary (default %(default)s)")
+    ap.add_argument("--node-param", action="append", default=[], metavar="KEY:=VALUE",
+                    help="extra node parameter for every experiment (repeatable)")
+    ap.add_argument("--node-default-timeouts", action="store_true",
+                    help="run the node with its default input timeouts instead of "
+                         + " ".join(protocol.MACHINE_TIMEOUTS) + " (see experiments/protocol.py)")
+    ap.add_argument("--mock-set", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra mock --set for every run (repeatable)")
+    ap.add_argument("--domain", type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else random in 100-199)")
+    args = ap.parse_args(argv)
+    if args.runs < 1:
+        ap.error("--runs must be >= 1")
+    if not args.duration > 0:
+        ap.error("--duration must be > 0")
+    if args.experiments == "all":
+        args.experiment_list = list(EXPERIMENTS)
+    else:
+        args.experiment_list = [s.strip() for s in args.experiments.split(",") if s.strip()]
+        bad = [s for s in args.experiment_list if s not in EXPERIMENTS]
+        if bad:
+            ap.error(f"unknown experiment(s) {', '.join(bad)}; known: {', '.join(EXPERIMENTS)}")
+    args.node_params = ([] if args.node_default_timeouts else list(protocol.MACHINE_TIMEOUTS)) + args.node_param
+    if not args.node_bin.exists():
+        ap.error(f"node binary {args.node_bin} not found: cargo build --release (scripts/demo.sh does it)")
+    return args
+
+
+def machine_info() -> Dict[str, str]:
+    info = {"uname": " ".join(platform.uname()), "nproc": str(os.cpu_count())}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                             text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+        info["git"] = rev + (" (with uncommitted changes)" if dirty else "")
+    except Exception:
+        pass
+    return info
+
+
+def fmt_run(rec: Dict) -> str:
+    t = rec["targets"]
+    head = (f"seed {rec['seed']}: x_d={t['x_d']:.4f} theta_d={t['theta_d']:.4f} f_d={t['f_d']:.3f}")
+    m = rec.get("metrics") or {}
+    if m.get("manipulated"):
+        tc = m.get("t_converge")
+        body = (f"est |dx_c| {m['final_est_x_c'] * 1e3:.2f} mm |dtheta_c| {m['final_est_theta_c']:.4f} rad "
+                f"|df_c| {m['final_est_f_c']:.3f} N; task {m['final_task_x_c'] * 1e3:.2f} mm "
+                f"{m['final_task_theta_c']:.4f} rad; k_s {m['final_k_s']:.3f} (true {m['final_gt_k_s']:.3f}); "
+                f"converged {'no' if tc is None else f'{tc:.2f} s'}")
+    else:
+        body = "no regulation/pivoting phase"
+    status = "ok" if rec["ok"] else f"FAILED: {rec.get('failure')}"
+    return f"{head} -> {status}; {body} [{rec.get('wall_time', 0):.1f} s]"
+
+
+def mock_line(records: Dict[str, List[Dict]]) -> str:
+    stats = [r["mock"] for rs in records.values() for r in rs if r.get("mock")]
+    load = os.getloadavg()
+    if not stats:
+        return f"Mock loop: no statistics. Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    rates = [s["loop_rate"] for s in stats]
+    pmax = [s.get("period_max_ms", float("nan")) for s in stats]
+    return (f"Mock 1 kHz loop (per run, {len(stats)} runs): achieved rate mean {sum(rates) / len(rates):.1f} Hz, "
+            f"min {min(rates):.1f} Hz; longest loop period median {sorted(pmax)[len(pmax) // 2]:.1f} ms, "
+            f"worst {max(pmax):.1f} ms; runs in which it fell > 50 ms behind schedule: {sum(1 for s in stats if s['stalls'] > 0)}. "
+            f"Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+
+
+def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[Dict]], info: Dict,
+                     started: datetime.datetime, wall: Dict[str, float], total: float) -> str:
+    rows = [(EXPERIMENTS[k].label, summaries[k], EXPERIMENTS[k].paper) for k in summaries]
+    seeds = [args.seed + k for k in range(args.runs)]
+    lines = [
+        "# Experiments: the paper's protocol against the mock PR2",
+        "",
+        f"Command: `{' '.join(['scripts/run_experiments.py'] + sys.argv[1:])}`  ",
+        f"Date: {started.strftime('%Y-%m-%d %H:%M:%S %Z').strip()} (local time {started.astimezone().isoformat(timespec='seconds')})  ",
+        f"Machine: {info.get('uname')}; nproc {info.get('nproc')}; {info.get('cpu', '')}  ",
+        f"Code: git {info.get('git', '?')}; node {args.node_bin.resolve().relative_to(REPO) if args.node_bin.resolve().is_relative_to(REPO) else args.node_bin} "
+        f"(built {info.get('node_mtime')}, sha256 {info.get('node_sha256')}..., copied before the first run)  ",
+        f"Mock profile: `{args.profile}`; start (x_e, y_e, theta_e) = {protocol.START_PLANAR} (surface frame); "
+        f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach  ",
+        f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
+        "the same in every experiment)  ",
+        f"Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "
+        f"mock settings: node.ground_truth_every=10 {' '.join(args.mock_set)}  ",
+        f"Wall time: {total / 60:.1f} min in all; per experiment: "
+        + ", ".join(f"{k} {v / 60:.1f} min" for k, v in wall.items()) + "  ",
+        mock_line(records),
+        "",
+        analysis.markdown_table(rows),
+        "",
+        DEFINITIONS,
+        "",
+        "Stiffness at the end of the goal (the mock's spring stiffens, "
+        "tau = K0 d (1 + c3 d^2); its secant stiffness tau/d is the value an exact estimator would find):",
+        "",
+        analysis.stiffness_table(rows),
+        "",
+    ]
+    failed = [(k, r) for k in records for r in records[k] if not r["ok"]]
+    lines.append("## Failed runs")
+    lines.append("")
+    if failed:
+        for k, r in failed:
+            lines.append(f"- {k} run {r['run']} (seed {r['seed']}): {r.get('failure')}")
+    else:
+        lines.append("None.")
+    lines += ["", "## Runs", ""]
+    for k in records:
+        lines.append(f"### {EXPERIMENTS[k].label} (`{k}`)")
+        lines.append("")
+        lines.append("| run | seed | x_d | theta_d | f_d | est. x_c [mm] | est. theta_c [rad] | est. f_c [N] "
+                     "| task x_c [mm] | task theta_c [rad] | k_s est / true | converged [s] | approach [s] | result |")
+        lines.append("|" + "---|" * 14)
+        for r in records[k]:
+            t = r["targets"]
+            m = r.get("metrics") or {}
+            if m.get("manipulated"):
+                tc = m.get("t_converge")
+                cells = [f"{m['final_est_x_c'] * 1e3:.2f}", f"{m['final_est_theta_c']:.4f}",
+                         f"{m['final_est_f_c']:.3f}", f"{m['final_task_x_c'] * 1e3:.2f}",
+                         f"{m['final_task_theta_c']:.4f}", f"{m['final_k_s']:.3f} / {m['final_gt_k_s']:.3f}",
+                         "no" if tc is None else f"{tc:.2f}"]
+            else:
+                cells = ["—"] * 7
+            ap_t = r.get("approach_time")
+            lines.append("| " + " | ".join([str(r["run"]), str(r["seed"]), f"{t['x_d']:.4f}", f"{t['theta_d']:.4f}",
+                                            f"{t['f_d']:.3f}", *cells, "—" if ap_t is None else f"{ap_t:.1f}",
+                                            "ok" if r["ok"] else f"FAILED: {r.get('failure')}"]) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: List[str]) -> int:
+    args = parse_args(argv)
+    env = protocol.ros_env(args.domain)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    domain = int(env["ROS_DOMAIN_ID"])
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    started = datetime.datetime.now().astimezone()
+    info = machine_info()
+    seeds = [args.seed + k for k in range(args.runs)]
+    print(f"run_experiments: {len(args.experiment_list)} experiment(s) x {args.runs} run(s), "
+          f"{args.duration:g} s each, mock profile {args.profile!r}, ROS_DOMAIN_ID={domain}, "
+          f"seeds {seeds[0]}..{seeds[-1]}, output {out}", flush=True)
+
+    # A private copy of the node binary, so that a rebuild in the tree while
+    # this runs (cargo build replaces target/release/compliant_pivot) cannot
+    # give different experiments different nodes.
+    bin_dir = out / ".node_bin"
+    bin_dir.mkdir(parents=True, exist_ok=True)
+    node_bin = bin_dir / args.node_bin.name
+    shutil.copy2(args.node_bin, node_bin)
+    info["node_sha256"] = hashlib.sha256(node_bin.read_bytes()).hexdigest()[:16]
+    info["node_mtime"] = datetime.datetime.fromtimestamp(args.node_bin.stat().st_mtime).astimezone().isoformat(
+        timespec="seconds")
+
+    procs = protocol.Processes(env)
+
+    def on_term(signum, _frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+    signal.signal(signal.SIGTERM, on_term)
+    # Started in the background by a shell (scripts/demo.sh), SIGINT is
+    # ignored: take it explicitly.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    cfg = protocol.RunConfig(duration=args.duration, profile=args.profile,
+                             mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)))
+    client = None
+    records: Dict[str, List[Dict]] = {}
+    summaries: Dict[str, Dict] = {}
+    wall: Dict[str, float] = {}
+    t_all = time.time()
+    interrupted = False
+    try:
+        client = protocol.Client(domain)
+        for key in args.experiment_list:
+            exp = EXPERIMENTS[key]
+            exp_dir = out / key
+            exp_dir.mkdir(parents=True, exist_ok=True)
+            for old in list(exp_dir.glob("run_*.csv")) + list(exp_dir.glob("run_*.json")):
+                old.unlink()
+            t_exp = time.time()
+            print(f"\n== {exp.label} ({key}): node {' '.join(exp.param_args())} "
+                  f"{' '.join('-p ' + p for p in args.node_params)}", flush=True)
+            node = procs.start("node", protocol.node_argv(node_bin, exp, args.node_params), exp_dir / "node.log")
+            recs: List[Dict] = []
+            records[key] = recs
+            try:
+                if not client.wait_node(30.0):
+                    raise RuntimeError(f"node did not come up in 30 s (exit status {node.poll()}): "
+                                       f"see {exp_dir / 'node.log'}")
+                for k, seed in enumerate(seeds):
+                    if node.poll() is not None:
+                        rec = {"experiment": key, "run": k, "seed": seed, "targets": protocol.draw_targets(seed),
+                               "ok": False, "failure": f"node exited with status {node.returncode}",
+                               "wall_time": 0.0}
+                    else:
+                        rec = protocol.run_once(client, procs, exp, k, seed, exp_dir, cfg)
+                    recs.append(rec)
+                    (exp_dir / f"run_{k}.json").write_text(json.dumps(rec, indent=1, default=str))
+                    print(f"[{key} {k + 1}/{args.runs}] {fmt_run(rec)}", flush=True)
+                    if node.poll() is not None and k + 1 < len(seeds):
+                        print(f"[{key}] node exited ({node.returncode}); see {exp_dir / 'node.log'}", flush=True)
+            finally:
+                procs.stop(node)
+                wall[key] = time.time() - t_exp
+                summaries[key] = analysis.summarize(recs)
+    except KeyboardInterrupt as e:
+        interrupted = True
+        print(f"\nrun_experiments: interrupted ({e}); stopping the node and the mock", file=sys.stderr, flush=True)
+    except RuntimeError as e:
+        print(f"run_experiments: error: {e}", file=sys.stderr, flush=True)
+        procs.stop_all()
+        if client is not None:
+            client.close()
+        return 2
+    finally:
+        procs.stop_all()
+    if client is not None:
+        client.close()
+    total = time.time() - t_all
+    summaries = {k: v for k, v in summaries.items() if v["runs"] > 0}
+    if not summaries:
+        return 130 if interrupted else 2
+    md = results_markdown(args, summaries, records, info, started, wall, total)
+    (out / "results.md").write_text(md + "\n")
+    (out / "summary.json").write_text(json.dumps(
+        {"args": {k: str(v) for k, v in vars(args).items()}, "machine": info, "started": started.isoformat(),
+         "wall": wall, "total": total, "summaries": summaries}, indent=1, default=str))
+    rows = [(EXPERIMENTS[k].label, summaries[k], EXPERIMENTS[k].paper) for k in summaries]
+    print("\n" + analysis.markdown_table(rows))
+    n_failed = sum(s["runs"] - s["ok"] for s in summaries.values())
+    print(f"\n{sum(s['runs'] for s in summaries.values())} runs, {n_failed} failed; "
+          f"{total / 60:.1f} min; full report in {out / 'results.md'}", flush=True)
+    if interrupted:
+        return 130
+    return 0 if n_failed == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

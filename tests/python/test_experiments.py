@@ -1,0 +1,218 @@
+"""The paper's experiments, short, through real DDS: the compliant_pivot node
+binary against the mock PR2 (scripts/mock_pr2.py, profile "paper": PR2
+sensor noise, a spring that stiffens at large deflection, arm lag and
+deflection, grasp rest offset), driven by scripts/run_experiments.py.
+
+Run with the venv of scripts/setup_venv.sh:
+
+    .venv/bin/python -m pytest tests/python/test_experiments.py          # all (~3-4 min)
+    .venv/bin/python -m pytest -m "not slow" tests/python/test_experiments.py   # offline parts only
+
+The closed-loop tests (marked slow) run the runner once per module: 2 runs
+each (seeds 2000, 2001; targets drawn from Table I with those seeds) of
+regulation and pivoting with the recommended estimator (Ks adaptation, torque
+form, height measurement: config/recommended.yaml) and pivoting with the
+paper's estimator without adaptation, 10 s after the approach each, on a
+private random ROS_DOMAIN_ID with discovery on localhost.  The thresholds
+are the paper's figures (DESIGN.md section 7), which are means over the
+runs, here too: regulation mean final estimate error at most 2 mm and 0.04
+rad, pivoting with adaptation at most 0.02 rad (the x_c estimate wanders by
+about +-1 mm over fractions of a second, so a single run can exceed 2 mm at
+its last sample while the mean does not); pivoting
+without adaptation must be measurably worse (its mean theta_c estimate error
+at least twice, and 0.02 rad more than, that with adaptation); every run
+must keep contact and end with a zero twist.  Nothing is hard-coded: every
+figure comes from the recorded ground truth.
+
+The node binary: $COMPLIANT_PIVOT_BIN if set, else target/release/compliant_pivot
+if present (as it is after scripts/demo.sh or cargo build --release), else
+it is built with `cargo build --release --bin compliant_pivot` (about 2 min
+from scratch on 2 cores).
+"""
+
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCRIPTS = REPO / "scripts"
+RUNNER = SCRIPTS / "run_experiments.py"
+if str(SCRIPTS) not in sys.path:
+    sys.path.insert(0, str(SCRIPTS))
+
+from experiments import analysis, protocol  # noqa: E402
+
+RUNS = 2
+DURATION = 10.0
+SEED = 2000
+EXPS = ["regulation_adapt_recommended", "pivoting_adapt_recommended", "pivoting"]
+
+
+# ---------------------------------------------------------------------------
+# Offline: the metrics on synthetic series
+
+def _series(n=300, dt=0.01, mode=analysis.MODE_REGULATE, approach=50):
+    """A synthetic run: ``approach`` samples in APPROACH, then ``n`` in
+    ``mode``; estimate = truth + an error decaying to 1 mm / 0.01 rad."""
+    t0 = 1000.0
+    states, gts = [], []
+    for i in range(approach + n):
+        stamp = t0 + i * dt
+        m = 1 if i < approach else mode
+        tt = max(0.0, (i - approach) * dt)
+        x_true, th_true, f_true = 0.2 + 0.01 * math.exp(-tt), 0.3 + 0.05 * math.exp(-tt), -1.2
+        x_hat, th_hat, f_hat = x_true + 0.001, th_true + 0.01, f_true - 0.05
+        row = [stamp, m, x_hat, th_hat, f_hat, 0.2, 0, 0, 0, 0, 0.3, 0.04, 0.7, -1.2, -0.1, 1.0,
+               0.2, 0.3, -1.25, 0, 0, 0, 1.0, 0.0, 0.0, 1.0, ""]
+        states.append(tuple(row))
+        if i % 2 == 0:   # ground truth at half the rate, offset stamps
+            gts.append((stamp + 0.002, 1.0, x_true, th_true, f_true, 0.25, 0.3, 0.04, 0.7, -0.4))
+    return states, gts
+
+
+def test_join_and_metrics_on_synthetic_run():
+    states, gts = _series()
+    cols = analysis.join(states, gts)
+    assert abs(cols["t"][50]) < 1e-9 and cols["t"][0] < 0   # time from the end of the approach
+    m = analysis.run_metrics(cols, "regulation")
+    assert m["manipulated"] and m["contact_kept"]
+    assert m["final_est_x_c"] == pytest.approx(0.001, abs=2e-5)
+    assert m["final_est_theta_c"] == pytest.approx(0.01, abs=2e-4)
+    assert m["final_est_f_c"] == pytest.approx(0.05, abs=1e-6)
+    # task error: x_true - x_d decays as 0.01 e^-t: < 2 mm after ln(5) = 1.61 s;
+    # theta: 0.05 e^-t < 0.02 after ln(2.5) = 0.92 s
+    assert m["t_converge"] == pytest.approx(math.log(5.0), abs=0.02)
+
+
+def test_contact_loss_and_no_convergence_are_reported():
+    states, gts = _series()
+    gts = [g if not (1000.9 < g[0] < 1001.0) else (g[0], 0.0) + g[2:] for g in gts]
+    cols = analysis.join(states, gts)
+    m = analysis.run_metrics(cols, "pivoting")
+    assert not m["contact_kept"] and m["contact_lost_samples"] > 0
+    assert math.isnan(m["final_task_f_c"])
+    t = np.linspace(0, 5, 501)
+    assert analysis.convergence_time(t, np.full_like(t, 0.01), np.zeros_like(t)) is None
+    assert analysis.convergence_time(t, np.zeros_like(t), np.zeros_like(t)) == 0.0
+
+
+def test_csv_round_trip(tmp_path):
+    cols = analysis.join(*_series(n=20, approach=5))
+    analysis.write_csv(tmp_path / "r.csv", cols)
+    back = analysis.read_csv(tmp_path / "r.csv")
+    for k in ("t", "x_c", "gt_theta_c", "mode"):
+        np.testing.assert_allclose(back[k], cols[k], rtol=1e-6, atol=1e-9)
+
+
+def test_summary_counts_failures():
+    ok = {"ok": True, "run": 0, "metrics": {k: 0.001 for k in analysis.METRIC_KEYS} | {"t_converge": 2.0}}
+    bad = {"ok": False, "run": 1, "failure": "goal rejected", "metrics": {}}
+    s = analysis.summarize([ok, bad])
+    assert s["runs"] == 2 and s["ok"] == 1 and s["failed"] == [(1, "goal rejected")]
+    table = analysis.markdown_table([("x", s, "paper")])
+    assert "1/2" in table
+
+
+def test_targets_from_seed_in_table_i_ranges():
+    a, b = protocol.draw_targets(7), protocol.draw_targets(7)
+    assert a == b and protocol.draw_targets(8) != a
+    for k, (lo, hi) in protocol.TARGET_RANGES.items():
+        assert lo <= a[k] <= hi
+
+
+def test_runner_rejects_bad_arguments():
+    py = sys.executable
+    r = subprocess.run([py, str(RUNNER), "--experiments", "nonsense", "--runs", "1"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "unknown experiment" in r.stderr
+    r = subprocess.run([py, str(RUNNER), "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "pivoting_adapt_recommended" in r.stdout
+
+
+# ---------------------------------------------------------------------------
+# Closed loop through DDS
+
+def _binary() -> Path:
+    env_bin = os.environ.get("COMPLIANT_PIVOT_BIN")
+    if env_bin:
+        return Path(env_bin)
+    if not protocol.NODE_BIN.exists():
+        subprocess.run(["cargo", "build", "--release", "--bin", "compliant_pivot"], cwd=REPO, check=True)
+    return protocol.NODE_BIN
+
+
+@pytest.fixture(scope="module")
+def experiments(tmp_path_factory):
+    try:
+        import rclpy  # noqa: F401
+        import compliant_pivot_msgs.action  # noqa: F401
+    except Exception as exc:
+        pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
+                    "run scripts/setup_venv.sh and use .venv/bin/python -m pytest")
+    out = tmp_path_factory.mktemp("experiments")
+    domain = random.SystemRandom().randint(100, 199)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    argv = [sys.executable, str(RUNNER), "--runs", str(RUNS), "--duration", str(DURATION),
+            "--seed", str(SEED), "--experiments", ",".join(EXPS), "--out", str(out),
+            "--node-bin", str(_binary()), "--domain", str(domain)]
+    r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=600)
+    log = f"runner exit {r.returncode}\n--- stdout\n{r.stdout}\n--- stderr\n{r.stderr[-4000:]}"
+    assert r.returncode in (0, 1), log
+    recs = {}
+    for key in EXPS:
+        files = sorted((out / key).glob("run_*.json"))
+        assert len(files) == RUNS, f"{key}: {len(files)} run records\n{log}"
+        recs[key] = [json.loads(f.read_text()) for f in files]
+    assert (out / "results.md").exists()
+    return {"recs": recs, "log": log, "out": out}
+
+
+def _why(experiments, key):
+    return "\n".join(f"{key} run {r['run']}: ok={r['ok']} failure={r.get('failure')} "
+                     f"metrics={ {k: v for k, v in (r.get('metrics') or {}).items() if k.startswith('final')} }"
+                     for r in experiments["recs"][key]) + "\n" + experiments["log"][-3000:]
+
+
+def _mean(experiments, key, metric):
+    return float(np.mean([r["metrics"][metric] for r in experiments["recs"][key]]))
+
+
+@pytest.mark.slow
+def test_every_run_succeeds_keeps_contact_and_ends_with_zero_twist(experiments):
+    for key, recs in experiments["recs"].items():
+        for r in recs:
+            assert r["goal"].get("success"), f"goal failed\n{_why(experiments, key)}"
+            assert r["metrics"]["manipulated"] and r["metrics"]["contact_kept"], _why(experiments, key)
+            assert r["twist_after"]["n"] > 0 and r["twist_after"]["zero"], _why(experiments, key)
+            assert r["ok"], _why(experiments, key)
+            # the phase after the approach lasted the goal's duration
+            assert r["metrics"]["manip_duration"] == pytest.approx(DURATION, abs=0.3), _why(experiments, key)
+
+
+@pytest.mark.slow
+def test_regulation_estimate_within_the_papers_figures(experiments):
+    key = "regulation_adapt_recommended"
+    assert _mean(experiments, key, "final_est_x_c") <= 0.002, _why(experiments, key)
+    assert _mean(experiments, key, "final_est_theta_c") <= 0.04, _why(experiments, key)
+
+
+@pytest.mark.slow
+def test_pivoting_with_adaptation_within_the_papers_figure(experiments):
+    key = "pivoting_adapt_recommended"
+    assert _mean(experiments, key, "final_est_theta_c") <= 0.02, _why(experiments, key)
+
+
+@pytest.mark.slow
+def test_pivoting_without_adaptation_measurably_worse(experiments):
+    without = _mean(experiments, "pivoting", "final_est_theta_c")
+    with_ = _mean(experiments, "pivoting_adapt_recommended", "final_est_theta_c")
+    assert without >= 2.0 * with_ and without - with_ >= 0.02, (
+        f"pivoting theta_c estimate error without adaptation {without:.4f} rad, with {with_:.4f} rad\n"
+        + _why(experiments, "pivoting") + _why(experiments, "pivoting_adapt_recommended"))
