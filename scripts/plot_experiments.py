@@ -10,7 +10,9 @@ one figure.
         [--docs docs --docs-figures overview,pivoting_adapt_recommended]
 
 One PNG per experiment (<out>/<experiment>.png) and <out>/overview.png;
---docs copies the chosen figures to that directory (for the README).
+--docs copies the chosen figures to that directory (for the README), as
+experiments_<name>.png, and <results>/results.md beside them as results.md
+with the figures appended.
 Runs that failed are drawn dashed red and left out of the mean.
 """
 
@@ -180,14 +182,26 @@ def main(argv: List[str]) -> int:
     print(f"plot_experiments: {plot_overview(all_runs, out)}")
     if args.docs:
         args.docs.mkdir(parents=True, exist_ok=True)
+        copied = []
         for name in [s.strip() for s in args.docs_figures.split(",") if s.strip()]:
             src = out / f"{name}.png"
             if src.exists():
                 dst = args.docs / f"experiments_{name}.png"
                 shutil.copyfile(src, dst)
+                copied.append((name, dst))
                 print(f"plot_experiments: copied {src} -> {dst}")
             else:
                 print(f"plot_experiments: {src} not found (not copied)", file=sys.stderr)
+        md = args.results / "results.md"
+        if md.exists():
+            text = md.read_text().rstrip() + "\n\n## Plots\n\n"
+            for name, dst in copied:
+                label = EXPERIMENTS[name].label if name in EXPERIMENTS else "all experiments"
+                text += f"![{label}]({dst.name})\n\n"
+            text += ("All figures (one per experiment, every run thin, the mean thick): "
+                     "`scripts/plot_experiments.py` writes them to results/plots/.\n")
+            (args.docs / "results.md").write_text(text)
+            print(f"plot_experiments: wrote {args.docs / 'results.md'} (from {md})")
     return 0
 
 

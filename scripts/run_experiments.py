@@ -8,10 +8,11 @@ through real DDS, and print the results table beside the paper's figures.
         [--profile paper] [--seed 1000] [--node-bin target/release/compliant_pivot]
         [--node-param key:=value ...] [--domain ID]
 
-Each experiment starts the node once (its estimator configuration: the
+Each run starts the node (the experiment's estimator configuration: the
 paper's config/default.yaml, or with config/recommended.yaml; Ks adaptation
-on or off); each run starts a fresh mock PR2 (seed = base seed + run index,
-printed) at the start pose (grasp at (0.315, 0.10) in the surface frame,
+on or off), so that every run starts from Ks = 0.17 as in the paper (the EKF
+keeps its learnt Ks across goals: --node-per experiment shows that), and a
+fresh mock PR2 (seed = base seed + run index, printed) at the start pose (grasp at (0.315, 0.10) in the surface frame,
 hand angle 0.75 rad, bar tip 2 cm above the table), waits until the node
 sees the mock's inputs, tares in free air, sends a Manipulate goal (approach
 along the normal until 1 N, then --duration s of regulation or pivoting
@@ -22,7 +23,7 @@ it is zero and that contact was kept, and stops the mock.
 
 Output under --out (default results/): <experiment>/run_<k>.csv (time
 series: state and ground truth side by side), run_<k>.json (seed, targets,
-result, metrics), node.log, mock_run_<k>.log; summary.json; results.md (the
+result, metrics), node_run_<k>.log, mock_run_<k>.log; summary.json; results.md (the
 table, seeds, date, machine, durations, per-run rows).  A run that fails
 (goal rejected or aborted, contact lost, non-zero twist after the goal,
 inputs missing) is counted and listed, never dropped; the error statistics
@@ -85,6 +86,10 @@ def parse_args(argv: List[str]):
     ap.add_argument("--node-bin", type=Path, default=protocol.NODE_BIN, help="node binary (default %(default)s)")
     ap.add_argument("--node-param", action="append", default=[], metavar="KEY:=VALUE",
                     help="extra node parameter for every experiment (repeatable)")
+    ap.add_argument("--node-per", choices=("run", "experiment"), default="run",
+                    help="start the node for every run (default: independent runs, each from Ks = "
+                         "ks_initial) or once per experiment (the EKF keeps its learnt Ks across goals, "
+                         "so each run starts from the previous run's Ks)")
     ap.add_argument("--node-default-timeouts", action="store_true",
                     help="run the node with its default input timeouts instead of "
                          + " ".join(protocol.MACHINE_TIMEOUTS) + " (see experiments/protocol.py)")
@@ -159,6 +164,35 @@ def mock_line(records: Dict[str, List[Dict]]) -> str:
             f"Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
 
+# The project's own targets (issue 4: "beat the paper on the mock"), on the
+# mean final errors; checked and reported, not asserted.
+TARGETS = [("regulation", "final_est_x_c", 0.001, "mm", 1e3), ("regulation", "final_est_theta_c", 0.01, "rad", 1.0),
+           ("regulation", "final_task_x_c", 0.001, "mm", 1e3), ("regulation", "final_task_theta_c", 0.01, "rad", 1.0),
+           ("pivoting_adapt", "final_est_theta_c", 0.01, "rad", 1.0)]
+
+
+def targets_section(summaries: Dict[str, Dict]) -> List[str]:
+    lines = ["## Against the project's targets", "",
+             "Issue 4: beat the paper on the mock: regulation at most 1 mm and 0.01 rad mean final estimate "
+             "error, and the same for the task error; pivoting with adaptation at most 0.01 rad.", "",
+             "| experiment | quantity | target | mean | met |", "|---|---|---|---|---|"]
+    for key, s in summaries.items():
+        exp = EXPERIMENTS[key]
+        for kind, metric, limit, unit, scale in TARGETS:
+            applies = (exp.mode == "regulation") if kind == "regulation" else (exp.mode == "pivoting" and exp.adapt)
+            if not applies:
+                continue
+            mean = s[metric]["mean"]
+            if mean is None:
+                lines.append(f"| {exp.label} | {metric} | {limit * scale:g} {unit} | — | no runs |")
+                continue
+            met = mean <= limit
+            verdict = "yes" if met else f"no: {mean / limit:.1f}x the target"
+            lines.append(f"| {exp.label} | {metric.replace('final_', '')} | {limit * scale:g} {unit} | "
+                         f"{mean * scale:.3g} {unit} | {verdict} |")
+    return lines + [""]
+
+
 def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[Dict]], info: Dict,
                      started: datetime.datetime, wall: Dict[str, float], total: float) -> str:
     rows = [(EXPERIMENTS[k].label, summaries[k], EXPERIMENTS[k].paper) for k in summaries]
@@ -175,7 +209,7 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach  ",
         f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
         "the same in every experiment)  ",
-        f"Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "
+        f"Node started once per {args.node_per}. Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "
         f"mock settings: node.ground_truth_every=10 {' '.join(args.mock_set)}  ",
         f"Wall time: {total / 60:.1f} min in all; per experiment: "
         + ", ".join(f"{k} {v / 60:.1f} min" for k, v in wall.items()) + "  ",
@@ -191,6 +225,7 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         analysis.stiffness_table(rows),
         "",
     ]
+    lines += targets_section(summaries)
     failed = [(k, r) for k in records for r in records[k] if not r["ok"]]
     lines.append("## Failed runs")
     lines.append("")
@@ -273,32 +308,35 @@ def main(argv: List[str]) -> int:
             exp = EXPERIMENTS[key]
             exp_dir = out / key
             exp_dir.mkdir(parents=True, exist_ok=True)
-            for old in list(exp_dir.glob("run_*.csv")) + list(exp_dir.glob("run_*.json")):
+            for old in [*exp_dir.glob("run_*.csv"), *exp_dir.glob("run_*.json"), *exp_dir.glob("*.log")]:
                 old.unlink()
             t_exp = time.time()
             print(f"\n== {exp.label} ({key}): node {' '.join(exp.param_args())} "
                   f"{' '.join('-p ' + p for p in args.node_params)}", flush=True)
-            node = procs.start("node", protocol.node_argv(node_bin, exp, args.node_params), exp_dir / "node.log")
+            node_cmd = protocol.node_argv(node_bin, exp, args.node_params)
+            node = None
+            if args.node_per == "experiment":
+                node = procs.start("node", node_cmd, exp_dir / "node.log")
             recs: List[Dict] = []
             records[key] = recs
             try:
-                if not client.wait_node(30.0):
+                if node is not None and not client.wait_node(30.0):
                     raise RuntimeError(f"node did not come up in 30 s (exit status {node.poll()}): "
                                        f"see {exp_dir / 'node.log'}")
                 for k, seed in enumerate(seeds):
-                    if node.poll() is not None:
+                    if node is not None and node.poll() is not None:
                         rec = {"experiment": key, "run": k, "seed": seed, "targets": protocol.draw_targets(seed),
                                "ok": False, "failure": f"node exited with status {node.returncode}",
                                "wall_time": 0.0}
                     else:
-                        rec = protocol.run_once(client, procs, exp, k, seed, exp_dir, cfg)
+                        rec = protocol.run_once(client, procs, exp, k, seed, exp_dir, cfg,
+                                                node_cmd=node_cmd if node is None else None)
                     recs.append(rec)
                     (exp_dir / f"run_{k}.json").write_text(json.dumps(rec, indent=1, default=str))
                     print(f"[{key} {k + 1}/{args.runs}] {fmt_run(rec)}", flush=True)
-                    if node.poll() is not None and k + 1 < len(seeds):
-                        print(f"[{key}] node exited ({node.returncode}); see {exp_dir / 'node.log'}", flush=True)
             finally:
-                procs.stop(node)
+                if node is not None:
+                    procs.stop(node)
                 wall[key] = time.time() - t_exp
                 summaries[key] = analysis.summarize(recs)
     except KeyboardInterrupt as e:

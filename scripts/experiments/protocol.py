@@ -8,8 +8,9 @@ run's seed, ``duration`` seconds); record ``~/state`` and
 ``/pr2/ground_truth`` until the result; then listen to ``/pr2/l_arm_twist``
 for a moment to check that the command is zero; stop the mock.
 
-The node runs once per experiment (one estimator configuration), the mock
-once per run.  Children run in their own process groups, are sent SIGTERM
+The node and the mock run once per run by default (run_experiments.py
+--node-per experiment keeps one node over an experiment's runs; the EKF then
+carries its learnt Ks from run to run).  Children run in their own process groups, are sent SIGTERM
 if this process dies (PR_SET_PDEATHSIG), and are stopped by ``Processes``
 on exit.  The runner keeps light: it subscribes only to the 100 Hz state
 and a 100 Hz ground truth (the mock publishes every 10th sample), and to
@@ -472,18 +473,28 @@ class RunConfig:
 
 
 def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: int,
-             out_dir: Path, cfg: RunConfig, log=print) -> Dict:
+             out_dir: Path, cfg: RunConfig, node_cmd: Optional[Sequence[str]] = None) -> Dict:
     """One run of an experiment; returns its record (also written as
-    run_<k>.json beside the CSV by the caller)."""
+    run_<k>.json beside the CSV by the caller).  With ``node_cmd`` the node
+    is started for this run (fresh estimator: the EKF keeps its learnt Ks
+    across goals, so a node kept over runs starts each run from the previous
+    run's Ks) and stopped after it; else it is already running."""
     targets = draw_targets(seed)
     rec: Dict = {"experiment": exp.key, "run": k, "seed": seed, "targets": targets,
                  "duration": cfg.duration, "profile": cfg.profile, "start": list(cfg.start), "ok": False}
     t_wall0 = time.time()
+    node = None
+    if node_cmd is not None:
+        node = procs.start("node", node_cmd, out_dir / f"node_run_{k}.log")
     mock_log = out_dir / f"mock_run_{k}.log"
     mock = procs.start("mock", mock_argv(seed, cfg.profile, cfg.start,
                                          duration=cfg.duration + cfg.goal_margin + 60.0,
                                          extra=cfg.mock_extra), mock_log)
     try:
+        if node is not None and not client.wait_node(30.0):
+            rec["failure"] = (f"node did not come up in 30 s (exit status {node.poll()}): "
+                              f"see {out_dir / f'node_run_{k}.log'}")
+            return rec
         err = client.wait_inputs(t_wall0, cfg.start[0], cfg.input_timeout)
         if err:
             rec["failure"] = err if mock.poll() is None else f"mock exited ({mock.returncode}): see {mock_log}"
@@ -522,6 +533,8 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
         return rec
     finally:
         procs.stop(mock)
+        if node is not None:
+            rec["node_exit"] = procs.stop(node)
         rec["wall_time"] = time.time() - t_wall0
         rec["mock"] = mock_stats(mock_log)
 
