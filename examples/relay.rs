@@ -76,10 +76,10 @@ fn main() {
     let mut events = Events::with_capacity(8);
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
     while signal::received().is_none() {
-        if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(10))) {
-            if e.kind() != std::io::ErrorKind::Interrupted {
-                panic!("poll: {e}");
-            }
+        if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(10)))
+            && e.kind() != std::io::ErrorKind::Interrupted
+        {
+            panic!("poll: {e}");
         }
         while let Ok(Some((w, _))) = sub.take() {
             let msg = TwistStamped {

@@ -232,10 +232,10 @@ impl Names {
             if r.from.starts_with("__") {
                 continue;
             }
-            if let Some(n) = &r.node {
-                if n != node {
-                    continue;
-                }
+            if let Some(n) = &r.node
+                && n != node
+            {
+                continue;
             }
             let from = names
                 .expand(&r.from)

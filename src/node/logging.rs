@@ -36,10 +36,10 @@ impl Log for NodeLogger {
     }
 
     fn log(&self, record: &Record) {
-        if let Some(l) = &self.stderr {
-            if l.matches(record) {
-                l.log(record);
-            }
+        if let Some(l) = &self.stderr
+            && l.matches(record)
+        {
+            l.log(record);
         }
         let ours = record.target().starts_with("compliant_pivot");
         if !ours || record.level() > self.filter.min(LevelFilter::Info) {
@@ -49,24 +49,24 @@ impl Log for NodeLogger {
         if IN_LOG.with(|f| f.replace(true)) {
             return;
         }
-        if let Ok(guard) = self.rosout.lock() {
-            if let Some((h, name)) = &*guard {
-                let level = match record.level() {
-                    Level::Error => LogLevel::Error,
-                    Level::Warn => LogLevel::Warn,
-                    Level::Info => LogLevel::Info,
-                    _ => LogLevel::Debug,
-                };
-                h.rosout_raw(
-                    ros2_client::builtin_interfaces::Time::now(),
-                    level,
-                    name,
-                    &record.args().to_string(),
-                    record.file().unwrap_or(""),
-                    record.module_path().unwrap_or(""),
-                    record.line().unwrap_or(0),
-                );
-            }
+        if let Ok(guard) = self.rosout.lock()
+            && let Some((h, name)) = &*guard
+        {
+            let level = match record.level() {
+                Level::Error => LogLevel::Error,
+                Level::Warn => LogLevel::Warn,
+                Level::Info => LogLevel::Info,
+                _ => LogLevel::Debug,
+            };
+            h.rosout_raw(
+                ros2_client::builtin_interfaces::Time::now(),
+                level,
+                name,
+                &record.args().to_string(),
+                record.file().unwrap_or(""),
+                record.module_path().unwrap_or(""),
+                record.line().unwrap_or(0),
+            );
         }
         IN_LOG.with(|f| f.set(false));
     }
@@ -118,20 +118,20 @@ pub fn init(level: Option<&str>, stdout_logs: bool) {
 
 /// From now on the node's records also go to `/rosout` under `name`.
 pub fn attach_rosout(handle: NodeLoggingHandle, name: &str) {
-    if let Some(l) = LOGGER.get() {
-        if let Ok(mut g) = l.rosout.lock() {
-            *g = Some((handle, name.to_string()));
-        }
+    if let Some(l) = LOGGER.get()
+        && let Ok(mut g) = l.rosout.lock()
+    {
+        *g = Some((handle, name.to_string()));
     }
 }
 
 /// Stop logging to `/rosout` (before the node is dropped, so the logger holds
 /// no endpoint of it).
 pub fn detach_rosout() {
-    if let Some(l) = LOGGER.get() {
-        if let Ok(mut g) = l.rosout.lock() {
-            *g = None;
-        }
+    if let Some(l) = LOGGER.get()
+        && let Ok(mut g) = l.rosout.lock()
+    {
+        *g = None;
     }
 }
 

@@ -438,10 +438,10 @@ fn list(prefixes: &[String], depth: u64) -> ListParametersResult {
         };
         if take {
             result.names.push(name.to_string());
-            if let Some((ns, _)) = name.rsplit_once('.') {
-                if !result.prefixes.iter().any(|p| p == ns) {
-                    result.prefixes.push(ns.to_string());
-                }
+            if let Some((ns, _)) = name.rsplit_once('.')
+                && !result.prefixes.iter().any(|p| p == ns)
+            {
+                result.prefixes.push(ns.to_string());
             }
         }
     }

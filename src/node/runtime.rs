@@ -707,13 +707,12 @@ impl Runtime {
                     self.tf
                         .insert(&t.header.frame_id, &t.child_frame_id, iso, is_static, now)
                 });
-                if let Err(why) = r {
-                    if self
+                if let Err(why) = r
+                    && self
                         .throttle
                         .ready("tf_reject", StdDuration::from_secs(5), now)
-                    {
-                        warn!(target: "compliant_pivot", "ignoring a transform {} -> {}: {why}", t.header.frame_id, t.child_frame_id);
-                    }
+                {
+                    warn!(target: "compliant_pivot", "ignoring a transform {} -> {}: {why}", t.header.frame_id, t.child_frame_id);
                 }
             }
         }
@@ -783,18 +782,17 @@ impl Runtime {
                     if let Some(age) = l
                         .oldest
                         .map(|t| now.saturating_duration_since(t).as_secs_f64())
+                        && age > timeout
                     {
-                        if age > timeout {
-                            return Err(Block::Fault(
-                                kind,
-                                format!(
-                                    "TF {} -> {target} stale: oldest transform {:.0} ms ago (timeouts.{kind} {:.0} ms)",
-                                    f.base,
-                                    age * 1e3,
-                                    timeout * 1e3
-                                ),
-                            ));
-                        }
+                        return Err(Block::Fault(
+                            kind,
+                            format!(
+                                "TF {} -> {target} stale: oldest transform {:.0} ms ago (timeouts.{kind} {:.0} ms)",
+                                f.base,
+                                age * 1e3,
+                                timeout * 1e3
+                            ),
+                        ));
                     }
                     Ok(l.pose)
                 };
@@ -1033,13 +1031,11 @@ impl Runtime {
                 dropped += ep.object_pose.publish(pose).is_err() as u64;
                 dropped += ep.contact_wrench.publish(cw).is_err() as u64;
             }
-            if feedback_due {
-                if let Some(id) = self.goals.active {
-                    dropped += ep
-                        .action
-                        .send_feedback(id, ManipulateFeedback { state })
-                        .is_err() as u64;
-                }
+            if feedback_due && let Some(id) = self.goals.active {
+                dropped += ep
+                    .action
+                    .send_feedback(id, ManipulateFeedback { state })
+                    .is_err() as u64;
             }
             self.dropped_writes += dropped;
         }
@@ -1400,10 +1396,7 @@ impl Runtime {
     // --- services and the action ---------------------------------------------------------
 
     fn serve_services(&mut self) {
-        loop {
-            let Ok(Some((id, _))) = self.ep().tare.receive_request() else {
-                break;
-            };
+        while let Ok(Some((id, _))) = self.ep().tare.receive_request() {
             let resp = match self.engine.tare() {
                 Ok(()) => {
                     let n = self.cfg().sensor.tare_samples;
@@ -1428,10 +1421,7 @@ impl Runtime {
                     drop(ep.tare.send_response(id, r))
                 });
         }
-        loop {
-            let Ok(Some((id, _))) = self.ep().stop.receive_request() else {
-                break;
-            };
+        while let Ok(Some((id, _))) = self.ep().stop.receive_request() {
             let stamp = Time::now();
             let had_goal = self.goals.active.is_some();
             self.engine.stop();
@@ -1503,10 +1493,7 @@ impl Runtime {
 
     fn serve_action(&mut self) {
         let now = Instant::now();
-        loop {
-            let Ok(Some((req_id, req))) = self.ep().action.receive_goal() else {
-                break;
-            };
+        while let Ok(Some((req_id, req))) = self.ep().action.receive_goal() {
             let g = req.goal;
             let kind = match g.mode {
                 ManipulateGoal::MODE_REGULATE => Ok(GoalKind::Regulate),
@@ -1595,10 +1582,7 @@ impl Runtime {
                 }
             }
         }
-        loop {
-            let Ok(Some((req_id, req))) = self.ep().action.receive_cancel_request() else {
-                break;
-            };
+        while let Ok(Some((req_id, req))) = self.ep().action.receive_cancel_request() {
             let Some(target) = goals::cancel_target(&req) else {
                 warn!(target: "compliant_pivot", "unreadable cancel request");
                 continue;
@@ -1639,10 +1623,7 @@ impl Runtime {
                 }
             }
         }
-        loop {
-            let Ok(Some((req_id, req))) = self.ep().action.receive_result_request() else {
-                break;
-            };
+        while let Ok(Some((req_id, req))) = self.ep().action.receive_result_request() {
             if let Some((status, result)) = self.goals.result_request(req_id, req.goal_id) {
                 let ep = self.ep.as_ref().expect("endpoints");
                 let resp = GetResultResponse { status, result };

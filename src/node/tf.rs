@@ -33,6 +33,10 @@ pub struct TfBuffer {
 
 const MAX_DEPTH: usize = 64;
 
+/// An ancestor of a frame: its name, the frame's pose in it, the oldest
+/// non-static link on the way.
+type ChainLink = (String, Isometry3<f64>, Option<Instant>);
+
 fn strip(frame: &str) -> &str {
     frame.strip_prefix('/').unwrap_or(frame)
 }
@@ -74,7 +78,7 @@ impl TfBuffer {
     }
 
     /// Chain from `frame` up to its root: (frame names, pose of `frame` in each ancestor).
-    fn chain(&self, frame: &str) -> Result<Vec<(String, Isometry3<f64>, Option<Instant>)>, String> {
+    fn chain(&self, frame: &str) -> Result<Vec<ChainLink>, String> {
         // entry i: ancestor name, pose of `frame` in that ancestor, oldest dynamic link so far
         let mut out = vec![(frame.to_string(), Isometry3::identity(), None)];
         let mut current = frame.to_string();
