@@ -116,7 +116,7 @@ def parse_args(argv: List[str]):
 
 
 def machine_info() -> Dict[str, str]:
-    info = {"uname": " ".join(platform.uname()), "nproc": str(os.cpu_count())}
+    info = {"uname": " ".join(p for p in platform.uname() if p), "nproc": str(os.cpu_count())}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -341,7 +341,7 @@ def main(argv: List[str]) -> int:
                 summaries[key] = analysis.summarize(recs)
     except KeyboardInterrupt as e:
         interrupted = True
-        print(f"\nrun_experiments: interrupted ({e}); stopping the node and the mock", file=sys.stderr, flush=True)
+        print(f"\nrun_experiments: interrupted ({e or 'SIGINT'}); stopping the node and the mock", file=sys.stderr, flush=True)
     except RuntimeError as e:
         print(f"run_experiments: error: {e}", file=sys.stderr, flush=True)
         procs.stop_all()

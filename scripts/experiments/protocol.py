@@ -384,6 +384,7 @@ class Client:
             out["error"] = "no answer to the goal request in 10 s"
             return out
         handle = fut.result()
+        out["t_answer"] = time.time()
         out["accepted"] = bool(handle.accepted)
         if not handle.accepted:
             return out
