@@ -4,8 +4,8 @@
 # against the compliant_pivot node and the mock PR2 through real ROS 2 (DDS)
 # and prints the results table beside the paper's figures.
 #
-#   scripts/demo.sh                         # full protocol: 6 experiments x 20 runs x 15 s (~55 min on 2 cores)
-#   scripts/demo.sh --runs 3 --duration 8   # a quick one (~8 min)
+#   scripts/demo.sh                         # full protocol: 6 experiments x 20 runs x 15 s (~51 min on 2 cores)
+#   scripts/demo.sh --runs 3 --duration 8   # a quick one (~6 min)
 #   scripts/demo.sh --experiments regulation_adapt_recommended,pivoting_adapt_recommended --runs 2
 #
 # Steps: scripts/setup_venv.sh (Python 3.11 venv with the ROS 2 wheels and the

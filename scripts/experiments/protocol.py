@@ -20,7 +20,6 @@ the 1 kHz twist only in the short window after each goal.
 from __future__ import annotations
 
 import ctypes
-import math
 import os
 import re
 import signal
@@ -28,7 +27,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 

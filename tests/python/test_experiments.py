@@ -5,7 +5,7 @@ deflection, grasp rest offset), driven by scripts/run_experiments.py.
 
 Run with the venv of scripts/setup_venv.sh:
 
-    .venv/bin/python -m pytest tests/python/test_experiments.py          # all (~3-4 min)
+    .venv/bin/python -m pytest tests/python/test_experiments.py          # all (~2-3 min)
     .venv/bin/python -m pytest -m "not slow" tests/python/test_experiments.py   # offline parts only
 
 The closed-loop tests (marked slow) run the runner once per module: 2 runs
