@@ -39,6 +39,7 @@ compliant_pivot:
       stiffness_noise: 3.0e-5          # runtime; Table I: Ks process noise per step when adapting
       initial_covariance: [0.1, 0.1, 0.1, 1.0e-5]  # runtime; authors' code: [xc, theta_c, fcy, Ks]
       ks_initial: 0.17                 # runtime; Table I: initial Ks [N m/rad]
+      keep_ks: false                   # runtime; keep the learnt Ks at a new contact (same grasp)
       ks_min: 0.01                     # runtime; bounds of the Ks estimate [N m/rad]
       ks_max: 10.0
       contact_force_min: 0.2           # runtime; |fey| below this: no contact, update skipped [N]

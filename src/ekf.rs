@@ -72,6 +72,8 @@ pub struct Ekf {
     x: State,
     p: Matrix4<f64>,
     initialised: bool,
+    /// Initialised at least once: `x[KS]` holds a learnt value.
+    initialised_once: bool,
 }
 
 fn finite4(v: &Vector4<f64>) -> bool {
@@ -87,6 +89,7 @@ impl Ekf {
             x,
             p,
             initialised: false,
+            initialised_once: false,
         }
     }
 
@@ -108,7 +111,8 @@ impl Ekf {
         self.initialised
     }
 
-    /// Forget the contact estimate (keep the learnt `Ks`): the next contact re-initialises.
+    /// Forget the contact estimate: the next contact re-initialises (with the
+    /// learnt `Ks` only if `keep_ks`).
     pub fn reset(&mut self) {
         self.initialised = false;
     }
@@ -119,7 +123,13 @@ impl Ekf {
         if m.fey.abs() < self.cfg.contact_force_min {
             return Err(Skip::NoContact);
         }
-        let ks = self.x[KS].clamp(self.cfg.ks_min, self.cfg.ks_max);
+        // A new contact may be a new grasp: start from ks_initial unless told the grasp is the same.
+        let ks = if self.cfg.keep_ks && self.initialised_once {
+            self.x[KS]
+        } else {
+            self.cfg.ks_initial
+        }
+        .clamp(self.cfg.ks_min, self.cfg.ks_max);
         let dx = m.tau_e / m.fey;
         let x = State::new(
             m.xe - dx,
@@ -133,6 +143,7 @@ impl Ekf {
         self.x = x;
         self.p = Matrix4::from_diagonal(&self.cfg.initial_covariance);
         self.initialised = true;
+        self.initialised_once = true;
         Ok(())
     }
 

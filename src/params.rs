@@ -286,6 +286,8 @@ pub struct EstimatorConfig {
     pub stiffness_noise: f64,
     pub initial_covariance: Vector4<f64>,
     pub ks_initial: f64,
+    /// Keep the learnt `Ks` when the filter re-initialises at a new contact.
+    pub keep_ks: bool,
     pub ks_min: f64,
     pub ks_max: f64,
     /// Below this `|fey|` [N] the update is skipped: no contact.
@@ -405,6 +407,7 @@ impl Default for Config {
                 stiffness_noise: 3e-5,
                 initial_covariance: Vector4::new(0.1, 0.1, 0.1, 1e-5),
                 ks_initial: 0.17,
+                keep_ks: false,
                 ks_min: 0.01,
                 ks_max: 10.0,
                 contact_force_min: 0.2,
@@ -762,6 +765,13 @@ pub static PARAMS: &[ParamDef] = &[
         "Initial grasp stiffness Ks [N m/rad] (Table I: 0.17).",
         |c| ParamValue::Double(c.estimator.ks_initial),
         |m, v| m.estimator.ks_initial = positive(v.as_f64()?)?
+    ),
+    p!(
+        "estimator.keep_ks",
+        true,
+        "Keep the learnt Ks when the filter re-initialises at a new contact (same grasp); false starts every contact from ks_initial.",
+        |c| ParamValue::Bool(c.estimator.keep_ks),
+        |m, v| m.estimator.keep_ks = v.as_bool()?
     ),
     p!(
         "estimator.ks_min",

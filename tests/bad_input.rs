@@ -324,3 +324,40 @@ fn an_approach_that_finds_nothing_times_out_with_zero_twist() {
     );
     assert_eq!(e.mode(), Mode::Idle);
 }
+
+/// A new contact starts from `ks_initial` (the paper's protocol, and safe for a
+/// new grasp) unless `keep_ks` says the grasp is the same.
+#[test]
+fn ks_restarts_at_a_new_contact_unless_kept() {
+    for keep in [false, true] {
+        let mut cfg = Config::default().estimator;
+        cfg.adapt_stiffness = true;
+        cfg.keep_ks = keep;
+        cfg.stiffness_noise = 1e-3;
+        let mut ekf = Ekf::new(cfg.clone());
+        let m = Planar {
+            xe: 0.26,
+            ye: 0.08,
+            theta_e: 1.1,
+            fey: -1.0,
+            fex: 0.0,
+            tau_e: -0.1,
+        };
+        ekf.initialise(&m).unwrap();
+        // Measurements that pull Ks away (a stiffer spring than assumed).
+        let stiff = Planar { theta_e: 0.9, ..m };
+        for _ in 0..3000 {
+            ekf.predict(&Input::zeros(), stiff.xe, DT).unwrap();
+            ekf.update(&stiff, DT).unwrap();
+        }
+        let learnt = ekf.state()[3];
+        assert!(
+            (learnt - cfg.ks_initial).abs() > 0.005,
+            "Ks did not move: {learnt}"
+        );
+        ekf.reset();
+        ekf.initialise(&m).unwrap();
+        let expected = if keep { learnt } else { cfg.ks_initial };
+        assert_eq!(ekf.state()[3], expected, "keep_ks = {keep}");
+    }
+}

@@ -253,20 +253,21 @@ def test_sigint_exits_cleanly_with_rate_report(mock):
 def test_stop_wrench_fault_and_duration_exit(ros_env):
     env, L = ros_env
     t_start = time.monotonic()
-    proc = start_mock(env, "--duration", "4", "--stop-wrench-after", "2.0")
+    # Generous times: under load, discovery of the fresh mock can take over a second.
+    proc = start_mock(env, "--duration", "8", "--stop-wrench-after", "5.0")
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, f"rc={proc.returncode}\n{out}\n{err}"
-    # The mock's own count: 2 s of samples, then none.
+    # The mock's own count: 5 s of samples, then none.
     line = [s for s in out.splitlines() if "wrench published" in s]
     assert line, out
     published = int(line[0].split("wrench published")[1].split("=")[0])
-    assert 1900 <= published <= 2005, line[0]
+    assert 4800 <= published <= 5005, line[0]
     # Received: wrench samples, then silence while the poses went on.
     with L.lock:
         w_times = [t for t, _ in L.wrench if t >= t_start]
         p_times = [t for t, _ in L.pose if t >= t_start]
     assert len(w_times) > 100, len(w_times)
-    assert p_times and p_times[-1] - w_times[-1] > 1.5, (p_times[-1] - w_times[-1])
+    assert p_times and p_times[-1] - w_times[-1] > 2.5, (p_times[-1] - w_times[-1])
 
 
 def test_bad_configuration_exits_2(ros_env):
