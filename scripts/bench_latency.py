@@ -2,7 +2,7 @@
 """Round-trip latency wrench-in -> twist-out: the compliant_pivot node against a
 bare ros2-client relay (examples/relay.rs), in one run.
 
-    .venv/bin/python scripts/bench_latency.py [--seconds 20] [--rate 1000] [--no-build]
+    .venv/bin/python scripts/bench_latency.py [--seconds 20] [--rate 1000] [--repeat 3] [--no-build]
 
 For each target (relay, then node) it starts the target (release build), an
 rclpy subscriber process and an rclpy publisher process (separate processes:
@@ -13,7 +13,9 @@ for the node, end-effector and surface poses at 100 Hz, so every sample runs
 the whole engine); the target publishes a TwistStamped carrying the same stamp;
 the subscriber records receive time - stamp. After a 2 s warm-up, --seconds of
 samples are measured: p50, p99, max latency, lost samples (sent in the window,
-never received), the rate actually sent, and the target's CPU (utime+stime
+never echoed), other twists (stamps that echo no sent wrench: the node's zero
+twists while the wrench was stale, i.e. a publisher pause over timeouts.wrench),
+the rate actually sent, and the target's CPU (utime+stime
 from /proc over the window) and RSS (VmRSS at the end, VmHWM).
 Prints a Markdown table.
 """
@@ -23,6 +25,7 @@ import json
 import os
 import random
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -100,6 +103,7 @@ def role_pub(args):
     t0 = time.monotonic()
     start_ns = end_ns = None
     sent = 0
+    stamps = []
     i = 0
     t_next = t0
     while True:
@@ -119,6 +123,7 @@ def role_pub(args):
             start_ns = ns if start_ns is None else start_ns
             end_ns = ns
             sent += 1
+            stamps.append(ns)
         pub_w.publish(w)
         i += 1
         t_next += period
@@ -127,6 +132,8 @@ def role_pub(args):
             time.sleep(d)
         elif d < -0.05:
             t_next = time.monotonic()
+    with open(args.out, "w") as f:
+        json.dump(stamps, f)
     print(json.dumps({"start_ns": start_ns, "end_ns": end_ns, "sent": sent,
                       "rate": sent / args.seconds}), flush=True)
     node.destroy_node()
@@ -161,6 +168,8 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
     me = [sys.executable, str(Path(__file__).resolve())]
     with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
         out = f.name
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        sent_out = f.name
     target = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sub = subprocess.Popen(me + ["--role", "sub", "--twist", twist, "--out", out], env=env,
                            stdout=subprocess.PIPE, text=True)
@@ -168,7 +177,7 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
         line = sub.stdout.readline().strip()
         if line != "ready":
             raise RuntimeError(f"{name}: subscriber did not match the target's twist publisher")
-        pub = subprocess.Popen(me + ["--role", "pub", "--wrench", wrench, "--seconds", str(args.seconds),
+        pub = subprocess.Popen(me + ["--role", "pub", "--wrench", wrench, "--out", sent_out, "--seconds", str(args.seconds),
                                      "--rate", str(args.rate)] + (["--poses", poses] if poses else []),
                                env=env, stdout=subprocess.PIPE, text=True)
         # CPU over the measured window: sample at its start and end.
@@ -195,12 +204,18 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
             target.kill()
     with open(out) as f:
         got = json.load(f)
+    with open(sent_out) as f:
+        sent = set(json.load(f))
     os.unlink(out)
+    os.unlink(sent_out)
     lo, hi = window["start_ns"], window["end_ns"]
     seen = {}
+    extra = 0  # twists in the window not echoing a sent wrench (e.g. zero twists of a stale-wrench fault)
     for stamp, recv in got:
-        if lo <= stamp <= hi and stamp not in seen:
-            seen[stamp] = (recv - stamp) / 1000.0  # us
+        if stamp in sent:
+            seen.setdefault(stamp, (recv - stamp) / 1000.0)  # us
+        elif lo <= stamp <= hi:
+            extra += 1
     lat = sorted(seen.values())
     tck = os.sysconf("SC_CLK_TCK")
     return {
@@ -208,7 +223,8 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
         "sent": window["sent"],
         "rate": window["rate"],
         "received": len(lat),
-        "lost": window["sent"] - len(lat),
+        "lost": len(sent) - len(lat),
+        "extra": extra,
         "p50": percentile(lat, 50),
         "p99": percentile(lat, 99),
         "max": lat[-1] if lat else float("nan"),
@@ -227,6 +243,8 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="alternate relay and node this many times; the table shows medians (default %(default)s)")
     ap.add_argument("--no-build", action="store_true", help="use the existing release binaries")
     args = ap.parse_args()
     if args.role == "sub":
@@ -240,13 +258,24 @@ def main():
     rel = REPO / "target" / "release"
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn")
-    results = [
-        run_target("bare ros2-client relay", [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist"],
-                   "/relay/wrench", "/relay/cmd_twist", None, args, env),
-        run_target("compliant_pivot node", [str(rel / "compliant_pivot"), "--ros-args", "-r", "__ns:=/bench"],
-                   "/bench/compliant_pivot/wrench", "/bench/compliant_pivot/cmd_twist", "/bench/compliant_pivot",
-                   args, env),
-    ]
+    relay = ("bare ros2-client relay", [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist"],
+             "/relay/wrench", "/relay/cmd_twist", None)
+    node = ("compliant_pivot node", [str(rel / "compliant_pivot"), "--ros-args", "-r", "__ns:=/bench"],
+            "/bench/compliant_pivot/wrench", "/bench/compliant_pivot/cmd_twist", "/bench/compliant_pivot")
+    runs = []
+    for k in range(args.repeat):
+        for t in (relay, node) if k % 2 == 0 else (node, relay):
+            r = run_target(*t, args, env)
+            r["run"] = k + 1
+            runs.append(r)
+            print(f"run {k + 1}: {r['target']}: p50 {r['p50']:.0f} us, p99 {r['p99']:.0f} us, lost {r['lost']}, "
+                  f"CPU {r['cpu']:.1f} %", file=sys.stderr, flush=True)
+    results = []
+    for name in (relay[0], node[0]):
+        rs = [r for r in runs if r["target"] == name]
+        med = {k: statistics.median(r[k] for r in rs) for k in ("p50", "p99", "max", "cpu", "rss_mb", "hwm_mb", "rate")}
+        results.append(dict(med, target=name, sent=sum(r["sent"] for r in rs), lost=sum(r["lost"] for r in rs),
+                            extra=sum(r["extra"] for r in rs)))
     cpu = os.cpu_count()
     model = ""
     try:
@@ -254,13 +283,20 @@ def main():
             model = next((l.split(":", 1)[1].strip() for l in f if l.startswith("model name")), "")
     except OSError:
         pass
-    print(f"\nRound trip wrench -> twist, rclpy peer at {args.rate:.0f} Hz, {args.seconds:.0f} s measured "
-          f"after {WARMUP:.0f} s warm-up; {time.strftime('%Y-%m-%d')}, {cpu} CPUs, {model}\n")
-    print("| target | sent (rate) | lost | p50 [us] | p99 [us] | max [us] | CPU [% of a core] | RSS [MB] (peak) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"\nRound trip wrench -> twist, rclpy peer at {args.rate:.0f} Hz, {args.repeat} x {args.seconds:.0f} s "
+          f"measured per target (after {WARMUP:.0f} s warm-up each, relay and node alternated; medians of the "
+          f"runs, sums of sent/lost); {time.strftime('%Y-%m-%d')}, {cpu} CPUs, {model}\n")
+    print("| target | sent (median rate) | lost | other twists | p50 [us] | p99 [us] | max [us] | CPU [% of a core] | RSS [MB] (peak) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in results:
-        print(f"| {r['target']} | {r['sent']} ({r['rate']:.0f} Hz) | {r['lost']} | {r['p50']:.0f} | {r['p99']:.0f} "
-              f"| {r['max']:.0f} | {r['cpu']:.1f} | {r['rss_mb']:.1f} ({r['hwm_mb']:.1f}) |")
+        print(f"| {r['target']} | {r['sent']} ({r['rate']:.0f} Hz) | {r['lost']} | {r['extra']} | {r['p50']:.0f} "
+              f"| {r['p99']:.0f} | {r['max']:.0f} | {r['cpu']:.1f} | {r['rss_mb']:.1f} ({r['hwm_mb']:.1f}) |")
+    print("\nPer run:\n")
+    print("| run | target | p50 [us] | p99 [us] | max [us] | lost | CPU [%] |")
+    print("|---|---|---|---|---|---|---|")
+    for r in runs:
+        print(f"| {r['run']} | {r['target']} | {r['p50']:.0f} | {r['p99']:.0f} | {r['max']:.0f} | {r['lost']} "
+              f"| {r['cpu']:.1f} |")
     a, b = results
     print(f"\nnode - relay: p50 {b['p50'] - a['p50']:+.0f} us, p99 {b['p99'] - a['p99']:+.0f} us; "
           f"CPU node/relay {b['cpu'] / a['cpu'] if a['cpu'] else float('nan'):.2f}x")

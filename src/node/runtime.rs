@@ -267,6 +267,7 @@ struct Replies {
     goal: Pending<SendGoalResponse>,
     cancel: Pending<ros2_client::action::CancelGoalResponse>,
     result: Pending<GetResultResponse<ManipulateResult>>,
+    next_update: Instant,
 }
 
 impl Replies {
@@ -279,6 +280,7 @@ impl Replies {
             goal: Pending::new(&action("send_goal")),
             cancel: Pending::new(&action("cancel_goal")),
             result: Pending::new(&action("get_result")),
+            next_update: Instant::now(),
         }
     }
 }
@@ -992,11 +994,11 @@ impl Runtime {
         }
         self.last_report.clone_from(&out.report);
         self.last_stamp = stamp;
-        let c = self.cfg();
-        let (base, surface) = (c.frames.base.clone(), c.frames.surface.clone());
         let state_due = self.state_rate.due(now);
         let feedback_due = self.goals.active.is_some() && self.feedback_rate.due(now);
         if state_due || feedback_due {
+            let c = self.cfg();
+            let (base, surface) = (c.frames.base.clone(), c.frames.surface.clone());
             let state = convert::contact_state(&out.report, stamp, &surface);
             let ep = self.ep.as_ref().expect("endpoints");
             let mut dropped = 0;
@@ -1040,6 +1042,7 @@ impl Runtime {
             self.dropped_writes += dropped;
         }
         if self.markers_rate.due(now) {
+            let base = self.cfg().frames.base.clone();
             let m = self.markers(out, stamp, &base);
             if self.ep().markers.publish(m).is_err() {
                 self.dropped_writes += 1;
@@ -1638,8 +1641,23 @@ impl Runtime {
 
     fn flush_replies(&mut self, now: Instant) {
         let Runtime { ep, replies, .. } = self;
-        replies.gate.update();
         let ep = ep.as_mut().expect("endpoints");
+        let pending = !(replies.tare.is_empty()
+            && replies.stop.is_empty()
+            && replies.goal.is_empty()
+            && replies.cancel.is_empty()
+            && replies.result.is_empty())
+            || ep.params.pending();
+        // The status events are read at 20 Hz when nothing waits (the channel
+        // holds 2048), not on every 1 kHz wake-up: the read takes a lock the
+        // RustDDS discovery thread also takes.
+        if pending || now >= replies.next_update {
+            replies.gate.update();
+            replies.next_update = now + StdDuration::from_millis(50);
+        }
+        if !pending {
+            return;
+        }
         let g = &replies.gate;
         replies
             .tare
