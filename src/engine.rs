@@ -291,9 +291,6 @@ impl Engine {
         if self.goal_active() {
             return Err("a goal is already active; cancel it first".into());
         }
-        if self.tare.is_some() {
-            return Err("a tare is in progress".into());
-        }
         if self.prev.is_none() {
             return Err("no measurement yet (wrench, end-effector and surface poses)".into());
         }
@@ -667,6 +664,10 @@ impl Engine {
         let Some(active) = self.goal.as_mut() else {
             return zero;
         };
+        // A goal sent right after ~/tare waits, still, until the bias is in.
+        if self.tare.is_some() {
+            return zero;
+        }
         let goal = active.goal;
         match self.mode {
             Mode::Approach => match self.approach.step(&self.cfg.approach, now, m.fey) {

@@ -361,3 +361,40 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
         assert_eq!(ekf.state()[3], expected, "keep_ks = {keep}");
     }
 }
+
+/// A goal sent right after `~/tare` is accepted and waits, still, until the
+/// bias is in; then the approach starts (no race between the two).
+#[test]
+fn a_goal_during_a_tare_waits_for_it() {
+    let mut e = Engine::new(Config::default());
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.2, 1.1);
+    let mut t = 0.0;
+    e.step(&plant.sample(t));
+    e.tare().unwrap();
+    let g = Goal {
+        kind: GoalKind::Regulate,
+        approach: true,
+        x_d: 0.2,
+        theta_d: 0.3,
+        f_d: -1.25,
+        duration: 5.0,
+    };
+    e.start_goal(g).unwrap();
+    let n = Config::default().sensor.tare_samples;
+    for i in 0..n + 50 {
+        t += DT;
+        let out = e.step(&plant.sample(t));
+        plant.apply(&out.twist, DT);
+        if i + 1 < n {
+            assert!(e.taring());
+            assert!(out.twist.linear.z.abs() < 1e-9, "moved during the tare");
+        }
+    }
+    assert!(!e.taring() && e.health().tared);
+    let out = e.step(&plant.sample(t + DT));
+    assert!(
+        out.twist.linear.z < -0.005,
+        "the approach did not start: {:?}",
+        out.twist
+    );
+}
