@@ -9,16 +9,10 @@
 //! the reason; nothing changes on error). Changes are announced on
 //! `/parameter_events`.
 //!
-//! Known limit (RustDDS 0.15.1): a reply larger than one datagram (about
-//! 1.4 kB: an unfiltered `list_parameters`, `get_parameters` or
-//! `describe_parameters` of most parameters, i.e. `ros2 param list` and
-//! `ros2 param dump`) is sent as DATA_FRAG submessages, and RustDDS writes the
-//! inline QoS of a DATA_FRAG (the related sample identity that routes a reply
-//! to its client) with speedy's one-byte `Option` tag in front
-//! (`messages/submessages/data_frag.rs`, `writer.write_value(&self.inline_qos)`),
-//! so Fast DDS discards it and the client times out. Replies about a few
-//! parameters (`ros2 param get/set/describe NAME`, list with a prefix) fit in
-//! one datagram and work.
+//! Large replies (an unfiltered `list_parameters`, `ros2 param dump`) span
+//! several datagrams; RustDDS 0.15.1 wrote such fragmented samples with a
+//! malformed inline QoS, which Fast DDS drops, so the crate is patched in
+//! `vendor/rustdds` (see its PATCHED.md).
 
 use super::args::Names;
 use super::replies::{Gate, Pending};

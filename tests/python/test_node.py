@@ -667,9 +667,8 @@ def test_poses_from_tf(system):
     assert peer.result(handle).status == GoalStatus.STATUS_ABORTED
 
 
-@pytest.mark.xfail(reason="RustDDS 0.15.1 writes fragmented service replies (> ~1.4 kB) malformed; "
-                          "see src/node/params_srv.rs", strict=False)
 def test_unfiltered_parameter_list(system):
+    """`ros2 param list`: a reply of several datagrams (needs vendor/rustdds's fix)."""
     node, peer = system(feed=False)
     r = peer.call(ListParameters, f"{peer.priv}/list_parameters", ListParameters.Request(), timeout=3)
     assert "controller.regulation_gains" in r.result.names and "use_sim_time" in r.result.names
