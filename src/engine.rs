@@ -418,12 +418,11 @@ impl Engine {
         }
         let dt = self.prev.map(|p| s.stamp - p.stamp);
         if matches!(dt, Some(d) if d <= 0.0) {
-            // A repeated or out-of-order sample carries nothing new: say so, keep the last command.
+            // A repeated or out-of-order sample carries nothing new: say so, command zero.
             let mut report = self.report.clone();
             report.update = "skipped: stamp not after the previous sample".into();
-            let twist = self.last_twist();
             self.report = report.clone();
-            return self.output(twist, report);
+            return self.output(Twist::default(), report);
         }
         let dt = dt.filter(|d| *d <= self.cfg.estimator.max_dt);
 
@@ -574,11 +573,6 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, self.report.clone())
-    }
-
-    fn last_twist(&self) -> Twist {
-        // Only used for repeated stamps; a zero command is always safe.
-        Twist::default()
     }
 
     /// Low-pass the surface frame (tag pose jitter), first-order with `surface.filter_time`.

@@ -44,6 +44,21 @@ fn regulating(plant: &mut Plant) -> (Engine, f64) {
     (e, t)
 }
 
+/// An EKF initialised from one in-contact measurement, and that measurement.
+fn initialised_ekf(cfg: compliant_pivot::params::EstimatorConfig) -> (Ekf, Planar) {
+    let mut ekf = Ekf::new(cfg);
+    let m = Planar {
+        xe: 0.26,
+        ye: 0.08,
+        theta_e: 1.1,
+        fey: -1.0,
+        fex: 0.0,
+        tau_e: -0.1,
+    };
+    ekf.initialise(&m).unwrap();
+    (ekf, m)
+}
+
 fn all_finite(out: &Output) -> bool {
     let r = &out.report;
     [
@@ -100,17 +115,7 @@ fn nan_pose_and_stamp_are_faults_too() {
 
 #[test]
 fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
-    let cfg = Config::default();
-    let mut ekf = Ekf::new(cfg.estimator.clone());
-    let m = Planar {
-        xe: 0.26,
-        ye: 0.08,
-        theta_e: 1.1,
-        fey: -1.0,
-        fex: 0.0,
-        tau_e: -0.1,
-    };
-    ekf.initialise(&m).unwrap();
+    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
     let before = *ekf.state();
     let zero = Planar {
         fey: 0.0,
@@ -125,17 +130,7 @@ fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
 
 #[test]
 fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
-    let cfg = Config::default();
-    let mut ekf = Ekf::new(cfg.estimator.clone());
-    let m = Planar {
-        xe: 0.26,
-        ye: 0.08,
-        theta_e: 1.1,
-        fey: -1.0,
-        fex: 0.0,
-        tau_e: -0.1,
-    };
-    ekf.initialise(&m).unwrap();
+    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
     let xc = ekf.state()[0];
     // The grasp point right above the contact point: dx = 0.
     let at = Planar { xe: xc, ..m };
@@ -150,16 +145,7 @@ fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
 
 #[test]
 fn the_ekf_rejects_non_finite_values_with_an_error() {
-    let mut ekf = Ekf::new(Config::default().estimator);
-    let m = Planar {
-        xe: 0.26,
-        ye: 0.08,
-        theta_e: 1.1,
-        fey: -1.0,
-        fex: 0.0,
-        tau_e: -0.1,
-    };
-    ekf.initialise(&m).unwrap();
+    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
     let before = *ekf.state();
     assert_eq!(
         ekf.update(
