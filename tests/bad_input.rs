@@ -320,16 +320,7 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
         cfg.adapt_stiffness = true;
         cfg.keep_ks = keep;
         cfg.stiffness_noise = 1e-3;
-        let mut ekf = Ekf::new(cfg.clone());
-        let m = Planar {
-            xe: 0.26,
-            ye: 0.08,
-            theta_e: 1.1,
-            fey: -1.0,
-            fex: 0.0,
-            tau_e: -0.1,
-        };
-        ekf.initialise(&m).unwrap();
+        let (mut ekf, m) = initialised_ekf(cfg.clone());
         // Measurements that pull Ks away (a stiffer spring than assumed).
         let stiff = Planar { theta_e: 0.9, ..m };
         for _ in 0..3000 {

@@ -234,17 +234,7 @@ fn regulation_on_a_tilted_surface_with_an_offset_rotated_sensor() {
     let mut cfg = Config::default();
     let rpy = [0.3, -0.2, 1.0];
     let xyz = [-0.05, 0.02, 0.1];
-    plant.sensor_in_ee = Isometry3::from_parts(
-        Vector3::from(xyz).into(),
-        nalgebra::UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    );
-    cfg.set("sensor.translation", &ParamValue::DoubleArray(xyz.to_vec()))
-        .unwrap();
-    cfg.set(
-        "sensor.rotation_rpy",
-        &ParamValue::DoubleArray(rpy.to_vec()),
-    )
-    .unwrap();
+    common::mount_sensor(&mut cfg, &mut plant, xyz, rpy);
     let goal = Goal {
         kind: GoalKind::Regulate,
         approach: true,

@@ -6,7 +6,7 @@ mod common;
 use common::{Plant, tilted};
 use compliant_pivot::engine::{Twist, Wrench};
 use compliant_pivot::measurement::{Planar, SurfaceFrame, Tare, ToolGeometry};
-use compliant_pivot::params::{Axis, Config, ParamValue, TwistFrame, TwistPoint};
+use compliant_pivot::params::{Axis, Config, TwistFrame, TwistPoint};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 fn form(cfg: &Config, plant: &mut Plant) -> Planar {
@@ -73,18 +73,8 @@ fn a_tilted_surface_and_a_rotated_offset_sensor_change_nothing_planar() {
     for surface in surfaces {
         for (xyz, rpy) in mounts {
             let mut cfg = cfg.clone();
-            cfg.set("sensor.translation", &ParamValue::DoubleArray(xyz.to_vec()))
-                .unwrap();
-            cfg.set(
-                "sensor.rotation_rpy",
-                &ParamValue::DoubleArray(rpy.to_vec()),
-            )
-            .unwrap();
             let mut plant = Plant::new(surface, 0.26, 0.09, 1.0);
-            plant.sensor_in_ee = Isometry3::from_parts(
-                Vector3::from(xyz).into(),
-                UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-            );
+            common::mount_sensor(&mut cfg, &mut plant, xyz, rpy);
             let m = form(&cfg, &mut plant);
             assert!(close(&m, &reference, 1e-10), "{m:?} vs {reference:?}");
         }

@@ -190,6 +190,28 @@ impl Plant {
     }
 }
 
+/// Mount the sensor at `xyz`, `rpy` in the end-effector frame, on the plant
+/// and in the configuration alike.
+pub fn mount_sensor(
+    cfg: &mut compliant_pivot::params::Config,
+    plant: &mut Plant,
+    xyz: [f64; 3],
+    rpy: [f64; 3],
+) {
+    use compliant_pivot::params::ParamValue;
+    plant.sensor_in_ee = Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    );
+    cfg.set("sensor.translation", &ParamValue::DoubleArray(xyz.to_vec()))
+        .unwrap();
+    cfg.set(
+        "sensor.rotation_rpy",
+        &ParamValue::DoubleArray(rpy.to_vec()),
+    )
+    .unwrap();
+}
+
 /// A surface pose tilted by `angle` about `axis`, at `origin`.
 pub fn tilted(origin: Vector3<f64>, axis: Vector3<f64>, angle: f64) -> Isometry3<f64> {
     Isometry3::from_parts(
