@@ -16,18 +16,17 @@ DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a random
 private ROS_DOMAIN_ID, so parallel runs do not cross.  Exit status 0 when every
 check passed, 1 otherwise.
 
-tests/python/test_interfaces.py imports this file and runs the same checks.
+tests/python/test_interfaces.py imports this module and runs the same checks.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import os
-import random
 import sys
-import threading
 import time
+
+from cp_ros.env import DOMAIN_RANGE, configure_environment
 
 # Modules that must import (module, attributes that must exist in it).
 REQUIRED_IMPORTS = [
@@ -44,28 +43,8 @@ REQUIRED_IMPORTS = [
     ("diagnostic_msgs.msg", ["DiagnosticArray", "DiagnosticStatus", "KeyValue"]),
     ("visualization_msgs.msg", ["MarkerArray", "Marker"]),
     ("action_msgs.msg", ["GoalStatus"]),
+    ("cp_ros.peer", ["Peer", "send_goal"]),
 ]
-
-# Fast DDS accepts domain ids 0..232; keep clear of 0 (everybody's default).
-DOMAIN_RANGE = (100, 232)
-
-
-def pick_domain_id() -> int:
-    """A random domain id, unlikely to be shared with another run."""
-    return random.SystemRandom().randint(*DOMAIN_RANGE)
-
-
-def configure_environment(domain_id: int | None = None) -> int:
-    """Keep DDS on loopback and pick a private domain; returns the domain id.
-
-    Must run before rclpy creates a context (rcl and the rmw read both
-    variables from the environment).
-    """
-    if domain_id is None:
-        domain_id = pick_domain_id()
-    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    return domain_id
 
 
 def check_imports() -> None:
@@ -93,36 +72,6 @@ def check_imports() -> None:
     assert isinstance(Manipulate.Feedback().state, ContactState)
 
 
-class RosSession:
-    """An rclpy context of its own (so checks do not touch the default one)."""
-
-    def __init__(self, domain_id: int) -> None:
-        import rclpy
-        from rclpy.context import Context
-
-        self.rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.nodes = []
-
-    def node(self, name: str):
-        node = self.rclpy.create_node(name, context=self.context)
-        self.nodes.append(node)
-        return node
-
-    def close(self) -> None:
-        for node in self.nodes:
-            node.destroy_node()
-        self.nodes.clear()
-        self.context.try_shutdown()
-
-    def __enter__(self) -> "RosSession":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
 def _sample_contact_state(stamp_sec: int):
     from compliant_pivot_msgs.msg import ContactState
 
@@ -145,33 +94,19 @@ def _sample_contact_state(stamp_sec: int):
     return msg
 
 
-def _spin_until(executor, predicate, timeout: float, step=None) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if step is not None:
-            step()
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return predicate()
-
-
 def check_pubsub(domain_id: int, timeout: float = 10.0) -> None:
     """ContactState and TFMessage, publisher and subscriber on two nodes."""
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from cp_ros.peer import Peer, WaitTimeout, reliable_qos
 
     from compliant_pivot_msgs.msg import ContactState
     from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
 
-    with RosSession(domain_id) as ros:
-        talker = ros.node("check_interfaces_talker")
-        listener = ros.node("check_interfaces_listener")
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        got_state, got_tf = [], []
-        listener.create_subscription(ContactState, "check/state", got_state.append, qos)
-        listener.create_subscription(TFMessage, "check/tf", got_tf.append, qos)
+    with Peer("check_interfaces_listener", domain_id) as ros:
+        talker = ros.add_node("check_interfaces_talker")
+        qos = reliable_qos(10)
+        got_state = ros.record(ContactState, "check/state", qos)
+        got_tf = ros.record(TFMessage, "check/tf", qos)
         pub_state = talker.create_publisher(ContactState, "check/state", qos)
         pub_tf = talker.create_publisher(TFMessage, "check/tf", qos)
 
@@ -183,48 +118,42 @@ def check_pubsub(domain_id: int, timeout: float = 10.0) -> None:
         transform.transform.rotation.w = 1.0
         tf_msg = TFMessage(transforms=[transform, transform])
 
-        executor = SingleThreadedExecutor(context=ros.context)
-        for node in ros.nodes:
-            executor.add_node(node)
-        last = [0.0]
-
-        def publish_every_50ms():
-            now = time.monotonic()
-            if now - last[0] >= 0.05:
-                last[0] = now
+        try:
+            ros.wait_matched(pub_state, pub_tf, timeout=timeout, what="the check/state and check/tf subscriptions")
+            # Every 50 ms until both arrived: the publisher can see the match
+            # before the subscriber does, and take the first ones for nobody.
+            deadline = time.monotonic() + timeout
+            while not (ros.count(got_state) and ros.count(got_tf)) and time.monotonic() < deadline:
                 pub_state.publish(sent)
                 pub_tf.publish(tf_msg)
-
-        try:
-            ok = _spin_until(executor, lambda: got_state and got_tf, timeout,
-                             step=publish_every_50ms)
-        finally:
-            executor.shutdown()
-        if not ok:
+                time.sleep(0.05)
+        except WaitTimeout as e:
+            raise AssertionError(f"pub/sub: {e}") from None
+        if not (ros.count(got_state) and ros.count(got_tf)):
             raise AssertionError(
                 f"pub/sub: nothing received within {timeout} s "
                 f"(ContactState: {len(got_state)}, TFMessage: {len(got_tf)})")
-        received = got_state[0]
+        received = got_state[0][1]
         assert received == sent, f"ContactState changed on the wire: {received}"
         assert received.header.stamp.sec == 42 and received.mode == ContactState.MODE_PIVOT
         assert list(received.covariance) == [float(i) for i in range(16)]
-        tf_received = got_tf[0]
+        tf_received = got_tf[0][1]
         assert len(tf_received.transforms) == 2
         assert tf_received.transforms[1].child_frame_id == "tag_0"
 
 
 def check_action(domain_id: int, timeout: float = 10.0) -> None:
     """Manipulate: goal accepted, feedback received, result succeeded."""
-    from rclpy.action import ActionClient, ActionServer, GoalResponse
+    from rclpy.action import ActionServer, GoalResponse
     from rclpy.callback_groups import ReentrantCallbackGroup
-    from rclpy.executors import MultiThreadedExecutor
 
     from action_msgs.msg import GoalStatus
     from compliant_pivot_msgs.action import Manipulate
+    from cp_ros.peer import Peer, WaitTimeout, manipulate_goal, send_goal
 
-    with RosSession(domain_id) as ros:
-        server_node = ros.node("check_interfaces_action_server")
-        client_node = ros.node("check_interfaces_action_client")
+    # Two threads: the server's execute callback sleeps between feedbacks.
+    with Peer("check_interfaces_action_client", domain_id, threads=2) as ros:
+        server_node = ros.add_node("check_interfaces_action_server")
         received_goals = []
 
         def goal_callback(goal):
@@ -250,27 +179,17 @@ def check_action(domain_id: int, timeout: float = 10.0) -> None:
         group = ReentrantCallbackGroup()
         server = ActionServer(server_node, Manipulate, "check/manipulate", execute,
                               goal_callback=goal_callback, callback_group=group)
-        client = ActionClient(client_node, Manipulate, "check/manipulate",
-                              callback_group=group)
-        executor = MultiThreadedExecutor(num_threads=2, context=ros.context)
-        for node in ros.nodes:
-            executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
-        feedback = []
+        client = ros.action_client(Manipulate, "check/manipulate", callback_group=group)
         try:
-            if not client.wait_for_server(timeout_sec=timeout):
-                raise AssertionError(f"action: server not found within {timeout} s")
-            goal = Manipulate.Goal(mode=Manipulate.Goal.MODE_PIVOT, approach=True,
-                                   x_d=0.01, theta_d=0.35, f_d=-2.0, duration=0.1)
-            send_future = client.send_goal_async(goal, feedback_callback=feedback.append)
-            goal_handle = _wait_future(send_future, timeout, "goal response")
-            if not goal_handle.accepted:
+            run = send_goal(client, manipulate_goal(mode=Manipulate.Goal.MODE_PIVOT, approach=True,
+                                                    x_d=0.01, theta_d=0.35, f_d=-2.0, duration=0.1),
+                            timeout=timeout)
+            if not run.accepted:
                 raise AssertionError("action: goal rejected")
-            result = _wait_future(goal_handle.get_result_async(), timeout, "result")
+            result = run.result(timeout)
+        except WaitTimeout as e:
+            raise AssertionError(f"action: {e}") from None
         finally:
-            executor.shutdown(timeout_sec=2.0)
-            spinner.join(timeout=2.0)
             client.destroy()
             server.destroy()
         assert result.status == GoalStatus.STATUS_SUCCEEDED, f"status {result.status}"
@@ -279,18 +198,9 @@ def check_action(domain_id: int, timeout: float = 10.0) -> None:
         assert result.result.final_state.mode == result.result.final_state.MODE_HOLD
         assert received_goals and received_goals[0].mode == Manipulate.Goal.MODE_PIVOT
         assert received_goals[0].approach is True and received_goals[0].f_d == -2.0
-        if not feedback:
+        if not run.feedback:
             raise AssertionError("action: no feedback received")
-        assert feedback[0].feedback.state.theta_d == 0.35
-
-
-def _wait_future(future, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        time.sleep(0.005)
-    if not future.done():
-        raise AssertionError(f"action: no {what} within {timeout} s")
-    return future.result()
+        assert run.feedback[0][1].feedback.state.theta_d == 0.35
 
 
 def main(argv=None) -> int:
@@ -301,7 +211,7 @@ def main(argv=None) -> int:
     parser.add_argument("--timeout", type=float, default=10.0,
                         help="seconds each round trip may take (default 10)")
     args = parser.parse_args(argv)
-    domain_id = configure_environment(args.domain)
+    domain_id = configure_environment(args.domain, inherit_domain=False)
     print(f"check_interfaces: python {sys.executable}, ROS_DOMAIN_ID={domain_id}, "
           "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", flush=True)
 

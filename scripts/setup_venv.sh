@@ -4,7 +4,10 @@
 # packages of msg/ (compliant_pivot_msgs, and the tf2_msgs test shim) built with
 # cmake and installed into the venv prefix, so that
 #     .venv/bin/python -c 'import rclpy, compliant_pivot_msgs.msg'
-# works with no environment variables (DESIGN.md section 9).  Ends with
+# works with no environment variables (DESIGN.md section 9); and the Python
+# project of scripts/ (scripts/pyproject.toml: the packages cp_ros, experiments,
+# mock_pr2 and the script modules) installed in editable mode, offline, so the
+# scripts and tests import them from any directory.  Ends with
 # scripts/check_interfaces.py (imports, pub/sub and action round trips).
 #
 # Usage: scripts/setup_venv.sh [--force] [--no-check]
@@ -14,9 +17,9 @@
 #   --no-check    skip the self-test at the end
 #
 # Idempotent: stamps in <venv>/.compliant_pivot_setup/ hold hashes of the
-# requirements and of each interface package's sources (and of this script);
-# only what changed is redone, and a run with nothing changed only verifies
-# (about 1 s).  Build directories
+# requirements, of each interface package's sources and of scripts/pyproject.toml
+# (and of this script); only what changed is redone, and a run with nothing
+# changed only verifies (about 1 s).  Build directories
 # are under <repo>/build/ros_interfaces/.  Works from any working directory.
 set -euo pipefail
 
@@ -35,7 +38,7 @@ for arg in "$@"; do
   case "$arg" in
     --force) FORCE=1 ;;
     --no-check) RUN_CHECK=0 ;;
-    -h|--help) sed -n '2,20p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "setup_venv.sh: unknown argument: $arg (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -187,6 +190,47 @@ if [[ ${#TO_BUILD[@]} -gt 0 ]]; then
   unset AMENT_PREFIX_PATH CMAKE_PREFIX_PATH
 else
   say "interface packages up to date (${INTERFACE_PKGS[*]})"
+fi
+
+# ---------------------------------------------------------------------------
+# The scripts' Python project, editable (the sources are used in place): only
+# a change of scripts/pyproject.toml, of the requirements or of this script
+# reinstalls it, or an import that fails or resolves outside this repository.
+SCRIPTS="$REPO/scripts"
+SCRIPTS_MODULES=(cp_ros experiments mock_pr2 check_interfaces run_experiments)
+scripts_hash() { { echo "$PIP_HASH $SCRIPT_HASH $SCRIPTS"; hash_tree "$SCRIPTS/pyproject.toml"; } | hash_stdin; }
+scripts_installed() {
+  (cd / && "$PY" -c '
+import importlib, pathlib, sys
+root = pathlib.Path(sys.argv[1]).resolve()
+for name in sys.argv[2:]:
+    path = pathlib.Path(importlib.import_module(name).__file__).resolve()
+    if root not in path.parents:
+        sys.exit(f"{name} imports from {path}, not from {root}")
+' "$SCRIPTS" "${SCRIPTS_MODULES[@]}") > /dev/null 2>&1
+}
+if [[ $FORCE == 1 || "$(cat "$STAMPS/scripts.sha256" 2>/dev/null)" != "$(scripts_hash)" ]] ||
+   ! scripts_installed; then
+  say "installing the scripts' Python project (scripts/pyproject.toml, editable; log: build/ros_interfaces/logs/scripts.log)"
+  rm -f "$STAMPS/scripts.sha256"
+  # pip builds an editable wheel only with a setuptools that can write wheels
+  # (>= 70.1, or the wheel package); the venv's may not, and the install must
+  # work offline: then setuptools' develop, which pip lists as editable too.
+  if "$PY" -c 'import setuptools.command.bdist_wheel' > /dev/null 2>&1 ||
+     "$PY" -c 'import wheel' > /dev/null 2>&1; then
+    run_logged "$BUILD_ROOT/logs/scripts.log" \
+      "$PY" -m pip install --disable-pip-version-check --no-input --no-index --no-deps \
+      --no-build-isolation -e "$SCRIPTS"
+  else
+    run_logged "$BUILD_ROOT/logs/scripts.log" \
+      bash -c 'cd "$1" && "$2" -W ignore -c "from setuptools import setup; setup()" develop --no-deps' \
+      _ "$SCRIPTS" "$PY"
+  fi
+  scripts_installed || die "the scripts' project was installed but ${SCRIPTS_MODULES[*]} do not import from $SCRIPTS with $PY"
+  scripts_hash > "$STAMPS/scripts.sha256"
+  say "  scripts installed"
+else
+  say "scripts' Python project up to date (scripts/pyproject.toml unchanged)"
 fi
 
 # ---------------------------------------------------------------------------

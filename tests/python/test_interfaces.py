@@ -8,7 +8,6 @@ Each round trip gets its own random ROS_DOMAIN_ID and its own rclpy context,
 with DDS on loopback, so it neither disturbs nor sees other runs.
 """
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -16,49 +15,28 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-SCRIPT = REPO / "scripts" / "check_interfaces.py"
+import check_interfaces as checks
 
-try:
-    import rclpy  # noqa: F401
-except ImportError:  # not the venv's interpreter
-    if os.environ.get("CI"):
-        raise
-    pytest.skip("rclpy not importable: run scripts/setup_venv.sh and use .venv/bin/python",
-                allow_module_level=True)
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "check_interfaces.py"
 
-
-def _load_checks():
-    spec = importlib.util.spec_from_file_location("check_interfaces", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-checks = _load_checks()
-
-# lark (used by rosidl_parser inside rclpy) imports deprecated sre_* modules.
-pytestmark = pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning")
-
-
-@pytest.fixture
-def domain_id(monkeypatch):
-    domain = checks.pick_domain_id()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return domain
+pytestmark = [
+    # rclpy and the interfaces importable (conftest.py: else skipped, or failed under CI).
+    pytest.mark.usefixtures("ros_environment"),
+    # lark (used by rosidl_parser inside rclpy) imports deprecated sre_* modules.
+    pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning"),
+]
 
 
 def test_imports():
     checks.check_imports()
 
 
-def test_pubsub_round_trip_contact_state_and_tf(domain_id):
-    checks.check_pubsub(domain_id, timeout=10.0)
+def test_pubsub_round_trip_contact_state_and_tf(ros_domain):
+    checks.check_pubsub(ros_domain, timeout=10.0)
 
 
-def test_action_round_trip_manipulate(domain_id):
-    checks.check_action(domain_id, timeout=10.0)
+def test_action_round_trip_manipulate(ros_domain):
+    checks.check_action(ros_domain, timeout=10.0)
 
 
 def test_check_script_passes_from_any_cwd(tmp_path):

@@ -1,0 +1,67 @@
+"""Checks over every field of a ROS message, walked through rosidl's
+``get_fields_and_field_types()``: a field added to a message is covered
+without touching this file.  No rclpy here (the message classes are enough).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Iterator, List, Tuple
+
+FLOAT_TYPES = frozenset({"float", "double", "long double"})
+
+
+def _element_type(field_type: str) -> str:
+    """The element type of a rosidl field type: ``double[16]`` and
+    ``sequence<double, 3>`` -> ``double``, ``sequence<geometry_msgs/Point>`` ->
+    ``geometry_msgs/Point``."""
+    t = field_type
+    if t.startswith("sequence<") and t.endswith(">"):
+        t = t[len("sequence<"):-1].split(",")[0].strip()
+    return t.split("[", 1)[0]
+
+
+def float_fields(msg, prefix: str = "") -> Iterator[Tuple[str, float]]:
+    """(path, value) of every floating-point value in ``msg``: scalar fields,
+    arrays and sequences, and those of nested messages (at any depth, also in
+    arrays of messages).  Integer, boolean and string fields are left out
+    (they cannot be non-finite)."""
+    for name, field_type in msg.get_fields_and_field_types().items():
+        value = getattr(msg, name)
+        path = f"{prefix}{name}"
+        element = _element_type(field_type)
+        is_array = element != field_type
+        if element in FLOAT_TYPES:
+            if is_array:
+                for i, v in enumerate(value):
+                    yield f"{path}[{i}]", float(v)
+            else:
+                yield path, float(value)
+        elif "/" in element:  # a message type
+            if is_array:
+                for i, m in enumerate(value):
+                    yield from float_fields(m, f"{path}[{i}].")
+            else:
+                yield from float_fields(value, f"{path}.")
+
+
+def non_finite_fields(msg) -> List[str]:
+    """``path = value`` of every NaN or infinite floating-point value in ``msg``."""
+    return [f"{path} = {v}" for path, v in float_fields(msg) if not math.isfinite(v)]
+
+
+def assert_finite(messages: Iterable, what: str = "a message") -> int:
+    """Assert that every floating-point value of every message is finite;
+    returns the number of values checked.  The error names the message
+    (its type and index) and the fields."""
+    checked = 0
+    bad = []
+    for i, msg in enumerate(messages):
+        for path, v in float_fields(msg):
+            checked += 1
+            if not math.isfinite(v):
+                bad.append(f"{type(msg).__name__} #{i}: {path} = {v}")
+    if bad:
+        more = f" (and {len(bad) - 10} more)" if len(bad) > 10 else ""
+        raise AssertionError(f"a NaN or infinity in {what}: " + "; ".join(bad[:10]) + more)
+    return checked
