@@ -4,9 +4,10 @@ Run with the venv of scripts/setup_venv.sh:
 
     .venv/bin/python -m pytest tests/python/test_node.py
 
-The node binary is built by the session fixture (`cargo build --bin
+The node binary is conftest.py's node_binary (`cargo build --bin
 compliant_pivot`, a no-op when up to date); set COMPLIANT_PIVOT_BIN to test
 another binary (e.g. target/release/compliant_pivot) without building.
+Without rclpy and the interfaces the module is skipped (failed under CI).
 Every test runs the real binary and an rclpy peer on a private random
 ROS_DOMAIN_ID with discovery on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST);
 the peer plays a simple robot: a wrench (free air, zero force), an
@@ -15,45 +16,31 @@ Waits are for matching and for messages, with deadlines; no fixed sleeps
 beyond small margins.
 """
 
-import math
 import os
-import random
 import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import PoseStamped, TransformStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from visualization_msgs.msg import MarkerArray
+from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from std_srvs.srv import Trigger
+from action_msgs.msg import GoalStatus
+from compliant_pivot_msgs.action import Manipulate
+from compliant_pivot_msgs.msg import ContactState
+from tf2_msgs.msg import TFMessage
 
-try:
-    import rclpy
-    from rclpy.action import ActionClient
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from geometry_msgs.msg import PoseStamped, TransformStamped, TwistStamped, WrenchStamped
-    from geometry_msgs.msg import PoseWithCovarianceStamped
-    from diagnostic_msgs.msg import DiagnosticArray
-    from visualization_msgs.msg import MarkerArray
-    from rcl_interfaces.msg import Log, Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
-    from std_srvs.srv import Trigger
-    from action_msgs.msg import GoalStatus
-    from compliant_pivot_msgs.action import Manipulate
-    from compliant_pivot_msgs.msg import ContactState
-    from tf2_msgs.msg import TFMessage
-except Exception as exc:  # ImportError, or a typesupport library that fails to load
-    pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
-                "run scripts/setup_venv.sh and use .venv/bin/python -m pytest", allow_module_level=True)
-
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE)
-STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+from cp_ros.messages import assert_finite
+from cp_ros.peer import Peer, latched_qos, manipulate_goal, reliable_qos, send_goal, sensor_qos, wait_for
+from cp_ros.process import start_node
 
 # Timeouts the node runs with in these tests (a loaded 2-core machine and a
 # Python feeder: the defaults 50/100/500 ms are tighter than the feeder's jitter).
@@ -61,23 +48,6 @@ TIMEOUTS = {"wrench": 0.15, "ee_pose": 0.25, "surface_pose": 0.6}
 MARGIN = 0.2  # transport + Python scheduling allowance on top of a timeout
 
 APPROACH_GOAL = dict(mode=0, approach=True, x_d=0.0, theta_d=0.3, f_d=-1.25, duration=10.0)
-
-
-@pytest.fixture(scope="session")
-def binary():
-    env_bin = os.environ.get("COMPLIANT_PIVOT_BIN")
-    if env_bin:
-        return env_bin
-    subprocess.run(["cargo", "build", "--quiet", "--bin", "compliant_pivot"], cwd=REPO, check=True)
-    return str(REPO / "target" / "debug" / "compliant_pivot")
-
-
-@pytest.fixture
-def domain(monkeypatch):
-    d = random.randint(1, 200)
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(d))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return d
 
 
 def stamp_ns(msg):
@@ -93,106 +63,50 @@ def is_zero(t):
     return all(c == 0.0 for c in twist_values(t))
 
 
-def wait_for(pred, timeout, what, step=0.01):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        r = pred()
-        if r:
-            return r
-        time.sleep(step)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+def start(binary, ros_args=(), own_args=(), timeouts=True):
+    """The node binary, with the test timeouts unless ``timeouts`` is false."""
+    params = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] if timeouts else []
+    return start_node(binary, ros_args, params, own_args)
 
 
-class NodeProcess:
-    """The node binary as a subprocess; its output is collected by a thread."""
-
-    def __init__(self, binary, ros_args=(), own_args=(), timeouts=True):
-        args = [binary, *own_args, "--ros-args", *ros_args]
-        if timeouts:
-            for k, v in TIMEOUTS.items():
-                args += ["-p", f"timeouts.{k}:={v}"]
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "info")))
-        self.lines = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip())
-
-    def output(self):
-        return "\n".join(self.lines)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.reader.join(timeout=2)
-
-
-class Peer:
+class TestPeer(Peer):
     """The rclpy side: a simple robot feeding the node, and a recorder of its outputs."""
 
+    __test__ = False  # not a test class
+
     def __init__(self, domain, ns="/test", node="compliant_pivot", wrench_topic=None, tf=False):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain)
-        self.node = rclpy.create_node("test_peer", context=self.ctx)
+        super().__init__("test_peer", domain)
         self.ns, self.name = ns, node
         self.priv = f"{ns.rstrip('/')}/{node}"
-        self.lock = threading.Lock()
-        self.twists, self.states, self.feedback, self.diagnostics, self.logs = [], [], [], [], []
-        self.object_poses, self.contact_wrenches, self.markers = [], [], []
+        outputs = reliable_qos(200)
+        self.twists = self.record(TwistStamped, f"{self.priv}/cmd_twist", outputs)
+        self.states = self.record(ContactState, f"{self.priv}/state", outputs)
+        self.object_poses = self.record(PoseWithCovarianceStamped, f"{self.priv}/object_pose", outputs)
+        self.contact_wrenches = self.record(WrenchStamped, f"{self.priv}/contact_wrench", outputs)
+        self.markers = self.record(MarkerArray, f"{self.priv}/markers", outputs)
+        self.diagnostics = self.record(DiagnosticArray, "/diagnostics", outputs)
+        self.logs = self.record(Log, "/rosout", QoSProfile(depth=100))
         n = self.node
-        n.create_subscription(TwistStamped, f"{self.priv}/cmd_twist", self._rec(self.twists), RELIABLE)
-        n.create_subscription(ContactState, f"{self.priv}/state", self._rec(self.states), RELIABLE)
-        n.create_subscription(PoseWithCovarianceStamped, f"{self.priv}/object_pose", self._rec(self.object_poses), RELIABLE)
-        n.create_subscription(WrenchStamped, f"{self.priv}/contact_wrench", self._rec(self.contact_wrenches), RELIABLE)
-        n.create_subscription(MarkerArray, f"{self.priv}/markers", self._rec(self.markers), RELIABLE)
-        n.create_subscription(DiagnosticArray, "/diagnostics", self._rec(self.diagnostics), RELIABLE)
-        n.create_subscription(Log, "/rosout", self._rec(self.logs), QoSProfile(depth=100))
-        self.pub_w = n.create_publisher(WrenchStamped, wrench_topic or f"{self.priv}/wrench", SENSOR_QOS)
+        self.pub_w = n.create_publisher(WrenchStamped, wrench_topic or f"{self.priv}/wrench", sensor_qos())
         self.tf = tf
         if tf:
             self.pub_tf = n.create_publisher(TFMessage, "/tf", QoSProfile(depth=100))
-            self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", STATIC_QOS)
+            self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", latched_qos(10))
         else:
-            self.pub_e = n.create_publisher(PoseStamped, f"{self.priv}/ee_pose", SENSOR_QOS)
-            self.pub_s = n.create_publisher(PoseStamped, f"{self.priv}/surface_pose", SENSOR_QOS)
-        self.action = ActionClient(n, Manipulate, f"{self.priv}/manipulate")
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(n)
-        self.done = threading.Event()
-        self.spinner = threading.Thread(target=self._spin, daemon=True)
-        self.spinner.start()
+            self.pub_e = n.create_publisher(PoseStamped, f"{self.priv}/ee_pose", sensor_qos())
+            self.pub_s = n.create_publisher(PoseStamped, f"{self.priv}/surface_pose", sensor_qos())
+        self.action = self.action_client(Manipulate, f"{self.priv}/manipulate")
         # What the feeder publishes.
         self.feed = {"wrench": True, "ee": True, "surface": True}
         self.nan = False
         self.feeder = None
-
-    def _rec(self, store):
-        def cb(msg):
-            with self.lock:
-                store.append((time.monotonic(), msg))
-        return cb
-
-    def _spin(self):
-        while not self.done.is_set():
-            try:
-                self.executor.spin_once(timeout_sec=0.02)
-            except Exception:
-                if self.done.is_set():
-                    return
-                raise
+        self.feeding = threading.Event()
 
     # --- feeding -------------------------------------------------------------------------
 
     def start_feeding(self, wrench_hz=500.0, pose_hz=100.0):
         self.last_fed = {}
+        self.feeding.set()
         self.feeder = threading.Thread(target=self._feed, args=(wrench_hz, pose_hz), daemon=True)
         self.feeder.start()
 
@@ -208,7 +122,7 @@ class Peer:
             s.transform.translation.x, s.transform.translation.z = 0.6, 0.75
             s.transform.rotation.w = 1.0
             self.pub_tf_static.publish(TFMessage(transforms=[s]))
-        while not self.done.is_set():
+        while self.feeding.is_set():
             now_msg = self.node.get_clock().now().to_msg()
             if self.feed["wrench"]:
                 w = WrenchStamped()
@@ -254,8 +168,7 @@ class Peer:
     # --- graph and outputs ---------------------------------------------------------------
 
     def wait_node(self, timeout=15.0):
-        wait_for(lambda: (self.name, self.ns) in self.node.get_node_names_and_namespaces(), timeout,
-                 f"node {self.priv} in the graph")
+        super().wait_node(self.name, self.ns, timeout)
 
     def wait_matched(self, timeout=15.0):
         """The node publishes to us, hears our publishers and, while we feed it,
@@ -263,14 +176,13 @@ class Peer:
         fed poses: 0.15 m above the table)."""
         wait_for(lambda: self.twists, timeout, "a first twist from the node")
         pubs = [self.pub_w] + ([self.pub_tf] if self.tf else [self.pub_e, self.pub_s])
-        wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout, "the node's subscriptions")
+        super().wait_matched(*pubs, timeout=timeout, what="the node's subscriptions")
         if self.feeder:
             wait_for(lambda: self.states and abs(self.states[-1][1].y_e - 0.15) < 1e-6, timeout,
                      "samples formed from the fed wrench and poses")
 
     def twists_since(self, t):
-        with self.lock:
-            return [(ts, m) for ts, m in self.twists if ts >= t]
+        return self.since(self.twists, t)
 
     def wait_nonzero_twist(self, timeout=5.0):
         t0 = time.monotonic()
@@ -278,58 +190,35 @@ class Peer:
                         "a non-zero twist")
 
     def send_goal(self, timeout=10.0, **fields):
-        assert self.action.wait_for_server(timeout_sec=timeout), "action server not found"
-        goal = Manipulate.Goal()
-        for k, v in {**APPROACH_GOAL, **fields}.items():
-            setattr(goal, k, v)
-        fb = []
-        fut = self.action.send_goal_async(goal, feedback_callback=lambda m: fb.append((time.monotonic(), m)))
-        wait_for(fut.done, timeout, "the goal response")
-        handle = fut.result()
-        return handle, fb
-
-    def result(self, handle, timeout=10.0):
-        fut = handle.get_result_async()
-        wait_for(fut.done, timeout, "the goal result")
-        return fut.result()
-
-    def call(self, srv_type, name, request, timeout=10.0):
-        cli = self.node.create_client(srv_type, name)
-        assert cli.wait_for_service(timeout_sec=timeout), f"service {name} not available"
-        fut = cli.call_async(request)
-        wait_for(fut.done, timeout, f"a response from {name}")
-        self.node.destroy_client(cli)
-        return fut.result()
+        """A goal (the approach goal, with ``fields`` changed): a cp_ros GoalRun."""
+        return send_goal(self.action, manipulate_goal(**{**APPROACH_GOAL, **fields}), timeout)
 
     def close(self):
-        self.done.set()
+        self.feeding.clear()
         if self.feeder:
             self.feeder.join(timeout=2)
-        self.spinner.join(timeout=2)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
+        super().close()
 
 
 @pytest.fixture
-def system(binary, domain):
+def system(node_binary, ros_domain):
     """Start (node, peer) with the given options; stop both at the end."""
     started = []
 
-    def start(ros_args=("-r", "__ns:=/test"), peer_kw=None, feed=True, **node_kw):
-        peer = Peer(domain, **(peer_kw or {}))
-        node = NodeProcess(binary, ros_args=ros_args, **node_kw)
+    def start_system(ros_args=("-r", "__ns:=/test"), peer_kw=None, feed=True, **node_kw):
+        peer = TestPeer(ros_domain, **(peer_kw or {}))
+        node = start(node_binary, ros_args=ros_args, **node_kw)
         started.append((node, peer))
         if feed:
             peer.start_feeding()
         return node, peer
 
-    yield start
+    yield start_system
     for node, peer in started:
         node.stop()
         peer.close()
         # Captured; pytest shows it for a failing test.
-        print(f"--- node output (rc={node.proc.returncode}) ---\n{node.output()[-5000:]}")
+        print(f"--- node output (rc={node.returncode}) ---\n{node.output()[-5000:]}")
 
 
 # --- the tests ----------------------------------------------------------------------------
@@ -403,12 +292,13 @@ def test_goal_feedback_and_cancel(system):
     node, peer = system()
     peer.wait_matched()
     # Not in contact and no approach asked: rejected, with the reason in the log.
-    handle, _ = peer.send_goal(approach=False)
-    assert not handle.accepted
+    run = peer.send_goal(approach=False)
+    assert not run.accepted
     wait_for(lambda: "not in contact and approach not asked" in node.output(), 5, "the rejection reason in the log")
     # An approach: accepted, the arm moves down the surface normal, feedback at ~50 Hz.
-    handle, feedback = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
+    feedback = run.feedback
     moving = peer.wait_nonzero_twist()
     assert moving.twist.linear.z < 0, twist_values(moving)
     wait_for(lambda: len(feedback) >= 10, 5, "feedback")
@@ -418,13 +308,11 @@ def test_goal_feedback_and_cancel(system):
     assert 20 < rate < 80, rate
     # Cancel: zero twist at once, result CANCELED.
     t_cancel = time.monotonic()
-    fut = handle.cancel_goal_async()
-    wait_for(fut.done, 5, "the cancel response")
-    assert len(fut.result().goals_canceling) == 1
+    assert len(run.cancel(timeout=5).goals_canceling) == 1
     zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_cancel) if is_zero(m)), None), 2,
                     "a zero twist after cancel")
     assert zero - t_cancel < 0.5
-    res = peer.result(handle)
+    res = run.result()
     assert res.status == GoalStatus.STATUS_CANCELED
     assert not res.result.success
     time.sleep(0.1)
@@ -437,16 +325,16 @@ def test_stop_and_tare_services(system):
     peer.wait_matched()
     r = peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request())
     assert r.success, r.message
-    wait_for(lambda: peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request()).success or True, 1, "tare")
-    time.sleep(0.6)  # let the tare (200 samples at 500 Hz) finish
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    # Sent during the tare (200 samples at 500 Hz): accepted, it waits for the
+    # bias, then moves.
+    run = peer.send_goal()
+    assert run.accepted
     peer.wait_nonzero_twist()
     t_stop = time.monotonic()
     r = peer.call(Trigger, f"{peer.priv}/stop", Trigger.Request())
     assert r.success
     wait_for(lambda: any(is_zero(m) for _, m in peer.twists_since(t_stop)), 2, "a zero twist after ~/stop")
-    res = peer.result(handle)
+    res = run.result()
     assert res.status == GoalStatus.STATUS_ABORTED
     time.sleep(0.1)
     assert all(is_zero(m) for _, m in peer.twists_since(time.monotonic() - 0.05))
@@ -456,8 +344,8 @@ def test_stop_and_tare_services(system):
 def test_stale_input_gives_zero_twist(system, which):
     node, peer = system()
     peer.wait_matched()
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
     peer.wait_nonzero_twist()
     timeout = TIMEOUTS[{"wrench": "wrench", "ee": "ee_pose", "surface": "surface_pose"}[which]]
     peer.feed[which] = False
@@ -468,7 +356,7 @@ def test_stale_input_gives_zero_twist(system, which):
     assert zero - t_last < timeout + MARGIN, f"zero twist {zero - t_last:.3f} s after the last {which} (timeout {timeout})"
     time.sleep(0.1)
     assert all(is_zero(m) for _, m in peer.twists_since(zero + 0.05))
-    res = peer.result(handle)
+    res = run.result()
     assert res.status == GoalStatus.STATUS_ABORTED
     assert "stale" in res.result.message
     # The state reports the fault.
@@ -477,52 +365,39 @@ def test_stale_input_gives_zero_twist(system, which):
     # Input back: the fault clears, a new goal is accepted.
     peer.feed[which] = True
     wait_for(lambda: peer.states[-1][1].mode == ContactState.MODE_IDLE, 3, "mode IDLE again")
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
 
 
 def test_nan_wrench_gives_no_nan_and_zero_twist(system):
     node, peer = system()
     peer.wait_matched()
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
     peer.wait_nonzero_twist()
     t0 = time.monotonic()
     peer.nan = True
     zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t0) if is_zero(m)), None), 2, "a zero twist")
     time.sleep(0.5)
     assert all(is_zero(m) for _, m in peer.twists_since(zero + 0.02))
-    with peer.lock:
-        since = lambda store: [m for ts, m in store if ts >= t0]
-        twists, states = since(peer.twists), since(peer.states)
-        poses, wrenches, markers = since(peer.object_poses), since(peer.contact_wrenches), since(peer.markers)
-    assert states and poses and wrenches and markers
-    numbers = []
-    for t in twists:
-        numbers += twist_values(t)
-    for s in states:
-        numbers += [s.x_c, s.theta_c, s.f_c, s.k_s, s.x_e, s.y_e, s.theta_e, s.f_e, s.tau_e, s.nis,
-                    s.x_d, s.theta_d, s.f_d, *s.covariance, *s.innovation, *s.error, *s.command]
-    for p in poses:
-        q = p.pose.pose
-        numbers += [q.position.x, q.position.y, q.position.z, q.orientation.x, q.orientation.y,
-                    q.orientation.z, q.orientation.w, *p.pose.covariance]
-    for w in wrenches:
-        numbers += [w.wrench.force.x, w.wrench.force.y, w.wrench.force.z]
-    for m in markers:
-        for k in m.markers:
-            numbers += [k.pose.position.x, k.pose.position.y, k.pose.position.z, k.pose.orientation.w]
-    assert all(math.isfinite(x) for x in numbers), "a NaN or infinity on an output topic"
+    outputs = {topic: [m for _, m in peer.since(store, t0)] for topic, store in (
+        ("~/cmd_twist", peer.twists), ("~/state", peer.states), ("~/object_pose", peer.object_poses),
+        ("~/contact_wrench", peer.contact_wrenches), ("~/markers", peer.markers))}
+    states = outputs["~/state"]
+    assert states and outputs["~/object_pose"] and outputs["~/contact_wrench"] and outputs["~/markers"]
+    # Every floating-point field of every message (arrays and nested messages too).
+    for topic, messages in outputs.items():
+        assert_finite(messages, topic)
     assert states[-1].mode == ContactState.MODE_FAULT
-    assert peer.result(handle).status == GoalStatus.STATUS_ABORTED
+    assert run.result().status == GoalStatus.STATUS_ABORTED
 
 
 def test_sigint_final_zero_twist_exit_0_and_gone(system):
     node, peer = system()
     peer.wait_node()
     peer.wait_matched()
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
     peer.wait_nonzero_twist()
     peer.feed.update(wrench=True, ee=True, surface=True)
     t_sig = time.monotonic()
@@ -551,31 +426,31 @@ def write_params(text):
     ("compliant_pivot:\n  ros__parameters:\n    controller:\n      regulaton_gains: [1.0, 1.0, 0.7]\n",
      "controller.regulaton_gains"),
 ])
-def test_bad_parameter_file_exits_non_zero_naming_the_key(binary, domain, body, key):
+def test_bad_parameter_file_exits_non_zero_naming_the_key(node_binary, ros_domain, body, key):
     path = write_params(body)
     try:
-        p = subprocess.run([binary, "--ros-args", "--params-file", path], capture_output=True, text=True, timeout=20)
+        p = subprocess.run([node_binary, "--ros-args", "--params-file", path], capture_output=True, text=True, timeout=20)
         out = p.stdout + p.stderr
         assert p.returncode != 0
         assert key in out and os.path.basename(path) in out, out
-        p = subprocess.run([binary, "--check-params", path], capture_output=True, text=True, timeout=20)
+        p = subprocess.run([node_binary, "--check-params", path], capture_output=True, text=True, timeout=20)
         assert p.returncode != 0 and key in p.stdout + p.stderr
     finally:
         os.unlink(path)
 
 
-def test_good_parameter_file_checks_and_p_overrides(binary, domain):
+def test_good_parameter_file_checks_and_p_overrides(node_binary, ros_domain):
     path = write_params("/**:\n  ros__parameters:\n    use_sim_time: false\n"
                         "compliant_pivot:\n  ros__parameters:\n    controller:\n      regulation_gains: [0.5, 0.5, 0.5]\n")
     try:
-        p = subprocess.run([binary, "--check-params", path], capture_output=True, text=True, timeout=20)
+        p = subprocess.run([node_binary, "--check-params", path], capture_output=True, text=True, timeout=20)
         assert p.returncode == 0, p.stdout + p.stderr
     finally:
         os.unlink(path)
-    p = subprocess.run([binary, "--ros-args", "-p", "controller.max_twist:=[0.1, -1.0, 0.05]"],
+    p = subprocess.run([node_binary, "--ros-args", "-p", "controller.max_twist:=[0.1, -1.0, 0.05]"],
                        capture_output=True, text=True, timeout=20)
     assert p.returncode != 0 and "controller.max_twist" in p.stdout + p.stderr
-    p = subprocess.run([binary, "--help"], capture_output=True, text=True, timeout=20)
+    p = subprocess.run([node_binary, "--help"], capture_output=True, text=True, timeout=20)
     assert p.returncode == 0 and "controller.regulation_gains" in p.stdout and "timeouts.wrench" in p.stdout
 
 
@@ -638,8 +513,8 @@ def test_remap_and_namespace(system):
                 if s.node_name == "compliant_pivot"]
     peer.wait_matched()
     # The wrench on /ft drives the node: a goal is accepted (inputs fresh) and it moves.
-    handle, _ = peer.send_goal()
-    assert handle.accepted
+    run = peer.send_goal()
+    assert run.accepted
     peer.wait_nonzero_twist()
 
 
@@ -654,8 +529,8 @@ def test_poses_from_tf(system):
     node, peer = system(ros_args=("-r", "__ns:=/test", "-p", "pose_source:=tf"), peer_kw=dict(tf=True))
     peer.wait_matched()
     # /tf_static is transient local: it reaches the node once the readers match.
-    handle = wait_for(lambda: (lambda h: h if h.accepted else None)(peer.send_goal()[0]), 10,
-                      "a goal accepted with poses from TF", step=0.3)
+    run = wait_for(lambda: (lambda r: r if r.accepted else None)(peer.send_goal()), 10,
+                   "a goal accepted with poses from TF", step=0.3)
     peer.wait_nonzero_twist()
     # The end-effector transform stops: stale after timeouts.ee_pose, zero twist.
     peer.feed["ee"] = False
@@ -664,7 +539,7 @@ def test_poses_from_tf(system):
     zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_last) if is_zero(m)), None), 3,
                     "a zero twist after the TF stopped")
     assert zero - t_last < TIMEOUTS["ee_pose"] + MARGIN
-    assert peer.result(handle).status == GoalStatus.STATUS_ABORTED
+    assert run.result().status == GoalStatus.STATUS_ABORTED
 
 
 def test_unfiltered_parameter_list(system):
