@@ -192,15 +192,19 @@ class Peer:
 
     # -- messages ------------------------------------------------------------------------
 
-    def record(self, msg_type, topic: str, qos: QoSProfile, store: Optional[Recorded] = None) -> Recorded:
+    def record(self, msg_type, topic: str, qos: QoSProfile, store: Optional[Recorded] = None,
+               on_message: Optional[Callable[[Any], None]] = None) -> Recorded:
         """Subscribe and append (arrival time.monotonic(), message) to
-        ``store`` (a new list by default), under ``self.lock``; returns it."""
+        ``store`` (a new list by default), under ``self.lock``, then call
+        ``on_message(message)`` (still under the lock); returns the store."""
         store = [] if store is None else store
 
         def callback(msg):
             t = time.monotonic()
             with self.lock:
                 store.append((t, msg))
+                if on_message is not None:
+                    on_message(msg)
         self.node.create_subscription(msg_type, topic, callback, qos)
         return store
 

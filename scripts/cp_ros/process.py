@@ -112,6 +112,14 @@ class Child:
     def poll(self) -> Optional[int]:
         return self.proc.poll()
 
+    def wait(self, timeout: Optional[float] = None) -> int:
+        """Wait for it to exit (subprocess.TimeoutExpired past ``timeout``);
+        then its output is complete.  Returns the exit status."""
+        rc = self.proc.wait(timeout=timeout)
+        if self._reader is not None:
+            self._reader.join(timeout=2.0)
+        return rc
+
     def output(self) -> str:
         """Everything it printed so far (stdout and stderr)."""
         if self.log_path is not None:

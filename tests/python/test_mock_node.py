@@ -1,103 +1,49 @@
 """Tests of the mock PR2 node (scripts/mock_pr2.py) over real DDS.
 
 Needs rclpy and the project's interfaces: run with the venv of
-scripts/setup_venv.sh (``.venv/bin/python -m pytest tests/python``).  The
-mock runs as a subprocess on a private random ROS_DOMAIN_ID with discovery
-kept on this machine.
+scripts/setup_venv.sh (``.venv/bin/python -m pytest tests/python``; without
+them the module is skipped, and fails under CI: conftest.py).  The mock runs
+as a subprocess on the run's private random ROS_DOMAIN_ID with discovery kept
+on this machine.
 """
 
 import math
-import os
-import random
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from compliant_pivot_msgs.msg import GroundTruth
+from tf2_msgs.msg import TFMessage
+
+from cp_ros.peer import Peer, latched_qos, reliable_qos, sensor_qos
+from cp_ros.process import Child
+
 REPO = Path(__file__).resolve().parents[2]
 MOCK = REPO / "scripts" / "mock_pr2.py"
-
-try:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-    from compliant_pivot_msgs.msg import GroundTruth
-    from tf2_msgs.msg import TFMessage
-except Exception as exc:  # ImportError, or a typesupport library that fails to load
-    pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
-                "run scripts/setup_venv.sh and use .venv/bin/python -m pytest", allow_module_level=True)
-
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-RELIABLE100 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
-RELIABLE10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
-STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def stamp_ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-class Listener:
+class Listener(Peer):
     """A test-side node: records what the mock publishes, sends twists."""
 
-    def __init__(self, context):
-        self.node = rclpy.create_node("mock_pr2_test_listener", context=context)
-        self.lock = threading.Lock()
-        self.wrench, self.pose, self.tag, self.gt, self.tf_static, self.tf = [], [], [], [], [], []
-        self.record_wrench_stamps = True
+    def __init__(self):
+        super().__init__("mock_pr2_test_listener", spin_timeout=0.05)
         self.wrench_stamps = set()
-        n = self.node
-        n.create_subscription(WrenchStamped, "/pr2/l_wrist_ft", self._on(self.wrench, wrench=True), SENSOR_QOS)
-        n.create_subscription(PoseStamped, "/pr2/l_gripper_tool_pose", self._on(self.pose), SENSOR_QOS)
-        n.create_subscription(PoseStamped, "/pr2/table_tag_pose", self._on(self.tag), SENSOR_QOS)
-        n.create_subscription(GroundTruth, "/pr2/ground_truth", self._on(self.gt), RELIABLE100)
-        n.create_subscription(TFMessage, "/tf_static", self._on(self.tf_static), STATIC_QOS)
-        self.twist_pub = n.create_publisher(TwistStamped, "/pr2/l_arm_twist", RELIABLE10)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(n)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _on(self, store, wrench=False):
-        def cb(msg):
-            t = time.monotonic()
-            with self.lock:
-                store.append((t, msg))
-                if wrench:
-                    self.wrench_stamps.add(stamp_ns(msg))
-        return cb
-
-    def _spin(self):
-        while not self.stop.is_set():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:
-                if self.stop.is_set():
-                    return
-                raise
-
-    def count(self, store, since):
-        with self.lock:
-            return sum(1 for t, _ in store if t >= since)
-
-    def last(self, store):
-        with self.lock:
-            return store[-1][1] if store else None
-
-    def wait_for(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return
-            time.sleep(0.02)
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        self.wrench = self.record(WrenchStamped, "/pr2/l_wrist_ft", sensor_qos(),
+                                  on_message=lambda m: self.wrench_stamps.add(stamp_ns(m)))
+        self.pose = self.record(PoseStamped, "/pr2/l_gripper_tool_pose", sensor_qos())
+        self.tag = self.record(PoseStamped, "/pr2/table_tag_pose", sensor_qos())
+        self.gt = self.record(GroundTruth, "/pr2/ground_truth", reliable_qos(100))
+        self.tf_static = self.record(TFMessage, "/tf_static", latched_qos())
+        self.twist_pub = self.node.create_publisher(TwistStamped, "/pr2/l_arm_twist", reliable_qos(10))
 
     def send_twist(self, vz=0.0, frame="base_link", vx=0.0):
         msg = TwistStamped()
@@ -107,47 +53,30 @@ class Listener:
         msg.twist.linear.z = vz
         self.twist_pub.publish(msg)
 
-    def close(self):
-        self.stop.set()
-        self.thread.join(timeout=2)
-        self.executor.shutdown(timeout_sec=1)
-        self.node.destroy_node()
+
+@pytest.fixture(scope="module")
+def listener():
+    """The listener, on this run's ROS_DOMAIN_ID (conftest.py), for the module."""
+    with Listener() as L:
+        yield L
+
+
+def start_mock(*args):
+    """The mock on this run's domain, its output collected."""
+    return Child([sys.executable, MOCK, "--seed", "7", *args])
 
 
 @pytest.fixture(scope="module")
-def ros_env():
-    domain = random.SystemRandom().randint(100, 232)
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env = dict(os.environ)
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    listener = Listener(context)
-    yield env, listener
-    listener.close()
-    rclpy.shutdown(context=context)
-
-
-def start_mock(env, *args):
-    return subprocess.Popen([sys.executable, str(MOCK), "--seed", "7", *args], env=env, cwd=str(REPO),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-@pytest.fixture(scope="module")
-def mock(ros_env):
-    env, listener = ros_env
-    proc = start_mock(env, "--duration", "60")
+def mock(listener):
+    L = listener
+    proc = start_mock("--duration", "60")
     try:
-        listener.wait_for(lambda: listener.count(listener.wrench, 0) > 50 and proc.poll() is None, 15,
-                          "the first wrench samples")
+        L.wait(lambda: L.count(L.wrench) > 50 and proc.poll() is None, 15, "the first wrench samples")
     except AssertionError:
-        proc.kill()
-        out, err = proc.communicate(timeout=5)
-        raise AssertionError(f"mock did not come up (rc={proc.returncode}):\n{out}\n{err}")
-    yield proc, listener
-    if proc.poll() is None:
-        proc.kill()
-        proc.communicate(timeout=5)
+        proc.stop()
+        raise AssertionError(f"mock did not come up (rc={proc.returncode}):\n{proc.output()}")
+    yield proc, L
+    proc.stop()
 
 
 def test_rates_frames_and_static_tf(mock):
@@ -187,9 +116,9 @@ def test_rates_frames_and_static_tf(mock):
     # Ground truth carries the stamp of a published wrench sample.
     gt = L.last(L.gt)
     assert gt.header.frame_id == "table_tag" and not gt.in_contact
-    L.wait_for(lambda: stamp_ns(L.last(L.gt)) in L.wrench_stamps, 2, "a ground truth stamp equal to a wrench stamp")
+    L.wait(lambda: stamp_ns(L.last(L.gt)) in L.wrench_stamps, 2, "a ground truth stamp equal to a wrench stamp")
     # /tf_static: the sensor 0.18 m behind the tool frame.
-    L.wait_for(lambda: L.tf_static, 5, "/tf_static")
+    L.wait(lambda: L.tf_static, 5, "/tf_static")
     tf = L.last(L.tf_static).transforms[0]
     assert (tf.header.frame_id, tf.child_frame_id) == ("l_gripper_tool_frame", "l_force_torque_link")
     assert tf.transform.translation.x == pytest.approx(-0.18)
@@ -241,8 +170,9 @@ def test_sigint_exits_cleanly_with_rate_report(mock):
     proc, L = mock
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=10)
-    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}\n{err}"
+    proc.wait(timeout=10)
+    out = proc.output()
+    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}"
     line = [s for s in out.splitlines() if s.startswith("mock_pr2:") and "wrench published" in s]
     assert line, out
     print(line[0])
@@ -250,13 +180,17 @@ def test_sigint_exits_cleanly_with_rate_report(mock):
     assert rate > 900, line[0]
 
 
-def test_stop_wrench_fault_and_duration_exit(ros_env):
-    env, L = ros_env
+def test_stop_wrench_fault_and_duration_exit(listener):
+    L = listener
     t_start = time.monotonic()
     # Generous times: under load, discovery of the fresh mock can take over a second.
-    proc = start_mock(env, "--duration", "8", "--stop-wrench-after", "5.0")
-    out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}\n{err}"
+    proc = start_mock("--duration", "8", "--stop-wrench-after", "5.0")
+    try:
+        proc.wait(timeout=30)
+    finally:
+        proc.stop()
+    out = proc.output()
+    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}"
     # The mock's own count: 5 s of samples, then none.
     line = [s for s in out.splitlines() if "wrench published" in s]
     assert line, out
@@ -270,8 +204,7 @@ def test_stop_wrench_fault_and_duration_exit(ros_env):
     assert p_times and p_times[-1] - w_times[-1] > 2.5, (p_times[-1] - w_times[-1])
 
 
-def test_bad_configuration_exits_2(ros_env):
-    env, _ = ros_env
+def test_bad_configuration_exits_2():
     r = subprocess.run([sys.executable, str(MOCK), "--set", "physics.spring_k0=-1", "--duration", "1"],
-                       env=env, capture_output=True, text=True, timeout=30)
+                       capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "spring_k0" in r.stderr
