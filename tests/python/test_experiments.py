@@ -24,16 +24,17 @@ at least twice, and 0.02 rad more than, that with adaptation); every run
 must keep contact and end with a zero twist.  Nothing is hard-coded: every
 figure comes from the recorded ground truth.
 
-The node binary: $COMPLIANT_PIVOT_BIN if set, else target/release/compliant_pivot
-if present (as it is after scripts/demo.sh or cargo build --release), else
-it is built with `cargo build --release --bin compliant_pivot` (about 2 min
-from scratch on 2 cores).
+The node binary (conftest.py's release_node_binary): $COMPLIANT_PIVOT_BIN if
+set, else target/release/compliant_pivot if present (as it is after
+scripts/demo.sh or cargo build --release), else it is built with `cargo build
+--release --bin compliant_pivot` (about 2 min from scratch on 2 cores).
+Without rclpy and the interfaces, or without the binary, the closed-loop
+tests are skipped (failed under CI).
 """
 
 import json
 import math
 import os
-import random
 import subprocess
 import sys
 from pathlib import Path
@@ -41,13 +42,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-SCRIPTS = REPO / "scripts"
-RUNNER = SCRIPTS / "run_experiments.py"
-if str(SCRIPTS) not in sys.path:
-    sys.path.insert(0, str(SCRIPTS))
+from experiments import analysis, protocol
 
-from experiments import analysis, protocol  # noqa: E402
+RUNNER = Path(__file__).resolve().parents[2] / "scripts" / "run_experiments.py"
 
 RUNS = 2
 DURATION = 10.0
@@ -139,30 +136,14 @@ def test_runner_rejects_bad_arguments():
 # ---------------------------------------------------------------------------
 # Closed loop through DDS
 
-def _binary() -> Path:
-    env_bin = os.environ.get("COMPLIANT_PIVOT_BIN")
-    if env_bin:
-        return Path(env_bin)
-    if not protocol.NODE_BIN.exists():
-        subprocess.run(["cargo", "build", "--release", "--bin", "compliant_pivot"], cwd=REPO, check=True)
-    return protocol.NODE_BIN
-
-
 @pytest.fixture(scope="module")
-def experiments(tmp_path_factory):
-    try:
-        import rclpy  # noqa: F401
-        import compliant_pivot_msgs.action  # noqa: F401
-    except Exception as exc:
-        pytest.skip(f"rclpy / compliant_pivot_msgs not importable with {sys.executable} ({exc!r}); "
-                    "run scripts/setup_venv.sh and use .venv/bin/python -m pytest")
+def experiments(ros_environment, release_node_binary, tmp_path_factory):
+    """The runner, once, on the run's ROS_DOMAIN_ID (conftest.py)."""
     out = tmp_path_factory.mktemp("experiments")
-    domain = random.SystemRandom().randint(100, 199)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     argv = [sys.executable, str(RUNNER), "--runs", str(RUNS), "--duration", str(DURATION),
             "--seed", str(SEED), "--experiments", ",".join(EXPS), "--out", str(out),
-            "--node-bin", str(_binary()), "--domain", str(domain)]
-    r = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=600)
+            "--node-bin", str(release_node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     log = f"runner exit {r.returncode}\n--- stdout\n{r.stdout}\n--- stderr\n{r.stderr[-4000:]}"
     assert r.returncode in (0, 1), log
     recs = {}

@@ -6,15 +6,11 @@ inverse of the sensor transform, so a sign or frame error in the mock fails.
 """
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
-
-from mock_pr2.physics import MockPR2Physics, PhysicsParams  # noqa: E402
+from mock_pr2.physics import MockPR2Physics, PhysicsParams
 
 QUIET = dict(noise_force=0.0, noise_torque=0.0)
 
