@@ -10,8 +10,11 @@ through real DDS, and print the results table beside the paper's figures.
 
 Each run starts the node (the experiment's estimator configuration: the
 paper's config/default.yaml, or with config/recommended.yaml; Ks adaptation
-on or off), so that every run starts from Ks = 0.17 as in the paper (the EKF
-keeps its learnt Ks across goals: --node-per experiment shows that), and a
+on or off), so that every run is independent and starts from Ks = 0.17 as in
+the paper (a node kept over the runs, --node-per experiment, also restarts
+the estimate from estimator.ks_initial at each new contact unless
+estimator.keep_ks is true: add --node-param estimator.keep_ks:=true to carry
+the learnt Ks from run to run), and a
 fresh mock PR2 (seed = base seed + run index, printed) at the start pose (grasp at (0.315, 0.10) in the surface frame,
 hand angle 0.75 rad, bar tip 2 cm above the table), waits until the node
 sees the mock's inputs, tares in free air, sends a Manipulate goal (approach
@@ -47,12 +50,9 @@ import time
 from pathlib import Path
 from typing import Dict, List
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
-from experiments import analysis, protocol  # noqa: E402
-from experiments.protocol import EXPERIMENTS, REPO  # noqa: E402
+from cp_ros.env import DOMAIN_RANGE, ros_env
+from experiments import analysis, protocol
+from experiments.protocol import EXPERIMENTS, REPO
 
 DEFINITIONS = f"""\
 Definitions. *Estimate error*: |x_hat - x_true| (node's ~/state against the mock's
@@ -87,16 +87,16 @@ def parse_args(argv: List[str]):
     ap.add_argument("--node-param", action="append", default=[], metavar="KEY:=VALUE",
                     help="extra node parameter for every experiment (repeatable)")
     ap.add_argument("--node-per", choices=("run", "experiment"), default="run",
-                    help="start the node for every run (default: independent runs, each from Ks = "
-                         "ks_initial) or once per experiment (the EKF keeps its learnt Ks across goals, "
-                         "so each run starts from the previous run's Ks)")
+                    help="start the node for every run (default: independent runs) or once per "
+                         "experiment (the estimator still restarts from estimator.ks_initial at each "
+                         "new contact unless estimator.keep_ks is true)")
     ap.add_argument("--node-default-timeouts", action="store_true",
                     help="run the node with its default input timeouts instead of "
                          + " ".join(protocol.MACHINE_TIMEOUTS) + " (see experiments/protocol.py)")
     ap.add_argument("--mock-set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra mock --set for every run (repeatable)")
     ap.add_argument("--domain", type=int, default=None,
-                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else random in 100-199)")
+                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else random in %d-%d)" % DOMAIN_RANGE)
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error("--runs must be >= 1")
@@ -262,7 +262,8 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
 
 def main(argv: List[str]) -> int:
     args = parse_args(argv)
-    env = protocol.ros_env(args.domain)
+    env = ros_env(args.domain)
+    env.setdefault("RUST_LOG", "info")
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     domain = int(env["ROS_DOMAIN_ID"])
     out: Path = args.out
@@ -316,7 +317,7 @@ def main(argv: List[str]) -> int:
             node_cmd = protocol.node_argv(node_bin, exp, args.node_params)
             node = None
             if args.node_per == "experiment":
-                node = procs.start("node", node_cmd, exp_dir / "node.log")
+                node = procs.start(node_cmd, exp_dir / "node.log")
             recs: List[Dict] = []
             records[key] = recs
             try:

@@ -120,6 +120,7 @@ class Peer:
                    signal_handler_options=SignalHandlerOptions.NO, **init_kw)
         self.node = rclpy.create_node(name, context=self.context)
         self.nodes = [self.node]
+        self._clients = {}
         self.lock = threading.Lock()
         self.executor = (MultiThreadedExecutor(num_threads=threads, context=self.context) if threads > 1
                          else SingleThreadedExecutor(context=self.context))
@@ -224,16 +225,20 @@ class Peer:
 
     # -- services and actions ------------------------------------------------------------
 
+    def service_client(self, srv_type, name: str) -> Client:
+        """The client of service ``name`` (made once, then reused)."""
+        key = (srv_type, name)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(srv_type, name)
+        return self._clients[key]
+
     def call(self, srv_type, name: str, request, timeout: float = 10.0):
-        """Call service ``name`` once (a client made and destroyed for it);
-        WaitTimeout when it is not there or does not answer in time."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise WaitTimeout(f"service {name} not available within {timeout} s")
-            return wait_future(client.call_async(request), timeout, f"a response from {name}")
-        finally:
-            self.node.destroy_client(client)
+        """Call service ``name``: the response; WaitTimeout when the service
+        is not there or does not answer within ``timeout`` s."""
+        client = self.service_client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise WaitTimeout(f"service {name} not available within {timeout} s")
+        return wait_future(client.call_async(request), timeout, f"a response from {name}")
 
     def action_client(self, action_type, name: str, **kw) -> ActionClient:
         return ActionClient(self.node, action_type, name, **kw)
@@ -306,15 +311,17 @@ class GoalRun:
         return wait_future(self.handle.cancel_goal_async(), timeout, "the cancel response")
 
 
-def send_goal(client: ActionClient, goal, timeout: float = 10.0) -> GoalRun:
+def send_goal(client: ActionClient, goal, timeout: float = 10.0, record_feedback: bool = True) -> GoalRun:
     """Send ``goal`` (a Manipulate.Goal: ``manipulate_goal``) through
     ``client`` of a spinning Peer: wait for the server and for the answer,
     ``timeout`` s each (WaitTimeout past them).  The returned GoalRun tells
-    whether it was accepted, collects the feedback and waits for the result."""
+    whether it was accepted, collects the feedback (unless not
+    ``record_feedback``) and waits for the result."""
     if not client.wait_for_server(timeout_sec=timeout):
         raise WaitTimeout(f"action server {_endpoint_name(client)} not found within {timeout} s")
     feedback: Recorded = []
     sent = time.time()
-    future = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append((time.monotonic(), m)))
+    on_feedback = (lambda m: feedback.append((time.monotonic(), m))) if record_feedback else None
+    future = client.send_goal_async(goal, feedback_callback=on_feedback)
     handle = wait_future(future, timeout, "the goal response")
     return GoalRun(handle, feedback, sent, time.time())

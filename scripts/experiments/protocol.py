@@ -9,23 +9,19 @@ run's seed, ``duration`` seconds); record ``~/state`` and
 for a moment to check that the command is zero; stop the mock.
 
 The node and the mock run once per run by default (run_experiments.py
---node-per experiment keeps one node over an experiment's runs; the EKF then
-carries its learnt Ks from run to run).  Children run in their own process groups, are sent SIGTERM
-if this process dies (PR_SET_PDEATHSIG), and are stopped by ``Processes``
-on exit.  The runner keeps light: it subscribes only to the 100 Hz state
+--node-per experiment keeps one node over an experiment's runs; its estimator
+still restarts from estimator.ks_initial at each new contact, i.e. each run,
+unless estimator.keep_ks is true).  Children run in their own process groups,
+are sent SIGTERM if this process dies (PR_SET_PDEATHSIG), and are stopped by
+``Processes`` on exit (cp_ros.process.Child).  The runner keeps light: it subscribes only to the 100 Hz state
 and a 100 Hz ground truth (the mock publishes every 10th sample), and to
 the 1 kHz twist only in the short window after each goal.
 """
 
 from __future__ import annotations
 
-import ctypes
-import os
 import re
-import signal
-import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,12 +29,14 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from cp_ros import process
+
 from . import analysis
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = process.REPO
 VENV_PY = REPO / ".venv" / "bin" / "python"
 MOCK = REPO / "scripts" / "mock_pr2.py"
-NODE_BIN = REPO / "target" / "release" / "compliant_pivot"
+NODE_BIN = process.RELEASE_BIN
 DEFAULT_PARAMS = REPO / "config" / "default.yaml"
 RECOMMENDED_PARAMS = REPO / "config" / "recommended.yaml"
 
@@ -113,74 +111,30 @@ def draw_targets(seed: int) -> Dict[str, float]:
 # ---------------------------------------------------------------------------
 # Processes
 
-def _pdeathsig():
-    """In the child: default SIGINT/SIGTERM (a runner started in the
-    background by a shell ignores SIGINT, and that would be inherited), and
-    SIGTERM when the parent dies (Linux)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except Exception:
-        pass
-
-
 class Processes:
     """Children of the runner (node, mock), each in its own process group,
-    its output to a log file.  ``stop`` sends SIGINT (clean DDS exit), then
-    SIGTERM, then SIGKILL, to that child's group only."""
+    its output to a log file, sent SIGTERM if the runner dies.  ``stop``
+    sends SIGINT (clean DDS exit), then SIGTERM, then SIGKILL, to that
+    child's group only."""
 
     def __init__(self, env: Dict[str, str]):
         self.env = env
-        self.children: List[Tuple[str, subprocess.Popen, object]] = []
+        self.children: List[process.Child] = []
 
-    def start(self, name: str, argv: Sequence[str], log_path: Path) -> subprocess.Popen:
-        log_path.parent.mkdir(parents=True, exist_ok=True)
-        log = open(log_path, "w")
-        log.write("$ " + " ".join(str(a) for a in argv) + "\n")
-        log.flush()
-        p = subprocess.Popen([str(a) for a in argv], stdout=log, stderr=subprocess.STDOUT,
-                             stdin=subprocess.DEVNULL, env=self.env, cwd=str(REPO),
-                             start_new_session=True, preexec_fn=_pdeathsig)
-        self.children.append((name, p, log))
-        return p
+    def start(self, argv: Sequence, log_path: Path) -> process.Child:
+        child = process.Child(argv, env=self.env, log=log_path, own_group=True, die_with_parent=True)
+        self.children.append(child)
+        return child
 
-    def stop(self, p: subprocess.Popen, timeout: float = 5.0) -> Optional[int]:
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            if p.poll() is not None:
-                break
-            try:
-                os.killpg(p.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                p.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
-        for i, (name, q, log) in enumerate(self.children):
-            if q is p:
-                log.close()
-                del self.children[i]
-                break
-        return p.returncode
+    def stop(self, child: process.Child, timeout: float = 5.0) -> Optional[int]:
+        rc = child.stop(timeout)
+        if child in self.children:
+            self.children.remove(child)
+        return rc
 
     def stop_all(self) -> None:
-        for _name, p, _log in list(reversed(self.children)):
-            self.stop(p, timeout=3.0)
-
-
-def ros_env(domain: Optional[int] = None) -> Dict[str, str]:
-    """The environment of the runner and its children: a private
-    ROS_DOMAIN_ID (the given one, else $ROS_DOMAIN_ID, else random) and
-    discovery on this machine only."""
-    env = dict(os.environ)
-    if domain is None:
-        domain = int(env["ROS_DOMAIN_ID"]) if env.get("ROS_DOMAIN_ID") else \
-            int.from_bytes(os.urandom(2), "little") % 100 + 100
-    env["ROS_DOMAIN_ID"] = str(domain)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("RUST_LOG", "info")
-    return env
+        for child in list(reversed(self.children)):
+            self.stop(child, timeout=3.0)
 
 
 def mock_argv(seed: int, profile: str, start=START_PLANAR, duration: Optional[float] = None,
@@ -195,12 +149,10 @@ def mock_argv(seed: int, profile: str, start=START_PLANAR, duration: Optional[fl
 
 
 def node_argv(binary: Path, exp: Experiment, extra_params: Sequence[str] = ()) -> List[str]:
-    argv = [str(binary), "--ros-args", *exp.param_args(),
-            "-r", "~/wrench:=/pr2/l_wrist_ft", "-r", "~/ee_pose:=/pr2/l_gripper_tool_pose",
-            "-r", "~/surface_pose:=/pr2/table_tag_pose", "-r", "~/cmd_twist:=/pr2/l_arm_twist"]
-    for p in extra_params:
-        argv += ["-p", p]
-    return argv
+    return process.node_argv(binary, [
+        *exp.param_args(),
+        "-r", "~/wrench:=/pr2/l_wrist_ft", "-r", "~/ee_pose:=/pr2/l_gripper_tool_pose",
+        "-r", "~/surface_pose:=/pr2/table_tag_pose", "-r", "~/cmd_twist:=/pr2/l_arm_twist"], extra_params)
 
 
 MOCK_STATS = re.compile(r"mock_pr2: ([\d.]+) s, loop ([\d.]+) Hz .*?max ([\d.]+) ms, stalls (\d+)")
@@ -239,52 +191,29 @@ def gt_row(m) -> tuple:
 
 
 class Client:
-    """The experiment's rclpy side: records ~/state and the ground truth,
-    calls ~/tare and ~/stop, sends Manipulate goals, probes the twist."""
+    """The experiment's rclpy side (a cp_ros Peer): records ~/state and the
+    ground truth, calls ~/tare and ~/stop, sends Manipulate goals, probes
+    the twist."""
 
     def __init__(self, domain: int, node_ns: str = PRIV):
-        import rclpy
-        from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
+        from compliant_pivot_msgs.msg import ContactState, GroundTruth
+        from cp_ros.peer import Peer, reliable_qos
         from std_srvs.srv import Trigger
         from compliant_pivot_msgs.action import Manipulate
-        from compliant_pivot_msgs.msg import ContactState, GroundTruth
 
-        self.rclpy = rclpy
-        self.Manipulate = Manipulate
         self.Trigger = Trigger
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("experiment_runner", context=self.ctx)
-        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.lock = threading.Lock()
+        self.peer = Peer("experiment_runner", domain, spin_timeout=0.05)
+        self.lock = self.peer.lock
         self.recording = False
         self.states: List[tuple] = []
         self.gts: List[tuple] = []
         self.last_state = None          # (wall time, row)
         self.last_gt = None
-        n = self.node
-        n.create_subscription(ContactState, f"{node_ns}/state", self._on_state, reliable)
-        n.create_subscription(GroundTruth, "/pr2/ground_truth", self._on_gt, reliable)
-        self.tare_cli = n.create_client(Trigger, f"{node_ns}/tare")
-        self.stop_cli = n.create_client(Trigger, f"{node_ns}/stop")
-        self.action = ActionClient(n, Manipulate, f"{node_ns}/manipulate")
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(n)
-        self._done = threading.Event()
-        self._thread = threading.Thread(target=self._spin, name="runner_spin", daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._done.is_set() and self.ctx.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:
-                if self._done.is_set():
-                    return
-                raise
+        self.node_ns = node_ns
+        n = self.peer.node
+        n.create_subscription(ContactState, f"{node_ns}/state", self._on_state, reliable_qos(100))
+        n.create_subscription(GroundTruth, "/pr2/ground_truth", self._on_gt, reliable_qos(100))
+        self.action = self.peer.action_client(Manipulate, f"{node_ns}/manipulate")
 
     def _on_state(self, msg):
         row = state_row(msg)
@@ -312,27 +241,24 @@ class Client:
             return self.states, self.gts
 
     # -- waits ---------------------------------------------------------------------------
-    @staticmethod
-    def _wait(pred, timeout: float, step: float = 0.02):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            r = pred()
-            if r:
-                return r
-            time.sleep(step)
-        return pred()
-
     def wait_node(self, timeout: float) -> bool:
         """The node's action server and tare service are up."""
-        end = time.monotonic() + timeout
-        ok = self.action.wait_for_server(timeout_sec=timeout)
-        return ok and self.tare_cli.wait_for_service(timeout_sec=max(0.1, end - time.monotonic()))
+        from cp_ros.peer import WaitTimeout
+
+        tare = self.peer.service_client(self.Trigger, f"{self.node_ns}/tare")
+        try:
+            self.peer.wait_matched(self.action, tare, timeout=timeout, what="the node's action server and ~/tare")
+        except WaitTimeout:
+            return False
+        return True
 
     def wait_inputs(self, since_wall: float, x_e0: float, timeout: float) -> Optional[str]:
         """Wait until the node's state shows the mock's inputs: a state
         stamped after ``since_wall`` (the mock's stamps are this machine's
         clock), no fault, x_e at the start pose, and ground truth arriving.
         Returns None when ready, else what was missing."""
+        from cp_ros.peer import WaitTimeout, wait_for
+
         def ready():
             with self.lock:
                 s, g = self.last_state, self.last_gt
@@ -343,27 +269,31 @@ class Client:
             if row[-1] or abs(row[10] - x_e0) > 0.005:
                 return False
             return g is not None and g[1][0] >= since_wall and now - g[0] < 0.5
-        if self._wait(ready, timeout):
+        try:
+            wait_for(ready, timeout, "the node's inputs", step=0.02)
             return None
+        except WaitTimeout:
+            pass
         with self.lock:
             s, g = self.last_state, self.last_gt
         return (f"node inputs not ready after {timeout:.0f} s (last state: "
                 f"{'none' if s is None else f'stamp {s[1][0]:.3f}, x_e {s[1][10]:.4f}, fault {s[1][-1]!r}'}; "
                 f"ground truth: {'none' if g is None else f'stamp {g[1][0]:.3f}'}; since {since_wall:.3f})")
 
-    def _call(self, cli, timeout: float):
-        if not cli.wait_for_service(timeout_sec=timeout):
+    def _trigger(self, name: str, timeout: float):
+        """Call ``~/<name>`` (std_srvs/Trigger): the response, or None."""
+        from cp_ros.peer import WaitTimeout
+
+        try:
+            return self.peer.call(self.Trigger, f"{self.node_ns}/{name}", self.Trigger.Request(), timeout)
+        except WaitTimeout:
             return None
-        fut = cli.call_async(self.Trigger.Request())
-        if not self._wait(lambda: fut.done(), timeout):
-            return None
-        return fut.result()
 
     def tare(self, timeout: float = 5.0):
-        return self._call(self.tare_cli, timeout)
+        return self._trigger("tare", timeout)
 
     def stop_node_goal(self, timeout: float = 3.0):
-        return self._call(self.stop_cli, timeout)
+        return self._trigger("stop", timeout)
 
     def current_mode(self) -> Optional[int]:
         with self.lock:
@@ -372,29 +302,31 @@ class Client:
     # -- goal --------------------------------------------------------------------------
     def run_goal(self, mode: int, targets: Dict[str, float], duration: float, timeout: float) -> Dict:
         """Send the goal (approach first) and wait for the result."""
-        g = self.Manipulate.Goal()
-        g.mode = mode
-        g.approach = True
-        g.x_d, g.theta_d, g.f_d = targets["x_d"], targets["theta_d"], targets["f_d"]
-        g.duration = float(duration)
+        from cp_ros.peer import WaitTimeout, manipulate_goal, send_goal
+
+        goal = manipulate_goal(mode=mode, approach=True, x_d=targets["x_d"], theta_d=targets["theta_d"],
+                               f_d=targets["f_d"], duration=float(duration))
         out: Dict = {"t_send": time.time()}
-        fut = self.action.send_goal_async(g)
-        if not self._wait(lambda: fut.done(), 10.0):
+        try:
+            run = send_goal(self.action, goal, timeout=10.0, record_feedback=False)
+        except WaitTimeout:
             out["error"] = "no answer to the goal request in 10 s"
             return out
-        handle = fut.result()
-        out["t_answer"] = time.time()
-        out["accepted"] = bool(handle.accepted)
-        if not handle.accepted:
+        out["t_send"] = run.sent_wall
+        out["t_answer"] = run.answered_wall
+        out["accepted"] = run.accepted
+        if not run.accepted:
             return out
-        rfut = handle.get_result_async()
-        if not self._wait(lambda: rfut.done(), timeout, step=0.05):
+        try:
+            res = run.result(timeout)
+        except WaitTimeout:
             out["error"] = f"no result in {timeout:.0f} s: goal cancelled"
-            cfut = handle.cancel_goal_async()
-            self._wait(lambda: cfut.done(), 3.0)
+            try:
+                run.cancel(3.0)
+            except WaitTimeout:
+                pass
             self.stop_node_goal()
             return out
-        res = rfut.result()
         out["t_result"] = time.time()
         out["status"] = int(res.status)
         out["success"] = bool(res.result.success)
@@ -410,51 +342,44 @@ class Client:
     def probe_twist(self, window: float = 0.5, timeout: float = 3.0) -> Dict:
         """Listen to /pr2/l_arm_twist (best effort: the node writes reliably,
         a best-effort reader matches) for ``window`` seconds after the first
-        message (at most ``timeout``), in a separate short-lived node so the
-        runner does not take 1 kHz messages during the goal."""
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        message (at most ``timeout``), through a subscription made for it,
+        so the runner does not take 1 kHz messages during the goal."""
+        from cp_ros.peer import sensor_qos
         from geometry_msgs.msg import TwistStamped
+
         rec: List[Tuple[float, float, str]] = []   # (stamp, max |component|, frame)
-        node = self.rclpy.create_node("experiment_twist_probe", context=self.ctx)
+        first: List[float] = []                    # monotonic time of the first message
 
         def cb(m):
             t = m.twist
             mx = max(abs(t.linear.x), abs(t.linear.y), abs(t.linear.z),
                      abs(t.angular.x), abs(t.angular.y), abs(t.angular.z))
-            rec.append((_stamp(m), mx, m.header.frame_id))
-        node.create_subscription(TwistStamped, "/pr2/l_arm_twist", cb,
-                                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                                            reliability=ReliabilityPolicy.BEST_EFFORT))
-        ex = SingleThreadedExecutor(context=self.ctx)
-        ex.add_node(node)
+            with self.lock:
+                rec.append((_stamp(m), mx, m.header.frame_id))
+                if not first:
+                    first.append(time.monotonic())
+        node = self.peer.node
+        sub = node.create_subscription(TwistStamped, "/pr2/l_arm_twist", cb, sensor_qos(10))
         t0 = time.monotonic()
-        first = None
         try:
             while True:
                 now = time.monotonic()
-                if first is None and rec:
-                    first = now
-                if first is not None and now - first >= window:
+                with self.lock:
+                    t_first = first[0] if first else None
+                if t_first is not None and now - t_first >= window:
                     break
-                if first is None and now - t0 >= timeout:
+                if t_first is None and now - t0 >= timeout:
                     break
-                ex.spin_once(timeout_sec=0.02)
+                time.sleep(0.02)
         finally:
-            ex.shutdown(timeout_sec=0.5)
-            node.destroy_node()
+            node.destroy_subscription(sub)
+        with self.lock:
+            rec = list(rec)
         return {"n": len(rec), "max_abs": max((r[1] for r in rec), default=None),
                 "zero": bool(rec) and all(r[1] == 0.0 for r in rec)}
 
     def close(self):
-        self._done.set()
-        self._thread.join(timeout=2.0)
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-        finally:
-            if self.ctx.ok():
-                self.rclpy.shutdown(context=self.ctx)
+        self.peer.close()
 
 
 # ---------------------------------------------------------------------------
@@ -467,7 +392,7 @@ class RunConfig:
     start: Tuple[float, float, float] = START_PLANAR
     input_timeout: float = 20.0
     settle: float = 0.5          # s after the inputs are seen, before the tare
-    tare_wait: float = 0.6       # s after the tare's answer (200 samples at 1 kHz, + margin)
+    tare_wait: float = 0.6       # s after the tare's answer, before the goal (200 samples at 1 kHz, + margin)
     goal_margin: float = 45.0    # s on top of the duration (approach, slack)
     mock_extra: Tuple[str, ...] = ()
 
@@ -476,18 +401,19 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
              out_dir: Path, cfg: RunConfig, node_cmd: Optional[Sequence[str]] = None) -> Dict:
     """One run of an experiment; returns its record (also written as
     run_<k>.json beside the CSV by the caller).  With ``node_cmd`` the node
-    is started for this run (fresh estimator: the EKF keeps its learnt Ks
-    across goals, so a node kept over runs starts each run from the previous
-    run's Ks) and stopped after it; else it is already running."""
+    is started for this run (a fresh node: nothing of an earlier run is
+    left, the tare bias included) and stopped after it; else it is already
+    running (its estimator still starts the run's contact from
+    estimator.ks_initial, unless estimator.keep_ks is true)."""
     targets = draw_targets(seed)
     rec: Dict = {"experiment": exp.key, "run": k, "seed": seed, "targets": targets,
                  "duration": cfg.duration, "profile": cfg.profile, "start": list(cfg.start), "ok": False}
     t_wall0 = time.time()
     node = None
     if node_cmd is not None:
-        node = procs.start("node", node_cmd, out_dir / f"node_run_{k}.log")
+        node = procs.start(node_cmd, out_dir / f"node_run_{k}.log")
     mock_log = out_dir / f"mock_run_{k}.log"
-    mock = procs.start("mock", mock_argv(seed, cfg.profile, cfg.start,
+    mock = procs.start(mock_argv(seed, cfg.profile, cfg.start,
                                          duration=cfg.duration + cfg.goal_margin + 60.0,
                                          extra=cfg.mock_extra), mock_log)
     try:
@@ -506,7 +432,9 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
             return rec
         rec["tare_message"] = r.message
         # The tare averages the next sensor.tare_samples (200) wrench samples
-        # after answering; the node rejects goals until it is done.
+        # after answering.  A goal sent meanwhile would be accepted and wait
+        # for the bias; waiting here keeps the tare out of the recording and
+        # of the approach time.
         time.sleep(cfg.tare_wait)
         client.start_recording()
         res = client.run_goal(exp.goal_mode, targets, cfg.duration, cfg.duration + cfg.goal_margin)
