@@ -25,18 +25,14 @@ import sys
 from pathlib import Path
 from typing import Dict, List
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
+import matplotlib
+import numpy as np
 
-import matplotlib  # noqa: E402
+from experiments import analysis
+from experiments.protocol import EXPERIMENTS, REPO
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from experiments import analysis  # noqa: E402
-from experiments.protocol import EXPERIMENTS, REPO  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 
 PANELS = [("est_x_c", 1e3, "estimate error x_c [mm]"), ("est_theta_c", 1.0, "estimate error theta_c [rad]"),
           ("task_x_c", 1e3, "task error x_c [mm]"), ("task_theta_c", 1.0, "task error theta_c [rad]")]
