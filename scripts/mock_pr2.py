@@ -109,21 +109,14 @@ import sys
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, List, Mapping, Optional
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
-from mock_pr2.config import ConfigError, load_config, physics_params  # noqa: E402
-from mock_pr2.physics import MockPR2Physics, quat_multiply, rotvec_to_quat  # noqa: E402
-
-REPO = HERE.parent
-DEFAULT_CONFIG = REPO / "config" / "mock_pr2.yaml"
+from mock_pr2.config import DEFAULT_CONFIG, ConfigError, load_config, physics_params
+from mock_pr2.physics import MockPR2Physics, quat_multiply, rotvec_to_quat
 
 
 @dataclass
@@ -277,15 +270,11 @@ def parse_args(argv: List[str]):
 
 class MockPR2:
     def __init__(self, phys_params, node_params: NodeParams, ros_args: List[str], seed: Optional[int]):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
-        from rclpy.signals import SignalHandlerOptions
         from geometry_msgs.msg import PoseStamped, TransformStamped, TwistStamped, WrenchStamped
         from tf2_msgs.msg import TFMessage
         from compliant_pivot_msgs.msg import GroundTruth
+        from cp_ros.peer import Peer, latched_qos, reliable_qos, sensor_qos
 
-        self.rclpy = rclpy
         self.P = node_params
         self.M = dict(PoseStamped=PoseStamped, TransformStamped=TransformStamped,
                       WrenchStamped=WrenchStamped, TFMessage=TFMessage, GroundTruth=GroundTruth)
@@ -294,31 +283,26 @@ class MockPR2:
         # changing a fault does not change the physics noise.
         self.rng = np.random.default_rng(None if seed is None else seed + 1)
 
-        self.context = rclpy.Context()
-        rclpy.init(args=["mock_pr2"] + ros_args, context=self.context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("mock_pr2", context=self.context)
+        # The twist subscription is served by the Peer's executor thread
+        # (DESIGN.md section 9: a subscriber competing with the 1 kHz loop
+        # loses samples); the loop publishes from the main thread.
+        self.stop_event = threading.Event()
+        self.peer = Peer("mock_pr2", args=["mock_pr2"] + ros_args, spin_timeout=0.05)
+        self.node = self.peer.node
         self.log = self.node.get_logger()
         self.clock = self.node.get_clock()
 
-        sensor_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                                reliability=ReliabilityPolicy.BEST_EFFORT,
-                                durability=DurabilityPolicy.VOLATILE)
-        reliable10 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                                reliability=ReliabilityPolicy.RELIABLE)
-        reliable100 = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                                 reliability=ReliabilityPolicy.RELIABLE)
-        static_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                                reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        sensor = sensor_qos(10)
+        reliable10 = reliable_qos(10)
+        reliable100 = reliable_qos(100)
         P = node_params
         n = self.node
-        self.pub_wrench = n.create_publisher(WrenchStamped, P.wrench_topic, sensor_qos)
-        self.pub_pose = n.create_publisher(PoseStamped, P.ee_pose_topic, sensor_qos)
-        self.pub_tag = n.create_publisher(PoseStamped, P.tag_pose_topic, sensor_qos)
+        self.pub_wrench = n.create_publisher(WrenchStamped, P.wrench_topic, sensor)
+        self.pub_pose = n.create_publisher(PoseStamped, P.ee_pose_topic, sensor)
+        self.pub_tag = n.create_publisher(PoseStamped, P.tag_pose_topic, sensor)
         self.pub_gt = n.create_publisher(GroundTruth, P.ground_truth_topic, reliable100)
         self.pub_tf = n.create_publisher(TFMessage, "/tf", reliable100) if P.publish_tf else None
-        self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", static_qos) if P.publish_tf else None
+        self.pub_tf_static = n.create_publisher(TFMessage, "/tf_static", latched_qos(1)) if P.publish_tf else None
 
         # Command state, written by the subscription thread.
         self._cmd_lock = threading.Lock()
@@ -328,11 +312,7 @@ class MockPR2:
         self._warned = set()
         self.cmd_count = 0
         n.create_subscription(TwistStamped, P.twist_topic, self._on_twist, reliable10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(n)
-        self._spin_thread = threading.Thread(target=self._spin, name="mock_pr2_subscriptions", daemon=True)
 
-        self.stop_event = threading.Event()
         self._delayed: deque = deque()
         self.counts = dict(loop=0, wrench=0, pose=0, tag=0, gt=0, dropped=0, overruns=0)
 
@@ -349,15 +329,7 @@ class MockPR2:
         self._tf_ee.child_frame_id = P.ee_frame
         self._msg_tf_ee = TFMessage(transforms=[self._tf_ee])
 
-    # ---- subscription thread -------------------------------------------------
-    def _spin(self):
-        try:
-            while self.context.ok() and not self.stop_event.is_set():
-                self.executor.spin_once(timeout_sec=0.05)
-        except Exception as e:  # pragma: no cover - shutdown races
-            if not self.stop_event.is_set():
-                self.log.error(f"subscription thread: {e!r}")
-
+    # ---- twist subscription (the Peer's thread) -------------------------------
     def _warn_once(self, key, text):
         if key not in self._warned:
             self._warned.add(key)
@@ -520,7 +492,6 @@ class MockPR2:
         period = 1.0 / P.loop_rate
         self._pose_div = max(1, int(round(P.loop_rate / P.pose_rate)))
         tag_period = 1.0 / P.tag_rate
-        self._spin_thread.start()
         self._publish_static_tf()
         self.log.info(f"mock PR2 up: {P.loop_rate:g} Hz wrench on {P.wrench_topic}, ee pose every "
                       f"{self._pose_div} sample(s), tag {P.tag_rate:g} Hz, twist on {P.twist_topic}")
@@ -575,14 +546,7 @@ class MockPR2:
 
     def shutdown(self):
         self.stop_event.set()
-        if self._spin_thread.is_alive():
-            self._spin_thread.join(timeout=2.0)
-        try:
-            self.executor.shutdown(timeout_sec=1.0)
-            self.node.destroy_node()
-        finally:
-            if self.context.ok():
-                self.rclpy.shutdown(context=self.context)
+        self.peer.close()
 
 
 def main(argv: Optional[List[str]] = None) -> int:
