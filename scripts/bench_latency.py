@@ -23,7 +23,6 @@ Prints a Markdown table.
 import argparse
 import json
 import os
-import random
 import signal
 import statistics
 import subprocess
@@ -32,64 +31,57 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from cp_ros.env import ros_env
+from cp_ros.process import REPO, Child, node_argv
+
 WARMUP = 2.0
-
-
-def qos():
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    sensor = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    return sensor, reliable
 
 
 def role_sub(args):
     """Record (stamp_ns, receive_ns) of every twist; dump them at SIGTERM."""
-    import rclpy
     from geometry_msgs.msg import TwistStamped
-    rclpy.init()
-    node = rclpy.create_node("bench_sub")
-    _, reliable = qos()
+    from cp_ros.peer import Peer, matched, reliable_qos
+
+    peer = Peer("bench_sub", spin=False)
     got = []
 
     def cb(msg):
         now = time.time_ns()
         got.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, now))
 
-    sub = node.create_subscription(TwistStamped, args.twist, cb, reliable)
+    sub = peer.node.create_subscription(TwistStamped, args.twist, cb, reliable_qos(1000))
     stop = []
     signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
     ready = False
     while not stop:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if not ready and sub.get_publisher_count() > 0:
+        peer.spin_once(0.05)
+        if not ready and matched(sub):
             print("ready", flush=True)
             ready = True
     with open(args.out, "w") as f:
         json.dump(got, f)
-    node.destroy_node()
-    rclpy.shutdown()
+    peer.close()
 
 
 def role_pub(args):
     """Publish the wrench at the rate, stamped with the send time; print the window."""
-    import rclpy
     from geometry_msgs.msg import PoseStamped, WrenchStamped
-    rclpy.init()
-    node = rclpy.create_node("bench_pub")
-    sensor, _ = qos()
-    pub_w = node.create_publisher(WrenchStamped, args.wrench, sensor)
+    from cp_ros.peer import Peer, WaitTimeout, sensor_qos
+
+    peer = Peer("bench_pub", spin=False)
+    node = peer.node
+    pub_w = node.create_publisher(WrenchStamped, args.wrench, sensor_qos())
     pub_e = pub_s = None
     if args.poses:
-        pub_e = node.create_publisher(PoseStamped, args.poses + "/ee_pose", sensor)
-        pub_s = node.create_publisher(PoseStamped, args.poses + "/surface_pose", sensor)
-    t_end = time.time() + 20
-    while pub_w.get_subscription_count() == 0 or (pub_e and (pub_e.get_subscription_count() == 0 or pub_s.get_subscription_count() == 0)):
-        if time.time() > t_end:
-            print(json.dumps({"error": "target subscriptions not matched"}), flush=True)
-            return
-        rclpy.spin_once(node, timeout_sec=0.05)
-    time.sleep(0.3)
+        pub_e = node.create_publisher(PoseStamped, args.poses + "/ee_pose", sensor_qos())
+        pub_s = node.create_publisher(PoseStamped, args.poses + "/surface_pose", sensor_qos())
+    try:
+        peer.wait_matched(*[p for p in (pub_w, pub_e, pub_s) if p is not None], timeout=20.0,
+                          what="the target's subscriptions")
+    except WaitTimeout as e:
+        print(json.dumps({"error": str(e)}), flush=True)
+        peer.close()
+        return
     print("go", flush=True)
     w = WrenchStamped()
     w.header.frame_id = "l_force_torque_link"
@@ -136,8 +128,7 @@ def role_pub(args):
         json.dump(stamps, f)
     print(json.dumps({"start_ns": start_ns, "end_ns": end_ns, "sent": sent,
                       "rate": sent / args.seconds}), flush=True)
-    node.destroy_node()
-    rclpy.shutdown()
+    peer.close()
 
 
 def proc_cpu_ticks(pid):
@@ -170,7 +161,7 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
         out = f.name
     with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
         sent_out = f.name
-    target = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    target = Child(cmd, env=env)
     sub = subprocess.Popen(me + ["--role", "sub", "--twist", twist, "--out", out], env=env,
                            stdout=subprocess.PIPE, text=True)
     try:
@@ -197,11 +188,7 @@ def run_target(name, cmd, wrench, twist, poses, args, env):
     finally:
         sub.send_signal(signal.SIGTERM)
         sub.wait(timeout=30)
-        target.send_signal(signal.SIGINT)
-        try:
-            target.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            target.kill()
+        target.stop(timeout=10)
     with open(out) as f:
         got = json.load(f)
     with open(sent_out) as f:
@@ -256,11 +243,10 @@ def main():
         subprocess.run(["cargo", "build", "--release", "--quiet", "--bin", "compliant_pivot", "--example", "relay"],
                        cwd=REPO, check=True)
     rel = REPO / "target" / "release"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(1, 200)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               RUST_LOG="warn")
+    env = dict(ros_env(inherit_domain=False), RUST_LOG="warn")
     relay = ("bare ros2-client relay", [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist"],
              "/relay/wrench", "/relay/cmd_twist", None)
-    node = ("compliant_pivot node", [str(rel / "compliant_pivot"), "--ros-args", "-r", "__ns:=/bench"],
+    node = ("compliant_pivot node", node_argv(rel / "compliant_pivot", ["-r", "__ns:=/bench"]),
             "/bench/compliant_pivot/wrench", "/bench/compliant_pivot/cmd_twist", "/bench/compliant_pivot")
     runs = []
     for k in range(args.repeat):

@@ -79,7 +79,9 @@ def wait_future(future, timeout: float, what: str):
     return future.result()
 
 
-def _matched(endpoint) -> bool:
+def matched(endpoint) -> bool:
+    """A publisher has a subscription, a subscription a publisher, a service
+    or action client its server."""
     if isinstance(endpoint, Publisher):
         return endpoint.get_subscription_count() > 0
     if isinstance(endpoint, Subscription):
@@ -179,7 +181,7 @@ class Peer:
     def wait_matched(self, *endpoints, timeout: float = 15.0, what: Optional[str] = None) -> None:
         """Wait until every endpoint has a peer: a publisher a subscription, a
         subscription a publisher, a service or action client its server."""
-        pending = lambda: [e for e in endpoints if not _matched(e)]  # noqa: E731
+        pending = lambda: [e for e in endpoints if not matched(e)]  # noqa: E731
         try:
             self.wait(lambda: not pending(), timeout, what or "matching endpoints")
         except WaitTimeout as e:
