@@ -1,6 +1,6 @@
 # compliant_pivot: default parameters (a ROS 2 parameter file).
 # The estimator and controller values are the paper's Table I and the authors'
-# settings (DESIGN.md sections 4 and 5); tests check this file equals the
+# settings (docs/design.md §4 and §5); tests check this file equals the
 # node's built-in defaults, and that every declared parameter appears here.
 # "runtime" marks what `ros2 param set` may change while the node runs.
 compliant_pivot:
@@ -11,6 +11,7 @@ compliant_pivot:
       sensor: l_force_torque_link      # F/T sensor frame (wrench header frame_id)
       surface: table_tag               # the surface (AprilTag) frame, followed live
     pose_source: topics                # 'topics' (~/ee_pose, ~/surface_pose) or 'tf'
+    use_sim_time: false                # time from /clock instead of the system clock
     surface:
       tangent_axis: x                  # tag axis used as t (AprilTag: x)
       normal_axis: z                   # tag axis used as n, out of the surface (AprilTag: z)

@@ -10,11 +10,11 @@
 //! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
 //! SIGINT/SIGTERM.
 
-use compliant_pivot::node::msg::{Header, Twist, TwistStamped, WrenchStamped};
-use compliant_pivot::node::{runtime, signal};
+use compliant_pivot::context::{self, output_qos, sensor_qos};
+use compliant_pivot::msg::{Header, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::signal;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
-use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 use std::time::Duration;
 
 fn main() {
@@ -32,7 +32,7 @@ fn main() {
         .unwrap_or_else(|| "/relay/cmd_twist".into());
     signal::install().expect("signal handlers");
 
-    let context = runtime::make_context().expect("context");
+    let context = context::make_context().expect("context");
     let mut node = context
         .new_node(
             NodeName::new("/", "relay").unwrap(),
@@ -41,13 +41,9 @@ fn main() {
                 .start_parameter_services(false),
         )
         .expect("node");
-    let sensor_qos = QosProfile::subscription_default().history(History::KeepLast { depth: 10 });
-    let output_qos = QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::Fail,
-        })
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 10 });
+    // The node's own QoS, so the relay is the node's baseline.
+    let sensor_qos = sensor_qos(10);
+    let output_qos = output_qos();
     let wt = node
         .create_topic(
             &Name::parse(&wrench_topic).unwrap(),

@@ -24,16 +24,16 @@ scripts/setup_venv.sh
 PY="$ROOT/.venv/bin/python"
 
 step "Build (debug): library, node, examples"
-cargo build --all-targets --locked
+cargo build --workspace --all-targets --locked
 
 step "Format and lints"
 cargo fmt --all -- --check
 if [[ $QUICK == 0 ]]; then
-  cargo clippy --all-targets --locked -- -D warnings
+  cargo clippy --workspace --all-targets --locked -- -D warnings
 fi
 
 step "Rust tests"
-cargo test --locked
+cargo test --workspace --locked
 
 step "Python tests (mock, node over DDS, experiments)"
 PYTEST_ARGS=(-q -p no:cacheprovider)

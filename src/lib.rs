@@ -1,16 +1,40 @@
-//! compliant_pivot: in-hand pivoting with a compliant grasp against a surface,
-//! estimated from a wrist force/torque sensor (Almeida & Karayiannidis, IROS 2017).
+//! The `compliant_pivot` ROS 2 node over ros2-client (RustDDS): I/O only, the
+//! math is [`compliant_pivot_core`]. The data flow, one file a stage:
 //!
-//! The math is in plain modules, free of ROS types, one equation in one place:
-//! [`model`] (section 3 of DESIGN.md), [`ekf`] (section 4), [`controller`]
-//! (section 5), [`measurement`] (section 2), [`params`]; [`engine`] chains them
-//! per sample and runs the mode machine. The ROS 2 node does only I/O.
+//! ```text
+//! wrench --> inputs (latest poses, staleness) --> Sample | Block
+//!        --> Engine::step (core) --> Output { twist, report, events }
+//!        --> outputs (decimation, messages), markers, diagnostics
+//!        --> goal_server (feedback, results, statuses) and services
+//! ```
+//!
+//! - [`cli`]: command line, configuration, start-up;
+//! - [`args`]: `--ros-args` parsing and name resolution (ros2-client has none);
+//! - [`context`]: the DDS context, QoS profiles, resolved names;
+//! - [`endpoints`]: every publisher, subscription, service and the action;
+//! - [`inputs`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
+//! - [`goal_server`] + [`goals`]: the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
+//! - [`params_srv`]: the parameter services, backed by the engine's Config;
+//! - [`replies`]: service replies held until the client can hear them;
+//! - [`event_loop`]: the poll loop, timers and shutdown;
+//! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing.
 
-pub mod controller;
-pub mod ekf;
-pub mod engine;
-pub mod measurement;
-pub mod model;
-pub mod node;
-pub mod params;
-pub mod supervisor;
+pub mod args;
+pub mod cli;
+pub mod context;
+pub mod convert;
+pub mod diagnostics;
+pub mod endpoints;
+pub mod event_loop;
+pub mod goal_server;
+pub mod goals;
+pub mod inputs;
+pub mod logging;
+pub mod markers;
+pub mod msg;
+pub mod outputs;
+pub mod params_srv;
+pub mod replies;
+pub mod services;
+pub mod signal;
+pub mod tf;

@@ -6,9 +6,10 @@
 //!   Manipulate action's goal, result and feedback) and the `msg/tf2_msgs` shim;
 //! - standard ones: the `.msg`/`.srv` files installed with the ROS 2 wheels in
 //!   the venv of `scripts/setup_venv.sh` (`<repo>/.venv/share`, or
-//!   `$ROS_SHARE_DIR`). Without the venv those checks are skipped with a note.
+//!   `$ROS_SHARE_DIR`). Without the venv those checks are skipped with a note,
+//!   except under CI (`CI` set), where that is a failure.
 
-use compliant_pivot::node::msg::*;
+use compliant_pivot::msg::*;
 use std::path::{Path, PathBuf};
 
 const PRIMITIVES: &[&str] = &[
@@ -121,7 +122,7 @@ fn constants_match() {
         );
     }
     // The engine's modes are numbered as the message's constants.
-    use compliant_pivot::engine::Mode;
+    use compliant_pivot_core::modes::Mode;
     assert_eq!(Mode::Fault as u8, ContactState::MODE_FAULT);
     assert_eq!(Mode::Pivot as u8, ContactState::MODE_PIVOT);
     let action = read(&repo().join("msg/compliant_pivot_msgs/action/Manipulate.action"));
@@ -138,6 +139,12 @@ fn ros_share() -> Option<PathBuf> {
         .unwrap_or_else(|| repo().join(".venv/share"));
     if dir.join("geometry_msgs/msg/Pose.msg").exists() {
         Some(dir)
+    } else if std::env::var_os("CI").is_some() {
+        // CI runs scripts/setup_venv.sh first: a missing venv there is a failure, not a skip.
+        panic!(
+            "no ROS 2 interface files at {} under CI (scripts/setup_venv.sh should have made them)",
+            dir.display()
+        );
     } else {
         eprintln!(
             "note: no ROS 2 interface files at {} (run scripts/setup_venv.sh); standard message checks skipped",
@@ -181,10 +188,7 @@ fn standard_messages_match_the_wheels() {
 fn trigger_service_matches_the_wheels() {
     let Some(root) = ros_share() else { return };
     let file = root.join("std_srvs/srv/Trigger.srv");
-    if !file.exists() {
-        eprintln!("note: {} missing; skipped", file.display());
-        return;
-    }
+    assert!(file.exists(), "{} missing from the wheels", file.display());
     let text = read(&file);
     let (req, resp) = text.split_once("---").expect("request --- response");
     // An empty request is one placeholder byte on the wire (rosidl's rule).

@@ -2,5 +2,5 @@
 //! DESIGN.md section 8 for its interface.
 
 fn main() -> std::process::ExitCode {
-    compliant_pivot::node::main_with_args(std::env::args().collect())
+    compliant_pivot::cli::main_with_args(std::env::args().collect())
 }

@@ -1,0 +1,337 @@
+//! The discrete EKF of docs/design.md §4 over the model of §3.
+//!
+//! Euler prediction `x+ = x + G(x)u dt`, `F = I + A dt`. The paper's Table I
+//! values are per step at `nominal_rate`; noise is scaled the continuous-discrete
+//! way so the tuning does not change with the sample rate:
+//! `R_step = R dt nominal_rate` (process), `Q_step = Q / (dt nominal_rate)` (measurement).
+//!
+//! Beyond the authors' implementation: the innovation is taken at the
+//! prediction; the update is in Joseph form and the covariance symmetrised;
+//! `Ks` stays in `[ks_min, ks_max]`; the update is skipped (and the reason
+//! reported) when the normal force is below the contact threshold, `|dx|` is
+//! near zero, or the NIS gate rejects the sample; a non-finite input is an
+//! error and never reaches the state; without adaptation `Ks` is held (its gain
+//! row is zero) so "no adaptation" means exactly that.
+
+use crate::measurement::Planar;
+use crate::model::{self, Input, KS, Meas, MeasurementForm, State, THETA};
+use crate::params::EstimatorConfig;
+use nalgebra::{Matrix4, Vector4};
+use thiserror::Error;
+
+/// `theta_c` is kept inside `(-LIMIT, LIMIT)` so `tan` stays finite.
+const THETA_LIMIT: f64 = 1.45;
+
+#[derive(Debug, Error, Clone, Copy, PartialEq)]
+pub enum EkfError {
+    #[error("non-finite {0}")]
+    NonFinite(&'static str),
+    #[error("covariance not positive definite")]
+    NotPositiveDefinite,
+    #[error("time step {0} s is not positive")]
+    BadStep(f64),
+}
+
+/// Why an update did not change the state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Skip {
+    NotInitialised,
+    /// `|fey|` below `contact_force_min`: contact lost, `tau_e / fey` meaningless.
+    NoContact,
+    /// `|dx|` below `dx_min`.
+    NearSingularity,
+    /// NIS above the gate.
+    Gated(f64),
+}
+
+impl std::fmt::Display for Skip {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Skip::NotInitialised => write!(f, "skipped: not initialised"),
+            Skip::NoContact => write!(f, "skipped: normal force below contact threshold"),
+            Skip::NearSingularity => write!(f, "skipped: |dx| near zero"),
+            Skip::Gated(nis) => write!(f, "skipped: NIS {nis:.1} above gate"),
+        }
+    }
+}
+
+/// What an update did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateInfo {
+    /// `None`: applied.
+    pub skipped: Option<Skip>,
+    /// `y - h(x_prior)` of the three measurements of §3.
+    pub innovation: [f64; 3],
+    pub nis: f64,
+}
+
+/// The EKF. `x = [xc, theta_c, fcy, Ks]`.
+#[derive(Debug, Clone)]
+pub struct Ekf {
+    cfg: EstimatorConfig,
+    x: State,
+    p: Matrix4<f64>,
+    initialised: bool,
+    /// Initialised at least once: `x[KS]` holds a learnt value.
+    initialised_once: bool,
+}
+
+fn finite4(v: &Vector4<f64>) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
+impl Ekf {
+    pub fn new(cfg: EstimatorConfig) -> Ekf {
+        let x = State::new(0.0, 0.0, 0.0, cfg.ks_initial);
+        let p = Matrix4::from_diagonal(&cfg.initial_covariance);
+        Ekf {
+            cfg,
+            x,
+            p,
+            initialised: false,
+            initialised_once: false,
+        }
+    }
+
+    /// New tuning; the state is kept, `Ks` moved into the new bounds.
+    pub fn set_config(&mut self, cfg: EstimatorConfig) {
+        self.cfg = cfg;
+        self.x[KS] = self.x[KS].clamp(self.cfg.ks_min, self.cfg.ks_max);
+    }
+
+    pub fn state(&self) -> &State {
+        &self.x
+    }
+
+    pub fn covariance(&self) -> &Matrix4<f64> {
+        &self.p
+    }
+
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// Forget the contact estimate: the next contact re-initialises (with the
+    /// learnt `Ks` only if `keep_ks`).
+    pub fn reset(&mut self) {
+        self.initialised = false;
+    }
+
+    /// Initialise from an in-contact measurement (§4):
+    /// `xc = xe - tau_e/fey`, `theta_c = theta_e - theta_0 + tau_e/Ks`, `fcy = fey`.
+    pub fn initialise(&mut self, m: &Planar) -> Result<(), Skip> {
+        if m.fey.abs() < self.cfg.contact_force_min {
+            return Err(Skip::NoContact);
+        }
+        // A new contact may be a new grasp: start from ks_initial unless told the grasp is the same.
+        let ks = if self.cfg.keep_ks && self.initialised_once {
+            self.x[KS]
+        } else {
+            self.cfg.ks_initial
+        }
+        .clamp(self.cfg.ks_min, self.cfg.ks_max);
+        let dx = m.tau_e / m.fey;
+        let x = State::new(
+            m.xe - dx,
+            (m.theta_e - self.cfg.theta_0 + m.tau_e / ks).clamp(-THETA_LIMIT, THETA_LIMIT),
+            m.fey,
+            ks,
+        );
+        if !finite4(&x) {
+            return Err(Skip::NoContact);
+        }
+        self.x = x;
+        self.p = Matrix4::from_diagonal(&self.cfg.initial_covariance);
+        self.initialised = true;
+        self.initialised_once = true;
+        Ok(())
+    }
+
+    /// Prediction over `dt` with the grasp-point twist `u`.
+    pub fn predict(&mut self, u: &Input, xe: f64, dt: f64) -> Result<(), EkfError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(EkfError::BadStep(dt));
+        }
+        if !u.iter().all(|c| c.is_finite()) || !xe.is_finite() {
+            return Err(EkfError::NonFinite("input"));
+        }
+        if !self.initialised {
+            return Ok(());
+        }
+        let dx = model::guard_dx(xe - self.x[model::XC], self.cfg.dx_min);
+        let a = model::process_jacobian(&self.x, u, dx);
+        let f = Matrix4::identity() + a * dt;
+        let mut x = self.x + model::process(&self.x, u, dx) * dt;
+        let scale = dt * self.cfg.nominal_rate;
+        let ks_noise = if self.cfg.adapt_stiffness {
+            self.cfg.stiffness_noise
+        } else {
+            0.0
+        };
+        let pn = &self.cfg.process_noise;
+        let r = Matrix4::from_diagonal(&Vector4::new(pn[0], pn[1], pn[2], ks_noise)) * scale;
+        let p = symmetrise(f * self.p * f.transpose() + r);
+        self.clamp(&mut x);
+        self.commit(x, p)
+    }
+
+    /// Measurement update with the planar measurement `m` taken over a step `dt`.
+    pub fn update(&mut self, m: &Planar, dt: f64) -> Result<UpdateInfo, EkfError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(EkfError::BadStep(dt));
+        }
+        let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
+        if !vals.iter().all(|c| c.is_finite()) {
+            return Err(EkfError::NonFinite("measurement"));
+        }
+        let skip = |s| {
+            Ok(UpdateInfo {
+                skipped: Some(s),
+                ..Default::default()
+            })
+        };
+        if !self.initialised {
+            return skip(Skip::NotInitialised);
+        }
+        if m.fey.abs() < self.cfg.contact_force_min {
+            return skip(Skip::NoContact);
+        }
+        let dx = m.xe - self.x[model::XC];
+        if dx.abs() < self.cfg.dx_min {
+            return skip(Skip::NearSingularity);
+        }
+        let form = self.cfg.measurement_form;
+        let y1 = match form {
+            MeasurementForm::Ratio => m.tau_e / m.fey,
+            MeasurementForm::Torque => m.tau_e,
+        };
+        let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
+        let h = model::measurement(&self.x, dx, form);
+        let mut c = model::measurement_jacobian(&self.x, dx, form);
+        let mut nu = y - h;
+        let mn = &self.cfg.measurement_noise;
+        let q1 = match form {
+            MeasurementForm::Ratio => mn[0],
+            MeasurementForm::Torque => self.cfg.torque_noise,
+        };
+        let mut q =
+            Vector4::new(q1, mn[1], mn[2], self.cfg.height_noise) / (dt * self.cfg.nominal_rate);
+        if !self.cfg.use_height {
+            // A missing row: zero Jacobian row and innovation, unit variance;
+            // its gain column is then exactly zero.
+            c.row_mut(3).fill(0.0);
+            nu[3] = 0.0;
+            q[3] = 1.0;
+        }
+        let q = Matrix4::from_diagonal(&q);
+        let s = symmetrise(c * self.p * c.transpose() + q);
+        let s_inv = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?.inverse();
+        let nis = (nu.transpose() * s_inv * nu)[0];
+        let innovation = [nu[0], nu[1], nu[2]];
+        if self.cfg.nis_gate > 0.0 && nis > self.cfg.nis_gate {
+            return Ok(UpdateInfo {
+                skipped: Some(Skip::Gated(nis)),
+                innovation,
+                nis,
+            });
+        }
+        let mut k = self.p * c.transpose() * s_inv;
+        if !self.cfg.adapt_stiffness {
+            k.row_mut(KS).fill(0.0);
+        }
+        let mut x = self.x + k * nu;
+        // Joseph form: valid for any gain, so also for the held Ks row.
+        let i_kc = Matrix4::identity() - k * c;
+        let p = symmetrise(i_kc * self.p * i_kc.transpose() + k * q * k.transpose());
+        self.clamp(&mut x);
+        self.commit(x, p)?;
+        Ok(UpdateInfo {
+            skipped: None,
+            innovation,
+            nis,
+        })
+    }
+
+    fn clamp(&self, x: &mut State) {
+        x[THETA] = x[THETA].clamp(-THETA_LIMIT, THETA_LIMIT);
+        x[KS] = x[KS].clamp(self.cfg.ks_min, self.cfg.ks_max);
+    }
+
+    /// Accept a new state and covariance only if both are finite and the
+    /// covariance is positive definite; otherwise keep the old ones.
+    fn commit(&mut self, x: State, p: Matrix4<f64>) -> Result<(), EkfError> {
+        if !finite4(&x) {
+            return Err(EkfError::NonFinite("state"));
+        }
+        if !p.iter().all(|c| c.is_finite()) || p.cholesky().is_none() {
+            return Err(EkfError::NotPositiveDefinite);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+}
+
+/// The mean of `init_samples` consecutive in-contact measurements, from which
+/// the filter initialises (§4: one sample's `tau_e / fey` is too noisy).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Initialiser {
+    sum: [f64; 5],
+    count: usize,
+}
+
+/// Where an initialisation stands after a sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitStatus {
+    /// `|fey|` below `init_force`: the average restarts.
+    NoContact,
+    Averaging {
+        count: usize,
+        of: usize,
+    },
+    /// Enough samples: their mean.
+    Ready(Planar),
+}
+
+impl Initialiser {
+    pub fn reset(&mut self) {
+        *self = Initialiser::default();
+    }
+
+    pub fn add(&mut self, m: &Planar, init_force: f64, samples: usize) -> InitStatus {
+        if m.fey.abs() < init_force {
+            self.reset();
+            return InitStatus::NoContact;
+        }
+        for (acc, v) in self
+            .sum
+            .iter_mut()
+            .zip([m.xe, m.ye, m.theta_e, m.fey, m.tau_e])
+        {
+            *acc += v;
+        }
+        self.count += 1;
+        if self.count < samples {
+            return InitStatus::Averaging {
+                count: self.count,
+                of: samples,
+            };
+        }
+        let n = self.count as f64;
+        let [xe, ye, theta_e, fey, tau_e] = self.sum.map(|s| s / n);
+        self.reset();
+        InitStatus::Ready(Planar {
+            xe,
+            ye,
+            theta_e,
+            fey,
+            fex: 0.0,
+            tau_e,
+        })
+    }
+}
+
+/// `(P + P^T) / 2`.
+pub fn symmetrise(p: Matrix4<f64>) -> Matrix4<f64> {
+    (p + p.transpose()) * 0.5
+}

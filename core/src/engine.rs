@@ -1,0 +1,586 @@
+//! The whole per-sample pipeline behind one type, for the node: measurement
+//! forming (docs/design.md §2), EKF (§4), controller (§5) and the planar-to-3D
+//! twist, with the mode machine of [`modes`](crate::modes) deciding what is
+//! commanded. The node owns an [`Engine`], feeds it samples, goals and
+//! faults, and publishes what it returns; it does no math of its own.
+
+use crate::controller::{Approach, ApproachStatus, Command, Controller, Targets};
+use crate::ekf::{Ekf, InitStatus, Initialiser, UpdateInfo};
+use crate::filter::{LowPass, Tare};
+use crate::measurement::{Planar, SurfaceFrame, ToolGeometry};
+use crate::modes::{Events, Goal, GoalKind, GoalTicket, Mode, Supervisor};
+use crate::params::{Config, ParamError, ParamValue};
+use crate::report::{self, Health, Output, Report};
+use crate::status::{AbortReason, FaultKind, GoalOutcome, GoalRefusal, TareRefusal, UpdateStatus};
+use crate::types::{Twist, Wrench};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+/// One wrench sample with the latest poses, all in the base frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Stamp of the wrench sample [s].
+    pub stamp: f64,
+    /// The raw reading in the sensor frame, as the sensor reports it.
+    pub wrench: Wrench,
+    /// End-effector pose in the base frame.
+    pub ee_pose: Isometry3<f64>,
+    /// Surface (tag) pose in the base frame.
+    pub surface_pose: Isometry3<f64>,
+}
+
+/// Time constant of the low-pass on `|fey|` that decides contact loss [s].
+const CONTACT_FILTER_TIME: f64 = 0.01;
+
+/// The previous sample, for the prediction's input and time step.
+#[derive(Debug, Clone, Copy)]
+struct Previous {
+    stamp: f64,
+    grasp: Vector3<f64>,
+    theta_e: f64,
+}
+
+/// The pipeline. See the module documentation.
+pub struct Engine {
+    cfg: Config,
+    geom: ToolGeometry,
+    ekf: Ekf,
+    init: Initialiser,
+    ctrl: Controller,
+    approach: Approach,
+    sup: Supervisor,
+    bias: Wrench,
+    tared: bool,
+    tare: Option<Tare>,
+    prev: Option<Previous>,
+    surface: Option<SurfaceFrame>,
+    contact_lost_since: Option<f64>,
+    /// `|fey|` low-passed, for the contact-loss decision.
+    contact_force: LowPass,
+    last_fey: f64,
+    report: Report,
+    health: Health,
+}
+
+fn finite_iso(p: &Isometry3<f64>) -> bool {
+    p.translation.vector.iter().all(|c| c.is_finite())
+        && p.rotation.coords.iter().all(|c| c.is_finite())
+}
+
+/// `a - b` wrapped into `(-pi, pi]`.
+fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = a - b;
+    d.sin().atan2(d.cos())
+}
+
+impl Engine {
+    /// A new engine in [`Mode::Idle`]. `cfg` must have passed [`Config::validate`].
+    pub fn new(cfg: Config) -> Engine {
+        let report = Report {
+            k_s: cfg.estimator.ks_initial,
+            adapting: cfg.estimator.adapt_stiffness,
+            covariance: report::diag16(&cfg.estimator.initial_covariance),
+            ..Default::default()
+        };
+        Engine {
+            geom: ToolGeometry::from_config(&cfg),
+            ekf: Ekf::new(cfg.estimator.clone()),
+            cfg,
+            init: Initialiser::default(),
+            ctrl: Controller::default(),
+            approach: Approach::default(),
+            sup: Supervisor::default(),
+            bias: Wrench::default(),
+            tared: false,
+            tare: None,
+            prev: None,
+            surface: None,
+            contact_lost_since: None,
+            contact_force: LowPass::new(CONTACT_FILTER_TIME),
+            last_fey: 0.0,
+            report,
+            health: Health {
+                covariance_ok: true,
+                ..Default::default()
+            },
+        }
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// A `ros2 param set`: validated; read-only parameters are refused; on error nothing changes.
+    pub fn set_parameter(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+        self.cfg.set_at_runtime(name, value)?;
+        self.geom = ToolGeometry::from_config(&self.cfg);
+        self.ekf.set_config(self.cfg.estimator.clone());
+        Ok(())
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.sup.mode()
+    }
+
+    /// The fault that stands, if any.
+    pub fn standing_fault(&self) -> Option<FaultKind> {
+        self.sup.fault()
+    }
+
+    /// The ticket of the goal being worked on.
+    pub fn active_goal(&self) -> Option<GoalTicket> {
+        self.sup.goal().map(|g| g.ticket)
+    }
+
+    pub fn health(&self) -> Health {
+        Health {
+            covariance_ok: self.ekf.covariance().cholesky().is_some(),
+            tare_bias: self.bias,
+            tared: self.tared,
+            ..self.health
+        }
+    }
+
+    /// The latest report (what `~/state` carries).
+    pub fn report(&self) -> &Report {
+        &self.report
+    }
+
+    /// Accept a goal, or refuse it with the reason.
+    pub fn start_goal(&mut self, goal: Goal) -> Result<GoalTicket, GoalRefusal> {
+        let g = &goal;
+        if ![g.x_d, g.theta_d, g.f_d, g.duration]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err(GoalRefusal::NonFinite);
+        }
+        if g.duration <= 0.0 {
+            return Err(GoalRefusal::DurationNotPositive(g.duration));
+        }
+        if g.theta_d.abs() >= 1.4 {
+            return Err(GoalRefusal::ThetaOutOfRange(g.theta_d));
+        }
+        if g.kind == GoalKind::Regulate && g.f_d >= 0.0 {
+            return Err(GoalRefusal::ForceNotPushing(g.f_d));
+        }
+        if let Some(f) = self.sup.fault() {
+            return Err(GoalRefusal::Faulted(f));
+        }
+        if self.sup.goal_active() {
+            return Err(GoalRefusal::Busy);
+        }
+        if self.prev.is_none() {
+            return Err(GoalRefusal::NoMeasurement);
+        }
+        if !g.approach && !self.ekf.is_initialised() {
+            return Err(GoalRefusal::NotInContact);
+        }
+        self.ctrl.reset();
+        self.approach = Approach::default();
+        Ok(self.sup.start(goal))
+    }
+
+    fn end_goal(&mut self, outcome: GoalOutcome) -> Events {
+        self.ctrl.reset();
+        self.approach = Approach::default();
+        self.sup.end(outcome)
+    }
+
+    /// Cancel the active goal (zero twist from the next cycle).
+    pub fn cancel_goal(&mut self) -> Events {
+        self.end_goal(GoalOutcome::Aborted(AbortReason::Cancelled))
+    }
+
+    /// `~/stop`: abort any goal, command zero.
+    pub fn stop(&mut self) -> Events {
+        self.end_goal(GoalOutcome::Aborted(AbortReason::Stopped))
+    }
+
+    /// The node is going down: abort any goal.
+    pub fn shutdown(&mut self) -> Events {
+        self.end_goal(GoalOutcome::Aborted(AbortReason::ShuttingDown))
+    }
+
+    /// `~/tare`: start averaging `sensor.tare_samples` samples as the new bias.
+    /// Refused in contact, during a goal or before any sample.
+    pub fn tare(&mut self) -> Result<(), TareRefusal> {
+        if self.sup.goal_active() {
+            return Err(TareRefusal::GoalActive);
+        }
+        if self.prev.is_none() {
+            return Err(TareRefusal::NoSample);
+        }
+        if self.ekf.is_initialised() || -self.last_fey > self.cfg.approach.force_threshold {
+            return Err(TareRefusal::InContact(self.last_fey));
+        }
+        self.tare = Some(Tare::start(self.cfg.sensor.tare_samples));
+        Ok(())
+    }
+
+    /// A tare is being averaged.
+    pub fn taring(&self) -> bool {
+        self.tare.is_some()
+    }
+
+    /// A fault seen by the node (stale input...): abort the goal, zero twist, [`Mode::Fault`].
+    pub fn raise_fault(&mut self, kind: FaultKind) -> Events {
+        let ev = self.sup.raise(kind);
+        if ev.raised.is_some() {
+            self.ctrl.reset();
+            self.approach = Approach::default();
+            self.report.fault = Some(kind);
+            self.report.mode = self.sup.mode();
+        }
+        ev
+    }
+
+    /// The node's inputs are all fresh again: a stale-input fault is cleared
+    /// (back to [`Mode::Idle`]; a new goal is needed).
+    pub fn inputs_fresh(&mut self) -> Events {
+        let ev = self.sup.clear_if(|k| matches!(k, FaultKind::Stale { .. }));
+        if ev.cleared.is_some() {
+            self.report.fault = None;
+            self.report.mode = self.sup.mode();
+        }
+        ev
+    }
+
+    /// The output while no sample can be formed (an input missing or stale): zero twist.
+    pub fn idle_output(&self, stamp: f64) -> Output {
+        let report = Report {
+            stamp,
+            mode: self.sup.mode(),
+            command: [0.0; 3],
+            saturated: false,
+            fault: self.sup.fault(),
+            ..self.report
+        };
+        self.output(Twist::default(), report, Events::default())
+    }
+
+    /// One wrench sample through forming, EKF, controller. Never panics; a
+    /// non-finite input faults the engine (goal aborted) and gives a zero twist.
+    pub fn step(&mut self, s: &Sample) -> Output {
+        let finite = s.stamp.is_finite()
+            && s.wrench.is_finite()
+            && finite_iso(&s.ee_pose)
+            && finite_iso(&s.surface_pose);
+        if !finite {
+            let ev = self.raise_fault(FaultKind::NonFiniteInput);
+            let stamp = if s.stamp.is_finite() {
+                s.stamp
+            } else {
+                self.report.stamp
+            };
+            return Output {
+                events: ev,
+                ..self.idle_output(stamp)
+            };
+        }
+        let mut events = self.sup.clear_if(FaultKind::of_one_sample);
+        let dt = self.prev.map(|p| s.stamp - p.stamp);
+        if matches!(dt, Some(d) if d <= 0.0) {
+            // A repeated or out-of-order sample carries nothing new: say so, command zero.
+            self.report.update = UpdateStatus::StampNotAfterPrevious;
+            self.report.mode = self.sup.mode();
+            self.report.fault = self.sup.fault();
+            return self.output(Twist::default(), self.report, events);
+        }
+        let dt = dt.filter(|d| *d <= self.cfg.estimator.max_dt);
+
+        // Forming (§2).
+        let surface = self.filter_surface(&s.surface_pose, dt);
+        let w = self.geom.compensate(&s.wrench, &self.bias, &s.ee_pose);
+        let m = self.geom.planar(&w, &s.ee_pose, &surface);
+        let grasp = self.geom.grasp_point(&s.ee_pose);
+        self.last_fey = m.fey;
+        self.add_to_tare(s);
+
+        // Estimation (§4).
+        let u = match (self.prev, dt) {
+            (Some(p), Some(dt)) => {
+                let d = grasp - p.grasp;
+                Vector3::new(
+                    d.dot(&surface.t) / dt,
+                    d.dot(&surface.n) / dt,
+                    angle_diff(m.theta_e, p.theta_e) / dt,
+                )
+            }
+            _ => Vector3::zeros(),
+        };
+        self.track_contact(s.stamp, &m);
+        let (update, info) = self.estimate(&u, &m, dt);
+        if update.is_skip() {
+            self.health.skipped += 1;
+            self.health.last_skip = Some(update);
+        } else if update == UpdateStatus::Applied {
+            self.health.updates += 1;
+        }
+        self.health.nis = if info.nis.is_finite() { info.nis } else { 0.0 };
+        self.prev = Some(Previous {
+            stamp: s.stamp,
+            grasp,
+            theta_e: m.theta_e,
+        });
+
+        // Control (§5).
+        let (planar, cmd, ev) = self.control(s.stamp, &m);
+        events = events.and(ev);
+        let twist = if self.sup.goal_active() {
+            let oop = self.out_of_plane(&s.ee_pose, &surface, &grasp, m.theta_e);
+            let tw = self.geom.twist_3d(
+                &planar,
+                oop,
+                &s.ee_pose,
+                &surface,
+                self.cfg.output.twist_frame,
+                self.cfg.output.twist_point,
+            );
+            if tw.is_finite() {
+                tw
+            } else {
+                events = events.and(self.raise_fault(FaultKind::NonFiniteCommand));
+                Twist::default()
+            }
+        } else {
+            Twist::default()
+        };
+        let active = !twist.is_zero() || self.sup.goal_active();
+
+        // Report.
+        let x = *self.ekf.state();
+        let p = self.ekf.covariance();
+        let targets = self.sup.goal().map(|g| g.goal);
+        self.report = Report {
+            stamp: s.stamp,
+            mode: self.sup.mode(),
+            x_c: x[0],
+            theta_c: x[1],
+            f_c: x[2],
+            k_s: x[3],
+            covariance: std::array::from_fn(|i| p[(i / 4, i % 4)]),
+            x_e: m.xe,
+            y_e: m.ye,
+            theta_e: m.theta_e,
+            f_e: m.fey,
+            tau_e: m.tau_e,
+            innovation: info.innovation,
+            nis: self.health.nis,
+            x_d: targets.map_or(0.0, |g| g.x_d),
+            theta_d: targets.map_or(0.0, |g| g.theta_d),
+            f_d: targets.map_or(0.0, |g| g.f_d),
+            error: cmd.map_or([0.0; 3], |c| c.error.into()),
+            command: if active { planar.into() } else { [0.0; 3] },
+            in_contact: self.ekf.is_initialised() && self.contact_lost_since.is_none(),
+            saturated: cmd.is_some_and(|c| c.saturated),
+            force_guard: cmd.is_some_and(|c| c.force_guard),
+            adapting: self.cfg.estimator.adapt_stiffness,
+            initialised: self.ekf.is_initialised(),
+            update,
+            fault: self.sup.fault(),
+        };
+        self.surface = Some(surface);
+        self.output(twist, self.report, events)
+    }
+
+    /// A tare in progress takes the raw sample, less the tool's weight.
+    fn add_to_tare(&mut self, s: &Sample) {
+        let Some(t) = self.tare.as_mut() else {
+            return;
+        };
+        let g = if self.geom.tool_mass > 0.0 {
+            self.geom.gravity_wrench(&s.ee_pose)
+        } else {
+            Wrench::default()
+        };
+        if let Some(bias) = t.add(&(s.wrench - self.geom.sign * g)) {
+            self.bias = bias;
+            self.tared = true;
+            self.tare = None;
+        }
+    }
+
+    /// §4: initialise from the mean of in-contact samples, then predict and update.
+    fn estimate(
+        &mut self,
+        u: &Vector3<f64>,
+        m: &Planar,
+        dt: Option<f64>,
+    ) -> (UpdateStatus, UpdateInfo) {
+        let e = &self.cfg.estimator;
+        if !self.ekf.is_initialised() {
+            let status = match self.init.add(m, e.init_force, e.init_samples) {
+                InitStatus::NoContact => UpdateStatus::WaitingForContact,
+                InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
+                InitStatus::Ready(mean) => match self.ekf.initialise(&mean) {
+                    Ok(()) => UpdateStatus::Initialised,
+                    Err(skip) => UpdateStatus::InitialisationFailed(skip),
+                },
+            };
+            return (status, UpdateInfo::default());
+        }
+        let Some(dt) = dt else {
+            return (UpdateStatus::AfterGap, UpdateInfo::default());
+        };
+        match self
+            .ekf
+            .predict(u, m.xe, dt)
+            .and_then(|_| self.ekf.update(m, dt))
+        {
+            Ok(info) => match info.skipped {
+                None => (UpdateStatus::Applied, info),
+                Some(skip) => (UpdateStatus::Skipped(skip), info),
+            },
+            Err(err) => (UpdateStatus::Rejected(err), UpdateInfo::default()),
+        }
+    }
+
+    /// Low-pass the surface frame (tag pose jitter), first-order with `surface.filter_time`.
+    fn filter_surface(&self, pose: &Isometry3<f64>, dt: Option<f64>) -> SurfaceFrame {
+        let raw = SurfaceFrame::from_pose(pose, self.geom.tangent_axis, self.geom.normal_axis);
+        let tau = self.cfg.surface.filter_time;
+        let (Some(prev), Some(dt)) = (self.surface, dt) else {
+            return raw;
+        };
+        if tau <= 0.0 {
+            return raw;
+        }
+        let a = (dt / tau).min(1.0);
+        let o = prev.o + a * (raw.o - prev.o);
+        let t = (prev.t + a * (raw.t - prev.t)).normalize();
+        let n0 = prev.n + a * (raw.n - prev.n);
+        let n = (n0 - n0.dot(&t) * t).normalize();
+        SurfaceFrame {
+            o,
+            t,
+            n,
+            k: t.cross(&n),
+        }
+    }
+
+    /// Contact bookkeeping: a contact lost for `contact_loss_time` resets the filter.
+    fn track_contact(&mut self, now: f64, m: &Planar) {
+        let e = &self.cfg.estimator;
+        if self.contact_force.update(now, m.fey.abs()) >= e.contact_force_min {
+            self.contact_lost_since = None;
+            return;
+        }
+        let since = *self.contact_lost_since.get_or_insert(now);
+        if now - since >= e.contact_loss_time && self.ekf.is_initialised() {
+            self.ekf.reset();
+            self.init.reset();
+        }
+    }
+
+    /// The mode machine's step and the planar command (§5).
+    fn control(&mut self, now: f64, m: &Planar) -> (Vector3<f64>, Option<Command>, Events) {
+        let none = Events::default();
+        let Some(active) = self.sup.goal().copied() else {
+            return (Vector3::zeros(), None, none);
+        };
+        // A goal sent right after ~/tare waits, still, until the bias is in.
+        if self.tare.is_some() {
+            return (Vector3::zeros(), None, none);
+        }
+        let goal = active.goal;
+        match self.sup.mode() {
+            Mode::Approach => match self.approach.step(&self.cfg.approach, now, m.fey) {
+                ApproachStatus::Moving(u) => (u, None, none),
+                ApproachStatus::Contact if self.ekf.is_initialised() => {
+                    self.sup.contact_reached(now);
+                    self.ctrl.reset();
+                    (Vector3::zeros(), None, none)
+                }
+                // Contact felt, the filter still averaging its first samples: wait in place.
+                ApproachStatus::Contact => (Vector3::zeros(), None, none),
+                ApproachStatus::TimedOut => {
+                    let timeout = self.cfg.approach.timeout;
+                    let ev =
+                        self.end_goal(GoalOutcome::Aborted(AbortReason::ApproachTimeout(timeout)));
+                    (Vector3::zeros(), None, ev)
+                }
+            },
+            Mode::Regulate | Mode::Pivot => {
+                let start = match active.phase_start {
+                    Some(t) => t,
+                    None => {
+                        if let Some(g) = self.sup.goal_mut() {
+                            g.phase_start = Some(now);
+                        }
+                        now
+                    }
+                };
+                if !self.ekf.is_initialised() {
+                    let ev = self.end_goal(GoalOutcome::Aborted(AbortReason::ContactLost));
+                    return (Vector3::zeros(), None, ev);
+                }
+                let x = *self.ekf.state();
+                let t = Targets {
+                    x_d: goal.x_d,
+                    theta_d: goal.theta_d,
+                    f_d: goal.f_d,
+                };
+                let cmd = if self.sup.mode() == Mode::Regulate {
+                    self.ctrl.regulate(&self.cfg.controller, &x, m.xe, &t)
+                } else {
+                    self.ctrl.pivot(&self.cfg.controller, &x, m.xe, &t)
+                };
+                if now - start >= goal.duration {
+                    let ev = self.end_goal(GoalOutcome::Succeeded {
+                        after: now - start,
+                        error: cmd.error.into(),
+                    });
+                    return (Vector3::zeros(), Some(cmd), ev);
+                }
+                (cmd.u, Some(cmd), none)
+            }
+            _ => (Vector3::zeros(), None, none),
+        }
+    }
+
+    /// §5, out-of-plane motion: hold the grasp point's coordinate along
+    /// `k` and the end-effector orientation about `t` and `n` with small
+    /// proportional terms, referenced to the first sample of the goal.
+    fn out_of_plane(
+        &mut self,
+        ee: &Isometry3<f64>,
+        s: &SurfaceFrame,
+        grasp: &Vector3<f64>,
+        theta_e: f64,
+    ) -> (f64, Vector3<f64>) {
+        let c = &self.cfg.controller;
+        let z_k = (grasp - s.o).dot(&s.k);
+        let Some(active) = self.sup.goal_mut() else {
+            return (0.0, Vector3::zeros());
+        };
+        let (z_ref, r_ref, th_ref) = *active.reference.get_or_insert((z_k, ee.rotation, theta_e));
+        let v_k = -c.out_of_plane_position_gain * (z_k - z_ref);
+        // The reference turned by the in-plane rotation since: only the rest is an error.
+        let k_axis = nalgebra::Unit::new_normalize(s.k);
+        let target = UnitQuaternion::from_axis_angle(&k_axis, angle_diff(theta_e, th_ref)) * r_ref;
+        let err = (ee.rotation * target.inverse()).scaled_axis();
+        let err_out = err - err.dot(&s.k) * s.k;
+        (v_k, -c.out_of_plane_orientation_gain * err_out)
+    }
+
+    fn output(&self, twist: Twist, report: Report, events: Events) -> Output {
+        let s = self.surface.unwrap_or(SurfaceFrame {
+            o: Vector3::zeros(),
+            t: Vector3::x(),
+            n: Vector3::z(),
+            k: -Vector3::y(),
+        });
+        Output {
+            twist,
+            report,
+            object_pose: report::pose_on_surface(&s, report.x_c, report.theta_c),
+            object_covariance: report::object_covariance(&s, &report.covariance),
+            contact_force: -report.f_c * self.geom.normal_axis.unit(),
+            target_pose: self
+                .sup
+                .goal()
+                .map(|g| report::pose_on_surface(&s, g.goal.x_d, g.goal.theta_d)),
+            events,
+        }
+    }
+}

@@ -1,0 +1,198 @@
+//! Measurement forming (docs/design.md §2): from the 3D sensor wrench, the
+//! end-effector pose and the surface pose to the planar quantities of the
+//! paper; and back, from a planar twist to a 3D twist command.
+
+use crate::params::{Axis, Config, TwistFrame, TwistPoint};
+use crate::types::{Twist, Wrench};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+/// The surface frame in the base frame: origin `o`, tangent `t`, normal `n`, `k = t x n`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceFrame {
+    pub o: Vector3<f64>,
+    pub t: Vector3<f64>,
+    pub n: Vector3<f64>,
+    pub k: Vector3<f64>,
+}
+
+impl SurfaceFrame {
+    /// From the surface (tag) pose and the axes chosen as `t` and `n`.
+    pub fn from_pose(pose: &Isometry3<f64>, tangent: Axis, normal: Axis) -> SurfaceFrame {
+        let r = pose.rotation;
+        let t = r * tangent.unit();
+        let n = r * normal.unit();
+        SurfaceFrame {
+            o: pose.translation.vector,
+            t,
+            n,
+            k: t.cross(&n),
+        }
+    }
+
+    /// Planar coordinates `[(p - o)·t, (p - o)·n]` of a base-frame point.
+    pub fn planar(&self, p: &Vector3<f64>) -> (f64, f64) {
+        let d = p - self.o;
+        (d.dot(&self.t), d.dot(&self.n))
+    }
+
+    /// Signed angle about `k` from `t` to `a` projected on the plane (atan2, not acos).
+    pub fn angle_of(&self, a: &Vector3<f64>) -> f64 {
+        a.dot(&self.n).atan2(a.dot(&self.t))
+    }
+}
+
+/// The planar measurements of one sample (§2).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Planar {
+    pub xe: f64,
+    pub ye: f64,
+    pub theta_e: f64,
+    /// `fey = -F_env·n`.
+    pub fey: f64,
+    /// `fex = -F_env·t`.
+    pub fex: f64,
+    /// `tau_e = M_env·k` at the grasp point.
+    pub tau_e: f64,
+}
+
+/// The fixed geometry of the tool: sensor mount, grasp point, tool gravity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolGeometry {
+    /// Sensor frame in the end-effector frame.
+    pub sensor_in_ee: Isometry3<f64>,
+    pub grasp_offset: Vector3<f64>,
+    pub angle_axis: Axis,
+    pub tangent_axis: Axis,
+    pub normal_axis: Axis,
+    pub sign: f64,
+    pub tool_mass: f64,
+    pub tool_com: Vector3<f64>,
+    pub gravity: Vector3<f64>,
+}
+
+impl ToolGeometry {
+    pub fn from_config(cfg: &Config) -> ToolGeometry {
+        let s = &cfg.sensor;
+        let r = s.rotation_rpy;
+        ToolGeometry {
+            sensor_in_ee: Isometry3::from_parts(
+                s.translation.into(),
+                UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+            ),
+            grasp_offset: cfg.end_effector.grasp_offset,
+            angle_axis: cfg.end_effector.angle_axis,
+            tangent_axis: cfg.surface.tangent_axis,
+            normal_axis: cfg.surface.normal_axis,
+            sign: s.sign,
+            tool_mass: s.tool_mass,
+            tool_com: s.tool_com,
+            gravity: s.gravity,
+        }
+    }
+
+    /// The grasp point in the base frame.
+    pub fn grasp_point(&self, ee: &Isometry3<f64>) -> Vector3<f64> {
+        (ee * nalgebra::Point3::from(self.grasp_offset)).coords
+    }
+
+    /// The reading turned into the wrench the environment applies to the robot,
+    /// in the sensor frame at the sensor origin: sign convention, bias and tool
+    /// gravity removed.
+    pub fn compensate(&self, raw: &Wrench, bias: &Wrench, ee: &Isometry3<f64>) -> Wrench {
+        let w = self.sign * (*raw - *bias);
+        if self.tool_mass > 0.0 {
+            w - self.gravity_wrench(ee)
+        } else {
+            w
+        }
+    }
+
+    /// The tool's weight as the sensor sees it (sensor frame, at the sensor origin).
+    pub fn gravity_wrench(&self, ee: &Isometry3<f64>) -> Wrench {
+        let r_s = (ee * self.sensor_in_ee).rotation;
+        let f = r_s.inverse() * (self.tool_mass * self.gravity);
+        Wrench {
+            force: f,
+            torque: self.tool_com.cross(&f),
+        }
+    }
+
+    /// §2: the compensated sensor wrench, the end-effector pose and the
+    /// surface frame to `[xe, ye, theta_e, fey, fex, tau_e]`. The moment is moved
+    /// to the grasp point, `M_g = M_s - d x F`, `d` the sensor-to-grasp vector.
+    pub fn planar(&self, w: &Wrench, ee: &Isometry3<f64>, s: &SurfaceFrame) -> Planar {
+        let sensor = ee * self.sensor_in_ee;
+        let f = sensor.rotation * w.force;
+        let m_s = sensor.rotation * w.torque;
+        let p_g = self.grasp_point(ee);
+        let d = p_g - sensor.translation.vector;
+        let m_g = m_s - d.cross(&f);
+        let (xe, ye) = s.planar(&p_g);
+        let a = ee.rotation * self.angle_axis.unit();
+        Planar {
+            xe,
+            ye,
+            theta_e: s.angle_of(&a),
+            fey: -f.dot(&s.n),
+            fex: -f.dot(&s.t),
+            tau_e: m_g.dot(&s.k),
+        }
+    }
+
+    /// A planar command `[xe_dot, ye_dot, theta_e_dot]` of the grasp point,
+    /// plus out-of-plane terms `(v_k, w_out)` (`v_k` along `k`, `w_out` perpendicular to `k`),
+    /// to the 3D twist the robot is sent: the velocity of the chosen point, in
+    /// the chosen frame.
+    pub fn twist_3d(
+        &self,
+        planar: &Vector3<f64>,
+        (v_k, w_out): (f64, Vector3<f64>),
+        ee: &Isometry3<f64>,
+        s: &SurfaceFrame,
+        frame: TwistFrame,
+        point: TwistPoint,
+    ) -> Twist {
+        let v_g = planar[0] * s.t + planar[1] * s.n + v_k * s.k;
+        let w = planar[2] * s.k + w_out;
+        let v = match point {
+            TwistPoint::Grasp => v_g,
+            // v_ee = v_g + w x (p_ee - p_g)
+            TwistPoint::EndEffector => {
+                v_g + w.cross(&(ee.translation.vector - self.grasp_point(ee)))
+            }
+        };
+        match frame {
+            TwistFrame::Base => Twist {
+                linear: v,
+                angular: w,
+            },
+            TwistFrame::EndEffector => Twist {
+                linear: ee.rotation.inverse() * v,
+                angular: ee.rotation.inverse() * w,
+            },
+        }
+    }
+
+    /// The inverse of [`ToolGeometry::twist_3d`]: the grasp-point twist in the
+    /// base frame from a twist of the chosen point in the chosen frame.
+    pub fn grasp_twist(
+        &self,
+        tw: &Twist,
+        ee: &Isometry3<f64>,
+        frame: TwistFrame,
+        point: TwistPoint,
+    ) -> Twist {
+        let (v, w) = match frame {
+            TwistFrame::Base => (tw.linear, tw.angular),
+            TwistFrame::EndEffector => (ee.rotation * tw.linear, ee.rotation * tw.angular),
+        };
+        let v_g = match point {
+            TwistPoint::Grasp => v,
+            TwistPoint::EndEffector => v + w.cross(&(self.grasp_point(ee) - ee.translation.vector)),
+        };
+        Twist {
+            linear: v_g,
+            angular: w,
+        }
+    }
+}

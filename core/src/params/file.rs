@@ -1,0 +1,236 @@
+//! ROS 2 parameter files, matched the way rcl and rclcpp match them:
+//!
+//! - a section's node name is the path of mapping keys above its
+//!   `ros__parameters` (`left_arm: compliant_pivot: ros__parameters:` is
+//!   `/left_arm/compliant_pivot`), a leading `/` added if missing;
+//! - it applies to this node when it matches the node's fully qualified name
+//!   as a whole, `/*` standing for one name token and `/**` for any number
+//!   (rclcpp turns them into the regular expressions `(/\w+)` and `(/\w+)*`);
+//! - every matching section applies, in file order, later values winning;
+//!   sections for other nodes are ignored.
+//!
+//! Under a section written for this node by name, an unknown key is an error
+//! (a typo would otherwise pass unseen); under a wildcard section, which other
+//! nodes share, an unknown key is ignored with a warning. `qos_overrides.*`
+//! (read by rcl when endpoints are created) is accepted and reported as not
+//! applied.
+
+use super::{Config, ParamError, ParamValue, find};
+use std::path::Path;
+
+/// One `name: value` of a section that applies to the node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    pub name: String,
+    pub value: ParamValue,
+    /// The section's node name as written (`/**`, `compliant_pivot`, ...).
+    pub section: String,
+    /// The section has a `*`: other nodes read it too.
+    pub wildcard: bool,
+}
+
+/// Whether the section name `pattern` matches the node `fqn` (both absolute).
+pub fn section_matches(pattern: &str, fqn: &str) -> bool {
+    let pat: Vec<&str> = pattern.split('/').skip(1).collect();
+    let name: Vec<&str> = fqn.split('/').skip(1).filter(|t| !t.is_empty()).collect();
+    fn token_ok(t: &str) -> bool {
+        !t.is_empty() && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+    }
+    fn go(p: &[&str], n: &[&str]) -> bool {
+        match p.split_first() {
+            None => n.is_empty(),
+            Some((&"**", rest)) => {
+                (0..=n.len()).any(|k| n[..k].iter().all(|t| token_ok(t)) && go(rest, &n[k..]))
+            }
+            Some((&"*", rest)) => !n.is_empty() && token_ok(n[0]) && go(rest, &n[1..]),
+            Some((lit, rest)) => n.first() == Some(lit) && go(rest, &n[1..]),
+        }
+    }
+    go(&pat, &name)
+}
+
+/// The entries of a parameter file's text that apply to the node `fqn`, in file order.
+pub fn entries(text: &str, fqn: &str) -> Result<Vec<Entry>, String> {
+    let doc: serde_yaml::Value =
+        serde_yaml::from_str(text).map_err(|e| format!("not valid YAML: {e}"))?;
+    let fqn = if fqn.starts_with('/') {
+        fqn.to_string()
+    } else {
+        format!("/{fqn}")
+    };
+    let mut out = Vec::new();
+    match &doc {
+        serde_yaml::Value::Null => {}
+        serde_yaml::Value::Mapping(_) => sections(&doc, "", &fqn, &mut out)?,
+        _ => return Err("the top level must be a mapping of node names".into()),
+    }
+    Ok(out)
+}
+
+/// Walk the node-name levels of the file down to each `ros__parameters`.
+fn sections(
+    v: &serde_yaml::Value,
+    path: &str,
+    fqn: &str,
+    out: &mut Vec<Entry>,
+) -> Result<(), String> {
+    let serde_yaml::Value::Mapping(m) = v else {
+        return Err(format!(
+            "'{}' must hold 'ros__parameters:' or node names",
+            path.trim_start_matches('/')
+        ));
+    };
+    for (k, child) in m {
+        let key = k
+            .as_str()
+            .ok_or_else(|| format!("node name {k:?} is not a string"))?;
+        if key == "ros__parameters" {
+            if path.is_empty() {
+                return Err("'ros__parameters' must be under a node name".into());
+            }
+            let section = if path.starts_with('/') {
+                path.to_string()
+            } else {
+                format!("/{path}")
+            };
+            if section_matches(&section, fqn) {
+                let mut items = Vec::new();
+                flatten("", child, &mut items)?;
+                let wildcard = section.contains('*');
+                out.extend(items.into_iter().map(|(name, value)| Entry {
+                    name,
+                    value,
+                    section: path.to_string(),
+                    wildcard,
+                }));
+            }
+        } else {
+            let next = if path.is_empty() {
+                key.to_string()
+            } else {
+                format!(
+                    "{}/{}",
+                    path.trim_end_matches('/'),
+                    key.trim_start_matches('/')
+                )
+            };
+            sections(child, &next, fqn, out)?;
+        }
+    }
+    Ok(())
+}
+
+fn flatten(
+    prefix: &str,
+    v: &serde_yaml::Value,
+    out: &mut Vec<(String, ParamValue)>,
+) -> Result<(), String> {
+    match v {
+        serde_yaml::Value::Mapping(m) => {
+            for (k, child) in m {
+                let k = k
+                    .as_str()
+                    .ok_or_else(|| format!("key {k:?} under '{prefix}' is not a string"))?;
+                let name = if prefix.is_empty() {
+                    k.to_string()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&name, child, out)?;
+            }
+            Ok(())
+        }
+        serde_yaml::Value::Null if prefix.is_empty() => Ok(()),
+        other => {
+            let value =
+                ParamValue::from_yaml(other).map_err(|e| format!("parameter '{prefix}': {e}"))?;
+            out.push((prefix.to_string(), value));
+            Ok(())
+        }
+    }
+}
+
+/// What applying a file said beyond errors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Applied {
+    /// Parameters set.
+    pub set: usize,
+    /// Keys ignored, with why (unknown under a wildcard section, qos_overrides).
+    pub warnings: Vec<String>,
+}
+
+impl Config {
+    /// Apply the ROS 2 parameter file at `path` for the node `fqn` (see the
+    /// module documentation); on error `self` is unchanged.
+    pub fn apply_file(&mut self, path: &Path, fqn: &str) -> Result<Applied, ParamError> {
+        let file = path.display().to_string();
+        let err = |reason: String| ParamError::File {
+            file: file.clone(),
+            reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        self.apply_text(&text, fqn).map_err(|e| match e {
+            ParamError::File { reason, .. } => err(reason),
+            other => err(other.to_string()),
+        })
+    }
+
+    /// [`Config::apply_file`] on a file's text.
+    pub fn apply_text(&mut self, text: &str, fqn: &str) -> Result<Applied, ParamError> {
+        let entries = entries(text, fqn).map_err(|reason| ParamError::File {
+            file: String::new(),
+            reason,
+        })?;
+        let mut applied = Applied::default();
+        let mut items = Vec::with_capacity(entries.len());
+        for e in entries {
+            if e.name.starts_with("qos_overrides.") {
+                applied.warnings.push(format!(
+                    "'{}' (section '{}'): QoS overrides are not applied by this node",
+                    e.name, e.section
+                ));
+            } else if find(&e.name).is_none() && e.wildcard {
+                applied.warnings.push(format!(
+                    "'{}' (section '{}'): not a parameter of this node, ignored",
+                    e.name, e.section
+                ));
+            } else {
+                items.push((e.name, e.value));
+            }
+        }
+        self.set_many(&items)?;
+        applied.set = items.len();
+        Ok(applied)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn section_names_match_as_rcl_matches_them() {
+        let cases: &[(&str, &str, bool)] = &[
+            ("/**", "/compliant_pivot", true),
+            ("/**", "/left_arm/compliant_pivot", true),
+            ("/compliant_pivot", "/compliant_pivot", true),
+            ("/compliant_pivot", "/left_arm/compliant_pivot", false),
+            (
+                "/left_arm/compliant_pivot",
+                "/left_arm/compliant_pivot",
+                true,
+            ),
+            ("/*/compliant_pivot", "/left_arm/compliant_pivot", true),
+            ("/*/compliant_pivot", "/compliant_pivot", false),
+            ("/*/compliant_pivot", "/a/b/compliant_pivot", false),
+            ("/**/compliant_pivot", "/compliant_pivot", true),
+            ("/**/compliant_pivot", "/a/b/compliant_pivot", true),
+            ("/**/compliant_pivot", "/a/b/other", false),
+            ("/left_arm/*", "/left_arm/compliant_pivot", true),
+            ("/other", "/compliant_pivot", false),
+        ];
+        for (pat, fqn, want) in cases {
+            assert_eq!(section_matches(pat, fqn), *want, "{pat} vs {fqn}");
+        }
+    }
+}

@@ -1,0 +1,405 @@
+//! The node's configuration: every parameter declared once, below, with its
+//! type, default, documentation, run-time flag and check ([`declare_params!`]);
+//! the typed [`Config`] and the [`PARAMS`] table both come from that one
+//! declaration. Values arrive from ROS 2 parameter files ([`file`], rcl's
+//! matching rules), `-p key:=value` overrides and `ros2 param set`, always
+//! through [`Config::set`]: kind checked as rcl checks it (no implicit type
+//! change), then the declared check, then the checks across parameters
+//! ([`Config::validate`]).
+//!
+//! Defaults are the paper's Table I (docs/design.md §4) and the authors'
+//! controller settings (§5). No ROS types here: the node maps [`ParamValue`]
+//! to and from `rcl_interfaces`.
+
+mod declare;
+pub mod file;
+mod value;
+mod vocab;
+
+pub use declare::ParamDef;
+pub use value::{Check, ParamError, ParamKind, ParamType, ParamValue};
+pub use vocab::{Axis, PoseSource, TwistFrame, TwistPoint};
+
+use crate::declare_params;
+pub use crate::model::MeasurementForm;
+use Check::{Any, NonEmpty, OneOf, Range};
+use nalgebra::{Vector3, Vector4};
+use std::f64::consts::TAU;
+
+/// Variances and spectral densities: positive, and not absurd.
+const VARIANCE: Check = Range(1e-12, 1e12);
+
+declare_params! {
+    /// Node-wide settings.
+    general: General "" {
+        /// Where poses come from: 'topics' (~/ee_pose, ~/surface_pose) or 'tf' (/tf, /tf_static).
+        pose_source: PoseSource = PoseSource::Topics, fixed, Any;
+        /// Use the time of /clock instead of the system clock (every ROS 2 node has it).
+        use_sim_time: bool = false, fixed, Any;
+    }
+    /// Frame names.
+    frames: Frames "frames." {
+        /// Base frame: poses and the twist command are expressed in it.
+        base: String = "base_link", fixed, NonEmpty;
+        /// End-effector (tool) frame; the twist is the velocity of its origin.
+        end_effector: String = "l_gripper_tool_frame", fixed, NonEmpty;
+        /// F/T sensor frame (the wrench header frame_id is checked against it).
+        sensor: String = "l_force_torque_link", fixed, NonEmpty;
+        /// Surface (tag) frame, followed live.
+        surface: String = "table_tag", fixed, NonEmpty;
+    }
+    /// The surface frame from the tag pose.
+    surface: SurfaceConfig "surface." {
+        /// Surface-frame axis used as the tangent t.
+        tangent_axis: Axis = Axis::X, fixed, Any;
+        /// Surface-frame axis used as the normal n, pointing out of the surface.
+        normal_axis: Axis = Axis::Z, fixed, Any;
+        /// Time constant of the low-pass filter on the surface (tag) pose [s];
+        /// 0 disables (tag jitter then reaches the estimate).
+        filter_time: f64 = 0.2, runtime, Range(0.0, 5.0);
+    }
+    /// The grasp on the end-effector.
+    end_effector: EndEffectorConfig "end_effector." {
+        /// End-effector axis whose planar angle to t is theta_e.
+        angle_axis: Axis = Axis::X, fixed, Any;
+        /// Grasp point (on the fingertip axis) in the end-effector frame [m].
+        grasp_offset: Vector3<f64> = Vector3::zeros(), fixed, Range(-1.0, 1.0);
+    }
+    /// The F/T sensor's mount and the tool's weight.
+    sensor: SensorConfig "sensor." {
+        /// F/T sensor origin in the end-effector frame [m].
+        translation: Vector3<f64> = Vector3::new(-0.18, 0.0, 0.0), fixed, Range(-1.0, 1.0);
+        /// F/T sensor orientation in the end-effector frame, roll pitch yaw [rad].
+        rotation_rpy: Vector3<f64> = Vector3::zeros(), fixed, Range(-TAU, TAU);
+        /// +1: the sensor reports the wrench on the robot; -1: the wrench the robot applies.
+        sign: f64 = 1.0, fixed, OneOf(&[1.0, -1.0]);
+        /// Mass below the sensor for gravity compensation [kg]; 0 relies on the tare.
+        tool_mass: f64 = 0.0, runtime, Range(0.0, 50.0);
+        /// Tool centre of mass in the sensor frame [m].
+        tool_com: Vector3<f64> = Vector3::zeros(), runtime, Range(-1.0, 1.0);
+        /// Gravity in the base frame [m/s^2].
+        gravity: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81), fixed, Range(-20.0, 20.0);
+        /// Wrench samples averaged by a tare.
+        tare_samples: usize = 200usize, runtime, Range(1.0, 100_000.0);
+    }
+    /// The EKF (docs/design.md §4).
+    estimator: EstimatorConfig "estimator." {
+        /// Rate the per-step noise values are given at [Hz] (Table I: 1000).
+        nominal_rate: f64 = 1000.0, fixed, Range(1.0, 100_000.0);
+        /// Grasp rest offset theta_0 [rad] (0 for a grasp taken at rest):
+        /// tau_e = Ks (theta_c - theta_e + theta_0).
+        theta_0: f64 = 0.0, runtime, Range(-1.5, 1.5);
+        /// 'ratio' (y1 = tau_e/fey, the paper) or 'torque' (y1 = tau_e).
+        measurement_form: MeasurementForm = MeasurementForm::Ratio, runtime, Any;
+        /// Measurement noise variances of [tau_e/fey, theta_e, fey] per sample
+        /// at the nominal rate (Table I: 200, 10, 5000).
+        measurement_noise: Vector3<f64> = Vector3::new(200.0, 10.0, 5e3), runtime, VARIANCE;
+        /// Measurement noise variance of tau_e in the 'torque' form.
+        torque_noise: f64 = 300.0, runtime, VARIANCE;
+        /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c).
+        use_height: bool = false, runtime, Any;
+        /// Measurement noise variance of the height measurement.
+        height_noise: f64 = 10.0, runtime, VARIANCE;
+        /// Process noise variances of [xc, theta_c, fcy] per step at the
+        /// nominal rate (Table I: 1e-2, 1e-2, 1e-3).
+        process_noise: Vector3<f64> = Vector3::new(1e-2, 1e-2, 1e-3), runtime, Range(0.0, 1e6);
+        /// Adapt Ks online (a random walk with stiffness_noise).
+        adapt_stiffness: bool = false, runtime, Any;
+        /// Process noise variance of Ks per step when adapting (Table I: 3e-5).
+        stiffness_noise: f64 = 3e-5, runtime, Range(0.0, 1e3);
+        /// Initial covariance diagonal of [xc, theta_c, fcy, Ks] (authors: 0.1, 0.1, 0.1, 1e-5).
+        initial_covariance: Vector4<f64> = Vector4::new(0.1, 0.1, 0.1, 1e-5), runtime, VARIANCE;
+        /// Initial grasp stiffness Ks [N m/rad] (Table I: 0.17).
+        ks_initial: f64 = 0.17, runtime, Range(1e-4, 1e3);
+        /// Keep the learnt Ks when the filter re-initialises at a new contact
+        /// (same grasp); false starts every contact from ks_initial.
+        keep_ks: bool = false, runtime, Any;
+        /// Lower bound of the Ks estimate [N m/rad].
+        ks_min: f64 = 0.01, runtime, Range(1e-4, 1e3);
+        /// Upper bound of the Ks estimate [N m/rad].
+        ks_max: f64 = 10.0, runtime, Range(1e-4, 1e3);
+        /// |fey| below which there is no contact and the update is skipped [N].
+        contact_force_min: f64 = 0.2, runtime, Range(1e-3, 100.0);
+        /// |fey| above which samples count towards initialisation [N].
+        init_force: f64 = 0.5, runtime, Range(1e-3, 100.0);
+        /// Consecutive in-contact samples averaged to initialise the filter (§4).
+        init_samples: usize = 50usize, runtime, Range(1.0, 10_000.0);
+        /// Contact lost for longer than this [s] aborts the goal and re-initialises the filter.
+        contact_loss_time: f64 = 0.1, runtime, Range(1e-3, 10.0);
+        /// |dx| below which the update is skipped (singularity) [m].
+        dx_min: f64 = 0.005, runtime, Range(1e-4, 0.5);
+        /// Reject updates whose normalised innovation squared exceeds this; 0 disables.
+        nis_gate: f64 = 0.0, runtime, Range(0.0, 1e6);
+        /// Longest step between samples [s]; a longer gap re-initialises the estimator.
+        max_dt: f64 = 0.1, runtime, Range(1e-4, 1.0);
+    }
+    /// The controller (docs/design.md §5).
+    controller: ControllerConfig "controller." {
+        /// Gamma for regulation, [xc, theta_c, fcy] [1/s] (paper: 1.0, 1.0, 0.7).
+        regulation_gains: Vector3<f64> = Vector3::new(1.0, 1.0, 0.7), runtime, Range(0.0, 100.0);
+        /// Gamma for pivoting [1/s] (paper: 0.7, 0.7, 0); the force gain is used only by the guard.
+        pivot_gains: Vector3<f64> = Vector3::new(0.7, 0.7, 0.0), runtime, Range(0.0, 100.0);
+        /// [f_lower, f_upper] [N]: pivoting uses the full controller while the force estimate is outside.
+        force_guard: [f64; 2] = [-3.0, -0.5], runtime, Range(-100.0, 100.0);
+        /// Limits of [xe_dot, ye_dot, theta_e_dot] [m/s, m/s, rad/s]; the command is scaled as a whole.
+        max_twist: Vector3<f64> = Vector3::new(0.1, 0.1, 0.05), runtime, Range(1e-6, 1.0);
+        /// Task errors below these give no command on that axis [m, rad, N].
+        deadband: Vector3<f64> = Vector3::zeros(), runtime, Range(0.0, 10.0);
+        /// Singularity guard: Jt^-1 is evaluated with |dx| at least this [m].
+        dx_min: f64 = 0.01, runtime, Range(1e-4, 0.5);
+        /// Gain holding the position along k [1/s].
+        out_of_plane_position_gain: f64 = 1.0, runtime, Range(0.0, 100.0);
+        /// Gain holding the orientation about t and n [1/s].
+        out_of_plane_orientation_gain: f64 = 1.0, runtime, Range(0.0, 100.0);
+    }
+    /// The approach along the surface normal (§5).
+    approach: ApproachConfig "approach." {
+        /// Approach speed along -n [m/s].
+        speed: f64 = 0.01, runtime, Range(1e-4, 0.1);
+        /// Normal force that means contact [N] (paper: 1).
+        force_threshold: f64 = 1.0, runtime, Range(1e-2, 100.0);
+        /// Time the force must stay above the threshold [s] (authors: 0.1).
+        dwell: f64 = 0.1, runtime, Range(0.0, 10.0);
+        /// Give up the approach after this long [s].
+        timeout: f64 = 30.0, runtime, Range(0.1, 600.0);
+    }
+    /// Input watchdogs: an input older than this stops the robot.
+    timeouts: Timeouts "timeouts." {
+        /// Wrench older than this [s] stops the robot (zero twist, goal aborted).
+        wrench: f64 = 0.05, runtime, Range(1e-3, 1.0);
+        /// End-effector pose older than this [s] stops the robot.
+        ee_pose: f64 = 0.1, runtime, Range(1e-3, 2.0);
+        /// Surface pose older than this [s] stops the robot.
+        surface_pose: f64 = 0.5, runtime, Range(1e-3, 5.0);
+    }
+    /// What the node publishes, where and how often.
+    output: OutputConfig "output." {
+        /// Frame of the twist command: 'base' or 'end_effector'.
+        twist_frame: TwistFrame = TwistFrame::Base, fixed, Any;
+        /// Point whose velocity the twist gives: 'end_effector' (frame origin) or 'grasp'.
+        twist_point: TwistPoint = TwistPoint::EndEffector, fixed, Any;
+        /// Twist publishing rate [Hz]; 0 publishes with every wrench sample.
+        twist_rate: f64 = 0.0, fixed, Range(0.0, 10_000.0);
+        /// ~/state, ~/object_pose and ~/contact_wrench rate [Hz]; 0: every sample.
+        state_rate: f64 = 100.0, fixed, Range(0.0, 10_000.0);
+        /// Action feedback rate [Hz].
+        feedback_rate: f64 = 50.0, fixed, Range(0.1, 1000.0);
+        /// ~/markers rate [Hz].
+        markers_rate: f64 = 10.0, fixed, Range(0.1, 1000.0);
+        /// /diagnostics rate [Hz].
+        diagnostics_rate: f64 = 1.0, fixed, Range(0.1, 100.0);
+    }
+}
+
+/// The declaration of `name`, if there is one.
+pub fn find(name: &str) -> Option<&'static ParamDef<Config>> {
+    PARAMS.iter().find(|p| p.name == name)
+}
+
+/// Edit distance, for "did you mean" hints.
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+pub(crate) fn unknown(key: &str) -> ParamError {
+    let hint = PARAMS
+        .iter()
+        .map(|p| (levenshtein(key, p.name), p.name))
+        .min()
+        .filter(|(d, _)| *d <= 3.max(key.len() / 4))
+        .map(|(_, name)| format!(" (did you mean '{name}'?)"))
+        .unwrap_or_default();
+    ParamError::Unknown {
+        key: key.to_string(),
+        hint,
+    }
+}
+
+impl Config {
+    /// The value of a declared parameter.
+    pub fn get(&self, name: &str) -> Option<ParamValue> {
+        find(name).map(|p| p.get(self))
+    }
+
+    /// Apply one value to `self` without the checks across parameters.
+    fn apply(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+        let def = find(name).ok_or_else(|| unknown(name))?;
+        if value.kind() != def.kind {
+            return Err(ParamError::WrongType {
+                key: name.to_string(),
+                expected: def.kind,
+                got: value.kind(),
+                value: value.to_string(),
+            });
+        }
+        def.check
+            .check(value)
+            .map_err(|r| ParamError::invalid(name, value, r))?;
+        (def.set)(self, value).map_err(|r| ParamError::invalid(name, value, r))
+    }
+
+    /// Set one parameter, checking it alone and then the whole configuration;
+    /// on error `self` is unchanged.
+    pub fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+        self.set_many(&[(name.to_string(), value.clone())])
+    }
+
+    /// Like [`Config::set`], but refuses parameters that may not change at run time.
+    pub fn set_at_runtime(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
+        let def = find(name).ok_or_else(|| unknown(name))?;
+        if !def.runtime {
+            return Err(ParamError::ReadOnly {
+                key: name.to_string(),
+            });
+        }
+        self.set(name, value)
+    }
+
+    /// Set several parameters at once (a file, or a batch of overrides):
+    /// each is checked alone, then the result as a whole.
+    pub fn set_many(&mut self, items: &[(String, ParamValue)]) -> Result<(), ParamError> {
+        let mut next = self.clone();
+        for (name, value) in items {
+            next.apply(name, value)?;
+        }
+        next.validate()?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Checks across parameters; single values are checked by their declarations.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |key: &str, reason: &str| {
+            let value = self.get(key).expect("a declared parameter");
+            Err(ParamError::invalid(key, &value, reason))
+        };
+        let e = &self.estimator;
+        if e.ks_min >= e.ks_max {
+            return bad("estimator.ks_max", "must be greater than estimator.ks_min");
+        }
+        if !(e.ks_min..=e.ks_max).contains(&e.ks_initial) {
+            return bad(
+                "estimator.ks_initial",
+                "must lie within [estimator.ks_min, estimator.ks_max]",
+            );
+        }
+        let g = self.controller.force_guard;
+        if g[0] >= g[1] {
+            return bad("controller.force_guard", "f_lower must be below f_upper");
+        }
+        if self.surface.tangent_axis.index == self.surface.normal_axis.index {
+            return bad(
+                "surface.normal_axis",
+                "must be a different axis from surface.tangent_axis",
+            );
+        }
+        if e.init_force <= e.contact_force_min {
+            return bad(
+                "estimator.init_force",
+                "must exceed estimator.contact_force_min",
+            );
+        }
+        if self.approach.force_threshold <= e.contact_force_min {
+            return bad(
+                "approach.force_threshold",
+                "must exceed estimator.contact_force_min, or contact is declared before the estimator sees it",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// A Markdown table of every parameter: name, default, values, run-time settable, meaning.
+pub fn reference_table() -> String {
+    let d = Config::default();
+    let mut out = String::from(
+        "| parameter | default | values | runtime | meaning |\n|---|---|---|---|---|\n",
+    );
+    for p in PARAMS {
+        out.push_str(&format!(
+            "| `{}` | `{}` | {} | {} | {} |\n",
+            p.name,
+            p.get(&d),
+            p.domain(),
+            if p.runtime { "yes" } else { "no" },
+            p.doc()
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_default_round_trips_through_its_setter_and_passes_its_check() {
+        let d = Config::default();
+        d.validate().unwrap();
+        for p in PARAMS {
+            let mut c = d.clone();
+            c.set(p.name, &p.get(&d))
+                .unwrap_or_else(|e| panic!("{}: {e}", p.name));
+            assert_eq!(c, d, "{}", p.name);
+            assert_eq!(p.get(&d).kind(), p.kind, "{}", p.name);
+        }
+    }
+
+    #[test]
+    fn names_are_unique_and_documented() {
+        for (i, a) in PARAMS.iter().enumerate() {
+            assert!(
+                PARAMS[i + 1..].iter().all(|b| b.name != a.name),
+                "{}",
+                a.name
+            );
+            assert!(!a.doc().is_empty(), "{}", a.name);
+        }
+    }
+
+    #[test]
+    fn a_type_change_is_refused_as_rcl_refuses_it() {
+        let mut c = Config::default();
+        let e = c
+            .set("estimator.max_dt", &ParamValue::Integer(1))
+            .unwrap_err();
+        assert!(matches!(
+            e,
+            ParamError::WrongType {
+                expected: ParamKind::Double,
+                got: ParamKind::Integer,
+                ..
+            }
+        ));
+        assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn ranges_are_closed_and_bound_every_timeout() {
+        let mut c = Config::default();
+        c.set("timeouts.wrench", &ParamValue::Double(1.0)).unwrap();
+        let e = c
+            .set("timeouts.wrench", &ParamValue::Double(1.0 + 1e-9))
+            .unwrap_err();
+        assert!(matches!(e, ParamError::Invalid { .. }), "{e}");
+        for name in [
+            "timeouts.wrench",
+            "timeouts.ee_pose",
+            "timeouts.surface_pose",
+        ] {
+            let (_, hi) = find(name).unwrap().check.range().unwrap();
+            assert!(hi.is_finite() && hi <= 5.0, "{name}");
+        }
+    }
+}

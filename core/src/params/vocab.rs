@@ -1,0 +1,128 @@
+//! The words of the configuration: axes and the few choices a parameter can
+//! name. Each word is mapped once, in its [`param_choice!`] or `impl`.
+
+use super::value::{ParamKind, ParamType, ParamValue};
+use crate::model::MeasurementForm;
+use crate::param_choice;
+use nalgebra::Vector3;
+use std::fmt;
+
+/// An axis of a frame, with sign, as written in a parameter file (`x`, `-z`, ...).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axis {
+    pub index: usize,
+    pub sign: f64,
+}
+
+impl Axis {
+    pub const X: Axis = Axis {
+        index: 0,
+        sign: 1.0,
+    };
+    pub const NEG_X: Axis = Axis {
+        index: 0,
+        sign: -1.0,
+    };
+    pub const Z: Axis = Axis {
+        index: 2,
+        sign: 1.0,
+    };
+    const WORDS: &'static [&'static str] = &["x", "y", "z", "-x", "-y", "-z"];
+
+    pub fn parse(s: &str) -> Result<Axis, String> {
+        let (sign, name) = match s.strip_prefix('-') {
+            Some(rest) => (-1.0, rest),
+            None => (1.0, s.strip_prefix('+').unwrap_or(s)),
+        };
+        let index = match name {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => return Err(format!("'{s}' is not an axis (x, y, z, -x, -y, -z)")),
+        };
+        Ok(Axis { index, sign })
+    }
+
+    /// The unit vector of this axis in its own frame.
+    pub fn unit(&self) -> Vector3<f64> {
+        let mut v = Vector3::zeros();
+        v[self.index] = self.sign;
+        v
+    }
+}
+
+impl fmt::Display for Axis {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let name = ["x", "y", "z"][self.index];
+        if self.sign < 0.0 {
+            write!(f, "-{name}")
+        } else {
+            write!(f, "{name}")
+        }
+    }
+}
+
+impl ParamType for Axis {
+    const KIND: ParamKind = ParamKind::String;
+    fn to_value(&self) -> ParamValue {
+        ParamValue::String(self.to_string())
+    }
+    fn from_value(v: &ParamValue) -> Result<Axis, String> {
+        match v {
+            ParamValue::String(s) => Axis::parse(s),
+            _ => Err("expected a string".into()),
+        }
+    }
+    fn choices() -> &'static [&'static str] {
+        Axis::WORDS
+    }
+}
+
+impl ParamType for MeasurementForm {
+    const KIND: ParamKind = ParamKind::String;
+    fn to_value(&self) -> ParamValue {
+        ParamValue::String(
+            match self {
+                MeasurementForm::Ratio => "ratio",
+                MeasurementForm::Torque => "torque",
+            }
+            .into(),
+        )
+    }
+    fn from_value(v: &ParamValue) -> Result<MeasurementForm, String> {
+        match v {
+            ParamValue::String(s) if s == "ratio" => Ok(MeasurementForm::Ratio),
+            ParamValue::String(s) if s == "torque" => Ok(MeasurementForm::Torque),
+            _ => Err(format!("must be one of {:?}", Self::choices())),
+        }
+    }
+    fn choices() -> &'static [&'static str] {
+        &["ratio", "torque"]
+    }
+}
+
+param_choice! {
+    /// Where the end-effector and surface poses come from.
+    pub enum PoseSource {
+        /// `~/ee_pose` and `~/surface_pose` (PoseStamped).
+        Topics = "topics",
+        /// `/tf` and `/tf_static`, between the configured frames.
+        Tf = "tf",
+    }
+}
+
+param_choice! {
+    /// The frame the twist command is expressed in.
+    pub enum TwistFrame {
+        Base = "base",
+        EndEffector = "end_effector",
+    }
+}
+
+param_choice! {
+    /// The point whose linear velocity the twist command gives.
+    pub enum TwistPoint {
+        EndEffector = "end_effector",
+        Grasp = "grasp",
+    }
+}

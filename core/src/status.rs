@@ -1,0 +1,233 @@
+//! Results as types: why a goal was refused, how it ended, what fault stands,
+//! what the last update did. Each has one `Display`, the text the node puts
+//! on the wire; nothing here allocates.
+
+use crate::ekf::{EkfError, Skip};
+use std::fmt;
+
+/// One of the node's three inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Input {
+    Wrench,
+    EePose,
+    SurfacePose,
+}
+
+impl fmt::Display for Input {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Input::Wrench => "wrench",
+            Input::EePose => "ee_pose",
+            Input::SurfacePose => "surface_pose",
+        })
+    }
+}
+
+/// What stops the robot until it is gone. A fault aborts the active goal and
+/// holds a zero twist; new goals are refused while it stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultKind {
+    /// A sample with a NaN or infinite number (wrench, pose or stamp).
+    NonFiniteInput,
+    /// The pipeline produced a non-finite command.
+    NonFiniteCommand,
+    /// An input older than its timeout [s].
+    Stale {
+        input: Input,
+        age: f64,
+        timeout: f64,
+    },
+}
+
+impl FaultKind {
+    /// Cleared by the next sample that is good: a fault of one sample, not of a stream.
+    pub fn of_one_sample(&self) -> bool {
+        !matches!(self, FaultKind::Stale { .. })
+    }
+}
+
+impl fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FaultKind::NonFiniteInput => write!(f, "non-finite input (wrench, pose or stamp)"),
+            FaultKind::NonFiniteCommand => write!(f, "non-finite command"),
+            FaultKind::Stale {
+                input,
+                age,
+                timeout,
+            } => write!(
+                f,
+                "{input} stale: last {:.0} ms ago (timeouts.{input} {:.0} ms)",
+                age * 1e3,
+                timeout * 1e3
+            ),
+        }
+    }
+}
+
+/// Why a goal was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GoalRefusal {
+    /// A target or the duration is NaN or infinite.
+    NonFinite,
+    DurationNotPositive(f64),
+    ThetaOutOfRange(f64),
+    /// Regulation with `f_d >= 0`: the object must push on the surface.
+    ForceNotPushing(f64),
+    Faulted(FaultKind),
+    /// Another goal is active.
+    Busy,
+    /// No sample formed yet (wrench and both poses).
+    NoMeasurement,
+    /// Not in contact, and no approach asked.
+    NotInContact,
+}
+
+impl fmt::Display for GoalRefusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GoalRefusal::NonFinite => write!(f, "targets and duration must be finite"),
+            GoalRefusal::DurationNotPositive(d) => write!(f, "duration {d} s must be positive"),
+            GoalRefusal::ThetaOutOfRange(t) => write!(f, "theta_d {t} rad is outside (-1.4, 1.4)"),
+            GoalRefusal::ForceNotPushing(fd) => write!(
+                f,
+                "f_d {fd} N must be negative (the object pushes on the surface)"
+            ),
+            GoalRefusal::Faulted(k) => write!(f, "faulted: {k}"),
+            GoalRefusal::Busy => write!(f, "a goal is already active; cancel it first"),
+            GoalRefusal::NoMeasurement => write!(
+                f,
+                "no measurement yet (wrench, end-effector and surface poses)"
+            ),
+            GoalRefusal::NotInContact => write!(f, "not in contact and approach not asked"),
+        }
+    }
+}
+
+/// Why `~/tare` was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TareRefusal {
+    GoalActive,
+    NoSample,
+    /// In contact, with the measured normal force [N].
+    InContact(f64),
+}
+
+impl fmt::Display for TareRefusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TareRefusal::GoalActive => write!(f, "a goal is active"),
+            TareRefusal::NoSample => write!(f, "no wrench sample yet"),
+            TareRefusal::InContact(fey) => write!(
+                f,
+                "in contact (f_e = {fey:.2} N): lift the object before taring"
+            ),
+        }
+    }
+}
+
+/// Why a goal ended without success.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AbortReason {
+    Fault(FaultKind),
+    ContactLost,
+    /// No contact within `approach.timeout` [s].
+    ApproachTimeout(f64),
+    /// `~/stop`.
+    Stopped,
+    Cancelled,
+    ShuttingDown,
+}
+
+/// How a goal ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GoalOutcome {
+    /// The duration elapsed [s], with the final task error `[x_c, theta_c, f_c]`.
+    Succeeded {
+        after: f64,
+        error: [f64; 3],
+    },
+    Aborted(AbortReason),
+}
+
+impl GoalOutcome {
+    pub fn success(&self) -> bool {
+        matches!(self, GoalOutcome::Succeeded { .. })
+    }
+}
+
+impl fmt::Display for GoalOutcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GoalOutcome::Succeeded { after, error: e } => write!(
+                f,
+                "done after {after:.2} s: error x_c {:.4} m, theta_c {:.4} rad, f_c {:.3} N",
+                e[0], e[1], e[2]
+            ),
+            GoalOutcome::Aborted(AbortReason::Fault(k)) => write!(f, "aborted: {k}"),
+            GoalOutcome::Aborted(AbortReason::ContactLost) => write!(f, "contact lost"),
+            GoalOutcome::Aborted(AbortReason::ApproachTimeout(t)) => {
+                write!(f, "approach: no contact within {t} s")
+            }
+            GoalOutcome::Aborted(AbortReason::Stopped) => write!(f, "stopped by ~/stop"),
+            GoalOutcome::Aborted(AbortReason::Cancelled) => write!(f, "cancelled"),
+            GoalOutcome::Aborted(AbortReason::ShuttingDown) => write!(f, "node shutting down"),
+        }
+    }
+}
+
+/// What the estimator did with the last sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum UpdateStatus {
+    #[default]
+    NoSample,
+    Applied,
+    /// Not initialised and `|fey|` below `init_force`.
+    WaitingForContact,
+    /// Averaging in-contact samples for the initial estimate.
+    Initialising {
+        count: usize,
+        of: usize,
+    },
+    Initialised,
+    /// The initialisation could not use the mean measurement.
+    InitialisationFailed(Skip),
+    Skipped(Skip),
+    /// A prediction or update refused (state kept).
+    Rejected(EkfError),
+    /// The first sample after a gap longer than `estimator.max_dt`.
+    AfterGap,
+    /// The stamp is not after the previous sample's.
+    StampNotAfterPrevious,
+}
+
+impl UpdateStatus {
+    /// The update was not applied (for the skip counter).
+    pub fn is_skip(&self) -> bool {
+        !matches!(
+            self,
+            UpdateStatus::Applied | UpdateStatus::Initialised | UpdateStatus::NoSample
+        )
+    }
+}
+
+impl fmt::Display for UpdateStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            UpdateStatus::NoSample => write!(f, "no sample yet"),
+            UpdateStatus::Applied => write!(f, "applied"),
+            UpdateStatus::WaitingForContact => write!(f, "skipped: not initialised (no contact)"),
+            UpdateStatus::Initialising { count, of } => {
+                write!(f, "skipped: initialising ({count}/{of})")
+            }
+            UpdateStatus::Initialised => write!(f, "initialised"),
+            UpdateStatus::InitialisationFailed(s) => write!(f, "{s}"),
+            UpdateStatus::Skipped(s) => write!(f, "{s}"),
+            UpdateStatus::Rejected(e) => write!(f, "rejected: {e}"),
+            UpdateStatus::AfterGap => write!(f, "skipped: first sample after a gap"),
+            UpdateStatus::StampNotAfterPrevious => {
+                write!(f, "skipped: stamp not after the previous sample")
+            }
+        }
+    }
+}

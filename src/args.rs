@@ -1,0 +1,378 @@
+//! The ROS 2 command line (`--ros-args ... [--]`), which ros2-client does not
+//! parse: remapping (`-r from:=to`, `-r __ns:=/x`, `-r __node:=name`, with an
+//! optional `node_name:` prefix), parameters (`-p key:=value`, YAML values),
+//! `--params-file FILE`, `--log-level [name:=]LEVEL`, the rosout and stdout
+//! log switches; and name resolution (`~/x` is `/<ns>/<node>/x`, relative names
+//! are under the namespace, remaps apply to the resolved names).
+//!
+//! Everything outside `--ros-args` sections is left for the node's own
+//! flags (clap).
+
+use compliant_pivot_core::params::ParamValue;
+use std::path::PathBuf;
+
+/// What the `--ros-args` sections of the command line ask for.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RosArgs {
+    /// `__node:=` (the last one wins).
+    pub node_name: Option<String>,
+    /// `__ns:=` (the last one wins).
+    pub namespace: Option<String>,
+    /// `from:=to` rules, in order (the first match wins, as in rcl).
+    pub remaps: Vec<Remap>,
+    /// `-p name:=value`, in order.
+    pub params: Vec<(String, ParamValue)>,
+    /// `--params-file`, in order.
+    pub params_files: Vec<PathBuf>,
+    /// `--log-level`.
+    pub log_level: Option<String>,
+    pub rosout_logs: Option<bool>,
+    pub stdout_logs: Option<bool>,
+}
+
+/// One `-r` rule, optionally restricted to one node (`node:from:=to`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Remap {
+    pub node: Option<String>,
+    pub from: String,
+    pub to: String,
+}
+
+/// Split `argv[1..]` into the node's own arguments and the parsed ROS arguments.
+pub fn split_args(args: &[String]) -> Result<(Vec<String>, RosArgs), String> {
+    let mut own = Vec::new();
+    let mut ros = RosArgs::default();
+    let mut i = 0;
+    let mut in_ros = false;
+    while i < args.len() {
+        let a = args[i].as_str();
+        if !in_ros {
+            if a == "--ros-args" {
+                in_ros = true;
+            } else {
+                own.push(args[i].clone());
+            }
+            i += 1;
+            continue;
+        }
+        let value = |i: &mut usize, flag: &str| -> Result<String, String> {
+            *i += 1;
+            args.get(*i)
+                .cloned()
+                .ok_or_else(|| format!("--ros-args: {flag} needs a value"))
+        };
+        match a {
+            "--" => in_ros = false,
+            "--ros-args" => {}
+            "-r" | "--remap" => {
+                let rule = value(&mut i, a)?;
+                ros.add_remap(&rule)?;
+            }
+            "-p" | "--param" => {
+                let rule = value(&mut i, a)?;
+                let (node, name, text) = split_rule(&rule)
+                    .ok_or_else(|| format!("-p '{rule}': expected name:=value"))?;
+                let value = ParamValue::parse(&text)
+                    .map_err(|e| format!("-p '{rule}': parameter '{name}': {e}"))?;
+                ros.params.push((with_node(node, name), value));
+            }
+            "--params-file" => ros.params_files.push(PathBuf::from(value(&mut i, a)?)),
+            "--log-level" => {
+                let v = value(&mut i, a)?;
+                // `name:=level` sets a logger's level; we have one logger.
+                let level = v.rsplit(":=").next().unwrap_or(&v).to_string();
+                ros.log_level = Some(level);
+            }
+            "--enable-rosout-logs" => ros.rosout_logs = Some(true),
+            "--disable-rosout-logs" => ros.rosout_logs = Some(false),
+            "--enable-stdout-logs" => ros.stdout_logs = Some(true),
+            "--disable-stdout-logs" => ros.stdout_logs = Some(false),
+            "--enable-external-lib-logs" | "--disable-external-lib-logs" => {}
+            "-e" | "--enclave" | "--log-file-name" | "--log-config-file" => {
+                let _ = value(&mut i, a)?;
+            }
+            other => return Err(format!("--ros-args: unknown argument '{other}'")),
+        }
+        i += 1;
+    }
+    Ok((own, ros))
+}
+
+/// `[node:]name:=value` -> (node, name, value).
+fn split_rule(rule: &str) -> Option<(Option<String>, String, String)> {
+    let (lhs, rhs) = rule.split_once(":=")?;
+    // A node prefix is `node:` before the name; names themselves hold no ':'.
+    let (node, name) = match lhs.split_once(':') {
+        Some((n, rest)) => (Some(n.to_string()), rest.to_string()),
+        None => (None, lhs.to_string()),
+    };
+    if name.is_empty() {
+        return None;
+    }
+    Some((node, name, rhs.to_string()))
+}
+
+/// Parameter names with a node prefix are kept only as `node:name` markers,
+/// resolved by [`RosArgs::params_for`].
+fn with_node(node: Option<String>, name: String) -> String {
+    match node {
+        Some(n) => format!("{n}:{name}"),
+        None => name,
+    }
+}
+
+impl RosArgs {
+    fn add_remap(&mut self, rule: &str) -> Result<(), String> {
+        let (node, from, to) =
+            split_rule(rule).ok_or_else(|| format!("-r '{rule}': expected from:=to"))?;
+        if to.is_empty() {
+            return Err(format!("-r '{rule}': empty replacement"));
+        }
+        match from.as_str() {
+            "__ns" => {
+                let ns = if to.starts_with('/') {
+                    to
+                } else {
+                    format!("/{to}")
+                };
+                let ns = if ns.len() > 1 {
+                    ns.trim_end_matches('/').to_string()
+                } else {
+                    ns
+                };
+                if node.is_none() {
+                    self.namespace = Some(ns);
+                } else {
+                    self.remaps.push(Remap {
+                        node,
+                        from: "__ns".into(),
+                        to: ns,
+                    });
+                }
+            }
+            "__node" | "__name" => {
+                if node.is_none() {
+                    self.node_name = Some(to);
+                } else {
+                    self.remaps.push(Remap {
+                        node,
+                        from: "__node".into(),
+                        to,
+                    });
+                }
+            }
+            _ => self.remaps.push(Remap { node, from, to }),
+        }
+        Ok(())
+    }
+
+    /// The node's name and namespace: defaults, then `__node`/`__ns` rules
+    /// (global ones, and ones prefixed with the node's original name).
+    pub fn identity(&self, default_name: &str, default_ns: &str) -> (String, String) {
+        let mut name = self
+            .node_name
+            .clone()
+            .unwrap_or_else(|| default_name.to_string());
+        let mut ns = self
+            .namespace
+            .clone()
+            .unwrap_or_else(|| default_ns.to_string());
+        for r in &self.remaps {
+            if r.node.as_deref() == Some(default_name) {
+                match r.from.as_str() {
+                    "__node" => name = r.to.clone(),
+                    "__ns" => ns = r.to.clone(),
+                    _ => {}
+                }
+            }
+        }
+        (name, ns)
+    }
+
+    /// The `-p` overrides that apply to the node `name` (unprefixed, or
+    /// prefixed with its name).
+    pub fn params_for(&self, name: &str) -> Vec<(String, ParamValue)> {
+        self.params
+            .iter()
+            .filter_map(|(k, v)| match k.split_once(':') {
+                Some((node, key)) if node == name => Some((key.to_string(), v.clone())),
+                Some(_) => None,
+                None => Some((k.clone(), v.clone())),
+            })
+            .collect()
+    }
+}
+
+/// Name resolution for one node: expansion and remapping.
+#[derive(Debug, Clone)]
+pub struct Names {
+    pub node: String,
+    pub namespace: String,
+    remaps: Vec<(String, String)>,
+}
+
+impl Names {
+    /// `namespace` is absolute (`/` or `/a/b`).
+    pub fn new(node: &str, namespace: &str, args: &RosArgs) -> Result<Names, String> {
+        validate_token(node).map_err(|e| format!("node name '{node}': {e}"))?;
+        if !namespace.starts_with('/') {
+            return Err(format!("namespace '{namespace}' must start with '/'"));
+        }
+        if namespace != "/" {
+            for tok in namespace[1..].split('/') {
+                validate_token(tok).map_err(|e| format!("namespace '{namespace}': {e}"))?;
+            }
+        }
+        let mut names = Names {
+            node: node.to_string(),
+            namespace: namespace.to_string(),
+            remaps: Vec::new(),
+        };
+        for r in &args.remaps {
+            if r.from.starts_with("__") {
+                continue;
+            }
+            if let Some(n) = &r.node
+                && n != node
+            {
+                continue;
+            }
+            let from = names
+                .expand(&r.from)
+                .map_err(|e| format!("-r {}:={}: {e}", r.from, r.to))?;
+            let to = names
+                .expand(&r.to)
+                .map_err(|e| format!("-r {}:={}: {e}", r.from, r.to))?;
+            names.remaps.push((from, to));
+        }
+        Ok(names)
+    }
+
+    /// `/ns/node`.
+    pub fn fqn(&self) -> String {
+        if self.namespace == "/" {
+            format!("/{}", self.node)
+        } else {
+            format!("{}/{}", self.namespace, self.node)
+        }
+    }
+
+    /// Expand a topic or service name to its absolute form (no remapping).
+    pub fn expand(&self, name: &str) -> Result<String, String> {
+        let full = if name == "~" {
+            self.fqn()
+        } else if let Some(rest) = name.strip_prefix("~/") {
+            format!("{}/{}", self.fqn(), rest)
+        } else if name.starts_with('/') {
+            name.to_string()
+        } else if self.namespace == "/" {
+            format!("/{name}")
+        } else {
+            format!("{}/{}", self.namespace, name)
+        };
+        if full.len() < 2 || full.ends_with('/') {
+            return Err(format!("'{name}' is not a valid name"));
+        }
+        for tok in full[1..].split('/') {
+            validate_token(tok).map_err(|e| format!("'{name}': {e}"))?;
+        }
+        Ok(full)
+    }
+
+    /// Expand and remap: the absolute name the node uses for `name`.
+    pub fn resolve(&self, name: &str) -> Result<String, String> {
+        let full = self.expand(name)?;
+        Ok(self
+            .remaps
+            .iter()
+            .find(|(from, _)| *from == full)
+            .map(|(_, to)| to.clone())
+            .unwrap_or(full))
+    }
+}
+
+fn validate_token(tok: &str) -> Result<(), String> {
+    let first = tok.chars().next().ok_or("empty name component")?;
+    if !(first.is_ascii_alphabetic() || first == '_') {
+        return Err(format!("component '{tok}' must start with a letter or '_'"));
+    }
+    if let Some(c) = tok
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_'))
+    {
+        return Err(format!("component '{tok}' holds '{c}'"));
+    }
+    if tok.contains("__") {
+        return Err(format!("component '{tok}' holds '__'"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn argv(s: &str) -> Vec<String> {
+        s.split_whitespace().map(String::from).collect()
+    }
+
+    #[test]
+    fn splits_own_and_ros_args() {
+        let (own, ros) = split_args(&argv(
+            "--check-params f.yaml --ros-args -r __ns:=/left_arm -r __node:=cp -p a.b:=1.5 \
+             --params-file x.yaml -r ~/wrench:=/ft -- --verbose",
+        ))
+        .unwrap();
+        assert_eq!(own, argv("--check-params f.yaml --verbose"));
+        assert_eq!(ros.namespace.as_deref(), Some("/left_arm"));
+        assert_eq!(ros.node_name.as_deref(), Some("cp"));
+        assert_eq!(
+            ros.params,
+            vec![("a.b".to_string(), ParamValue::Double(1.5))]
+        );
+        assert_eq!(ros.params_files, vec![PathBuf::from("x.yaml")]);
+        let (name, ns) = ros.identity("compliant_pivot", "/");
+        let names = Names::new(&name, &ns, &ros).unwrap();
+        assert_eq!(names.fqn(), "/left_arm/cp");
+        assert_eq!(names.resolve("~/wrench").unwrap(), "/ft");
+        assert_eq!(
+            names.resolve("~/cmd_twist").unwrap(),
+            "/left_arm/cp/cmd_twist"
+        );
+        assert_eq!(names.resolve("/tf").unwrap(), "/tf");
+        assert_eq!(names.resolve("rel").unwrap(), "/left_arm/rel");
+    }
+
+    #[test]
+    fn node_prefixed_rules() {
+        let (_, ros) = split_args(&argv(
+            "--ros-args -r other:__ns:=/x -r compliant_pivot:__ns:=/y -p other:k:=1 -p compliant_pivot:j:=true",
+        ))
+        .unwrap();
+        assert_eq!(
+            ros.identity("compliant_pivot", "/"),
+            ("compliant_pivot".into(), "/y".into())
+        );
+        assert_eq!(
+            ros.params_for("compliant_pivot"),
+            vec![("j".into(), ParamValue::Bool(true))]
+        );
+    }
+
+    #[test]
+    fn bad_args_are_reported() {
+        assert!(split_args(&argv("--ros-args -p novalue")).is_err());
+        assert!(split_args(&argv("--ros-args --bogus")).is_err());
+        assert!(split_args(&argv("--ros-args -r")).is_err());
+        let ros = RosArgs::default();
+        assert!(Names::new("bad-name", "/", &ros).is_err());
+        assert!(Names::new("ok", "/a//b", &ros).is_err());
+    }
+
+    #[test]
+    fn root_namespace_expansion() {
+        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+        assert_eq!(names.resolve("~/state").unwrap(), "/compliant_pivot/state");
+        assert_eq!(names.resolve("diagnostics").unwrap(), "/diagnostics");
+    }
+}

@@ -1,0 +1,153 @@
+//! The executable's start-up: the command line (clap for our own flags,
+//! [`args`](crate::args) for `--ros-args`), the configuration (defaults,
+//! parameter files, `-p`), logging, signals, then the event loop.
+
+use crate::args::{self, Names, RosArgs};
+use crate::{event_loop, logging, signal};
+use clap::{CommandFactory, FromArgMatches, Parser};
+use compliant_pivot_core::params::{self, Config};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+pub const DEFAULT_NODE_NAME: &str = "compliant_pivot";
+pub const DEFAULT_NAMESPACE: &str = "/";
+
+/// compliant_pivot: in-hand pivoting with a compliant grasp against a surface,
+/// estimated from a wrist force/torque sensor (Almeida & Karayiannidis, IROS 2017).
+///
+/// ROS 2 arguments follow `--ros-args`: -r from:=to, -r __ns:=/ns, -r __node:=name,
+/// -p name:=value (YAML), --params-file FILE, --log-level LEVEL.
+#[derive(Parser, Debug)]
+#[command(name = "compliant_pivot", version)]
+struct Cli {
+    /// Validate a ROS 2 parameter file for this node (its name and namespace
+    /// as given by --ros-args) and exit: 0 if valid, 1 otherwise.
+    #[arg(long, value_name = "FILE")]
+    check_params: Option<PathBuf>,
+    /// Print the parameter reference as a Markdown table and exit.
+    #[arg(long)]
+    print_params: bool,
+}
+
+/// The parameter list for `--help`, from the declarations.
+pub fn params_help() -> String {
+    let d = Config::default();
+    let mut out = String::from(
+        "Parameters (in a ROS 2 parameter file under `compliant_pivot:` or `/**:` `ros__parameters:`, \
+         nested keys are dotted names; [rt] = settable at run time with `ros2 param set`):\n",
+    );
+    for p in params::PARAMS {
+        out.push_str(&format!(
+            "  {} = {}{}\n      {} ({})\n",
+            p.name,
+            p.get(&d),
+            if p.runtime { "  [rt]" } else { "" },
+            p.doc(),
+            p.domain()
+        ));
+    }
+    out
+}
+
+/// The configuration the command line asks for: defaults, the parameter
+/// files in order (rcl's section matching), then the `-p` overrides.
+/// Warnings (keys ignored under wildcard sections) are returned for the log.
+pub fn build_config(ros: &RosArgs, names: &Names) -> Result<(Config, Vec<String>), String> {
+    let mut cfg = Config::default();
+    let mut warnings = Vec::new();
+    for f in &ros.params_files {
+        let applied = cfg.apply_file(f, &names.fqn()).map_err(|e| e.to_string())?;
+        warnings.extend(
+            applied
+                .warnings
+                .into_iter()
+                .map(|w| format!("{}: {w}", f.display())),
+        );
+    }
+    cfg.set_many(&ros.params_for(&names.node))
+        .map_err(|e| format!("-p override: {e}"))?;
+    if cfg.general.use_sim_time {
+        return Err(
+            "use_sim_time: true is not supported yet (the node runs on the system clock)".into(),
+        );
+    }
+    Ok((cfg, warnings))
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    // Before the logger exists too: plain stderr.
+    eprintln!("compliant_pivot: error: {msg}");
+    ExitCode::from(1)
+}
+
+/// The executable: parse, configure, run. Exit status 0 on a clean stop
+/// (SIGINT/SIGTERM), 1 on a configuration or start-up error, 2 on usage errors.
+pub fn main_with_args(argv: Vec<String>) -> ExitCode {
+    let (own, ros) = match args::split_args(argv.get(1..).unwrap_or(&[])) {
+        Ok(x) => x,
+        Err(e) => return fail(e),
+    };
+    let cmd = Cli::command()
+        .after_long_help(params_help())
+        .after_help("Use --help for the list of parameters.");
+    let matches = match cmd.try_get_matches_from(std::iter::once(argv[0].clone()).chain(own)) {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+    };
+    if cli.print_params {
+        print!("{}", params::reference_table());
+        return ExitCode::SUCCESS;
+    }
+    let (node, ns) = ros.identity(DEFAULT_NODE_NAME, DEFAULT_NAMESPACE);
+    let names = match Names::new(&node, &ns, &ros) {
+        Ok(n) => n,
+        Err(e) => return fail(e),
+    };
+    if let Some(file) = &cli.check_params {
+        let mut cfg = Config::default();
+        return match cfg.apply_file(file, &names.fqn()) {
+            Ok(applied) => {
+                for w in &applied.warnings {
+                    println!("{}: warning: {w}", file.display());
+                }
+                println!(
+                    "{}: valid for node {} ({} parameters set)",
+                    file.display(),
+                    names.fqn(),
+                    applied.set
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e),
+        };
+    }
+    let (cfg, warnings) = match build_config(&ros, &names) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    logging::init(ros.log_level.as_deref(), ros.stdout_logs.unwrap_or(true));
+    for w in warnings {
+        log::warn!(target: "compliant_pivot", "{w}");
+    }
+    if let Err(e) = signal::install() {
+        return fail(format!("installing signal handlers: {e}"));
+    }
+    let rt = match event_loop::Runtime::new(cfg, names, ros.rosout_logs.unwrap_or(true)) {
+        Ok(rt) => rt,
+        Err(e) => return fail(e),
+    };
+    match rt.run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
+    }
+}

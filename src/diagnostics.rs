@@ -1,0 +1,283 @@
+//! `/diagnostics`: three statuses (inputs, estimator, controller) built from
+//! a [`Snapshot`] of the node. A pure function, tested without DDS.
+
+use crate::context::Topics;
+use crate::convert::fin;
+use crate::inputs::{InputStats, Inputs};
+use crate::msg::*;
+use compliant_pivot_core::modes::Mode;
+use compliant_pivot_core::params::{Config, PoseSource};
+use compliant_pivot_core::report::{Health, Report};
+use compliant_pivot_core::status::FaultKind;
+use std::time::Instant;
+
+/// Counters the event loop keeps.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counters {
+    pub published_twists: u64,
+    pub dropped_writes: u64,
+    pub nonfinite_outputs: u64,
+}
+
+/// What the diagnostics report, gathered by the event loop.
+pub struct Snapshot<'a> {
+    pub fqn: &'a str,
+    pub cfg: &'a Config,
+    pub topics: &'a Topics,
+    pub inputs: &'a Inputs,
+    pub now: Instant,
+    pub stamp: Time,
+    /// Why no sample can be formed, if an input has not arrived.
+    pub waiting: Option<String>,
+    pub health: Health,
+    pub report: &'a Report,
+    pub mode: Mode,
+    pub fault: Option<FaultKind>,
+    pub last_fault: Option<FaultKind>,
+    pub active_goal: Option<String>,
+    pub counters: Counters,
+}
+
+fn kv(k: &str, v: String) -> KeyValue {
+    KeyValue {
+        key: k.into(),
+        value: v,
+    }
+}
+
+fn age(i: &InputStats, now: Instant) -> String {
+    i.age(now)
+        .map(|a| format!("{:.1}", a * 1e3))
+        .unwrap_or_else(|| "never".into())
+}
+
+/// The diagnostics message of `s`.
+pub fn diagnostics(s: &Snapshot) -> DiagnosticArray {
+    DiagnosticArray {
+        header: Header {
+            stamp: s.stamp,
+            frame_id: String::new(),
+        },
+        status: vec![inputs(s), estimator(s), controller(s)],
+    }
+}
+
+fn inputs(s: &Snapshot) -> DiagnosticStatus {
+    let (c, t, i, now) = (s.cfg, s.topics, s.inputs, s.now);
+    let (ee_name, surface_name) = match c.general.pose_source {
+        PoseSource::Topics => (t.ee_pose.clone(), t.surface_pose.clone()),
+        PoseSource::Tf => (
+            format!("TF {} -> {}", c.frames.base, c.frames.end_effector),
+            format!("TF {} -> {}", c.frames.base, c.frames.surface),
+        ),
+    };
+    let mut values = vec![
+        kv("wrench topic", t.wrench.clone()),
+        kv("wrench rate [Hz]", format!("{:.1}", i.wrench.rate)),
+        kv("wrench age [ms]", age(&i.wrench, now)),
+        kv(
+            "wrench timeout [ms]",
+            format!("{:.0}", c.timeouts.wrench * 1e3),
+        ),
+        kv("wrench samples", i.wrench.total.to_string()),
+        kv("pose source", c.general.pose_source.to_string()),
+        kv("ee_pose source", ee_name),
+        kv("surface_pose source", surface_name),
+    ];
+    match c.general.pose_source {
+        PoseSource::Topics => {
+            for (label, st, timeout) in [
+                ("ee_pose", &i.ee, c.timeouts.ee_pose),
+                ("surface_pose", &i.surface, c.timeouts.surface_pose),
+            ] {
+                values.extend([
+                    kv(&format!("{label} rate [Hz]"), format!("{:.1}", st.rate)),
+                    kv(&format!("{label} age [ms]"), age(st, now)),
+                    kv(
+                        &format!("{label} timeout [ms]"),
+                        format!("{:.0}", timeout * 1e3),
+                    ),
+                    kv(&format!("{label} rejected"), st.rejected.to_string()),
+                ]);
+            }
+            for st in [&i.ee, &i.surface] {
+                if !st.last_reject.is_empty() {
+                    values.push(kv("last rejected pose", st.last_reject.clone()));
+                }
+            }
+        }
+        PoseSource::Tf => values.push(kv("TF frames known", i.tf.len().to_string())),
+    }
+    let stale = s.fault.filter(|f| matches!(f, FaultKind::Stale { .. }));
+    let (level, message) = match (stale, i.wrench.last, &s.waiting) {
+        (Some(f), _, _) => (DiagnosticStatus::ERROR, f.to_string()),
+        (None, None, _) => (
+            DiagnosticStatus::WARN,
+            "waiting for the first wrench sample".to_string(),
+        ),
+        (None, Some(_), Some(why)) => (DiagnosticStatus::WARN, why.clone()),
+        _ => (DiagnosticStatus::OK, "all inputs fresh".to_string()),
+    };
+    DiagnosticStatus {
+        level,
+        name: format!("{}: inputs", s.fqn),
+        message,
+        hardware_id: c.frames.sensor.clone(),
+        values,
+    }
+}
+
+fn estimator(s: &Snapshot) -> DiagnosticStatus {
+    let (h, r) = (&s.health, s.report);
+    let mut bad = 0;
+    let last_skip = h.last_skip.map(|u| u.to_string()).unwrap_or_default();
+    let values = vec![
+        kv("covariance positive definite", h.covariance_ok.to_string()),
+        kv("NIS (last update)", format!("{:.3}", fin(h.nis, &mut bad))),
+        kv("innovation", format!("{:?}", r.innovation)),
+        kv("updates applied", h.updates.to_string()),
+        kv("updates skipped", h.skipped.to_string()),
+        kv("last skip", last_skip.clone()),
+        kv("initialised", r.initialised.to_string()),
+        kv("in contact", r.in_contact.to_string()),
+        kv("adapting Ks", r.adapting.to_string()),
+        kv("k_s [N m/rad]", format!("{:.4}", fin(r.k_s, &mut bad))),
+        kv("tared", h.tared.to_string()),
+        kv(
+            "tare bias force [N]",
+            format!(
+                "[{:.3}, {:.3}, {:.3}]",
+                h.tare_bias.force.x, h.tare_bias.force.y, h.tare_bias.force.z
+            ),
+        ),
+    ];
+    let (level, message) = if r.initialised && !h.covariance_ok {
+        (
+            DiagnosticStatus::ERROR,
+            "covariance not positive definite".to_string(),
+        )
+    } else if h.last_skip.is_some() && r.in_contact && r.update.is_skip() {
+        (
+            DiagnosticStatus::WARN,
+            format!("update skipped: {last_skip}"),
+        )
+    } else if r.initialised {
+        (DiagnosticStatus::OK, "estimating".to_string())
+    } else {
+        (
+            DiagnosticStatus::OK,
+            "not initialised (no contact yet)".to_string(),
+        )
+    };
+    DiagnosticStatus {
+        level,
+        name: format!("{}: estimator", s.fqn),
+        message,
+        hardware_id: s.cfg.frames.sensor.clone(),
+        values,
+    }
+}
+
+fn controller(s: &Snapshot) -> DiagnosticStatus {
+    let r = s.report;
+    let fault = s.fault.map(|f| f.to_string()).unwrap_or_default();
+    let values = vec![
+        kv("mode", format!("{:?}", s.mode)),
+        kv(
+            "active goal",
+            s.active_goal.clone().unwrap_or_else(|| "none".into()),
+        ),
+        kv("saturated", r.saturated.to_string()),
+        kv("force guard", r.force_guard.to_string()),
+        kv(
+            "command [xe_dot, ye_dot, theta_e_dot]",
+            format!("{:?}", r.command),
+        ),
+        kv("fault", fault.clone()),
+        kv(
+            "last fault",
+            s.last_fault.map(|f| f.to_string()).unwrap_or_default(),
+        ),
+        kv("twists published", s.counters.published_twists.to_string()),
+        kv("writes dropped", s.counters.dropped_writes.to_string()),
+        kv(
+            "non-finite outputs suppressed",
+            s.counters.nonfinite_outputs.to_string(),
+        ),
+        kv("cmd_twist topic", s.topics.cmd_twist.clone()),
+    ];
+    let (level, message) = if !fault.is_empty() {
+        (DiagnosticStatus::ERROR, fault)
+    } else if r.saturated {
+        (
+            DiagnosticStatus::WARN,
+            format!("{:?}, command saturated", s.mode),
+        )
+    } else {
+        (DiagnosticStatus::OK, format!("{:?}", s.mode))
+    };
+    DiagnosticStatus {
+        level,
+        name: format!("{}: controller", s.fqn),
+        message,
+        hardware_id: s.cfg.frames.sensor.clone(),
+        values,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::args::{Names, RosArgs};
+    use compliant_pivot_core::status::Input;
+
+    #[test]
+    fn a_stale_input_is_an_error_in_inputs_and_controller() {
+        let cfg = Config::default();
+        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+        let topics = Topics::resolve(&names).unwrap();
+        let mut inputs = Inputs::default();
+        let now = Instant::now();
+        inputs.wrench.got(now);
+        let report = Report::default();
+        let stale = FaultKind::Stale {
+            input: Input::Wrench,
+            age: 0.2,
+            timeout: 0.05,
+        };
+        let snap = Snapshot {
+            fqn: "/compliant_pivot",
+            cfg: &cfg,
+            topics: &topics,
+            inputs: &inputs,
+            now,
+            stamp: Time::default(),
+            waiting: None,
+            health: Health::default(),
+            report: &report,
+            mode: Mode::Fault,
+            fault: Some(stale),
+            last_fault: Some(stale),
+            active_goal: None,
+            counters: Counters::default(),
+        };
+        let d = diagnostics(&snap);
+        assert_eq!(d.status.len(), 3);
+        assert_eq!(d.status[0].level, DiagnosticStatus::ERROR);
+        assert!(
+            d.status[0].message.contains("wrench stale"),
+            "{}",
+            d.status[0].message
+        );
+        assert_eq!(d.status[2].level, DiagnosticStatus::ERROR);
+        assert_eq!(d.status[0].name, "/compliant_pivot: inputs");
+        let healthy = Snapshot {
+            fault: None,
+            mode: Mode::Idle,
+            ..snap
+        };
+        let d = diagnostics(&healthy);
+        assert_eq!(d.status[0].level, DiagnosticStatus::OK);
+        assert_eq!(d.status[2].level, DiagnosticStatus::OK);
+    }
+}

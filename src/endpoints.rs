@@ -1,0 +1,168 @@
+//! Every DDS endpoint of the node (DESIGN interface, docs/design.md §8),
+//! created once with the QoS of [`context`](crate::context), and registered
+//! on the event loop's poll.
+
+use crate::args::Names;
+use crate::context::{Topics, latched_qos, name, output_qos, sensor_qos, service_qos};
+use crate::msg::*;
+use crate::params_srv::ParamServices;
+use compliant_pivot_core::params::{Config, PoseSource};
+use ros2_client::action::{ActionServer, ActionServerQosPolicies};
+use ros2_client::dds::rustdds::mio1::{Interest, Registry, Token};
+use ros2_client::{
+    ActionTypeName, Context, MessageTypeName, Node, Publisher, Server, ServiceMapping,
+    ServiceTypeName, Subscription,
+};
+
+pub type ManipulateServer = ActionServer<ManipulateGoal, ManipulateResult, ManipulateFeedback>;
+pub type Trigger = Server<TriggerRequest, TriggerResponse>;
+
+/// Poll tokens: what woke the loop.
+pub const T_WRENCH: Token = Token(0);
+pub const T_POSES: Token = Token(1);
+pub const T_SERVICES: Token = Token(2);
+pub const T_ACTION: Token = Token(3);
+
+pub struct Endpoints {
+    pub wrench: Subscription<WrenchStamped>,
+    pub ee_pose: Option<Subscription<PoseStamped>>,
+    pub surface_pose: Option<Subscription<PoseStamped>>,
+    pub tf: Option<Subscription<TFMessage>>,
+    pub tf_static: Option<Subscription<TFMessage>>,
+    pub twist: Publisher<TwistStamped>,
+    pub state: Publisher<ContactState>,
+    pub object_pose: Publisher<PoseWithCovarianceStamped>,
+    pub contact_wrench: Publisher<WrenchStamped>,
+    pub markers: Publisher<MarkerArray>,
+    pub diagnostics: Publisher<DiagnosticArray>,
+    pub tare: Trigger,
+    pub stop: Trigger,
+    pub action: ManipulateServer,
+    pub params: ParamServices,
+}
+
+impl Endpoints {
+    pub fn new(
+        node: &mut Node,
+        context: &Context,
+        names: &Names,
+        t: &Topics,
+        cfg: &Config,
+    ) -> Result<Endpoints, String> {
+        macro_rules! topic {
+            ($name:expr, $pkg:literal, $ty:literal, $qos:expr) => {
+                node.create_topic(&name($name)?, MessageTypeName::new($pkg, $ty), &$qos)
+                    .map_err(|e| format!("topic {}: {e:?}", $name))?
+            };
+        }
+        macro_rules! sub {
+            ($name:expr, $pkg:literal, $ty:literal, $qos:expr) => {{
+                let topic = topic!($name, $pkg, $ty, $qos);
+                node.create_subscription(&topic, Some($qos))
+                    .map_err(|e| format!("subscription {}: {e:?}", $name))?
+            }};
+        }
+        macro_rules! publ {
+            ($name:expr, $pkg:literal, $ty:literal) => {{
+                let topic = topic!($name, $pkg, $ty, output_qos());
+                node.create_publisher(&topic, Some(output_qos()))
+                    .map_err(|e| format!("publisher {}: {e:?}", $name))?
+            }};
+        }
+        macro_rules! trigger {
+            ($name:expr) => {
+                node.create_server(
+                    ServiceMapping::Enhanced,
+                    &name($name)?,
+                    &ServiceTypeName::new("std_srvs", "Trigger"),
+                    service_qos(),
+                    service_qos(),
+                )
+                .map_err(|e| format!("service {}: {e:?}", $name))?
+            };
+        }
+        let (ee_pose, surface_pose, tf, tf_static) = match cfg.general.pose_source {
+            PoseSource::Topics => (
+                Some(sub!(
+                    &t.ee_pose,
+                    "geometry_msgs",
+                    "PoseStamped",
+                    sensor_qos(10)
+                )),
+                Some(sub!(
+                    &t.surface_pose,
+                    "geometry_msgs",
+                    "PoseStamped",
+                    sensor_qos(10)
+                )),
+                None,
+                None,
+            ),
+            // tf2's listener QoS: /tf keep last 100; /tf_static reliable, transient local.
+            PoseSource::Tf => (
+                None,
+                None,
+                Some(sub!(&t.tf, "tf2_msgs", "TFMessage", sensor_qos(100))),
+                Some(sub!(
+                    &t.tf_static,
+                    "tf2_msgs",
+                    "TFMessage",
+                    latched_qos(100)
+                )),
+            ),
+        };
+        let action = node
+            .create_action_server::<ManipulateGoal, ManipulateResult, ManipulateFeedback>(
+                ServiceMapping::Enhanced,
+                &name(&t.manipulate)?,
+                &ActionTypeName::new("compliant_pivot_msgs", "Manipulate"),
+                // ROS 2 action defaults: services and feedback volatile; status transient local.
+                ActionServerQosPolicies {
+                    goal_service: service_qos(),
+                    result_service: service_qos(),
+                    cancel_service: service_qos(),
+                    feedback_publisher: output_qos(),
+                    status_publisher: latched_qos(1),
+                },
+            )
+            .map_err(|e| format!("action {}: {e:?}", t.manipulate))?;
+        Ok(Endpoints {
+            wrench: sub!(&t.wrench, "geometry_msgs", "WrenchStamped", sensor_qos(10)),
+            ee_pose,
+            surface_pose,
+            tf,
+            tf_static,
+            twist: publ!(&t.cmd_twist, "geometry_msgs", "TwistStamped"),
+            state: publ!(&t.state, "compliant_pivot_msgs", "ContactState"),
+            object_pose: publ!(&t.object_pose, "geometry_msgs", "PoseWithCovarianceStamped"),
+            contact_wrench: publ!(&t.contact_wrench, "geometry_msgs", "WrenchStamped"),
+            markers: publ!(&t.markers, "visualization_msgs", "MarkerArray"),
+            diagnostics: publ!(&t.diagnostics, "diagnostic_msgs", "DiagnosticArray"),
+            tare: trigger!(&t.tare),
+            stop: trigger!(&t.stop),
+            action,
+            params: ParamServices::new(node, context, names)?,
+        })
+    }
+
+    /// Register every reader with the poll under its token.
+    pub fn register(&mut self, r: &Registry) -> std::io::Result<()> {
+        r.register(&mut self.wrench, T_WRENCH, Interest::READABLE)?;
+        for s in [&mut self.ee_pose, &mut self.surface_pose]
+            .into_iter()
+            .flatten()
+        {
+            r.register(s, T_POSES, Interest::READABLE)?;
+        }
+        for s in [&mut self.tf, &mut self.tf_static].into_iter().flatten() {
+            r.register(s, T_POSES, Interest::READABLE)?;
+        }
+        r.register(&mut self.tare, T_SERVICES, Interest::READABLE)?;
+        r.register(&mut self.stop, T_SERVICES, Interest::READABLE)?;
+        self.params.register(r, T_SERVICES.0)?;
+        r.register(self.action.goal_server(), T_ACTION, Interest::READABLE)?;
+        r.register(self.action.cancel_server(), T_ACTION, Interest::READABLE)?;
+        r.register(self.action.result_server(), T_ACTION, Interest::READABLE)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,574 @@
+//! The node's event loop: one thread, one mio poll over every DDS reader and
+//! service, no executor. Each wrench sample is processed the moment it is
+//! taken (poses first, so a sample sees the latest ones); timers (stale
+//! inputs, the idle heartbeat, diagnostics) are checked after every wake-up,
+//! and the poll never sleeps longer than [`TICK`].
+//!
+//! Why a poll loop and not ros2-client's async executor: the per-sample path
+//! stays one synchronous call chain (take, step, publish) with no task
+//! switches or wakers between the wrench and its twist, which is what the
+//! latency benchmark measures; and the order of events is the order the loop
+//! sees them, which keeps faults, goal ends and the zero twist deterministic.
+
+use crate::args::Names;
+use crate::context::{Topics, domain_id, localhost_only, make_context};
+use crate::diagnostics::{self, Counters, Snapshot};
+use crate::endpoints::{Endpoints, T_ACTION, T_POSES, T_SERVICES, T_WRENCH};
+use crate::goal_server::GoalServer;
+use crate::inputs::{Block, Inputs};
+use crate::msg::*;
+use crate::outputs::{self, Schedule};
+use crate::replies::{Gate, Replies};
+use crate::{convert, logging, markers, services, signal};
+use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::modes::Events;
+use compliant_pivot_core::params::{Config, PoseSource};
+use compliant_pivot_core::report::Output;
+use compliant_pivot_core::status::FaultKind;
+use log::{debug, info, warn};
+use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// Longest poll sleep: bounds the latency of stale-input detection, of the
+/// idle heartbeat and of a signal that lands just before the poll.
+const TICK: Duration = Duration::from_millis(10);
+/// Time given to reliable writers to deliver the final messages on shutdown.
+const SHUTDOWN_FLUSH: Duration = Duration::from_millis(150);
+/// At most this many samples are taken from one reader per wake-up.
+const MAX_TAKE: usize = 2000;
+/// A repeated warning is logged at most this often.
+const WARN_EVERY: Duration = Duration::from_secs(5);
+
+/// Log a repeated warning at most once per [`WARN_EVERY`] per key.
+#[derive(Default)]
+struct Throttle(HashMap<&'static str, Instant>);
+
+impl Throttle {
+    fn ready(&mut self, key: &'static str, now: Instant) -> bool {
+        match self.0.get(key) {
+            Some(t) if now.saturating_duration_since(*t) < WARN_EVERY => false,
+            _ => {
+                self.0.insert(key, now);
+                true
+            }
+        }
+    }
+}
+
+pub struct Runtime {
+    replies: Replies,
+    engine: Engine,
+    names: Names,
+    topics: Topics,
+    poll: Poll,
+    // Drop order: endpoints, then the node, then the context.
+    ep: Option<Endpoints>,
+    node: Option<Node>,
+    context: Option<Context>,
+    inputs: Inputs,
+    schedule: Schedule,
+    goals: GoalServer,
+    /// The last output, for diagnostics and a goal's final state.
+    last: Output,
+    last_stamp: Time,
+    last_fault: Option<FaultKind>,
+    counters: Counters,
+    diag_window_start: Instant,
+    throttle: Throttle,
+    warned_sensor_frame: bool,
+    warned_zero_stamp: bool,
+}
+
+impl Runtime {
+    pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
+        let topics = Topics::resolve(&names)?;
+        let context = make_context()?;
+        let node_name = NodeName::new(&names.namespace, &names.node)
+            .map_err(|e| format!("node name {}: {e}", names.fqn()))?;
+        let mut node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(rosout)
+                    // Served by this node (params_srv): with descriptions and read-only flags.
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;
+        if rosout {
+            let logger = format!(
+                "{}.{}",
+                names.namespace.trim_start_matches('/').replace('/', "."),
+                names.node
+            );
+            logging::attach_rosout(node.logging_handle(), logger.trim_start_matches('.'));
+        }
+        let mut ep = Endpoints::new(&mut node, &context, &names, &topics, &cfg)?;
+        let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;
+        ep.register(poll.registry())
+            .map_err(|e| format!("registering readers: {e}"))?;
+        let now = Instant::now();
+        let engine = Engine::new(cfg);
+        let rt = Runtime {
+            replies: Replies::new(Gate::new(context.domain_participant()), &topics),
+            schedule: Schedule::new(engine.config(), now),
+            last: engine.idle_output(0.0),
+            engine,
+            names,
+            topics,
+            poll,
+            ep: Some(ep),
+            node: Some(node),
+            context: Some(context),
+            inputs: Inputs::default(),
+            goals: GoalServer::default(),
+            last_stamp: Time::default(),
+            last_fault: None,
+            counters: Counters::default(),
+            diag_window_start: now,
+            throttle: Throttle::default(),
+            warned_sensor_frame: false,
+            warned_zero_stamp: false,
+        };
+        rt.ep().params.announce(&rt.engine);
+        Ok(rt)
+    }
+
+    fn ep(&self) -> &Endpoints {
+        self.ep.as_ref().expect("endpoints live until shutdown")
+    }
+
+    fn cfg(&self) -> &Config {
+        self.engine.config()
+    }
+
+    pub fn describe(&self) -> String {
+        let t = &self.topics;
+        let c = self.cfg();
+        let poses = match c.general.pose_source {
+            PoseSource::Topics => format!(
+                "ee_pose <- {}, surface_pose <- {}",
+                t.ee_pose, t.surface_pose
+            ),
+            PoseSource::Tf => format!(
+                "poses from {} + {} ({} -> {}, {} -> {})",
+                t.tf,
+                t.tf_static,
+                c.frames.base,
+                c.frames.end_effector,
+                c.frames.base,
+                c.frames.surface
+            ),
+        };
+        format!(
+            "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, action {}, services {} {}",
+            self.names.fqn(),
+            domain_id().unwrap_or(0),
+            if localhost_only() {
+                " (loopback only)"
+            } else {
+                ""
+            },
+            t.wrench,
+            t.cmd_twist,
+            t.state,
+            t.manipulate,
+            t.tare,
+            t.stop
+        )
+    }
+
+    /// Run until SIGINT/SIGTERM; then stop, publish a final zero twist and leave.
+    pub fn run(mut self) -> Result<(), String> {
+        let mut events = PollEvents::with_capacity(64);
+        info!(target: "compliant_pivot", "{}", self.describe());
+        loop {
+            if let Some(sig) = signal::received() {
+                info!(target: "compliant_pivot", "{}: stopping", signal::name(sig));
+                break;
+            }
+            match self.poll.poll(&mut events, Some(TICK)) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(format!("poll: {e}")),
+            }
+            let (mut wrench, mut poses, mut services, mut action) = (false, false, false, false);
+            for ev in events.iter() {
+                match ev.token() {
+                    T_WRENCH => wrench = true,
+                    T_POSES => poses = true,
+                    T_SERVICES => services = true,
+                    T_ACTION => action = true,
+                    _ => {}
+                }
+            }
+            if events.is_empty() {
+                // A tick: sweep everything, in case a notification was coalesced.
+                (wrench, poses, services, action) = (true, true, true, true);
+            }
+            if poses {
+                self.drain_poses();
+            }
+            if wrench {
+                self.drain_wrench();
+            }
+            if services || action {
+                self.replies.gate.update();
+            }
+            if services {
+                self.serve_services();
+            }
+            if action {
+                self.serve_action();
+            }
+            let now = Instant::now();
+            let ep = self.ep.as_mut().expect("endpoints");
+            self.replies.flush(ep, now);
+            self.timers(now);
+        }
+        self.shutdown();
+        Ok(())
+    }
+
+    // --- inputs --------------------------------------------------------------------------
+
+    fn drain_poses(&mut self) {
+        let now = Instant::now();
+        let base = self.cfg().frames.base.clone();
+        let Runtime {
+            ep,
+            inputs,
+            throttle,
+            ..
+        } = self;
+        let ep = ep.as_ref().expect("endpoints");
+        for (is_ee, sub) in [(true, &ep.ee_pose), (false, &ep.surface_pose)] {
+            let Some(sub) = sub else { continue };
+            for _ in 0..MAX_TAKE {
+                match sub.take() {
+                    Ok(Some((m, _))) => {
+                        if let Err(why) = inputs.on_pose(is_ee, &m, &base, now)
+                            && throttle
+                                .ready(if is_ee { "ee_reject" } else { "surface_reject" }, now)
+                        {
+                            warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        debug!(target: "compliant_pivot", "pose read error: {e:?}");
+                        break;
+                    }
+                }
+            }
+        }
+        for (is_static, sub) in [(false, &ep.tf), (true, &ep.tf_static)] {
+            let Some(sub) = sub else { continue };
+            for _ in 0..MAX_TAKE {
+                match sub.take() {
+                    Ok(Some((m, _))) => {
+                        if let Err(why) = inputs.on_tf(m, is_static, now)
+                            && throttle.ready("tf_reject", now)
+                        {
+                            warn!(target: "compliant_pivot", "ignoring a {why}");
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        debug!(target: "compliant_pivot", "tf read error: {e:?}");
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    fn drain_wrench(&mut self) {
+        for _ in 0..MAX_TAKE {
+            let m = match self.ep().wrench.take() {
+                Ok(Some((m, _))) => m,
+                Ok(None) => break,
+                Err(e) => {
+                    self.inputs.wrench.reject(format!("{e:?}"));
+                    break;
+                }
+            };
+            self.on_wrench(m, Instant::now());
+        }
+    }
+
+    fn poses(
+        &self,
+        now: Instant,
+    ) -> Result<(nalgebra::Isometry3<f64>, nalgebra::Isometry3<f64>), Block> {
+        let t = &self.topics;
+        self.inputs
+            .poses(self.cfg(), (&t.ee_pose, &t.surface_pose), now)
+    }
+
+    fn on_wrench(&mut self, w: WrenchStamped, now: Instant) {
+        self.inputs.wrench.got(now);
+        let stamp = if w.header.stamp.is_zero() {
+            if !self.warned_zero_stamp {
+                warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
+                self.warned_zero_stamp = true;
+            }
+            Time::now()
+        } else {
+            w.header.stamp
+        };
+        if !self.warned_sensor_frame {
+            let frame = w.header.frame_id.trim_start_matches('/');
+            if !frame.is_empty() && frame != self.cfg().frames.sensor {
+                warn!(
+                    target: "compliant_pivot",
+                    "wrench in frame '{frame}' but frames.sensor is '{}'; the sensor.* parameters describe the sensor frame",
+                    self.cfg().frames.sensor
+                );
+                self.warned_sensor_frame = true;
+            }
+        }
+        let out = match self.poses(now) {
+            Ok((ee_pose, surface_pose)) => {
+                let fresh = self.engine.inputs_fresh();
+                if fresh.cleared.is_some() {
+                    info!(target: "compliant_pivot", "all inputs fresh again: fault cleared (a new goal is needed)");
+                }
+                let sample = Sample {
+                    stamp: stamp.seconds(),
+                    wrench: convert::wrench(&w.wrench),
+                    ee_pose,
+                    surface_pose,
+                };
+                let out = self.engine.step(&sample);
+                Output {
+                    events: fresh.and(out.events),
+                    ..out
+                }
+            }
+            Err(Block::Waiting(why)) => {
+                if self.throttle.ready("waiting", now) {
+                    info!(target: "compliant_pivot", "waiting for inputs: {why}");
+                }
+                self.engine.idle_output(stamp.seconds())
+            }
+            Err(Block::Fault(kind)) => {
+                let ev = self.engine.raise_fault(kind);
+                Output {
+                    events: ev,
+                    ..self.engine.idle_output(stamp.seconds())
+                }
+            }
+        };
+        self.emit(&out, stamp, now, true);
+    }
+
+    // --- events and outputs --------------------------------------------------------------
+
+    /// Act on what the engine reported: log faults, end goals (with a zero twist when one fails).
+    fn handle(&mut self, events: Events, report_stamp: Time) {
+        if let Some(kind) = events.raised {
+            warn!(target: "compliant_pivot", "fault: {kind}; commanding zero twist");
+            self.last_fault = Some(kind);
+        }
+        if let Some((ticket, outcome)) = events.ended {
+            let surface = self.cfg().frames.surface.clone();
+            let final_state = convert::contact_state(self.engine.report(), report_stamp, &surface);
+            let ep = self.ep.as_ref().expect("endpoints");
+            self.goals
+                .finish(&ep.action, &mut self.replies, ticket, &outcome, final_state);
+            if !outcome.success() {
+                self.publish_zero(report_stamp);
+            }
+        }
+    }
+
+    fn publish_twist(&mut self, msg: TwistStamped) {
+        let zero = msg.twist == Twist::default();
+        match self.ep().twist.publish(msg) {
+            Ok(()) => self.counters.published_twists += 1,
+            Err(_) => self.counters.dropped_writes += 1,
+        }
+        self.schedule.sent_twist(zero);
+    }
+
+    fn publish_zero(&mut self, stamp: Time) {
+        let msg = outputs::zero_or(self.cfg(), Twist::default(), stamp);
+        self.publish_twist(msg);
+    }
+
+    /// Publish what a cycle produced, each output at its rate.
+    fn emit(&mut self, out: &Output, stamp: Time, now: Instant, from_sample: bool) {
+        self.handle(out.events, stamp);
+        let (twist, nonfinite) = outputs::twist_stamped(self.cfg(), out, stamp);
+        if nonfinite {
+            self.counters.nonfinite_outputs += 1;
+        }
+        let zero = twist.twist == Twist::default();
+        let goal_id = self.goals.active_id(&self.engine);
+        let due = self
+            .schedule
+            .plan(now, from_sample, zero, goal_id.is_some());
+        if due.twist {
+            self.publish_twist(twist);
+        }
+        self.last = *out;
+        self.last_stamp = stamp;
+        let cfg = self.cfg();
+        let ep = self.ep.as_ref().expect("endpoints");
+        let mut dropped = 0;
+        if due.state || due.feedback {
+            let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
+            if due.state {
+                let (pose, wrench) = outputs::estimate_messages(cfg, out, stamp);
+                dropped += ep.state.publish(state.clone()).is_err() as u64;
+                dropped += ep.object_pose.publish(pose).is_err() as u64;
+                dropped += ep.contact_wrench.publish(wrench).is_err() as u64;
+            }
+            if due.feedback
+                && let Some(id) = goal_id
+            {
+                dropped += ep
+                    .action
+                    .send_feedback(id, ManipulateFeedback { state })
+                    .is_err() as u64;
+            }
+        }
+        if due.markers {
+            let m = markers::markers(out, stamp, &cfg.frames.base);
+            dropped += ep.markers.publish(m).is_err() as u64;
+        }
+        self.counters.dropped_writes += dropped;
+    }
+
+    // --- timers --------------------------------------------------------------------------
+
+    fn timers(&mut self, now: Instant) {
+        match (
+            self.inputs.wrench.last,
+            self.inputs.wrench_stale(self.cfg(), now),
+        ) {
+            // No sample can be formed: zero twists at the heartbeat rate.
+            (None, _) => self.heartbeat(now),
+            (Some(_), Some(kind)) => {
+                let ev = self.engine.raise_fault(kind);
+                let stamp = Time::now();
+                self.handle(ev, stamp);
+                if ev.raised.is_some() {
+                    self.publish_zero(stamp);
+                }
+                self.heartbeat(now);
+            }
+            (Some(_), None) => {}
+        }
+        if self.schedule.diagnostics.due(now) {
+            self.publish_diagnostics(now);
+        }
+    }
+
+    fn heartbeat(&mut self, now: Instant) {
+        if !self.schedule.heartbeat_due(now) {
+            return;
+        }
+        let stamp = Time::now();
+        let out = self.engine.idle_output(stamp.seconds());
+        self.emit(&out, stamp, now, false);
+    }
+
+    fn publish_diagnostics(&mut self, now: Instant) {
+        let seconds = now
+            .saturating_duration_since(self.diag_window_start)
+            .as_secs_f64();
+        self.diag_window_start = now;
+        self.inputs.close_window(seconds);
+        let waiting = match self.poses(now) {
+            Err(Block::Waiting(why)) => Some(why),
+            _ => None,
+        };
+        let fqn = self.names.fqn();
+        let msg = diagnostics::diagnostics(&Snapshot {
+            fqn: &fqn,
+            cfg: self.cfg(),
+            topics: &self.topics,
+            inputs: &self.inputs,
+            now,
+            stamp: Time::now(),
+            waiting,
+            health: self.engine.health(),
+            report: &self.last.report,
+            mode: self.engine.mode(),
+            fault: self.engine.standing_fault(),
+            last_fault: self.last_fault,
+            active_goal: self.goals.active_id(&self.engine).map(|g| format!("{g:?}")),
+            counters: self.counters,
+        });
+        if self.ep().diagnostics.publish(msg).is_err() {
+            self.counters.dropped_writes += 1;
+        }
+    }
+
+    // --- services and the action ---------------------------------------------------------
+
+    fn serve_services(&mut self) {
+        let Runtime {
+            ep,
+            engine,
+            replies,
+            ..
+        } = self;
+        let ep = ep.as_mut().expect("endpoints");
+        services::serve_tare(&ep.tare, &mut replies.tare, &replies.gate, engine);
+        let stopped = services::serve_stop(&ep.stop, &mut replies.stop, &replies.gate, engine);
+        let changed = ep.params.serve(engine, &replies.gate);
+        if !changed.is_empty() {
+            debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
+        }
+        let stamp = Time::now();
+        if stopped.ended.is_none() && self.engine.active_goal().is_none() {
+            // A stop with no goal still commands zero at once.
+            self.publish_zero(stamp);
+        }
+        self.handle(stopped, stamp);
+    }
+
+    fn serve_action(&mut self) {
+        let now = Instant::now();
+        let waiting = match self.poses(now) {
+            Err(Block::Waiting(why)) => Some(why),
+            _ => None,
+        };
+        let ep = self.ep.as_ref().expect("endpoints");
+        if self.goals.serve_goals(
+            &ep.action,
+            &mut self.replies,
+            &mut self.engine,
+            waiting.as_deref(),
+        ) {
+            self.schedule.feedback.restart(now);
+        }
+        let cancelled = self
+            .goals
+            .serve_cancels(&ep.action, &mut self.replies, &mut self.engine);
+        self.goals.serve_results(&ep.action, &mut self.replies);
+        self.handle(cancelled, Time::now());
+    }
+
+    // --- shutdown ------------------------------------------------------------------------
+
+    fn shutdown(&mut self) {
+        let stamp = Time::now();
+        let ev = self.engine.shutdown();
+        self.handle(ev, stamp);
+        self.publish_zero(stamp);
+        // Let the reliable writers deliver the zero twist and the results.
+        std::thread::sleep(SHUTDOWN_FLUSH);
+        logging::detach_rosout();
+        drop(self.ep.take());
+        // Dropping the node tells peers (ros_discovery_info) it is gone.
+        drop(self.node.take());
+        std::thread::sleep(Duration::from_millis(50));
+        drop(self.context.take());
+        info!(target: "compliant_pivot", "left the ROS graph");
+    }
+}

@@ -1,0 +1,189 @@
+//! Service replies that wait until the client can hear them.
+//!
+//! A ROS 2 client is two DDS endpoints: a request writer and a reply reader.
+//! A server can receive a request before it has matched the client's reply
+//! reader (they are announced separately); a reply written then is lost
+//! (volatile), and the client waits forever. rmw_fastrtps guards its servers
+//! against this; ros2-client 0.12 does not, and a fresh client (every
+//! `ros2 param set` is one) often hits it on a busy machine. So a reply is
+//! held until one of our writers has matched a reader on the reply topic in
+//! the requester's participant (RustDDS's `RemoteReaderMatched` event; being
+//! discovered is not enough, matching comes a moment later), for at most
+//! [`MAX_HOLD`].
+
+use ros2_client::RmwRequestId;
+use ros2_client::dds::rustdds::{
+    DomainParticipant, DomainParticipantStatusEvent, DomainParticipantStatusListener, GUID,
+    StatusEvented,
+};
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+/// Longest a reply is held back; then it is sent anyway.
+pub const MAX_HOLD: Duration = Duration::from_secs(2);
+
+/// Knows which remote readers our writers have matched.
+pub struct Gate {
+    participant: DomainParticipant,
+    events: DomainParticipantStatusListener,
+    /// Remote readers matched by one of our writers.
+    matched: HashSet<GUID>,
+}
+
+impl Gate {
+    /// Owns the participant's status events (nothing else reads them: the
+    /// node runs no ros2-client Spinner).
+    pub fn new(participant: DomainParticipant) -> Gate {
+        Gate {
+            events: participant.status_listener(),
+            participant,
+            matched: HashSet::new(),
+        }
+    }
+
+    /// Take the participant's status events; cheap when there are none.
+    pub fn update(&mut self) {
+        while let Some(ev) = self.events.try_recv_status() {
+            match ev {
+                DomainParticipantStatusEvent::RemoteReaderMatched { remote_reader, .. } => {
+                    self.matched.insert(remote_reader);
+                }
+                DomainParticipantStatusEvent::ReaderLost { guid, .. } => {
+                    self.matched.remove(&guid);
+                }
+                DomainParticipantStatusEvent::ParticipantLost { id, .. } => {
+                    self.matched.retain(|g| g.prefix != id);
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Has one of our writers matched a reader on `reply_topic` (DDS name) in
+    /// the requester's participant?
+    pub fn ready(&self, reply_topic: &str, id: &RmwRequestId) -> bool {
+        let prefix = GUID::from(id.writer_gid).prefix;
+        if !self.matched.iter().any(|g| g.prefix == prefix) {
+            return false;
+        }
+        self.participant.discovered_readers().iter().any(|r| {
+            let guid = r.reader_proxy.remote_reader_guid;
+            guid.prefix == prefix
+                && r.subscription_topic_data.topic_name() == reply_topic
+                && self.matched.contains(&guid)
+        })
+    }
+}
+
+/// The DDS topic of the replies of the service `full_name` (`/ns/node/srv`).
+pub fn reply_topic(full_name: &str) -> String {
+    format!("rr{full_name}Reply")
+}
+
+/// Replies of one service waiting for their clients.
+pub struct Pending<R> {
+    topic: String,
+    items: Vec<(RmwRequestId, R, Instant)>,
+}
+
+impl<R> Pending<R> {
+    pub fn new(service_full_name: &str) -> Pending<R> {
+        Pending {
+            topic: reply_topic(service_full_name),
+            items: Vec::new(),
+        }
+    }
+
+    /// Send `r` now if the client can hear it, otherwise keep it for [`Pending::flush`].
+    pub fn reply(
+        &mut self,
+        gate: &Gate,
+        id: RmwRequestId,
+        r: R,
+        send: impl FnOnce(RmwRequestId, R),
+    ) {
+        if self.items.is_empty() && gate.ready(&self.topic, &id) {
+            send(id, r);
+        } else {
+            self.items.push((id, r, Instant::now()));
+        }
+    }
+
+    /// Send what can be sent (in order of arrival), and what waited too long.
+    pub fn flush(&mut self, gate: &Gate, now: Instant, mut send: impl FnMut(RmwRequestId, R)) {
+        if self.items.is_empty() {
+            return;
+        }
+        let items = std::mem::take(&mut self.items);
+        for (id, r, since) in items {
+            if gate.ready(&self.topic, &id) || now.saturating_duration_since(since) > MAX_HOLD {
+                send(id, r);
+            } else {
+                self.items.push((id, r, since));
+            }
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+}
+
+/// Every reply the node holds, one queue per service, and the gate they wait on.
+pub struct Replies {
+    pub gate: Gate,
+    pub tare: Pending<crate::msg::TriggerResponse>,
+    pub stop: Pending<crate::msg::TriggerResponse>,
+    pub goal: Pending<ros2_client::action::SendGoalResponse>,
+    pub cancel: Pending<ros2_client::action::CancelGoalResponse>,
+    pub result: Pending<ros2_client::action::GetResultResponse<crate::msg::ManipulateResult>>,
+    next_update: Instant,
+}
+
+impl Replies {
+    pub fn new(gate: Gate, t: &crate::context::Topics) -> Replies {
+        let action = |s: &str| format!("{}/_action/{s}", t.manipulate);
+        Replies {
+            gate,
+            tare: Pending::new(&t.tare),
+            stop: Pending::new(&t.stop),
+            goal: Pending::new(&action("send_goal")),
+            cancel: Pending::new(&action("cancel_goal")),
+            result: Pending::new(&action("get_result")),
+            next_update: Instant::now(),
+        }
+    }
+
+    /// Send what can be sent. The participant's status events are read at
+    /// 20 Hz when nothing waits (the channel holds 2048), not on every 1 kHz
+    /// wake-up: the read takes a lock the RustDDS discovery thread also takes.
+    pub fn flush(&mut self, ep: &mut crate::endpoints::Endpoints, now: Instant) {
+        let pending = !(self.tare.is_empty()
+            && self.stop.is_empty()
+            && self.goal.is_empty()
+            && self.cancel.is_empty()
+            && self.result.is_empty())
+            || ep.params.pending();
+        if pending || now >= self.next_update {
+            self.gate.update();
+            self.next_update = now + Duration::from_millis(50);
+        }
+        if !pending {
+            return;
+        }
+        let g = &self.gate;
+        self.tare
+            .flush(g, now, |id, r| drop(ep.tare.send_response(id, r)));
+        self.stop
+            .flush(g, now, |id, r| drop(ep.stop.send_response(id, r)));
+        self.goal
+            .flush(g, now, |id, r| drop(ep.action.send_goal_response(id, r)));
+        self.cancel
+            .flush(g, now, |id, r| drop(ep.action.send_cancel_response(id, r)));
+        self.result
+            .flush(g, now, |id, r| drop(ep.action.send_result(id, r)));
+        if ep.params.pending() {
+            ep.params.flush(g, now);
+        }
+    }
+}
