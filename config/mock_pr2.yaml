@@ -7,7 +7,7 @@
 # Choose one with `--profile NAME` (or `profile:` here); override any key
 # with `--set section.key=value` (value parsed as YAML), e.g.
 #     scripts/mock_pr2.py --profile hard --set physics.friction_mu=0.2
-# Units: SI (m, rad, N, N m, s, Hz).  Conventions: DESIGN.md section 2 and
+# Units: SI (m, rad, N, N m, s, Hz).  Conventions: docs/design.md §2 and
 # the docstring of scripts/mock_pr2/physics.py.
 
 profile: paper

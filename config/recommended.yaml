@@ -12,5 +12,5 @@
       adapt_stiffness: true
       measurement_form: torque       # y1 = tau_e, h1 = dx fcy: no division by the measured force
       use_height: true               # y4 = ye, h4 = dx tan(theta_c): the surface is known
-      height_noise: 10.0             # same scale as the others; 1e-4 diverges (DESIGN.md section 4)
+      height_noise: 10.0             # same scale as the others; 1e-4 diverges (docs/design.md §4)
       stiffness_noise: 3.0e-4        # 10x Table I: Ks settles in about 4 s instead of never

@@ -1,4 +1,4 @@
-//! Every DDS endpoint of the node (DESIGN interface, docs/design.md §8),
+//! Every DDS endpoint of the node (the interface of docs/design.md §8),
 //! created once with the QoS of [`context`](crate::context), and registered
 //! on the event loop's poll.
 

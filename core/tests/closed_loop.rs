@@ -32,7 +32,7 @@ fn start_plant(surface: Isometry3<f64>, theta_e: f64, seed: u64, noisy: bool) ->
     p.l = l;
     p.rng = Rng::new(seed);
     if noisy {
-        // PR2 noise (DESIGN.md section 6).
+        // PR2 noise (docs/design.md §6).
         p.force_noise = 0.1;
         p.torque_noise = 0.005;
     }

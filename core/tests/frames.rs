@@ -1,4 +1,4 @@
-//! Measurement forming (DESIGN.md section 2): frames, sensor mounts, gravity,
+//! Measurement forming (docs/design.md §2): frames, sensor mounts, gravity,
 //! tare, and the planar-to-3D twist.
 
 mod common;

@@ -1,5 +1,5 @@
-//! Every Jacobian of the model against central finite differences (DESIGN.md
-//! section 3), over many random valid states and inputs.
+//! Every Jacobian of the model against central finite differences (docs/design.md
+//! §3), over many random valid states and inputs.
 
 mod common;
 

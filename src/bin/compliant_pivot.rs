@@ -1,5 +1,5 @@
 //! The `compliant_pivot` ROS 2 node. See `compliant_pivot --help` and
-//! DESIGN.md section 8 for its interface.
+//! docs/design.md §8 for its interface.
 
 fn main() -> std::process::ExitCode {
     compliant_pivot::cli::main_with_args(std::env::args().collect())
