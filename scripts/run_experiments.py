@@ -10,19 +10,19 @@ through real DDS, and print the results table beside the paper's figures.
 
 Each run starts the node (the experiment's estimator configuration: the
 paper's config/default.yaml, or with config/recommended.yaml; Ks adaptation
-on or off), so that every run is independent and starts from Ks = 0.17 as in
-the paper (a node kept over the runs, --node-per experiment, also restarts
-the estimate from estimator.ks_initial at each new contact unless
-estimator.keep_ks is true: add --node-param estimator.keep_ks:=true to carry
-the learnt Ks from run to run), and a
-fresh mock PR2 (seed = base seed + run index, printed) at the start pose (grasp at (0.315, 0.10) in the surface frame,
-hand angle 0.75 rad, bar tip 2 cm above the table), waits until the node
+on or off) and a fresh mock PR2 (seed = base seed + run index, printed) at
+the start pose (grasp at (0.315, 0.10) in the surface frame, hand angle 0.75
+rad, bar tip 2 cm above the table), waits until the node
 sees the mock's inputs, tares in free air, sends a Manipulate goal (approach
 along the normal until 1 N, then --duration s of regulation or pivoting
 toward targets drawn uniformly from Table I with the run's seed: the same
 targets and noise seed in every experiment, so runs are paired), records
 ~/state and /pr2/ground_truth until the result, checks that the twist after
-it is zero and that contact was kept, and stops the mock.
+it is zero and that contact was kept, and stops the mock.  Every run starts
+its contact from Ks = estimator.ks_initial (0.17, as in the paper), also with
+--node-per experiment (one node for all the runs of an experiment), unless
+estimator.keep_ks is true (--node-param estimator.keep_ks:=true carries the
+learnt Ks from run to run).
 
 Output under --out (default results/): <experiment>/run_<k>.csv (time
 series: state and ground truth side by side), run_<k>.json (seed, targets,

@@ -11,11 +11,12 @@ for a moment to check that the command is zero; stop the mock.
 The node and the mock run once per run by default (run_experiments.py
 --node-per experiment keeps one node over an experiment's runs; its estimator
 still restarts from estimator.ks_initial at each new contact, i.e. each run,
-unless estimator.keep_ks is true).  Children run in their own process groups,
-are sent SIGTERM if this process dies (PR_SET_PDEATHSIG), and are stopped by
-``Processes`` on exit (cp_ros.process.Child).  The runner keeps light: it subscribes only to the 100 Hz state
-and a 100 Hz ground truth (the mock publishes every 10th sample), and to
-the 1 kHz twist only in the short window after each goal.
+unless estimator.keep_ks is true).  Children (cp_ros.process.Child) run in
+their own process groups, are sent SIGTERM if this process dies
+(PR_SET_PDEATHSIG), and are stopped by ``Processes`` on exit.  The runner
+keeps light: it subscribes only to the 100 Hz state and a 100 Hz ground
+truth (the mock publishes every 10th sample), and to the 1 kHz twist only in
+the short window after each goal.
 """
 
 from __future__ import annotations

@@ -175,7 +175,6 @@ def test_sigint_exits_cleanly_with_rate_report(mock):
     assert proc.returncode == 0, f"rc={proc.returncode}\n{out}"
     line = [s for s in out.splitlines() if s.startswith("mock_pr2:") and "wrench published" in s]
     assert line, out
-    print(line[0])
     rate = float(line[0].split("wrench published")[1].split("=")[1].split("Hz")[0])
     assert rate > 900, line[0]
 
