@@ -40,6 +40,7 @@ WARMUP = 2.0
 def role_sub(args):
     """Record (stamp_ns, receive_ns) of every twist; dump them at SIGTERM."""
     from geometry_msgs.msg import TwistStamped
+    from cp_ros.messages import stamp_ns
     from cp_ros.peer import Peer, matched, reliable_qos
 
     peer = Peer("bench_sub", spin=False)
@@ -47,7 +48,7 @@ def role_sub(args):
 
     def cb(msg):
         now = time.time_ns()
-        got.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, now))
+        got.append((stamp_ns(msg), now))
 
     sub = peer.node.create_subscription(TwistStamped, args.twist, cb, reliable_qos(1000))
     stop = []

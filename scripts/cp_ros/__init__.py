@@ -10,8 +10,8 @@ self-test of the venv (check_interfaces.py).
 - ``cp_ros.peer``: an rclpy context, node and executor thread of its own,
   QoS profiles, waits for matching and messages, recording, service calls,
   and the Manipulate goal helper (``send_goal``, ``GoalRun``);
-- ``cp_ros.messages``: the finiteness check over every floating-point field
-  of a message (arrays and nested messages too).
+- ``cp_ros.messages``: header stamps, and the finiteness check over every
+  floating-point field of a message (arrays and nested messages too).
 
 Only ``cp_ros.peer`` imports rclpy; the package itself imports nothing from ROS.
 """

@@ -11,6 +11,16 @@ from typing import Iterable, Iterator, List, Tuple
 FLOAT_TYPES = frozenset({"float", "double", "long double"})
 
 
+def stamp_ns(msg) -> int:
+    """``msg.header.stamp`` in integer nanoseconds."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def stamp_s(msg) -> float:
+    """``msg.header.stamp`` in seconds."""
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
 def _element_type(field_type: str) -> str:
     """The element type of a rosidl field type: ``double[16]`` and
     ``sequence<double, 3>`` -> ``double``, ``sequence<geometry_msgs/Point>`` ->

@@ -8,10 +8,13 @@ for Manipulate goals (send, acceptance, result).
     with Peer("test_peer", domain_id) as peer:
         twists = peer.record(TwistStamped, "/test/compliant_pivot/cmd_twist", reliable_qos(200))
         pub = peer.node.create_publisher(WrenchStamped, "/test/compliant_pivot/wrench", sensor_qos())
-        peer.wait_matched(pub, twists_subscription)
-        run = send_goal(peer.action_client(Manipulate, "/test/compliant_pivot/manipulate"), manipulate_goal(...))
+        peer.wait_matched(pub)                      # the node subscribes to it
+        wait_for(lambda: twists, 10.0, "a twist")   # or peer.wait(...) without a spin thread
+        action = peer.action_client(Manipulate, "/test/compliant_pivot/manipulate")
+        run = send_goal(action, manipulate_goal(mode=0, approach=True, x_d=0.0, theta_d=0.3,
+                                                f_d=-1.25, duration=10.0))
         assert run.accepted
-        response = run.result(timeout=20.0)
+        response = run.result(timeout=20.0)        # .status, .result
 
 Set the environment first (cp_ros.env): rcl reads ROS_AUTOMATIC_DISCOVERY_RANGE
 when the context is initialised.

@@ -31,6 +31,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from cp_ros import process
+from cp_ros.messages import stamp_s
 
 from . import analysis
 
@@ -174,20 +175,16 @@ def mock_stats(log_path: Path) -> Optional[Dict[str, float]]:
 # ---------------------------------------------------------------------------
 # The rclpy client
 
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 def state_row(m) -> tuple:
     c = m.covariance
-    return (_stamp(m), m.mode, m.x_c, m.theta_c, m.f_c, m.k_s, c[0], c[5], c[10], c[15],
+    return (stamp_s(m), m.mode, m.x_c, m.theta_c, m.f_c, m.k_s, c[0], c[5], c[10], c[15],
             m.x_e, m.y_e, m.theta_e, m.f_e, m.tau_e, m.nis, m.x_d, m.theta_d, m.f_d,
             m.command[0], m.command[1], m.command[2],
             float(m.in_contact), float(m.saturated), float(m.force_guard), float(m.initialised), m.fault)
 
 
 def gt_row(m) -> tuple:
-    return (_stamp(m), float(m.in_contact), m.x_c, m.theta_c, m.f_c, m.k_s, m.x_e, m.y_e, m.theta_e,
+    return (stamp_s(m), float(m.in_contact), m.x_c, m.theta_c, m.f_c, m.k_s, m.x_e, m.y_e, m.theta_e,
             m.deflection)
 
 
@@ -333,7 +330,7 @@ class Client:
         out["success"] = bool(res.result.success)
         out["message"] = str(res.result.message)
         fs = res.result.final_state
-        out["final_stamp"] = _stamp(fs)
+        out["final_stamp"] = stamp_s(fs)
         out["final_state"] = {k: float(getattr(fs, k)) for k in ("x_c", "theta_c", "f_c", "k_s")}
         out["final_state"]["mode"] = int(fs.mode)
         out["final_state"]["fault"] = str(fs.fault)
@@ -356,7 +353,7 @@ class Client:
             mx = max(abs(t.linear.x), abs(t.linear.y), abs(t.linear.z),
                      abs(t.angular.x), abs(t.angular.y), abs(t.angular.z))
             with self.lock:
-                rec.append((_stamp(m), mx, m.header.frame_id))
+                rec.append((stamp_s(m), mx, m.header.frame_id))
                 if not first:
                     first.append(time.monotonic())
         node = self.peer.node

@@ -20,15 +20,12 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from compliant_pivot_msgs.msg import GroundTruth
 from tf2_msgs.msg import TFMessage
 
+from cp_ros.messages import stamp_ns
 from cp_ros.peer import Peer, latched_qos, reliable_qos, sensor_qos
 from cp_ros.process import Child
 
 REPO = Path(__file__).resolve().parents[2]
 MOCK = REPO / "scripts" / "mock_pr2.py"
-
-
-def stamp_ns(msg):
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 class Listener(Peer):
