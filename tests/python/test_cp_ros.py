@@ -1,0 +1,85 @@
+"""The shared helper of the Python peers (scripts/cp_ros), without DDS: the
+finiteness check reaches every floating-point field of the node's output
+messages, the environment and the binary look-up."""
+
+import math
+import re
+
+import pytest
+
+from compliant_pivot_msgs.msg import ContactState
+from geometry_msgs.msg import Point, PoseWithCovarianceStamped, TwistStamped, WrenchStamped
+from visualization_msgs.msg import Marker, MarkerArray
+
+from cp_ros import env, process
+from cp_ros.messages import assert_finite, float_fields, non_finite_fields, stamp_ns, stamp_s
+
+# Floating-point values per message, counted from the .msg definitions:
+# ContactState x_c theta_c f_c k_s, covariance[16], x_e y_e theta_e f_e tau_e,
+# innovation[3], nis, x_d theta_d f_d, error[3], command[3].
+FLOAT_COUNTS = {ContactState: 4 + 16 + 5 + 3 + 1 + 3 + 3 + 3, TwistStamped: 6, WrenchStamped: 6,
+                PoseWithCovarianceStamped: 7 + 36}
+
+
+def set_path(msg, path, value):
+    """Set the value at a float_fields path (``pose.covariance[3]``, ``x_c``)."""
+    *parents, leaf = path.split(".")
+    for part in parents:
+        name, index = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", part).groups()
+        msg = getattr(msg, name)
+        if index is not None:
+            msg = msg[int(index)]
+    name, index = re.fullmatch(r"(\w+)(?:\[(\d+)\])?", leaf).groups()
+    if index is None:
+        setattr(msg, name, value)
+    else:
+        getattr(msg, name)[int(index)] = value
+
+
+@pytest.mark.parametrize("msg_type", list(FLOAT_COUNTS), ids=lambda t: t.__name__)
+def test_every_float_field_is_checked(msg_type):
+    paths = [p for p, _ in float_fields(msg_type())]
+    assert len(paths) == len(set(paths)) == FLOAT_COUNTS[msg_type]
+    assert non_finite_fields(msg_type()) == []
+    for path in paths:
+        for bad in (math.nan, math.inf, -math.inf):
+            msg = msg_type()
+            set_path(msg, path, bad)
+            assert non_finite_fields(msg) == [f"{path} = {bad}"]
+
+
+def test_arrays_of_nested_messages_and_the_assertion():
+    markers = MarkerArray(markers=[Marker(), Marker(points=[Point(), Point(y=math.nan)])])
+    assert non_finite_fields(markers) == ["markers[1].points[1].y = nan"]
+    assert assert_finite([TwistStamped(), WrenchStamped()], "outputs") == 12
+    with pytest.raises(AssertionError, match=r"~/markers: MarkerArray #1: markers\[1\]\.points\[1\]\.y = nan"):
+        assert_finite([MarkerArray(), markers], "~/markers")
+
+
+def test_stamps():
+    msg = TwistStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_000
+    assert stamp_ns(msg) == 12_500_000_000 and stamp_s(msg) == 12.5
+
+
+def test_ros_env():
+    e = env.ros_env(base={"PATH": "/bin", "ROS_DOMAIN_ID": "7"})
+    assert e == {"PATH": "/bin", "ROS_DOMAIN_ID": "7", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    assert env.ros_env(42, base={})["ROS_DOMAIN_ID"] == "42"
+    lo, hi = env.DOMAIN_RANGE
+    assert lo <= int(env.ros_env(base={"ROS_DOMAIN_ID": "7"}, inherit_domain=False)["ROS_DOMAIN_ID"]) <= hi
+
+
+def test_node_binary_given_but_missing(monkeypatch, tmp_path):
+    monkeypatch.setenv(process.BIN_ENV, str(tmp_path / "nothing"))
+    with pytest.raises(FileNotFoundError, match="COMPLIANT_PIVOT_BIN"):
+        process.node_binary()
+    monkeypatch.setenv(process.BIN_ENV, "/bin/true")
+    assert str(process.node_binary(release=True)) == "/bin/true"
+
+
+def test_child_output_and_stop():
+    child = process.Child(["sh", "-c", "echo out; echo err >&2; exec sleep 30"])
+    assert child.wait_output("err", 5) and "out" in child.output()
+    assert child.stop(timeout=5) == -2   # SIGINT
+    assert child.poll() == -2
