@@ -1,10 +1,13 @@
 """Checks over every field of a ROS message, walked through rosidl's
-``get_fields_and_field_types()``: a field added to a message is covered
-without touching this file.  No rclpy here (the message classes are enough).
+``get_fields_and_field_types()`` (or, for the dataclass types of a plain DDS
+peer such as cyclonedds' IdlStruct, the dataclass fields): a field added to
+a message is covered without touching this file.  No rclpy here (the message
+classes are enough).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Iterable, Iterator, List, Tuple
 
@@ -36,6 +39,9 @@ def float_fields(msg, prefix: str = "") -> Iterator[Tuple[str, float]]:
     arrays and sequences, and those of nested messages (at any depth, also in
     arrays of messages).  Integer, boolean and string fields are left out
     (they cannot be non-finite)."""
+    if not hasattr(msg, "get_fields_and_field_types"):
+        yield from _dataclass_float_fields(msg, prefix)
+        return
     for name, field_type in msg.get_fields_and_field_types().items():
         value = getattr(msg, name)
         path = f"{prefix}{name}"
@@ -53,6 +59,23 @@ def float_fields(msg, prefix: str = "") -> Iterator[Tuple[str, float]]:
                     yield from float_fields(m, f"{path}[{i}].")
             else:
                 yield from float_fields(value, f"{path}.")
+
+
+def _dataclass_float_fields(msg, prefix: str) -> Iterator[Tuple[str, float]]:
+    if not dataclasses.is_dataclass(msg):
+        raise TypeError(f"{type(msg).__name__} is neither a ROS message nor a dataclass")
+    for f in dataclasses.fields(msg):
+        yield from _value_floats(getattr(msg, f.name), f"{prefix}{f.name}")
+
+
+def _value_floats(value, path: str) -> Iterator[Tuple[str, float]]:
+    if isinstance(value, float):
+        yield path, value
+    elif dataclasses.is_dataclass(value):
+        yield from _dataclass_float_fields(value, f"{path}.")
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _value_floats(v, f"{path}[{i}]")
 
 
 def non_finite_fields(msg) -> List[str]:

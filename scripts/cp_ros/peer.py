@@ -35,6 +35,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 
+from .wait import WaitTimeout, wait_for
+
+__all__ = ["GoalRun", "Peer", "WaitTimeout", "latched_qos", "manipulate_goal", "matched", "reliable_qos",
+           "send_goal", "sensor_qos", "wait_for", "wait_future"]
+
 
 # ---------------------------------------------------------------------------
 # QoS
@@ -56,25 +61,7 @@ def latched_qos(depth: int = 1) -> QoSProfile:
 
 
 # ---------------------------------------------------------------------------
-# Waits
-
-class WaitTimeout(AssertionError):
-    """A wait ran past its deadline (an AssertionError: a test reports it as a failure)."""
-
-
-def wait_for(predicate: Callable[[], Any], timeout: float, what: str, step: float = 0.01):
-    """Poll ``predicate`` until it returns something true, and return that;
-    WaitTimeout naming ``what`` after ``timeout`` seconds.  For futures and
-    messages of a Peer that spins in its own thread."""
-    deadline = time.monotonic() + timeout
-    while True:
-        r = predicate()
-        if r:
-            return r
-        if time.monotonic() >= deadline:
-            raise WaitTimeout(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(step)
-
+# Waits (WaitTimeout and wait_for are cp_ros.wait's, here for convenience)
 
 def wait_future(future, timeout: float, what: str):
     """The result of an rclpy future completed by a spinning executor."""

@@ -13,6 +13,7 @@ Fixtures:
                        ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in os.environ;
   ros_domain           a fresh ROS_DOMAIN_ID for one test (in os.environ), returned;
   ros_environment      rclpy and the interfaces importable, for tests that import them late;
+  skip_or_fail         the function that skips a test (fails it under CI) for something missing;
   node_binary          the debug node binary (cp_ros.process.node_binary: $COMPLIANT_PIVOT_BIN,
                        else cargo build);
   release_node_binary  the release node binary ($COMPLIANT_PIVOT_BIN, else target/release,
@@ -130,6 +131,13 @@ def ros_domain(monkeypatch):
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return domain
+
+
+@pytest.fixture(scope="session")
+def skip_or_fail():
+    """``skip_or_fail(reason)``: this test's environment lacks something:
+    skip it, or fail it under CI (``missing``)."""
+    return missing
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 finiteness check reaches every floating-point field of the node's output
 messages, the environment and the binary look-up."""
 
+import dataclasses
 import math
 import re
 
@@ -54,6 +55,25 @@ def test_arrays_of_nested_messages_and_the_assertion():
     assert assert_finite([TwistStamped(), WrenchStamped()], "outputs") == 12
     with pytest.raises(AssertionError, match=r"~/markers: MarkerArray #1: markers\[1\]\.points\[1\]\.y = nan"):
         assert_finite([MarkerArray(), markers], "~/markers")
+
+
+def test_dataclass_messages_of_a_plain_dds_peer():
+    """cyclonedds' IdlStruct types are dataclasses: walked by their fields."""
+    @dataclasses.dataclass
+    class Vec:
+        x: float = 0.0
+        n: int = 0
+
+    @dataclasses.dataclass
+    class Msg:
+        v: Vec = dataclasses.field(default_factory=Vec)
+        cov: list = dataclasses.field(default_factory=lambda: [0.0] * 4)
+        name: str = ""
+
+    assert [p for p, _ in float_fields(Msg())] == ["v.x", "cov[0]", "cov[1]", "cov[2]", "cov[3]"]
+    assert non_finite_fields(Msg(cov=[0.0, math.nan, 0.0, 0.0])) == ["cov[1] = nan"]
+    with pytest.raises(TypeError):
+        list(float_fields(object()))
 
 
 def test_stamps():

@@ -73,11 +73,9 @@ import argparse
 import contextlib
 import fcntl
 import json
-import math
 import os
 import random
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -89,8 +87,9 @@ from pathlib import Path
 
 import pytest
 
-HERE = Path(__file__).resolve().parent
-REPO = HERE.parents[1]
+from cp_ros.messages import non_finite_fields
+from cp_ros.process import start_node
+from cp_ros.wait import wait_for
 
 try:
     from cyclonedds.core import Policy, Qos
@@ -138,26 +137,6 @@ EE_Z, SURFACE_Z = 0.9, 0.75
 APPROACH_GOAL = dict(mode=0, approach=True, x_d=0.0, theta_d=0.3, f_d=-1.25, duration=10.0)
 
 
-def on_ci():
-    return bool(os.environ.get("CI"))
-
-
-def skip_or_fail(msg):
-    if on_ci():
-        pytest.fail(msg + " (CI is set: this is a failure, not a skip)", pytrace=False)
-    pytest.skip(msg)
-
-
-def wait_for(pred, timeout, what, step=0.01):
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
-        r = pred()
-        if r:
-            return r
-        time.sleep(step)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
 def stamp_key(stamp):
     return (stamp.sec, stamp.nanosec)
 
@@ -182,37 +161,6 @@ def reserved_domain():
             f.close()
         return
     raise RuntimeError(f"no free ROS_DOMAIN_ID in 1..200 (locks in {lock_dir})")
-
-
-class NodeProcess:
-    """The node binary; its output collected by a thread."""
-
-    def __init__(self, binary, env):
-        args = [binary, "--ros-args", "-r", f"__ns:={NS}"]
-        for k, v in NODE_PARAMS.items():
-            args += ["-p", f"{k}:={v}"]
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     env=dict(env, RUST_LOG=env.get("RUST_LOG", "info")))
-        self.lines = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.append(line.rstrip())
-
-    def output(self):
-        return "\n".join(self.lines)
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self.reader.join(timeout=2)
 
 
 class CyclonePeer:
@@ -368,10 +316,8 @@ def is_zero(tw):
 
 
 def finite(state):
-    nums = [state.x_c, state.theta_c, state.f_c, state.k_s, state.x_e, state.y_e, state.theta_e, state.f_e,
-            state.tau_e, state.nis, state.x_d, state.theta_d, state.f_d,
-            *state.covariance, *state.innovation, *state.error, *state.command]
-    return all(math.isfinite(v) for v in nums)
+    """Every floating-point field of the state (cp_ros.messages walks the dataclass)."""
+    return not non_finite_fields(state)
 
 
 # --- scenarios (run in this process or, for the default network, in a netns child) -------
@@ -496,7 +442,8 @@ SCENARIOS = {"topics": scenario_topics, "action": scenario_action}
 def run_scenario(name, binary, domain, node_env):
     """Start the node and a Cyclone peer (CYCLONEDDS_URI as in os.environ), run, stop both."""
     t0 = time.monotonic()
-    node = NodeProcess(binary, dict(node_env, ROS_DOMAIN_ID=str(domain)))
+    node = start_node(binary, ["-r", f"__ns:={NS}"], [f"{k}:={v}" for k, v in NODE_PARAMS.items()],
+                      env=dict(node_env, ROS_DOMAIN_ID=str(domain)))
     peer = None
     try:
         peer = CyclonePeer(domain)
@@ -509,7 +456,7 @@ def run_scenario(name, binary, domain, node_env):
     finally:
         if peer:
             peer.close()
-        node.stop()
+        node.stop(timeout=10)
 
 
 def node_env_default():
@@ -521,15 +468,6 @@ def node_env_default():
 
 
 # --- pytest ----------------------------------------------------------------------------------
-
-@pytest.fixture(scope="session")
-def binary():
-    env_bin = os.environ.get("COMPLIANT_PIVOT_BIN")
-    if env_bin:
-        return env_bin
-    subprocess.run(["cargo", "build", "--quiet", "--bin", "compliant_pivot"], cwd=REPO, check=True)
-    return str(REPO / "target" / "debug" / "compliant_pivot")
-
 
 @pytest.fixture
 def domain():
@@ -548,11 +486,11 @@ def netns_available():
 
 @pytest.mark.parametrize("scenario", ["topics", "action"])
 @pytest.mark.parametrize("discovery", ["loopback", "default_network"])
-def test_cyclone_peer(discovery, scenario, domain, monkeypatch, request):
+def test_cyclone_peer(discovery, scenario, domain, monkeypatch, request, skip_or_fail):
     if CYCLONE_ERROR:
         skip_or_fail(f"the cyclonedds package is not importable with {sys.executable} ({CYCLONE_ERROR}); "
                      "run scripts/setup_venv.sh")
-    binary = request.getfixturevalue("binary")
+    binary = request.getfixturevalue("node_binary")
     if discovery == "loopback":
         monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK_XML)
         env = dict(node_env_default(), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
