@@ -68,6 +68,22 @@ compliant_pivot:
       wrench: 0.05                     # runtime; older input: zero twist, goal aborted [s]
       ee_pose: 0.1
       surface_pose: 0.5
+    safety:                            # the envelope: bounds on every command and input
+      max_linear_speed: 0.1            # runtime; |v| of the published twist [m/s]
+      max_angular_speed: 0.2           # runtime; |w| of the published twist [rad/s]
+      max_linear_acceleration: 2.0     # runtime; change of v per second [m/s^2]; zero is never delayed
+      max_angular_acceleration: 4.0    # runtime; change of w per second [rad/s^2]
+      max_force: 30.0                  # runtime; |F| at the sensor above this stops [N]
+      max_torque: 5.0                  # runtime; |M| at the sensor above this stops [N m]
+      max_ee_jump: 0.02                # runtime; end-effector move between samples [m]
+      max_ee_rotation_jump: 0.2        # runtime; [rad]
+      max_surface_jump: 0.05           # runtime; tag move between samples [m]
+      max_surface_rotation_jump: 0.3   # runtime; [rad]
+      x_range: [-1.0, 1.0]             # runtime; grasp point and x_d along t from the tag [m]
+      height_range: [0.01, 1.0]        # runtime; grasp point above the surface [m]
+      max_angle: 1.4                   # runtime; |theta_e| during a goal, |theta_d| [rad]
+      max_duration: 600.0              # runtime; longest goal [s]
+      max_stamp_lead: 0.5              # runtime; a wrench stamp ahead of the clock by more is refused [s]
     output:
       twist_frame: base                # 'base' or 'end_effector'
       twist_point: end_effector        # 'end_effector' (frame origin) or 'grasp'

@@ -15,7 +15,7 @@ use crate::context::{Topics, domain_id, localhost_only, make_context};
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_POSES, T_SERVICES, T_WRENCH};
 use crate::goal_server::GoalServer;
-use crate::inputs::{Block, Inputs};
+use crate::inputs::{self, Block, Inputs};
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
@@ -24,7 +24,7 @@ use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::Events;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::Output;
-use compliant_pivot_core::status::FaultKind;
+use compliant_pivot_core::status::{FaultKind, Input};
 use log::{debug, info, warn};
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions};
@@ -236,6 +236,7 @@ impl Runtime {
     fn drain_poses(&mut self) {
         let now = Instant::now();
         let base = self.cfg().frames.base.clone();
+        let mut rejected = Vec::new();
         let Runtime {
             ep,
             inputs,
@@ -268,10 +269,11 @@ impl Runtime {
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
-                        if let Err(why) = inputs.on_tf(m, is_static, now)
-                            && throttle.ready("tf_reject", now)
-                        {
-                            warn!(target: "compliant_pivot", "ignoring a {why}");
+                        if let Err(why) = inputs.on_tf(m, is_static, now) {
+                            if throttle.ready("tf_reject", now) {
+                                warn!(target: "compliant_pivot", "ignoring a {why}");
+                            }
+                            rejected.push(Input::EePose);
                         }
                     }
                     Ok(None) => break,
@@ -281,6 +283,13 @@ impl Runtime {
                     }
                 }
             }
+        }
+        // A refused input during a goal ends it, as a refused wrench sample does.
+        if let Some(input) = rejected.first()
+            && self.engine.active_goal().is_some()
+        {
+            let ev = self.engine.raise_fault(FaultKind::RejectedInput(*input));
+            self.handle(ev, Time::now());
         }
     }
 
@@ -329,7 +338,8 @@ impl Runtime {
                 self.warned_sensor_frame = true;
             }
         }
-        let out = match self.poses(now) {
+        let checked = inputs::check_stamp(stamp, Time::now(), self.cfg().safety.max_stamp_lead);
+        let out = match checked.map_err(Block::Fault).and_then(|_| self.poses(now)) {
             Ok((ee_pose, surface_pose)) => {
                 let fresh = self.engine.inputs_fresh();
                 if fresh.cleared.is_some() {

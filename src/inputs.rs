@@ -4,10 +4,10 @@
 //! input. No DDS here: messages come in, a [`Block`] or the poses go out.
 
 use crate::convert;
-use crate::msg::{PoseStamped, TFMessage};
+use crate::msg::{PoseStamped, TFMessage, Time};
 use crate::tf::TfBuffer;
 use compliant_pivot_core::params::{Config, PoseSource};
-use compliant_pivot_core::status::{FaultKind, Input};
+use compliant_pivot_core::status::{FaultKind, Input, StampProblem};
 use nalgebra::Isometry3;
 use std::time::Instant;
 
@@ -50,6 +50,22 @@ impl InputStats {
         };
         self.window = 0;
     }
+}
+
+/// A wrench stamp the engine can use: `nanosec` below 1e9 and not ahead of
+/// the node's clock `now` by more than `max_lead` [s]. (Order is the engine's
+/// to check: it knows the previous sample.)
+pub fn check_stamp(stamp: Time, now: Time, max_lead: f64) -> Result<(), FaultKind> {
+    if stamp.nanosec >= 1_000_000_000 {
+        return Err(FaultKind::BadStamp(StampProblem::BadNanoseconds(
+            stamp.nanosec,
+        )));
+    }
+    let lead = stamp.seconds() - now.seconds();
+    if lead > max_lead {
+        return Err(FaultKind::BadStamp(StampProblem::AheadOfClock(lead)));
+    }
+    Ok(())
 }
 
 /// Why no sample can be formed now.
@@ -249,6 +265,35 @@ mod tests {
         );
         i.wrench.got(t0);
         assert!(i.wrench_stale(&cfg, later).is_some());
+    }
+
+    #[test]
+    fn stamps_ahead_of_the_clock_or_with_bad_nanoseconds_are_faults() {
+        let now = Time::from_nanos(1_000_000_000_000);
+        assert!(check_stamp(now, now, 0.5).is_ok());
+        let hour = Time::from_nanos(now.nanos() + 3_600_000_000_000);
+        assert!(matches!(
+            check_stamp(hour, now, 0.5),
+            Err(FaultKind::BadStamp(StampProblem::AheadOfClock(d))) if (d - 3600.0).abs() < 1e-6
+        ));
+        let max = Time {
+            sec: i32::MAX,
+            nanosec: 0,
+        };
+        assert!(check_stamp(max, now, 0.5).is_err());
+        let bad = Time {
+            sec: now.sec,
+            nanosec: 1_000_000_000,
+        };
+        assert!(matches!(
+            check_stamp(bad, now, 0.5),
+            Err(FaultKind::BadStamp(StampProblem::BadNanoseconds(_)))
+        ));
+        let old = Time::from_nanos(now.nanos() - 3_600_000_000_000);
+        assert!(
+            check_stamp(old, now, 0.5).is_ok(),
+            "old stamps are the engine's and staleness's business"
+        );
     }
 
     #[test]

@@ -8,10 +8,14 @@ use crate::controller::{Approach, ApproachStatus, Command, Controller, Targets};
 use crate::ekf::{Ekf, InitStatus, Initialiser, UpdateInfo};
 use crate::filter::{LowPass, Tare};
 use crate::measurement::{Planar, SurfaceFrame, ToolGeometry};
-use crate::modes::{Events, Goal, GoalKind, GoalTicket, Mode, Supervisor};
+use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Health, Output, Report};
-use crate::status::{AbortReason, FaultKind, GoalOutcome, GoalRefusal, TareRefusal, UpdateStatus};
+use crate::safety;
+use crate::status::{
+    AbortReason, FaultKind, GoalOutcome, GoalRefusal, Input, StampProblem, TareRefusal,
+    UpdateStatus,
+};
 use crate::types::{Twist, Wrench};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
@@ -57,6 +61,10 @@ pub struct Engine {
     /// `|fey|` low-passed, for the contact-loss decision.
     contact_force: LowPass,
     last_fey: f64,
+    /// The poses of the last finite sample, for the jump checks.
+    last_poses: Option<(Isometry3<f64>, Isometry3<f64>)>,
+    /// The last twist commanded, for the acceleration bound.
+    last_twist: Twist,
     report: Report,
     health: Health,
 }
@@ -97,6 +105,8 @@ impl Engine {
             contact_lost_since: None,
             contact_force: LowPass::new(CONTACT_FILTER_TIME),
             last_fey: 0.0,
+            last_poses: None,
+            last_twist: Twist::default(),
             report,
             health: Health {
                 covariance_ok: true,
@@ -154,14 +164,22 @@ impl Engine {
         {
             return Err(GoalRefusal::NonFinite);
         }
+        let s = &self.cfg.safety;
         if g.duration <= 0.0 {
             return Err(GoalRefusal::DurationNotPositive(g.duration));
         }
-        if g.theta_d.abs() >= 1.4 {
+        if g.duration > s.max_duration {
+            return Err(GoalRefusal::DurationTooLong(g.duration));
+        }
+        if g.theta_d.abs() >= s.max_angle {
             return Err(GoalRefusal::ThetaOutOfRange(g.theta_d));
         }
-        if g.kind == GoalKind::Regulate && g.f_d >= 0.0 {
-            return Err(GoalRefusal::ForceNotPushing(g.f_d));
+        if !(s.x_range[0]..=s.x_range[1]).contains(&g.x_d) {
+            return Err(GoalRefusal::XOutOfRange(g.x_d));
+        }
+        // The force guard of pivoting drives the force towards f_d too: both modes push.
+        if g.f_d >= 0.0 || g.f_d < -s.max_force {
+            return Err(GoalRefusal::ForceOutOfRange(g.f_d));
         }
         if let Some(f) = self.sup.fault() {
             return Err(GoalRefusal::Faulted(f));
@@ -177,12 +195,14 @@ impl Engine {
         }
         self.ctrl.reset();
         self.approach = Approach::default();
+        self.last_twist = Twist::default();
         Ok(self.sup.start(goal))
     }
 
     fn end_goal(&mut self, outcome: GoalOutcome) -> Events {
         self.ctrl.reset();
         self.approach = Approach::default();
+        self.last_twist = Twist::default();
         self.sup.end(outcome)
     }
 
@@ -228,6 +248,7 @@ impl Engine {
         if ev.raised.is_some() {
             self.ctrl.reset();
             self.approach = Approach::default();
+            self.last_twist = Twist::default();
             self.report.fault = Some(kind);
             self.report.mode = self.sup.mode();
         }
@@ -278,19 +299,34 @@ impl Engine {
             };
         }
         let mut events = self.sup.clear_if(FaultKind::of_one_sample);
-        let dt = self.prev.map(|p| s.stamp - p.stamp);
-        if matches!(dt, Some(d) if d <= 0.0) {
-            // A repeated or out-of-order sample carries nothing new: say so, command zero.
-            self.report.update = UpdateStatus::StampNotAfterPrevious;
-            self.report.mode = self.sup.mode();
-            self.report.fault = self.sup.fault();
-            return self.output(Twist::default(), self.report, events);
+        if let Some(fault) = self.implausible(s) {
+            // The sample is refused: the estimator never sees it; the goal ends.
+            events = events.and(self.raise_fault(fault));
+            self.report.update = match fault {
+                FaultKind::BadStamp(_) => UpdateStatus::StampNotAfterPrevious,
+                _ => self.report.update,
+            };
+            return Output {
+                events,
+                ..self.idle_output(s.stamp)
+            };
         }
-        let dt = dt.filter(|d| *d <= self.cfg.estimator.max_dt);
+        let dt = self
+            .prev
+            .map(|p| s.stamp - p.stamp)
+            .filter(|d| *d <= self.cfg.estimator.max_dt);
 
         // Forming (§2).
         let surface = self.filter_surface(&s.surface_pose, dt);
         let w = self.geom.compensate(&s.wrench, &self.bias, &s.ee_pose);
+        if let Err(fault) = safety::check_wrench(&w, &self.cfg.safety) {
+            // Kept out of the estimate; `prev` stays, so the next step spans both intervals.
+            events = events.and(self.raise_fault(fault));
+            return Output {
+                events,
+                ..self.idle_output(s.stamp)
+            };
+        }
         let m = self.geom.planar(&w, &s.ee_pose, &surface);
         let grasp = self.geom.grasp_point(&s.ee_pose);
         self.last_fey = m.fey;
@@ -323,10 +359,16 @@ impl Engine {
             theta_e: m.theta_e,
         });
 
-        // Control (§5).
-        let (planar, cmd, ev) = self.control(s.stamp, &m);
+        // Control (§5), inside the envelope.
+        if self.sup.goal_active()
+            && let Err(fault) = safety::check_envelope(&m, &self.cfg.safety)
+        {
+            events = events.and(self.raise_fault(fault));
+        }
+        let (planar, cmd, ev) = self.control(s.stamp, dt, &m);
         events = events.and(ev);
-        let twist = if self.sup.goal_active() {
+        let (planar, clamped) = safety::clamp_to_envelope(&planar, &m, &self.cfg.safety);
+        let (twist, limited) = if self.sup.goal_active() {
             let oop = self.out_of_plane(&s.ee_pose, &surface, &grasp, m.theta_e);
             let tw = self.geom.twist_3d(
                 &planar,
@@ -336,15 +378,19 @@ impl Engine {
                 self.cfg.output.twist_frame,
                 self.cfg.output.twist_point,
             );
-            if tw.is_finite() {
-                tw
-            } else {
-                events = events.and(self.raise_fault(FaultKind::NonFiniteCommand));
-                Twist::default()
+            // The final limiter: nothing is added to the twist after it.
+            let step = dt.unwrap_or(1.0 / self.cfg.estimator.nominal_rate);
+            match safety::limit_twist(&tw, &self.last_twist, step, &self.cfg.safety) {
+                Some(l) => (l.twist, l.limited),
+                None => {
+                    events = events.and(self.raise_fault(FaultKind::NonFiniteCommand));
+                    (Twist::default(), false)
+                }
             }
         } else {
-            Twist::default()
+            (Twist::default(), false)
         };
+        self.last_twist = twist;
         let active = !twist.is_zero() || self.sup.goal_active();
 
         // Report.
@@ -372,7 +418,7 @@ impl Engine {
             error: cmd.map_or([0.0; 3], |c| c.error.into()),
             command: if active { planar.into() } else { [0.0; 3] },
             in_contact: self.ekf.is_initialised() && self.contact_lost_since.is_none(),
-            saturated: cmd.is_some_and(|c| c.saturated),
+            saturated: cmd.is_some_and(|c| c.saturated) || clamped || limited,
             force_guard: cmd.is_some_and(|c| c.force_guard),
             adapting: self.cfg.estimator.adapt_stiffness,
             initialised: self.ekf.is_initialised(),
@@ -381,6 +427,47 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, self.report, events)
+    }
+
+    /// A sample that cannot be used: a stamp not after the previous one, or a
+    /// pose that jumped. The time base and the jump references restart from
+    /// the refused sample, so the node recovers by itself once inputs are good.
+    fn implausible(&mut self, s: &Sample) -> Option<FaultKind> {
+        let sf = &self.cfg.safety;
+        let last = self.last_poses.replace((s.ee_pose, s.surface_pose));
+        if let Some(p) = self.prev
+            && s.stamp <= p.stamp
+        {
+            self.prev = None;
+            return Some(FaultKind::BadStamp(StampProblem::NotAfterPrevious(
+                p.stamp - s.stamp,
+            )));
+        }
+        let (ee, surface) = last?;
+        let jump = safety::check_jump(
+            Input::EePose,
+            &ee,
+            &s.ee_pose,
+            sf.max_ee_jump,
+            sf.max_ee_rotation_jump,
+        )
+        .and_then(|_| {
+            safety::check_jump(
+                Input::SurfacePose,
+                &surface,
+                &s.surface_pose,
+                sf.max_surface_jump,
+                sf.max_surface_rotation_jump,
+            )
+        });
+        match jump {
+            Err(fault) => {
+                self.prev = None;
+                self.surface = None;
+                Some(fault)
+            }
+            Ok(()) => None,
+        }
     }
 
     /// A tare in progress takes the raw sample, less the tool's weight.
@@ -473,7 +560,12 @@ impl Engine {
     }
 
     /// The mode machine's step and the planar command (§5).
-    fn control(&mut self, now: f64, m: &Planar) -> (Vector3<f64>, Option<Command>, Events) {
+    fn control(
+        &mut self,
+        now: f64,
+        dt: Option<f64>,
+        m: &Planar,
+    ) -> (Vector3<f64>, Option<Command>, Events) {
         let none = Events::default();
         let Some(active) = self.sup.goal().copied() else {
             return (Vector3::zeros(), None, none);
@@ -487,7 +579,7 @@ impl Engine {
             Mode::Approach => match self.approach.step(&self.cfg.approach, now, m.fey) {
                 ApproachStatus::Moving(u) => (u, None, none),
                 ApproachStatus::Contact if self.ekf.is_initialised() => {
-                    self.sup.contact_reached(now);
+                    self.sup.contact_reached();
                     self.ctrl.reset();
                     (Vector3::zeros(), None, none)
                 }
@@ -501,15 +593,10 @@ impl Engine {
                 }
             },
             Mode::Regulate | Mode::Pivot => {
-                let start = match active.phase_start {
-                    Some(t) => t,
-                    None => {
-                        if let Some(g) = self.sup.goal_mut() {
-                            g.phase_start = Some(now);
-                        }
-                        now
-                    }
-                };
+                let elapsed = active.elapsed.unwrap_or(0.0) + dt.unwrap_or(0.0);
+                if let Some(g) = self.sup.goal_mut() {
+                    g.elapsed = Some(elapsed);
+                }
                 if !self.ekf.is_initialised() {
                     let ev = self.end_goal(GoalOutcome::Aborted(AbortReason::ContactLost));
                     return (Vector3::zeros(), None, ev);
@@ -525,9 +612,9 @@ impl Engine {
                 } else {
                     self.ctrl.pivot(&self.cfg.controller, &x, m.xe, &t)
                 };
-                if now - start >= goal.duration {
+                if elapsed >= goal.duration {
                     let ev = self.end_goal(GoalOutcome::Succeeded {
-                        after: now - start,
+                        after: elapsed,
                         error: cmd.error.into(),
                     });
                     return (Vector3::zeros(), Some(cmd), ev);

@@ -20,5 +20,6 @@ pub mod model;
 pub mod modes;
 pub mod params;
 pub mod report;
+pub mod safety;
 pub mod status;
 pub mod types;

@@ -77,8 +77,10 @@ impl Events {
 pub struct ActiveGoal {
     pub ticket: GoalTicket,
     pub goal: Goal,
-    /// Stamp at which regulation or pivoting began (after any approach).
-    pub phase_start: Option<f64>,
+    /// Time spent regulating or pivoting [s], summed over accepted sample
+    /// intervals (so a jump of the stamps cannot end a goal early); `None`
+    /// during the approach.
+    pub elapsed: Option<f64>,
     /// Out-of-plane references, taken at the first sample of the goal:
     /// grasp-point coordinate along `k`, end-effector orientation and its `theta_e`.
     pub reference: Option<(f64, UnitQuaternion<f64>, f64)>,
@@ -127,17 +129,17 @@ impl Supervisor {
         self.goal = Some(ActiveGoal {
             ticket,
             goal,
-            phase_start: None,
+            elapsed: (!goal.approach).then_some(0.0),
             reference: None,
         });
         ticket
     }
 
-    /// The approach felt contact: regulation or pivoting from `now`.
-    pub fn contact_reached(&mut self, now: f64) {
+    /// The approach felt contact: regulation or pivoting from now.
+    pub fn contact_reached(&mut self) {
         if let (Mode::Approach, Some(g)) = (self.mode, self.goal.as_mut()) {
             self.mode = working_mode(g.goal.kind);
-            g.phase_start = Some(now);
+            g.elapsed = Some(0.0);
         }
     }
 
@@ -219,9 +221,10 @@ mod tests {
         let mut s = Supervisor::default();
         let t = s.start(goal(true));
         assert_eq!(s.mode(), Mode::Approach);
-        s.contact_reached(3.0);
+        assert_eq!(s.goal().unwrap().elapsed, None);
+        s.contact_reached();
         assert_eq!(s.mode(), Mode::Pivot);
-        assert_eq!(s.goal().unwrap().phase_start, Some(3.0));
+        assert_eq!(s.goal().unwrap().elapsed, Some(0.0));
         let ok = GoalOutcome::Succeeded {
             after: 1.0,
             error: [0.0; 3],

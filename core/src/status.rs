@@ -23,6 +23,28 @@ impl fmt::Display for Input {
     }
 }
 
+/// What is wrong with a sample's stamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StampProblem {
+    /// Not after the previous sample's stamp (repeated or backwards), by this much [s].
+    NotAfterPrevious(f64),
+    /// Ahead of the node's clock by this much [s], more than `safety.max_stamp_lead`.
+    AheadOfClock(f64),
+    /// `nanosec` at or above 1e9.
+    BadNanoseconds(u32),
+}
+
+/// Where the measured grasp left the workspace envelope during a goal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Envelope {
+    /// Tangent coordinate [m] outside `safety.x_range`.
+    Tangent(f64),
+    /// Height above the surface [m] outside `safety.height_range`.
+    Height(f64),
+    /// `|theta_e|` [rad] above `safety.max_angle`.
+    Angle(f64),
+}
+
 /// What stops the robot until it is gone. A fault aborts the active goal and
 /// holds a zero twist; new goals are refused while it stands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,6 +59,20 @@ pub enum FaultKind {
         age: f64,
         timeout: f64,
     },
+    /// Force [N] or torque [N m] at the sensor above `safety.max_force` / `max_torque`.
+    ForceLimit { force: f64, torque: f64 },
+    /// A pose moved more between two samples than `safety.max_*_jump` allows.
+    PoseJump {
+        input: Input,
+        distance: f64,
+        angle: f64,
+    },
+    /// A wrench stamp that cannot be used.
+    BadStamp(StampProblem),
+    /// The measured grasp left the envelope during a goal.
+    Workspace(Envelope),
+    /// A message of this input was refused (wrong frame, bad quaternion, NaN).
+    RejectedInput(Input),
 }
 
 impl FaultKind {
@@ -61,6 +97,41 @@ impl fmt::Display for FaultKind {
                 age * 1e3,
                 timeout * 1e3
             ),
+            FaultKind::ForceLimit { force, torque } => write!(
+                f,
+                "force limit: |F| {force:.3e} N, |M| {torque:.3e} N m at the sensor (safety.max_force, safety.max_torque)"
+            ),
+            FaultKind::PoseJump {
+                input,
+                distance,
+                angle,
+            } => write!(
+                f,
+                "{input} jumped {distance:.3e} m, {angle:.3} rad between samples (safety.max_*_jump)"
+            ),
+            FaultKind::BadStamp(StampProblem::NotAfterPrevious(d)) => write!(
+                f,
+                "bad stamp: not after the previous sample ({:.3} ms back)",
+                d * 1e3
+            ),
+            FaultKind::BadStamp(StampProblem::AheadOfClock(d)) => write!(
+                f,
+                "bad stamp: {d:.3} s ahead of the node's clock (safety.max_stamp_lead)"
+            ),
+            FaultKind::BadStamp(StampProblem::BadNanoseconds(n)) => {
+                write!(f, "bad stamp: nanosec {n} is not below 1e9")
+            }
+            FaultKind::Workspace(Envelope::Tangent(x)) => {
+                write!(f, "workspace: grasp at x {x:.4} m, outside safety.x_range")
+            }
+            FaultKind::Workspace(Envelope::Height(y)) => write!(
+                f,
+                "workspace: grasp {y:.4} m above the surface, outside safety.height_range"
+            ),
+            FaultKind::Workspace(Envelope::Angle(a)) => {
+                write!(f, "workspace: theta_e {a:.3} rad beyond safety.max_angle")
+            }
+            FaultKind::RejectedInput(input) => write!(f, "{input} message rejected"),
         }
     }
 }
@@ -71,9 +142,14 @@ pub enum GoalRefusal {
     /// A target or the duration is NaN or infinite.
     NonFinite,
     DurationNotPositive(f64),
+    /// Longer than `safety.max_duration` [s].
+    DurationTooLong(f64),
+    /// `|theta_d|` at or beyond `safety.max_angle`.
     ThetaOutOfRange(f64),
-    /// Regulation with `f_d >= 0`: the object must push on the surface.
-    ForceNotPushing(f64),
+    /// `x_d` outside `safety.x_range`.
+    XOutOfRange(f64),
+    /// `f_d >= 0` (the object must push on the surface) or beyond `safety.max_force`.
+    ForceOutOfRange(f64),
     Faulted(FaultKind),
     /// Another goal is active.
     Busy,
@@ -88,10 +164,16 @@ impl fmt::Display for GoalRefusal {
         match self {
             GoalRefusal::NonFinite => write!(f, "targets and duration must be finite"),
             GoalRefusal::DurationNotPositive(d) => write!(f, "duration {d} s must be positive"),
-            GoalRefusal::ThetaOutOfRange(t) => write!(f, "theta_d {t} rad is outside (-1.4, 1.4)"),
-            GoalRefusal::ForceNotPushing(fd) => write!(
+            GoalRefusal::DurationTooLong(d) => {
+                write!(f, "duration {d} s is longer than safety.max_duration")
+            }
+            GoalRefusal::ThetaOutOfRange(t) => {
+                write!(f, "theta_d {t} rad is beyond safety.max_angle")
+            }
+            GoalRefusal::XOutOfRange(x) => write!(f, "x_d {x} m is outside safety.x_range"),
+            GoalRefusal::ForceOutOfRange(fd) => write!(
                 f,
-                "f_d {fd} N must be negative (the object pushes on the surface)"
+                "f_d {fd} N must be negative (the object pushes on the surface) and within safety.max_force"
             ),
             GoalRefusal::Faulted(k) => write!(f, "faulted: {k}"),
             GoalRefusal::Busy => write!(f, "a goal is already active; cancel it first"),

@@ -204,7 +204,7 @@ fn goals_are_refused_with_a_reason() {
     );
     assert_eq!(
         e.start_goal(Goal { f_d: 0.5, ..g }),
-        Err(GoalRefusal::ForceNotPushing(0.5))
+        Err(GoalRefusal::ForceOutOfRange(0.5))
     );
     assert_eq!(
         e.start_goal(Goal { theta_d: 1.6, ..g }),

@@ -292,23 +292,15 @@ fn contact_loss_aborts_the_goal_with_zero_twist() {
             engine.report()
         );
     }
-    // The fault: the arm is yanked 15 cm up, more than the bar is long.
+    // The fault: the arm is pulled 15 cm up in 0.1 s (1.5 mm a sample, under
+    // safety.max_ee_jump), more than the bar is long.
     let (xe, ye, th) = plant.planar();
-    plant.set_planar(xe, ye + 0.15, th);
-    assert!(!plant.truth().in_contact);
     let mut outcome = None;
-    for _ in 0..500 {
-        let out = engine.step(&plant.sample(t));
-        if std::env::var("DBG").is_ok() {
-            eprintln!(
-                "{:?} f_e {:.3} init {} upd {} tr {:?}",
-                out.report.mode,
-                out.report.f_e,
-                out.report.initialised,
-                out.report.update,
-                plant.truth()
-            );
+    for i in 0..500 {
+        if i < 100 {
+            plant.set_planar(xe, ye + 0.0015 * (i + 1) as f64, th);
         }
+        let out = engine.step(&plant.sample(t));
         t += DT;
         if let Some((_, o)) = out.events.ended {
             outcome = Some(o);
@@ -317,6 +309,7 @@ fn contact_loss_aborts_the_goal_with_zero_twist() {
             assert!(out.twist.is_zero());
         }
     }
+    assert!(!plant.truth().in_contact);
     let o = outcome.expect("goal aborted");
     assert_eq!(o, GoalOutcome::Aborted(AbortReason::ContactLost));
     assert_eq!(engine.mode(), Mode::Idle);

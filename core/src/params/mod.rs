@@ -172,6 +172,41 @@ declare_params! {
         /// Surface pose older than this [s] stops the robot.
         surface_pose: f64 = 0.5, runtime, Range(1e-3, 5.0);
     }
+    /// The safety envelope (docs/design.md §5, "Safety"): bounds on every
+    /// command and plausibility bounds on every input.
+    safety: SafetyConfig "safety." {
+        /// Bound of the linear speed of the published twist, whole 6D command [m/s].
+        max_linear_speed: f64 = 0.1, runtime, Range(1e-4, 1.0);
+        /// Bound of the angular speed of the published twist [rad/s].
+        max_angular_speed: f64 = 0.2, runtime, Range(1e-4, 2.0);
+        /// Largest change of the linear velocity command per second [m/s^2];
+        /// a drop to zero is never delayed.
+        max_linear_acceleration: f64 = 2.0, runtime, Range(1e-3, 50.0);
+        /// Largest change of the angular velocity command per second [rad/s^2].
+        max_angular_acceleration: f64 = 4.0, runtime, Range(1e-3, 100.0);
+        /// Force magnitude at the sensor (compensated) above which the robot stops [N].
+        max_force: f64 = 30.0, runtime, Range(0.1, 1000.0);
+        /// Torque magnitude at the sensor (compensated) above which the robot stops [N m].
+        max_torque: f64 = 5.0, runtime, Range(0.01, 100.0);
+        /// Largest end-effector translation between two samples [m]; more rejects the sample.
+        max_ee_jump: f64 = 0.02, runtime, Range(1e-4, 0.5);
+        /// Largest end-effector rotation between two samples [rad].
+        max_ee_rotation_jump: f64 = 0.2, runtime, Range(1e-4, 3.2);
+        /// Largest surface (tag) translation between two samples [m].
+        max_surface_jump: f64 = 0.05, runtime, Range(1e-4, 1.0);
+        /// Largest surface (tag) rotation between two samples [rad].
+        max_surface_rotation_jump: f64 = 0.3, runtime, Range(1e-4, 3.2);
+        /// Allowed tangent coordinate of the grasp point and of x_d, from the tag origin [m].
+        x_range: [f64; 2] = [-1.0, 1.0], runtime, Range(-10.0, 10.0);
+        /// Allowed height of the grasp point above the surface [m].
+        height_range: [f64; 2] = [0.01, 1.0], runtime, Range(-1.0, 10.0);
+        /// Bound of |theta_e| during a goal and of |theta_d| [rad].
+        max_angle: f64 = 1.4, runtime, Range(0.1, 1.55);
+        /// Longest goal duration [s].
+        max_duration: f64 = 600.0, runtime, Range(1.0, 86_400.0);
+        /// How far a wrench stamp may lie ahead of the node's clock [s].
+        max_stamp_lead: f64 = 0.5, runtime, Range(1e-3, 10.0);
+    }
     /// What the node publishes, where and how often.
     output: OutputConfig "output." {
         /// Frame of the twist command: 'base' or 'end_effector'.
@@ -308,6 +343,22 @@ impl Config {
             return bad(
                 "estimator.init_force",
                 "must exceed estimator.contact_force_min",
+            );
+        }
+        let sf = &self.safety;
+        if sf.x_range[0] >= sf.x_range[1] {
+            return bad("safety.x_range", "the lower bound must be below the upper");
+        }
+        if sf.height_range[0] >= sf.height_range[1] {
+            return bad(
+                "safety.height_range",
+                "the lower bound must be below the upper",
+            );
+        }
+        if self.approach.force_threshold >= sf.max_force {
+            return bad(
+                "approach.force_threshold",
+                "must be below safety.max_force, or contact stops the robot",
             );
         }
         if self.approach.force_threshold <= e.contact_force_min {
