@@ -3,6 +3,7 @@
 //! node's interface.
 
 use crate::args::Names;
+use compliant_pivot_core::params::{Config, PoseSource};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{Context, Name, QosProfile};
 
@@ -119,4 +120,39 @@ pub fn make_context() -> Result<Context, String> {
         .build()
         .map_err(|e| format!("DDS participant on domain {domain}: {e:?}"))?;
     Context::from_domain_participant(dp).map_err(|e| format!("ROS 2 context: {e:?}"))
+}
+
+/// One line for the start-up log: the node, its domain and its interface.
+pub fn describe(names: &Names, t: &Topics, c: &Config) -> String {
+    let poses = match c.general.pose_source {
+        PoseSource::Topics => format!(
+            "ee_pose <- {}, surface_pose <- {}",
+            t.ee_pose, t.surface_pose
+        ),
+        PoseSource::Tf => format!(
+            "poses from {} + {} ({} -> {}, {} -> {})",
+            t.tf,
+            t.tf_static,
+            c.frames.base,
+            c.frames.end_effector,
+            c.frames.base,
+            c.frames.surface
+        ),
+    };
+    format!(
+        "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, action {}, services {} {}",
+        names.fqn(),
+        domain_id().unwrap_or(0),
+        if localhost_only() {
+            " (loopback only)"
+        } else {
+            ""
+        },
+        t.wrench,
+        t.cmd_twist,
+        t.state,
+        t.manipulate,
+        t.tare,
+        t.stop
+    )
 }

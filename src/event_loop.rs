@@ -11,24 +11,24 @@
 //! sees them, which keeps faults, goal ends and the zero twist deterministic.
 
 use crate::args::Names;
-use crate::context::{Topics, domain_id, localhost_only, make_context};
+use crate::context::{Topics, make_context};
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_POSES, T_SERVICES, T_WRENCH};
 use crate::goal_server::GoalServer;
 use crate::inputs::{self, Block, Inputs};
+use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
 use crate::{convert, logging, markers, services, signal};
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::Events;
-use compliant_pivot_core::params::{Config, PoseSource};
+use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Output;
 use compliant_pivot_core::status::{FaultKind, Input};
 use log::{debug, info, warn};
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions};
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 /// Longest poll sleep: bounds the latency of stale-input detection, of the
@@ -38,25 +38,6 @@ const TICK: Duration = Duration::from_millis(10);
 const SHUTDOWN_FLUSH: Duration = Duration::from_millis(150);
 /// At most this many samples are taken from one reader per wake-up.
 const MAX_TAKE: usize = 2000;
-/// A repeated warning is logged at most this often.
-const WARN_EVERY: Duration = Duration::from_secs(5);
-
-/// Log a repeated warning at most once per [`WARN_EVERY`] per key.
-#[derive(Default)]
-struct Throttle(HashMap<&'static str, Instant>);
-
-impl Throttle {
-    fn ready(&mut self, key: &'static str, now: Instant) -> bool {
-        match self.0.get(key) {
-            Some(t) if now.saturating_duration_since(*t) < WARN_EVERY => false,
-            _ => {
-                self.0.insert(key, now);
-                true
-            }
-        }
-    }
-}
-
 pub struct Runtime {
     replies: Replies,
     engine: Engine,
@@ -143,46 +124,11 @@ impl Runtime {
         self.engine.config()
     }
 
-    pub fn describe(&self) -> String {
-        let t = &self.topics;
-        let c = self.cfg();
-        let poses = match c.general.pose_source {
-            PoseSource::Topics => format!(
-                "ee_pose <- {}, surface_pose <- {}",
-                t.ee_pose, t.surface_pose
-            ),
-            PoseSource::Tf => format!(
-                "poses from {} + {} ({} -> {}, {} -> {})",
-                t.tf,
-                t.tf_static,
-                c.frames.base,
-                c.frames.end_effector,
-                c.frames.base,
-                c.frames.surface
-            ),
-        };
-        format!(
-            "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, action {}, services {} {}",
-            self.names.fqn(),
-            domain_id().unwrap_or(0),
-            if localhost_only() {
-                " (loopback only)"
-            } else {
-                ""
-            },
-            t.wrench,
-            t.cmd_twist,
-            t.state,
-            t.manipulate,
-            t.tare,
-            t.stop
-        )
-    }
-
     /// Run until SIGINT/SIGTERM; then stop, publish a final zero twist and leave.
     pub fn run(mut self) -> Result<(), String> {
         let mut events = PollEvents::with_capacity(64);
-        info!(target: "compliant_pivot", "{}", self.describe());
+        let text = crate::context::describe(&self.names, &self.topics, self.cfg());
+        info!(target: "compliant_pivot", "{text}");
         loop {
             if let Some(sig) = signal::received() {
                 info!(target: "compliant_pivot", "{}: stopping", signal::name(sig));

@@ -147,3 +147,22 @@ fn nonblocking_stderr_pipe() {
         }
     }
 }
+
+/// A repeated warning is logged at most this often.
+const WARN_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Log a repeated warning at most once per [`WARN_EVERY`] per key.
+#[derive(Default)]
+pub struct Throttle(std::collections::HashMap<&'static str, std::time::Instant>);
+
+impl Throttle {
+    pub fn ready(&mut self, key: &'static str, now: std::time::Instant) -> bool {
+        match self.0.get(key) {
+            Some(t) if now.saturating_duration_since(*t) < WARN_EVERY => false,
+            _ => {
+                self.0.insert(key, now);
+                true
+            }
+        }
+    }
+}

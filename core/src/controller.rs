@@ -4,9 +4,10 @@
 //! saturation, a deadband and the `dx -> 0` guard.
 
 use crate::filter::LowPass;
+use crate::measurement::{SurfaceFrame, angle_diff};
 use crate::model::{self, FCY, State, THETA, XC, guard_dx};
 use crate::params::{ApproachConfig, ControllerConfig};
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Unit, UnitQuaternion, Vector3};
 
 /// Targets `[x_d, theta_d, f_d]`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -172,4 +173,36 @@ impl Approach {
         }
         ApproachStatus::Moving(Vector3::new(0.0, -cfg.speed, 0.0))
     }
+}
+
+/// The out-of-plane references of a goal, taken at its first sample: the
+/// grasp point's coordinate along `k`, the end-effector orientation and its `theta_e`.
+pub fn out_of_plane_reference(
+    ee: &Isometry3<f64>,
+    s: &SurfaceFrame,
+    grasp: &Vector3<f64>,
+    theta_e: f64,
+) -> (f64, UnitQuaternion<f64>, f64) {
+    ((grasp - s.o).dot(&s.k), ee.rotation, theta_e)
+}
+
+/// §5, out-of-plane motion: hold the grasp point's coordinate along `k` and
+/// the end-effector orientation about `t` and `n` with the proportional gains
+/// `(position, orientation)`: `(v_k, w_out)`, `w_out` perpendicular to `k`.
+pub fn out_of_plane(
+    (position_gain, orientation_gain): (f64, f64),
+    &(z_ref, r_ref, th_ref): &(f64, UnitQuaternion<f64>, f64),
+    ee: &Isometry3<f64>,
+    s: &SurfaceFrame,
+    grasp: &Vector3<f64>,
+    theta_e: f64,
+) -> (f64, Vector3<f64>) {
+    let z_k = (grasp - s.o).dot(&s.k);
+    let v_k = -position_gain * (z_k - z_ref);
+    // The reference turned by the in-plane rotation since: only the rest is an error.
+    let k_axis = Unit::new_normalize(s.k);
+    let target = UnitQuaternion::from_axis_angle(&k_axis, angle_diff(theta_e, th_ref)) * r_ref;
+    let err = (ee.rotation * target.inverse()).scaled_axis();
+    let err_out = err - err.dot(&s.k) * s.k;
+    (v_k, -orientation_gain * err_out)
 }

@@ -4,10 +4,12 @@
 //! commanded. The node owns an [`Engine`], feeds it samples, goals and
 //! faults, and publishes what it returns; it does no math of its own.
 
-use crate::controller::{Approach, ApproachStatus, Command, Controller, Targets};
-use crate::ekf::{Ekf, InitStatus, Initialiser, UpdateInfo};
-use crate::filter::{LowPass, Tare};
-use crate::measurement::{Planar, SurfaceFrame, ToolGeometry};
+use crate::controller::{
+    Approach, ApproachStatus, Command, Controller, Targets, out_of_plane, out_of_plane_reference,
+};
+use crate::estimator::Estimator;
+use crate::filter::Tare;
+use crate::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Health, Output, Report};
@@ -17,7 +19,7 @@ use crate::status::{
     UpdateStatus,
 };
 use crate::types::{Twist, Wrench};
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Vector3};
 
 /// One wrench sample with the latest poses, all in the base frame.
 #[derive(Debug, Clone, Copy)]
@@ -32,9 +34,6 @@ pub struct Sample {
     pub surface_pose: Isometry3<f64>,
 }
 
-/// Time constant of the low-pass on `|fey|` that decides contact loss [s].
-const CONTACT_FILTER_TIME: f64 = 0.01;
-
 /// The previous sample, for the prediction's input and time step.
 #[derive(Debug, Clone, Copy)]
 struct Previous {
@@ -47,8 +46,7 @@ struct Previous {
 pub struct Engine {
     cfg: Config,
     geom: ToolGeometry,
-    ekf: Ekf,
-    init: Initialiser,
+    est: Estimator,
     ctrl: Controller,
     approach: Approach,
     sup: Supervisor,
@@ -57,27 +55,17 @@ pub struct Engine {
     tare: Option<Tare>,
     prev: Option<Previous>,
     surface: Option<SurfaceFrame>,
-    contact_lost_since: Option<f64>,
-    /// `|fey|` low-passed, for the contact-loss decision.
-    contact_force: LowPass,
     last_fey: f64,
     /// The poses of the last finite sample, for the jump checks.
     last_poses: Option<(Isometry3<f64>, Isometry3<f64>)>,
     /// The last twist commanded, for the acceleration bound.
     last_twist: Twist,
     report: Report,
-    health: Health,
 }
 
 fn finite_iso(p: &Isometry3<f64>) -> bool {
     p.translation.vector.iter().all(|c| c.is_finite())
         && p.rotation.coords.iter().all(|c| c.is_finite())
-}
-
-/// `a - b` wrapped into `(-pi, pi]`.
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = a - b;
-    d.sin().atan2(d.cos())
 }
 
 impl Engine {
@@ -91,9 +79,8 @@ impl Engine {
         };
         Engine {
             geom: ToolGeometry::from_config(&cfg),
-            ekf: Ekf::new(cfg.estimator.clone()),
+            est: Estimator::new(cfg.estimator.clone()),
             cfg,
-            init: Initialiser::default(),
             ctrl: Controller::default(),
             approach: Approach::default(),
             sup: Supervisor::default(),
@@ -102,16 +89,10 @@ impl Engine {
             tare: None,
             prev: None,
             surface: None,
-            contact_lost_since: None,
-            contact_force: LowPass::new(CONTACT_FILTER_TIME),
             last_fey: 0.0,
             last_poses: None,
             last_twist: Twist::default(),
             report,
-            health: Health {
-                covariance_ok: true,
-                ..Default::default()
-            },
         }
     }
 
@@ -123,7 +104,7 @@ impl Engine {
     pub fn set_parameter(&mut self, name: &str, value: &ParamValue) -> Result<(), ParamError> {
         self.cfg.set_at_runtime(name, value)?;
         self.geom = ToolGeometry::from_config(&self.cfg);
-        self.ekf.set_config(self.cfg.estimator.clone());
+        self.est.set_config(self.cfg.estimator.clone());
         Ok(())
     }
 
@@ -142,11 +123,15 @@ impl Engine {
     }
 
     pub fn health(&self) -> Health {
+        let c = self.est.counters();
         Health {
-            covariance_ok: self.ekf.covariance().cholesky().is_some(),
+            covariance_ok: self.est.covariance().cholesky().is_some(),
+            nis: c.nis,
+            updates: c.updates,
+            skipped: c.skipped,
+            last_skip: c.last_skip,
             tare_bias: self.bias,
             tared: self.tared,
-            ..self.health
         }
     }
 
@@ -157,30 +142,7 @@ impl Engine {
 
     /// Accept a goal, or refuse it with the reason.
     pub fn start_goal(&mut self, goal: Goal) -> Result<GoalTicket, GoalRefusal> {
-        let g = &goal;
-        if ![g.x_d, g.theta_d, g.f_d, g.duration]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            return Err(GoalRefusal::NonFinite);
-        }
-        let s = &self.cfg.safety;
-        if g.duration <= 0.0 {
-            return Err(GoalRefusal::DurationNotPositive(g.duration));
-        }
-        if g.duration > s.max_duration {
-            return Err(GoalRefusal::DurationTooLong(g.duration));
-        }
-        if g.theta_d.abs() >= s.max_angle {
-            return Err(GoalRefusal::ThetaOutOfRange(g.theta_d));
-        }
-        if !(s.x_range[0]..=s.x_range[1]).contains(&g.x_d) {
-            return Err(GoalRefusal::XOutOfRange(g.x_d));
-        }
-        // The force guard of pivoting drives the force towards f_d too: both modes push.
-        if g.f_d >= 0.0 || g.f_d < -s.max_force {
-            return Err(GoalRefusal::ForceOutOfRange(g.f_d));
-        }
+        safety::check_goal(&goal, &self.cfg.safety)?;
         if let Some(f) = self.sup.fault() {
             return Err(GoalRefusal::Faulted(f));
         }
@@ -190,7 +152,7 @@ impl Engine {
         if self.prev.is_none() {
             return Err(GoalRefusal::NoMeasurement);
         }
-        if !g.approach && !self.ekf.is_initialised() {
+        if !goal.approach && !self.est.is_initialised() {
             return Err(GoalRefusal::NotInContact);
         }
         self.ctrl.reset();
@@ -230,7 +192,7 @@ impl Engine {
         if self.prev.is_none() {
             return Err(TareRefusal::NoSample);
         }
-        if self.ekf.is_initialised() || -self.last_fey > self.cfg.approach.force_threshold {
+        if self.est.is_initialised() || -self.last_fey > self.cfg.approach.force_threshold {
             return Err(TareRefusal::InContact(self.last_fey));
         }
         self.tare = Some(Tare::start(self.cfg.sensor.tare_samples));
@@ -317,7 +279,15 @@ impl Engine {
             .filter(|d| *d <= self.cfg.estimator.max_dt);
 
         // Forming (§2).
-        let surface = self.filter_surface(&s.surface_pose, dt);
+        let raw = SurfaceFrame::from_pose(
+            &s.surface_pose,
+            self.geom.tangent_axis,
+            self.geom.normal_axis,
+        );
+        let surface = match (self.surface, dt) {
+            (Some(prev), Some(dt)) => prev.follow(&raw, dt, self.cfg.surface.filter_time),
+            _ => raw,
+        };
         let w = self.geom.compensate(&s.wrench, &self.bias, &s.ee_pose);
         if let Err(fault) = safety::check_wrench(&w, &self.cfg.safety) {
             // Kept out of the estimate; `prev` stays, so the next step spans both intervals.
@@ -344,15 +314,7 @@ impl Engine {
             }
             _ => Vector3::zeros(),
         };
-        self.track_contact(s.stamp, &m);
-        let (update, info) = self.estimate(&u, &m, dt);
-        if update.is_skip() {
-            self.health.skipped += 1;
-            self.health.last_skip = Some(update);
-        } else if update == UpdateStatus::Applied {
-            self.health.updates += 1;
-        }
-        self.health.nis = if info.nis.is_finite() { info.nis } else { 0.0 };
+        let (update, info) = self.est.step(s.stamp, &u, &m, dt);
         self.prev = Some(Previous {
             stamp: s.stamp,
             grasp,
@@ -369,7 +331,20 @@ impl Engine {
         events = events.and(ev);
         let (planar, clamped) = safety::clamp_to_envelope(&planar, &m, &self.cfg.safety);
         let (twist, limited) = if self.sup.goal_active() {
-            let oop = self.out_of_plane(&s.ee_pose, &surface, &grasp, m.theta_e);
+            let c = &self.cfg.controller;
+            let gains = (
+                c.out_of_plane_position_gain,
+                c.out_of_plane_orientation_gain,
+            );
+            let oop = match self.sup.goal_mut() {
+                Some(g) => {
+                    let reference = g.reference.get_or_insert_with(|| {
+                        out_of_plane_reference(&s.ee_pose, &surface, &grasp, m.theta_e)
+                    });
+                    out_of_plane(gains, reference, &s.ee_pose, &surface, &grasp, m.theta_e)
+                }
+                None => (0.0, Vector3::zeros()),
+            };
             let tw = self.geom.twist_3d(
                 &planar,
                 oop,
@@ -394,8 +369,8 @@ impl Engine {
         let active = !twist.is_zero() || self.sup.goal_active();
 
         // Report.
-        let x = *self.ekf.state();
-        let p = self.ekf.covariance();
+        let x = *self.est.state();
+        let p = self.est.covariance();
         let targets = self.sup.goal().map(|g| g.goal);
         self.report = Report {
             stamp: s.stamp,
@@ -411,17 +386,17 @@ impl Engine {
             f_e: m.fey,
             tau_e: m.tau_e,
             innovation: info.innovation,
-            nis: self.health.nis,
+            nis: self.est.counters().nis,
             x_d: targets.map_or(0.0, |g| g.x_d),
             theta_d: targets.map_or(0.0, |g| g.theta_d),
             f_d: targets.map_or(0.0, |g| g.f_d),
             error: cmd.map_or([0.0; 3], |c| c.error.into()),
             command: if active { planar.into() } else { [0.0; 3] },
-            in_contact: self.ekf.is_initialised() && self.contact_lost_since.is_none(),
+            in_contact: self.est.in_contact(),
             saturated: cmd.is_some_and(|c| c.saturated) || clamped || limited,
             force_guard: cmd.is_some_and(|c| c.force_guard),
             adapting: self.cfg.estimator.adapt_stiffness,
-            initialised: self.ekf.is_initialised(),
+            initialised: self.est.is_initialised(),
             update,
             fault: self.sup.fault(),
         };
@@ -487,78 +462,6 @@ impl Engine {
         }
     }
 
-    /// §4: initialise from the mean of in-contact samples, then predict and update.
-    fn estimate(
-        &mut self,
-        u: &Vector3<f64>,
-        m: &Planar,
-        dt: Option<f64>,
-    ) -> (UpdateStatus, UpdateInfo) {
-        let e = &self.cfg.estimator;
-        if !self.ekf.is_initialised() {
-            let status = match self.init.add(m, e.init_force, e.init_samples) {
-                InitStatus::NoContact => UpdateStatus::WaitingForContact,
-                InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
-                InitStatus::Ready(mean) => match self.ekf.initialise(&mean) {
-                    Ok(()) => UpdateStatus::Initialised,
-                    Err(skip) => UpdateStatus::InitialisationFailed(skip),
-                },
-            };
-            return (status, UpdateInfo::default());
-        }
-        let Some(dt) = dt else {
-            return (UpdateStatus::AfterGap, UpdateInfo::default());
-        };
-        match self
-            .ekf
-            .predict(u, m.xe, dt)
-            .and_then(|_| self.ekf.update(m, dt))
-        {
-            Ok(info) => match info.skipped {
-                None => (UpdateStatus::Applied, info),
-                Some(skip) => (UpdateStatus::Skipped(skip), info),
-            },
-            Err(err) => (UpdateStatus::Rejected(err), UpdateInfo::default()),
-        }
-    }
-
-    /// Low-pass the surface frame (tag pose jitter), first-order with `surface.filter_time`.
-    fn filter_surface(&self, pose: &Isometry3<f64>, dt: Option<f64>) -> SurfaceFrame {
-        let raw = SurfaceFrame::from_pose(pose, self.geom.tangent_axis, self.geom.normal_axis);
-        let tau = self.cfg.surface.filter_time;
-        let (Some(prev), Some(dt)) = (self.surface, dt) else {
-            return raw;
-        };
-        if tau <= 0.0 {
-            return raw;
-        }
-        let a = (dt / tau).min(1.0);
-        let o = prev.o + a * (raw.o - prev.o);
-        let t = (prev.t + a * (raw.t - prev.t)).normalize();
-        let n0 = prev.n + a * (raw.n - prev.n);
-        let n = (n0 - n0.dot(&t) * t).normalize();
-        SurfaceFrame {
-            o,
-            t,
-            n,
-            k: t.cross(&n),
-        }
-    }
-
-    /// Contact bookkeeping: a contact lost for `contact_loss_time` resets the filter.
-    fn track_contact(&mut self, now: f64, m: &Planar) {
-        let e = &self.cfg.estimator;
-        if self.contact_force.update(now, m.fey.abs()) >= e.contact_force_min {
-            self.contact_lost_since = None;
-            return;
-        }
-        let since = *self.contact_lost_since.get_or_insert(now);
-        if now - since >= e.contact_loss_time && self.ekf.is_initialised() {
-            self.ekf.reset();
-            self.init.reset();
-        }
-    }
-
     /// The mode machine's step and the planar command (§5).
     fn control(
         &mut self,
@@ -578,7 +481,7 @@ impl Engine {
         match self.sup.mode() {
             Mode::Approach => match self.approach.step(&self.cfg.approach, now, m.fey) {
                 ApproachStatus::Moving(u) => (u, None, none),
-                ApproachStatus::Contact if self.ekf.is_initialised() => {
+                ApproachStatus::Contact if self.est.is_initialised() => {
                     self.sup.contact_reached();
                     self.ctrl.reset();
                     (Vector3::zeros(), None, none)
@@ -597,11 +500,11 @@ impl Engine {
                 if let Some(g) = self.sup.goal_mut() {
                     g.elapsed = Some(elapsed);
                 }
-                if !self.ekf.is_initialised() {
+                if !self.est.is_initialised() {
                     let ev = self.end_goal(GoalOutcome::Aborted(AbortReason::ContactLost));
                     return (Vector3::zeros(), None, ev);
                 }
-                let x = *self.ekf.state();
+                let x = *self.est.state();
                 let t = Targets {
                     x_d: goal.x_d,
                     theta_d: goal.theta_d,
@@ -623,31 +526,6 @@ impl Engine {
             }
             _ => (Vector3::zeros(), None, none),
         }
-    }
-
-    /// §5, out-of-plane motion: hold the grasp point's coordinate along
-    /// `k` and the end-effector orientation about `t` and `n` with small
-    /// proportional terms, referenced to the first sample of the goal.
-    fn out_of_plane(
-        &mut self,
-        ee: &Isometry3<f64>,
-        s: &SurfaceFrame,
-        grasp: &Vector3<f64>,
-        theta_e: f64,
-    ) -> (f64, Vector3<f64>) {
-        let c = &self.cfg.controller;
-        let z_k = (grasp - s.o).dot(&s.k);
-        let Some(active) = self.sup.goal_mut() else {
-            return (0.0, Vector3::zeros());
-        };
-        let (z_ref, r_ref, th_ref) = *active.reference.get_or_insert((z_k, ee.rotation, theta_e));
-        let v_k = -c.out_of_plane_position_gain * (z_k - z_ref);
-        // The reference turned by the in-plane rotation since: only the rest is an error.
-        let k_axis = nalgebra::Unit::new_normalize(s.k);
-        let target = UnitQuaternion::from_axis_angle(&k_axis, angle_diff(theta_e, th_ref)) * r_ref;
-        let err = (ee.rotation * target.inverse()).scaled_axis();
-        let err_out = err - err.dot(&s.k) * s.k;
-        (v_k, -c.out_of_plane_orientation_gain * err_out)
     }
 
     fn output(&self, twist: Twist, report: Report, events: Events) -> Output {

@@ -14,6 +14,7 @@
 pub mod controller;
 pub mod ekf;
 pub mod engine;
+pub mod estimator;
 pub mod filter;
 pub mod measurement;
 pub mod model;

@@ -35,6 +35,25 @@ impl SurfaceFrame {
         (d.dot(&self.t), d.dot(&self.n))
     }
 
+    /// First-order low-pass of the frame towards `raw` over `dt` with time
+    /// constant `tau` (tag pose jitter); `tau = 0` follows `raw` at once.
+    pub fn follow(&self, raw: &SurfaceFrame, dt: f64, tau: f64) -> SurfaceFrame {
+        if tau <= 0.0 {
+            return *raw;
+        }
+        let a = (dt / tau).min(1.0);
+        let o = self.o + a * (raw.o - self.o);
+        let t = (self.t + a * (raw.t - self.t)).normalize();
+        let n0 = self.n + a * (raw.n - self.n);
+        let n = (n0 - n0.dot(&t) * t).normalize();
+        SurfaceFrame {
+            o,
+            t,
+            n,
+            k: t.cross(&n),
+        }
+    }
+
     /// Signed angle about `k` from `t` to `a` projected on the plane (atan2, not acos).
     pub fn angle_of(&self, a: &Vector3<f64>) -> f64 {
         a.dot(&self.n).atan2(a.dot(&self.t))
@@ -195,4 +214,10 @@ impl ToolGeometry {
             angular: w,
         }
     }
+}
+
+/// `a - b` wrapped into `(-pi, pi]`.
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = a - b;
+    d.sin().atan2(d.cos())
 }

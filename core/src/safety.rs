@@ -3,10 +3,38 @@
 //! Pure functions of values and the `safety.*` parameters.
 
 use crate::measurement::Planar;
+use crate::modes::Goal;
 use crate::params::SafetyConfig;
-use crate::status::{Envelope, FaultKind, Input};
+use crate::status::{Envelope, FaultKind, GoalRefusal, Input};
 use crate::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
+
+/// A goal's targets within the envelope.
+pub fn check_goal(g: &Goal, s: &SafetyConfig) -> Result<(), GoalRefusal> {
+    if ![g.x_d, g.theta_d, g.f_d, g.duration]
+        .iter()
+        .all(|v| v.is_finite())
+    {
+        return Err(GoalRefusal::NonFinite);
+    }
+    if g.duration <= 0.0 {
+        return Err(GoalRefusal::DurationNotPositive(g.duration));
+    }
+    if g.duration > s.max_duration {
+        return Err(GoalRefusal::DurationTooLong(g.duration));
+    }
+    if g.theta_d.abs() >= s.max_angle {
+        return Err(GoalRefusal::ThetaOutOfRange(g.theta_d));
+    }
+    if !(s.x_range[0]..=s.x_range[1]).contains(&g.x_d) {
+        return Err(GoalRefusal::XOutOfRange(g.x_d));
+    }
+    // The force guard of pivoting drives the force towards f_d too: both modes push.
+    if g.f_d >= 0.0 || g.f_d < -s.max_force {
+        return Err(GoalRefusal::ForceOutOfRange(g.f_d));
+    }
+    Ok(())
+}
 
 /// What the final limiter did.
 #[derive(Debug, Clone, Copy, PartialEq)]
