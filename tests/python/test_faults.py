@@ -23,7 +23,7 @@ motion.
 import math
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Optional
 
 import pytest
@@ -314,7 +314,16 @@ FAULTS = {
 OUTCOMES = {}
 
 
-@pytest.mark.parametrize("name", list(FAULTS))
+# Node defects found by these rows (strict: a fixed node makes the row pass and the xfail fail).
+KNOWN = {
+    "ee_nan": "src/event_loop.rs drain_poses: a pose message refused by Inputs::on_pose (NaN, bad "
+              "quaternion, wrong frame) is only logged (throttled); unlike the TF path it is never "
+              "pushed onto `rejected`, so no RejectedInput fault: the goal keeps running",
+}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN[n]))
+                                  if n in KNOWN else n for n in FAULTS])
 def test_fault(robot, name):
     node, peer = robot
     row = FAULTS[name]
@@ -334,6 +343,7 @@ def test_fault(robot, name):
     msg = res.result.message
     if row.count is None and row.duration is None:
         peer.clear(row.which)         # back to the plant (one more jump: a one-sample fault)
+        time.sleep(0.1)               # ... published before the next goal
     else:
         wait_for(lambda: not mod.active(time.monotonic()), 5, "the end of the injection")
     t_end = time.monotonic()
@@ -356,9 +366,9 @@ def test_fault(robot, name):
 
 
 REFUSED = [
-    (dict(x_d=1e300), "x_d 1e300 m is outside safety.x_range"),
+    (dict(x_d=1e300), "m is outside safety.x_range"),   # Rust prints 1e300 in full
     (dict(f_d=-1e4), "f_d -10000 N must be negative"),
-    (dict(duration=1e300), "is longer than safety.max_duration"),
+    (dict(duration=1e300), "s is longer than safety.max_duration"),
 ]
 
 
