@@ -11,8 +11,9 @@ self-test of the venv (check_interfaces.py).
 - ``cp_ros.peer``: an rclpy context, node and executor thread of its own,
   QoS profiles, waits for matching and messages, recording, service calls,
   and the Manipulate goal helper (``send_goal``, ``GoalRun``);
-- ``cp_ros.messages``: header stamps, and the finiteness check over every
-  floating-point field of a message (arrays and nested messages too).
+- ``cp_ros.messages``: header stamps, twist components, and the finiteness
+  check over every floating-point field of a message (arrays and nested
+  messages too).
 
 Only ``cp_ros.peer`` imports rclpy; the package itself imports nothing from ROS.
 
@@ -31,7 +32,7 @@ The API in short:
     peer.manipulate_goal(**fields), peer.send_goal(client, goal, timeout) -> GoalRun:
         accepted, feedback, result(timeout), cancel(timeout)
     messages.float_fields(msg), messages.non_finite_fields(msg), messages.assert_finite(msgs, what)
-    messages.stamp_ns(msg), messages.stamp_s(msg)
+    messages.stamp_ns(msg), messages.stamp_s(msg), messages.twist_values(msg), messages.is_zero_twist(msg)
 """
 
 from .env import DOMAIN_RANGE, configure_environment, pick_domain_id, ros_env

@@ -24,6 +24,17 @@ def stamp_s(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
+def twist_values(msg) -> Tuple[float, ...]:
+    """(linear x, y, z, angular x, y, z) of a TwistStamped."""
+    v = msg.twist
+    return (v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z)
+
+
+def is_zero_twist(msg) -> bool:
+    """Every component of a TwistStamped exactly zero (the node's stop command)."""
+    return all(c == 0.0 for c in twist_values(msg))
+
+
 def _element_type(field_type: str) -> str:
     """The element type of a rosidl field type: ``double[16]`` and
     ``sequence<double, 3>`` -> ``double``, ``sequence<geometry_msgs/Point>`` ->

@@ -31,7 +31,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from cp_ros import process
-from cp_ros.messages import stamp_s
+from cp_ros.messages import stamp_s, twist_values
 
 from . import analysis
 
@@ -349,9 +349,7 @@ class Client:
         first: List[float] = []                    # monotonic time of the first message
 
         def cb(m):
-            t = m.twist
-            mx = max(abs(t.linear.x), abs(t.linear.y), abs(t.linear.z),
-                     abs(t.angular.x), abs(t.angular.y), abs(t.angular.z))
+            mx = max(abs(c) for c in twist_values(m))
             with self.lock:
                 rec.append((stamp_s(m), mx, m.header.frame_id))
                 if not first:

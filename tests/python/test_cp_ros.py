@@ -13,7 +13,8 @@ from geometry_msgs.msg import Point, PoseWithCovarianceStamped, TwistStamped, Wr
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cp_ros import env, process
-from cp_ros.messages import assert_finite, float_fields, non_finite_fields, stamp_ns, stamp_s
+from cp_ros.messages import (assert_finite, float_fields, is_zero_twist, non_finite_fields, stamp_ns, stamp_s,
+                             twist_values)
 
 # Floating-point values per message, counted from the .msg definitions:
 # ContactState x_c theta_c f_c k_s, covariance[16], x_e y_e theta_e f_e tau_e,
@@ -76,10 +77,15 @@ def test_dataclass_messages_of_a_plain_dds_peer():
         list(float_fields(object()))
 
 
-def test_stamps():
+def test_stamps_and_twists():
     msg = TwistStamped()
     msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 500_000_000
     assert stamp_ns(msg) == 12_500_000_000 and stamp_s(msg) == 12.5
+    assert is_zero_twist(msg)
+    msg.twist.angular.z = -0.0
+    assert is_zero_twist(msg)
+    msg.twist.angular.z = 1e-12
+    assert not is_zero_twist(msg) and twist_values(msg) == (0.0, 0.0, 0.0, 0.0, 0.0, 1e-12)
 
 
 def test_ros_env():

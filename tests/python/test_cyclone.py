@@ -87,7 +87,7 @@ from pathlib import Path
 
 import pytest
 
-from cp_ros.messages import non_finite_fields
+from cp_ros.messages import is_zero_twist as is_zero, non_finite_fields
 from cp_ros.process import start_node
 from cp_ros.wait import wait_for
 
@@ -308,11 +308,6 @@ class CyclonePeer:
         self.feeder.join(timeout=2)
         self.poller.join(timeout=2)
         self.dp.__del__()  # deletes the participant and its entities: leaves the graph now
-
-
-def is_zero(tw):
-    v = tw.twist
-    return all(c == 0.0 for c in (v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z))
 
 
 def finite(state):

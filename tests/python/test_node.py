@@ -38,7 +38,7 @@ from compliant_pivot_msgs.action import Manipulate
 from compliant_pivot_msgs.msg import ContactState
 from tf2_msgs.msg import TFMessage
 
-from cp_ros.messages import assert_finite, stamp_ns
+from cp_ros.messages import assert_finite, is_zero_twist as is_zero, stamp_ns, twist_values
 from cp_ros.peer import Peer, latched_qos, manipulate_goal, reliable_qos, send_goal, sensor_qos, wait_for
 from cp_ros.process import start_node
 
@@ -48,15 +48,6 @@ TIMEOUTS = {"wrench": 0.15, "ee_pose": 0.25, "surface_pose": 0.6}
 MARGIN = 0.2  # transport + Python scheduling allowance on top of a timeout
 
 APPROACH_GOAL = dict(mode=0, approach=True, x_d=0.0, theta_d=0.3, f_d=-1.25, duration=10.0)
-
-
-def twist_values(t):
-    v = t.twist
-    return (v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z)
-
-
-def is_zero(t):
-    return all(c == 0.0 for c in twist_values(t))
 
 
 def start(binary, ros_args=(), own_args=(), timeouts=True):
