@@ -78,6 +78,7 @@ class Mod:
     fn: Callable
     count: Optional[int] = None
     duration: Optional[float] = None
+    gap: float = 0.0                   # after the ``count`` messages, none for this long [s]
     first: Optional[float] = None      # time.monotonic() of the first changed message
     last: Optional[float] = None       # ... of the last
     n: int = 0
@@ -158,6 +159,8 @@ class Robot(Peer):
                             mod.n += 1
                             mod.first = now if mod.first is None else mod.first
                             mod.last = now
+                        elif now - mod.last < mod.gap:
+                            publish = False
                         else:
                             del self.mods[which]
                 if publish:
@@ -243,6 +246,15 @@ def check_limits(peer):
 
 
 # --- the injections ---------------------------------------------------------------------------
+#
+# A pose is checked for a jump when a sample is formed (at every wrench), with
+# the latest pose of each input: a pose message followed within a wrench period
+# by the next is never used, nor checked.  So a one-message pose fault is
+# followed by GAP without that input (far below its timeout): the samples of
+# that time use it.
+GAP = 0.02
+
+# ---------------------------------------------------------------------------
 
 def set_pos_y(value):
     def fn(m, robot):
@@ -294,16 +306,17 @@ class Row:
     reason: str                # a substring of the result message
     count: Optional[int] = None
     duration: Optional[float] = None
+    gap: float = 0.0
     hold: float = 0.3          # a persistent fault: how long it stays before it is cleared
     bound: float = 0.0         # declared time to the zero twist [s] (plus SLACK)
 
 
 FAULTS = {
-    "ee_y_1e300": Row("ee", set_pos_y(1e300), "ee_pose jumped", count=1),
-    "surface_y_1e300": Row("surface", set_pos_y(1e300), "surface_pose jumped", count=1),
+    "ee_y_1e300": Row("ee", set_pos_y(1e300), "ee_pose jumped", count=1, gap=GAP),
+    "surface_y_1e300": Row("surface", set_pos_y(1e300), "surface_pose jumped", count=1, gap=GAP),
     "ee_jump_out_of_plane": Row("ee", ee_out_of_plane, "ee_pose jumped", hold=0.3),
     "force_1e4": Row("wrench", big_force, "force limit", duration=0.5),
-    "ee_nan": Row("ee", ee_nan, "ee_pose message rejected", count=1),
+    "ee_nan": Row("ee", ee_nan, "ee_pose message rejected", count=1, gap=GAP),
     "stamp_sec_max": Row("wrench", stamp_sec_max, "bad stamp", count=1),
     "stamps_1h_ahead": Row("wrench", stamp_ahead, "bad stamp", duration=0.2),
     "stamp_backwards": Row("wrench", stamp_back, "bad stamp: not after the previous sample", count=1),
@@ -330,7 +343,7 @@ def test_fault(robot, name):
     run = peer.goal_accepted()
     peer.wait_nonzero_twist(time.monotonic() - 0.5)
     time.sleep(0.1)
-    mod = peer.inject(row.which, Mod(row.fn, row.count, row.duration))
+    mod = peer.inject(row.which, Mod(row.fn, row.count, row.duration, row.gap))
     t_inj = wait_for(lambda: mod.first, 5, "the first faulty message")
     if row.count is None and row.duration is None:
         time.sleep(row.hold)
@@ -345,7 +358,8 @@ def test_fault(robot, name):
         peer.clear(row.which)         # back to the plant (one more jump: a one-sample fault)
         time.sleep(0.1)               # ... published before the next goal
     else:
-        wait_for(lambda: not mod.active(time.monotonic()), 5, "the end of the injection")
+        wait_for(lambda: not mod.active(time.monotonic()) and time.monotonic() - mod.last >= mod.gap, 5,
+                 "the end of the injection")
     t_end = time.monotonic()
     moving = [(ts - t_inj, norms(m)) for ts, m in peer.twists_since(t_zero) if ts < t_end and not is_zero(m)]
     OUTCOMES[name] = dict(zero_after=t_zero - t_inj, result=msg, status=res.status, moving_during=len(moving))
