@@ -66,11 +66,6 @@ pub fn build_config(ros: &RosArgs, names: &Names) -> Result<(Config, Vec<String>
     }
     cfg.set_many(&ros.params_for(&names.node))
         .map_err(|e| format!("-p override: {e}"))?;
-    if cfg.general.use_sim_time {
-        return Err(
-            "use_sim_time: true is not supported yet (the node runs on the system clock)".into(),
-        );
-    }
     Ok((cfg, warnings))
 }
 

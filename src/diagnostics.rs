@@ -1,6 +1,7 @@
 //! `/diagnostics`: three statuses (inputs, estimator, controller) built from
 //! a [`Snapshot`] of the node. A pure function, tested without DDS.
 
+use crate::clock::NodeTime;
 use crate::context::Topics;
 use crate::convert::fin;
 use crate::inputs::{InputStats, Inputs};
@@ -9,7 +10,6 @@ use compliant_pivot_core::modes::Mode;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::{Health, Report};
 use compliant_pivot_core::status::FaultKind;
-use std::time::Instant;
 
 /// Counters the event loop keeps.
 #[derive(Debug, Clone, Copy, Default)]
@@ -25,7 +25,7 @@ pub struct Snapshot<'a> {
     pub cfg: &'a Config,
     pub topics: &'a Topics,
     pub inputs: &'a Inputs,
-    pub now: Instant,
+    pub now: NodeTime,
     pub stamp: Time,
     /// Why no sample can be formed, if an input has not arrived.
     pub waiting: Option<String>,
@@ -45,7 +45,7 @@ fn kv(k: &str, v: String) -> KeyValue {
     }
 }
 
-fn age(i: &InputStats, now: Instant) -> String {
+fn age(i: &InputStats, now: NodeTime) -> String {
     i.age(now)
         .map(|a| format!("{:.1}", a * 1e3))
         .unwrap_or_else(|| "never".into())
@@ -59,6 +59,21 @@ pub fn diagnostics(s: &Snapshot) -> DiagnosticArray {
             frame_id: String::new(),
         },
         status: vec![inputs(s), estimator(s), controller(s)],
+    }
+}
+
+/// The one status published while the node cannot run at all (simulated
+/// time before the first /clock): WARN, with the reason; stamp zero.
+pub fn waiting(fqn: &str, hardware_id: &str, why: &str) -> DiagnosticArray {
+    DiagnosticArray {
+        header: Header::default(),
+        status: vec![DiagnosticStatus {
+            level: DiagnosticStatus::WARN,
+            name: format!("{fqn}: inputs"),
+            message: why.to_string(),
+            hardware_id: hardware_id.to_string(),
+            values: vec![],
+        }],
     }
 }
 
@@ -237,7 +252,7 @@ mod tests {
         let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
         let topics = Topics::resolve(&names).unwrap();
         let mut inputs = Inputs::default();
-        let now = Instant::now();
+        let now = NodeTime::from_nanos(1_000_000_000_000);
         inputs.wrench.got(now);
         let report = Report::default();
         let stale = FaultKind::Stale {

@@ -22,8 +22,11 @@ pub const T_WRENCH: Token = Token(0);
 pub const T_POSES: Token = Token(1);
 pub const T_SERVICES: Token = Token(2);
 pub const T_ACTION: Token = Token(3);
+pub const T_CLOCK: Token = Token(4);
 
 pub struct Endpoints {
+    /// `/clock`, under `use_sim_time` only.
+    pub clock: Option<Subscription<Clock>>,
     pub wrench: Subscription<WrenchStamped>,
     pub ee_pose: Option<Subscription<PoseStamped>>,
     pub surface_pose: Option<Subscription<PoseStamped>>,
@@ -126,7 +129,15 @@ impl Endpoints {
                 },
             )
             .map_err(|e| format!("action {}: {e:?}", t.manipulate))?;
+        // rclcpp's ClockQoS: best effort, keep last 1 (a best-effort reader
+        // also takes from a reliable /clock, as Gazebo's is).
+        let clock = if cfg.general.use_sim_time {
+            Some(sub!(&t.clock, "rosgraph_msgs", "Clock", sensor_qos(1)))
+        } else {
+            None
+        };
         Ok(Endpoints {
+            clock,
             wrench: sub!(&t.wrench, "geometry_msgs", "WrenchStamped", sensor_qos(10)),
             ee_pose,
             surface_pose,
@@ -148,6 +159,9 @@ impl Endpoints {
     /// Register every reader with the poll under its token.
     pub fn register(&mut self, r: &Registry) -> std::io::Result<()> {
         r.register(&mut self.wrench, T_WRENCH, Interest::READABLE)?;
+        if let Some(c) = self.clock.as_mut() {
+            r.register(c, T_CLOCK, Interest::READABLE)?;
+        }
         for s in [&mut self.ee_pose, &mut self.surface_pose]
             .into_iter()
             .flatten()

@@ -11,9 +11,10 @@
 //! sees them, which keeps faults, goal ends and the zero twist deterministic.
 
 use crate::args::Names;
+use crate::clock::{Clock, NodeTime};
 use crate::context::{Topics, make_context};
 use crate::diagnostics::{self, Counters, Snapshot};
-use crate::endpoints::{Endpoints, T_ACTION, T_POSES, T_SERVICES, T_WRENCH};
+use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
 use crate::goal_server::GoalServer;
 use crate::inputs::{self, Block, Inputs};
 use crate::logging::Throttle;
@@ -56,7 +57,10 @@ pub struct Runtime {
     last_stamp: Time,
     last_fault: Option<FaultKind>,
     counters: Counters,
-    diag_window_start: Instant,
+    diag_window_start: NodeTime,
+    clock: Clock,
+    /// Wall time of the last "waiting for /clock" diagnostics.
+    clock_wait_reported: Option<Instant>,
     throttle: Throttle,
     warned_sensor_frame: bool,
     warned_zero_stamp: bool,
@@ -89,7 +93,8 @@ impl Runtime {
         let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;
         ep.register(poll.registry())
             .map_err(|e| format!("registering readers: {e}"))?;
-        let now = Instant::now();
+        let clock = Clock::new(cfg.general.use_sim_time);
+        let now = clock.now().unwrap_or_default();
         let engine = Engine::new(cfg);
         let rt = Runtime {
             replies: Replies::new(Gate::new(context.domain_participant()), &topics),
@@ -108,6 +113,8 @@ impl Runtime {
             last_fault: None,
             counters: Counters::default(),
             diag_window_start: now,
+            clock,
+            clock_wait_reported: None,
             throttle: Throttle::default(),
             warned_sensor_frame: false,
             warned_zero_stamp: false,
@@ -140,8 +147,10 @@ impl Runtime {
                 Err(e) => return Err(format!("poll: {e}")),
             }
             let (mut wrench, mut poses, mut services, mut action) = (false, false, false, false);
+            let mut clock = false;
             for ev in events.iter() {
                 match ev.token() {
+                    T_CLOCK => clock = true,
                     T_WRENCH => wrench = true,
                     T_POSES => poses = true,
                     T_SERVICES => services = true,
@@ -151,7 +160,10 @@ impl Runtime {
             }
             if events.is_empty() {
                 // A tick: sweep everything, in case a notification was coalesced.
-                (wrench, poses, services, action) = (true, true, true, true);
+                (wrench, poses, services, action, clock) = (true, true, true, true, true);
+            }
+            if clock {
+                self.drain_clock();
             }
             if poses {
                 self.drain_poses();
@@ -168,10 +180,12 @@ impl Runtime {
             if action {
                 self.serve_action();
             }
-            let now = Instant::now();
             let ep = self.ep.as_mut().expect("endpoints");
-            self.replies.flush(ep, now);
-            self.timers(now);
+            self.replies.flush(ep, Instant::now());
+            match self.clock.now() {
+                Some(now) => self.timers(now),
+                None => self.waiting_for_clock(),
+            }
         }
         self.shutdown();
         Ok(())
@@ -179,8 +193,52 @@ impl Runtime {
 
     // --- inputs --------------------------------------------------------------------------
 
+    /// The node's time now, as a stamp (zero under simulated time before the first /clock).
+    fn stamp_now(&self) -> Time {
+        self.clock.now().map(NodeTime::msg).unwrap_or_default()
+    }
+
+    fn drain_clock(&mut self) {
+        let Some(sub) = self.ep().clock.as_ref() else {
+            return;
+        };
+        let mut last = None;
+        for _ in 0..MAX_TAKE {
+            match sub.take() {
+                Ok(Some((m, _))) => last = Some(m.clock),
+                _ => break,
+            }
+        }
+        if let Some(t) = last {
+            self.clock.on_clock(t);
+        }
+    }
+
+    /// Under simulated time before the first /clock: nothing is published but
+    /// this, once a second (wall clock), and a log line.
+    fn waiting_for_clock(&mut self) {
+        let wall = Instant::now();
+        if self
+            .clock_wait_reported
+            .is_some_and(|t| wall.saturating_duration_since(t) < Duration::from_secs(1))
+        {
+            return;
+        }
+        self.clock_wait_reported = Some(wall);
+        let why = format!("use_sim_time: waiting for {}", self.topics.clock);
+        if self.throttle.ready("clock", wall) {
+            info!(target: "compliant_pivot", "{why}; publishing nothing until it comes");
+        }
+        let msg = diagnostics::waiting(&self.names.fqn(), &self.cfg().frames.sensor, &why);
+        if self.ep().diagnostics.publish(msg).is_err() {
+            self.counters.dropped_writes += 1;
+        }
+    }
+
     fn drain_poses(&mut self) {
-        let now = Instant::now();
+        // Before the first /clock, poses keep time zero (a /tf_static must not be lost).
+        let now = self.clock.now().unwrap_or_default();
+        let wall = Instant::now();
         let base = self.cfg().frames.base.clone();
         let mut rejected = Vec::new();
         let Runtime {
@@ -195,11 +253,16 @@ impl Runtime {
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
-                        if let Err(why) = inputs.on_pose(is_ee, &m, &base, now)
-                            && throttle
-                                .ready(if is_ee { "ee_reject" } else { "surface_reject" }, now)
-                        {
-                            warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
+                        if let Err(why) = inputs.on_pose(is_ee, &m, &base, now) {
+                            let key = if is_ee { "ee_reject" } else { "surface_reject" };
+                            if throttle.ready(key, wall) {
+                                warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
+                            }
+                            rejected.push(if is_ee {
+                                Input::EePose
+                            } else {
+                                Input::SurfacePose
+                            });
                         }
                     }
                     Ok(None) => break,
@@ -216,7 +279,7 @@ impl Runtime {
                 match sub.take() {
                     Ok(Some((m, _))) => {
                         if let Err(why) = inputs.on_tf(m, is_static, now) {
-                            if throttle.ready("tf_reject", now) {
+                            if throttle.ready("tf_reject", wall) {
                                 warn!(target: "compliant_pivot", "ignoring a {why}");
                             }
                             rejected.push(Input::EePose);
@@ -235,7 +298,8 @@ impl Runtime {
             && self.engine.active_goal().is_some()
         {
             let ev = self.engine.raise_fault(FaultKind::RejectedInput(*input));
-            self.handle(ev, Time::now());
+            let stamp = self.stamp_now();
+            self.handle(ev, stamp);
         }
     }
 
@@ -249,27 +313,30 @@ impl Runtime {
                     break;
                 }
             };
-            self.on_wrench(m, Instant::now());
+            match self.clock.now() {
+                Some(now) => self.on_wrench(m, now),
+                None => self.inputs.wrench.reject("before the first /clock".into()),
+            }
         }
     }
 
     fn poses(
         &self,
-        now: Instant,
+        now: NodeTime,
     ) -> Result<(nalgebra::Isometry3<f64>, nalgebra::Isometry3<f64>), Block> {
         let t = &self.topics;
         self.inputs
             .poses(self.cfg(), (&t.ee_pose, &t.surface_pose), now)
     }
 
-    fn on_wrench(&mut self, w: WrenchStamped, now: Instant) {
+    fn on_wrench(&mut self, w: WrenchStamped, now: NodeTime) {
         self.inputs.wrench.got(now);
         let stamp = if w.header.stamp.is_zero() {
             if !self.warned_zero_stamp {
                 warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
                 self.warned_zero_stamp = true;
             }
-            Time::now()
+            now.msg()
         } else {
             w.header.stamp
         };
@@ -284,7 +351,7 @@ impl Runtime {
                 self.warned_sensor_frame = true;
             }
         }
-        let checked = inputs::check_stamp(stamp, Time::now(), self.cfg().safety.max_stamp_lead);
+        let checked = inputs::check_stamp(stamp, now.msg(), self.cfg().safety.max_stamp_lead);
         let out = match checked.map_err(Block::Fault).and_then(|_| self.poses(now)) {
             Ok((ee_pose, surface_pose)) => {
                 let fresh = self.engine.inputs_fresh();
@@ -304,7 +371,7 @@ impl Runtime {
                 }
             }
             Err(Block::Waiting(why)) => {
-                if self.throttle.ready("waiting", now) {
+                if self.throttle.ready("waiting", Instant::now()) {
                     info!(target: "compliant_pivot", "waiting for inputs: {why}");
                 }
                 self.engine.idle_output(stamp.seconds())
@@ -355,7 +422,7 @@ impl Runtime {
     }
 
     /// Publish what a cycle produced, each output at its rate.
-    fn emit(&mut self, out: &Output, stamp: Time, now: Instant, from_sample: bool) {
+    fn emit(&mut self, out: &Output, stamp: Time, now: NodeTime, from_sample: bool) {
         self.handle(out.events, stamp);
         let (twist, nonfinite) = outputs::twist_stamped(self.cfg(), out, stamp);
         if nonfinite {
@@ -400,7 +467,7 @@ impl Runtime {
 
     // --- timers --------------------------------------------------------------------------
 
-    fn timers(&mut self, now: Instant) {
+    fn timers(&mut self, now: NodeTime) {
         match (
             self.inputs.wrench.last,
             self.inputs.wrench_stale(self.cfg(), now),
@@ -409,7 +476,7 @@ impl Runtime {
             (None, _) => self.heartbeat(now),
             (Some(_), Some(kind)) => {
                 let ev = self.engine.raise_fault(kind);
-                let stamp = Time::now();
+                let stamp = now.msg();
                 self.handle(ev, stamp);
                 if ev.raised.is_some() {
                     self.publish_zero(stamp);
@@ -423,16 +490,16 @@ impl Runtime {
         }
     }
 
-    fn heartbeat(&mut self, now: Instant) {
+    fn heartbeat(&mut self, now: NodeTime) {
         if !self.schedule.heartbeat_due(now) {
             return;
         }
-        let stamp = Time::now();
+        let stamp = now.msg();
         let out = self.engine.idle_output(stamp.seconds());
         self.emit(&out, stamp, now, false);
     }
 
-    fn publish_diagnostics(&mut self, now: Instant) {
+    fn publish_diagnostics(&mut self, now: NodeTime) {
         let seconds = now
             .saturating_duration_since(self.diag_window_start)
             .as_secs_f64();
@@ -449,7 +516,7 @@ impl Runtime {
             topics: &self.topics,
             inputs: &self.inputs,
             now,
-            stamp: Time::now(),
+            stamp: now.msg(),
             waiting,
             health: self.engine.health(),
             report: &self.last.report,
@@ -480,7 +547,7 @@ impl Runtime {
         if !changed.is_empty() {
             debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
         }
-        let stamp = Time::now();
+        let stamp = self.stamp_now();
         if stopped.ended.is_none() && self.engine.active_goal().is_none() {
             // A stop with no goal still commands zero at once.
             self.publish_zero(stamp);
@@ -489,10 +556,11 @@ impl Runtime {
     }
 
     fn serve_action(&mut self) {
-        let now = Instant::now();
-        let waiting = match self.poses(now) {
-            Err(Block::Waiting(why)) => Some(why),
-            _ => None,
+        let now = self.clock.now();
+        let waiting = match now.map(|t| self.poses(t)) {
+            None => Some(format!("use_sim_time: waiting for {}", self.topics.clock)),
+            Some(Err(Block::Waiting(why))) => Some(why),
+            Some(_) => None,
         };
         let ep = self.ep.as_ref().expect("endpoints");
         if self.goals.serve_goals(
@@ -501,19 +569,20 @@ impl Runtime {
             &mut self.engine,
             waiting.as_deref(),
         ) {
-            self.schedule.feedback.restart(now);
+            self.schedule.feedback.restart(now.unwrap_or_default());
         }
         let cancelled = self
             .goals
             .serve_cancels(&ep.action, &mut self.replies, &mut self.engine);
         self.goals.serve_results(&ep.action, &mut self.replies);
-        self.handle(cancelled, Time::now());
+        let stamp = self.stamp_now();
+        self.handle(cancelled, stamp);
     }
 
     // --- shutdown ------------------------------------------------------------------------
 
     fn shutdown(&mut self) {
-        let stamp = Time::now();
+        let stamp = self.stamp_now();
         let ev = self.engine.shutdown();
         self.handle(ev, stamp);
         self.publish_zero(stamp);

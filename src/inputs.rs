@@ -3,18 +3,18 @@
 //! whether a wrench sample can be formed now, waits, or faults on a stale
 //! input. No DDS here: messages come in, a [`Block`] or the poses go out.
 
+use crate::clock::NodeTime;
 use crate::convert;
 use crate::msg::{PoseStamped, TFMessage, Time};
 use crate::tf::TfBuffer;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::status::{FaultKind, Input, StampProblem};
 use nalgebra::Isometry3;
-use std::time::Instant;
 
 /// Arrival statistics of one input.
 #[derive(Debug, Default, Clone)]
 pub struct InputStats {
-    pub last: Option<Instant>,
+    pub last: Option<NodeTime>,
     pub total: u64,
     window: u64,
     /// Rate over the last diagnostics window [Hz].
@@ -24,7 +24,7 @@ pub struct InputStats {
 }
 
 impl InputStats {
-    pub fn got(&mut self, now: Instant) {
+    pub fn got(&mut self, now: NodeTime) {
         self.last = Some(now);
         self.total += 1;
         self.window += 1;
@@ -36,7 +36,7 @@ impl InputStats {
     }
 
     /// Seconds since the last sample.
-    pub fn age(&self, now: Instant) -> Option<f64> {
+    pub fn age(&self, now: NodeTime) -> Option<f64> {
         self.last
             .map(|t| now.saturating_duration_since(t).as_secs_f64())
     }
@@ -96,7 +96,7 @@ impl Inputs {
         is_ee: bool,
         m: &PoseStamped,
         base: &str,
-        now: Instant,
+        now: NodeTime,
     ) -> Result<(), String> {
         let (stats, label) = if is_ee {
             (&mut self.ee, "ee_pose")
@@ -129,7 +129,7 @@ impl Inputs {
     }
 
     /// A `/tf` or `/tf_static` message: each transform, or the first reason one was refused.
-    pub fn on_tf(&mut self, m: TFMessage, is_static: bool, now: Instant) -> Result<(), String> {
+    pub fn on_tf(&mut self, m: TFMessage, is_static: bool, now: NodeTime) -> Result<(), String> {
         let mut first_error = Ok(());
         for t in m.transforms {
             let r = convert::transform_to_iso(&t.transform).and_then(|iso| {
@@ -153,7 +153,7 @@ impl Inputs {
         &self,
         cfg: &Config,
         topics: (&str, &str),
-        now: Instant,
+        now: NodeTime,
     ) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
         let to = &cfg.timeouts;
         let stale = |input, age, timeout| {
@@ -202,7 +202,7 @@ impl Inputs {
     }
 
     /// The wrench has not come for longer than its timeout: the fault.
-    pub fn wrench_stale(&self, cfg: &Config, now: Instant) -> Option<FaultKind> {
+    pub fn wrench_stale(&self, cfg: &Config, now: NodeTime) -> Option<FaultKind> {
         let timeout = cfg.timeouts.wrench;
         self.wrench
             .age(now)
@@ -244,7 +244,7 @@ mod tests {
     fn waits_for_poses_then_faults_on_a_stale_one() {
         let cfg = Config::default();
         let mut i = Inputs::default();
-        let t0 = Instant::now();
+        let t0 = NodeTime::from_nanos(1_000_000_000_000);
         let topics = ("/ee", "/surface");
         assert!(matches!(i.poses(&cfg, topics, t0), Err(Block::Waiting(_))));
         i.on_pose(true, &pose("base_link", 1.0), "base_link", t0)
@@ -299,7 +299,7 @@ mod tests {
     #[test]
     fn poses_in_a_wrong_frame_or_with_a_bad_quaternion_are_rejected_and_counted() {
         let mut i = Inputs::default();
-        let now = Instant::now();
+        let now = NodeTime::from_nanos(1_000_000_000_000);
         assert!(
             i.on_pose(true, &pose("odom", 1.0), "base_link", now)
                 .is_err()

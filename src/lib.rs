@@ -21,6 +21,7 @@
 
 pub mod args;
 pub mod cli;
+pub mod clock;
 pub mod context;
 pub mod convert;
 pub mod diagnostics;

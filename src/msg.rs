@@ -231,6 +231,14 @@ ros_msg!(
 
 ros_msg!(TFMessage = "tf2_msgs" / "TFMessage" { transforms: Vec<TransformStamped> });
 
+// --- rosgraph_msgs ---------------------------------------------------------------------
+
+ros_msg!(
+    /// rosgraph_msgs/Clock: the simulated time under `use_sim_time`.
+    #[derive(Copy)]
+    Clock = "rosgraph_msgs" / "Clock" { clock: Time }
+);
+
 // --- diagnostic_msgs ---------------------------------------------------------------------
 
 ros_msg!(KeyValue = "diagnostic_msgs" / "KeyValue" { key: String, value: String });

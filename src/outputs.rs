@@ -4,11 +4,12 @@
 //! messages built from a cycle's [`Output`]. No DDS here: the event loop
 //! publishes what [`Schedule::plan`] says is due.
 
+use crate::clock::NodeTime;
 use crate::convert;
 use crate::msg::*;
 use compliant_pivot_core::params::{Config, TwistFrame};
 use compliant_pivot_core::report::Output;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Zero-twist heartbeat rate while no sample can be formed and
 /// `output.twist_rate` is 0 (publish with every sample).
@@ -18,16 +19,16 @@ pub const IDLE_TWIST_RATE: f64 = 100.0;
 #[derive(Debug, Clone)]
 pub struct Rate {
     period: Option<Duration>,
-    next: Instant,
+    next: NodeTime,
 }
 
 impl Rate {
-    pub fn new(hz: f64, now: Instant) -> Rate {
+    pub fn new(hz: f64, now: NodeTime) -> Rate {
         let period = (hz > 0.0 && hz.is_finite()).then(|| Duration::from_secs_f64(1.0 / hz));
         Rate { period, next: now }
     }
 
-    pub fn due(&mut self, now: Instant) -> bool {
+    pub fn due(&mut self, now: NodeTime) -> bool {
         match self.period {
             None => true,
             Some(p) => {
@@ -44,7 +45,7 @@ impl Rate {
     }
 
     /// Due at the next call (a new goal's first feedback).
-    pub fn restart(&mut self, now: Instant) {
+    pub fn restart(&mut self, now: NodeTime) {
         self.next = now;
     }
 }
@@ -70,7 +71,7 @@ pub struct Schedule {
 }
 
 impl Schedule {
-    pub fn new(cfg: &Config, now: Instant) -> Schedule {
+    pub fn new(cfg: &Config, now: NodeTime) -> Schedule {
         let o = &cfg.output;
         let idle_hz = if o.twist_rate > 0.0 {
             o.twist_rate
@@ -89,7 +90,7 @@ impl Schedule {
     }
 
     /// The idle heartbeat is due (no sample can be formed).
-    pub fn heartbeat_due(&mut self, now: Instant) -> bool {
+    pub fn heartbeat_due(&mut self, now: NodeTime) -> bool {
         self.idle.due(now)
     }
 
@@ -97,7 +98,7 @@ impl Schedule {
     /// A twist that drops to zero goes out at once, whatever the rate.
     pub fn plan(
         &mut self,
-        now: Instant,
+        now: NodeTime,
         from_sample: bool,
         twist_zero: bool,
         goal_active: bool,
@@ -188,7 +189,7 @@ mod tests {
     fn outputs_are_decimated_and_a_zero_twist_goes_out_at_once() {
         let mut cfg = Config::default();
         cfg.output.twist_rate = 10.0;
-        let t0 = Instant::now();
+        let t0 = NodeTime::from_nanos(1_000_000_000_000);
         let mut s = Schedule::new(&cfg, t0);
         let first = s.plan(t0, true, false, true);
         assert!(first.twist && first.state && first.feedback && first.markers);

@@ -4,16 +4,16 @@
 //! would from the PoseStamped topics); ages are measured from arrival, and a
 //! chain is as old as its oldest non-static link.
 
+use crate::clock::NodeTime;
 use nalgebra::Isometry3;
 use std::collections::HashMap;
-use std::time::Instant;
 
 #[derive(Debug, Clone)]
 struct Link {
     parent: String,
     /// Pose of the child in the parent frame.
     transform: Isometry3<f64>,
-    arrival: Instant,
+    arrival: NodeTime,
     is_static: bool,
 }
 
@@ -23,7 +23,7 @@ pub struct Lookup {
     /// Pose of the target frame in the source frame.
     pub pose: Isometry3<f64>,
     /// Arrival of the oldest non-static link (`None` if all are static).
-    pub oldest: Option<Instant>,
+    pub oldest: Option<NodeTime>,
 }
 
 #[derive(Debug, Default)]
@@ -35,7 +35,7 @@ const MAX_DEPTH: usize = 64;
 
 /// An ancestor of a frame: its name, the frame's pose in it, the oldest
 /// non-static link on the way.
-type ChainLink = (String, Isometry3<f64>, Option<Instant>);
+type ChainLink = (String, Isometry3<f64>, Option<NodeTime>);
 
 fn strip(frame: &str) -> &str {
     frame.strip_prefix('/').unwrap_or(frame)
@@ -54,7 +54,7 @@ impl TfBuffer {
         child: &str,
         transform: Isometry3<f64>,
         is_static: bool,
-        arrival: Instant,
+        arrival: NodeTime,
     ) -> Result<(), String> {
         let (parent, child) = (strip(parent), strip(child));
         if parent.is_empty() || child.is_empty() {
@@ -83,7 +83,7 @@ impl TfBuffer {
         let mut out = vec![(frame.to_string(), Isometry3::identity(), None)];
         let mut current = frame.to_string();
         let mut pose = Isometry3::identity();
-        let mut oldest: Option<Instant> = None;
+        let mut oldest: Option<NodeTime> = None;
         while let Some(link) = self.links.get(&current) {
             if out.len() > MAX_DEPTH {
                 return Err(format!(
@@ -92,7 +92,7 @@ impl TfBuffer {
             }
             pose = link.transform * pose;
             if !link.is_static {
-                oldest = Some(oldest.map_or(link.arrival, |o: Instant| o.min(link.arrival)));
+                oldest = Some(oldest.map_or(link.arrival, |o: NodeTime| o.min(link.arrival)));
             }
             current = link.parent.clone();
             out.push((current.clone(), pose, oldest));
@@ -160,7 +160,7 @@ mod tests {
 
     #[test]
     fn chains_through_a_common_ancestor() {
-        let now = Instant::now();
+        let now = NodeTime::from_nanos(1_000_000_000_000);
         let mut tf = TfBuffer::new();
         tf.insert("odom", "base_link", iso(1.0, 0.0, 0.0, 0.3), false, now)
             .unwrap();
@@ -192,7 +192,7 @@ mod tests {
 
     #[test]
     fn static_chain_has_no_age_and_loops_are_caught() {
-        let now = Instant::now();
+        let now = NodeTime::from_nanos(1_000_000_000_000);
         let mut tf = TfBuffer::new();
         tf.insert("a", "b", iso(1.0, 0.0, 0.0, 0.0), true, now)
             .unwrap();

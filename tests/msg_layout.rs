@@ -182,6 +182,7 @@ fn standard_messages_match_the_wheels() {
     check_msg::<MeshFile>(&root);
     check_msg::<Marker>(&root);
     check_msg::<MarkerArray>(&root);
+    check_msg::<Clock>(&root);
 }
 
 #[test]
