@@ -11,6 +11,32 @@
 use compliant_pivot_core::params::ParamValue;
 use std::path::PathBuf;
 
+/// A logging severity as rcutils names them (`--log-level`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LogLevel {
+    Unset,
+    Debug,
+    Info,
+    Warn,
+    Error,
+    Fatal,
+}
+
+impl LogLevel {
+    /// rcutils' words, case-insensitive.
+    pub fn parse(s: &str) -> Option<LogLevel> {
+        Some(match s.to_ascii_lowercase().as_str() {
+            "unset" => LogLevel::Unset,
+            "debug" => LogLevel::Debug,
+            "info" => LogLevel::Info,
+            "warn" | "warning" => LogLevel::Warn,
+            "error" => LogLevel::Error,
+            "fatal" => LogLevel::Fatal,
+            _ => return None,
+        })
+    }
+}
+
 /// What the `--ros-args` sections of the command line ask for.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RosArgs {
@@ -24,8 +50,8 @@ pub struct RosArgs {
     pub params: Vec<(String, ParamValue)>,
     /// `--params-file`, in order.
     pub params_files: Vec<PathBuf>,
-    /// `--log-level`.
-    pub log_level: Option<String>,
+    /// `--log-level [name:=]LEVEL`, in order (validated).
+    pub log_levels: Vec<(Option<String>, LogLevel)>,
     pub rosout_logs: Option<bool>,
     pub stdout_logs: Option<bool>,
 }
@@ -79,9 +105,16 @@ pub fn split_args(args: &[String]) -> Result<(Vec<String>, RosArgs), String> {
             "--params-file" => ros.params_files.push(PathBuf::from(value(&mut i, a)?)),
             "--log-level" => {
                 let v = value(&mut i, a)?;
-                // `name:=level` sets a logger's level; we have one logger.
-                let level = v.rsplit(":=").next().unwrap_or(&v).to_string();
-                ros.log_level = Some(level);
+                let (name, level) = match v.split_once(":=") {
+                    Some((n, l)) => (Some(n.to_string()), l),
+                    None => (None, v.as_str()),
+                };
+                let level = LogLevel::parse(level).ok_or_else(|| {
+                    format!(
+                        "--log-level '{v}': '{level}' is not a level (accepted: debug, info, warn, error, fatal, unset)"
+                    )
+                })?;
+                ros.log_levels.push((name, level));
             }
             "--enable-rosout-logs" => ros.rosout_logs = Some(true),
             "--disable-rosout-logs" => ros.rosout_logs = Some(false),
@@ -191,6 +224,27 @@ impl RosArgs {
 
     /// The `-p` overrides that apply to the node `name` (unprefixed, or
     /// prefixed with its name).
+    /// The level of the logger `logger` (dotted, e.g. `left_arm.compliant_pivot`)
+    /// as rcl resolves it: the last `name:=LEVEL` whose name is the logger or
+    /// one of its ancestors (the most specific wins), else the last plain
+    /// `LEVEL`, else info. Levels for other loggers do not apply.
+    pub fn log_level_for(&self, logger: &str) -> LogLevel {
+        let named = self
+            .log_levels
+            .iter()
+            .filter_map(|(n, l)| n.as_deref().map(|n| (n, *l)))
+            .filter(|(n, _)| logger == *n || logger.starts_with(&format!("{n}.")))
+            .filter(|(_, l)| *l != LogLevel::Unset)
+            .max_by_key(|(n, _)| n.len());
+        let plain = self
+            .log_levels
+            .iter()
+            .rev()
+            .find(|(n, l)| n.is_none() && *l != LogLevel::Unset)
+            .map(|(_, l)| *l);
+        named.map(|(_, l)| l).or(plain).unwrap_or(LogLevel::Info)
+    }
+
     pub fn params_for(&self, name: &str) -> Vec<(String, ParamValue)> {
         self.params
             .iter()
@@ -367,6 +421,37 @@ mod tests {
         let ros = RosArgs::default();
         assert!(Names::new("bad-name", "/", &ros).is_err());
         assert!(Names::new("ok", "/a//b", &ros).is_err());
+    }
+
+    #[test]
+    fn log_levels_are_validated_and_resolved_per_logger() {
+        let r = |s: &str| split_args(&argv(s));
+        assert!(
+            r("--ros-args --log-level bogus")
+                .unwrap_err()
+                .contains("accepted: debug")
+        );
+        assert!(r("--ros-args --log-level compliant_pivot:=loud").is_err());
+        let (_, ros) = r("--ros-args --log-level WARN").unwrap();
+        assert_eq!(ros.log_level_for("compliant_pivot"), LogLevel::Warn);
+        let (_, ros) =
+            r("--ros-args --log-level warn --log-level rclcpp:=debug --log-level left_arm:=error")
+                .unwrap();
+        assert_eq!(ros.log_level_for("compliant_pivot"), LogLevel::Warn);
+        assert_eq!(
+            ros.log_level_for("left_arm.compliant_pivot"),
+            LogLevel::Error
+        );
+        let (_, ros) =
+            r("--ros-args --log-level left_arm:=error --log-level left_arm.compliant_pivot:=debug")
+                .unwrap();
+        assert_eq!(
+            ros.log_level_for("left_arm.compliant_pivot"),
+            LogLevel::Debug
+        );
+        assert_eq!(ros.log_level_for("left_arm.other"), LogLevel::Error);
+        let (_, ros) = r("--ros-args").unwrap();
+        assert_eq!(ros.log_level_for("compliant_pivot"), LogLevel::Info);
     }
 
     #[test]

@@ -130,7 +130,8 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
-    logging::init(ros.log_level.as_deref(), ros.stdout_logs.unwrap_or(true));
+    let logger = logging::logger_name(&names.namespace, &names.node);
+    logging::init(ros.log_level_for(&logger), ros.stdout_logs.unwrap_or(true));
     for w in warnings {
         log::warn!(target: "compliant_pivot", "{w}");
     }

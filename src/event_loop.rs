@@ -82,12 +82,8 @@ impl Runtime {
             )
             .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;
         if rosout {
-            let logger = format!(
-                "{}.{}",
-                names.namespace.trim_start_matches('/').replace('/', "."),
-                names.node
-            );
-            logging::attach_rosout(node.logging_handle(), logger.trim_start_matches('.'));
+            let logger = logging::logger_name(&names.namespace, &names.node);
+            logging::attach_rosout(node.logging_handle(), &logger);
         }
         let mut ep = Endpoints::new(&mut node, &context, &names, &topics, &cfg)?;
         let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;

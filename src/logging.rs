@@ -9,8 +9,9 @@
 //! the pipe (a test harness, a launcher) must not stall the control loop
 //! once the pipe is full; log lines are lost instead.
 
+use crate::args::LogLevel;
 use log::{Level, LevelFilter, Log, Metadata, Record};
-use ros2_client::log::LogLevel;
+use ros2_client::log::LogLevel as RosLevel;
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw};
 use std::cell::Cell;
 use std::sync::{Mutex, OnceLock};
@@ -42,7 +43,8 @@ impl Log for NodeLogger {
             l.log(record);
         }
         let ours = record.target().starts_with("compliant_pivot");
-        if !ours || record.level() > self.filter.min(LevelFilter::Info) {
+        // Everything the node's logger lets through, DEBUG included, as rcl does.
+        if !ours || record.level() > self.filter {
             return;
         }
         // Publishing may log inside RustDDS; never recurse into /rosout.
@@ -53,10 +55,10 @@ impl Log for NodeLogger {
             && let Some((h, name)) = &*guard
         {
             let level = match record.level() {
-                Level::Error => LogLevel::Error,
-                Level::Warn => LogLevel::Warn,
-                Level::Info => LogLevel::Info,
-                _ => LogLevel::Debug,
+                Level::Error => RosLevel::Error,
+                Level::Warn => RosLevel::Warn,
+                Level::Info => RosLevel::Info,
+                _ => RosLevel::Debug,
             };
             h.rosout_raw(
                 ros2_client::builtin_interfaces::Time::now(),
@@ -78,14 +80,26 @@ impl Log for NodeLogger {
     }
 }
 
-/// Install the logger. `level` is `--log-level` (debug, info, warn, error,
-/// fatal); `RUST_LOG` still wins for stderr when set.
-pub fn init(level: Option<&str>, stdout_logs: bool) {
+/// The name of the node's logger, as rcl names it: the namespace and the node
+/// name joined with dots (`left_arm.compliant_pivot`).
+pub fn logger_name(namespace: &str, node: &str) -> String {
+    let ns = namespace.trim_matches('/').replace('/', ".");
+    if ns.is_empty() {
+        node.to_string()
+    } else {
+        format!("{ns}.{node}")
+    }
+}
+
+/// Install the logger at `level` (the node's logger's level from
+/// `--log-level`); `RUST_LOG` still wins for stderr when set.
+pub fn init(level: LogLevel, stdout_logs: bool) {
     nonblocking_stderr_pipe();
-    let base = match level.map(|l| l.to_ascii_lowercase()) {
-        Some(l) if l == "fatal" => "error".to_string(),
-        Some(l) => l,
-        None => "info".to_string(),
+    let base = match level {
+        LogLevel::Debug => "debug",
+        LogLevel::Warn => "warn",
+        LogLevel::Error | LogLevel::Fatal => "error",
+        LogLevel::Info | LogLevel::Unset => "info",
     };
     let mut builder = env_logger::Builder::new();
     builder.parse_filters(&format!("{base},rustdds=error,ros2_client=warn"));
@@ -94,8 +108,7 @@ pub fn init(level: Option<&str>, stdout_logs: bool) {
     }
     builder.format_timestamp_micros();
     let stderr_logger = builder.build();
-    let filter = match base.as_str() {
-        "trace" => LevelFilter::Trace,
+    let filter = match base {
         "debug" => LevelFilter::Debug,
         "warn" => LevelFilter::Warn,
         "error" => LevelFilter::Error,
