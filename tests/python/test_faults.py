@@ -42,6 +42,11 @@ TIMEOUTS = {"wrench": 0.15, "ee_pose": 0.25, "surface_pose": 0.6}
 MAX_V, MAX_W = 0.1, 0.2            # safety.max_linear_speed, safety.max_angular_speed
 SLACK = 0.5                        # transport + scheduling allowance on top of a declared time
 RATE = 500.0                       # Hz, every input
+# Running before the injection: in the first ~0.5 s after the node starts its
+# best-effort pose readers lost messages now and then (the one bad message
+# never arrived, or ee_pose went stale for 250 ms: about 1 run in 6 with 0.1 s;
+# none in 8 with 1 s).
+SETTLE = 1.0
 
 GOAL = dict(mode=0, approach=False, x_d=0.2, theta_d=0.3, f_d=-1.25, duration=60.0)
 NS, NAME = "/faults", "compliant_pivot"
@@ -327,30 +332,27 @@ FAULTS = {
 OUTCOMES = {}
 
 
-# Node defects found by these rows (strict: a fixed node makes the row pass and the xfail fail).
-KNOWN = {
-    "ee_nan": "src/event_loop.rs drain_poses: a pose message refused by Inputs::on_pose (NaN, bad "
-              "quaternion, wrong frame) is only logged (throttled); unlike the TF path it is never "
-              "pushed onto `rejected`, so no RejectedInput fault: the goal keeps running",
-}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN[n]))
-                                  if n in KNOWN else n for n in FAULTS])
+@pytest.mark.parametrize("name", list(FAULTS))
 def test_fault(robot, name):
     node, peer = robot
     row = FAULTS[name]
     run = peer.goal_accepted()
     peer.wait_nonzero_twist(time.monotonic() - 0.5)
-    time.sleep(0.1)
+    time.sleep(SETTLE)
     mod = peer.inject(row.which, Mod(row.fn, row.count, row.duration, row.gap))
     t_inj = wait_for(lambda: mod.first, 5, "the first faulty message")
     if row.count is None and row.duration is None:
         time.sleep(row.hold)
     # (b) a zero twist after the first faulty message.
     bound = row.bound + SLACK
-    t_zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_inj) if is_zero(m)), None),
-                      bound + 5, "a zero twist after the injection")
+    try:
+        t_zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_inj) if is_zero(m)), None),
+                          bound + 5, "a zero twist after the injection")
+    except AssertionError:
+        around = [(round(ts - t_inj, 4), round(norms(m)[0], 5)) for ts, m in peer.twists_since(t_inj - 0.02)
+                  if ts < t_inj + 0.1]
+        raise AssertionError(f"no zero twist after the injection ({row}); the twists of -20..100 ms "
+                             f"(s after the injection, |v|): {around}; injected messages {mod.n}") from None
     # (c) the goal aborted, with the fault's text.
     res = run.result(timeout=10)
     msg = res.result.message
