@@ -9,9 +9,10 @@ or a test whose fixture cannot find it, is skipped with the reason; under CI
 with the same message: a CI run must not pass by skipping.
 
 Fixtures:
-  ros_run_environment  (session, automatic) this run's own ROS_DOMAIN_ID and
-                       ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in os.environ;
-  ros_domain           a fresh ROS_DOMAIN_ID for one test (in os.environ), returned;
+  ros_run_environment  (session, automatic) this run's own ROS_DOMAIN_ID (reserved:
+                       cp_ros.env.reserved_domain) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+                       in os.environ;
+  ros_domain           another reserved ROS_DOMAIN_ID, for one test (in os.environ), returned;
   ros_environment      rclpy and the interfaces importable, for tests that import them late;
   skip_or_fail         the function that skips a test (fails it under CI) for something missing;
   node_binary          the debug node binary (cp_ros.process.node_binary: $COMPLIANT_PIVOT_BIN,
@@ -108,29 +109,29 @@ def pytest_pycollect_makemodule(module_path, parent):
 
 @pytest.fixture(scope="session", autouse=True)
 def ros_run_environment():
-    """This run's ROS_DOMAIN_ID (random, private) and discovery on loopback,
-    for every test and the processes it starts; restored at the end."""
+    """This run's ROS_DOMAIN_ID (reserved: no parallel run on this machine
+    holds it) and discovery on loopback, for every test and the processes it
+    starts; restored at the end."""
     try:
-        from cp_ros.env import ros_env
+        from cp_ros.env import reserved_domain
     except ImportError:  # reported by the modules that need it
         yield None
         return
-    env = ros_env(inherit_domain=False)
-    with pytest.MonkeyPatch.context() as mp:
-        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-            mp.setenv(key, env[key])
-        yield int(env["ROS_DOMAIN_ID"])
+    with reserved_domain() as domain, pytest.MonkeyPatch.context() as mp:
+        mp.setenv("ROS_DOMAIN_ID", str(domain))
+        mp.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        yield domain
 
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    """A fresh ROS_DOMAIN_ID for this test alone (set in os.environ)."""
-    from cp_ros.env import pick_domain_id
+    """A ROS_DOMAIN_ID for this test alone, reserved like the run's (set in os.environ)."""
+    from cp_ros.env import reserved_domain
 
-    domain = pick_domain_id()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    return domain
+    with reserved_domain() as domain:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        yield domain
 
 
 @pytest.fixture(scope="session")

@@ -96,6 +96,11 @@ def test_ros_env():
     assert lo <= int(env.ros_env(base={"ROS_DOMAIN_ID": "7"}, inherit_domain=False)["ROS_DOMAIN_ID"]) <= hi
 
 
+def test_reserved_domains_differ():
+    with env.reserved_domain() as a, env.reserved_domain() as b:
+        assert a != b and all(env.DOMAIN_RANGE[0] <= d <= env.DOMAIN_RANGE[1] for d in (a, b))
+
+
 def test_node_binary_given_but_missing(monkeypatch, tmp_path):
     monkeypatch.setenv(process.BIN_ENV, str(tmp_path / "nothing"))
     with pytest.raises(FileNotFoundError, match="COMPLIANT_PIVOT_BIN"):

@@ -62,23 +62,19 @@ Discovery setups (what a user meets):
   whose peer end has no address. The scenario runs there in a child Python
   process (this file run as a script) that starts the node itself.
 
-Each test takes its own ROS_DOMAIN_ID, reserved with a lock file so parallel
-runs of this file do not share one. Waits are for matching and for messages,
+Each test takes its own ROS_DOMAIN_ID, reserved with a lock file
+(cp_ros.env.reserved_domain) so parallel test runs do not share one. Waits are for matching and for messages,
 with deadlines; nothing asserts a rate. Without `cyclonedds` the tests skip,
 and fail under CI (CI set). Without `unshare`/`ip`/root the default-network
 case skips (fails under CI).
 """
 
 import argparse
-import contextlib
-import fcntl
 import json
 import os
-import random
 import shutil
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 import traceback
@@ -87,6 +83,7 @@ from pathlib import Path
 
 import pytest
 
+from cp_ros.env import reserved_domain
 from cp_ros.messages import is_zero_twist as is_zero, non_finite_fields
 from cp_ros.process import start_node
 from cp_ros.wait import wait_for
@@ -139,28 +136,6 @@ APPROACH_GOAL = dict(mode=0, approach=True, x_d=0.0, theta_d=0.3, f_d=-1.25, dur
 
 def stamp_key(stamp):
     return (stamp.sec, stamp.nanosec)
-
-
-@contextlib.contextmanager
-def reserved_domain():
-    """A ROS_DOMAIN_ID no other run of this file holds (lock files in the temp dir)."""
-    lock_dir = Path(tempfile.gettempdir()) / "compliant_pivot_domains"
-    lock_dir.mkdir(exist_ok=True)
-    ids = list(range(1, 201))
-    random.shuffle(ids)
-    for d in ids:
-        f = open(lock_dir / f"{d}.lock", "w")
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        try:
-            yield d
-        finally:
-            f.close()
-        return
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in 1..200 (locks in {lock_dir})")
 
 
 class CyclonePeer:
