@@ -12,8 +12,8 @@ Checks, in one process:
   2. a publish/subscribe round trip of ContactState (and TFMessage);
   3. an action round trip of Manipulate (ActionServer and ActionClient),
      goal -> feedback -> result.
-DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a random
-private ROS_DOMAIN_ID, so parallel runs do not cross.  Exit status 0 when every
+DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a private
+ROS_DOMAIN_ID (cp_ros.env.reserved_domain), so parallel runs do not cross.  Exit status 0 when every
 check passed, 1 otherwise.
 
 tests/python/test_interfaces.py imports this module and runs the same checks.
@@ -22,11 +22,12 @@ tests/python/test_interfaces.py imports this module and runs the same checks.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 import time
 
-from cp_ros.env import DOMAIN_RANGE, configure_environment
+from cp_ros.env import DOMAIN_RANGE, configure_environment, reserved_domain
 
 # Modules that must import (module, attributes that must exist in it).
 REQUIRED_IMPORTS = [
@@ -206,19 +207,24 @@ def check_action(domain_id: int, timeout: float = 10.0) -> None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--domain", type=int, default=None,
-                        help="ROS_DOMAIN_ID to use (default: random in %d..%d)"
-                        % DOMAIN_RANGE)
+                        help="ROS_DOMAIN_ID to use (default: a free one in %d..%d, reserved "
+                        "while the checks run)" % DOMAIN_RANGE)
     parser.add_argument("--timeout", type=float, default=10.0,
                         help="seconds each round trip may take (default 10)")
     args = parser.parse_args(argv)
-    domain_id = configure_environment(args.domain, inherit_domain=False)
+    with contextlib.ExitStack() as stack:
+        domain = args.domain if args.domain is not None else stack.enter_context(reserved_domain())
+        return run_checks(configure_environment(domain), args.timeout)
+
+
+def run_checks(domain_id: int, timeout: float) -> int:
     print(f"check_interfaces: python {sys.executable}, ROS_DOMAIN_ID={domain_id}, "
           "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST", flush=True)
 
     checks = [
         ("imports", check_imports),
-        ("pub/sub ContactState + TFMessage", lambda: check_pubsub(domain_id, args.timeout)),
-        ("action Manipulate", lambda: check_action(domain_id, args.timeout)),
+        ("pub/sub ContactState + TFMessage", lambda: check_pubsub(domain_id, timeout)),
+        ("action Manipulate", lambda: check_action(domain_id, timeout)),
     ]
     failed = 0
     for name, check in checks:
