@@ -47,7 +47,7 @@ pub struct Endpoints {
 impl Endpoints {
     pub fn new(
         node: &mut Node,
-        context: &Context,
+        _context: &Context,
         names: &Names,
         t: &Topics,
         cfg: &Config,
@@ -152,7 +152,7 @@ impl Endpoints {
             tare: trigger!(&t.tare),
             stop: trigger!(&t.stop),
             action,
-            params: ParamServices::new(node, context, names)?,
+            params: ParamServices::new(node, names)?,
         })
     }
 

@@ -161,7 +161,10 @@ impl Runtime {
             if clock {
                 self.drain_clock();
             }
-            if poses {
+            // Poses are taken before every wrench, woken or not: a readiness
+            // notification lost under load must not leave them to go stale
+            // while wrench samples keep the poll from ever timing out.
+            if poses || wrench {
                 self.drain_poses();
             }
             if wrench {
@@ -538,13 +541,14 @@ impl Runtime {
         } = self;
         let ep = ep.as_mut().expect("endpoints");
         services::serve_tare(&ep.tare, &mut replies.tare, &replies.gate, engine);
-        let stopped = services::serve_stop(&ep.stop, &mut replies.stop, &replies.gate, engine);
+        let (stopped, stop_served) =
+            services::serve_stop(&ep.stop, &mut replies.stop, &replies.gate, engine);
         let changed = ep.params.serve(engine, &replies.gate);
         if !changed.is_empty() {
             debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
         }
         let stamp = self.stamp_now();
-        if stopped.ended.is_none() && self.engine.active_goal().is_none() {
+        if stop_served && stopped.ended.is_none() {
             // A stop with no goal still commands zero at once.
             self.publish_zero(stamp);
         }

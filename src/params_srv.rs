@@ -33,7 +33,7 @@ pub struct ParamServices {
     pub set_atomically: Srv<SetParametersRequest, SetParametersAtomicallyResponse>,
     pub list: Srv<ListParametersRequest, ListParametersResponse>,
     pub describe: Srv<DescribeParametersRequest, DescribeParametersResponse>,
-    events: Publisher<raw::ParameterEvent>,
+    events: std::sync::Arc<Publisher<raw::ParameterEvent>>,
     fqn: String,
     r_get: Pending<GetParametersResponse>,
     r_get_types: Pending<GetParameterTypesResponse>,
@@ -93,11 +93,7 @@ fn check(
 }
 
 impl ParamServices {
-    pub fn new(
-        node: &mut Node,
-        context: &ros2_client::Context,
-        names: &Names,
-    ) -> Result<ParamServices, String> {
+    pub fn new(node: &mut Node, names: &Names) -> Result<ParamServices, String> {
         let qos = QosProfile::publisher_default()
             .history(ros2_client::qos::History::KeepLast { depth: 10 });
         let fqn = names.fqn();
@@ -121,10 +117,8 @@ impl ParamServices {
         let set_atomically = server!("set_parameters_atomically", "SetParametersAtomically");
         let list = server!("list_parameters", "ListParameters");
         let describe = server!("describe_parameters", "DescribeParameters");
-        let topic = context.get_parameter_events_topic();
-        let events = node
-            .create_publisher(&topic, None)
-            .map_err(|e| format!("creating /parameter_events publisher: {e:?}"))?;
+        // The node's own writer (vendor/ros2-client/PATCHED.md): one per node, rcl's QoS.
+        let events = node.parameter_events_publisher();
         Ok(ParamServices {
             get,
             get_types,

@@ -37,15 +37,18 @@ pub fn serve_tare(
     }
 }
 
-/// Stop requests: the goal (if any) aborted; the events for the goal server.
+/// Stop requests: the goal (if any) aborted. The events for the goal server,
+/// and whether any request came (a stop commands zero even without a goal).
 pub fn serve_stop(
     srv: &Trigger,
     pending: &mut Pending<TriggerResponse>,
     gate: &Gate,
     engine: &mut Engine,
-) -> Events {
+) -> (Events, bool) {
     let mut events = Events::default();
+    let mut served = false;
     while let Ok(Some((id, _))) = srv.receive_request() {
+        served = true;
         let ev = engine.stop();
         let had_goal = ev.ended.is_some();
         events = events.and(ev);
@@ -61,5 +64,5 @@ pub fn serve_stop(
         };
         pending.reply(gate, id, resp, |id, r| drop(srv.send_response(id, r)));
     }
-    events
+    (events, served)
 }

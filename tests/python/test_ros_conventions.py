@@ -1,0 +1,188 @@
+"""The node against ROS 2's own rules, through real DDS with rclpy peers:
+parameter files matched as rcl matches them, one /parameter_events writer
+with rcl's QoS, descriptors that carry the declared ranges, type changes
+refused, --log-level validated and applied per logger (DEBUG on /rosout),
+and use_sim_time (nothing but a WARN diagnostics until /clock; stamps from
+/clock after).  Issue "A real ROS 2 package" points 2, 5 and 6, and the node
+half of "Simulated time"."""
+
+import os
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from cp_ros.peer import Peer, reliable_qos, sensor_qos
+from cp_ros.process import start_node
+from cp_ros.wait import wait_for
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rcl_interfaces.msg import Log, Parameter, ParameterEvent, ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from rclpy.qos import DurabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def params_file(text):
+    f = tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False, prefix="cp_params_")
+    f.write(text)
+    f.close()
+    return f.name
+
+
+def get_param(peer, fqn, name):
+    r = peer.call(GetParameters, f"{fqn}/get_parameters", GetParameters.Request(names=[name]))
+    v = r.values[0]
+    return {ParameterType.PARAMETER_DOUBLE: v.double_value, ParameterType.PARAMETER_BOOL: v.bool_value,
+            ParameterType.PARAMETER_STRING: v.string_value,
+            ParameterType.PARAMETER_DOUBLE_ARRAY: list(v.double_array_value)}.get(v.type)
+
+
+def set_param(peer, fqn, name, value: ParameterValue):
+    req = SetParameters.Request(parameters=[Parameter(name=name, value=value)])
+    return peer.call(SetParameters, f"{fqn}/set_parameters", req).results[0]
+
+
+@pytest.fixture
+def peer(ros_domain):
+    p = Peer("conventions_peer")
+    yield p
+    p.close()
+
+
+def started(node_binary, ros_args=(), params=()):
+    node = start_node(node_binary, ros_args, params)
+    return node
+
+
+@pytest.mark.parametrize("name,text,fqn,expect", [
+    # The shipped defaults under a renamed node: rcl starts with defaults.
+    ("renamed", None, "/other", 0.01),
+    ("wildcard with other nodes' keys",
+     "/**:\n  ros__parameters:\n    use_sim_time: false\n    robot_description: '<robot/>'\n"
+     "    qos_overrides:\n      /parameter_events:\n        publisher:\n          depth: 1000\n"
+     "    approach:\n      speed: 0.02\n", "/compliant_pivot", 0.02),
+    ("nested namespace keys",
+     "left_arm:\n  compliant_pivot:\n    ros__parameters:\n      approach:\n        speed: 0.03\n",
+     "/left_arm/compliant_pivot", 0.03),
+    ("/* wildcard", "/*/compliant_pivot:\n  ros__parameters:\n    approach:\n      speed: 0.04\n",
+     "/left_arm/compliant_pivot", 0.04),
+])
+def test_parameter_files_are_matched_as_rcl_matches_them(node_binary, peer, name, text, fqn, expect):
+    path = str(REPO / "config" / "default.yaml") if text is None else params_file(text)
+    ns, node_name = fqn.rsplit("/", 1)
+    args = ["-r", f"__node:={node_name}"] + (["-r", f"__ns:={ns}"] if ns else []) + ["--params-file", path]
+    node = started(node_binary, args)
+    try:
+        peer.wait_node(node_name, ns or "/")
+        assert get_param(peer, fqn, "approach.speed") == pytest.approx(expect), name
+        if "robot_description" in (text or ""):
+            wait_for(lambda: "not a parameter of this node" in node.output(), 5, "the warning for robot_description")
+    finally:
+        node.stop()
+        if text is not None:
+            os.unlink(path)
+
+
+def test_one_parameter_events_writer_with_rcl_qos(node_binary, peer):
+    node = started(node_binary)
+    try:
+        peer.wait_node("compliant_pivot")
+        pubs = wait_for(lambda: [p for p in peer.node.get_publishers_info_by_topic("/parameter_events")
+                                 if p.node_name == "compliant_pivot"] or None, 10, "the node's /parameter_events writer")
+        assert len(pubs) == 1, pubs
+        assert pubs[0].qos_profile.durability == DurabilityPolicy.VOLATILE
+        # A late subscriber gets no old event (volatile), then the new one.
+        events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
+        peer.wait_matched()
+        time.sleep(0.3)
+        assert not [e for _, e in events if e.node == "/compliant_pivot"], "an old event replayed"
+        r = set_param(peer, "/compliant_pivot", "approach.speed",
+                      ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.02))
+        assert r.successful, r.reason
+        wait_for(lambda: [e for _, e in events if e.node == "/compliant_pivot"
+                          and any(p.name == "approach.speed" for p in e.changed_parameters)] or None, 5,
+                 "the change on /parameter_events")
+    finally:
+        node.stop()
+
+
+def test_descriptors_ranges_type_changes_and_use_sim_time(node_binary, peer):
+    node = started(node_binary)
+    try:
+        peer.wait_node("compliant_pivot")
+        d = peer.call(DescribeParameters, "/compliant_pivot/describe_parameters",
+                      DescribeParameters.Request(names=["controller.max_twist", "sensor.tare_samples",
+                                                        "use_sim_time"])).descriptors
+        assert d[0].floating_point_range and d[0].floating_point_range[0].to_value == 1.0
+        assert d[1].integer_range and d[1].integer_range[0].from_value == 1
+        assert d[2].read_only and d[2].type == ParameterType.PARAMETER_BOOL
+        # No implicit type change, as rcl: an integer for a double is refused.
+        r = set_param(peer, "/compliant_pivot", "estimator.max_dt",
+                      ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=1))
+        assert not r.successful and "type double" in r.reason, r.reason
+        # use_sim_time: described read-only, and a set is refused the same way.
+        r = set_param(peer, "/compliant_pivot", "use_sim_time",
+                      ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))
+        assert not r.successful and "read-only" in r.reason, r.reason
+        assert get_param(peer, "/compliant_pivot", "use_sim_time") is False
+    finally:
+        node.stop()
+
+
+def test_log_levels_are_validated_and_debug_reaches_rosout(node_binary, peer):
+    p = subprocess.run([str(node_binary), "--ros-args", "--log-level", "bogus"], capture_output=True, text=True,
+                       timeout=20)
+    assert p.returncode != 0 and "accepted: debug, info, warn, error, fatal" in p.stderr, p.stderr
+    logs = peer.record(Log, "/rosout", reliable_qos(1000))
+    node = started(node_binary, ["--log-level", "rclcpp:=error", "--log-level", "compliant_pivot:=debug"])
+    try:
+        peer.wait_node("compliant_pivot")
+        wait_for(lambda: any(m.name == "compliant_pivot" for _, m in logs), 10, "the node on /rosout")
+        r = set_param(peer, "/compliant_pivot", "approach.speed",
+                      ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.02))
+        assert r.successful
+        wait_for(lambda: [m for _, m in logs if m.name == "compliant_pivot" and m.level == Log.DEBUG] or None,
+                 5, "a DEBUG record of the node on /rosout")
+    finally:
+        node.stop()
+
+
+def test_use_sim_time_waits_for_clock_then_runs_on_it(node_binary, peer):
+    twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos())
+    diags = peer.record(DiagnosticArray, "/diagnostics", reliable_qos())
+    clock = peer.node.create_publisher(Clock, "/clock", 10)
+    wrench = peer.node.create_publisher(WrenchStamped, "/compliant_pivot/wrench", sensor_qos())
+    node = started(node_binary, params=["use_sim_time:=true"])
+    try:
+        peer.wait_node("compliant_pivot")
+        wait_for(lambda: [d for _, d in diags if d.status and "waiting for /clock" in d.status[0].message] or None,
+                 10, "diagnostics saying the node waits for /clock")
+        assert get_param(peer, "/compliant_pivot", "use_sim_time") is True
+        peer.wait_matched(wrench)
+        w = WrenchStamped()
+        w.header.frame_id = "l_force_torque_link"
+        for _ in range(20):
+            w.header.stamp = Time(sec=100, nanosec=0)
+            wrench.publish(w)
+            time.sleep(0.01)
+        assert not twists, "a twist before the first /clock"
+        # Simulated time from 100 s: the heartbeat's stamps are /clock's, not the wall clock's.
+        peer.wait_matched(clock)
+        deadline = time.monotonic() + 10
+        sim = 100.0
+        while time.monotonic() < deadline and not twists:
+            sim += 0.01
+            clock.publish(Clock(clock=Time(sec=int(sim), nanosec=int((sim % 1) * 1e9))))
+            time.sleep(0.01)
+        assert twists, "no twist after /clock"
+        stamp = twists[-1][1].header.stamp
+        assert 100 <= stamp.sec <= 120, stamp
+    finally:
+        node.stop()
