@@ -91,6 +91,16 @@ node:
   delay_tag_pose: 0.0
   stop_wrench_after: null   # s: stop publishing the wrench after this long
   nan_probability: 0.0      # probability per wrench sample of a NaN component
+  # Lock-step mode (simulated time; also --lockstep, --step-timeout, --gate):
+  # /clock from sim_start, one 1/loop_rate step at a time, each waiting for
+  # the twist stamped with its wrench stamp.  Off: real time (demo, benchmark).
+  lockstep: false
+  lockstep_timeout: 1.0     # s of wall time a step waits for its twist (then counted, logged, advanced)
+  sim_start: 100.0          # s: sim time of the start (step k at sim_start + k / loop_rate)
+  clock_topic: /clock
+  gate: false               # step only up to the sim time last received on gate_topic
+  gate_topic: /pr2/sim/run_until   # rosgraph_msgs/Clock, reliable transient local (the runner's)
+  paused_topic: /pr2/sim/paused    # rosgraph_msgs/Clock: the last step done when the gate holds
 
 profiles:
   paper: {}

@@ -118,6 +118,10 @@ import numpy as np
 from mock_pr2.config import DEFAULT_CONFIG, ConfigError, load_config, physics_params
 from mock_pr2.physics import MockPR2Physics, quat_multiply, rotvec_to_quat
 
+# Lock-step: wall seconds of /clock at the start time after the peer is
+# matched, before the first step (the other side's discovery of the mock).
+LOCKSTEP_GRACE = 0.5
+
 
 @dataclass
 class NodeParams:
@@ -150,6 +154,14 @@ class NodeParams:
     delay_tag_pose: float = 0.0
     stop_wrench_after: Optional[float] = None
     nan_probability: float = 0.0
+    # Lock-step (simulated time) mode: see "Lock-step mode" in the docstring.
+    lockstep: bool = False
+    lockstep_timeout: float = 1.0
+    sim_start: float = 100.0
+    clock_topic: str = "/clock"
+    gate_topic: str = "/pr2/sim/run_until"
+    paused_topic: str = "/pr2/sim/paused"
+    gate: bool = False
 
     @classmethod
     def field_names(cls) -> List[str]:
@@ -185,7 +197,7 @@ class NodeParams:
             elif f.type == "str":
                 if not isinstance(v, str) or not v:
                     bad(f.name, "must be a non-empty string")
-        for key in ("loop_rate", "pose_rate", "tag_rate", "cmd_timeout", "max_dt"):
+        for key in ("loop_rate", "pose_rate", "tag_rate", "cmd_timeout", "max_dt", "lockstep_timeout"):
             if getattr(self, key) <= 0:
                 bad(key, "must be > 0")
         if self.pose_rate > self.loop_rate:
@@ -203,6 +215,14 @@ class NodeParams:
                 bad(key, "must be a probability in [0, 1]")
         if self.stop_wrench_after is not None and self.stop_wrench_after < 0:
             bad("stop_wrench_after", "must be >= 0 or null")
+        if self.sim_start < 0:
+            bad("sim_start", "must be >= 0")
+        if self.lockstep:
+            if abs(1e9 / self.loop_rate - round(1e9 / self.loop_rate)) > 1e-6:
+                bad("loop_rate", "lock-step needs a whole number of nanoseconds per step")
+            for key in ("delay_wrench", "delay_ee_pose", "delay_tag_pose"):
+                if getattr(self, key) > 0:
+                    bad(key, "delays are not supported in lock-step mode")
 
 
 # ---------------------------------------------------------------------------
@@ -235,6 +255,17 @@ def build_arg_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=None, help="seed of all random draws (noise, jitter, faults)")
     ap.add_argument("--stop-wrench-after", type=float, default=None, metavar="S",
                     help="fault: stop publishing the wrench after S seconds")
+    ap.add_argument("--lockstep", action="store_true",
+                    help="simulated time: publish /clock, step 1/loop_rate of sim time per step and wait for "
+                         "the twist stamped with the step's wrench stamp (node.lockstep_timeout wall bound)")
+    ap.add_argument("--step-timeout", type=float, default=None, metavar="S",
+                    help="lock-step: wall-clock bound of the wait for a step's twist (node.lockstep_timeout)")
+    ap.add_argument("--gate", action="store_true",
+                    help="lock-step: step only up to the sim time last received on node.gate_topic "
+                         "(rosgraph_msgs/Clock); announce each pause on node.paused_topic")
+    ap.add_argument("--check-rates", action="store_true",
+                    help="real-time diagnostic: on exit, check the achieved loop, wrench, pose and tag rates "
+                         "against the configured ones (exit status 1 when off by more than 10%%, 25%% for the tag)")
     ap.add_argument("--print-config", action="store_true", help="print the merged configuration and exit")
     return ap
 
@@ -257,11 +288,21 @@ def parse_args(argv: List[str]):
         overrides.append(f"physics.seed={args.seed}")
     if args.stop_wrench_after is not None:
         overrides.append(f"node.stop_wrench_after={args.stop_wrench_after}")
+    if args.lockstep:
+        overrides.append("node.lockstep=true")
+    if args.step_timeout is not None:
+        overrides.append(f"node.lockstep_timeout={args.step_timeout}")
+    if args.gate:
+        overrides.append("node.gate=true")
     cfg = load_config(args.config, args.profile, overrides, node_fields=NodeParams.field_names())
     phys = physics_params(cfg)
     node = NodeParams.from_dict(cfg.get("node") or {})
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         raise ConfigError(f"--duration: must be > 0 (got {args.duration})")
+    if node.gate and not node.lockstep:
+        raise ConfigError("--gate (node.gate): needs --lockstep (node.lockstep)")
+    if args.check_rates and node.lockstep:
+        raise ConfigError("--check-rates: a real-time diagnostic, not with --lockstep")
     return args, ros, cfg, phys, node
 
 
@@ -292,11 +333,21 @@ class MockPR2:
         self.log = self.node.get_logger()
         self.clock = self.node.get_clock()
 
-        sensor = sensor_qos(10)
         reliable10 = reliable_qos(10)
         reliable100 = reliable_qos(100)
+        # Lock-step: the sensor streams are reliable (a best-effort reader,
+        # as the node's inputs are, matches a reliable writer; a reliable
+        # reader, as a test's, then loses nothing), so that nothing is lost
+        # on the writer's side; the twist wait detects a wrench the node did
+        # not process.  Real time: sensor QoS (best effort), as a driver.
+        sensor = reliable_qos(10) if node_params.lockstep else sensor_qos(10)
         P = node_params
         n = self.node
+        self.pub_clock = None
+        if P.lockstep:
+            from rosgraph_msgs.msg import Clock
+            self.M["Clock"] = Clock
+            self.pub_clock = n.create_publisher(Clock, P.clock_topic, reliable10)
         self.pub_wrench = n.create_publisher(WrenchStamped, P.wrench_topic, sensor)
         self.pub_pose = n.create_publisher(PoseStamped, P.ee_pose_topic, sensor)
         self.pub_tag = n.create_publisher(PoseStamped, P.tag_pose_topic, sensor)
@@ -311,10 +362,24 @@ class MockPR2:
         self._cmd_arrival = -math.inf
         self._warned = set()
         self.cmd_count = 0
-        n.create_subscription(TwistStamped, P.twist_topic, self._on_twist, reliable10)
+        # Lock-step: the wrench stamp (ns) whose twist the loop waits for,
+        # whether it came, and the sim time of the step (a command's arrival).
+        self._cond = threading.Condition(self._cmd_lock)
+        self._await_ns: Optional[int] = None
+        self._got_await = False
+        self._sim_now = 0.0
+        self._gate_until_ns: Optional[int] = None
+        self.pub_paused = None
+        if P.lockstep and P.gate:
+            from rosgraph_msgs.msg import Clock
+            n.create_subscription(Clock, P.gate_topic, self._on_gate, latched_qos(1))
+            self.pub_paused = n.create_publisher(Clock, P.paused_topic, latched_qos(1))
+        self.twist_sub = n.create_subscription(TwistStamped, P.twist_topic, self._on_twist, reliable10)
 
+        self._sim_start_ns = int(round(P.sim_start * 1e9))
         self._delayed: deque = deque()
-        self.counts = dict(loop=0, wrench=0, pose=0, tag=0, gt=0, dropped=0, overruns=0)
+        self.counts = dict(loop=0, wrench=0, pose=0, tag=0, gt=0, dropped=0, overruns=0,
+                           step_timeouts=0, late_twists=0)
 
         # Pre-built messages (publish serialises, so reuse is safe when
         # nothing is delayed).
@@ -335,7 +400,24 @@ class MockPR2:
             self._warned.add(key)
             self.log.warning(text)
 
+    def _on_gate(self, msg):
+        with self._cond:
+            self._gate_until_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+            self._cond.notify_all()
+
     def _on_twist(self, msg):
+        if self.P.lockstep:
+            # The step's twist: matched on its stamp (the step's wrench
+            # stamp), before the frame is looked at, so any answer releases
+            # the step.
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            with self._cond:
+                if self._await_ns is not None:
+                    if ns == self._await_ns:
+                        self._got_await = True
+                        self._cond.notify_all()
+                    elif ns < self._await_ns and ns > self._sim_start_ns:
+                        self.counts["late_twists"] += 1
         frame_id = msg.header.frame_id
         if frame_id in ("", self.P.base_frame):
             frame = "base"
@@ -355,7 +437,9 @@ class MockPR2:
         with self._cmd_lock:
             self._cmd = cmd
             self._cmd_frame = frame
-            self._cmd_arrival = time.perf_counter()
+            # Arrival on the mock's clock: the sim time of the step waiting
+            # for it in lock-step, else the wall clock.
+            self._cmd_arrival = self._sim_now if self.P.lockstep else time.perf_counter()
             self.cmd_count += 1
 
     def command(self, now: float):
@@ -394,35 +478,28 @@ class MockPR2:
         if self.pub_tf_static is None:
             return
         tf = self.M["TransformStamped"]()
-        tf.header.stamp = self.clock.now().to_msg()
+        tf.header.stamp = self._stamp_msg(self._sim_start_ns) if self.P.lockstep else self.clock.now().to_msg()
         tf.header.frame_id = self.P.ee_frame
         tf.child_frame_id = self.P.sensor_frame
         t, q = self.sim.sensor_pose_in_ee()
         self._set_transform(tf, t, q)
         self.pub_tf_static.publish(self.M["TFMessage"](transforms=[tf]))
 
-    def _publish_sample(self, k: int, now: float, t_run: float, tag_due: bool):
-        P, sim, M, rng = self.P, self.sim, self.M, self.rng
-        stamp = self.clock.now().to_msg()
-        fresh = P.delay_wrench > 0 or P.delay_ee_pose > 0
+    @staticmethod
+    def _stamp_msg(ns: int):
+        from builtin_interfaces.msg import Time
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
-        # Wrench.
-        stopped = P.stop_wrench_after is not None and t_run >= P.stop_wrench_after
-        if not stopped:
-            if P.drop_wrench > 0 and rng.random() < P.drop_wrench:
-                self.counts["dropped"] += 1
-            else:
-                w = sim.sensor_wrench()
-                if P.nan_probability > 0 and rng.random() < P.nan_probability:
-                    w[int(rng.integers(6))] = math.nan
-                msg = M["WrenchStamped"]() if P.delay_wrench > 0 else self._msg_wrench
-                msg.header.stamp = stamp
-                msg.header.frame_id = P.sensor_frame
-                f, m = msg.wrench.force, msg.wrench.torque
-                f.x, f.y, f.z = float(w[0]), float(w[1]), float(w[2])
-                m.x, m.y, m.z = float(w[3]), float(w[4]), float(w[5])
-                self._publish(self.pub_wrench, msg, P.delay_wrench, now)
-                self.counts["wrench"] += 1
+    def _publish_sample(self, k: int, now: float, t_run: float, tag_due: bool, stamp=None) -> bool:
+        """Publish step ``k``'s samples: ee pose (+ /tf), tag pose (+ /tf),
+        then the wrench, then the ground truth (poses first: the node
+        processes a wrench at once, with the poses it has).  Returns whether
+        a wrench was published."""
+        P, sim, M, rng = self.P, self.sim, self.M, self.rng
+        if stamp is None:
+            stamp = self.clock.now().to_msg()
+        fresh = P.delay_wrench > 0 or P.delay_ee_pose > 0
+        wrench_sent = False
 
         # Ee pose (+ /tf).
         if k % self._pose_div == 0:
@@ -472,6 +549,25 @@ class MockPR2:
                     self._publish(self.pub_tf, M["TFMessage"](transforms=[tf]), P.delay_tag_pose, now)
                 self.counts["tag"] += 1
 
+        # Wrench.
+        stopped = P.stop_wrench_after is not None and t_run >= P.stop_wrench_after
+        if not stopped:
+            if P.drop_wrench > 0 and rng.random() < P.drop_wrench:
+                self.counts["dropped"] += 1
+            else:
+                w = sim.sensor_wrench()
+                if P.nan_probability > 0 and rng.random() < P.nan_probability:
+                    w[int(rng.integers(6))] = math.nan
+                msg = M["WrenchStamped"]() if P.delay_wrench > 0 else self._msg_wrench
+                msg.header.stamp = stamp
+                msg.header.frame_id = P.sensor_frame
+                f, m = msg.wrench.force, msg.wrench.torque
+                f.x, f.y, f.z = float(w[0]), float(w[1]), float(w[2])
+                m.x, m.y, m.z = float(w[3]), float(w[4]), float(w[5])
+                self._publish(self.pub_wrench, msg, P.delay_wrench, now)
+                self.counts["wrench"] += 1
+                wrench_sent = True
+
         # Ground truth, with the wrench's stamp (published on time: evaluation only).
         if k % P.ground_truth_every == 0:
             s = sim.true_state()
@@ -485,6 +581,7 @@ class MockPR2:
             self.counts["gt"] += 1
 
         self._flush_delayed(now)
+        return wrench_sent
 
     # ---- main loop -----------------------------------------------------------
     def run(self, duration: Optional[float]) -> dict:
@@ -544,6 +641,116 @@ class MockPR2:
                     period_p50=float(np.percentile(iv, 50)), period_p99=float(np.percentile(iv, 99)),
                     period_max=float(iv.max()), commands=self.cmd_count, **self.counts)
 
+    # ---- lock-step loop -------------------------------------------------------
+    def _publish_clock(self, ns: int):
+        self.pub_clock.publish(self.M["Clock"](clock=self._stamp_msg(ns)))
+
+    def _wait_for_peer(self) -> bool:
+        """Before the first step: publish /clock at the start time until a
+        reader of the wrench and a writer of the twist are matched, then
+        LOCKSTEP_GRACE s more (the other side's discovery).  False when
+        stopped meanwhile."""
+        P = self.P
+        t_log = time.monotonic() + 5.0
+        while not self.stop_event.is_set():
+            self._publish_clock(self._sim_start_ns)
+            if self.pub_wrench.get_subscription_count() > 0 and self.twist_sub.get_publisher_count() > 0:
+                break
+            if time.monotonic() > t_log:
+                self.log.info(f"lock-step: waiting for a reader of {P.wrench_topic} and a writer of "
+                              f"{P.twist_topic}")
+                t_log = time.monotonic() + 5.0
+            self.stop_event.wait(0.05)
+        deadline = time.monotonic() + LOCKSTEP_GRACE
+        while not self.stop_event.is_set() and time.monotonic() < deadline:
+            self._publish_clock(self._sim_start_ns)
+            self.stop_event.wait(0.05)
+        return not self.stop_event.is_set()
+
+    def _wait_gate(self, ns: int) -> bool:
+        """Gate: hold until ``ns`` is allowed (announcing the pause once on
+        node.paused_topic with the last completed step).  False when stopped."""
+        with self._cond:
+            if self._gate_until_ns is not None and ns <= self._gate_until_ns:
+                return True
+        self.pub_paused.publish(self.M["Clock"](clock=self._stamp_msg(ns - self._step_ns)))
+        with self._cond:
+            while not self.stop_event.is_set():
+                if self._gate_until_ns is not None and ns <= self._gate_until_ns:
+                    return True
+                self._cond.wait(0.1)
+        return False
+
+    def run_lockstep(self, duration: Optional[float]) -> dict:
+        """Simulated time: step k (k = 1, 2, ...) is at sim time
+        node.sim_start + k / loop_rate.  Per step: physics, then /clock,
+        the poses due, the wrench, the ground truth; then wait (at most
+        node.lockstep_timeout s of wall time: counted and logged when hit)
+        for the twist stamped with that wrench's stamp."""
+        P = self.P
+        self._step_ns = step_ns = int(round(1e9 / P.loop_rate))
+        dt = step_ns * 1e-9
+        self._pose_div = max(1, int(round(P.loop_rate / P.pose_rate)))
+        tag_div = max(1, int(round(P.loop_rate / P.tag_rate)))
+        n_steps = None if duration is None else int(round(duration * P.loop_rate))
+        t0 = self._sim_start_ns
+        self.log.info(f"mock PR2 up in lock-step: sim time from {P.sim_start:g} s on {P.clock_topic}, "
+                      f"{step_ns / 1e6:g} ms steps, wrench on {P.wrench_topic}, ee pose every {self._pose_div} "
+                      f"step(s), tag every {tag_div}, twist awaited on {P.twist_topic} "
+                      f"(at most {P.lockstep_timeout:g} s)" + (f", gated by {P.gate_topic}" if P.gate else ""))
+        self._publish_static_tf()
+        if not self._wait_for_peer():
+            return self._lockstep_stats(time.perf_counter(), 0)
+        wall0 = time.perf_counter()
+        next_status = P.status_period if P.status_period > 0 else math.inf
+        zero = np.zeros(6)
+        k = 0
+        while not self.stop_event.is_set():
+            k += 1
+            if n_steps is not None and k > n_steps:
+                break
+            ns = t0 + k * step_ns
+            if P.gate and not self._wait_gate(ns):
+                break
+            now = ns * 1e-9
+            t_run = (ns - t0) * 1e-9
+            with self._cond:
+                self._sim_now = now
+            cmd, frame = self.command(now)
+            self.sim.step(dt, cmd if cmd is not None else zero, frame)
+            stamp = self._stamp_msg(ns)
+            self.pub_clock.publish(self.M["Clock"](clock=stamp))
+            with self._cond:
+                self._await_ns, self._got_await = ns, False
+            sent = self._publish_sample(k, now, t_run, (k - 1) % tag_div == 0, stamp)
+            if sent:
+                with self._cond:
+                    got = self._cond.wait_for(lambda: self._got_await or self.stop_event.is_set(),
+                                              P.lockstep_timeout)
+                    got = got and self._got_await
+                if not got and not self.stop_event.is_set():
+                    self.counts["step_timeouts"] += 1
+                    n = self.counts["step_timeouts"]
+                    if n <= 10 or n % 100 == 0:
+                        self.log.warning(f"lock-step: no twist stamped {ns / 1e9:.3f} (step {k}) within "
+                                         f"{P.lockstep_timeout:g} s of wall time; advancing ({n} so far)")
+            with self._cond:
+                self._await_ns = None
+            self.counts["loop"] += 1
+            if t_run >= next_status:
+                next_status += P.status_period
+                s = self.sim.true_state()
+                print(f"mock_pr2: t={t_run:.1f}s (sim) contact={s.in_contact} x_c={s.x_c:.4f} "
+                      f"theta_c={s.theta_c:.3f} f_c={s.f_c:.3f} y_e={s.y_e:.4f} theta_e={s.theta_e:.3f}",
+                      file=sys.stderr, flush=True)
+        return self._lockstep_stats(wall0, self.counts["loop"])
+
+    def _lockstep_stats(self, wall0: float, steps: int) -> dict:
+        elapsed = max(time.perf_counter() - wall0, 1e-9)
+        sim_time = steps / self.P.loop_rate
+        return dict(lockstep=True, elapsed=elapsed, sim_time=sim_time, realtime_factor=sim_time / elapsed,
+                    steps_per_s=steps / elapsed, commands=self.cmd_count, **self.counts)
+
     def shutdown(self):
         self.stop_event.set()
         self.peer.close()
@@ -571,16 +778,52 @@ def main(argv: Optional[List[str]] = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        stats = mock.run(args.duration)
+        stats = mock.run_lockstep(args.duration) if node_params.lockstep else mock.run(args.duration)
     finally:
         mock.shutdown()
+    if stats.get("lockstep"):
+        print(f"mock_pr2: lock-step, {stats['sim_time']:.3f} s of sim time in {stats['elapsed']:.2f} s of wall "
+              f"time ({stats['realtime_factor']:.3f}x real time, {stats['steps_per_s']:.0f} steps/s), "
+              f"steps {stats['loop']}, wrench published {stats['wrench']}, ee poses {stats['pose']}, "
+              f"tag poses {stats['tag']}, ground truth {stats['gt']}, dropped {stats['dropped']}, "
+              f"commands received {stats['commands']}, step timeouts {stats['step_timeouts']}, "
+              f"late twists {stats['late_twists']}", flush=True)
+        return 0
     print(f"mock_pr2: {stats['elapsed']:.2f} s, loop {stats['loop_rate']:.1f} Hz "
           f"(target {node_params.loop_rate:g}), wrench published {stats['wrench']} = "
           f"{stats['wrench_rate']:.1f} Hz, ee poses {stats['pose']}, tag poses {stats['tag']}, "
           f"ground truth {stats['gt']}, dropped {stats['dropped']}, commands received {stats['commands']}; "
           f"period p50 {stats['period_p50'] * 1e3:.3f} ms p99 {stats['period_p99'] * 1e3:.3f} ms "
           f"max {stats['period_max'] * 1e3:.2f} ms, stalls {stats['overruns']}", flush=True)
+    if args.check_rates:
+        return 0 if check_rates(stats, node_params) else 1
     return 0
+
+
+def check_rates(stats: dict, P: NodeParams) -> bool:
+    """``--check-rates``: the achieved wall-clock rates against the
+    configured ones (loop, wrench, ee pose within 10%, tag within 25%; the
+    wrench and pose only when no fault drops or stops them).  Printed; True
+    when all hold.  A diagnostic of the machine, not a test: on a loaded
+    machine the Python loop falls behind."""
+    el = stats["elapsed"]
+    checks = [("loop", stats["loop"] / el, P.loop_rate, 0.10)]
+    if P.drop_wrench == 0 and P.stop_wrench_after is None:
+        checks.append(("wrench", stats["wrench"] / el, P.loop_rate, 0.10))
+    if P.drop_ee_pose == 0:
+        checks.append(("ee pose", stats["pose"] / el, P.pose_rate, 0.10))
+    if P.drop_tag_pose == 0:
+        checks.append(("tag pose", stats["tag"] / el, P.tag_rate, 0.25))
+    ok = True
+    for name, got, want, tol in checks:
+        good = abs(got - want) <= tol * want
+        ok &= good
+        print(f"mock_pr2: check-rates: {name} {got:.1f} Hz (target {want:g} Hz +-{tol * 100:.0f}%): "
+              f"{'ok' if good else 'OFF'}", flush=True)
+    print(f"mock_pr2: check-rates: {'ok' if ok else 'FAILED'} (period p99 {stats['period_p99'] * 1e3:.3f} ms, "
+          f"max {stats['period_max'] * 1e3:.2f} ms, stalls {stats['overruns']}; load average "
+          f"{' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())})", flush=True)
+    return ok
 
 
 if __name__ == "__main__":
