@@ -48,8 +48,8 @@ step "Python venv with the ROS 2 wheels and compliant_pivot_msgs (scripts/setup_
 scripts/setup_venv.sh
 PY="$ROOT/.venv/bin/python"
 
-step "Build the node (cargo build --release)"
-cargo build --release --locked --bin compliant_pivot
+step "Build the node and install the package into the venv (scripts/install_package.sh --release)"
+scripts/install_package.sh --release
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 if [[ -z "${ROS_DOMAIN_ID:-}" ]]; then

@@ -2,6 +2,8 @@
 # Every test of compliant_pivot, from a fresh clone: installs what it needs
 # (Rust crates through cargo, the Python venv with the ROS 2 wheels and our
 # interfaces), then runs
+#   0. the ament package install (scripts/install_package.sh: lib/compliant_pivot,
+#      share/compliant_pivot, the ament index marker, in the venv),
 #   1. cargo fmt --check and cargo clippy -D warnings,
 #   2. cargo test: the math (Jacobians, EKF properties, closed loop, frames,
 #      parameters, bad input) and the message layouts,
@@ -25,6 +27,9 @@ PY="$ROOT/.venv/bin/python"
 
 step "Build (debug): library, node, examples"
 cargo build --workspace --all-targets --locked
+
+step "Install the package into the venv's ament prefix (ros2 run's layout)"
+scripts/install_package.sh
 
 step "Format and lints"
 cargo fmt --all -- --check
