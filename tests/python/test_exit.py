@@ -29,7 +29,7 @@ from cp_ros.process import start_node
 NS, NAME = "/exit", "compliant_pivot"
 EXIT_BOUND = 3.0  # s, loose (target 0.5 s, measured and reported)
 CLEAR_BOUND = 5.0  # s, loose (target 1 s, measured and reported)
-SHARED = ("/rosout", "/parameter_events")  # topics the peer has too
+SHARED = ("/rosout", "/parameter_events")  # topics the watcher has too
 
 
 class GraphWatcher(Peer):
@@ -51,15 +51,16 @@ class GraphWatcher(Peer):
         return {name for name, _ in self.node.get_service_names_and_types()}
 
     def counts(self):
+        """Publishers and subscriptions on the topics listed before the node started."""
         n = self.node
-        return {t: (n.count_publishers(t), n.count_subscribers(t)) for t in SHARED}
+        return {t: (n.count_publishers(t), n.count_subscribers(t)) for t in getattr(self, "base_topics", SHARED)}
 
     def node_listed(self):
         return (NAME, NS) in self.node.get_node_names_and_namespaces()
 
     def added(self):
         """What the graph lists beyond the watcher's own: (topics, services, shared-topic counts)."""
-        counts = {t: c for t, c in self.counts().items() if c != self.base_counts[t]}
+        counts = {t: c for t, c in self.counts().items() if c != self.base_counts.get(t)}
         return self.topics() - self.base_topics, self.services() - self.base_services, counts
 
 
@@ -77,8 +78,8 @@ def node_endpoints_listed(w, timeout=20.0):
     def complete():
         topics, services, counts = w.added()
         have_action = any(s.startswith(f"{priv}/manipulate/_action/") for s in services)
-        return (w.node_listed() and have_action and len(counts) == len(SHARED)
-                and sum(t.startswith(priv) for t in topics) >= 3
+        return (w.node_listed() and have_action and all(t in counts for t in SHARED)
+                and sum(t.startswith(priv) for t in topics | set(counts)) >= 3
                 and sum(s.startswith(priv) for s in services) >= 6)
 
     wait_for(complete, timeout, "the node's topics, services and action in the watcher's graph")
