@@ -30,5 +30,5 @@ set +e
 cargo mutants "${ARGS[@]}"
 rc=$?
 set -e
-python3 scripts/mutants_summary.py mutants.out
+python3 scripts/mutants_summary.py mutants.out/mutants.out mutants.out
 exit $rc

@@ -93,6 +93,9 @@ class TestPeer(Peer):
 
     def start_feeding(self, wrench_hz=500.0, pose_hz=100.0):
         self.last_fed = {}
+        # The stamp of the last message of each input: the node's twists carry
+        # stamps, which do not depend on when this process gets to read them.
+        self.last_fed_stamp = {}
         self.feeding.set()
         self.feeder = threading.Thread(target=self._feed, args=(wrench_hz, pose_hz), daemon=True)
         self.feeder.start()
@@ -118,6 +121,7 @@ class TestPeer(Peer):
                 w.wrench.force.z = float("nan") if self.nan else 0.0
                 self.pub_w.publish(w)
                 self.last_fed["wrench"] = time.monotonic()
+                self.last_fed_stamp["wrench"] = now_msg
             if i % every == 0:
                 if self.tf:
                     if self.feed["ee"]:
@@ -132,9 +136,11 @@ class TestPeer(Peer):
                     if self.feed["ee"]:
                         self.pub_e.publish(self._pose(now_msg, 0.9))
                         self.last_fed["ee"] = time.monotonic()
+                        self.last_fed_stamp["ee"] = now_msg
                     if self.feed["surface"]:
                         self.pub_s.publish(self._pose(now_msg, 0.75))
                         self.last_fed["surface"] = time.monotonic()
+                        self.last_fed_stamp["surface"] = now_msg
             i += 1
             t_next += period
             delay = t_next - time.monotonic()
@@ -337,12 +343,18 @@ def test_stale_input_gives_zero_twist(system, which):
     timeout = TIMEOUTS[{"wrench": "wrench", "ee": "ee_pose", "surface": "surface_pose"}[which]]
     peer.feed[which] = False
     time.sleep(0.05)
-    t_last = peer.last_fed[which]
-    zero = wait_for(lambda: next((ts for ts, m in peer.twists_since(t_last) if is_zero(m)), None),
+    # By stamps, not by when this process read the twists: under load its
+    # executor can hand over twists published before the input stopped late.
+    t = peer.last_fed_stamp[which]
+    s_last = t.sec * 1_000_000_000 + t.nanosec
+    after = lambda: [m for _, m in list(peer.twists) if stamp_ns(m) > s_last]
+    zero = wait_for(lambda: next((stamp_ns(m) for m in after() if is_zero(m)), None),
                     timeout + 2, "a zero twist after the input stopped")
-    assert zero - t_last < timeout + MARGIN, f"zero twist {zero - t_last:.3f} s after the last {which} (timeout {timeout})"
+    assert (zero - s_last) / 1e9 < timeout + MARGIN, \
+        f"zero twist {(zero - s_last) / 1e9:.3f} s after the last {which} (timeout {timeout})"
     time.sleep(0.1)
-    assert all(is_zero(m) for _, m in peer.twists_since(zero + 0.05))
+    late = [m for m in after() if stamp_ns(m) > zero + 50_000_000]
+    assert all(is_zero(m) for m in late), "a non-zero twist after the fault"
     res = run.result()
     assert res.status == GoalStatus.STATUS_ABORTED
     assert "stale" in res.result.message
