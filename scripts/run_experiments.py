@@ -90,9 +90,14 @@ def parse_args(argv: List[str]):
                     help="start the node for every run (default: independent runs) or once per "
                          "experiment (the estimator still restarts from estimator.ks_initial at each "
                          "new contact unless estimator.keep_ks is true)")
+    ap.add_argument("--realtime", action="store_true",
+                    help="run in real time (the node on the system clock, the mock's 1 kHz wall-clock loop, "
+                         "input timeouts loosened to " + " ".join(protocol.MACHINE_TIMEOUTS) + "); default: "
+                         "lock-step in simulated time (node -p use_sim_time:=true with its default timeouts, "
+                         "mock_pr2.py --lockstep --gate): reproducible bit for bit from the seeds")
     ap.add_argument("--node-default-timeouts", action="store_true",
-                    help="run the node with its default input timeouts instead of "
-                         + " ".join(protocol.MACHINE_TIMEOUTS) + " (see experiments/protocol.py)")
+                    help="with --realtime: the node's default input timeouts instead of the loosened ones "
+                         "(lock-step always uses the defaults)")
     ap.add_argument("--mock-set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra mock --set for every run (repeatable)")
     ap.add_argument("--domain", type=int, default=None,
@@ -109,7 +114,15 @@ def parse_args(argv: List[str]):
         bad = [s for s in args.experiment_list if s not in EXPERIMENTS]
         if bad:
             ap.error(f"unknown experiment(s) {', '.join(bad)}; known: {', '.join(EXPERIMENTS)}")
-    args.node_params = ([] if args.node_default_timeouts else list(protocol.MACHINE_TIMEOUTS)) + args.node_param
+    args.lockstep = not args.realtime
+    if args.lockstep and args.node_per == "experiment":
+        ap.error("--node-per experiment: only with --realtime (each lock-step run restarts the sim time)")
+    if args.lockstep:
+        if args.node_default_timeouts:
+            ap.error("--node-default-timeouts: only with --realtime (lock-step runs with the defaults)")
+        args.node_params = list(protocol.SIM_PARAMS) + args.node_param
+    else:
+        args.node_params = ([] if args.node_default_timeouts else list(protocol.MACHINE_TIMEOUTS)) + args.node_param
     if not args.node_bin.exists():
         ap.error(f"node binary {args.node_bin} not found: cargo build --release (scripts/demo.sh does it)")
     return args
@@ -156,6 +169,15 @@ def mock_line(records: Dict[str, List[Dict]]) -> str:
     load = os.getloadavg()
     if not stats:
         return f"Mock loop: no statistics. Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    if any(s.get("lockstep") for s in stats):
+        ls = [s for s in stats if s.get("lockstep")]
+        sim = sum(s["sim_time"] for s in ls)
+        wall = sum(s["elapsed"] for s in ls)
+        return (f"Mock in lock-step (simulated time, {len(ls)} runs): {sim:.0f} s of sim time in {wall:.0f} s of "
+                f"the mock's wall time ({sim / wall:.3f}x real time); steps whose twist did not come within the "
+                f"wall bound: {sum(s['step_timeouts'] for s in ls)}; late twists: "
+                f"{sum(s['late_twists'] for s in ls)}. Load average at the end: "
+                f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     rates = [s["loop_rate"] for s in stats]
     pmax = [s.get("period_max_ms", float("nan")) for s in stats]
     return (f"Mock 1 kHz loop (per run, {len(stats)} runs): achieved rate mean {sum(rates) / len(rates):.1f} Hz, "
@@ -209,6 +231,10 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach  ",
         f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
         "the same in every experiment)  ",
+        ("Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
+         f"mock_pr2.py --lockstep --gate from sim time {protocol.SIM_START:g} s; tare at +{protocol.SIM_SETTLE:g} s, "
+         f"goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s)  " if args.lockstep else
+         "Time: real time (--realtime)  "),
         f"Node started once per {args.node_per}. Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "
         f"mock settings: node.ground_truth_every=10 {' '.join(args.mock_set)}  ",
         f"Wall time: {total / 60:.1f} min in all; per experiment: "
@@ -296,7 +322,8 @@ def main(argv: List[str]) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
     cfg = protocol.RunConfig(duration=args.duration, profile=args.profile,
-                             mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)))
+                             mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)),
+                             lockstep=args.lockstep)
     client = None
     records: Dict[str, List[Dict]] = {}
     summaries: Dict[str, Dict] = {}

@@ -67,6 +67,18 @@ GOAL_REGULATE, GOAL_PIVOT = 0, 1
 # silently.  run_experiments.py --node-default-timeouts runs without them.
 MACHINE_TIMEOUTS = ("timeouts.wrench:=0.15", "timeouts.ee_pose:=0.25", "timeouts.surface_pose:=0.6")
 
+# Lock-step (the default of run_experiments.py): the node on simulated time
+# (-p use_sim_time:=true) with its DEFAULT timeouts, the mock in lock-step
+# (mock_pr2.py --lockstep --gate) from sim time SIM_START; the runner holds
+# the mock at fixed sim times (the gate) to tare and to send the goal, so
+# every run sees the same samples at the same sim times on any machine.
+SIM_START = 100.0
+SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen, settled)
+SIM_TARE = 0.6          # s of sim time from the tare to the goal (200 samples at 1 kHz, + margin)
+SIM_PARAMS = ("use_sim_time:=true",)
+GATE_TOPIC = "/pr2/sim/run_until"
+PAUSED_TOPIC = "/pr2/sim/paused"
+
 
 @dataclass(frozen=True)
 class Experiment:
@@ -140,11 +152,14 @@ class Processes:
 
 
 def mock_argv(seed: int, profile: str, start=START_PLANAR, duration: Optional[float] = None,
-              extra: Sequence[str] = ()) -> List[str]:
+              extra: Sequence[str] = (), lockstep: bool = False) -> List[str]:
     argv = [sys.executable if Path(sys.executable).exists() else VENV_PY, str(MOCK),
             "--profile", profile, "--seed", str(seed),
             "--initial-planar", ",".join(f"{v:g}" for v in start),
             "--set", "node.ground_truth_every=10"]
+    if lockstep:
+        argv += ["--lockstep", "--gate", "--set", f"node.sim_start={SIM_START:g}",
+                 "--set", f"node.gate_topic={GATE_TOPIC}", "--set", f"node.paused_topic={PAUSED_TOPIC}"]
     if duration is not None:
         argv += ["--duration", f"{duration:g}"]
     return argv + list(extra)
@@ -158,6 +173,8 @@ def node_argv(binary: Path, exp: Experiment, extra_params: Sequence[str] = ()) -
 
 
 MOCK_STATS = re.compile(r"mock_pr2: ([\d.]+) s, loop ([\d.]+) Hz .*?max ([\d.]+) ms, stalls (\d+)")
+MOCK_LOCKSTEP_STATS = re.compile(r"mock_pr2: lock-step, ([\d.]+) s of sim time in ([\d.]+) s of wall time "
+                                 r"\(([\d.]+)x real time.*?step timeouts (\d+), late twists (\d+)")
 
 
 def mock_stats(log_path: Path) -> Optional[Dict[str, float]]:
@@ -165,6 +182,11 @@ def mock_stats(log_path: Path) -> Optional[Dict[str, float]]:
         text = log_path.read_text(errors="replace")
     except OSError:
         return None
+    m = MOCK_LOCKSTEP_STATS.search(text)
+    if m:
+        return {"lockstep": True, "sim_time": float(m.group(1)), "elapsed": float(m.group(2)),
+                "realtime_factor": float(m.group(3)), "step_timeouts": int(m.group(4)),
+                "late_twists": int(m.group(5))}
     m = MOCK_STATS.search(text)
     if not m:
         return None
@@ -212,6 +234,69 @@ class Client:
         n.create_subscription(ContactState, f"{node_ns}/state", self._on_state, reliable_qos(100))
         n.create_subscription(GroundTruth, "/pr2/ground_truth", self._on_gt, reliable_qos(100))
         self.action = self.peer.action_client(Manipulate, f"{node_ns}/manipulate")
+        # Lock-step: the gate of the mock (run until) and its pauses.
+        from rosgraph_msgs.msg import Clock
+        from cp_ros.peer import latched_qos
+        self.Clock = Clock
+        self.paused_ns: Optional[int] = None
+        self.gate_pub = n.create_publisher(Clock, GATE_TOPIC, latched_qos(1))
+        n.create_subscription(Clock, PAUSED_TOPIC, self._on_paused, latched_qos(1))
+
+    def _on_paused(self, msg):
+        with self.lock:
+            self.paused_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def run_until(self, ns: int) -> None:
+        """Lock-step: let the mock step up to sim time ``ns`` (then hold)."""
+        from builtin_interfaces.msg import Time
+        with self.lock:
+            self.paused_ns = None
+        self.gate_pub.publish(self.Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+
+    def wait_paused(self, ns: int, timeout: float) -> bool:
+        """Lock-step: the mock holds after the step at sim time ``ns``."""
+        from cp_ros.peer import WaitTimeout, wait_for
+        try:
+            wait_for(lambda: self.paused_ns == ns, timeout, f"the mock paused at {ns / 1e9:.3f}", step=0.01)
+            return True
+        except WaitTimeout:
+            return False
+
+    def wait_inputs_sim(self, until: float, x_e0: float, timeout: float) -> Optional[str]:
+        """Lock-step: the node's state stamped at ``until`` (sim time, the
+        mock's pause) without fault and x_e at the start pose, and ground
+        truth up to it.  None when ready, else what was missing."""
+        from cp_ros.peer import WaitTimeout, wait_for
+
+        def ready():
+            with self.lock:
+                s, g = self.last_state, self.last_gt
+            return (s is not None and s[1][0] >= until - 0.0105 and not s[1][-1]
+                    and abs(s[1][10] - x_e0) <= 0.005 and g is not None and g[1][0] >= until - 0.0105)
+        try:
+            wait_for(ready, timeout, "the node's inputs", step=0.01)
+            return None
+        except WaitTimeout:
+            pass
+        with self.lock:
+            s, g = self.last_state, self.last_gt
+        return (f"node inputs not ready at sim time {until:.3f} (last state: "
+                f"{'none' if s is None else f'stamp {s[1][0]:.3f}, x_e {s[1][10]:.4f}, fault {s[1][-1]!r}'}; "
+                f"ground truth: {'none' if g is None else f'stamp {g[1][0]:.3f}'})")
+
+    def wait_stamps(self, stamp: float, timeout: float) -> bool:
+        """Lock-step: a state and a ground truth stamped at or after ``stamp`` arrived."""
+        from cp_ros.peer import WaitTimeout, wait_for
+
+        def ready():
+            with self.lock:
+                s, g = self.last_state, self.last_gt
+            return s is not None and g is not None and s[1][0] >= stamp and g[1][0] >= stamp
+        try:
+            wait_for(ready, timeout, "states up to the result", step=0.01)
+            return True
+        except WaitTimeout:
+            return False
 
     def _on_state(self, msg):
         row = state_row(msg)
@@ -298,8 +383,11 @@ class Client:
             return None if self.last_state is None else int(self.last_state[1][1])
 
     # -- goal --------------------------------------------------------------------------
-    def run_goal(self, mode: int, targets: Dict[str, float], duration: float, timeout: float) -> Dict:
-        """Send the goal (approach first) and wait for the result."""
+    def run_goal(self, mode: int, targets: Dict[str, float], duration: float, timeout: float,
+                 on_answer=None) -> Dict:
+        """Send the goal (approach first) and wait for the result;
+        ``on_answer()`` is called once the goal is answered (lock-step: the
+        mock is let go then)."""
         from cp_ros.peer import WaitTimeout, manipulate_goal, send_goal
 
         goal = manipulate_goal(mode=mode, approach=True, x_d=targets["x_d"], theta_d=targets["theta_d"],
@@ -313,6 +401,8 @@ class Client:
         out["t_send"] = run.sent_wall
         out["t_answer"] = run.answered_wall
         out["accepted"] = run.accepted
+        if on_answer is not None:
+            on_answer()
         if not run.accepted:
             return out
         try:
@@ -391,6 +481,8 @@ class RunConfig:
     tare_wait: float = 0.6       # s after the tare's answer, before the goal (200 samples at 1 kHz, + margin)
     goal_margin: float = 45.0    # s on top of the duration (approach, slack)
     mock_extra: Tuple[str, ...] = ()
+    lockstep: bool = False       # simulated time (the node with use_sim_time, the mock in lock-step)
+    wall_factor: float = 10.0    # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s)
 
 
 def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: int,
@@ -409,10 +501,17 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
     if node_cmd is not None:
         node = procs.start(node_cmd, out_dir / f"node_run_{k}.log")
     mock_log = out_dir / f"mock_run_{k}.log"
+    if cfg.lockstep:
+        # The gate before the mock starts (latched: the new mock reads it,
+        # not the last run's).
+        t_settle_ns = _sim_ns(SIM_START + SIM_SETTLE)
+        client.run_until(t_settle_ns)
     mock = procs.start(mock_argv(seed, cfg.profile, cfg.start,
                                          duration=cfg.duration + cfg.goal_margin + 60.0,
-                                         extra=cfg.mock_extra), mock_log)
+                                         extra=cfg.mock_extra, lockstep=cfg.lockstep), mock_log)
     try:
+        if cfg.lockstep:
+            return _run_lockstep(client, exp, rec, targets, node, mock, mock_log, k, out_dir, cfg)
         if node is not None and not client.wait_node(30.0):
             rec["failure"] = (f"node did not come up in 30 s (exit status {node.poll()}): "
                               f"see {out_dir / f'node_run_{k}.log'}")
@@ -461,6 +560,92 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
             rec["node_exit"] = procs.stop(node)
         rec["wall_time"] = time.time() - t_wall0
         rec["mock"] = mock_stats(mock_log)
+
+
+def _sim_ns(t: float) -> int:
+    """Sim time ``t`` [s] in ns, on the mock's 1 ms step grid."""
+    return int(round(t * 1000.0)) * 1_000_000
+
+
+def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str, float], node, mock,
+                  mock_log: Path, k: int, out_dir: Path, cfg: RunConfig) -> Dict:
+    """``run_once`` in lock-step: the mock is held (gate) at sim time
+    SIM_START + SIM_SETTLE for the inputs check and the tare, at + SIM_TARE
+    for the goal; the goal is sent while the mock holds and the mock let go
+    once it is answered.  The recording keeps the states and ground truth
+    stamped after the goal was sent up to the result's stamp: the same rows
+    in every run of a seed."""
+    def bound(sim_s: float) -> float:
+        return cfg.wall_factor * sim_s + 30.0
+
+    def mock_gone() -> Optional[str]:
+        return None if mock.poll() is None else f"mock exited ({mock.returncode}): see {mock_log}"
+
+    if node is not None and not client.wait_node(30.0):
+        rec["failure"] = (f"node did not come up in 30 s (exit status {node.poll()}): "
+                          f"see {out_dir / f'node_run_{k}.log'}")
+        return rec
+    t_settle = SIM_START + SIM_SETTLE
+    if not client.wait_paused(_sim_ns(t_settle), bound(SIM_SETTLE) + cfg.input_timeout):
+        rec["failure"] = mock_gone() or f"the mock did not reach sim time {t_settle:.3f}: see {mock_log}"
+        return rec
+    err = client.wait_inputs_sim(t_settle, cfg.start[0], 10.0)
+    if err:
+        rec["failure"] = mock_gone() or err
+        return rec
+    r = client.tare()
+    if r is None or not r.success:
+        rec["failure"] = "tare failed: " + ("no answer" if r is None else r.message)
+        return rec
+    rec["tare_message"] = r.message
+    t_goal = t_settle + SIM_TARE
+    client.run_until(_sim_ns(t_goal))
+    if not client.wait_paused(_sim_ns(t_goal), bound(SIM_TARE)):
+        rec["failure"] = mock_gone() or f"the mock did not reach sim time {t_goal:.3f}: see {mock_log}"
+        return rec
+    client.start_recording()
+    res = client.run_goal(exp.goal_mode, targets, cfg.duration, bound(cfg.duration + cfg.goal_margin),
+                          on_answer=lambda: client.run_until(_sim_ns(SIM_START + 1e6)))
+    res["t_send_sim"] = t_goal
+    if "final_stamp" in res and not client.wait_stamps(res["final_stamp"], 30.0):
+        res["recording"] = "states or ground truth up to the result's stamp did not arrive in 30 s"
+    states, gts = client.stop_recording()
+    t_last = res.get("final_stamp", float("inf"))
+    states = [r for r in states if t_goal < r[0] <= t_last]
+    gts = [g for g in gts if t_goal < g[0] <= t_last]
+    rec["goal"] = res
+    rec["twist_after"] = client.probe_twist()
+    _record_metrics(rec, exp, res, states, gts, out_dir, k, t_goal)
+    rec["state_gaps"] = _gaps(states, 0.01)
+    rec["failure"] = _failure(res, rec["metrics"], rec["twist_after"])
+    if rec["failure"] is None and rec["state_gaps"]:
+        rec["failure"] = f"{rec['state_gaps']} gap(s) in the recorded ~/state (a lost sample)"
+    rec["ok"] = rec["failure"] is None
+    return rec
+
+
+def _gaps(rows: Sequence[tuple], period: float) -> int:
+    """Intervals between consecutive stamps longer than 1.5 periods."""
+    st = [r[0] for r in rows]
+    return sum(1 for a, b in zip(st, st[1:]) if b - a > 1.5 * period)
+
+
+def _record_metrics(rec: Dict, exp: Experiment, res: Dict, states, gts, out_dir: Path, k: int,
+                    t_send: float) -> None:
+    if states:
+        cols = analysis.join(states, gts)
+        analysis.write_csv(out_dir / f"run_{k}.csv", cols)
+        t_end = None
+        if "final_stamp" in res and analysis.manip_start(cols) is not None:
+            t_end = res["final_stamp"] - analysis.manip_start(cols)
+        rec["t_end"] = t_end
+        m = analysis.run_metrics(cols, exp.mode, t_end)
+        if analysis.manip_start(cols) is not None:
+            rec["approach_time"] = analysis.manip_start(cols) - t_send
+    else:
+        m = {"manipulated": False, "samples": 0}
+    rec["metrics"] = m
+    rec["samples"] = {"state": len(states), "ground_truth": len(gts)}
 
 
 def _failure(res: Dict, m: Dict, twist: Dict) -> Optional[str]:
