@@ -35,6 +35,7 @@ pub mod markers;
 pub mod msg;
 pub mod outputs;
 pub mod params_srv;
+pub mod replay;
 pub mod replies;
 pub mod services;
 pub mod signal;

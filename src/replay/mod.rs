@@ -1,0 +1,783 @@
+//! `compliant_pivot_replay`: the node's estimator and controller run offline
+//! on a rosbag2 MCAP recording, as fast as the machine goes.
+//!
+//! The file is streamed ([`reader`]: one record, or one chunk, in memory at a
+//! time) in file order, which is log order for rosbag2 and
+//! `scripts/record_mcap.py`. Each message's log time (the recorder's receive
+//! time) stands for the node's clock at its arrival (`/clock` under
+//! `use_sim_time`); no wall clock is read. The library code is the node's:
+//! poses through [`Inputs::on_pose`] / [`Inputs::on_tf`], and every wrench as
+//! the node's `on_wrench` does it — [`inputs::check_stamp`], the poses of
+//! [`Inputs::poses`] (waiting, stale-pose faults), [`Engine::step`] or the idle
+//! output — and the messages of [`convert`] and [`outputs`]. A wrench gap
+//! longer than `timeouts.wrench` raises the stale-wrench fault as the node's
+//! timer does. Goals, `~/tare` and runtime parameter changes are not in a
+//! recording and are not replayed: the engine runs without a goal (the
+//! estimator runs, the command is zero) unless faulted.
+//!
+//! Every sample's outputs are written ([`writer`]): `~/state`,
+//! `~/cmd_twist`, `~/object_pose`, `~/contact_wrench` (not decimated to the
+//! node's output rates), stamped as the node stamps them, logged at the
+//! wrench's log time.
+
+pub mod reader;
+pub mod schemas;
+pub mod writer;
+
+use crate::args::{self, Names};
+use crate::cli::{DEFAULT_NAMESPACE, DEFAULT_NODE_NAME, build_config};
+use crate::clock::NodeTime;
+use crate::context::Topics;
+use crate::inputs::{self, Block, Inputs};
+use crate::msg::*;
+use crate::{convert, outputs};
+use byteorder::{BigEndian, LittleEndian};
+use clap::{CommandFactory, FromArgMatches, Parser};
+use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::params::{Config, PoseSource};
+use compliant_pivot_core::report::Output;
+use reader::{Channel, Event, Reader};
+use serde::de::DeserializeOwned;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Why a replay failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplayError {
+    #[error("{0}")]
+    Io(String),
+    #[error("not an MCAP file (bad magic)")]
+    NotMcap,
+    #[error(
+        "truncated file: it ends in the middle of a record after {offset} bytes ({detail}); a recording that was not closed can be repaired with `mcap recover`"
+    )]
+    Truncated { offset: u64, detail: String },
+    #[error("MCAP: {0}")]
+    Mcap(String),
+    #[error("no {what} topic {topic} in the recording (topics: {available})")]
+    MissingTopic {
+        what: &'static str,
+        topic: String,
+        available: String,
+    },
+    #[error(
+        "topic {topic}: schema '{name}' with encoding '{encoding}', expected {expected} with encoding ros2msg or ros2idl"
+    )]
+    UnknownSchema {
+        topic: String,
+        name: String,
+        encoding: String,
+        expected: String,
+    },
+    #[error("topic {topic}: message encoding '{encoding}', expected cdr")]
+    UnknownEncoding { topic: String, encoding: String },
+    #[error("topic {topic}: a message logged at {log_time} ns does not decode as {ty}: {why}")]
+    Decode {
+        topic: String,
+        ty: String,
+        log_time: u64,
+        why: String,
+    },
+    #[error("parameters: {0}")]
+    Params(String),
+}
+
+/// The input topics, resolved as the node resolves them (or overridden).
+#[derive(Debug, Clone)]
+pub struct InputTopics {
+    pub wrench: String,
+    pub ee_pose: String,
+    pub surface_pose: String,
+    pub tf: String,
+    pub tf_static: String,
+    pub clock: String,
+}
+
+impl InputTopics {
+    pub fn of(t: &Topics) -> InputTopics {
+        InputTopics {
+            wrench: t.wrench.clone(),
+            ee_pose: t.ee_pose.clone(),
+            surface_pose: t.surface_pose.clone(),
+            tf: t.tf.clone(),
+            tf_static: t.tf_static.clone(),
+            clock: t.clock.clone(),
+        }
+    }
+}
+
+/// The output topics (the node's resolved names).
+#[derive(Debug, Clone)]
+pub struct OutputTopics {
+    pub state: String,
+    pub cmd_twist: String,
+    pub object_pose: String,
+    pub contact_wrench: String,
+}
+
+impl OutputTopics {
+    pub fn of(t: &Topics) -> OutputTopics {
+        OutputTopics {
+            state: t.state.clone(),
+            cmd_twist: t.cmd_twist.clone(),
+            object_pose: t.object_pose.clone(),
+            contact_wrench: t.contact_wrench.clone(),
+        }
+    }
+}
+
+/// What one cycle produced, stamped as the node stamps it.
+pub struct Cycle<'a> {
+    /// Log time of the message that caused it [ns].
+    pub log_time: u64,
+    pub stamp: Time,
+    pub output: &'a Output,
+}
+
+/// Counts of a replay.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    pub messages: u64,
+    pub wrenches: u64,
+    pub poses: u64,
+    /// Wrenches that ran Engine::step.
+    pub samples: u64,
+    /// Wrenches that gave the idle output (an input missing).
+    pub waiting: u64,
+    /// Faults raised (stamp checks, stale inputs, refused poses).
+    pub faults: u64,
+    pub rejected_poses: u64,
+    /// Wrenches refused before the first /clock (use_sim_time).
+    pub before_clock: u64,
+    /// Messages taken after a later one: out of log order by more than the reorder window.
+    pub out_of_order: u64,
+    /// Log time span of the file's messages [ns].
+    pub first_log_time: Option<u64>,
+    pub last_log_time: Option<u64>,
+}
+
+impl Summary {
+    pub fn duration(&self) -> f64 {
+        match (self.first_log_time, self.last_log_time) {
+            (Some(a), Some(b)) => b.saturating_sub(a) as f64 * 1e-9,
+            _ => 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Role {
+    Wrench,
+    Ee,
+    Surface,
+    Tf,
+    TfStatic,
+    Clock,
+    Ignored,
+}
+
+impl Role {
+    fn ros_type(self) -> &'static str {
+        match self {
+            Role::Wrench => "geometry_msgs/WrenchStamped",
+            Role::Ee | Role::Surface => "geometry_msgs/PoseStamped",
+            Role::Tf | Role::TfStatic => "tf2_msgs/TFMessage",
+            Role::Clock => "rosgraph_msgs/Clock",
+            Role::Ignored => "",
+        }
+    }
+}
+
+/// A CDR payload with its encapsulation header (plain CDR, either endianness).
+pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
+    if data.len() < 4 {
+        return Err(format!(
+            "{} bytes, shorter than the CDR encapsulation header",
+            data.len()
+        ));
+    }
+    let body = &data[4..];
+    let r = match (data[0], data[1]) {
+        (0, 1) => cdr_encoding::from_bytes::<T, LittleEndian>(body),
+        (0, 0) => cdr_encoding::from_bytes::<T, BigEndian>(body),
+        (a, b) => {
+            return Err(format!(
+                "encapsulation {a:02x}{b:02x} is not plain CDR (00 00 or 00 01)"
+            ));
+        }
+    };
+    r.map(|(v, _)| v).map_err(|e| e.to_string())
+}
+
+/// The node's per-message logic without DDS.
+pub struct Replayer {
+    engine: Engine,
+    inputs: Inputs,
+    topics: InputTopics,
+    roles: HashMap<u16, Role>,
+    sim_now: Option<NodeTime>,
+    pub summary: Summary,
+}
+
+impl Replayer {
+    pub fn new(cfg: Config, topics: InputTopics) -> Replayer {
+        Replayer {
+            engine: Engine::new(cfg),
+            inputs: Inputs::default(),
+            topics,
+            roles: HashMap::new(),
+            sim_now: None,
+            summary: Summary::default(),
+        }
+    }
+
+    pub fn config(&self) -> &Config {
+        self.engine.config()
+    }
+
+    fn role_of(&self, topic: &str) -> Role {
+        let t = &self.topics;
+        let tf = self.config().general.pose_source == PoseSource::Tf;
+        let topics = !tf;
+        if topic == t.wrench {
+            Role::Wrench
+        } else if topics && topic == t.ee_pose {
+            Role::Ee
+        } else if topics && topic == t.surface_pose {
+            Role::Surface
+        } else if tf && topic == t.tf {
+            Role::Tf
+        } else if tf && topic == t.tf_static {
+            Role::TfStatic
+        } else if self.config().general.use_sim_time && topic == t.clock {
+            Role::Clock
+        } else {
+            Role::Ignored
+        }
+    }
+
+    /// A new channel: what it is to the node, checked.
+    pub fn on_channel(&mut self, c: &Channel) -> Result<(), ReplayError> {
+        let role = self.role_of(&c.topic);
+        if role != Role::Ignored {
+            let expected = role.ros_type();
+            let name_ok =
+                c.schema_name == schemas::schema_name(expected) || c.schema_name == expected;
+            let enc_ok = c.schema_encoding == "ros2msg" || c.schema_encoding == "ros2idl";
+            if !name_ok || !enc_ok {
+                return Err(ReplayError::UnknownSchema {
+                    topic: c.topic.clone(),
+                    name: c.schema_name.clone(),
+                    encoding: c.schema_encoding.clone(),
+                    expected: schemas::schema_name(expected),
+                });
+            }
+            if c.message_encoding != "cdr" {
+                return Err(ReplayError::UnknownEncoding {
+                    topic: c.topic.clone(),
+                    encoding: c.message_encoding.clone(),
+                });
+            }
+        }
+        self.roles.insert(c.id, role);
+        Ok(())
+    }
+
+    /// The node's clock at a message logged at `log_time`.
+    fn now(&self, log_time: u64) -> Option<NodeTime> {
+        if self.config().general.use_sim_time {
+            self.sim_now
+        } else {
+            Some(NodeTime::from_nanos(log_time as i64))
+        }
+    }
+
+    /// One message; `emit` gets each cycle's output.
+    pub fn on_message(
+        &mut self,
+        m: &reader::Message,
+        topic: &str,
+        emit: &mut dyn FnMut(Cycle) -> Result<(), ReplayError>,
+    ) -> Result<(), ReplayError> {
+        let role = self
+            .roles
+            .get(&m.channel_id)
+            .copied()
+            .unwrap_or(Role::Ignored);
+        self.summary.messages += 1;
+        self.summary.first_log_time.get_or_insert(m.log_time);
+        self.summary.last_log_time = Some(m.log_time);
+        if role == Role::Ignored {
+            return Ok(());
+        }
+        fn dec<T: DeserializeOwned>(
+            m: &reader::Message,
+            topic: &str,
+            role: Role,
+        ) -> Result<T, ReplayError> {
+            decode(&m.data).map_err(|why| ReplayError::Decode {
+                topic: topic.to_string(),
+                ty: schemas::schema_name(role.ros_type()),
+                log_time: m.log_time,
+                why,
+            })
+        }
+        // The node's timer: no wrench for longer than its timeout is a fault.
+        if let Some(now) = self.now(m.log_time)
+            && let Some(kind) = self.inputs.wrench_stale(self.config(), now)
+        {
+            let ev = self.engine.raise_fault(kind);
+            if ev.raised.is_some() {
+                self.summary.faults += 1;
+                let stamp = now.msg();
+                let out = self.engine.idle_output(stamp.seconds());
+                emit(Cycle {
+                    log_time: m.log_time,
+                    stamp,
+                    output: &out,
+                })?;
+            }
+        }
+        match role {
+            Role::Clock => {
+                let c: Clock = dec(m, topic, role)?;
+                self.sim_now = Some(NodeTime::from_msg(c.clock));
+            }
+            Role::Ee | Role::Surface => {
+                let p: PoseStamped = dec(m, topic, role)?;
+                self.summary.poses += 1;
+                let now = self.now(m.log_time).unwrap_or_default();
+                let base = self.config().frames.base.clone();
+                if self
+                    .inputs
+                    .on_pose(role == Role::Ee, &p, &base, now)
+                    .is_err()
+                {
+                    self.summary.rejected_poses += 1;
+                }
+            }
+            Role::Tf | Role::TfStatic => {
+                let t: TFMessage = dec(m, topic, role)?;
+                self.summary.poses += 1;
+                let now = self.now(m.log_time).unwrap_or_default();
+                if self.inputs.on_tf(t, role == Role::TfStatic, now).is_err() {
+                    self.summary.rejected_poses += 1;
+                }
+            }
+            Role::Wrench => {
+                let w: WrenchStamped = dec(m, topic, role)?;
+                self.summary.wrenches += 1;
+                match self.now(m.log_time) {
+                    Some(now) => {
+                        let (stamp, out) = self.on_wrench(&w, now);
+                        emit(Cycle {
+                            log_time: m.log_time,
+                            stamp,
+                            output: &out,
+                        })?;
+                    }
+                    None => {
+                        self.summary.before_clock += 1;
+                        self.inputs.wrench.reject("before the first /clock".into());
+                    }
+                }
+            }
+            Role::Ignored => {}
+        }
+        Ok(())
+    }
+
+    /// The node's `on_wrench` (src/event_loop.rs) without logging and publishing.
+    fn on_wrench(&mut self, w: &WrenchStamped, now: NodeTime) -> (Time, Output) {
+        self.inputs.wrench.got(now);
+        let stamp = if w.header.stamp.is_zero() {
+            now.msg()
+        } else {
+            w.header.stamp
+        };
+        let cfg = self.engine.config();
+        let checked = inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead);
+        let t = &self.topics;
+        let poses = checked
+            .map_err(Block::Fault)
+            .and_then(|_| self.inputs.poses(cfg, (&t.ee_pose, &t.surface_pose), now));
+        let out = match poses {
+            Ok((ee_pose, surface_pose)) => {
+                let fresh = self.engine.inputs_fresh();
+                let sample = Sample {
+                    stamp: stamp.seconds(),
+                    wrench: convert::wrench(&w.wrench),
+                    ee_pose,
+                    surface_pose,
+                };
+                self.summary.samples += 1;
+                let out = self.engine.step(&sample);
+                Output {
+                    events: fresh.and(out.events),
+                    ..out
+                }
+            }
+            Err(Block::Waiting(_)) => {
+                self.summary.waiting += 1;
+                self.engine.idle_output(stamp.seconds())
+            }
+            Err(Block::Fault(kind)) => {
+                let ev = self.engine.raise_fault(kind);
+                if ev.raised.is_some() {
+                    self.summary.faults += 1;
+                }
+                Output {
+                    events: ev,
+                    ..self.engine.idle_output(stamp.seconds())
+                }
+            }
+        };
+        if out.events.raised.is_some() && !matches!(poses, Err(Block::Fault(_))) {
+            self.summary.faults += 1;
+        }
+        (stamp, out)
+    }
+
+    /// After the last message: the inputs the node needs that the file lacks.
+    pub fn check_topics(&self, channels: &[Channel]) -> Result<(), ReplayError> {
+        let has = |role: Role| self.roles.values().any(|r| *r == role);
+        let mut topics: Vec<String> = channels
+            .iter()
+            .map(|c| format!("{} [{}]", c.topic, c.schema_name))
+            .collect();
+        topics.sort();
+        let available = if topics.is_empty() {
+            "none".to_string()
+        } else {
+            topics.join(", ")
+        };
+        let missing = |what, topic: &str| ReplayError::MissingTopic {
+            what,
+            topic: topic.to_string(),
+            available: available.clone(),
+        };
+        let t = &self.topics;
+        if !has(Role::Wrench) {
+            return Err(missing("wrench", &t.wrench));
+        }
+        match self.config().general.pose_source {
+            PoseSource::Topics => {
+                if !has(Role::Ee) {
+                    return Err(missing("end-effector pose", &t.ee_pose));
+                }
+                if !has(Role::Surface) {
+                    return Err(missing("surface pose", &t.surface_pose));
+                }
+            }
+            PoseSource::Tf => {
+                if !has(Role::Tf) && !has(Role::TfStatic) {
+                    return Err(missing("TF (pose_source: tf)", &t.tf));
+                }
+            }
+        }
+        if self.config().general.use_sim_time && !has(Role::Clock) {
+            return Err(missing("clock (use_sim_time)", &t.clock));
+        }
+        Ok(())
+    }
+}
+
+/// Default of `--reorder-window`: recorders write in callback order, which
+/// lags reception (the log time) by their executor's backlog.
+pub const REORDER_WINDOW: f64 = 1.0;
+
+/// Messages held back until no earlier log time can come (within the window).
+struct Reorder {
+    window: u64,
+    heap: BinaryHeap<Reverse<(u64, u64)>>,
+    held: HashMap<u64, reader::Message>,
+    seq: u64,
+    newest: u64,
+}
+
+impl Reorder {
+    fn new(window_s: f64) -> Reorder {
+        Reorder {
+            window: (window_s.max(0.0) * 1e9) as u64,
+            heap: BinaryHeap::new(),
+            held: HashMap::new(),
+            seq: 0,
+            newest: 0,
+        }
+    }
+
+    fn push(&mut self, m: reader::Message) {
+        self.newest = self.newest.max(m.log_time);
+        self.seq += 1;
+        self.heap.push(Reverse((m.log_time, self.seq)));
+        self.held.insert(self.seq, m);
+    }
+
+    /// The earliest message, if it is older than the window (or `all`).
+    fn pop(&mut self, all: bool) -> Option<reader::Message> {
+        let &Reverse((t, seq)) = self.heap.peek()?;
+        if !all && t.saturating_add(self.window) > self.newest {
+            return None;
+        }
+        self.heap.pop();
+        self.held.remove(&seq)
+    }
+}
+
+/// Replay a whole recording from `src` in log order (messages up to
+/// `reorder_window` seconds out of it in the file are put back in order;
+/// 0: file order); `emit` gets every cycle's output.
+pub fn replay<R: Read>(
+    src: R,
+    cfg: Config,
+    topics: InputTopics,
+    reorder_window: f64,
+    emit: &mut dyn FnMut(Cycle) -> Result<(), ReplayError>,
+) -> Result<Summary, ReplayError> {
+    let mut r = Reader::new(src);
+    let mut rp = Replayer::new(cfg, topics);
+    let mut q = Reorder::new(reorder_window);
+    let mut last = 0u64;
+    let mut run = |r: &Reader<R>, rp: &mut Replayer, m: reader::Message| {
+        if m.log_time < last {
+            rp.summary.out_of_order += 1;
+        }
+        last = last.max(m.log_time);
+        let topic = r
+            .channel(m.channel_id)
+            .map(|c| c.topic.as_str())
+            .unwrap_or("");
+        rp.on_message(&m, topic, emit)
+    };
+    while let Some(ev) = r.next_event()? {
+        match ev {
+            Event::Channel(c) => rp.on_channel(&c)?,
+            Event::Message(m) => {
+                q.push(m);
+                while let Some(m) = q.pop(false) {
+                    run(&r, &mut rp, m)?;
+                }
+            }
+        }
+    }
+    while let Some(m) = q.pop(true) {
+        run(&r, &mut rp, m)?;
+    }
+    let channels: Vec<Channel> = r.channels().cloned().collect();
+    rp.check_topics(&channels)?;
+    Ok(rp.summary)
+}
+
+/// The output files of a replay, fed cycle by cycle.
+pub struct Sinks {
+    mcap: Option<(writer::McapOut, [u16; 4])>,
+    csv: Option<writer::CsvOut>,
+    cfg: Config,
+    pub states: u64,
+}
+
+impl Sinks {
+    pub fn new(
+        cfg: &Config,
+        out: Option<&std::path::Path>,
+        csv: Option<&std::path::Path>,
+        topics: &OutputTopics,
+    ) -> Result<Sinks, ReplayError> {
+        let mcap = match out {
+            Some(p) => {
+                let mut w = writer::McapOut::create(p)?;
+                let ids = [
+                    w.channel(&topics.state, "compliant_pivot_msgs/ContactState")?,
+                    w.channel(&topics.cmd_twist, "geometry_msgs/TwistStamped")?,
+                    w.channel(
+                        &topics.object_pose,
+                        "geometry_msgs/PoseWithCovarianceStamped",
+                    )?,
+                    w.channel(&topics.contact_wrench, "geometry_msgs/WrenchStamped")?,
+                ];
+                Some((w, ids))
+            }
+            None => None,
+        };
+        let csv = csv.map(writer::CsvOut::create).transpose()?;
+        Ok(Sinks {
+            mcap,
+            csv,
+            cfg: cfg.clone(),
+            states: 0,
+        })
+    }
+
+    pub fn write(&mut self, c: Cycle) -> Result<(), ReplayError> {
+        let cfg = &self.cfg;
+        let state = convert::contact_state(&c.output.report, c.stamp, &cfg.frames.surface);
+        if let Some((w, ids)) = &mut self.mcap {
+            let (twist, _) = outputs::twist_stamped(cfg, c.output, c.stamp);
+            let (pose, wrench) = outputs::estimate_messages(cfg, c.output, c.stamp);
+            w.write(ids[0], c.log_time, &state)?;
+            w.write(ids[1], c.log_time, &twist)?;
+            w.write(ids[2], c.log_time, &pose)?;
+            w.write(ids[3], c.log_time, &wrench)?;
+        }
+        if let Some(csv) = &mut self.csv {
+            csv.write(&state)?;
+        }
+        self.states += 1;
+        Ok(())
+    }
+
+    pub fn finish(self) -> Result<(), ReplayError> {
+        if let Some((w, _)) = self.mcap {
+            w.finish()?;
+        }
+        if let Some(csv) = self.csv {
+            csv.finish()?;
+        }
+        Ok(())
+    }
+}
+
+/// compliant_pivot_replay: run the node's estimator and controller on a
+/// rosbag2 MCAP recording, faster than real time, and write its outputs.
+///
+/// The node's parameters and names follow `--ros-args` as for the node
+/// (--params-file, -p name:=value, -r __ns:=/ns, -r __node:=name, -r from:=to);
+/// the input topics default to the node's resolved names.
+#[derive(Parser, Debug)]
+#[command(name = "compliant_pivot_replay", version)]
+struct ReplayCli {
+    /// The recording (rosbag2 MCAP: schemas ros2msg, messages cdr).
+    file: PathBuf,
+    /// Write the outputs (~/state, ~/cmd_twist, ~/object_pose, ~/contact_wrench) to this MCAP file.
+    #[arg(long, value_name = "OUT.mcap")]
+    out: Option<PathBuf>,
+    /// Write every ContactState to this CSV file (stamp and every numeric field).
+    #[arg(long, value_name = "OUT.csv")]
+    csv: Option<PathBuf>,
+    /// The wrench topic in the recording [default: the node's ~/wrench].
+    #[arg(long, value_name = "T")]
+    wrench_topic: Option<String>,
+    /// The end-effector pose topic [default: the node's ~/ee_pose].
+    #[arg(long, value_name = "T")]
+    ee_pose_topic: Option<String>,
+    /// The surface pose topic [default: the node's ~/surface_pose].
+    #[arg(long, value_name = "T")]
+    surface_pose_topic: Option<String>,
+    /// Messages are taken in log-time order; those written up to this many
+    /// seconds after a later one are put back in order (0: file order).
+    #[arg(long, value_name = "S", default_value_t = REORDER_WINDOW)]
+    reorder_window: f64,
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("compliant_pivot_replay: error: {msg}");
+    ExitCode::from(1)
+}
+
+/// The executable: exit 0 on success, 1 on an error (named), 2 on usage errors.
+pub fn main_with_args(argv: Vec<String>) -> ExitCode {
+    let (own, ros) = match args::split_args(argv.get(1..).unwrap_or(&[])) {
+        Ok(x) => x,
+        Err(e) => return fail(e),
+    };
+    let program = argv
+        .first()
+        .cloned()
+        .unwrap_or_else(|| "compliant_pivot_replay".into());
+    let cli = match ReplayCli::command()
+        .try_get_matches_from(std::iter::once(program).chain(own))
+        .and_then(|m| ReplayCli::from_arg_matches(&m))
+    {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let (node, ns) = ros.identity(DEFAULT_NODE_NAME, DEFAULT_NAMESPACE);
+    let names = match Names::new(&node, &ns, &ros) {
+        Ok(n) => n,
+        Err(e) => return fail(ReplayError::Params(e)),
+    };
+    let (cfg, warnings) = match build_config(&ros, &names) {
+        Ok(c) => c,
+        Err(e) => return fail(ReplayError::Params(e)),
+    };
+    if let Err(e) = cfg.validate() {
+        return fail(ReplayError::Params(e.to_string()));
+    }
+    for w in warnings {
+        eprintln!("compliant_pivot_replay: warning: {w}");
+    }
+    let resolved = match Topics::resolve(&names) {
+        Ok(t) => t,
+        Err(e) => return fail(ReplayError::Params(e)),
+    };
+    let mut inputs = InputTopics::of(&resolved);
+    for (over, slot) in [
+        (&cli.wrench_topic, &mut inputs.wrench),
+        (&cli.ee_pose_topic, &mut inputs.ee_pose),
+        (&cli.surface_pose_topic, &mut inputs.surface_pose),
+    ] {
+        if let Some(t) = over {
+            *slot = t.clone();
+        }
+    }
+    let file = match std::fs::File::open(&cli.file) {
+        Ok(f) => f,
+        Err(e) => return fail(format!("{}: {e}", cli.file.display())),
+    };
+    let mut sinks = match Sinks::new(
+        &cfg,
+        cli.out.as_deref(),
+        cli.csv.as_deref(),
+        &OutputTopics::of(&resolved),
+    ) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
+    let started = std::time::Instant::now();
+    let src = std::io::BufReader::with_capacity(1 << 20, file);
+    let result = replay(src, cfg, inputs, cli.reorder_window, &mut |c| {
+        sinks.write(c)
+    });
+    let states = sinks.states;
+    let finished = result.and_then(|s| sinks.finish().map(|_| s));
+    match finished {
+        Ok(s) => {
+            let wall = started.elapsed().as_secs_f64();
+            let span = s.duration();
+            eprintln!(
+                "compliant_pivot_replay: {}: {} messages, {} wrenches ({} samples, {} waiting, {} before /clock), {} poses ({} refused), {} faults, {} out of log order; {} states written; {:.3} s of recording in {:.3} s ({:.0}x real time)",
+                cli.file.display(),
+                s.messages,
+                s.wrenches,
+                s.samples,
+                s.waiting,
+                s.before_clock,
+                s.poses,
+                s.rejected_poses,
+                s.faults,
+                s.out_of_order,
+                states,
+                span,
+                wall,
+                if wall > 0.0 { span / wall } else { 0.0 }
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            // No half-written outputs are left behind.
+            for p in [&cli.out, &cli.csv].into_iter().flatten() {
+                let _ = std::fs::remove_file(p);
+            }
+            fail(format!("{}: {e}", cli.file.display()))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

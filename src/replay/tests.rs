@@ -1,0 +1,258 @@
+//! The replay on small MCAP files written here: a clean run, and each error.
+
+use super::writer::{McapOut, csv_header, csv_row, encode};
+use super::*;
+use crate::args::RosArgs;
+use std::collections::BTreeMap;
+use std::io::Cursor;
+
+fn topics() -> (InputTopics, OutputTopics) {
+    let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+    let t = Topics::resolve(&names).unwrap();
+    (InputTopics::of(&t), OutputTopics::of(&t))
+}
+
+/// (topic, schema name, schema encoding, message encoding)
+type Chan<'a> = (&'a str, &'a str, &'a str, &'a str);
+
+const WRENCH: Chan = (
+    "/compliant_pivot/wrench",
+    "geometry_msgs/msg/WrenchStamped",
+    "ros2msg",
+    "cdr",
+);
+const EE: Chan = (
+    "/compliant_pivot/ee_pose",
+    "geometry_msgs/msg/PoseStamped",
+    "ros2msg",
+    "cdr",
+);
+const SURFACE: Chan = (
+    "/compliant_pivot/surface_pose",
+    "geometry_msgs/msg/PoseStamped",
+    "ros2msg",
+    "cdr",
+);
+
+fn pose(stamp: Time, z: f64) -> PoseStamped {
+    let mut p = PoseStamped::default();
+    p.header.stamp = stamp;
+    p.pose.position.z = z;
+    p.pose.orientation.w = 1.0;
+    p
+}
+
+/// `n` 1 kHz ticks of wrench, ee pose and surface pose on the given channels.
+fn recording(chans: &[Chan], n: u64, wrench_payload: Option<Vec<u8>>) -> Vec<u8> {
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
+    let mut ids = Vec::new();
+    for (topic, schema, senc, menc) in chans {
+        let s = w.add_schema(schema, senc, b"").unwrap();
+        ids.push(w.add_channel(s, topic, menc, &BTreeMap::new()).unwrap());
+    }
+    let t0 = 1_700_000_000_000_000_000u64;
+    let mut seq = 0;
+    for k in 0..n {
+        let log_time = t0 + k * 1_000_000;
+        let stamp = Time::from_nanos(log_time as i64);
+        for (i, (topic, ..)) in chans.iter().enumerate() {
+            let data = if topic.ends_with("wrench") {
+                let mut m = WrenchStamped::default();
+                m.header.stamp = stamp;
+                m.wrench.force.z = -2.0 - 0.001 * k as f64;
+                wrench_payload
+                    .clone()
+                    .unwrap_or_else(|| encode(&m).unwrap())
+            } else if topic.ends_with("ee_pose") {
+                encode(&pose(stamp, 0.8)).unwrap()
+            } else {
+                encode(&pose(stamp, 0.7)).unwrap()
+            };
+            seq += 1;
+            let h = mcap::records::MessageHeader {
+                channel_id: ids[i],
+                sequence: seq,
+                log_time,
+                publish_time: log_time,
+            };
+            w.write_to_known_channel(&h, &data).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    w.into_inner().into_inner()
+}
+
+fn run(bytes: &[u8]) -> Result<(Summary, Vec<ContactState>), ReplayError> {
+    let (inputs, _) = topics();
+    let cfg = Config::default();
+    let surface = cfg.frames.surface.clone();
+    let mut states = Vec::new();
+    let s = replay(Cursor::new(bytes), cfg, inputs, REORDER_WINDOW, &mut |c| {
+        states.push(convert::contact_state(&c.output.report, c.stamp, &surface));
+        Ok(())
+    })?;
+    Ok((s, states))
+}
+
+#[test]
+fn a_clean_recording_gives_one_state_per_wrench_on_the_wrench_stamps() {
+    let bytes = recording(&[WRENCH, EE, SURFACE], 50, None);
+    let (s, states) = run(&bytes).unwrap();
+    assert_eq!(s.wrenches, 50);
+    assert_eq!(s.poses, 100);
+    // The first wrench comes before the first poses (same tick, file order).
+    assert_eq!(s.waiting, 1);
+    assert_eq!(s.samples, 49);
+    assert_eq!(states.len(), 50);
+    assert_eq!(
+        states[1].header.stamp.nanos() - states[0].header.stamp.nanos(),
+        1_000_000
+    );
+    assert_eq!(s.faults, 0);
+    // The same file replayed twice gives the same numbers, bit for bit.
+    let (_, again) = run(&bytes).unwrap();
+    assert_eq!(states, again);
+}
+
+#[test]
+fn a_missing_topic_is_named_with_the_topics_there_are() {
+    let bytes = recording(&[WRENCH, EE], 5, None);
+    match run(&bytes) {
+        Err(e @ ReplayError::MissingTopic { .. }) => {
+            let text = e.to_string();
+            assert!(
+                text.contains("surface pose topic /compliant_pivot/surface_pose"),
+                "{text}"
+            );
+            assert!(
+                text.contains("/compliant_pivot/ee_pose [geometry_msgs/msg/PoseStamped]"),
+                "{text}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let none = recording(&[], 0, None);
+    assert!(matches!(
+        run(&none),
+        Err(ReplayError::MissingTopic { what: "wrench", .. })
+    ));
+}
+
+#[test]
+fn an_unknown_schema_encoding_or_type_or_message_encoding_is_refused() {
+    let json_schema = (WRENCH.0, WRENCH.1, "jsonschema", "cdr");
+    match run(&recording(&[json_schema, EE, SURFACE], 3, None)) {
+        Err(ReplayError::UnknownSchema {
+            topic, encoding, ..
+        }) => {
+            assert_eq!(topic, WRENCH.0);
+            assert_eq!(encoding, "jsonschema");
+        }
+        other => panic!("{other:?}"),
+    }
+    let wrong_type = (WRENCH.0, "geometry_msgs/msg/PoseStamped", "ros2msg", "cdr");
+    let e = run(&recording(&[wrong_type, EE, SURFACE], 3, None)).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("expected geometry_msgs/msg/WrenchStamped"),
+        "{e}"
+    );
+    let json = (WRENCH.0, WRENCH.1, "ros2msg", "json");
+    assert!(matches!(
+        run(&recording(&[json, EE, SURFACE], 3, None)),
+        Err(ReplayError::UnknownEncoding { .. })
+    ));
+    // Topics the node does not read may be anything.
+    let other = ("/camera/image", "foo/msg/Bar", "protobuf", "protobuf");
+    assert!(run(&recording(&[WRENCH, EE, SURFACE, other], 3, None)).is_ok());
+}
+
+#[test]
+fn a_truncated_file_or_not_an_mcap_file_is_an_error_saying_so() {
+    let bytes = recording(&[WRENCH, EE, SURFACE], 200, None);
+    for cut in [bytes.len() / 2, bytes.len() - 10, 40] {
+        match run(&bytes[..cut]) {
+            Err(e @ ReplayError::Truncated { .. }) => {
+                assert!(e.to_string().starts_with("truncated file"), "{e}");
+            }
+            other => panic!("cut at {cut}: {other:?}"),
+        }
+    }
+    assert_eq!(
+        run(b"not an mcap file at all").unwrap_err(),
+        ReplayError::NotMcap
+    );
+}
+
+#[test]
+fn a_payload_that_does_not_decode_is_an_error_naming_topic_and_type() {
+    let bad = vec![0, 1, 0, 0, 1, 2, 3];
+    match run(&recording(&[WRENCH, EE, SURFACE], 2, Some(bad))) {
+        Err(e @ ReplayError::Decode { .. }) => {
+            let t = e.to_string();
+            assert!(t.contains(WRENCH.0) && t.contains("WrenchStamped"), "{t}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let xcdr2 = vec![0, 7, 0, 0, 0, 0, 0, 0];
+    assert!(
+        decode::<WrenchStamped>(&xcdr2)
+            .unwrap_err()
+            .contains("not plain CDR")
+    );
+}
+
+#[test]
+fn the_output_file_reads_back_with_its_schemas_and_the_csv_has_every_column() {
+    let bytes = recording(&[WRENCH, EE, SURFACE], 20, None);
+    let (inputs, outs) = topics();
+    let cfg = Config::default();
+    let dir = std::env::temp_dir().join(format!("cp_replay_test_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (out, csv) = (dir.join("out.mcap"), dir.join("out.csv"));
+    let mut sinks = Sinks::new(&cfg, Some(&out), Some(&csv), &outs).unwrap();
+    replay(Cursor::new(&bytes), cfg, inputs, 0.0, &mut |c| {
+        sinks.write(c)
+    })
+    .unwrap();
+    sinks.finish().unwrap();
+    let mut r = Reader::new(std::fs::File::open(&out).unwrap());
+    let mut topics_seen = Vec::new();
+    let mut states = 0;
+    while let Some(ev) = r.next_event().unwrap() {
+        match ev {
+            Event::Channel(c) => {
+                assert_eq!(
+                    (c.message_encoding.as_str(), c.schema_encoding.as_str()),
+                    ("cdr", "ros2msg")
+                );
+                topics_seen.push((c.topic, c.schema_name));
+            }
+            Event::Message(m) => {
+                if r.channel(m.channel_id).unwrap().topic == outs.state {
+                    let s: ContactState = decode(&m.data).unwrap();
+                    assert_eq!(encode(&s).unwrap(), m.data);
+                    states += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(states, 20);
+    assert!(topics_seen.contains(&(
+        "/compliant_pivot/state".into(),
+        "compliant_pivot_msgs/msg/ContactState".into()
+    )));
+    assert_eq!(topics_seen.len(), 4);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 21);
+    assert_eq!(lines[0], csv_header());
+    let n = csv_header().split(',').count();
+    assert!(lines[1..].iter().all(|l| l.split(',').count() == n));
+    assert_eq!(csv_row(&ContactState::default()).split(',').count(), n);
+    let _ = McapOut::create(&dir.join("x.mcap")).map(|w| w.finish());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
