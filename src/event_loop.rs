@@ -70,6 +70,10 @@ impl Runtime {
     pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
         let topics = Topics::resolve(&names)?;
         let context = make_context()?;
+        // One node per name (crate::graph): nobody has it, before the node exists.
+        let mut graph = crate::graph::Watch::open(context.domain_participant(), &names.fqn())?;
+        let seen = graph.settle()?;
+        debug!(target: "compliant_pivot", "graph: name free ({seen:?})");
         let node_name = NodeName::new(&names.namespace, &names.node)
             .map_err(|e| format!("node name {}: {e}", names.fqn()))?;
         let mut node = context
@@ -89,6 +93,8 @@ impl Runtime {
         let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;
         ep.register(poll.registry())
             .map_err(|e| format!("registering readers: {e}"))?;
+        // Our node is in the graph now: the claim on the name can go.
+        drop(graph);
         let clock = Clock::new(cfg.general.use_sim_time);
         let now = clock.now().unwrap_or_default();
         let engine = Engine::new(cfg);

@@ -29,6 +29,7 @@ pub mod endpoints;
 pub mod event_loop;
 pub mod goal_server;
 pub mod goals;
+pub mod graph;
 pub mod inputs;
 pub mod logging;
 pub mod markers;
