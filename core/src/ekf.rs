@@ -3,7 +3,10 @@
 //! Euler prediction `x+ = x + G(x)u dt`, `F = I + A dt`. The paper's Table I
 //! values are per step at `nominal_rate`; noise is scaled the continuous-discrete
 //! way so the tuning does not change with the sample rate:
-//! `R_step = R dt nominal_rate` (process), `Q_step = Q / (dt nominal_rate)` (measurement).
+//! `R_step = R dt nominal_rate` (process, over the interval `dt` since the
+//! last sample), `Q_step = Q / (T_s nominal_rate)` (measurement, `T_s` the
+//! stream's nominal sample period, measured over many samples by the
+//! estimator): a single sample after a gap is still one sample.
 //!
 //! Beyond the authors' implementation: the innovation is taken at the
 //! prediction; the update is in Joseph form and the covariance symmetrised;
@@ -175,10 +178,11 @@ impl Ekf {
         self.commit(x, p)
     }
 
-    /// Measurement update with the planar measurement `m` taken over a step `dt`.
-    pub fn update(&mut self, m: &Planar, dt: f64) -> Result<UpdateInfo, EkfError> {
-        if !(dt > 0.0 && dt.is_finite()) {
-            return Err(EkfError::BadStep(dt));
+    /// Measurement update with the planar measurement `m`, one sample of a
+    /// stream whose nominal sample period is `period` [s] (§4).
+    pub fn update(&mut self, m: &Planar, period: f64) -> Result<UpdateInfo, EkfError> {
+        if !(period > 0.0 && period.is_finite()) {
+            return Err(EkfError::BadStep(period));
         }
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
         if !vals.iter().all(|c| c.is_finite()) {
@@ -214,8 +218,8 @@ impl Ekf {
             MeasurementForm::Ratio => mn[0],
             MeasurementForm::Torque => self.cfg.torque_noise,
         };
-        let mut q =
-            Vector4::new(q1, mn[1], mn[2], self.cfg.height_noise) / (dt * self.cfg.nominal_rate);
+        let mut q = Vector4::new(q1, mn[1], mn[2], self.cfg.height_noise)
+            / (period * self.cfg.nominal_rate);
         if !self.cfg.use_height {
             // A missing row: zero Jacobian row and innovation, unit variance;
             // its gain column is then exactly zero.

@@ -273,10 +273,13 @@ impl Engine {
                 ..self.idle_output(s.stamp)
             };
         }
-        let dt = self
-            .prev
-            .map(|p| s.stamp - p.stamp)
-            .filter(|d| *d <= self.cfg.estimator.max_dt);
+        let interval = self.prev.map(|p| s.stamp - p.stamp);
+        let dt = interval.filter(|d| *d <= self.cfg.estimator.max_dt);
+        if interval.is_some() && dt.is_none() {
+            // A gap longer than estimator.max_dt: the motion in it is unknown,
+            // so the contact estimate is dropped and re-initialised (§4).
+            self.est.reset();
+        }
 
         // Forming (§2).
         let raw = SurfaceFrame::from_pose(

@@ -13,6 +13,11 @@ use nalgebra::Matrix4;
 
 /// Time constant of the low-pass on `|fey|` that decides contact loss [s].
 const CONTACT_FILTER_TIME: f64 = 0.01;
+/// Weight of one interval in the running estimate of the sample period.
+const PERIOD_WEIGHT: f64 = 0.01;
+/// Longest prediction sub-step, in nominal periods: a long interval is
+/// integrated in steps of about one period (Euler stays accurate).
+const MAX_SUBSTEPS: usize = 200;
 
 /// Updates applied and skipped, and the last NIS.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -35,6 +40,10 @@ pub struct Estimator {
     /// `|fey|` low-passed, for the contact-loss decision.
     contact_force: LowPass,
     counters: Counters,
+    /// The stream's nominal sample period [s], a running mean of the
+    /// intervals, each clipped to [0.5, 2] times the current value so that a
+    /// gap moves it by at most 1 %.
+    period: Option<f64>,
 }
 
 impl Estimator {
@@ -46,6 +55,7 @@ impl Estimator {
             contact_lost_since: None,
             contact_force: LowPass::new(CONTACT_FILTER_TIME),
             counters: Counters::default(),
+            period: None,
         }
     }
 
@@ -76,6 +86,25 @@ impl Estimator {
         self.counters
     }
 
+    /// The nominal sample period [s] measured so far, if any interval was seen.
+    pub fn period(&self) -> Option<f64> {
+        self.period
+    }
+
+    /// Forget the contact (a gap longer than `estimator.max_dt`): the next
+    /// in-contact samples initialise the filter again.
+    pub fn reset(&mut self) {
+        self.ekf.reset();
+        self.init.reset();
+    }
+
+    fn learn_period(&mut self, dt: f64) {
+        self.period = Some(match self.period {
+            None => dt,
+            Some(p) => p + PERIOD_WEIGHT * (dt.clamp(0.5 * p, 2.0 * p) - p),
+        });
+    }
+
     /// One sample at `now`: the measured grasp twist `u` over `dt` (`None`
     /// after a gap or at the first sample) and the planar measurement `m`.
     pub fn step(
@@ -85,6 +114,9 @@ impl Estimator {
         m: &Planar,
         dt: Option<f64>,
     ) -> (UpdateStatus, UpdateInfo) {
+        if let Some(dt) = dt {
+            self.learn_period(dt);
+        }
         self.track_contact(now, m);
         let (status, info) = self.estimate(u, m, dt);
         let c = &mut self.counters;
@@ -115,11 +147,19 @@ impl Estimator {
         let Some(dt) = dt else {
             return (UpdateStatus::AfterGap, UpdateInfo::default());
         };
-        match self
-            .ekf
-            .predict(u, m.xe, dt)
-            .and_then(|_| self.ekf.update(m, dt))
-        {
+        // Predict over the whole interval with the measured motion, in steps
+        // of about one nominal period; then one sample's update.
+        let period = self.period.unwrap_or(dt);
+        let n = ((dt / period).round() as usize).clamp(1, MAX_SUBSTEPS);
+        let h = dt / n as f64;
+        let mut predicted = Ok(());
+        for _ in 0..n {
+            predicted = self.ekf.predict(u, m.xe, h);
+            if predicted.is_err() {
+                break;
+            }
+        }
+        match predicted.and_then(|_| self.ekf.update(m, period)) {
             Ok(info) => match info.skipped {
                 None => (UpdateStatus::Applied, info),
                 Some(skip) => (UpdateStatus::Skipped(skip), info),

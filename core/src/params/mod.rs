@@ -130,7 +130,9 @@ declare_params! {
         dx_min: f64 = 0.005, runtime, Range(1e-4, 0.5);
         /// Reject updates whose normalised innovation squared exceeds this; 0 disables.
         nis_gate: f64 = 0.0, runtime, Range(0.0, 1e6);
-        /// Longest step between samples [s]; a longer gap re-initialises the estimator.
+        /// Longest interval between samples [s] the estimator predicts over (with the
+        /// measured motion, the sample then counting as one); a longer gap
+        /// re-initialises the estimator.
         max_dt: f64 = 0.1, runtime, Range(1e-4, 1.0);
     }
     /// The controller (docs/design.md §5).
