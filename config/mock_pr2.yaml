@@ -98,6 +98,7 @@ node:
   lockstep_timeout: 1.0     # s of wall time a step waits for its twist (then counted, logged, advanced)
   sim_start: 100.0          # s: sim time of the start (step k at sim_start + k / loop_rate)
   clock_topic: /clock
+  lockstep_handshake: true  # before step 1, wait for a first twist (the node's idle zero twist once it has /clock)
   gate: false               # step only up to the sim time last received on gate_topic
   gate_topic: /pr2/sim/run_until   # rosgraph_msgs/Clock, reliable transient local (the runner's)
   paused_topic: /pr2/sim/paused    # rosgraph_msgs/Clock: the last step done when the gate holds

@@ -158,6 +158,7 @@ class NodeParams:
     lockstep: bool = False
     lockstep_timeout: float = 1.0
     sim_start: float = 100.0
+    lockstep_handshake: bool = True
     clock_topic: str = "/clock"
     gate_topic: str = "/pr2/sim/run_until"
     paused_topic: str = "/pr2/sim/paused"
@@ -647,18 +648,22 @@ class MockPR2:
 
     def _wait_for_peer(self) -> bool:
         """Before the first step: publish /clock at the start time until a
-        reader of the wrench and a writer of the twist are matched, then
-        LOCKSTEP_GRACE s more (the other side's discovery).  False when
-        stopped meanwhile."""
+        reader of the wrench and a writer of the twist are matched and (with
+        node.lockstep_handshake) a first twist came: the node publishes an
+        idle zero twist once it has a clock, so it has seen /clock at the
+        start time and its output rates are phased from it, the same in
+        every run; then LOCKSTEP_GRACE s more (the other side's discovery).
+        False when stopped meanwhile."""
         P = self.P
         t_log = time.monotonic() + 5.0
         while not self.stop_event.is_set():
             self._publish_clock(self._sim_start_ns)
-            if self.pub_wrench.get_subscription_count() > 0 and self.twist_sub.get_publisher_count() > 0:
+            if (self.pub_wrench.get_subscription_count() > 0 and self.twist_sub.get_publisher_count() > 0
+                    and (not P.lockstep_handshake or self.cmd_count > 0)):
                 break
             if time.monotonic() > t_log:
                 self.log.info(f"lock-step: waiting for a reader of {P.wrench_topic} and a writer of "
-                              f"{P.twist_topic}")
+                              f"{P.twist_topic}" + (" and a first twist" if P.lockstep_handshake else ""))
                 t_log = time.monotonic() + 5.0
             self.stop_event.wait(0.05)
         deadline = time.monotonic() + LOCKSTEP_GRACE

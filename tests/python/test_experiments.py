@@ -197,3 +197,28 @@ def test_pivoting_without_adaptation_measurably_worse(experiments):
     assert without >= 2.0 * with_ and without - with_ >= 0.02, (
         f"pivoting theta_c estimate error without adaptation {without:.4f} rad, with {with_:.4f} rad\n"
         + _why(experiments, "pivoting") + _why(experiments, "pivoting_adapt_recommended"))
+
+
+@pytest.mark.slow
+def test_lockstep_runs_of_one_seed_are_identical(ros_environment, release_node_binary, tmp_path):
+    """Lock-step (the runner's default): two runs of one experiment with one
+    seed give the same CSV trace byte for byte (the node on /clock with its
+    default timeouts, the mock stepping in sim time).  A difference names
+    the first differing row and columns."""
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"r{i}"
+        argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
+                "--experiments", "pivoting_adapt_recommended", "--out", str(out),
+                "--node-bin", str(release_node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
+        outs.append((out / "pivoting_adapt_recommended" / "run_0.csv").read_text().splitlines())
+    a, b = outs
+    if a != b:
+        head = a[0].split(",")
+        i = next((k for k, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+        cols = ([h for h, x, y in zip(head, a[i].split(","), b[i].split(",")) if x != y]
+                if i < min(len(a), len(b)) else "length")
+        pytest.fail(f"{len(a)} vs {len(b)} rows; first difference at row {i}: {cols}\n{a[i] if i < len(a) else ''}\n"
+                    f"{b[i] if i < len(b) else ''}")

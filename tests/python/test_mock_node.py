@@ -87,12 +87,12 @@ def test_rates_frames_and_static_tf(mock):
     n_tag = L.count(L.tag, t0) - L.count(L.tag, t1)
     n_gt = L.count(L.gt, t0) - L.count(L.gt, t1)
     dt = t1 - t0
+    # Wall-clock rates depend on the machine's load: printed only (their
+    # check is `mock_pr2.py --check-rates`); the exact counts per sim second
+    # are test_lockstep_counts_in_sim_time's.
     print(f"received over {dt:.2f} s: wrench {n_w / dt:.0f} Hz, ee pose {n_p / dt:.0f} Hz, "
           f"tag {n_tag / dt:.1f} Hz, ground truth {n_gt / dt:.0f} Hz")
-    assert n_w / dt > 800, f"wrench received at {n_w / dt:.0f} Hz"
-    assert 15 <= n_tag / dt <= 25, f"tag pose received at {n_tag / dt:.1f} Hz"
-    assert n_p / dt > 500, f"ee pose received at {n_p / dt:.0f} Hz"
-    assert n_gt / dt > 500, f"ground truth received at {n_gt / dt:.0f} Hz"
+    assert n_w > 0 and n_p > 0 and n_tag > 0 and n_gt > 0, (n_w, n_p, n_tag, n_gt)
     w, p, tag = L.last(L.wrench), L.last(L.pose), L.last(L.tag)
     assert w.header.frame_id == "l_force_torque_link"
     assert p.header.frame_id == "base_link" and tag.header.frame_id == "base_link"
@@ -172,32 +172,108 @@ def test_sigint_exits_cleanly_with_rate_report(mock):
     assert proc.returncode == 0, f"rc={proc.returncode}\n{out}"
     line = [s for s in out.splitlines() if s.startswith("mock_pr2:") and "wrench published" in s]
     assert line, out
-    rate = float(line[0].split("wrench published")[1].split("=")[1].split("Hz")[0])
-    assert rate > 900, line[0]
+    assert int(line[0].split("wrench published")[1].split("=")[0]) > 0, line[0]
 
 
-def test_stop_wrench_fault_and_duration_exit(listener):
-    L = listener
-    t_start = time.monotonic()
-    # Generous times: under load, discovery of the fresh mock can take over a second.
-    proc = start_mock("--duration", "8", "--stop-wrench-after", "5.0")
-    try:
-        proc.wait(timeout=30)
-    finally:
-        proc.stop()
-    out = proc.output()
-    assert proc.returncode == 0, f"rc={proc.returncode}\n{out}"
-    # The mock's own count: 5 s of samples, then none.
-    line = [s for s in out.splitlines() if "wrench published" in s]
+class Echo(Peer):
+    """Stands in for the node in lock-step: answers every wrench with a
+    twist of the same stamp (``vz`` down while ``moving``, else in a frame
+    the mock ignores, so its 0.1 s watchdog runs), and records with
+    reliable readers (the mock's lock-step writers are reliable)."""
+
+    def __init__(self):
+        super().__init__("mock_pr2_test_echo", spin_timeout=0.05)
+        self.vz = 0.0
+        self.frame = "base_link"
+        self.wrench = self.record(WrenchStamped, "/pr2/l_wrist_ft", reliable_qos(100), on_message=self._echo)
+        self.pose = self.record(PoseStamped, "/pr2/l_gripper_tool_pose", reliable_qos(100))
+        self.tag = self.record(PoseStamped, "/pr2/table_tag_pose", reliable_qos(100))
+        self.gt = self.record(GroundTruth, "/pr2/ground_truth", reliable_qos(100))
+        self.twist_pub = self.node.create_publisher(TwistStamped, "/pr2/l_arm_twist", reliable_qos(10))
+        # The mock's handshake: a first twist before step 1 (the node's idle twist).
+        self.node.create_timer(0.1, lambda: self.twist_pub.publish(TwistStamped()))
+
+    def _echo(self, m):
+        t = TwistStamped()
+        t.header.stamp = m.header.stamp
+        t.header.frame_id = self.frame
+        t.twist.linear.z = self.vz
+        self.twist_pub.publish(t)
+
+
+def _report(out):
+    line = [s for s in out.splitlines() if s.startswith("mock_pr2: lock-step")]
     assert line, out
-    published = int(line[0].split("wrench published")[1].split("=")[0])
-    assert 4800 <= published <= 5005, line[0]
-    # Received: wrench samples, then silence while the poses went on.
-    with L.lock:
-        w_times = [t for t, _ in L.wrench if t >= t_start]
-        p_times = [t for t, _ in L.pose if t >= t_start]
-    assert len(w_times) > 100, len(w_times)
-    assert p_times and p_times[-1] - w_times[-1] > 2.5, (p_times[-1] - w_times[-1])
+    fields = {}
+    for part in line[0].split(", "):
+        words = part.split()
+        if words and words[-1].isdigit():
+            fields[" ".join(words[:-1])] = int(words[-1])
+    return fields
+
+
+@pytest.mark.parametrize("sim_s", [2.0])
+def test_lockstep_counts_in_sim_time(ros_domain, sim_s):
+    """Lock-step: every step's samples, in sim time, each answered: exact
+    counts (1 kHz wrench and ee pose, 20 Hz tag), stamps on the 1 ms grid
+    from node.sim_start, none lost, no step timeout."""
+    with Echo() as E:
+        proc = start_mock("--lockstep", "--duration", str(sim_s))
+        try:
+            proc.wait(timeout=120)
+        finally:
+            proc.stop()
+        out = proc.output()
+        assert proc.returncode == 0, out
+        rep = _report(out)
+        n = int(sim_s * 1000)
+        assert rep["steps"] == n and rep["wrench published"] == n and rep["ee poses"] == n, rep
+        assert rep["tag poses"] == int(sim_s * 20) and rep["ground truth"] == n, rep
+        assert rep["step timeouts"] == 0 and rep["late twists"] == 0, rep
+        E.wait(lambda: E.count(E.gt) >= n, 10, "every ground truth sample")
+        stamps = [stamp_ns(m) for _, m in E.wrench]
+        assert len(stamps) == n, len(stamps)
+        assert stamps == [100_000_000_000 + (k + 1) * 1_000_000 for k in range(n)], stamps[:5]
+        assert E.count(E.pose) == n and E.count(E.tag) == int(sim_s * 20)
+        # The tag every 50 steps from step 1.
+        assert [stamp_ns(m) for _, m in E.tag][:2] == [100_001_000_000, 100_051_000_000]
+
+
+def test_lockstep_contact_watchdog_and_stop_wrench(ros_domain):
+    """Lock-step, behaviour in sim time: a downward twist makes contact;
+    twists the mock ignores (another frame) let its watchdog stop the arm
+    0.1 s (sim) later; --stop-wrench-after stops the wrench at 3 s of sim
+    time exactly while the poses go on; the same seed gives the same
+    trajectory."""
+    runs = []
+    for _ in range(2):
+        with Echo() as E:
+            E.vz = -0.03
+            proc = start_mock("--lockstep", "--duration", "4", "--stop-wrench-after", "3.0")
+            try:
+                E.wait(lambda: any(m.in_contact and m.f_c < -0.5 for _, m in E.gt[-5:]), 120, "contact")
+                E.frame = "some_other_frame"
+                proc.wait(timeout=120)
+            finally:
+                proc.stop()
+            out = proc.output()
+            assert proc.returncode == 0, out
+            rep = _report(out)
+            assert rep["wrench published"] == 2999 and rep["ee poses"] == 4000, rep   # steps 1..2999 (< 3 s)
+            # The steps with a wrench were paced by the echo: all received
+            # (after the stop the mock runs unpaced, its keep-last-10
+            # writers may overwrite what a slow reader has not taken).
+            last = 100_000_000_000 + 2999 * 1_000_000
+            E.wait(lambda: E.last(E.pose) is not None and stamp_ns(E.last(E.pose)) >= last, 10, "the ee poses")
+            with E.lock:
+                z = [(stamp_ns(m), m.pose.position.z) for _, m in E.pose if stamp_ns(m) <= last]
+            assert len(z) == 2999, len(z)
+            with E.lock:
+                runs.append(([stamp_ns(m) for _, m in E.wrench], z))
+        zs = [v for _, v in z]
+        assert zs[-1] < zs[0] - 0.015                           # moved down into contact
+        assert zs[-1] == zs[-500]                               # then stood still (watchdog)
+    assert runs[0][0][-1] == 100_000_000_000 + 2999 * 1_000_000
 
 
 def test_bad_configuration_exits_2():
