@@ -262,11 +262,13 @@ def test_graph_shows_the_contract(system):
         _, topics, services = complete()
         raise AssertionError(f"topics {topics}\nservices {services}")
     # QoS: sensor inputs best effort, outputs reliable, depth 10.
-    subs = peer.node.get_subscriptions_info_by_topic(f"{priv}/wrench")
-    node_subs = [s for s in subs if s.node_name == "compliant_pivot"]
-    assert node_subs and node_subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-    pubs = [p for p in peer.node.get_publishers_info_by_topic(f"{priv}/cmd_twist") if p.node_name == "compliant_pivot"]
-    assert pubs and pubs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    # (The peer's own endpoints list some topics too: wait for the node's.)
+    node_subs = wait_for(lambda: [s for s in peer.node.get_subscriptions_info_by_topic(f"{priv}/wrench")
+                                  if s.node_name == "compliant_pivot"], 10, "the node's reader on ~/wrench")
+    assert node_subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    pubs = wait_for(lambda: [p for p in peer.node.get_publishers_info_by_topic(f"{priv}/cmd_twist")
+                             if p.node_name == "compliant_pivot"], 10, "the node's writer on ~/cmd_twist")
+    assert pubs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
     # Outputs flow: state, object pose, contact wrench, markers, diagnostics, rosout.
     peer.wait_matched()
     wait_for(lambda: peer.states and peer.object_poses and peer.contact_wrenches and peer.markers, 10,
@@ -505,7 +507,8 @@ def test_remap_and_namespace(system):
     node, peer = system(ros_args=("-r", "__ns:=/left_arm", "-r", "~/wrench:=/ft"),
                         peer_kw=dict(ns="/left_arm", wrench_topic="/ft"))
     peer.wait_node()
-    wait_for(lambda: "geometry_msgs/msg/WrenchStamped" in dict(peer.node.get_topic_names_and_types()).get("/ft", []),
+    # The peer's own /ft publisher lists the topic too: wait for the node's reader on it.
+    wait_for(lambda: [s for s in peer.node.get_subscriptions_info_by_topic("/ft") if s.node_name == "compliant_pivot"],
              10, "the node's subscription on /ft")
     subs = [s for s in peer.node.get_subscriptions_info_by_topic("/ft") if s.node_name == "compliant_pivot"]
     assert subs and subs[0].node_namespace == "/left_arm"

@@ -1,0 +1,148 @@
+//! The control laws of docs/design.md §5, value by value on known states:
+//! `u = Jt^-1(x) Gamma e` for regulation, the pivoting law, the `dx` guard,
+//! the force guard's hysteresis and the saturation boundary. The property
+//! tests say the command is finite and bounded; these say it is the right one.
+
+use compliant_pivot_core::controller::{Controller, Targets, saturate};
+use compliant_pivot_core::model::State;
+use compliant_pivot_core::params::{Config, ControllerConfig};
+use nalgebra::Vector3;
+
+const EPS: f64 = 1e-12;
+
+fn cfg() -> ControllerConfig {
+    let mut c = Config::default().controller;
+    // Large limits: these tests check the laws, not the saturation.
+    c.max_twist = Vector3::new(1e3, 1e3, 1e3);
+    c
+}
+
+fn targets() -> Targets {
+    Targets {
+        x_d: 0.25,
+        theta_d: 0.4,
+        f_d: -1.5,
+    }
+}
+
+/// `Jt^-1 Gamma e` written out (docs/design.md §3, §5).
+fn expected_full(x: &State, dx: f64, gains: &Vector3<f64>, t: &Targets) -> Vector3<f64> {
+    let (th, fc, ks) = (x[1], x[2], x[3]);
+    let tan = th.tan();
+    let g = Vector3::new(
+        gains[0] * (t.x_d - x[0]),
+        gains[1] * (t.theta_d - th),
+        gains[2] * (t.f_d - fc),
+    );
+    Vector3::new(
+        g[0] - dx * tan * g[1],
+        dx * g[1],
+        (1.0 + dx * tan * fc / ks) * g[1] - dx / ks * g[2],
+    )
+}
+
+fn close(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    (a - b).norm() < EPS * (1.0 + b.norm())
+}
+
+#[test]
+fn regulation_is_the_inverse_task_jacobian_times_gamma_e() {
+    let c = cfg();
+    let x = State::new(0.2, 0.3, -1.25, 0.17);
+    let xe = 0.31;
+    let cmd = Controller::default().regulate(&c, &x, xe, &targets());
+    let want = expected_full(&x, xe - x[0], &c.regulation_gains, &targets());
+    assert!(close(&cmd.u, &want), "{} vs {}", cmd.u, want);
+    assert_eq!(cmd.error, Vector3::new(0.25 - 0.2, 0.4 - 0.3, -1.5 + 1.25));
+    assert!(!cmd.saturated && !cmd.force_guard);
+}
+
+#[test]
+fn the_dx_guard_uses_dx_min_with_the_sign_of_dx() {
+    let c = cfg();
+    let x = State::new(0.2, 0.3, -1.25, 0.17);
+    for (xe, dx) in [
+        (0.202, c.dx_min),
+        (0.198, -c.dx_min),
+        (0.2, c.dx_min),
+        (0.25, 0.05),
+    ] {
+        let cmd = Controller::default().regulate(&c, &x, xe, &targets());
+        let want = expected_full(&x, dx, &c.regulation_gains, &targets());
+        assert!(close(&cmd.u, &want), "xe {xe}: {} vs {}", cmd.u, want);
+    }
+}
+
+#[test]
+fn pivoting_holds_the_hand_and_follows_its_law() {
+    let c = cfg();
+    // The force inside the guard's band: the pivoting law.
+    let x = State::new(0.2, 0.3, -1.25, 0.17);
+    let xe = 0.31;
+    let dx = xe - x[0];
+    let cmd = Controller::default().pivot(&c, &x, xe, &targets());
+    let g = c.pivot_gains;
+    let t = targets();
+    let ye_dot = dx * g[1] * (t.theta_d - x[1]);
+    let want = Vector3::new(g[0] * (t.x_d - x[0]) - x[1].tan() * ye_dot, ye_dot, 0.0);
+    assert!(close(&cmd.u, &want), "{} vs {}", cmd.u, want);
+    assert!(!cmd.force_guard);
+    assert_eq!(cmd.u[2], 0.0, "the end-effector does not rotate");
+}
+
+#[test]
+fn the_force_guard_switches_to_the_full_controller_with_hysteresis() {
+    let c = cfg();
+    let [lo, hi] = c.force_guard;
+    let margin = 0.1 * (hi - lo);
+    let xe = 0.31;
+    let state = |f: f64| State::new(0.2, 0.3, f, 0.17);
+    let full = |x: &State| {
+        let gains = Vector3::new(c.pivot_gains[0], c.pivot_gains[1], c.regulation_gains[2]);
+        expected_full(x, xe - x[0], &gains, &targets())
+    };
+    let mut ctl = Controller::default();
+    // At the bounds themselves: still inside.
+    assert!(!ctl.pivot(&c, &state(lo), xe, &targets()).force_guard);
+    assert!(!ctl.pivot(&c, &state(hi), xe, &targets()).force_guard);
+    // Outside below, then above: the full controller with the regulation force gain.
+    for f in [lo - 0.01, hi + 0.01] {
+        let mut ctl = Controller::default();
+        let x = state(f);
+        let cmd = ctl.pivot(&c, &x, xe, &targets());
+        assert!(cmd.force_guard, "f {f}");
+        assert!(close(&cmd.u, &full(&x)), "f {f}: {} vs {}", cmd.u, full(&x));
+    }
+    // Back inside but within the margin: still guarding; deeper inside: released.
+    ctl.pivot(&c, &state(lo - 0.01), xe, &targets());
+    assert!(
+        ctl.pivot(&c, &state(lo + 0.5 * margin), xe, &targets())
+            .force_guard
+    );
+    assert!(
+        ctl.pivot(&c, &state(hi - 0.5 * margin), xe, &targets())
+            .force_guard
+    );
+    assert!(
+        !ctl.pivot(&c, &state(lo + 1.5 * margin), xe, &targets())
+            .force_guard
+    );
+    // A reset releases it too.
+    ctl.pivot(&c, &state(hi + 0.01), xe, &targets());
+    ctl.reset();
+    assert!(
+        !ctl.pivot(&c, &state(hi - 0.5 * margin), xe, &targets())
+            .force_guard
+    );
+}
+
+#[test]
+fn a_command_exactly_at_its_limit_is_not_saturated() {
+    let lim = Vector3::new(0.1, 0.1, 0.05);
+    let (u, s) = saturate(&Vector3::new(0.1, -0.05, 0.0), &lim);
+    assert!(!s);
+    assert_eq!(u, Vector3::new(0.1, -0.05, 0.0));
+    let (u, s) = saturate(&Vector3::new(0.2, -0.05, 0.0), &lim);
+    assert!(s);
+    assert!((u - Vector3::new(0.1, -0.025, 0.0)).norm() < EPS);
+}
