@@ -2,10 +2,13 @@
 //! on a rosbag2 MCAP recording, as fast as the machine goes.
 //!
 //! The file is streamed ([`reader`]: one record, or one chunk, in memory at a
-//! time) in file order, which is log order for rosbag2 and
-//! `scripts/record_mcap.py`. Each message's log time (the recorder's receive
-//! time) stands for the node's clock at its arrival (`/clock` under
-//! `use_sim_time`); no wall clock is read. The library code is the node's:
+//! time) and its messages are taken in log order: recorders (rosbag2,
+//! `scripts/record_mcap.py`) write in callback order, which lags reception
+//! by the executor's backlog, so messages up to `--reorder-window` seconds
+//! out of log order in the file are put back in order (a heap of that many
+//! seconds of messages: memory stays flat in the file's length). Each
+//! message's log time (the recorder's reception time) stands for the node's
+//! clock at its arrival (`/clock` under `use_sim_time`); no wall clock is read. The library code is the node's:
 //! poses through [`Inputs::on_pose`] / [`Inputs::on_tf`], and every wrench as
 //! the node's `on_wrench` does it — [`inputs::check_stamp`], the poses of
 //! [`Inputs::poses`] (waiting, stale-pose faults), [`Engine::step`] or the idle
@@ -485,6 +488,12 @@ impl Replayer {
     }
 }
 
+/// Default of `--compression`: none, as `ros2 bag record` writes by default;
+/// the output is written at over a hundred times real time and compression is
+/// most of the cost then (15 s at 1 kHz: 15 MB plain, 8.5 MB lz4, 7.4 MB zstd;
+/// lz4 takes ~1.5x and zstd ~2.5x the time of the whole replay without it).
+pub const COMPRESSION: &str = "none";
+
 /// Default of `--reorder-window`: recorders write in callback order, which
 /// lags reception (the log time) by their executor's backlog.
 pub const REORDER_WINDOW: f64 = 1.0;
@@ -583,12 +592,13 @@ impl Sinks {
     pub fn new(
         cfg: &Config,
         out: Option<&std::path::Path>,
+        compression: &str,
         csv: Option<&std::path::Path>,
         topics: &OutputTopics,
     ) -> Result<Sinks, ReplayError> {
         let mcap = match out {
             Some(p) => {
-                let mut w = writer::McapOut::create(p)?;
+                let mut w = writer::McapOut::create(p, compression)?;
                 let ids = [
                     w.channel(&topics.state, "compliant_pivot_msgs/ContactState")?,
                     w.channel(&topics.cmd_twist, "geometry_msgs/TwistStamped")?,
@@ -654,6 +664,9 @@ struct ReplayCli {
     /// Write the outputs (~/state, ~/cmd_twist, ~/object_pose, ~/contact_wrench) to this MCAP file.
     #[arg(long, value_name = "OUT.mcap")]
     out: Option<PathBuf>,
+    /// Chunk compression of --out: none, lz4 or zstd.
+    #[arg(long, value_name = "C", default_value = COMPRESSION)]
+    compression: String,
     /// Write every ContactState to this CSV file (stamp and every numeric field).
     #[arg(long, value_name = "OUT.csv")]
     csv: Option<PathBuf>,
@@ -733,6 +746,7 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
     let mut sinks = match Sinks::new(
         &cfg,
         cli.out.as_deref(),
+        &cli.compression,
         cli.csv.as_deref(),
         &OutputTopics::of(&resolved),
     ) {

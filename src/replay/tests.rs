@@ -213,7 +213,7 @@ fn the_output_file_reads_back_with_its_schemas_and_the_csv_has_every_column() {
     let dir = std::env::temp_dir().join(format!("cp_replay_test_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let (out, csv) = (dir.join("out.mcap"), dir.join("out.csv"));
-    let mut sinks = Sinks::new(&cfg, Some(&out), Some(&csv), &outs).unwrap();
+    let mut sinks = Sinks::new(&cfg, Some(&out), "zstd", Some(&csv), &outs).unwrap();
     replay(Cursor::new(&bytes), cfg, inputs, 0.0, &mut |c| {
         sinks.write(c)
     })
@@ -253,6 +253,70 @@ fn the_output_file_reads_back_with_its_schemas_and_the_csv_has_every_column() {
     let n = csv_header().split(',').count();
     assert!(lines[1..].iter().all(|l| l.split(',').count() == n));
     assert_eq!(csv_row(&ContactState::default()).split(',').count(), n);
-    let _ = McapOut::create(&dir.join("x.mcap")).map(|w| w.finish());
+    assert!(matches!(
+        McapOut::create(&dir.join("x.mcap"), "gzip"),
+        Err(ReplayError::Params(_))
+    ));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn messages_are_taken_in_log_order_within_the_window() {
+    // The surface pose written after the wrench but received before it.
+    let mut w = mcap::WriteOptions::new()
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
+    let mut ch = Vec::new();
+    for (topic, schema, ..) in [WRENCH, EE, SURFACE] {
+        let s = w.add_schema(schema, "ros2msg", b"").unwrap();
+        ch.push(w.add_channel(s, topic, "cdr", &BTreeMap::new()).unwrap());
+    }
+    let t = 1_700_000_000_000_000_000u64;
+    let stamp = Time::from_nanos(t as i64);
+    let mut wrench = WrenchStamped::default();
+    wrench.header.stamp = stamp;
+    let put = |w: &mut mcap::Writer<Cursor<Vec<u8>>>, c: u16, log: u64, data: Vec<u8>| {
+        let h = mcap::records::MessageHeader {
+            channel_id: c,
+            sequence: 0,
+            log_time: log,
+            publish_time: log,
+        };
+        w.write_to_known_channel(&h, &data).unwrap();
+    };
+    put(&mut w, ch[1], t, encode(&pose(stamp, 0.8)).unwrap());
+    put(&mut w, ch[0], t + 2_000_000, encode(&wrench).unwrap());
+    put(
+        &mut w,
+        ch[2],
+        t + 1_000_000,
+        encode(&pose(stamp, 0.7)).unwrap(),
+    );
+    w.finish().unwrap();
+    let bytes = w.into_inner().into_inner();
+    let (inputs, _) = topics();
+    let run_with = |window| {
+        replay(
+            Cursor::new(&bytes),
+            Config::default(),
+            inputs.clone(),
+            window,
+            &mut |_| Ok(()),
+        )
+        .unwrap()
+    };
+    let in_order = run_with(REORDER_WINDOW);
+    assert_eq!(
+        (in_order.samples, in_order.waiting, in_order.out_of_order),
+        (1, 0, 0)
+    );
+    let file_order = run_with(0.0);
+    assert_eq!(
+        (
+            file_order.samples,
+            file_order.waiting,
+            file_order.out_of_order
+        ),
+        (0, 1, 1)
+    );
 }

@@ -27,6 +27,8 @@ pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, ReplayError> {
 pub struct McapOut {
     w: mcap::Writer<BufWriter<File>>,
     seq: u32,
+    /// The payload being encoded (reused: no allocation per message).
+    buf: Vec<u8>,
 }
 
 fn werr(e: mcap::McapError) -> ReplayError {
@@ -34,10 +36,22 @@ fn werr(e: mcap::McapError) -> ReplayError {
 }
 
 impl McapOut {
-    pub fn create(path: &Path) -> Result<McapOut, ReplayError> {
+    /// `compression` of the chunks: `none`, `lz4` or `zstd` (all three read by ros2 bag and Foxglove).
+    pub fn create(path: &Path, compression: &str) -> Result<McapOut, ReplayError> {
+        let compression = match compression {
+            "none" => None,
+            "lz4" => Some(mcap::Compression::Lz4),
+            "zstd" => Some(mcap::Compression::Zstd),
+            other => {
+                return Err(ReplayError::Params(format!(
+                    "--compression {other}: expected none, lz4 or zstd"
+                )));
+            }
+        };
         let f = File::create(path)
             .map_err(|e| ReplayError::Io(format!("creating {}: {e}", path.display())))?;
         let w = mcap::WriteOptions::new()
+            .compression(compression)
             .profile("ros2")
             .library(concat!(
                 "compliant_pivot_replay ",
@@ -45,7 +59,11 @@ impl McapOut {
             ))
             .create(BufWriter::with_capacity(1 << 20, f))
             .map_err(werr)?;
-        Ok(McapOut { w, seq: 0 })
+        Ok(McapOut {
+            w,
+            seq: 0,
+            buf: Vec::with_capacity(4096),
+        })
     }
 
     /// A channel `topic` of ROS type `ty` (`pkg/Type`); its id.
@@ -69,7 +87,10 @@ impl McapOut {
         log_time: u64,
         msg: &T,
     ) -> Result<(), ReplayError> {
-        let data = encode(msg)?;
+        self.buf.clear();
+        self.buf.extend_from_slice(&[0, 1, 0, 0]);
+        cdr_encoding::to_writer::<T, LittleEndian, _>(&mut self.buf, msg)
+            .map_err(|e| ReplayError::Mcap(format!("CDR encoding: {e}")))?;
         self.seq = self.seq.wrapping_add(1);
         let header = mcap::records::MessageHeader {
             channel_id: channel,
@@ -77,7 +98,9 @@ impl McapOut {
             log_time,
             publish_time: log_time,
         };
-        self.w.write_to_known_channel(&header, &data).map_err(werr)
+        self.w
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(werr)
     }
 
     pub fn finish(mut self) -> Result<(), ReplayError> {
@@ -116,23 +139,35 @@ pub fn csv_header() -> String {
     c.join(",")
 }
 
-fn quoted(s: &str) -> String {
+fn quoted(s: &str) -> std::borrow::Cow<'_, str> {
     if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
+        format!("\"{}\"", s.replace('"', "\"\"")).into()
     } else {
-        s.to_string()
+        s.into()
     }
 }
 
-/// One CSV row; floats in Rust's shortest round-trip form (parsing gives the same bits).
+/// One CSV row (no newline); floats in their shortest round-trip form (ryu:
+/// parsing gives the same bits; `NaN`, `inf` as such).
 pub fn csv_row(s: &ContactState) -> String {
-    let mut f: Vec<String> = vec![
-        format!("{}.{:09}", s.header.stamp.sec, s.header.stamp.nanosec),
-        s.header.stamp.sec.to_string(),
-        s.header.stamp.nanosec.to_string(),
-        s.mode.to_string(),
-    ];
-    let mut num = |x: f64| f.push(format!("{x:?}"));
+    let mut out = String::with_capacity(1024);
+    push_row(&mut out, s);
+    out
+}
+
+fn push_row(out: &mut String, s: &ContactState) {
+    use std::fmt::Write as _;
+    let t = s.header.stamp;
+    let _ = write!(
+        out,
+        "{}.{:09},{},{},{}",
+        t.sec, t.nanosec, t.sec, t.nanosec, s.mode
+    );
+    let mut buf = ryu::Buffer::new();
+    let mut num = |x: f64| {
+        out.push(',');
+        out.push_str(buf.format(x));
+    };
     for x in [s.x_c, s.theta_c, s.f_c, s.k_s] {
         num(x);
     }
@@ -153,15 +188,17 @@ pub fn csv_row(s: &ContactState) -> String {
         s.adapting,
         s.initialised,
     ] {
-        f.push((b as u8).to_string());
+        out.push_str(if b { ",1" } else { ",0" });
     }
-    f.push(quoted(&s.update));
-    f.push(quoted(&s.fault));
-    f.join(",")
+    out.push(',');
+    out.push_str(&quoted(&s.update));
+    out.push(',');
+    out.push_str(&quoted(&s.fault));
 }
 
 pub struct CsvOut {
     w: BufWriter<File>,
+    line: String,
 }
 
 impl CsvOut {
@@ -170,11 +207,19 @@ impl CsvOut {
             .map_err(|e| ReplayError::Io(format!("creating {}: {e}", path.display())))?;
         let mut w = BufWriter::with_capacity(1 << 20, f);
         writeln!(w, "{}", csv_header()).map_err(|e| ReplayError::Io(e.to_string()))?;
-        Ok(CsvOut { w })
+        Ok(CsvOut {
+            w,
+            line: String::with_capacity(1024),
+        })
     }
 
     pub fn write(&mut self, s: &ContactState) -> Result<(), ReplayError> {
-        writeln!(self.w, "{}", csv_row(s)).map_err(|e| ReplayError::Io(e.to_string()))
+        self.line.clear();
+        push_row(&mut self.line, s);
+        self.line.push('\n');
+        self.w
+            .write_all(self.line.as_bytes())
+            .map_err(|e| ReplayError::Io(e.to_string()))
     }
 
     pub fn finish(mut self) -> Result<(), ReplayError> {
