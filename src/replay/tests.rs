@@ -3,6 +3,7 @@
 use super::writer::{McapOut, csv_header, csv_row, encode};
 use super::*;
 use crate::args::RosArgs;
+use compliant_pivot_core::params::ParamValue;
 use std::collections::BTreeMap;
 use std::io::Cursor;
 
@@ -319,4 +320,77 @@ fn messages_are_taken_in_log_order_within_the_window() {
         ),
         (0, 1, 1)
     );
+}
+
+#[test]
+fn under_use_sim_time_the_recorded_clock_is_the_nodes_clock() {
+    let mut cfg = Config::default();
+    cfg.set_many(&[("use_sim_time".into(), ParamValue::Bool(true))])
+        .unwrap();
+    let (inputs, _) = topics();
+    // Without /clock in the file: named.
+    let bytes = recording(&[WRENCH, EE, SURFACE], 5, None);
+    let e = replay(
+        Cursor::new(&bytes),
+        cfg.clone(),
+        inputs.clone(),
+        0.0,
+        &mut |_| Ok(()),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("clock (use_sim_time) topic /clock"),
+        "{e}"
+    );
+    // Simulated time from t = 100 s, the samples stamped on it; a wrench before the first /clock is refused.
+    let mut w = mcap::WriteOptions::new()
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
+    let mut ch = Vec::new();
+    for (topic, schema) in [
+        ("/clock", "rosgraph_msgs/msg/Clock"),
+        (WRENCH.0, WRENCH.1),
+        (EE.0, EE.1),
+        (SURFACE.0, SURFACE.1),
+    ] {
+        let s = w.add_schema(schema, "ros2msg", b"").unwrap();
+        ch.push(w.add_channel(s, topic, "cdr", &BTreeMap::new()).unwrap());
+    }
+    let wall = 1_700_000_000_000_000_000u64;
+    for k in 0..20u64 {
+        let sim = Time::from_nanos(100_000_000_000 + (k * 1_000_000) as i64);
+        let mut wrench = WrenchStamped::default();
+        wrench.header.stamp = sim;
+        let mut msgs = vec![
+            (ch[2], encode(&pose(sim, 0.8)).unwrap()),
+            (ch[3], encode(&pose(sim, 0.7)).unwrap()),
+            (ch[1], encode(&wrench).unwrap()),
+        ];
+        if k > 0 {
+            msgs.insert(0, (ch[0], encode(&Clock { clock: sim }).unwrap()));
+        }
+        for (i, (c, data)) in msgs.into_iter().enumerate() {
+            let log = wall + k * 1_000_000 + i as u64;
+            let h = mcap::records::MessageHeader {
+                channel_id: c,
+                sequence: 0,
+                log_time: log,
+                publish_time: log,
+            };
+            w.write_to_known_channel(&h, &data).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let bytes = w.into_inner().into_inner();
+    let mut stamps = Vec::new();
+    let s = replay(Cursor::new(&bytes), cfg, inputs, REORDER_WINDOW, &mut |c| {
+        stamps.push(c.stamp);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(
+        (s.wrenches, s.before_clock, s.samples, s.faults),
+        (20, 1, 19, 0)
+    );
+    assert_eq!(stamps[0].sec, 100);
 }
