@@ -164,13 +164,8 @@ impl Runtime {
                 // A tick: sweep everything, in case a notification was coalesced.
                 (wrench, poses, services, action, clock) = (true, true, true, true, true);
             }
-            if clock {
+            if clock || poses {
                 self.drain_clock();
-            }
-            // Poses are taken before every wrench, woken or not: a readiness
-            // notification lost under load must not leave them to go stale
-            // while wrench samples keep the poll from ever timing out.
-            if poses || wrench {
                 self.drain_poses();
             }
             if wrench {
@@ -318,6 +313,13 @@ impl Runtime {
                     break;
                 }
             };
+            // The clock and the poses are read after the wrench is taken, woken
+            // or not: whatever a peer published before this wrench is in their
+            // queues by now (a lock-step simulation publishes /clock and the
+            // poses of a step before its wrench), and a readiness notification
+            // lost under load cannot leave them to go stale.
+            self.drain_clock();
+            self.drain_poses();
             match self.clock.now() {
                 Some(now) => self.on_wrench(m, now),
                 None => self.inputs.wrench.reject("before the first /clock".into()),
