@@ -13,16 +13,17 @@
 use crate::args::Names;
 use crate::clock::{Clock, NodeTime};
 use crate::context::{Topics, make_context};
+use crate::cycle::{self, Formed};
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
 use crate::goal_server::GoalServer;
-use crate::inputs::{self, Block, Inputs};
+use crate::inputs::{Block, Inputs};
 use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
 use crate::{convert, logging, markers, services, signal};
-use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::Events;
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Output;
@@ -337,16 +338,10 @@ impl Runtime {
     }
 
     fn on_wrench(&mut self, w: WrenchStamped, now: NodeTime) {
-        self.inputs.wrench.got(now);
-        let stamp = if w.header.stamp.is_zero() {
-            if !self.warned_zero_stamp {
-                warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
-                self.warned_zero_stamp = true;
-            }
-            now.msg()
-        } else {
-            w.header.stamp
-        };
+        if w.header.stamp.is_zero() && !self.warned_zero_stamp {
+            warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
+            self.warned_zero_stamp = true;
+        }
         if !self.warned_sensor_frame {
             let frame = w.header.frame_id.trim_start_matches('/');
             if !frame.is_empty() && frame != self.cfg().frames.sensor {
@@ -358,39 +353,23 @@ impl Runtime {
                 self.warned_sensor_frame = true;
             }
         }
-        let checked = inputs::check_stamp(stamp, now.msg(), self.cfg().safety.max_stamp_lead);
-        let out = match checked.map_err(Block::Fault).and_then(|_| self.poses(now)) {
-            Ok((ee_pose, surface_pose)) => {
-                let fresh = self.engine.inputs_fresh();
-                if fresh.cleared.is_some() {
-                    info!(target: "compliant_pivot", "all inputs fresh again: fault cleared (a new goal is needed)");
-                }
-                let sample = Sample {
-                    stamp: stamp.seconds(),
-                    wrench: convert::wrench(&w.wrench),
-                    ee_pose,
-                    surface_pose,
-                };
-                let out = self.engine.step(&sample);
-                Output {
-                    events: fresh.and(out.events),
-                    ..out
-                }
+        let t = &self.topics;
+        let (stamp, out, formed) = cycle::on_wrench(
+            &mut self.engine,
+            &mut self.inputs,
+            (&t.ee_pose, &t.surface_pose),
+            &w,
+            now,
+        );
+        match formed {
+            Formed::Waiting(why) if self.throttle.ready("waiting", Instant::now()) => {
+                info!(target: "compliant_pivot", "waiting for inputs: {why}");
             }
-            Err(Block::Waiting(why)) => {
-                if self.throttle.ready("waiting", Instant::now()) {
-                    info!(target: "compliant_pivot", "waiting for inputs: {why}");
-                }
-                self.engine.idle_output(stamp.seconds())
+            Formed::Stepped if out.events.cleared.is_some() => {
+                info!(target: "compliant_pivot", "fault cleared: inputs good again (a new goal is needed)");
             }
-            Err(Block::Fault(kind)) => {
-                let ev = self.engine.raise_fault(kind);
-                Output {
-                    events: ev,
-                    ..self.engine.idle_output(stamp.seconds())
-                }
-            }
-        };
+            _ => {}
+        }
         self.emit(&out, stamp, now, true);
     }
 

@@ -12,7 +12,7 @@
 //! - [`args`]: `--ros-args` parsing and name resolution (ros2-client has none);
 //! - [`context`]: the DDS context, QoS profiles, resolved names;
 //! - [`endpoints`]: every publisher, subscription, service and the action;
-//! - [`inputs`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
+//! - [`inputs`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
 //! - [`goal_server`] + [`goals`]: the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
 //! - [`params_srv`]: the parameter services, backed by the engine's Config;
 //! - [`replies`]: service replies held until the client can hear them;
@@ -24,6 +24,7 @@ pub mod cli;
 pub mod clock;
 pub mod context;
 pub mod convert;
+pub mod cycle;
 pub mod diagnostics;
 pub mod endpoints;
 pub mod event_loop;

@@ -31,12 +31,13 @@ use crate::args::{self, Names};
 use crate::cli::{DEFAULT_NAMESPACE, DEFAULT_NODE_NAME, build_config};
 use crate::clock::NodeTime;
 use crate::context::Topics;
-use crate::inputs::{self, Block, Inputs};
+use crate::cycle::{self, Formed};
+use crate::inputs::Inputs;
 use crate::msg::*;
 use crate::{convert, outputs};
 use byteorder::{BigEndian, LittleEndian};
 use clap::{CommandFactory, FromArgMatches, Parser};
-use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::Output;
 use reader::{Channel, Event, Reader};
@@ -393,52 +394,22 @@ impl Replayer {
         Ok(())
     }
 
-    /// The node's `on_wrench` (src/event_loop.rs) without logging and publishing.
+    /// The node's per-sample path ([`cycle::on_wrench`]), counted.
     fn on_wrench(&mut self, w: &WrenchStamped, now: NodeTime) -> (Time, Output) {
-        self.inputs.wrench.got(now);
-        let stamp = if w.header.stamp.is_zero() {
-            now.msg()
-        } else {
-            w.header.stamp
-        };
-        let cfg = self.engine.config();
-        let checked = inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead);
         let t = &self.topics;
-        let poses = checked
-            .map_err(Block::Fault)
-            .and_then(|_| self.inputs.poses(cfg, (&t.ee_pose, &t.surface_pose), now));
-        let out = match poses {
-            Ok((ee_pose, surface_pose)) => {
-                let fresh = self.engine.inputs_fresh();
-                let sample = Sample {
-                    stamp: stamp.seconds(),
-                    wrench: convert::wrench(&w.wrench),
-                    ee_pose,
-                    surface_pose,
-                };
-                self.summary.samples += 1;
-                let out = self.engine.step(&sample);
-                Output {
-                    events: fresh.and(out.events),
-                    ..out
-                }
-            }
-            Err(Block::Waiting(_)) => {
-                self.summary.waiting += 1;
-                self.engine.idle_output(stamp.seconds())
-            }
-            Err(Block::Fault(kind)) => {
-                let ev = self.engine.raise_fault(kind);
-                if ev.raised.is_some() {
-                    self.summary.faults += 1;
-                }
-                Output {
-                    events: ev,
-                    ..self.engine.idle_output(stamp.seconds())
-                }
-            }
-        };
-        if out.events.raised.is_some() && !matches!(poses, Err(Block::Fault(_))) {
+        let (stamp, out, formed) = cycle::on_wrench(
+            &mut self.engine,
+            &mut self.inputs,
+            (&t.ee_pose, &t.surface_pose),
+            w,
+            now,
+        );
+        match formed {
+            Formed::Stepped => self.summary.samples += 1,
+            Formed::Waiting(_) => self.summary.waiting += 1,
+            Formed::Refused => {}
+        }
+        if out.events.raised.is_some() {
             self.summary.faults += 1;
         }
         (stamp, out)
