@@ -186,3 +186,16 @@ def test_use_sim_time_waits_for_clock_then_runs_on_it(node_binary, peer):
         assert 100 <= stamp.sec <= 120, stamp
     finally:
         node.stop()
+
+
+def test_the_readme_run_commands_survive_the_shell():
+    """Every `-r ~/...` remap in the README's shell blocks is quoted: bash
+    expands an unquoted `~` to the home directory and nothing is remapped."""
+    readme = (REPO / "README.md").read_text()
+    blocks = readme.split("```bash")[1:]
+    commands = [b.split("```")[0] for b in blocks]
+    remaps = [line for c in commands for line in c.splitlines() if "~/" in line]
+    assert remaps, "no ~/ remap in the README's commands"
+    for line in remaps:
+        for token in line.split():
+            assert not token.startswith("~/"), f"unquoted ~/ in: {line.strip()}"
