@@ -152,17 +152,22 @@ fn a_repeated_or_backward_stamp_aborts_and_the_time_base_recovers() {
 #[test]
 fn a_stamp_far_ahead_cannot_end_a_goal_early_nor_wedge_the_engine() {
     let (mut e, mut plant, t) = regulating();
-    // One sample stamped 2^31 - 1 s: too long a step, so it counts no goal time.
+    // One sample stamped 2^31 - 1 s (the node refuses it first, as ahead of
+    // its clock; the engine alone sees a gap over estimator.max_dt): it counts
+    // no goal time, so the goal cannot succeed on it; the gap re-initialises
+    // the estimator, which ends the goal as a contact lost.
     let mut s = plant.sample(t);
     s.stamp = 2f64.powi(31) - 1.0;
     let out = e.step(&s);
-    assert!(out.events.ended.is_none(), "{:?}", out.events);
+    let (_, o) = out.events.ended.expect("the goal ends");
+    assert_eq!(o, GoalOutcome::Aborted(AbortReason::ContactLost));
+    assert!(out.twist.is_zero());
     // The next good sample is "backwards": refused once, then the time base restarts.
     let out = e.step(&plant.sample(t + DT));
     assert!(matches!(out.events.raised, Some(FaultKind::BadStamp(_))));
-    assert!(!out.events.ended.unwrap().1.success());
+    assert!(out.twist.is_zero());
     let mut t = t + DT;
-    for _ in 0..100 {
+    for _ in 0..200 {
         t += DT;
         e.step(&plant.sample(t));
     }
