@@ -1,0 +1,341 @@
+//! The EKF of docs/design.md §4, step by step on known cases: the
+//! initialisation formula, one prediction and one Kalman update against the
+//! equations written out here (Joseph form, the Ks row held without
+//! adaptation), and every guard at its boundary.
+
+use compliant_pivot_core::ekf::{Ekf, EkfError, InitStatus, Initialiser, Skip};
+use compliant_pivot_core::measurement::Planar;
+use compliant_pivot_core::model::{self, Input, MeasurementForm, State};
+use compliant_pivot_core::params::{Config, EstimatorConfig};
+use nalgebra::{Matrix4, Vector4};
+
+const EPS: f64 = 1e-12;
+
+fn cfg() -> EstimatorConfig {
+    Config::default().estimator
+}
+
+/// A measurement consistent with a bar in contact: `tau = dx fcy`.
+fn meas() -> Planar {
+    Planar {
+        xe: 0.31,
+        ye: 0.05,
+        theta_e: 0.9,
+        fey: -1.2,
+        fex: 0.0,
+        tau_e: -0.132,
+    }
+}
+
+fn near(a: f64, b: f64) -> bool {
+    (a - b).abs() <= EPS * (1.0 + b.abs())
+}
+
+#[test]
+fn initialisation_solves_h_for_the_state() {
+    let mut c = cfg();
+    c.theta_0 = 0.02;
+    let mut ekf = Ekf::new(c.clone());
+    let m = meas();
+    ekf.initialise(&m).unwrap();
+    let x = ekf.state();
+    assert!(near(x[0], m.xe - m.tau_e / m.fey), "{x}");
+    assert!(
+        near(x[1], m.theta_e - c.theta_0 + m.tau_e / c.ks_initial),
+        "{x}"
+    );
+    assert!(near(x[2], m.fey) && near(x[3], c.ks_initial), "{x}");
+    assert_eq!(
+        *ekf.covariance(),
+        Matrix4::from_diagonal(&c.initial_covariance)
+    );
+}
+
+#[test]
+fn initialisation_guards() {
+    let c = cfg();
+    // At the contact threshold exactly: accepted; just below: no contact.
+    let mut ekf = Ekf::new(c.clone());
+    let at = Planar {
+        fey: -c.contact_force_min,
+        tau_e: -0.01,
+        ..meas()
+    };
+    assert!(ekf.initialise(&at).is_ok());
+    let mut ekf = Ekf::new(c.clone());
+    let below = Planar {
+        fey: -0.9 * c.contact_force_min,
+        ..at
+    };
+    assert_eq!(ekf.initialise(&below), Err(Skip::NoContact));
+    assert!(!ekf.is_initialised());
+    // A non-finite state is refused.
+    let nan = Planar {
+        xe: f64::NAN,
+        ..meas()
+    };
+    assert_eq!(ekf.initialise(&nan), Err(Skip::NoContact));
+    assert!(!ekf.is_initialised());
+}
+
+#[test]
+fn a_new_tuning_clamps_ks_into_its_new_bounds() {
+    let mut ekf = Ekf::new(cfg());
+    ekf.initialise(&meas()).unwrap();
+    let mut c = cfg();
+    c.ks_max = 0.1;
+    c.ks_min = 0.05;
+    ekf.set_config(c);
+    assert_eq!(ekf.state()[3], 0.1);
+}
+
+#[test]
+fn one_prediction_is_euler_with_f_equal_i_plus_a_dt() {
+    let mut c = cfg();
+    c.adapt_stiffness = true;
+    let mut ekf = Ekf::new(c.clone());
+    ekf.initialise(&meas()).unwrap();
+    let x0: State = *ekf.state();
+    let p0 = *ekf.covariance();
+    let u = Input::new(0.004, -0.003, 0.002);
+    let (xe, dt) = (0.312, 0.002);
+    ekf.predict(&u, xe, dt).unwrap();
+    let dx = model::guard_dx(xe - x0[0], c.dx_min);
+    let x1 = x0 + model::process(&x0, &u, dx) * dt;
+    let f = Matrix4::identity() + model::process_jacobian(&x0, &u, dx) * dt;
+    let pn = c.process_noise;
+    let r = Matrix4::from_diagonal(&Vector4::new(pn[0], pn[1], pn[2], c.stiffness_noise))
+        * (dt * c.nominal_rate);
+    let p1 = f * p0 * f.transpose() + r;
+    for i in 0..4 {
+        assert!(
+            near(ekf.state()[i], x1[i]),
+            "x[{i}]: {} vs {}",
+            ekf.state()[i],
+            x1[i]
+        );
+    }
+    assert!(
+        (ekf.covariance() - p1).norm() < EPS,
+        "{}\nvs\n{p1}",
+        ekf.covariance()
+    );
+}
+
+fn expected_update(
+    c: &EstimatorConfig,
+    x: &State,
+    p: &Matrix4<f64>,
+    m: &Planar,
+    period: f64,
+) -> (State, Matrix4<f64>, f64) {
+    let form = c.measurement_form;
+    let dx = m.xe - x[0];
+    let y1 = match form {
+        MeasurementForm::Ratio => m.tau_e / m.fey,
+        MeasurementForm::Torque => m.tau_e,
+    };
+    let y = Vector4::new(y1, m.theta_e - c.theta_0, m.fey, m.ye);
+    let mut cm = model::measurement_jacobian(x, dx, form);
+    let mut nu = y - model::measurement(x, dx, form);
+    let q1 = match form {
+        MeasurementForm::Ratio => c.measurement_noise[0],
+        MeasurementForm::Torque => c.torque_noise,
+    };
+    let mut q = Vector4::new(
+        q1,
+        c.measurement_noise[1],
+        c.measurement_noise[2],
+        c.height_noise,
+    ) / (period * c.nominal_rate);
+    if !c.use_height {
+        cm.row_mut(3).fill(0.0);
+        nu[3] = 0.0;
+        q[3] = 1.0;
+    }
+    let q = Matrix4::from_diagonal(&q);
+    let s = cm * p * cm.transpose() + q;
+    let s_inv = s.try_inverse().unwrap();
+    let nis = (nu.transpose() * s_inv * nu)[0];
+    let mut k = p * cm.transpose() * s_inv;
+    if !c.adapt_stiffness {
+        k.row_mut(3).fill(0.0);
+    }
+    let i_kc = Matrix4::identity() - k * cm;
+    (
+        x + k * nu,
+        i_kc * p * i_kc.transpose() + k * q * k.transpose(),
+        nis,
+    )
+}
+
+#[test]
+fn one_update_is_the_kalman_update_in_joseph_form() {
+    for (adapt, form, height) in [
+        (false, MeasurementForm::Ratio, false),
+        (true, MeasurementForm::Ratio, false),
+        (true, MeasurementForm::Torque, true),
+    ] {
+        let mut c = cfg();
+        c.adapt_stiffness = adapt;
+        c.measurement_form = form;
+        c.use_height = height;
+        c.theta_0 = 0.01;
+        let mut ekf = Ekf::new(c.clone());
+        ekf.initialise(&meas()).unwrap();
+        let x0 = *ekf.state();
+        let p0 = *ekf.covariance();
+        // A measurement off the prior so the innovation is not zero.
+        let m = Planar {
+            xe: 0.315,
+            ye: 0.052,
+            theta_e: 0.93,
+            fey: -1.25,
+            fex: 0.0,
+            tau_e: -0.14,
+        };
+        let period = 0.002;
+        let info = ekf.update(&m, period).unwrap();
+        assert_eq!(info.skipped, None);
+        let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m, period);
+        for i in 0..4 {
+            assert!(
+                near(ekf.state()[i], x1[i]),
+                "{adapt} {form:?}: x[{i}] {} vs {}",
+                ekf.state()[i],
+                x1[i]
+            );
+        }
+        assert!((ekf.covariance() - p1).norm() < 1e-10, "{adapt} {form:?}");
+        assert!(near(info.nis, nis), "{} vs {nis}", info.nis);
+        if !adapt {
+            assert_eq!(ekf.state()[3], x0[3], "Ks held without adaptation");
+        }
+    }
+}
+
+#[test]
+fn update_guards_at_their_boundaries() {
+    let c = cfg();
+    let init = || {
+        let mut ekf = Ekf::new(c.clone());
+        ekf.initialise(&meas()).unwrap();
+        ekf
+    };
+    assert!(matches!(
+        init().update(&meas(), -0.001),
+        Err(EkfError::BadStep(_))
+    ));
+    assert!(matches!(
+        init().update(&meas(), 0.0),
+        Err(EkfError::BadStep(_))
+    ));
+    assert!(matches!(
+        init().update(&meas(), f64::INFINITY),
+        Err(EkfError::BadStep(_))
+    ));
+    assert!(matches!(
+        init().predict(&Input::zeros(), 0.31, -0.001),
+        Err(EkfError::BadStep(_))
+    ));
+    // |fey| exactly at the contact threshold is contact.
+    let at = Planar {
+        fey: -c.contact_force_min,
+        ..meas()
+    };
+    assert_eq!(init().update(&at, 0.001).unwrap().skipped, None);
+    let below = Planar {
+        fey: -0.99 * c.contact_force_min,
+        ..meas()
+    };
+    assert_eq!(
+        init().update(&below, 0.001).unwrap().skipped,
+        Some(Skip::NoContact)
+    );
+    // |dx| exactly at dx_min is updated; below it is skipped.
+    let ekf = init();
+    let xc = ekf.state()[0];
+    let at = Planar {
+        xe: xc + c.dx_min,
+        ..meas()
+    };
+    assert_eq!(init().update(&at, 0.001).unwrap().skipped, None);
+    let close = Planar {
+        xe: xc + 0.5 * c.dx_min,
+        ..meas()
+    };
+    assert_eq!(
+        init().update(&close, 0.001).unwrap().skipped,
+        Some(Skip::NearSingularity)
+    );
+    // The NIS gate: off at 0; a gate below the NIS skips, above applies.
+    let m = Planar {
+        tau_e: -0.2,
+        ..meas()
+    };
+    let nis = init().update(&m, 0.001).unwrap().nis;
+    assert!(nis > 0.0);
+    for (gate, skipped) in [(0.0, false), (0.5 * nis, true), (2.0 * nis, false)] {
+        let mut cg = c.clone();
+        cg.nis_gate = gate;
+        let mut ekf = Ekf::new(cg);
+        ekf.initialise(&meas()).unwrap();
+        let info = ekf.update(&m, 0.001).unwrap();
+        assert_eq!(info.skipped.is_some(), skipped, "gate {gate}, nis {nis}");
+    }
+}
+
+#[test]
+fn the_initialiser_averages_consecutive_in_contact_samples() {
+    let mut init = Initialiser::default();
+    let a = meas();
+    let b = Planar {
+        xe: 0.33,
+        ye: 0.07,
+        theta_e: 1.0,
+        fey: -1.4,
+        fex: 0.3,
+        tau_e: -0.2,
+    };
+    assert_eq!(
+        init.add(&a, 0.5, 3),
+        InitStatus::Averaging { count: 1, of: 3 }
+    );
+    assert_eq!(
+        init.add(&b, 0.5, 3),
+        InitStatus::Averaging { count: 2, of: 3 }
+    );
+    match init.add(&b, 0.5, 3) {
+        InitStatus::Ready(m) => {
+            assert!(near(m.xe, (a.xe + 2.0 * b.xe) / 3.0));
+            assert!(near(m.ye, (a.ye + 2.0 * b.ye) / 3.0));
+            assert!(near(m.theta_e, (a.theta_e + 2.0 * b.theta_e) / 3.0));
+            assert!(near(m.fey, (a.fey + 2.0 * b.fey) / 3.0));
+            assert!(near(m.tau_e, (a.tau_e + 2.0 * b.tau_e) / 3.0));
+        }
+        other => panic!("{other:?}"),
+    }
+    // After a result it starts over; a sample at the force threshold counts,
+    // one below it restarts the count; reset restarts it too.
+    let at = Planar { fey: -0.5, ..a };
+    assert_eq!(
+        init.add(&at, 0.5, 3),
+        InitStatus::Averaging { count: 1, of: 3 }
+    );
+    let below = Planar { fey: -0.49, ..a };
+    assert_eq!(init.add(&below, 0.5, 3), InitStatus::NoContact);
+    assert_eq!(
+        init.add(&a, 0.5, 3),
+        InitStatus::Averaging { count: 1, of: 3 }
+    );
+    init.reset();
+    assert_eq!(
+        init.add(&a, 0.5, 3),
+        InitStatus::Averaging { count: 1, of: 3 }
+    );
+    // One sample is enough when one is asked.
+    assert!(matches!(
+        Initialiser::default().add(&a, 0.5, 1),
+        InitStatus::Ready(_)
+    ));
+}
