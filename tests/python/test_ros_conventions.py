@@ -98,11 +98,16 @@ def test_one_parameter_events_writer_with_rcl_qos(node_binary, peer):
                                  if p.node_name == "compliant_pivot"] or None, 10, "the node's /parameter_events writer")
         assert len(pubs) == 1, pubs
         assert pubs[0].qos_profile.durability == DurabilityPolicy.VOLATILE
-        # A late subscriber gets no old event (volatile), then the new one.
+        # A late subscriber gets no old event (volatile: nothing stamped before
+        # it subscribed), then the new one.
+        time.sleep(0.5)
+        subscribed = time.time()
         events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
         peer.wait_matched()
         time.sleep(0.3)
-        assert not [e for _, e in events if e.node == "/compliant_pivot"], "an old event replayed"
+        old = [e for _, e in events if e.node == "/compliant_pivot"
+               and e.stamp.sec + e.stamp.nanosec * 1e-9 < subscribed - 0.05]
+        assert not old, f"an old event replayed: {old}"
         r = set_param(peer, "/compliant_pivot", "approach.speed",
                       ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.02))
         assert r.successful, r.reason
