@@ -1,0 +1,187 @@
+//! The inputs of the loop: `/clock`, the poses (topics or TF) and the wrench
+//! samples, each wrench through the per-sample path (`cycle`).
+
+use super::*;
+
+impl Runtime {
+    // --- inputs --------------------------------------------------------------------------
+
+    /// The node's time now, as a stamp (zero under simulated time before the first /clock).
+    pub(super) fn stamp_now(&self) -> Time {
+        self.clock.now().map(NodeTime::msg).unwrap_or_default()
+    }
+
+    pub(super) fn drain_clock(&mut self) {
+        let Some(sub) = self.ep().clock.as_ref() else {
+            return;
+        };
+        let mut last = None;
+        for _ in 0..MAX_TAKE {
+            match sub.take() {
+                Ok(Some((m, _))) => last = Some(m.clock),
+                _ => break,
+            }
+        }
+        if let Some(t) = last {
+            self.clock.on_clock(t);
+        }
+    }
+
+    /// Under simulated time before the first /clock: nothing is published but
+    /// this, once a second (wall clock), and a log line.
+    pub(super) fn waiting_for_clock(&mut self) {
+        let wall = Instant::now();
+        if self
+            .clock_wait_reported
+            .is_some_and(|t| wall.saturating_duration_since(t) < Duration::from_secs(1))
+        {
+            return;
+        }
+        self.clock_wait_reported = Some(wall);
+        let why = format!("use_sim_time: waiting for {}", self.topics.clock);
+        if self.throttle.ready("clock", wall) {
+            info!(target: "compliant_pivot", "{why}; publishing nothing until it comes");
+        }
+        let msg = diagnostics::waiting(&self.names.fqn(), &self.cfg().frames.sensor, &why);
+        if self.ep().diagnostics.publish(msg).is_err() {
+            self.counters.dropped_writes += 1;
+        }
+    }
+
+    pub(super) fn drain_poses(&mut self) {
+        // Before the first /clock, poses keep time zero (a /tf_static must not be lost).
+        let now = self.clock.now().unwrap_or_default();
+        let wall = Instant::now();
+        let base = self.cfg().frames.base.clone();
+        let mut rejected = Vec::new();
+        let Runtime {
+            ep,
+            inputs,
+            throttle,
+            ..
+        } = self;
+        let ep = ep.as_ref().expect("endpoints");
+        for (is_ee, sub) in [(true, &ep.ee_pose), (false, &ep.surface_pose)] {
+            let Some(sub) = sub else { continue };
+            for _ in 0..MAX_TAKE {
+                match sub.take() {
+                    Ok(Some((m, _))) => {
+                        if let Err(why) = inputs.on_pose(is_ee, &m, &base, now) {
+                            let key = if is_ee { "ee_reject" } else { "surface_reject" };
+                            if throttle.ready(key, wall) {
+                                warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
+                            }
+                            rejected.push(if is_ee {
+                                Input::EePose
+                            } else {
+                                Input::SurfacePose
+                            });
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        debug!(target: "compliant_pivot", "pose read error: {e:?}");
+                        break;
+                    }
+                }
+            }
+        }
+        for (is_static, sub) in [(false, &ep.tf), (true, &ep.tf_static)] {
+            let Some(sub) = sub else { continue };
+            for _ in 0..MAX_TAKE {
+                match sub.take() {
+                    Ok(Some((m, _))) => {
+                        if let Err(why) = inputs.on_tf(m, is_static, now) {
+                            if throttle.ready("tf_reject", wall) {
+                                warn!(target: "compliant_pivot", "ignoring a {why}");
+                            }
+                            rejected.push(Input::EePose);
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        debug!(target: "compliant_pivot", "tf read error: {e:?}");
+                        break;
+                    }
+                }
+            }
+        }
+        // A refused input during a goal ends it, as a refused wrench sample does.
+        if let Some(input) = rejected.first()
+            && self.engine.active_goal().is_some()
+        {
+            let ev = self.engine.raise_fault(FaultKind::RejectedInput(*input));
+            let stamp = self.stamp_now();
+            self.handle(ev, stamp);
+        }
+    }
+
+    pub(super) fn drain_wrench(&mut self) {
+        for _ in 0..MAX_TAKE {
+            let m = match self.ep().wrench.take() {
+                Ok(Some((m, _))) => m,
+                Ok(None) => break,
+                Err(e) => {
+                    self.inputs.wrench.reject(format!("{e:?}"));
+                    break;
+                }
+            };
+            // The clock and the poses are read after the wrench is taken, woken
+            // or not: whatever a peer published before this wrench is in their
+            // queues by now (a lock-step simulation publishes /clock and the
+            // poses of a step before its wrench), and a readiness notification
+            // lost under load cannot leave them to go stale.
+            self.drain_clock();
+            self.drain_poses();
+            match self.clock.now() {
+                Some(now) => self.on_wrench(m, now),
+                None => self.inputs.wrench.reject("before the first /clock".into()),
+            }
+        }
+    }
+
+    pub(super) fn poses(
+        &self,
+        now: NodeTime,
+    ) -> Result<(nalgebra::Isometry3<f64>, nalgebra::Isometry3<f64>), Block> {
+        let t = &self.topics;
+        self.inputs
+            .poses(self.cfg(), (&t.ee_pose, &t.surface_pose), now)
+    }
+
+    pub(super) fn on_wrench(&mut self, w: WrenchStamped, now: NodeTime) {
+        if w.header.stamp.is_zero() && !self.warned_zero_stamp {
+            warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
+            self.warned_zero_stamp = true;
+        }
+        if !self.warned_sensor_frame {
+            let frame = w.header.frame_id.trim_start_matches('/');
+            if !frame.is_empty() && frame != self.cfg().frames.sensor {
+                warn!(
+                    target: "compliant_pivot",
+                    "wrench in frame '{frame}' but frames.sensor is '{}'; the sensor.* parameters describe the sensor frame",
+                    self.cfg().frames.sensor
+                );
+                self.warned_sensor_frame = true;
+            }
+        }
+        let t = &self.topics;
+        let (stamp, out, formed) = cycle::on_wrench(
+            &mut self.engine,
+            &mut self.inputs,
+            (&t.ee_pose, &t.surface_pose),
+            &w,
+            now,
+        );
+        match formed {
+            Formed::Waiting(why) if self.throttle.ready("waiting", Instant::now()) => {
+                info!(target: "compliant_pivot", "waiting for inputs: {why}");
+            }
+            Formed::Stepped if out.events.cleared.is_some() => {
+                info!(target: "compliant_pivot", "fault cleared: inputs good again (a new goal is needed)");
+            }
+            _ => {}
+        }
+        self.emit(&out, stamp, now, true);
+    }
+}

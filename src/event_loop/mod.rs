@@ -1,0 +1,216 @@
+//! The node's event loop: one thread, one mio poll over every DDS reader and
+//! service, no executor. Each wrench sample is processed the moment it is
+//! taken (poses first, so a sample sees the latest ones); timers (stale
+//! inputs, the idle heartbeat, diagnostics) are checked after every wake-up,
+//! and the poll never sleeps longer than [`TICK`].
+//!
+//! Why a poll loop and not ros2-client's async executor: the per-sample path
+//! stays one synchronous call chain (take, step, publish) with no task
+//! switches or wakers between the wrench and its twist, which is what the
+//! latency benchmark measures; and the order of events is the order the loop
+//! sees them, which keeps faults, goal ends and the zero twist deterministic.
+
+use crate::args::Names;
+use crate::clock::{Clock, NodeTime};
+use crate::context::{Topics, make_context};
+use crate::cycle::{self, Formed};
+use crate::diagnostics::{self, Counters, Snapshot};
+use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
+use crate::goal_server::GoalServer;
+use crate::inputs::{Block, Inputs};
+use crate::logging::Throttle;
+use crate::msg::*;
+use crate::outputs::{self, Schedule};
+use crate::replies::{Gate, Replies};
+use crate::{convert, logging, markers, services, signal};
+use compliant_pivot_core::engine::Engine;
+use compliant_pivot_core::modes::Events;
+use compliant_pivot_core::params::Config;
+use compliant_pivot_core::report::Output;
+use compliant_pivot_core::status::{FaultKind, Input};
+use log::{debug, info, warn};
+use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
+use ros2_client::{Context, Node, NodeName, NodeOptions};
+use std::time::{Duration, Instant};
+
+mod intake;
+mod publish;
+mod serve;
+
+/// Longest poll sleep: bounds the latency of stale-input detection, of the
+/// idle heartbeat and of a signal that lands just before the poll.
+const TICK: Duration = Duration::from_millis(10);
+/// Time given to reliable writers to deliver the final messages on shutdown.
+const SHUTDOWN_FLUSH: Duration = Duration::from_millis(150);
+/// At most this many samples are taken from one reader per wake-up.
+const MAX_TAKE: usize = 2000;
+pub struct Runtime {
+    replies: Replies,
+    engine: Engine,
+    names: Names,
+    topics: Topics,
+    poll: Poll,
+    // Drop order: endpoints, then the node, then the context.
+    ep: Option<Endpoints>,
+    node: Option<Node>,
+    context: Option<Context>,
+    inputs: Inputs,
+    schedule: Schedule,
+    goals: GoalServer,
+    /// The last output, for diagnostics and a goal's final state.
+    last: Output,
+    last_stamp: Time,
+    last_fault: Option<FaultKind>,
+    counters: Counters,
+    diag_window_start: NodeTime,
+    clock: Clock,
+    /// Wall time of the last "waiting for /clock" diagnostics.
+    clock_wait_reported: Option<Instant>,
+    throttle: Throttle,
+    warned_sensor_frame: bool,
+    warned_zero_stamp: bool,
+}
+
+impl Runtime {
+    pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
+        let topics = Topics::resolve(&names)?;
+        let context = make_context()?;
+        // One node per name (crate::graph): nobody has it, before the node exists.
+        let mut graph = crate::graph::Watch::open(context.domain_participant(), &names.fqn())?;
+        let seen = graph.settle()?;
+        debug!(target: "compliant_pivot", "graph: name free ({seen:?})");
+        let node_name = NodeName::new(&names.namespace, &names.node)
+            .map_err(|e| format!("node name {}: {e}", names.fqn()))?;
+        let mut node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(rosout)
+                    // Served by this node (params_srv): with descriptions and read-only flags.
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;
+        if rosout {
+            let logger = logging::logger_name(&names.namespace, &names.node);
+            logging::attach_rosout(node.logging_handle(), &logger);
+        }
+        let mut ep = Endpoints::new(&mut node, &context, &names, &topics, &cfg)?;
+        let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;
+        ep.register(poll.registry())
+            .map_err(|e| format!("registering readers: {e}"))?;
+        // Our node is in the graph now: the claim on the name can go.
+        drop(graph);
+        let clock = Clock::new(cfg.general.use_sim_time);
+        let now = clock.now().unwrap_or_default();
+        let engine = Engine::new(cfg);
+        let rt = Runtime {
+            replies: Replies::new(Gate::new(context.domain_participant()), &topics),
+            schedule: Schedule::new(engine.config(), now),
+            last: engine.idle_output(0.0),
+            engine,
+            names,
+            topics,
+            poll,
+            ep: Some(ep),
+            node: Some(node),
+            context: Some(context),
+            inputs: Inputs::default(),
+            goals: GoalServer::default(),
+            last_stamp: Time::default(),
+            last_fault: None,
+            counters: Counters::default(),
+            diag_window_start: now,
+            clock,
+            clock_wait_reported: None,
+            throttle: Throttle::default(),
+            warned_sensor_frame: false,
+            warned_zero_stamp: false,
+        };
+        rt.ep().params.announce(&rt.engine);
+        Ok(rt)
+    }
+
+    fn ep(&self) -> &Endpoints {
+        self.ep.as_ref().expect("endpoints live until shutdown")
+    }
+
+    fn cfg(&self) -> &Config {
+        self.engine.config()
+    }
+
+    /// Run until SIGINT/SIGTERM; then stop, publish a final zero twist and leave.
+    pub fn run(mut self) -> Result<(), String> {
+        let mut events = PollEvents::with_capacity(64);
+        let text = crate::context::describe(&self.names, &self.topics, self.cfg());
+        info!(target: "compliant_pivot", "{text}");
+        loop {
+            if let Some(sig) = signal::received() {
+                info!(target: "compliant_pivot", "{}: stopping", signal::name(sig));
+                break;
+            }
+            match self.poll.poll(&mut events, Some(TICK)) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(format!("poll: {e}")),
+            }
+            let (mut wrench, mut poses, mut services, mut action) = (false, false, false, false);
+            let mut clock = false;
+            for ev in events.iter() {
+                match ev.token() {
+                    T_CLOCK => clock = true,
+                    T_WRENCH => wrench = true,
+                    T_POSES => poses = true,
+                    T_SERVICES => services = true,
+                    T_ACTION => action = true,
+                    _ => {}
+                }
+            }
+            if events.is_empty() {
+                // A tick: sweep everything, in case a notification was coalesced.
+                (wrench, poses, services, action, clock) = (true, true, true, true, true);
+            }
+            if clock || poses {
+                self.drain_clock();
+                self.drain_poses();
+            }
+            if wrench {
+                self.drain_wrench();
+            }
+            if services || action {
+                self.replies.gate.update();
+            }
+            if services {
+                self.serve_services();
+            }
+            if action {
+                self.serve_action();
+            }
+            let ep = self.ep.as_mut().expect("endpoints");
+            self.replies.flush(ep, Instant::now());
+            match self.clock.now() {
+                Some(now) => self.timers(now),
+                None => self.waiting_for_clock(),
+            }
+        }
+        self.shutdown();
+        Ok(())
+    }
+
+    // --- shutdown ------------------------------------------------------------------------
+
+    fn shutdown(&mut self) {
+        let stamp = self.stamp_now();
+        let ev = self.engine.shutdown();
+        self.handle(ev, stamp);
+        self.publish_zero(stamp);
+        // Let the reliable writers deliver the zero twist and the results.
+        std::thread::sleep(SHUTDOWN_FLUSH);
+        logging::detach_rosout();
+        drop(self.ep.take());
+        // Dropping the node tells peers (ros_discovery_info) it is gone.
+        drop(self.node.take());
+        std::thread::sleep(Duration::from_millis(50));
+        drop(self.context.take());
+        info!(target: "compliant_pivot", "left the ROS graph");
+    }
+}
