@@ -482,7 +482,7 @@ class RunConfig:
     goal_margin: float = 45.0    # s on top of the duration (approach, slack)
     mock_extra: Tuple[str, ...] = ()
     lockstep: bool = False       # simulated time (the node with use_sim_time, the mock in lock-step)
-    wall_factor: float = 10.0    # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s)
+    wall_factor: float = 100.0   # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s); a hang detector, generous: a loaded 2-core machine was seen at 0.017x real time
 
 
 def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: int,
