@@ -128,9 +128,15 @@ class Peer:
         while not self._done.is_set() and self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=self._spin_timeout)
-            except Exception:
+            except Exception as exc:
                 if self._done.is_set() or not self.context.ok():
                     return
+                # An entity destroyed while the executor waited on it (a client
+                # or subscription removed from another thread): rclpy raises
+                # InvalidHandle once; the thread must spin on, or every later
+                # callback of this peer is lost.
+                if type(exc).__name__ == "InvalidHandle":
+                    continue
                 raise
 
     @property
