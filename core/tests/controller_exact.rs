@@ -146,3 +146,146 @@ fn a_command_exactly_at_its_limit_is_not_saturated() {
     assert!(s);
     assert!((u - Vector3::new(0.1, -0.025, 0.0)).norm() < EPS);
 }
+
+#[test]
+fn the_force_guard_releases_near_the_upper_bound_too() {
+    let c = cfg();
+    let [lo, hi] = c.force_guard;
+    let margin = 0.1 * (hi - lo);
+    let xe = 0.31;
+    let state = |f: f64| State::new(0.2, 0.3, f, 0.17);
+    let mut ctl = Controller::default();
+    ctl.pivot(&c, &state(hi + 0.01), xe, &targets());
+    assert!(
+        !ctl.pivot(&c, &state(hi - 1.5 * margin), xe, &targets())
+            .force_guard
+    );
+}
+
+mod approach {
+    use compliant_pivot_core::controller::{Approach, ApproachStatus};
+    use compliant_pivot_core::params::{ApproachConfig, Config};
+    use nalgebra::Vector3;
+
+    fn cfg() -> ApproachConfig {
+        let mut c = Config::default().approach;
+        c.dwell = 0.1;
+        c.timeout = 1.0;
+        c.speed = 0.01;
+        c.force_threshold = 1.0;
+        c
+    }
+
+    #[test]
+    fn it_descends_along_minus_n_until_the_force_has_held_for_the_dwell() {
+        let c = cfg();
+        let mut a = Approach::default();
+        // Free air: moving down at the set speed.
+        assert_eq!(
+            a.step(&c, 0.0, 0.0),
+            ApproachStatus::Moving(Vector3::new(0.0, -0.01, 0.0))
+        );
+        // A push of 2 N from t = 0.01 (the low-pass needs 10 ms to cross 1 N
+        // from 0: it is at 2 N after one full filter step).
+        let mut t = 0.0;
+        let mut contact_at = None;
+        for _ in 0..400 {
+            t += 0.001;
+            if a.step(&c, t, -2.0) == ApproachStatus::Contact {
+                contact_at = Some(t);
+                break;
+            }
+        }
+        let at = contact_at.expect("contact");
+        // Above the threshold from the first sample whose filtered push exceeds 1 N
+        // (within the 10 ms filter), then the dwell.
+        assert!(at >= c.dwell && at <= c.dwell + 0.012, "contact at {at}");
+    }
+
+    #[test]
+    fn a_push_that_drops_restarts_the_dwell() {
+        let c = cfg();
+        let mut a = Approach::default();
+        let mut t = 0.0;
+        for _ in 0..80 {
+            t += 0.001;
+            assert!(matches!(a.step(&c, t, -2.0), ApproachStatus::Moving(_)));
+        }
+        // The force goes away long enough for the filter to fall under 1 N.
+        for _ in 0..30 {
+            t += 0.001;
+            a.step(&c, t, 0.0);
+        }
+        let restart = t;
+        let mut contact_at = None;
+        for _ in 0..400 {
+            t += 0.001;
+            if a.step(&c, t, -2.0) == ApproachStatus::Contact {
+                contact_at = Some(t);
+                break;
+            }
+        }
+        let at = contact_at.expect("contact");
+        assert!(
+            at - restart >= c.dwell,
+            "the dwell restarted: {}",
+            at - restart
+        );
+    }
+
+    #[test]
+    fn it_times_out_after_the_timeout_and_not_before() {
+        let c = cfg();
+        let mut a = Approach::default();
+        assert!(matches!(a.step(&c, 10.0, 0.0), ApproachStatus::Moving(_)));
+        assert!(matches!(
+            a.step(&c, 10.0 + c.timeout, 0.0),
+            ApproachStatus::Moving(_)
+        ));
+        assert_eq!(
+            a.step(&c, 10.0 + c.timeout + 0.001, 0.0),
+            ApproachStatus::TimedOut
+        );
+    }
+}
+
+mod out_of_plane {
+    use compliant_pivot_core::controller::{out_of_plane, out_of_plane_reference};
+    use compliant_pivot_core::measurement::SurfaceFrame;
+    use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+    fn surface() -> SurfaceFrame {
+        SurfaceFrame {
+            o: Vector3::new(0.1, 0.2, 0.3),
+            t: Vector3::x(),
+            n: Vector3::z(),
+            k: -Vector3::y(),
+        }
+    }
+
+    #[test]
+    fn it_pulls_the_grasp_back_along_k_and_the_hand_back_about_t_and_n() {
+        let s = surface();
+        let ee0 =
+            Isometry3::from_parts(Translation3::new(0.3, 0.2, 0.4), UnitQuaternion::identity());
+        let g0 = ee0.translation.vector;
+        let r = out_of_plane_reference(&ee0, &s, &g0, 0.5);
+        assert_eq!(r.0, (g0 - s.o).dot(&s.k));
+        // At the reference: nothing to do.
+        let (v, w) = out_of_plane((2.0, 3.0), &r, &ee0, &s, &g0, 0.5);
+        assert_eq!(v, 0.0);
+        assert!(w.norm() < 1e-15);
+        // 1 cm along k and 0.1 rad about t: pulled back by the gains.
+        let g1 = g0 + 0.01 * s.k;
+        let tilt = UnitQuaternion::from_axis_angle(&Unit::new_normalize(s.t), 0.1);
+        let ee1 = Isometry3::from_parts(Translation3::from(g1), tilt);
+        let (v, w) = out_of_plane((2.0, 3.0), &r, &ee1, &s, &g1, 0.5);
+        assert!((v - (-2.0 * 0.01)).abs() < 1e-12, "{v}");
+        assert!((w - (-3.0 * 0.1) * s.t).norm() < 1e-12, "{w}");
+        // A turn about k (the in-plane rotation) is not an error.
+        let spin = UnitQuaternion::from_axis_angle(&Unit::new_normalize(s.k), 0.2);
+        let ee2 = Isometry3::from_parts(Translation3::from(g0), spin);
+        let (_, w) = out_of_plane((2.0, 3.0), &r, &ee2, &s, &g0, 0.7);
+        assert!(w.norm() < 1e-12, "{w}");
+    }
+}

@@ -255,8 +255,10 @@ fn update_guards_at_their_boundaries() {
     // |dx| exactly at dx_min is updated; below it is skipped.
     let ekf = init();
     let xc = ekf.state()[0];
+    // Just above dx_min: updated. (Exactly at it is out of reach in floating
+    // point: xe - xc steps over dx_min; docs/mutants.md lists the boundary.)
     let at = Planar {
-        xe: xc + c.dx_min,
+        xe: xc + 1.0001 * c.dx_min,
         ..meas()
     };
     assert_eq!(init().update(&at, 0.001).unwrap().skipped, None);
