@@ -52,21 +52,23 @@ impl Runtime {
         // Before the first /clock, poses keep time zero (a /tf_static must not be lost).
         let now = self.clock.now().unwrap_or_default();
         let wall = Instant::now();
-        let base = self.cfg().frames.base.clone();
         let mut rejected = Vec::new();
+        // Called before every wrench: borrow the base frame's name, no copy per sample.
         let Runtime {
             ep,
             inputs,
             throttle,
+            engine,
             ..
         } = self;
+        let base = engine.config().frames.base.as_str();
         let ep = ep.as_ref().expect("endpoints");
         for (is_ee, sub) in [(true, &ep.ee_pose), (false, &ep.surface_pose)] {
             let Some(sub) = sub else { continue };
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
-                        if let Err(why) = inputs.on_pose(is_ee, &m, &base, now) {
+                        if let Err(why) = inputs.on_pose(is_ee, &m, base, now) {
                             let key = if is_ee { "ee_reject" } else { "surface_reject" };
                             if throttle.ready(key, wall) {
                                 warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
