@@ -42,7 +42,11 @@ fn sample(stamp: f64, wiggle: f64) -> Sample {
 }
 
 fn cycle(c: &mut Criterion) {
-    let mut engine = Engine::new(Config::default());
+    // The longest goal the envelope allows (a day of 1 kHz samples: more than
+    // criterion runs), so every measured cycle is one of regulation.
+    let mut cfg = Config::default();
+    cfg.safety.max_duration = 86_400.0;
+    let mut engine = Engine::new(cfg);
     let mut t = 0.0;
     for _ in 0..100 {
         t += 0.001;
@@ -54,7 +58,7 @@ fn cycle(c: &mut Criterion) {
         x_d: 0.2,
         theta_d: 0.3,
         f_d: -1.25,
-        duration: 1e9,
+        duration: 86_400.0,
     };
     engine.start_goal(goal).expect("in contact");
     let mut i = 0u64;
