@@ -261,4 +261,203 @@ mod tests {
         };
         assert!(check_envelope(&tilted, &s).is_err());
     }
+
+    /// Bounds that are powers of two, so that every value below is exact.
+    fn exact() -> SafetyConfig {
+        SafetyConfig {
+            max_linear_speed: 0.125,
+            max_angular_speed: 0.25,
+            max_linear_acceleration: 2.0,
+            max_angular_acceleration: 4.0,
+            max_force: 32.0,
+            max_torque: 4.0,
+            max_angle: 1.25,
+            x_range: [-0.5, 0.5],
+            height_range: [0.0625, 1.0],
+            ..SafetyConfig::default()
+        }
+    }
+
+    fn lin(x: f64) -> Twist {
+        Twist::new(Vector3::new(x, 0.0, 0.0), Vector3::zeros())
+    }
+
+    fn ang(z: f64) -> Twist {
+        Twist::new(Vector3::zeros(), Vector3::new(0.0, 0.0, z))
+    }
+
+    #[test]
+    fn the_speed_bound_alone_is_reported_as_limited() {
+        let s = exact();
+        // dt long enough that no acceleration bound is reached.
+        let dt = 0.125;
+        for (tw, prev, want) in [
+            (ang(0.5), ang(0.25), ang(0.25)),
+            (lin(0.25), lin(0.125), lin(0.125)),
+        ] {
+            let l = limit_twist(&tw, &prev, dt, &s).unwrap();
+            assert_eq!(l.twist, want);
+            assert!(l.limited, "{tw:?}: scaled to the speed bound");
+        }
+        // Both parts over: the whole twist by the larger ratio (2, linear).
+        let both = Twist::new(Vector3::new(0.25, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.25));
+        let want = Twist::new(Vector3::new(0.125, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.125));
+        let l = limit_twist(&both, &want, dt, &s).unwrap();
+        assert_eq!(l.twist, want);
+        assert!(l.limited);
+        // At the bound in both: untouched.
+        let at = Twist::new(Vector3::new(0.125, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.25));
+        let l = limit_twist(&at, &at, dt, &s).unwrap();
+        assert_eq!(l.twist, at);
+        assert!(!l.limited);
+    }
+
+    #[test]
+    fn a_change_of_exactly_the_acceleration_bound_is_not_limited() {
+        let s = exact();
+        let dt = 0.0078125;
+        // max_linear_acceleration dt = 1/64, max_angular_acceleration dt = 1/32.
+        for tw in [lin(0.015625), ang(0.03125)] {
+            let l = limit_twist(&tw, &Twist::default(), dt, &s).unwrap();
+            assert_eq!(l.twist, tw);
+            assert!(!l.limited, "{tw:?}");
+        }
+    }
+
+    #[test]
+    fn the_angular_change_is_bounded_by_the_angular_acceleration() {
+        let s = exact();
+        let dt = 0.0078125;
+        let l = limit_twist(&ang(0.25), &Twist::default(), dt, &s).unwrap();
+        assert!(l.limited);
+        assert_eq!(l.twist, ang(4.0 * dt));
+        // Both at once, each by its own bound.
+        let tw = Twist::new(Vector3::new(0.0, 0.125, 0.0), Vector3::new(0.25, 0.0, 0.0));
+        let l = limit_twist(&tw, &Twist::default(), dt, &s).unwrap();
+        assert_eq!(
+            l.twist,
+            Twist::new(
+                Vector3::new(0.0, 2.0 * dt, 0.0),
+                Vector3::new(4.0 * dt, 0.0, 0.0)
+            )
+        );
+    }
+
+    #[test]
+    fn a_previous_command_above_new_bounds_is_bounded_again_after_the_ramp() {
+        // `prev` from before the bounds were lowered: the ramp down from it
+        // by one acceleration step is still too fast, so it is scaled to the bound.
+        let s = exact();
+        let dt = 0.0078125;
+        let l = limit_twist(&lin(0.25), &lin(0.25), dt, &s).unwrap();
+        assert!(l.limited);
+        assert!((l.twist.linear - Vector3::new(0.125, 0.0, 0.0)).norm() < 1e-15);
+        assert_eq!(l.twist.angular, Vector3::zeros());
+        let l = limit_twist(&ang(0.5), &ang(0.5), dt, &s).unwrap();
+        assert!(l.limited);
+        assert!((l.twist.angular - Vector3::new(0.0, 0.0, 0.25)).norm() < 1e-15);
+        assert_eq!(l.twist.linear, Vector3::zeros());
+    }
+
+    #[test]
+    fn the_torque_bound_itself_is_allowed() {
+        let s = exact();
+        let at = Wrench::new(Vector3::zeros(), Vector3::new(0.0, 4.0, 0.0));
+        assert_eq!(check_wrench(&at, &s), Ok(()));
+        let over = Wrench::new(Vector3::zeros(), Vector3::new(0.0, 4.0 + 1e-9, 0.0));
+        assert!(matches!(
+            check_wrench(&over, &s),
+            Err(FaultKind::ForceLimit { .. })
+        ));
+        let at = Wrench::new(Vector3::new(32.0, 0.0, 0.0), Vector3::zeros());
+        assert_eq!(check_wrench(&at, &s), Ok(()));
+    }
+
+    #[test]
+    fn a_rotation_alone_is_a_jump() {
+        let a = Isometry3::identity();
+        let turned = Isometry3::rotation(Vector3::new(0.0, 0.0, 0.25));
+        assert_eq!(
+            check_jump(Input::EePose, &a, &turned, 0.02, 0.125),
+            Err(FaultKind::PoseJump {
+                input: Input::EePose,
+                distance: 0.0,
+                angle: a.rotation.angle_to(&turned.rotation),
+            })
+        );
+        assert_eq!(check_jump(Input::EePose, &a, &turned, 0.02, 0.5), Ok(()));
+        let moved = Isometry3::translation(0.0, 0.0, 0.03);
+        assert!(check_jump(Input::SurfacePose, &a, &moved, 0.02, 0.5).is_err());
+        assert_eq!(
+            check_jump(Input::SurfacePose, &a, &moved, 0.04, 0.5),
+            Ok(())
+        );
+    }
+
+    #[test]
+    fn the_envelope_bounds_themselves_are_inside() {
+        let s = exact();
+        let m = |xe: f64, ye: f64, theta_e: f64| Planar {
+            xe,
+            ye,
+            theta_e,
+            ..Default::default()
+        };
+        for th in [1.25, -1.25] {
+            assert_eq!(check_envelope(&m(0.0, 0.5, th), &s), Ok(()));
+        }
+        assert_eq!(
+            check_envelope(&m(0.0, 0.5, -1.2500001), &s),
+            Err(FaultKind::Workspace(Envelope::Angle(-1.2500001)))
+        );
+        assert_eq!(
+            check_envelope(&m(0.5000001, 0.5, 0.0), &s),
+            Err(FaultKind::Workspace(Envelope::Tangent(0.5000001)))
+        );
+        // At a bound: outward motion removed, motion along it or inward kept.
+        let u = Vector3::new(0.25, 0.0, -0.5);
+        let (out, c) = clamp_to_envelope(&u, &m(0.5, 0.5, -1.25), &s);
+        assert!(c);
+        assert_eq!(out, Vector3::new(0.0, 0.0, 0.0));
+        let (out, c) = clamp_to_envelope(&Vector3::new(0.0, 0.0, 0.5), &m(0.5, 1.0, -1.25), &s);
+        assert!(!c, "zero along the upper bounds, inward from the lower one");
+        assert_eq!(out, Vector3::new(0.0, 0.0, 0.5));
+        let (out, c) = clamp_to_envelope(&Vector3::new(-0.25, 0.0, 0.5), &m(-0.5, 0.5, 1.25), &s);
+        assert!(c);
+        assert_eq!(out, Vector3::new(0.0, 0.0, 0.0));
+        let (out, c) = clamp_to_envelope(&Vector3::new(0.25, 0.0, -0.5), &m(-0.5, 0.5, 1.25), &s);
+        assert!(!c, "back in from both");
+        assert_eq!(out, Vector3::new(0.25, 0.0, -0.5));
+        // Inside, near a bound: untouched.
+        let (_, c) = clamp_to_envelope(&Vector3::new(0.0, 0.0, -0.5), &m(0.0, 0.5, -1.24), &s);
+        assert!(!c);
+    }
+
+    #[test]
+    fn the_largest_push_itself_is_a_valid_goal() {
+        use crate::modes::GoalKind;
+        let s = exact();
+        let g = |f_d: f64| Goal {
+            kind: GoalKind::Regulate,
+            approach: false,
+            x_d: 0.0,
+            theta_d: 0.5,
+            f_d,
+            duration: 1.0,
+        };
+        assert_eq!(check_goal(&g(-32.0), &s), Ok(()));
+        assert_eq!(
+            check_goal(&g(-32.000001), &s),
+            Err(GoalRefusal::ForceOutOfRange(-32.000001))
+        );
+        assert_eq!(
+            check_goal(&g(0.0), &s),
+            Err(GoalRefusal::ForceOutOfRange(0.0))
+        );
+        let mut at = g(-1.0);
+        at.theta_d = 1.25;
+        assert_eq!(check_goal(&at, &s), Err(GoalRefusal::ThetaOutOfRange(1.25)));
+        at.theta_d = -1.2499;
+        assert_eq!(check_goal(&at, &s), Ok(()));
+    }
 }

@@ -1,0 +1,198 @@
+//! The estimator around the EKF (docs/design.md §4), sample by sample: when
+//! a contact counts as lost and when the filter is reset for it, the
+//! counters of `/diagnostics`, a new tuning taking effect, and the
+//! prediction of a long interval in steps of one nominal period.
+
+use compliant_pivot_core::ekf::{Ekf, Skip};
+use compliant_pivot_core::estimator::Estimator;
+use compliant_pivot_core::measurement::Planar;
+use compliant_pivot_core::model::Input;
+use compliant_pivot_core::params::{Config, EstimatorConfig};
+use compliant_pivot_core::status::UpdateStatus;
+
+/// Powers of two, so that stamp differences are exact.
+const LOSS_TIME: f64 = 0.0625;
+
+fn cfg() -> EstimatorConfig {
+    let mut c = Config::default().estimator;
+    c.init_samples = 1;
+    c.init_force = 0.5;
+    c.contact_force_min = 0.2;
+    c.contact_loss_time = LOSS_TIME;
+    c
+}
+
+/// In contact: `tau_e = dx fey` with `dx = 0.11`.
+fn touching() -> Planar {
+    Planar {
+        xe: 0.31,
+        ye: 0.05,
+        theta_e: 0.9,
+        fey: -1.2,
+        fex: 0.0,
+        tau_e: -0.132,
+    }
+}
+
+fn free() -> Planar {
+    Planar {
+        fey: 0.0,
+        tau_e: 0.0,
+        ..touching()
+    }
+}
+
+/// No motion.
+const STILL: Input = Input::new(0.0, 0.0, 0.0);
+
+#[test]
+fn not_in_contact_before_the_first_initialisation() {
+    let mut e = Estimator::new(cfg());
+    assert!(!e.in_contact(), "no contact before any sample");
+    // A sample too light to initialise from: still not in contact.
+    e.step(1.0, &STILL, &free(), None);
+    assert!(!e.is_initialised());
+    assert!(!e.in_contact());
+}
+
+#[test]
+fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
+    let mut e = Estimator::new(cfg());
+    assert_eq!(
+        e.step(1.0, &STILL, &touching(), None).0,
+        UpdateStatus::Initialised
+    );
+    assert!(e.in_contact() && e.is_initialised());
+    // 0.5 s later (longer than the 10 ms low-pass: the filtered force is the
+    // sample's) the normal force is gone: no longer in contact at once, but
+    // the estimate is kept for contact_loss_time.
+    let lost = 1.5;
+    e.step(lost, &STILL, &free(), Some(0.5));
+    assert!(!e.in_contact(), "the force is gone");
+    assert!(e.is_initialised(), "kept for contact_loss_time");
+    e.step(
+        lost + 0.5 * LOSS_TIME,
+        &STILL,
+        &free(),
+        Some(0.5 * LOSS_TIME),
+    );
+    assert!(e.is_initialised(), "half of contact_loss_time: kept");
+    // Exactly contact_loss_time after the loss: reset.
+    e.step(lost + LOSS_TIME, &STILL, &free(), Some(0.5 * LOSS_TIME));
+    assert!(!e.is_initialised(), "contact_loss_time reached: reset");
+    assert!(!e.in_contact());
+    // The next in-contact sample initialises again (init_samples = 1).
+    assert_eq!(
+        e.step(2.0, &STILL, &touching(), None).0,
+        UpdateStatus::Initialised
+    );
+    assert!(e.in_contact());
+}
+
+#[test]
+fn a_contact_regained_in_time_keeps_the_filter() {
+    let mut e = Estimator::new(cfg());
+    e.step(1.0, &STILL, &touching(), None);
+    e.step(1.5, &STILL, &free(), None);
+    assert!(!e.in_contact());
+    // Back before contact_loss_time: in contact, and the loss clock restarts.
+    e.step(1.5 + 0.5 * LOSS_TIME, &STILL, &touching(), None);
+    assert!(e.in_contact());
+    e.step(2.0, &STILL, &free(), None);
+    e.step(2.0 + 0.5 * LOSS_TIME, &STILL, &free(), None);
+    assert!(
+        e.is_initialised(),
+        "lost since 2.0, not since 1.5: not yet reset"
+    );
+}
+
+#[test]
+fn the_counters_count_applied_and_skipped_updates() {
+    let mut e = Estimator::new(cfg());
+    let c = e.counters();
+    assert_eq!((c.updates, c.skipped, c.last_skip), (0, 0, None));
+    // Waiting for contact: a skip.
+    let (s, _) = e.step(0.0, &STILL, &free(), None);
+    assert_eq!(s, UpdateStatus::WaitingForContact);
+    assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
+    // The initialisation is neither.
+    e.step(0.001, &STILL, &touching(), Some(0.001));
+    assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
+    // Two applied updates.
+    for k in 2..4 {
+        let (s, info) = e.step(0.001 * k as f64, &STILL, &touching(), Some(0.001));
+        assert_eq!(s, UpdateStatus::Applied);
+        assert_eq!(e.counters().nis, info.nis);
+    }
+    assert_eq!((e.counters().updates, e.counters().skipped), (2, 1));
+    // A sample without a normal force (contact not yet lost): skipped.
+    let (s, _) = e.step(0.004, &STILL, &free(), Some(0.001));
+    assert_eq!(s, UpdateStatus::Skipped(Skip::NoContact));
+    let c = e.counters();
+    assert_eq!((c.updates, c.skipped), (2, 2));
+    assert_eq!(c.last_skip, Some(UpdateStatus::Skipped(Skip::NoContact)));
+    // A sample after a gap: skipped too.
+    let (s, _) = e.step(0.005, &STILL, &touching(), None);
+    assert_eq!(s, UpdateStatus::AfterGap);
+    assert_eq!((e.counters().updates, e.counters().skipped), (2, 3));
+    assert_eq!(e.counters().last_skip, Some(UpdateStatus::AfterGap));
+}
+
+#[test]
+fn a_new_tuning_takes_effect_for_the_next_sample() {
+    let mut c = cfg();
+    c.init_samples = 3;
+    let mut e = Estimator::new(c.clone());
+    assert_eq!(
+        e.step(0.0, &STILL, &touching(), None).0,
+        UpdateStatus::Initialising { count: 1, of: 3 }
+    );
+    // Now one sample is enough.
+    e.set_config(cfg());
+    assert_eq!(
+        e.step(0.001, &STILL, &touching(), None).0,
+        UpdateStatus::Initialised
+    );
+    // A longer contact_loss_time: a loss of 0.0625 s no longer resets.
+    let mut slow = cfg();
+    slow.contact_loss_time = 4.0 * LOSS_TIME;
+    e.set_config(slow);
+    e.step(1.0, &STILL, &free(), None);
+    e.step(1.0 + LOSS_TIME, &STILL, &free(), None);
+    assert!(e.is_initialised(), "the new contact_loss_time applies");
+}
+
+#[test]
+fn a_long_interval_is_predicted_in_steps_of_one_period() {
+    let c = cfg();
+    let m = touching();
+    let u = Input::new(0.01, -0.02, 0.1);
+    let mut e = Estimator::new(c.clone());
+    let mut ekf = Ekf::new(c.clone());
+    e.step(0.0, &u, &m, None);
+    ekf.initialise(&m).unwrap();
+    // Two samples 1 ms apart: the period is 1 ms; one prediction each.
+    for k in 1..3 {
+        e.step(0.001 * k as f64, &u, &m, Some(0.001));
+        ekf.predict(&u, m.xe, 0.001).unwrap();
+        ekf.update(&m, 0.001).unwrap();
+    }
+    assert_eq!(e.period(), Some(0.001));
+    // A 3 ms interval: the period moves by 1 % of the interval clipped to
+    // twice the period, and the interval is predicted in three 1 ms steps.
+    let (s, _) = e.step(0.005, &u, &m, Some(0.003));
+    assert_eq!(s, UpdateStatus::Applied);
+    let period = 0.001 + 0.01 * (0.002 - 0.001);
+    assert_eq!(e.period(), Some(period));
+    let mut one_step = ekf.clone();
+    for _ in 0..3 {
+        ekf.predict(&u, m.xe, 0.003 / 3.0).unwrap();
+    }
+    ekf.update(&m, period).unwrap();
+    assert_eq!(e.state(), ekf.state());
+    assert_eq!(e.covariance(), ekf.covariance());
+    // The test sees the difference: one 3 ms step lands elsewhere.
+    one_step.predict(&u, m.xe, 0.003).unwrap();
+    one_step.update(&m, period).unwrap();
+    assert_ne!(e.state(), one_step.state());
+}
