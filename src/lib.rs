@@ -17,8 +17,10 @@
 //! - [`params_srv`]: the parameter services, backed by the engine's Config;
 //! - [`replies`]: service replies held until the client can hear them;
 //! - [`event_loop`]: the poll loop, timers and shutdown;
-//! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing.
+//! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing;
+//! - [`alloc_count`]: allocations per sample (the `count-alloc` feature).
 
+pub mod alloc_count;
 pub mod args;
 pub mod cli;
 pub mod clock;

@@ -10,6 +10,7 @@
 //! latency benchmark measures; and the order of events is the order the loop
 //! sees them, which keeps faults, goal ends and the zero twist deterministic.
 
+use crate::alloc_count::{self, PathCounts, Probe};
 use crate::args::Names;
 use crate::clock::{Clock, NodeTime};
 use crate::context::{Topics, make_context};
@@ -72,6 +73,8 @@ pub struct Runtime {
 }
 
 impl Runtime {
+    /// Allocations of the per-sample path (`count-alloc` feature only).
+    alloc: PathCounts,
     pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
         let topics = Topics::resolve(&names)?;
         let context = make_context()?;
@@ -129,6 +132,7 @@ impl Runtime {
         rt.ep().params.announce(&rt.engine);
         Ok(rt)
     }
+            alloc: PathCounts::default(),
 
     fn ep(&self) -> &Endpoints {
         self.ep.as_ref().expect("endpoints live until shutdown")
@@ -173,6 +177,10 @@ impl Runtime {
                 self.drain_clock();
                 self.drain_poses();
             }
+            // The per-sample path: inputs in, outputs out (allocations counted
+            // under the count-alloc feature).
+            let probe = Probe::start();
+            let taken = self.inputs.wrench.total;
             if wrench {
                 self.drain_wrench();
             }
@@ -180,6 +188,7 @@ impl Runtime {
                 self.replies.gate.update();
             }
             if services {
+            self.alloc.end(probe, self.inputs.wrench.total - taken);
                 self.serve_services();
             }
             if action {
@@ -214,3 +223,6 @@ impl Runtime {
         info!(target: "compliant_pivot", "left the ROS graph");
     }
 }
+        if alloc_count::ENABLED {
+            info!(target: "compliant_pivot::alloc", "{}", self.alloc.summary());
+        }

@@ -26,7 +26,7 @@ impl Runtime {
 
     pub(super) fn publish_twist(&mut self, msg: TwistStamped) {
         let zero = msg.twist == Twist::default();
-        match self.ep().twist.publish(msg) {
+        match alloc_count::write(|| self.ep().twist.publish(msg)) {
             Ok(()) => self.counters.published_twists += 1,
             Err(_) => self.counters.dropped_writes += 1,
         }
@@ -62,22 +62,21 @@ impl Runtime {
             let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
             if due.state {
                 let (pose, wrench) = outputs::estimate_messages(cfg, out, stamp);
-                dropped += ep.state.publish(state.clone()).is_err() as u64;
-                dropped += ep.object_pose.publish(pose).is_err() as u64;
-                dropped += ep.contact_wrench.publish(wrench).is_err() as u64;
+                dropped += alloc_count::write(|| ep.state.publish(state.clone()).is_err() as u64);
+                dropped += alloc_count::write(|| ep.object_pose.publish(pose).is_err() as u64);
+                dropped += alloc_count::write(|| ep.contact_wrench.publish(wrench).is_err() as u64);
             }
             if due.feedback
                 && let Some(id) = goal_id
             {
-                dropped += ep
-                    .action
-                    .send_feedback(id, ManipulateFeedback { state })
-                    .is_err() as u64;
+                let feedback = ManipulateFeedback { state };
+                dropped +=
+                    alloc_count::write(|| ep.action.send_feedback(id, feedback).is_err() as u64);
             }
         }
         if due.markers {
             let m = markers::markers(out, stamp, &cfg.frames.base);
-            dropped += ep.markers.publish(m).is_err() as u64;
+            dropped += alloc_count::write(|| ep.markers.publish(m).is_err() as u64);
         }
         self.counters.dropped_writes += dropped;
     }
@@ -148,3 +147,6 @@ impl Runtime {
         }
     }
 }
+        if alloc_count::ENABLED {
+            info!(target: "compliant_pivot::alloc", "{}", self.alloc.line());
+        }
