@@ -112,10 +112,15 @@ pub fn domain_id() -> Result<u16, String> {
 
 /// A ros2-client context on `ROS_DOMAIN_ID`, on loopback if asked.
 pub fn make_context() -> Result<Context, String> {
+    make_context_on(domain_id()?, localhost_only())
+}
+
+/// A ros2-client context on `domain`, on loopback only if `localhost` (the
+/// load generator's: a private domain per run, whatever the environment says).
+pub fn make_context_on(domain: u16, localhost: bool) -> Result<Context, String> {
     use ros2_client::dds::rustdds::DomainParticipantBuilder;
-    let domain = domain_id()?;
     let mut b = DomainParticipantBuilder::new(domain);
-    if localhost_only() {
+    if localhost {
         b = b.with_only_networks([std::net::IpAddr::from([127, 0, 0, 1])]);
     }
     let dp = b
