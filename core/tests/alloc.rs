@@ -1,7 +1,10 @@
 //! The library's cycle allocates nothing in steady state (issue "Latency you
 //! can prove"): a counting global allocator around a few thousand cycles of
 //! forming, prediction, update, control and the 3D twist, after warm-up.
-//! Counts, not times: the assertion holds on any machine.
+//! Counts, not times: the assertion holds on any machine. Only the test's
+//! own thread is counted: the test harness's main thread may allocate while
+//! it waits for the test (a blocking channel receive), which on a loaded
+//! machine can fall inside the counted window.
 
 mod common;
 
@@ -11,16 +14,24 @@ use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::Config;
 use nalgebra::Isometry3;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
+thread_local! {
+    /// Counting on this thread (a const-initialised `Cell`: no allocation, no destructor).
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: forwarded unchanged to the system allocator.
@@ -33,7 +44,7 @@ unsafe impl GlobalAlloc for Counting {
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: forwarded unchanged to the system allocator.
@@ -76,13 +87,13 @@ fn a_cycle_allocates_nothing_in_steady_state() {
     }
     let samples: Vec<_> = (0..3000).map(|i| plant.sample(t + i as f64 * DT)).collect();
     ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     let mut moving = 0;
     for s in &samples {
         let out = e.step(s);
         moving += usize::from(!out.twist.is_zero());
     }
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     assert_eq!(e.mode(), Mode::Pivot, "{:?}", e.report());
     assert!(moving > 0, "the goal commanded nothing");
     assert_eq!(
