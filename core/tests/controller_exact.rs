@@ -288,4 +288,25 @@ mod out_of_plane {
         let (_, w) = out_of_plane((2.0, 3.0), &r, &ee2, &s, &g0, 0.7);
         assert!(w.norm() < 1e-12, "{w}");
     }
+
+    #[test]
+    fn the_k_error_is_measured_from_the_reference_not_from_the_surface() {
+        // The grasp 5 cm off the surface's plane along -k at the goal's start.
+        let s = surface();
+        let ee0 = Isometry3::from_parts(
+            Translation3::new(0.3, 0.25, 0.4),
+            UnitQuaternion::identity(),
+        );
+        let g0 = ee0.translation.vector;
+        let r = out_of_plane_reference(&ee0, &s, &g0, 0.5);
+        assert!((r.0 - (-0.05)).abs() < 1e-15, "{}", r.0);
+        // Held there: nothing to do.
+        let (v, _) = out_of_plane((2.0, 3.0), &r, &ee0, &s, &g0, 0.5);
+        assert_eq!(v, 0.0);
+        // 1 cm further along k: v_k = -2 * 0.01.
+        let g1 = g0 + 0.01 * s.k;
+        let ee1 = Isometry3::from_parts(Translation3::from(g1), UnitQuaternion::identity());
+        let (v, _) = out_of_plane((2.0, 3.0), &r, &ee1, &s, &g1, 0.5);
+        assert!((v - (-0.02)).abs() < 1e-12, "{v}");
+    }
 }

@@ -1,15 +1,21 @@
 //! The engine's small API, call by call: its configuration, the standing
 //! fault, cancel and shutdown as events, the tare's contact rule at its
-//! threshold, and a non-finite rotation refused like a non-finite position.
+//! threshold, a non-finite rotation refused like a non-finite position; and
+//! the pipeline's own arithmetic: the measured grasp motion as the
+//! prediction's input, the surface frame's low-pass between samples, the
+//! acceleration bound after a gap.
 
 mod common;
 
 use common::Plant;
 use compliant_pivot_core::engine::Engine;
+use compliant_pivot_core::estimator::Estimator;
+use compliant_pivot_core::measurement::{Planar, angle_diff};
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome, TareRefusal};
-use nalgebra::{Isometry3, Quaternion, UnitQuaternion};
+use compliant_pivot_core::types::Twist;
+use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3};
 
 const DT: f64 = 0.001;
 
@@ -88,4 +94,129 @@ fn a_tare_is_refused_at_the_contact_threshold_and_accepted_below_it() {
             Err(other) => panic!("{other:?}"),
         }
     }
+}
+
+/// The planar measurements the engine formed, from its report.
+fn formed(e: &Engine) -> Planar {
+    let r = e.report();
+    Planar {
+        xe: r.x_e,
+        ye: r.y_e,
+        theta_e: r.theta_e,
+        fey: r.f_e,
+        fex: 0.0,
+        tau_e: r.tau_e,
+    }
+}
+
+#[test]
+fn the_prediction_is_driven_by_the_measured_grasp_motion() {
+    // The engine's estimate equals an estimator fed, by hand, the planar
+    // measurements and the grasp twist from their differences over each
+    // interval: `[d xe, d ye, d theta_e] / dt` (docs/design.md §4).
+    let cfg = Config::default();
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
+    let mut e = Engine::new(cfg.clone());
+    let mut est = Estimator::new(cfg.estimator.clone());
+    // Along t, along n and about k (= -y of the flat surface).
+    let tw = Twist::new(
+        Vector3::new(0.01, 0.0, 0.004),
+        Vector3::new(0.0, -0.05, 0.0),
+    );
+    let mut prev: Option<(f64, Planar)> = None;
+    let mut moved = 0.0_f64;
+    for i in 0..200 {
+        let t = i as f64 * DT;
+        e.step(&plant.sample(t));
+        let m = formed(&e);
+        let (u, dt) = match prev {
+            Some((tp, p)) => {
+                let dt = t - tp;
+                let u = Vector3::new(
+                    (m.xe - p.xe) / dt,
+                    (m.ye - p.ye) / dt,
+                    angle_diff(m.theta_e, p.theta_e) / dt,
+                );
+                moved = moved.max((u - Vector3::new(0.01, 0.004, 0.05)).norm());
+                (u, Some(dt))
+            }
+            None => (Vector3::zeros(), None),
+        };
+        est.step(t, &u, &m, dt);
+        let r = e.report();
+        let x = est.state();
+        let got = [r.x_c, r.theta_c, r.f_c, r.k_s];
+        for (k, g) in got.iter().enumerate() {
+            assert!(
+                (g - x[k]).abs() <= 1e-9 * (1.0 + x[k].abs()),
+                "sample {i}, state {k}: engine {g} vs {}",
+                x[k]
+            );
+        }
+        assert_eq!(r.initialised, est.is_initialised());
+        prev = Some((t, m));
+        plant.apply(&tw, DT);
+    }
+    assert!(est.is_initialised());
+    assert!(moved < 1e-6, "the grasp moved at the twist's rate: {moved}");
+}
+
+#[test]
+fn the_surface_frame_is_low_passed_between_samples() {
+    let mut cfg = Config::default();
+    cfg.surface.filter_time = 0.25;
+    let mut e = Engine::new(cfg);
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    e.step(&plant.sample(0.0));
+    let x0 = e.report().x_e;
+    assert!((x0 - 0.26).abs() < 1e-12);
+    // The tag moves 4 mm along t; 62.5 ms is a quarter of filter_time: the
+    // frame follows a quarter of the way.
+    let moved = Isometry3::translation(0.004, 0.0, 0.0);
+    let mut s = plant.sample(0.0625);
+    s.surface_pose = moved;
+    e.step(&s);
+    assert!(
+        (e.report().x_e - (x0 - 0.001)).abs() < 1e-12,
+        "{}",
+        e.report().x_e
+    );
+    // After a gap longer than estimator.max_dt: the raw frame.
+    let mut s = plant.sample(1.0);
+    s.surface_pose = moved;
+    e.step(&s);
+    assert!(
+        (e.report().x_e - (x0 - 0.004)).abs() < 1e-12,
+        "{}",
+        e.report().x_e
+    );
+}
+
+#[test]
+fn after_a_gap_the_command_is_ramped_over_one_nominal_period() {
+    let cfg = Config::default();
+    let mut e = Engine::new(cfg.clone());
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    e.step(&plant.sample(0.0));
+    e.start_goal(goal()).unwrap();
+    // A gap longer than estimator.max_dt: no interval, the acceleration
+    // bound over one nominal period, from rest.
+    let out = e.step(&plant.sample(0.5));
+    assert_eq!(e.mode(), Mode::Approach);
+    let step = cfg.safety.max_linear_acceleration / cfg.estimator.nominal_rate;
+    assert!(step < cfg.approach.speed, "the case needs the bound");
+    let n = Vector3::z();
+    assert!(
+        (out.twist.linear - (-step) * n).norm() < 1e-12,
+        "{:?}",
+        out.twist
+    );
+    // The next interval, 1 ms: one more step.
+    let out = e.step(&plant.sample(0.501));
+    let dv = cfg.safety.max_linear_acceleration * (0.501 - 0.5);
+    assert!(
+        (out.twist.linear - (-(step + dv)) * n).norm() < 1e-12,
+        "{:?}",
+        out.twist
+    );
 }
