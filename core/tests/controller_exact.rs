@@ -290,6 +290,37 @@ mod out_of_plane {
     }
 
     #[test]
+    fn the_orientation_error_is_taken_from_a_turned_reference() {
+        // A reference orientation that is not the surface's: turned about n
+        // and about t. The in-plane rotation since (0.2 rad about k) is added
+        // to the reference before the error is taken.
+        let s = surface();
+        let about =
+            |v: Vector3<f64>, a: f64| UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), a);
+        let r_ref = about(s.n, 0.3) * about(s.t, 0.2);
+        let g = Vector3::new(0.3, 0.25, 0.4);
+        let ee0 = Isometry3::from_parts(Translation3::from(g), r_ref);
+        let r = out_of_plane_reference(&ee0, &s, &g, 0.5);
+        assert_eq!(r.1, r_ref);
+        let (_, w) = out_of_plane((2.0, 3.0), &r, &ee0, &s, &g, 0.5);
+        assert!(w.norm() < 1e-15, "{w}");
+        // Turned by 0.2 about k (as theta_e says) and 0.1 about t: the error is 0.1 about t.
+        let target = about(s.k, 0.2) * r_ref;
+        let ee1 = Isometry3::from_parts(Translation3::from(g), about(s.t, 0.1) * target);
+        let (_, w) = out_of_plane((2.0, 3.0), &r, &ee1, &s, &g, 0.7);
+        assert!((w - (-3.0 * 0.1) * s.t).norm() < 1e-12, "{w}");
+        // Turned about k more than theta_e says as well: that part is not
+        // corrected here, the command stays perpendicular to k.
+        let ee2 = Isometry3::from_parts(
+            Translation3::from(g),
+            about(s.k, 0.05) * about(s.t, 0.1) * target,
+        );
+        let (_, w) = out_of_plane((2.0, 3.0), &r, &ee2, &s, &g, 0.7);
+        assert!(w.dot(&s.k).abs() < 1e-15, "{w}");
+        assert!((w - (-3.0 * 0.1) * s.t).norm() < 0.02, "{w}");
+    }
+
+    #[test]
     fn the_k_error_is_measured_from_the_reference_not_from_the_surface() {
         // The grasp 5 cm off the surface's plane along -k at the goal's start.
         let s = surface();
