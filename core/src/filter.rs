@@ -58,3 +58,50 @@ impl LowPass {
         self.last = None;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn w(f: f64, t: f64) -> Wrench {
+        Wrench::new(Vector3::new(f, 2.0 * f, 0.0), Vector3::new(0.0, 0.0, t))
+    }
+
+    #[test]
+    fn a_tare_is_the_mean_of_its_samples_once_all_are_in() {
+        let mut t = Tare::start(3);
+        assert_eq!(t.add(&w(1.0, 0.5)), None);
+        assert_eq!(t.add(&w(2.0, 1.0)), None);
+        // (1 + 2 + 6) / 3 = 3, (0.5 + 1 + 3) / 3 = 1.5
+        assert_eq!(t.add(&w(6.0, 3.0)), Some(w(3.0, 1.5)));
+        // Zero samples asked for: one is taken.
+        let mut t = Tare::start(0);
+        assert_eq!(t.add(&w(2.0, 1.0)), Some(w(2.0, 1.0)));
+    }
+
+    #[test]
+    fn the_low_pass_moves_by_dt_over_tau_clipped_at_the_whole_way() {
+        let mut f = LowPass::new(0.25);
+        // The first sample is taken as it is.
+        assert_eq!(f.update(1.0, 2.0), 2.0);
+        // A quarter of tau: a quarter of the way, 2 + (6 - 2) / 4.
+        assert_eq!(f.update(1.0625, 6.0), 3.0);
+        // The same stamp again, or an older one: held.
+        assert_eq!(f.update(1.0625, 100.0), 3.0);
+        assert_eq!(f.update(1.0, 100.0), 3.0);
+        // More than tau later: the whole way.
+        assert_eq!(f.update(2.0, 5.0), 5.0);
+        // Forgotten: the next sample is taken as it is.
+        f.reset();
+        assert_eq!(f.update(0.5, -1.0), -1.0);
+    }
+
+    #[test]
+    fn without_a_time_constant_the_low_pass_is_its_input() {
+        let mut f = LowPass::new(0.0);
+        assert_eq!(f.update(0.0, 1.0), 1.0);
+        // Exactly the input, not y + (x - y) (which rounds to 0 here).
+        assert_eq!(f.update(0.001, 1e-17), 1e-17);
+    }
+}

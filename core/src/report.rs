@@ -135,4 +135,43 @@ mod tests {
         let p = pose_on_surface(&s, 0.2, 0.0);
         assert_eq!(p.translation.vector, Vector3::new(0.2, 0.0, 0.0));
     }
+
+    #[test]
+    fn the_object_pose_is_turned_by_theta_from_t_towards_n_about_k() {
+        // A surface frame turned: t = y, n = z, k = x; its origin moved.
+        let s = SurfaceFrame {
+            o: Vector3::new(0.5, -0.25, 1.0),
+            t: Vector3::y(),
+            n: Vector3::z(),
+            k: Vector3::x(),
+        };
+        let th: f64 = 0.3;
+        let p = pose_on_surface(&s, 0.2, th);
+        assert!((p.translation.vector - Vector3::new(0.5, -0.05, 1.0)).norm() < 1e-15);
+        let x_axis = Vector3::new(0.0, th.cos(), th.sin());
+        assert!((p.rotation * Vector3::x() - x_axis).norm() < 1e-15);
+        assert!((p.rotation * Vector3::z() - Vector3::x()).norm() < 1e-15);
+        // y = z x x, the frame right-handed.
+        assert!((p.rotation * Vector3::y() - Vector3::x().cross(&x_axis)).norm() < 1e-15);
+        // The covariance along t = y and about k = x.
+        let mut cov = [0.0; 16];
+        cov[0] = 4.0;
+        cov[1] = 1.0;
+        cov[4] = 2.0;
+        cov[5] = 9.0;
+        let m = object_covariance(&s, &cov);
+        assert_eq!(
+            (m[(1, 1)], m[(3, 3)], m[(1, 3)], m[(3, 1)]),
+            (4.0, 9.0, 1.0, 2.0)
+        );
+        assert_eq!(m[(0, 0)] + m[(2, 2)] + m[(4, 4)] + m[(5, 5)], 0.0);
+    }
+
+    #[test]
+    fn diag16_is_row_major() {
+        let d = diag16(&nalgebra::Vector4::new(1.0, 2.0, 3.0, 4.0));
+        let mut want = [0.0; 16];
+        (want[0], want[5], want[10], want[15]) = (1.0, 2.0, 3.0, 4.0);
+        assert_eq!(d, want);
+    }
 }

@@ -313,3 +313,61 @@ impl fmt::Display for UpdateStatus {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_stale_input_outlives_its_sample() {
+        let stale = FaultKind::Stale {
+            input: Input::Wrench,
+            age: 0.5,
+            timeout: 0.1,
+        };
+        assert!(!stale.of_one_sample());
+        for f in [
+            FaultKind::NonFiniteInput,
+            FaultKind::NonFiniteCommand,
+            FaultKind::ForceLimit {
+                force: 40.0,
+                torque: 0.0,
+            },
+            FaultKind::RejectedInput(Input::EePose),
+        ] {
+            assert!(f.of_one_sample(), "{f:?}");
+        }
+    }
+
+    #[test]
+    fn only_a_success_is_a_success() {
+        let ok = GoalOutcome::Succeeded {
+            after: 1.0,
+            error: [0.0; 3],
+        };
+        assert!(ok.success());
+        assert!(!GoalOutcome::Aborted(AbortReason::Cancelled).success());
+        assert!(!GoalOutcome::Aborted(AbortReason::ContactLost).success());
+    }
+
+    #[test]
+    fn applied_initialised_and_no_sample_are_not_skips() {
+        for s in [
+            UpdateStatus::Applied,
+            UpdateStatus::Initialised,
+            UpdateStatus::NoSample,
+        ] {
+            assert!(!s.is_skip(), "{s:?}");
+        }
+        for s in [
+            UpdateStatus::WaitingForContact,
+            UpdateStatus::Initialising { count: 1, of: 2 },
+            UpdateStatus::Skipped(Skip::NoContact),
+            UpdateStatus::Rejected(EkfError::NotPositiveDefinite),
+            UpdateStatus::AfterGap,
+            UpdateStatus::StampNotAfterPrevious,
+        ] {
+            assert!(s.is_skip(), "{s:?}");
+        }
+    }
+}
