@@ -68,6 +68,7 @@ compliant_pivot:
       wrench: 0.05                     # runtime; older input: zero twist, goal aborted [s]
       ee_pose: 0.1
       surface_pose: 0.5
+      sim_sync: 0.1                    # runtime; use_sim_time: wall-clock wait for the clock/poses of a wrench's step [s]
     safety:                            # the envelope: bounds on every command and input
       max_linear_speed: 0.1            # runtime; |v| of the published twist [m/s]
       max_angular_speed: 0.2           # runtime; |w| of the published twist [rad/s]

@@ -380,7 +380,7 @@ class MockPR2:
         self._sim_start_ns = int(round(P.sim_start * 1e9))
         self._delayed: deque = deque()
         self.counts = dict(loop=0, wrench=0, pose=0, tag=0, gt=0, dropped=0, overruns=0,
-                           step_timeouts=0, late_twists=0)
+                           step_timeouts=0, late_twists=0, other_twists=0)
 
         # Pre-built messages (publish serialises, so reuse is safe when
         # nothing is delayed).
@@ -407,41 +407,55 @@ class MockPR2:
             self._cond.notify_all()
 
     def _on_twist(self, msg):
-        if self.P.lockstep:
-            # The step's twist: matched on its stamp (the step's wrench
-            # stamp), before the frame is looked at, so any answer releases
-            # the step.
-            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            with self._cond:
-                if self._await_ns is not None:
-                    if ns == self._await_ns:
-                        self._got_await = True
-                        self._cond.notify_all()
-                    elif ns < self._await_ns and ns > self._sim_start_ns:
-                        self.counts["late_twists"] += 1
         frame_id = msg.header.frame_id
         if frame_id in ("", self.P.base_frame):
             frame = "base"
         elif frame_id == self.P.ee_frame:
             frame = "ee"
         else:
+            frame = None
             self._warn_once(("frame", frame_id),
                             f"twist in frame {frame_id!r} ignored (accepted: {self.P.base_frame!r}, "
                             f"{self.P.ee_frame!r})")
-            return
         v = msg.twist.linear
         w = msg.twist.angular
         cmd = np.array([v.x, v.y, v.z, w.x, w.y, w.z], dtype=float)
         if not np.all(np.isfinite(cmd)):
             self._warn_once("nan", "non-finite twist command ignored (treated as zero)")
             cmd = np.zeros(6)
-        with self._cmd_lock:
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        # One critical section (self._cond shares self._cmd_lock): in
+        # lock-step the command is in place before the step is released, or
+        # the loop could read the previous one.
+        with self._cond:
+            self.cmd_count += 1
+            if self.P.lockstep:
+                # The step's twist: matched on its stamp (the step's wrench
+                # stamp), whatever its frame, so any answer releases the
+                # step.  Only the first twist of that stamp drives the next
+                # step's physics: another twist (a heartbeat, a stop's zero,
+                # a second one of the stamp) can arrive before or after the
+                # loop reads the command, which would make runs differ; after
+                # a stop or a fault the node's answer to the next wrench is
+                # zero anyway.
+                step_answer = False
+                if self._await_ns is not None:
+                    if ns == self._await_ns and not self._got_await:
+                        self._got_await = True
+                        step_answer = True
+                        self._cond.notify_all()
+                    elif self._sim_start_ns < ns < self._await_ns:
+                        self.counts["late_twists"] += 1
+                if not step_answer:
+                    self.counts["other_twists"] += 1
+                    return
+            if frame is None:
+                return
             self._cmd = cmd
             self._cmd_frame = frame
             # Arrival on the mock's clock: the sim time of the step waiting
             # for it in lock-step, else the wall clock.
             self._cmd_arrival = self._sim_now if self.P.lockstep else time.perf_counter()
-            self.cmd_count += 1
 
     def command(self, now: float):
         with self._cmd_lock:
@@ -792,7 +806,7 @@ def main(argv: Optional[List[str]] = None) -> int:
               f"steps {stats['loop']}, wrench published {stats['wrench']}, ee poses {stats['pose']}, "
               f"tag poses {stats['tag']}, ground truth {stats['gt']}, dropped {stats['dropped']}, "
               f"commands received {stats['commands']}, step timeouts {stats['step_timeouts']}, "
-              f"late twists {stats['late_twists']}", flush=True)
+              f"late twists {stats['late_twists']}, other twists {stats['other_twists']}", flush=True)
         return 0
     print(f"mock_pr2: {stats['elapsed']:.2f} s, loop {stats['loop_rate']:.1f} Hz "
           f"(target {node_params.loop_rate:g}), wrench published {stats['wrench']} = "

@@ -17,6 +17,8 @@ pub struct Counters {
     pub published_twists: u64,
     pub dropped_writes: u64,
     pub nonfinite_outputs: u64,
+    /// Under simulated time: wrench waits for their step's clock or poses that timed out.
+    pub sim_sync_timeouts: u64,
 }
 
 /// What the diagnostics report, gathered by the event loop.
@@ -218,6 +220,10 @@ fn controller(s: &Snapshot) -> DiagnosticStatus {
         kv(
             "non-finite outputs suppressed",
             s.counters.nonfinite_outputs.to_string(),
+        ),
+        kv(
+            "sim-time sync timeouts",
+            s.counters.sim_sync_timeouts.to_string(),
         ),
         kv("cmd_twist topic", s.topics.cmd_twist.clone()),
     ];

@@ -12,7 +12,7 @@
 //! - [`args`]: `--ros-args` parsing and name resolution (ros2-client has none);
 //! - [`context`]: the DDS context, QoS profiles, resolved names;
 //! - [`endpoints`]: every publisher, subscription, service and the action;
-//! - [`inputs`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
+//! - [`inputs`], [`sync`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
 //! - [`goal_server`] + [`goals`]: the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
 //! - [`params_srv`]: the parameter services, backed by the engine's Config;
 //! - [`replies`]: service replies held until the client can hear them;
@@ -43,4 +43,5 @@ pub mod replay;
 pub mod replies;
 pub mod services;
 pub mod signal;
+pub mod sync;
 pub mod tf;

@@ -2,6 +2,10 @@
 //! samples, each wrench through the per-sample path (`cycle`).
 
 use super::*;
+use crate::sync::Stream;
+
+/// Poll period of the wait for a simulation step's clock and poses.
+const SYNC_POLL: Duration = Duration::from_micros(50);
 
 impl Runtime {
     // --- inputs --------------------------------------------------------------------------
@@ -24,6 +28,7 @@ impl Runtime {
         }
         if let Some(t) = last {
             self.clock.on_clock(t);
+            self.sync.seen(Stream::Clock, t.nanos());
         }
     }
 
@@ -59,6 +64,7 @@ impl Runtime {
             inputs,
             throttle,
             engine,
+            sync,
             ..
         } = self;
         let base = engine.config().frames.base.as_str();
@@ -68,6 +74,12 @@ impl Runtime {
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
+                        let stream = if is_ee {
+                            Stream::EePose
+                        } else {
+                            Stream::SurfacePose
+                        };
+                        sync.seen(stream, m.header.stamp.nanos());
                         if let Err(why) = inputs.on_pose(is_ee, &m, base, now) {
                             let key = if is_ee { "ee_reject" } else { "surface_reject" };
                             if throttle.ready(key, wall) {
@@ -135,9 +147,52 @@ impl Runtime {
             // lost under load cannot leave them to go stale.
             self.drain_clock();
             self.drain_poses();
+            self.await_step(m.header.stamp.nanos());
             match self.clock.now() {
                 Some(now) => self.on_wrench(m, now),
                 None => self.inputs.wrench.reject("before the first /clock".into()),
+            }
+        }
+    }
+
+    /// Under simulated time, hold the wrench stamped `t` [ns] until the
+    /// `/clock` tick and the poses due at its stamp are in (crate::sync), at
+    /// most `timeouts.sim_sync` of wall time: the simulator is waiting for
+    /// this sample's twist, so nothing else is kept waiting by it.
+    fn await_step(&mut self, t: i64) {
+        let bound = self.cfg().timeouts.sim_sync;
+        if !self.clock.is_sim() || bound <= 0.0 {
+            return;
+        }
+        if self.sync.pending(t).is_none() {
+            self.sync.settled();
+            return;
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(bound);
+        loop {
+            std::thread::sleep(SYNC_POLL);
+            self.drain_clock();
+            self.drain_poses();
+            if self.sync.pending(t).is_none() {
+                self.sync.settled();
+                return;
+            }
+            if Instant::now() >= deadline {
+                let waited = self.sync.pending(t).map_or("", |s| s.label());
+                for s in self.sync.timed_out(t) {
+                    info!(
+                        target: "compliant_pivot",
+                        "use_sim_time: {} is not stamped on the wrench's steps; not waiting for it any more",
+                        s.label()
+                    );
+                }
+                if self.throttle.ready("sim_sync", Instant::now()) {
+                    warn!(
+                        target: "compliant_pivot",
+                        "use_sim_time: the {waited} of the wrench's step did not come within timeouts.sim_sync ({bound} s of wall time); going on without it"
+                    );
+                }
+                return;
             }
         }
     }

@@ -23,6 +23,7 @@ use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
+use crate::sync::StampSync;
 use crate::{convert, logging, markers, services, signal};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::Events;
@@ -65,6 +66,8 @@ pub struct Runtime {
     counters: Counters,
     diag_window_start: NodeTime,
     clock: Clock,
+    /// Under simulated time: the stamp grids a wrench waits for (crate::sync).
+    sync: StampSync,
     /// Wall time of the last "waiting for /clock" diagnostics.
     clock_wait_reported: Option<Instant>,
     throttle: Throttle,
@@ -124,6 +127,7 @@ impl Runtime {
             counters: Counters::default(),
             diag_window_start: now,
             clock,
+            sync: StampSync::default(),
             clock_wait_reported: None,
             throttle: Throttle::default(),
             warned_sensor_frame: false,

@@ -140,7 +140,10 @@ impl Runtime {
             fault: self.engine.standing_fault(),
             last_fault: self.last_fault,
             active_goal: self.goals.active_id(&self.engine).map(|g| format!("{g:?}")),
-            counters: self.counters,
+            counters: Counters {
+                sim_sync_timeouts: self.sync.timeouts,
+                ..self.counters
+            },
         });
         if self.ep().diagnostics.publish(msg).is_err() {
             self.counters.dropped_writes += 1;

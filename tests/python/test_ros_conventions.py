@@ -193,6 +193,90 @@ def test_use_sim_time_waits_for_clock_then_runs_on_it(node_binary, peer):
         node.stop()
 
 
+def _ns(k):
+    """The stamp of step k: 100 s + k ms."""
+    return Time(sec=100, nanosec=k * 1_000_000)
+
+
+def test_sim_time_holds_a_wrench_for_the_pose_of_its_step(node_binary, peer):
+    """Under use_sim_time a wrench waits for the /clock and the poses due at
+    its stamp (src/sync.rs): DDS orders per topic only, so without it a
+    step's pose that comes after its wrench would be missed, and lock-step
+    runs would differ.  A pose sent late is waited for (its step's twist
+    comes only after it was sent); a pose withheld ends the wait at
+    timeouts.sim_sync, counted in /diagnostics, and after three misses in a
+    row the stream is not waited for again (logged)."""
+    twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos(100))
+    diags = peer.record(DiagnosticArray, "/diagnostics", reliable_qos())
+    clock = peer.node.create_publisher(Clock, "/clock", reliable_qos())
+    wrench = peer.node.create_publisher(WrenchStamped, "/compliant_pivot/wrench", reliable_qos())
+    ee = peer.node.create_publisher(PoseStamped, "/compliant_pivot/ee_pose", reliable_qos())
+    surface = peer.node.create_publisher(PoseStamped, "/compliant_pivot/surface_pose", reliable_qos())
+    # A wide bound, so that a loaded machine cannot end a wait this test means to see through.
+    node = started(node_binary, params=["use_sim_time:=true", "timeouts.sim_sync:=1.0"])
+
+    def pose(k):
+        m = PoseStamped()
+        m.header.frame_id = "base_link"
+        m.header.stamp = _ns(k)
+        m.pose.position.x, m.pose.position.y = 0.6, 0.1 + 1e-6 * k
+        m.pose.orientation.w = 1.0
+        return m
+
+    def send_wrench(k):
+        w = WrenchStamped()
+        w.header.frame_id = "l_force_torque_link"
+        w.header.stamp = _ns(k)
+        wrench.publish(w)
+
+    def twist_of(k):
+        with peer.lock:
+            return next((t for t, m in twists if m.header.stamp == _ns(k)), None)
+
+    def step(k, with_ee=True):
+        clock.publish(Clock(clock=_ns(k)))
+        surface.publish(pose(k))
+        if with_ee:
+            ee.publish(pose(k))
+        send_wrench(k)
+
+    try:
+        peer.wait_node("compliant_pivot")
+        peer.wait_matched(clock, wrench, ee, surface)
+        # Regular steps: every stream learns its 1 ms grid.
+        for k in range(1, 21):
+            step(k)
+            wait_for(lambda: twist_of(k), 10, f"the twist of step {k}")
+        # The pose of step 21 after its wrench: the twist waits for it.
+        step(21, with_ee=False)
+        time.sleep(0.05)
+        sent = time.monotonic()
+        ee.publish(pose(21))
+        wait_for(lambda: twist_of(21), 10, "the twist of step 21")
+        assert twist_of(21) >= sent, "the wrench of step 21 was answered before its step's pose came"
+        # Withheld three times: each wait ends at its bound; then no more waiting.
+        for k in (22, 23, 24):
+            step(k, with_ee=False)
+            wait_for(lambda: twist_of(k), 10, f"the twist of step {k} (after the bound)")
+        assert node.wait_output("ee pose is not stamped on the wrench's steps", 5), node.output()[-2000:]
+        # Diagnostics come each second of node time: jump the clock.
+        clock.publish(Clock(clock=Time(sec=103, nanosec=0)))
+
+        def counted():
+            with peer.lock:
+                for _, d in reversed(diags):
+                    for st in d.status:
+                        v = {kv.key: kv.value for kv in st.values}.get("sim-time sync timeouts")
+                        if v is not None:
+                            return v
+            return None
+        wait_for(lambda: counted() is not None and int(counted()) >= 3 or None, 10,
+                 "diagnostics counting the sync timeouts")
+        assert int(counted()) == 3, counted()
+    finally:
+        node.stop()
+
+
 def test_the_readme_run_commands_survive_the_shell():
     """Every `-r ~/...` remap in the README's shell blocks is quoted: bash
     expands an unquoted `~` to the home directory and nothing is remapped."""

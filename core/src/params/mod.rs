@@ -173,6 +173,10 @@ declare_params! {
         ee_pose: f64 = 0.1, runtime, Range(1e-3, 2.0);
         /// Surface pose older than this [s] stops the robot.
         surface_pose: f64 = 0.5, runtime, Range(1e-3, 5.0);
+        /// Under use_sim_time: longest wait [s, wall clock] of a wrench for the
+        /// /clock tick and poses of its own stamp when they are due (DDS orders
+        /// per topic only); 0 turns the wait off.
+        sim_sync: f64 = 0.1, runtime, Range(0.0, 1.0);
     }
     /// The safety envelope (docs/design.md §5, "Safety"): bounds on every
     /// command and plausibility bounds on every input.
