@@ -20,6 +20,10 @@ if ! cargo mutants --version 2>/dev/null | grep -q "$VERSION"; then
   echo "==> installing cargo-mutants $VERSION (once)"
   cargo install --locked cargo-mutants --version "$VERSION"
 fi
+# No debug info in the mutants' builds: each mutant relinks every test binary,
+# and without debug info that costs about a tenth of the CPU (measured here:
+# 2.4 s against 28 s of user time per rebuild); what the tests catch is the same.
+export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-0}"
 ARGS=(--package compliant_pivot_core --timeout-multiplier 3 --no-shuffle)
 OUT=.
 while [[ $# -gt 0 ]]; do
