@@ -220,3 +220,46 @@ fn after_a_gap_the_command_is_ramped_over_one_nominal_period() {
         out.twist
     );
 }
+
+#[test]
+fn the_idle_output_is_the_last_report_at_rest() {
+    // Regulating with a command small enough to saturate.
+    let mut cfg = Config::default();
+    cfg.controller.max_twist = nalgebra::Vector3::new(1e-4, 1e-4, 1e-4);
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
+    let mut e = Engine::new(cfg);
+    let mut t = 0.0;
+    for _ in 0..100 {
+        e.step(&plant.sample(t));
+        t += DT;
+    }
+    e.start_goal(Goal {
+        approach: false,
+        ..goal()
+    })
+    .unwrap();
+    for _ in 0..50 {
+        let out = e.step(&plant.sample(t));
+        plant.apply(&out.twist, DT);
+        t += DT;
+    }
+    let last = *e.report();
+    assert_eq!(last.mode, Mode::Regulate);
+    assert!(last.saturated && last.command != [0.0; 3], "{last:?}");
+    // No sample can be formed at t + 0.5: zero twist, the stamp given, no
+    // command; the estimate as it was.
+    let out = e.idle_output(t + 0.5);
+    assert!(out.twist.is_zero());
+    let r = out.report;
+    assert_eq!(r.stamp, t + 0.5);
+    assert_eq!(r.command, [0.0; 3]);
+    assert!(!r.saturated);
+    assert_eq!(r.mode, Mode::Regulate);
+    assert_eq!(
+        (r.x_c, r.theta_c, r.f_c),
+        (last.x_c, last.theta_c, last.f_c)
+    );
+    // After a cancel: the mode as it is now.
+    e.cancel_goal();
+    assert_eq!(e.idle_output(t + 0.6).report.mode, Mode::Idle);
+}
