@@ -73,11 +73,11 @@ pub struct Runtime {
     throttle: Throttle,
     warned_sensor_frame: bool,
     warned_zero_stamp: bool,
+    /// Allocations of the per-sample path (`count-alloc` feature only).
+    alloc: PathCounts,
 }
 
 impl Runtime {
-    /// Allocations of the per-sample path (`count-alloc` feature only).
-    alloc: PathCounts,
     pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
         let topics = Topics::resolve(&names)?;
         let context = make_context()?;
