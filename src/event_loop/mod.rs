@@ -132,11 +132,11 @@ impl Runtime {
             throttle: Throttle::default(),
             warned_sensor_frame: false,
             warned_zero_stamp: false,
+            alloc: PathCounts::default(),
         };
         rt.ep().params.announce(&rt.engine);
         Ok(rt)
     }
-            alloc: PathCounts::default(),
 
     fn ep(&self) -> &Endpoints {
         self.ep.as_ref().expect("endpoints live until shutdown")
@@ -177,22 +177,22 @@ impl Runtime {
                 // A tick: sweep everything, in case a notification was coalesced.
                 (wrench, poses, services, action, clock) = (true, true, true, true, true);
             }
-            if clock || poses {
-                self.drain_clock();
-                self.drain_poses();
-            }
             // The per-sample path: inputs in, outputs out (allocations counted
             // under the count-alloc feature).
             let probe = Probe::start();
             let taken = self.inputs.wrench.total;
+            if clock || poses {
+                self.drain_clock();
+                self.drain_poses();
+            }
             if wrench {
                 self.drain_wrench();
             }
+            self.alloc.end(probe, self.inputs.wrench.total - taken);
             if services || action {
                 self.replies.gate.update();
             }
             if services {
-            self.alloc.end(probe, self.inputs.wrench.total - taken);
                 self.serve_services();
             }
             if action {
@@ -225,8 +225,8 @@ impl Runtime {
         std::thread::sleep(Duration::from_millis(50));
         drop(self.context.take());
         info!(target: "compliant_pivot", "left the ROS graph");
-    }
-}
         if alloc_count::ENABLED {
             info!(target: "compliant_pivot::alloc", "{}", self.alloc.summary());
         }
+    }
+}
