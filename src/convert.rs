@@ -1,7 +1,7 @@
 //! Conversions between the ROS messages and the engine's nalgebra types, and
 //! the sanitising that keeps non-finite numbers off every topic.
 
-use crate::msg::{self, ContactState, Header, Time};
+use crate::msg::{self, ContactState, Header, ShortStr, Time};
 use compliant_pivot_core::report::Report;
 use compliant_pivot_core::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3};
@@ -120,7 +120,7 @@ pub fn contact_state(r: &Report, stamp: Time, frame: &str) -> ContactState {
     let mut s = ContactState {
         header: Header {
             stamp,
-            frame_id: frame.to_string(),
+            frame_id: frame.into(),
         },
         mode: r.mode as u8,
         x_c: fin(r.x_c, &mut bad),
@@ -145,7 +145,7 @@ pub fn contact_state(r: &Report, stamp: Time, frame: &str) -> ContactState {
         force_guard: r.force_guard,
         adapting: r.adapting,
         initialised: r.initialised,
-        update: r.update.to_string(),
+        update: ShortStr::display(&r.update),
         fault: r.fault.map(|f| f.to_string()).unwrap_or_default(),
     };
     if bad > 0 {

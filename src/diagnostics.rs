@@ -58,7 +58,7 @@ pub fn diagnostics(s: &Snapshot) -> DiagnosticArray {
     DiagnosticArray {
         header: Header {
             stamp: s.stamp,
-            frame_id: String::new(),
+            frame_id: Default::default(),
         },
         status: vec![inputs(s), estimator(s), controller(s)],
     }

@@ -10,7 +10,7 @@ use compliant_pivot_core::report::Output;
 pub fn markers(out: &Output, stamp: Time, base: &str) -> MarkerArray {
     let header = Header {
         stamp,
-        frame_id: base.to_string(),
+        frame_id: base.into(),
     };
     let color = |r, g, b| ColorRGBA { r, g, b, a: 0.9 };
     let marker = |ns: &str, id, kind, pose: Pose, scale: Vector3, c: ColorRGBA| Marker {

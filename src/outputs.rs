@@ -122,14 +122,28 @@ impl Schedule {
     }
 }
 
+/// The twist of a cycle's output, and whether the engine's twist was not
+/// finite (then it is zero).
+pub fn twist_of(out: &Output) -> (Twist, bool) {
+    match convert::twist_msg(&out.twist) {
+        Some(t) => (t, false),
+        None => (Twist::default(), true),
+    }
+}
+
 /// The twist message of a cycle's output, and whether the engine's twist was
 /// not finite (then zero is sent).
 pub fn twist_stamped(cfg: &Config, out: &Output, stamp: Time) -> (TwistStamped, bool) {
-    let (twist, nonfinite) = match convert::twist_msg(&out.twist) {
-        Some(t) => (t, false),
-        None => (Twist::default(), true),
-    };
+    let (twist, nonfinite) = twist_of(out);
     (zero_or(cfg, twist, stamp), nonfinite)
+}
+
+/// The frame the twist is expressed in (`output.twist_frame`).
+pub fn twist_frame(cfg: &Config) -> &str {
+    match cfg.output.twist_frame {
+        TwistFrame::Base => &cfg.frames.base,
+        TwistFrame::EndEffector => &cfg.frames.end_effector,
+    }
 }
 
 /// A twist message in the configured frame.
@@ -137,10 +151,8 @@ pub fn zero_or(cfg: &Config, twist: Twist, stamp: Time) -> TwistStamped {
     TwistStamped {
         header: Header {
             stamp,
-            frame_id: match cfg.output.twist_frame {
-                TwistFrame::Base => cfg.frames.base.clone(),
-                TwistFrame::EndEffector => cfg.frames.end_effector.clone(),
-            },
+            // A ShortStr: no allocation for the twist of every sample.
+            frame_id: twist_frame(cfg).into(),
         },
         twist,
     }
@@ -157,7 +169,7 @@ pub fn estimate_messages(
     let wrench = WrenchStamped {
         header: Header {
             stamp,
-            frame_id: cfg.frames.surface.clone(),
+            frame_id: cfg.frames.surface.as_str().into(),
         },
         wrench: Wrench {
             force: Vector3 {
@@ -171,7 +183,7 @@ pub fn estimate_messages(
     let pose = PoseWithCovarianceStamped {
         header: Header {
             stamp,
-            frame_id: cfg.frames.base.clone(),
+            frame_id: cfg.frames.base.as_str().into(),
         },
         pose: PoseWithCovariance {
             pose: convert::iso_to_pose(&out.object_pose),

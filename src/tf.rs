@@ -33,9 +33,34 @@ pub struct TfBuffer {
 
 const MAX_DEPTH: usize = 64;
 
-/// An ancestor of a frame: its name, the frame's pose in it, the oldest
-/// non-static link on the way.
-type ChainLink = (String, Isometry3<f64>, Option<NodeTime>);
+/// The ancestors of a frame, from the frame itself to its root: each name,
+/// the frame's pose in it, the oldest non-static link on the way.
+struct Up<'a> {
+    tf: &'a TfBuffer,
+    next: Option<&'a str>,
+    pose: Isometry3<f64>,
+    oldest: Option<NodeTime>,
+}
+
+impl<'a> Iterator for Up<'a> {
+    type Item = (&'a str, Isometry3<f64>, Option<NodeTime>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let name = self.next?;
+        let item = (name, self.pose, self.oldest);
+        self.next = self.tf.links.get(name).map(|link| {
+            self.pose = link.transform * self.pose;
+            if !link.is_static {
+                self.oldest = Some(
+                    self.oldest
+                        .map_or(link.arrival, |o: NodeTime| o.min(link.arrival)),
+                );
+            }
+            link.parent.as_str()
+        });
+        Some(item)
+    }
+}
 
 fn strip(frame: &str) -> &str {
     frame.strip_prefix('/').unwrap_or(frame)
@@ -65,42 +90,60 @@ impl TfBuffer {
         if parent == child {
             return Err(format!("transform from '{parent}' to itself"));
         }
-        self.links.insert(
-            child.to_string(),
-            Link {
-                parent: parent.to_string(),
-                transform,
-                arrival,
-                is_static,
-            },
-        );
+        match self.links.get_mut(child) {
+            // A frame already known is updated in place: no new strings per message.
+            Some(link) => {
+                if link.parent != parent {
+                    link.parent = parent.to_string();
+                }
+                link.transform = transform;
+                link.arrival = arrival;
+                link.is_static = is_static;
+            }
+            None => {
+                self.links.insert(
+                    child.to_string(),
+                    Link {
+                        parent: parent.to_string(),
+                        transform,
+                        arrival,
+                        is_static,
+                    },
+                );
+            }
+        }
         Ok(())
     }
 
-    /// Chain from `frame` up to its root: (frame names, pose of `frame` in each ancestor).
-    fn chain(&self, frame: &str) -> Result<Vec<ChainLink>, String> {
-        // entry i: ancestor name, pose of `frame` in that ancestor, oldest dynamic link so far
-        let mut out = vec![(frame.to_string(), Isometry3::identity(), None)];
-        let mut current = frame.to_string();
-        let mut pose = Isometry3::identity();
-        let mut oldest: Option<NodeTime> = None;
-        while let Some(link) = self.links.get(&current) {
-            if out.len() > MAX_DEPTH {
+    /// Walk from `frame` up to its root: the number of frames on the way
+    /// (`frame` included) and the root; an error on a loop.
+    fn walk<'a>(&'a self, frame: &'a str) -> Result<(usize, &'a str), String> {
+        let mut frames = 1;
+        let mut current = frame;
+        while let Some(link) = self.links.get(current) {
+            if frames > MAX_DEPTH {
                 return Err(format!(
                     "TF loop or chain longer than {MAX_DEPTH} at '{current}'"
                 ));
             }
-            pose = link.transform * pose;
-            if !link.is_static {
-                oldest = Some(oldest.map_or(link.arrival, |o: NodeTime| o.min(link.arrival)));
-            }
-            current = link.parent.clone();
-            out.push((current.clone(), pose, oldest));
+            current = &link.parent;
+            frames += 1;
         }
-        Ok(out)
+        Ok((frames, current))
     }
 
-    /// Pose of `target` in `source`.
+    /// The frames from `frame` up to its root (walk it first: no loop).
+    fn up<'a>(&'a self, frame: &'a str) -> Up<'a> {
+        Up {
+            tf: self,
+            next: Some(frame),
+            pose: Isometry3::identity(),
+            oldest: None,
+        }
+    }
+
+    /// Pose of `target` in `source`. Allocates nothing unless it fails: the
+    /// chains are walked in place (the node looks up two poses per sample).
     pub fn lookup(&self, source: &str, target: &str) -> Result<Lookup, String> {
         let (source, target) = (strip(source), strip(target));
         if source == target {
@@ -109,20 +152,21 @@ impl TfBuffer {
                 oldest: None,
             });
         }
-        let up_t = self.chain(target)?;
-        let up_s = self.chain(source)?;
-        if up_t.len() == 1 && !self.links.values().any(|l| l.parent == target) {
+        let (len_t, root_t) = self.walk(target)?;
+        let (len_s, root_s) = self.walk(source)?;
+        if len_t == 1 && !self.links.values().any(|l| l.parent == target) {
             return Err(format!("frame '{target}' does not exist in TF"));
         }
-        if up_s.len() == 1 && !self.links.values().any(|l| l.parent == source) {
+        if len_s == 1 && !self.links.values().any(|l| l.parent == source) {
             return Err(format!("frame '{source}' does not exist in TF"));
         }
-        for (name_t, pose_t, oldest_t) in &up_t {
-            if let Some((_, pose_s, oldest_s)) = up_s.iter().find(|(n, _, _)| n == name_t) {
+        for (name_t, pose_t, oldest_t) in self.up(target).take(len_t) {
+            let common = self.up(source).take(len_s).find(|(n, _, _)| *n == name_t);
+            if let Some((_, pose_s, oldest_s)) = common {
                 // pose_t: target in ancestor; pose_s: source in ancestor.
                 let oldest = match (oldest_t, oldest_s) {
-                    (Some(a), Some(b)) => Some(*a.min(b)),
-                    (a, b) => a.or(*b),
+                    (Some(a), Some(b)) => Some(a.min(b)),
+                    (a, b) => a.or(b),
                 };
                 return Ok(Lookup {
                     pose: pose_s.inverse() * pose_t,
@@ -131,9 +175,7 @@ impl TfBuffer {
             }
         }
         Err(format!(
-            "frames '{source}' and '{target}' are not connected in TF (roots '{}' and '{}')",
-            up_s.last().map(|x| x.0.as_str()).unwrap_or(""),
-            up_t.last().map(|x| x.0.as_str()).unwrap_or("")
+            "frames '{source}' and '{target}' are not connected in TF (roots '{root_s}' and '{root_t}')"
         ))
     }
 

@@ -24,51 +24,57 @@ impl Runtime {
         }
     }
 
-    pub(super) fn publish_twist(&mut self, msg: TwistStamped) {
-        let zero = msg.twist == Twist::default();
-        match alloc_count::write(|| self.ep().twist.publish(msg)) {
-            Ok(()) => self.counters.published_twists += 1,
-            Err(_) => self.counters.dropped_writes += 1,
+    pub(super) fn publish_twist(&mut self, twist: Twist, stamp: Time) {
+        let zero = twist == Twist::default();
+        let msg = outputs::zero_or(self.cfg(), twist, stamp);
+        if alloc_count::write(|| self.ep().twist.publish(msg).is_ok()) {
+            self.counters.published_twists += 1;
+        } else {
+            self.counters.dropped_writes += 1;
         }
         self.schedule.sent_twist(zero);
     }
 
     pub(super) fn publish_zero(&mut self, stamp: Time) {
-        let msg = outputs::zero_or(self.cfg(), Twist::default(), stamp);
-        self.publish_twist(msg);
+        self.publish_twist(Twist::default(), stamp);
     }
 
     /// Publish what a cycle produced, each output at its rate.
     pub(super) fn emit(&mut self, out: &Output, stamp: Time, now: NodeTime, from_sample: bool) {
         self.handle(out.events, stamp);
-        let (twist, nonfinite) = outputs::twist_stamped(self.cfg(), out, stamp);
+        let (twist, nonfinite) = outputs::twist_of(out);
         if nonfinite {
             self.counters.nonfinite_outputs += 1;
         }
-        let zero = twist.twist == Twist::default();
+        let zero = twist == Twist::default();
         let goal_id = self.goals.active_id(&self.engine);
         let due = self
             .schedule
             .plan(now, from_sample, zero, goal_id.is_some());
         if due.twist {
-            self.publish_twist(twist);
+            self.publish_twist(twist, stamp);
         }
         self.last = *out;
         self.last_stamp = stamp;
         let cfg = self.cfg();
         let ep = self.ep.as_ref().expect("endpoints");
         let mut dropped = 0;
-        if due.state || due.feedback {
+        let feedback_to = goal_id.filter(|_| due.feedback);
+        if due.state || feedback_to.is_some() {
             let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
-            if due.state {
+            // One copy only when both take it.
+            let (for_topic, for_feedback) = match (due.state, feedback_to) {
+                (true, Some(_)) => (Some(state.clone()), Some(state)),
+                (true, None) => (Some(state), None),
+                (false, _) => (None, Some(state)),
+            };
+            if let Some(state) = for_topic {
                 let (pose, wrench) = outputs::estimate_messages(cfg, out, stamp);
-                dropped += alloc_count::write(|| ep.state.publish(state.clone()).is_err() as u64);
+                dropped += alloc_count::write(|| ep.state.publish(state).is_err() as u64);
                 dropped += alloc_count::write(|| ep.object_pose.publish(pose).is_err() as u64);
                 dropped += alloc_count::write(|| ep.contact_wrench.publish(wrench).is_err() as u64);
             }
-            if due.feedback
-                && let Some(id) = goal_id
-            {
+            if let (Some(id), Some(state)) = (feedback_to, for_feedback) {
                 let feedback = ManipulateFeedback { state };
                 dropped +=
                     alloc_count::write(|| ep.action.send_feedback(id, feedback).is_err() as u64);
@@ -148,8 +154,8 @@ impl Runtime {
         if self.ep().diagnostics.publish(msg).is_err() {
             self.counters.dropped_writes += 1;
         }
-    }
-}
         if alloc_count::ENABLED {
             info!(target: "compliant_pivot::alloc", "{}", self.alloc.line());
         }
+    }
+}
