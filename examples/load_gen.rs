@@ -383,12 +383,12 @@ struct ArmPubs {
     poses: Option<(Publisher<PoseStamped>, Publisher<PoseStamped>)>,
 }
 
+/// The peer, its publishers per arm, its twist subscriptions per arm.
+type PeerParts = (Peer, Vec<ArmPubs>, Vec<Subscription<TwistStamped>>);
+
 type Manipulate = ActionClient<ManipulateGoal, ManipulateResult, ManipulateFeedback>;
 
-fn peer(
-    domain: u16,
-    arms: &[Arm],
-) -> Result<(Peer, Vec<ArmPubs>, Vec<Subscription<TwistStamped>>), String> {
+fn peer(domain: u16, arms: &[Arm]) -> Result<PeerParts, String> {
     let context = context::make_context_on(domain, true)?;
     let mut node = context
         .new_node(
@@ -492,7 +492,7 @@ fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Vec<Vec<i64>>
             start = now;
             k = 0;
         }
-        if k % every == 0 {
+        if k.is_multiple_of(every) {
             let t = Time::from_nanos(now_ns());
             ee.header.stamp = t;
             surface.header.stamp = t;
@@ -1122,7 +1122,7 @@ fn real_main(args: &Args) -> Result<(), String> {
     let kinds_of = |k: usize| -> Vec<Kind> {
         if args.count_alloc {
             vec![Kind::Node]
-        } else if k % 2 == 0 {
+        } else if k.is_multiple_of(2) {
             vec![Kind::Node, Kind::Relay]
         } else {
             vec![Kind::Relay, Kind::Node]
