@@ -50,6 +50,15 @@ compliant_pivot:
       dx_min: 0.005                    # runtime; |dx| below this: update skipped [m]
       nis_gate: 0.0                    # runtime; NIS above this rejects the sample; 0 = off
       max_dt: 0.1                      # runtime; a longer gap between samples re-starts prediction [s]
+    health:                            # plausibility of the estimate (docs/design.md §4, "Health")
+      persist_time: 0.2                # runtime; a problem standing this long is a fault [s]
+      max_skips: 200                   # runtime; skipped updates in a row that re-initialise the filter
+      force_margin: 1.0                # runtime; |f_c - f_e| above force_margin + force_sigmas sqrt(P_fc) [N]
+      force_sigmas: 5.0
+      height_tolerance: 0.05           # runtime; |y_e - dx tan(theta_c)| above this [m]
+      nis_window: 500                  # runtime; updates in the NIS window (chi-square 99.9 % bound); 0 = off
+      max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]
+      max_deflection: 1.2              # runtime; first contact: largest turn of the object in the grasp [rad]
     controller:
       regulation_gains: [1.0, 1.0, 0.7]   # runtime; paper: Gamma for [xc, theta_c, fcy] [1/s]
       pivot_gains: [0.7, 0.7, 0.0]        # runtime; paper: Gamma for pivoting [1/s]

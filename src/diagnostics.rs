@@ -148,6 +148,8 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
     let (h, r) = (&s.health, s.report);
     let mut bad = 0;
     let last_skip = h.last_skip.map(|u| u.to_string()).unwrap_or_default();
+    let problems = h.problems.names().collect::<Vec<_>>().join(", ");
+    let geometry = h.geometry.map(|g| g.to_string());
     let values = vec![
         kv("covariance positive definite", h.covariance_ok.to_string()),
         kv("NIS (last update)", format!("{:.3}", fin(h.nis, &mut bad))),
@@ -155,6 +157,19 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
         kv("updates applied", h.updates.to_string()),
         kv("updates skipped", h.skipped.to_string()),
         kv("last skip", last_skip.clone()),
+        kv(
+            "health problems",
+            if problems.is_empty() {
+                "none".into()
+            } else {
+                problems.clone()
+            },
+        ),
+        kv("re-initialisations", h.reinitialisations.to_string()),
+        kv(
+            "first-contact check",
+            geometry.clone().unwrap_or_else(|| "ok".into()),
+        ),
         kv("initialised", r.initialised.to_string()),
         kv("in contact", r.in_contact.to_string()),
         kv("adapting Ks", r.adapting.to_string()),
@@ -173,6 +188,10 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
             DiagnosticStatus::ERROR,
             "covariance not positive definite".to_string(),
         )
+    } else if let Some(g) = geometry {
+        (DiagnosticStatus::ERROR, g)
+    } else if !problems.is_empty() {
+        (DiagnosticStatus::WARN, format!("health: {problems}"))
     } else if h.last_skip.is_some() && r.in_contact && r.update.is_skip() {
         (
             DiagnosticStatus::WARN,

@@ -23,7 +23,7 @@ use nalgebra::{Matrix4, Vector4};
 use thiserror::Error;
 
 /// `theta_c` is kept inside `(-LIMIT, LIMIT)` so `tan` stays finite.
-const THETA_LIMIT: f64 = 1.45;
+pub const THETA_LIMIT: f64 = 1.45;
 
 #[derive(Debug, Error, Clone, Copy, PartialEq)]
 pub enum EkfError {

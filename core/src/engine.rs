@@ -9,6 +9,7 @@ use crate::controller::{
 };
 use crate::estimator::Estimator;
 use crate::filter::Tare;
+use crate::health::{self, GeometryProblem, Monitor, Observation};
 use crate::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::params::{Config, ParamError, ParamValue};
@@ -60,6 +61,10 @@ pub struct Engine {
     last_poses: Option<(Isometry3<f64>, Isometry3<f64>)>,
     /// The last twist commanded, for the acceleration bound.
     last_twist: Twist,
+    /// The running health checks of the estimate.
+    health: Monitor,
+    /// The first-contact check's verdict on the current contact.
+    geometry: Option<GeometryProblem>,
     report: Report,
 }
 
@@ -77,9 +82,12 @@ impl Engine {
             covariance: report::diag16(&cfg.estimator.initial_covariance),
             ..Default::default()
         };
+        let health = Monitor::new(&cfg.health);
+        let mut est = Estimator::new(cfg.estimator.clone());
+        est.set_max_skips(cfg.health.max_skips);
         Engine {
             geom: ToolGeometry::from_config(&cfg),
-            est: Estimator::new(cfg.estimator.clone()),
+            est,
             cfg,
             ctrl: Controller::default(),
             approach: Approach::default(),
@@ -92,6 +100,8 @@ impl Engine {
             last_fey: 0.0,
             last_poses: None,
             last_twist: Twist::default(),
+            health,
+            geometry: None,
             report,
         }
     }
@@ -105,6 +115,8 @@ impl Engine {
         self.cfg.set_at_runtime(name, value)?;
         self.geom = ToolGeometry::from_config(&self.cfg);
         self.est.set_config(self.cfg.estimator.clone());
+        self.health.set_config(&self.cfg.health);
+        self.est.set_max_skips(self.cfg.health.max_skips);
         Ok(())
     }
 
@@ -130,6 +142,9 @@ impl Engine {
             updates: c.updates,
             skipped: c.skipped,
             last_skip: c.last_skip,
+            problems: self.health.flags(),
+            reinitialisations: c.reinitialisations,
+            geometry: self.geometry,
             tare_bias: self.bias,
             tared: self.tared,
         }
@@ -155,6 +170,10 @@ impl Engine {
         if !goal.approach && !self.est.is_initialised() {
             return Err(GoalRefusal::NotInContact);
         }
+        if let Some(p) = self.geometry {
+            return Err(GoalRefusal::Geometry(p));
+        }
+        self.health.restart_timers();
         self.ctrl.reset();
         self.approach = Approach::default();
         self.last_twist = Twist::default();
@@ -318,6 +337,7 @@ impl Engine {
             _ => Vector3::zeros(),
         };
         let (update, info) = self.est.step(s.stamp, &u, &m, dt);
+        events = events.and(self.check_health(s.stamp, &m, update, &info));
         self.prev = Some(Previous {
             stamp: s.stamp,
             grasp,
@@ -405,6 +425,52 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, self.report, events)
+    }
+
+    /// docs/design.md §4, "Health": the first-contact check when the filter
+    /// is initialised (a failure ends the goal), then the running checks (a
+    /// problem that stands during regulation or pivoting is a fault).
+    fn check_health(
+        &mut self,
+        now: f64,
+        m: &Planar,
+        update: UpdateStatus,
+        info: &crate::ekf::UpdateInfo,
+    ) -> Events {
+        let mut events = Events::default();
+        if !self.est.is_initialised() {
+            self.geometry = None;
+            self.health.reset();
+            return events;
+        }
+        if update == UpdateStatus::Initialised {
+            self.health.reset();
+            self.geometry = self.est.initialised_from().and_then(|m0| {
+                health::check_first_contact(m0, self.cfg.estimator.theta_0, &self.cfg.health).err()
+            });
+            if let Some(p) = self.geometry
+                && self.sup.goal_active()
+            {
+                events = events.and(self.end_goal(GoalOutcome::Aborted(AbortReason::Geometry(p))));
+            }
+        }
+        let o = Observation {
+            now,
+            x: self.est.state(),
+            p: self.est.covariance(),
+            m,
+            nis: (update == UpdateStatus::Applied).then_some(info.nis),
+            skipping: self.est.stuck(),
+        };
+        let standing = self
+            .health
+            .observe(&o, &self.cfg.estimator, &self.cfg.health);
+        if let Some(p) = standing
+            && matches!(self.sup.mode(), Mode::Regulate | Mode::Pivot)
+        {
+            events = events.and(self.raise_fault(FaultKind::Estimator(p)));
+        }
+        events
     }
 
     /// A sample that cannot be used: a stamp not after the previous one, or a

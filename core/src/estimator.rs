@@ -7,7 +7,7 @@ use crate::ekf::{Ekf, InitStatus, Initialiser, UpdateInfo};
 use crate::filter::LowPass;
 use crate::measurement::Planar;
 use crate::model::{Input, State};
-use crate::params::EstimatorConfig;
+use crate::params::{EstimatorConfig, HealthConfig};
 use crate::status::UpdateStatus;
 use nalgebra::Matrix4;
 
@@ -28,6 +28,8 @@ pub struct Counters {
     pub nis: f64,
     /// Why the last skipped update was skipped.
     pub last_skip: Option<UpdateStatus>,
+    /// Re-initialisations after `health.max_skips` skipped updates in a row.
+    pub reinitialisations: u64,
 }
 
 /// See the module documentation.
@@ -44,6 +46,14 @@ pub struct Estimator {
     /// intervals, each clipped to [0.5, 2] times the current value so that a
     /// gap moves it by at most 1 %.
     period: Option<f64>,
+    /// Updates of the initialised filter skipped (or rejected) in a row.
+    skips_in_a_row: u64,
+    /// Re-initialised for skipping and no update applied since.
+    reinitialised: bool,
+    /// The measurement the filter was last initialised from.
+    initialised_from: Option<Planar>,
+    /// `health.max_skips`.
+    max_skips: usize,
 }
 
 impl Estimator {
@@ -56,6 +66,10 @@ impl Estimator {
             contact_force: LowPass::new(CONTACT_FILTER_TIME),
             counters: Counters::default(),
             period: None,
+            skips_in_a_row: 0,
+            reinitialised: false,
+            initialised_from: None,
+            max_skips: HealthConfig::default().max_skips,
         }
     }
 
@@ -86,6 +100,26 @@ impl Estimator {
         self.counters
     }
 
+    /// The measurement the filter was last initialised from (the first
+    /// contact's mean, or the sample of a re-initialisation).
+    pub fn initialised_from(&self) -> Option<&Planar> {
+        self.initialised_from
+            .as_ref()
+            .filter(|_| self.ekf.is_initialised())
+    }
+
+    /// Updates skipped in a row after a re-initialisation, once they reached
+    /// `max_skips` again: re-initialising did not help.
+    pub fn stuck(&self) -> Option<u64> {
+        (self.reinitialised && self.skips_in_a_row >= self.max_skips as u64)
+            .then_some(self.skips_in_a_row)
+    }
+
+    /// `health.max_skips`: updates skipped in a row that re-initialise the filter.
+    pub fn set_max_skips(&mut self, n: usize) {
+        self.max_skips = n.max(1);
+    }
+
     /// The nominal sample period [s] measured so far, if any interval was seen.
     pub fn period(&self) -> Option<f64> {
         self.period
@@ -96,6 +130,8 @@ impl Estimator {
     pub fn reset(&mut self) {
         self.ekf.reset();
         self.init.reset();
+        self.skips_in_a_row = 0;
+        self.reinitialised = false;
     }
 
     fn learn_period(&mut self, dt: f64) {
@@ -107,6 +143,8 @@ impl Estimator {
 
     /// One sample at `now`: the measured grasp twist `u` over `dt` (`None`
     /// after a gap or at the first sample) and the planar measurement `m`.
+    /// `health.max_skips` updates skipped in a row re-initialise the filter
+    /// from `m` (docs/design.md §4, "Health").
     pub fn step(
         &mut self,
         now: f64,
@@ -114,11 +152,32 @@ impl Estimator {
         m: &Planar,
         dt: Option<f64>,
     ) -> (UpdateStatus, UpdateInfo) {
+        let max_skips = self.max_skips;
         if let Some(dt) = dt {
             self.learn_period(dt);
         }
         self.track_contact(now, m);
-        let (status, info) = self.estimate(u, m, dt);
+        let (mut status, info) = self.estimate(u, m, dt);
+        match status {
+            UpdateStatus::Initialised | UpdateStatus::Applied => {
+                self.skips_in_a_row = 0;
+                self.reinitialised = false;
+            }
+            UpdateStatus::Skipped(_) | UpdateStatus::Rejected(_) => {
+                self.skips_in_a_row += 1;
+                if self.skips_in_a_row == max_skips as u64
+                    && !self.reinitialised
+                    && self.ekf.initialise(m).is_ok()
+                {
+                    self.counters.reinitialisations += 1;
+                    self.initialised_from = Some(*m);
+                    self.reinitialised = true;
+                    status = UpdateStatus::Reinitialised(self.skips_in_a_row);
+                    self.skips_in_a_row = 0;
+                }
+            }
+            _ => {}
+        }
         let c = &mut self.counters;
         if status.is_skip() {
             c.skipped += 1;
@@ -138,7 +197,10 @@ impl Estimator {
                 InitStatus::NoContact => UpdateStatus::WaitingForContact,
                 InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
                 InitStatus::Ready(mean) => match self.ekf.initialise(&mean) {
-                    Ok(()) => UpdateStatus::Initialised,
+                    Ok(()) => {
+                        self.initialised_from = Some(mean);
+                        UpdateStatus::Initialised
+                    }
                     Err(skip) => UpdateStatus::InitialisationFailed(skip),
                 },
             };

@@ -16,6 +16,7 @@ pub mod ekf;
 pub mod engine;
 pub mod estimator;
 pub mod filter;
+pub mod health;
 pub mod measurement;
 pub mod model;
 pub mod modes;

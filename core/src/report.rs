@@ -3,6 +3,7 @@
 //! force, the events) and the estimator's [`Health`]. Plain values; the node
 //! turns them into messages without computing anything.
 
+use crate::health::{Flags, GeometryProblem};
 use crate::measurement::SurfaceFrame;
 use crate::modes::{Events, Mode};
 use crate::status::{FaultKind, UpdateStatus};
@@ -76,6 +77,12 @@ pub struct Health {
     pub last_skip: Option<UpdateStatus>,
     pub tare_bias: Wrench,
     pub tared: bool,
+    /// The estimate's standing health problems (docs/design.md §4, "Health").
+    pub problems: Flags,
+    /// Re-initialisations after `health.max_skips` skipped updates in a row.
+    pub reinitialisations: u64,
+    /// The first-contact check's verdict on the current contact.
+    pub geometry: Option<GeometryProblem>,
 }
 
 /// The planar pose `(x, theta)` on the surface as a base-frame pose: origin

@@ -3,6 +3,7 @@
 //! on the wire; nothing here allocates.
 
 use crate::ekf::{EkfError, Skip};
+use crate::health::{GeometryProblem, Problem};
 use std::fmt;
 
 /// One of the node's three inputs.
@@ -73,6 +74,8 @@ pub enum FaultKind {
     Workspace(Envelope),
     /// A message of this input was refused (wrong frame, bad quaternion, NaN).
     RejectedInput(Input),
+    /// A health problem of the estimate stood for `health.persist_time`.
+    Estimator(Problem),
 }
 
 impl FaultKind {
@@ -128,10 +131,12 @@ impl fmt::Display for FaultKind {
                 f,
                 "workspace: grasp {y:.4} m above the surface, outside safety.height_range"
             ),
-            FaultKind::Workspace(Envelope::Angle(a)) => {
-                write!(f, "workspace: theta_e {a:.3} rad beyond safety.max_angle")
-            }
+            FaultKind::Workspace(Envelope::Angle(a)) => write!(
+                f,
+                "workspace: theta_e {a:.3} rad beyond safety.max_angle (a tool not turned that far: check end_effector.angle_axis)"
+            ),
             FaultKind::RejectedInput(input) => write!(f, "{input} message rejected"),
+            FaultKind::Estimator(p) => write!(f, "{p}"),
         }
     }
 }
@@ -157,6 +162,8 @@ pub enum GoalRefusal {
     NoMeasurement,
     /// Not in contact, and no approach asked.
     NotInContact,
+    /// In contact, but the first-contact check failed (health::check_first_contact).
+    Geometry(GeometryProblem),
 }
 
 impl fmt::Display for GoalRefusal {
@@ -182,6 +189,7 @@ impl fmt::Display for GoalRefusal {
                 "no measurement yet (wrench, end-effector and surface poses)"
             ),
             GoalRefusal::NotInContact => write!(f, "not in contact and approach not asked"),
+            GoalRefusal::Geometry(p) => write!(f, "{p}"),
         }
     }
 }
@@ -215,6 +223,8 @@ pub enum AbortReason {
     ContactLost,
     /// No contact within `approach.timeout` [s].
     ApproachTimeout(f64),
+    /// The first-contact check failed (health::check_first_contact).
+    Geometry(GeometryProblem),
     /// `~/stop`.
     Stopped,
     Cancelled,
@@ -251,6 +261,7 @@ impl fmt::Display for GoalOutcome {
             GoalOutcome::Aborted(AbortReason::ApproachTimeout(t)) => {
                 write!(f, "approach: no contact within {t} s")
             }
+            GoalOutcome::Aborted(AbortReason::Geometry(p)) => write!(f, "aborted: {p}"),
             GoalOutcome::Aborted(AbortReason::Stopped) => write!(f, "stopped by ~/stop"),
             GoalOutcome::Aborted(AbortReason::Cancelled) => write!(f, "cancelled"),
             GoalOutcome::Aborted(AbortReason::ShuttingDown) => write!(f, "node shutting down"),
@@ -281,6 +292,9 @@ pub enum UpdateStatus {
     AfterGap,
     /// The stamp is not after the previous sample's.
     StampNotAfterPrevious,
+    /// `health.max_skips` updates skipped in a row: the filter was
+    /// initialised again from this sample's measurement.
+    Reinitialised(u64),
 }
 
 impl UpdateStatus {
@@ -288,7 +302,10 @@ impl UpdateStatus {
     pub fn is_skip(&self) -> bool {
         !matches!(
             self,
-            UpdateStatus::Applied | UpdateStatus::Initialised | UpdateStatus::NoSample
+            UpdateStatus::Applied
+                | UpdateStatus::Initialised
+                | UpdateStatus::NoSample
+                | UpdateStatus::Reinitialised(_)
         )
     }
 }
@@ -309,6 +326,12 @@ impl fmt::Display for UpdateStatus {
             UpdateStatus::AfterGap => write!(f, "skipped: first sample after a gap"),
             UpdateStatus::StampNotAfterPrevious => {
                 write!(f, "skipped: stamp not after the previous sample")
+            }
+            UpdateStatus::Reinitialised(n) => {
+                write!(
+                    f,
+                    "re-initialised from the measurement after {n} skipped updates"
+                )
             }
         }
     }

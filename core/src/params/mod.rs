@@ -135,6 +135,31 @@ declare_params! {
         /// re-initialises the estimator.
         max_dt: f64 = 0.1, runtime, Range(1e-4, 1.0);
     }
+    /// Estimator health (docs/design.md §4, "Health"): plausibility bounds
+    /// for gross errors; a failed first-contact check ends the goal, a
+    /// problem that persists is a fault.
+    health: HealthConfig "health." {
+        /// How long a problem must stand to abort the goal [s].
+        persist_time: f64 = 0.2, runtime, Range(0.0, 10.0);
+        /// Updates skipped in a row after which the filter re-initialises
+        /// from the measurement (a second time in a row: a fault).
+        max_skips: usize = 200usize, runtime, Range(1.0, 1e6);
+        /// |f_c - f_ey| (f_ey low-passed 0.05 s) above force_margin +
+        /// force_sigmas sqrt(P[f_c]) is a problem [N].
+        force_margin: f64 = 1.0, runtime, Range(0.0, 1000.0);
+        /// See force_margin.
+        force_sigmas: f64 = 5.0, runtime, Range(0.0, 1000.0);
+        /// |y_e - dx tan(theta_c)| above this is a problem [m].
+        height_tolerance: f64 = 0.05, runtime, Range(1e-4, 1.0);
+        /// Updates in the NIS window (its mean against the chi-square 99.9 %
+        /// bound); 0 turns the check off.
+        nis_window: usize = 500usize, runtime, Range(0.0, 100_000.0);
+        /// First contact: largest distance from the grasp point to the contact [m].
+        max_lever: f64 = 0.5, runtime, Range(1e-3, 10.0);
+        /// First contact: largest turn of the object in the grasp,
+        /// |atan2(y_e, tau_e/f_ey) - (theta_e - theta_0)| [rad].
+        max_deflection: f64 = 1.2, runtime, Range(1e-3, 3.2);
+    }
     /// The controller (docs/design.md §5).
     controller: ControllerConfig "controller." {
         /// Gamma for regulation, [xc, theta_c, fcy] [1/s] (paper: 1.0, 1.0, 0.7).

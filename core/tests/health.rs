@@ -1,0 +1,270 @@
+//! Issue "an estimator that knows when it is wrong": each misconfiguration
+//! on a plant with a real parallel gripper's geometry (the tool frame's x
+//! axis from the wrist through the fingertips towards the bar's tip, the
+//! sensor 0.18 m behind the grasp point on the wrist side) ends in a refused
+//! or aborted goal with its reason and a zero twist, never in "succeeded";
+//! the same plant correctly configured succeeds. docs/design.md §4, "Health".
+
+mod common;
+
+use common::{Plant, Rng};
+use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::estimator::Estimator;
+use compliant_pivot_core::measurement::Planar;
+use compliant_pivot_core::modes::{Goal, GoalKind};
+use compliant_pivot_core::params::{Config, ParamValue};
+use compliant_pivot_core::status::UpdateStatus;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::f64::consts::PI;
+
+const DT: f64 = 0.001;
+
+/// The real tool frame in the plant's (whose x axis points from the tip to
+/// the grasp point): turned by pi about the plant's y (= -k), so its x axis
+/// points towards the tip.
+fn flip() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PI)
+}
+
+/// The plant of closed_loop.rs (bar 0.12 m, tip 1 cm above the surface at
+/// theta_e 1.1, PR2 noise) with the sensor 0.18 m behind the grasp point on
+/// the wrist side of the real tool frame, rolled by `roll` about its x axis.
+fn realistic(seed: u64, roll: f64) -> Plant {
+    let l = 0.12;
+    let theta_e: f64 = 1.1;
+    let mut p = Plant::new(
+        Isometry3::identity(),
+        0.26,
+        l * theta_e.sin() + 0.01,
+        theta_e,
+    );
+    p.l = l;
+    p.rng = Rng::new(seed);
+    p.force_noise = 0.1;
+    p.torque_noise = 0.005;
+    let sensor_in_tool = Isometry3::from_parts(
+        Translation3::new(-0.18, 0.0, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll),
+    );
+    p.sensor_in_ee = Isometry3::from_parts(Translation3::identity(), flip()) * sensor_in_tool;
+    p
+}
+
+/// The configuration true to that plant: the angle axis is the tool's -x.
+fn configured() -> Config {
+    let mut c = Config::default();
+    c.set("end_effector.angle_axis", &ParamValue::String("-x".into()))
+        .unwrap();
+    c
+}
+
+fn goal() -> Goal {
+    Goal {
+        kind: GoalKind::Regulate,
+        approach: true,
+        x_d: 0.21,
+        theta_d: 0.3,
+        f_d: -1.25,
+        duration: 10.0,
+    }
+}
+
+struct Ended {
+    success: bool,
+    message: String,
+    /// The largest twist after the goal ended (0.5 s more of samples).
+    twist_after: f64,
+}
+
+/// Run `goal` on `plant` with `cfg`; `bias` is added to every force reading
+/// (sensor frame). A refused goal is an end too.
+fn run(cfg: Config, plant: &mut Plant, bias: Vector3<f64>) -> Ended {
+    let mut engine = Engine::new(cfg);
+    let mut t = 0.0;
+    let sample = |p: &mut Plant, t: f64| {
+        let s = p.sample(t);
+        Sample {
+            wrench: compliant_pivot_core::types::Wrench {
+                force: s.wrench.force + bias,
+                torque: s.wrench.torque,
+            },
+            ee_pose: s.ee_pose * Isometry3::from_parts(Translation3::identity(), flip()),
+            ..s
+        }
+    };
+    for _ in 0..10 {
+        engine.step(&sample(plant, t));
+        t += DT;
+    }
+    if let Err(refusal) = engine.start_goal(goal()) {
+        return Ended {
+            success: false,
+            message: refusal.to_string(),
+            twist_after: 0.0,
+        };
+    }
+    let mut ended = None;
+    while t < 60.0 && ended.is_none() {
+        let out = engine.step(&sample(plant, t));
+        plant.apply(&out.twist, DT);
+        if let Some((_, o)) = out.events.ended {
+            ended = Some(o);
+        }
+        t += DT;
+    }
+    let o = ended.expect("the goal ended within 60 s");
+    let mut twist_after: f64 = 0.0;
+    for _ in 0..500 {
+        let out = engine.step(&sample(plant, t));
+        twist_after = twist_after
+            .max(out.twist.linear.norm())
+            .max(out.twist.angular.norm());
+        plant.apply(&out.twist, DT);
+        t += DT;
+    }
+    Ended {
+        success: o.success(),
+        message: o.to_string(),
+        twist_after,
+    }
+}
+
+fn assert_stopped(e: &Ended, names: &[&str]) {
+    assert!(!e.success, "succeeded: {}", e.message);
+    assert_eq!(e.twist_after, 0.0, "{}", e.message);
+    assert!(
+        names.iter().any(|n| e.message.contains(n)),
+        "the reason names none of {names:?}: {}",
+        e.message
+    );
+}
+
+#[test]
+fn the_real_gripper_geometry_correctly_configured_succeeds() {
+    let e = run(configured(), &mut realistic(1, 0.0), Vector3::zeros());
+    assert!(e.success, "{}", e.message);
+}
+
+#[test]
+fn the_default_angle_axis_on_a_real_gripper_is_refused_at_first_contact() {
+    let e = run(Config::default(), &mut realistic(2, 0.0), Vector3::zeros());
+    // theta_e off by pi: beyond the envelope's angle at once, or at first
+    // contact a deflection no grasp has; either way the axis is named.
+    assert_stopped(&e, &["end_effector.angle_axis"]);
+}
+
+#[test]
+fn an_untold_sensor_roll_is_caught() {
+    for roll in [PI / 2.0, PI] {
+        let e = run(configured(), &mut realistic(3, roll), Vector3::zeros());
+        eprintln!("roll {roll}: {}", e.message);
+        assert_stopped(
+            &e,
+            &[
+                "sensor.rotation_rpy",
+                "force limit",
+                "workspace",
+                "approach",
+            ],
+        );
+    }
+}
+
+#[test]
+fn an_untared_force_bias_is_caught_or_harmless() {
+    // 0.5 N along each sensor axis in turn.
+    for axis in 0..3 {
+        let mut bias = Vector3::zeros();
+        bias[axis] = 0.5;
+        let mut plant = realistic(4, 0.0);
+        let e = run(configured(), &mut plant, bias);
+        eprintln!("bias on axis {axis}: {}", e.message);
+        if e.success {
+            // Then the estimate must be right: the task reached on the true plant.
+            let tr = plant.truth();
+            assert!(tr.in_contact, "axis {axis}");
+            assert!(
+                (tr.theta_c - 0.3).abs() < 0.05,
+                "axis {axis}: theta_c {}",
+                tr.theta_c
+            );
+            assert!((tr.x_c - 0.21).abs() < 0.01, "axis {axis}: x_c {}", tr.x_c);
+        } else {
+            assert_stopped(&e, &["tare", "sensor", "workspace", "force"]);
+        }
+    }
+}
+
+#[test]
+fn the_papers_estimator_on_a_soft_grasp_never_succeeds_on_nonsense() {
+    let mut plant = realistic(5, 0.0);
+    plant.k0 = 0.08;
+    let e = run(configured(), &mut plant, Vector3::zeros());
+    eprintln!("soft grasp: {}", e.message);
+    if e.success {
+        let tr = plant.truth();
+        assert!(tr.in_contact && tr.y_e > 0.0);
+        assert!((tr.theta_c - 0.3).abs() < 0.05, "theta_c {}", tr.theta_c);
+    } else {
+        assert_stopped(&e, &["estimator", "workspace", "first contact"]);
+    }
+}
+
+#[test]
+fn updates_skipped_for_good_are_a_fault_after_one_re_initialisation() {
+    // |dx| (about 0.1 m) always under dx_min: every update is skipped.
+    let mut cfg = configured();
+    cfg.set("estimator.dx_min", &ParamValue::Double(0.3))
+        .unwrap();
+    let e = run(cfg, &mut realistic(6, 0.0), Vector3::zeros());
+    assert_stopped(&e, &["updates skipped in a row"]);
+}
+
+/// The lock-up of the issue: an initialisation with a tiny `tau_e / f_ey`
+/// puts `|dx|` under `dx_min`, and every update after is skipped. After
+/// `health.max_skips` of them the filter starts again from the measurement
+/// and updates again.
+#[test]
+fn a_locked_up_filter_re_initialises_from_the_measurement() {
+    let cfg = configured();
+    let mut est = Estimator::new(cfg.estimator.clone());
+    let max_skips = cfg.health.max_skips;
+    est.set_max_skips(max_skips);
+    let good = Planar {
+        xe: 0.3,
+        ye: 0.03,
+        theta_e: 0.75,
+        fey: -1.0,
+        fex: 0.0,
+        tau_e: -0.1,
+    };
+    // The first contact's samples with almost no torque: dx = 1 mm.
+    let bad = Planar {
+        tau_e: -0.001,
+        ..good
+    };
+    let mut t = 0.0;
+    let mut status = UpdateStatus::NoSample;
+    for _ in 0..cfg.estimator.init_samples {
+        status = est.step(t, &Vector3::zeros(), &bad, Some(DT)).0;
+        t += DT;
+    }
+    assert_eq!(status, UpdateStatus::Initialised);
+    // Now the true torque: |dx| of the state is still 1 mm, the updates skip.
+    let mut reinit_at = None;
+    for k in 1..=max_skips + 5 {
+        let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT));
+        t += DT;
+        if let UpdateStatus::Reinitialised(n) = s {
+            reinit_at = Some((k, n));
+            break;
+        }
+        assert!(matches!(s, UpdateStatus::Skipped(_)), "sample {k}: {s:?}");
+    }
+    assert_eq!(reinit_at, Some((max_skips, max_skips as u64)));
+    assert!((est.state()[0] - (good.xe - good.tau_e / good.fey)).abs() < 1e-12);
+    assert_eq!(est.counters().reinitialisations, 1);
+    let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT));
+    assert_eq!(s, UpdateStatus::Applied);
+    assert_eq!(est.stuck(), None);
+}
