@@ -383,8 +383,14 @@ struct ArmPubs {
     poses: Option<(Publisher<PoseStamped>, Publisher<PoseStamped>)>,
 }
 
-/// The peer, its publishers per arm, its twist subscriptions per arm.
-type PeerParts = (Peer, Vec<ArmPubs>, Vec<Subscription<TwistStamped>>);
+/// The peer, its publishers per arm, its twist subscriptions per arm, and
+/// `/diagnostics` when the targets are nodes.
+type PeerParts = (
+    Peer,
+    Vec<ArmPubs>,
+    Vec<Subscription<TwistStamped>>,
+    Option<Subscription<DiagnosticArray>>,
+);
 
 type Manipulate = ActionClient<ManipulateGoal, ManipulateResult, ManipulateFeedback>;
 
@@ -433,6 +439,23 @@ fn peer(domain: u16, arms: &[Arm]) -> Result<PeerParts, String> {
                 .map_err(|e| format!("{e:?}"))?,
         );
     }
+    // The node's counters, to tell where samples are lost.
+    let diag = if arms.iter().any(|a| a.poses.is_some()) {
+        let q = output_qos().history(History::KeepLast { depth: 100 });
+        let t = node
+            .create_topic(
+                &name("/diagnostics")?,
+                MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
+                &q,
+            )
+            .map_err(|e| format!("topic /diagnostics: {e:?}"))?;
+        Some(
+            node.create_subscription(&t, Some(q))
+                .map_err(|e| format!("{e:?}"))?,
+        )
+    } else {
+        None
+    };
     Ok((
         Peer {
             node,
@@ -440,6 +463,7 @@ fn peer(domain: u16, arms: &[Arm]) -> Result<PeerParts, String> {
         },
         pubs,
         subs,
+        diag,
     ))
 }
 
@@ -524,18 +548,69 @@ struct Firsts {
     echo: Vec<AtomicI64>,
 }
 
-/// The receiver: (stamp, receive time) of every twist per arm.
+/// The node's counters from one `/diagnostics` message.
+#[derive(Debug, Clone, Copy)]
+struct DiagSnap {
+    /// Its stamp [ns, wall clock]: the counters hold everything until then.
+    stamp: i64,
+    /// Wrench samples the node took.
+    received: u64,
+    twists: u64,
+    dropped_writes: u64,
+}
+
+/// The counters of the node whose wrench topic is `wrenches[i]`, if `a` is a node's diagnostics.
+fn diag_snap(a: &DiagnosticArray, wrenches: &[String]) -> Option<(usize, DiagSnap)> {
+    let kv = |key: &str| {
+        a.status
+            .iter()
+            .flat_map(|s| s.values.iter())
+            .find(|v| v.key == key)
+            .map(|v| v.value.as_str())
+    };
+    let arm = wrenches
+        .iter()
+        .position(|w| Some(w.as_str()) == kv("wrench topic"))?;
+    let n = |key| kv(key).and_then(|v| v.parse::<u64>().ok());
+    Some((
+        arm,
+        DiagSnap {
+            stamp: a.header.stamp.nanos(),
+            received: n("wrench samples")?,
+            twists: n("twists published")?,
+            dropped_writes: n("writes dropped")?,
+        },
+    ))
+}
+
+/// What the receiver recorded.
+struct Received {
+    /// (stamp, receive time) of every twist, per arm.
+    twists: Vec<Vec<(i64, i64)>>,
+    /// The node's counters, per arm.
+    diag: Vec<Vec<DiagSnap>>,
+}
+
+/// The receiver: every twist per arm, and the nodes' diagnostics.
 fn receiver(
     mut subs: Vec<Subscription<TwistStamped>>,
+    mut diag: Option<Subscription<DiagnosticArray>>,
+    wrenches: Vec<String>,
     firsts: Arc<Firsts>,
     stop: Arc<AtomicBool>,
-) -> Vec<Vec<(i64, i64)>> {
+) -> Received {
     let mut poll = Poll::new().expect("poll");
     for (i, s) in subs.iter_mut().enumerate() {
         poll.registry()
             .register(s, Token(i), Interest::READABLE)
             .expect("register");
     }
+    if let Some(d) = diag.as_mut() {
+        poll.registry()
+            .register(d, Token(1000), Interest::READABLE)
+            .expect("register");
+    }
+    let mut snaps: Vec<Vec<DiagSnap>> = subs.iter().map(|_| Vec::new()).collect();
     let mut got: Vec<Vec<(i64, i64)>> = subs.iter().map(|_| Vec::with_capacity(1 << 16)).collect();
     let mut events = Events::with_capacity(8);
     while !stop.load(Ordering::Relaxed) {
@@ -552,8 +627,60 @@ fn receiver(
                 }
             }
         }
+        if let Some(d) = &diag {
+            while let Ok(Some((m, _))) = d.take() {
+                if let Some((arm, snap)) = diag_snap(&m, &wrenches) {
+                    snaps[arm].push(snap);
+                }
+            }
+        }
     }
-    got
+    Received {
+        twists: got,
+        diag: snaps,
+    }
+}
+
+/// Where the samples of the window went, from the node's counters between
+/// the first and the last diagnostics inside it.
+#[derive(Debug, Clone, Copy, Default)]
+struct Split {
+    /// Sent and not taken by the node (lost on the way in: UDP, or the
+    /// reader's keep-last history overwritten before the node took them).
+    lost_in: i64,
+    /// Twist writes the node's writer refused (its reliable window full).
+    dropped_writes: i64,
+    /// Published by the node and not received by the generator.
+    lost_out: i64,
+    /// The interval [s].
+    seconds: f64,
+}
+
+fn split(sent: &[i64], got: &[(i64, i64)], snaps: &[DiagSnap], t0: i64, t1: i64) -> Option<Split> {
+    let inside: Vec<&DiagSnap> = snaps
+        .iter()
+        .filter(|d| (t0..=t1).contains(&d.stamp))
+        .collect();
+    let (a, b) = (inside.first()?, inside.last()?);
+    if b.stamp <= a.stamp {
+        return None;
+    }
+    let range = a.stamp + 1..b.stamp + 1;
+    let sent_ab = sent.iter().filter(|s| range.contains(s)).count() as i64;
+    let sent_set: HashSet<i64> = sent.iter().copied().filter(|s| range.contains(s)).collect();
+    let echoed: HashSet<i64> = got
+        .iter()
+        .map(|(s, _)| *s)
+        .filter(|s| sent_set.contains(s))
+        .collect();
+    let received = (b.received - a.received) as i64;
+    let twists = (b.twists - a.twists) as i64;
+    Some(Split {
+        lost_in: sent_ab - received,
+        dropped_writes: (b.dropped_writes - a.dropped_writes) as i64,
+        lost_out: twists - echoed.len() as i64,
+        seconds: (b.stamp - a.stamp) as f64 / 1e9,
+    })
 }
 
 // --- statistics ----------------------------------------------------------------------
@@ -665,13 +792,15 @@ struct Run {
     first_echo_ms: Vec<f64>,
     /// Per process: allocations per wrench over the window (path, dds_write, process).
     alloc: Vec<Option<[f64; 3]>>,
+    /// Per arm: where the window's samples went (nodes only).
+    splits: Vec<Option<Split>>,
     load: String,
 }
 
 fn run(kind: Kind, round: usize, ns: &[&str], args: &Args, b: &Bins) -> Result<Run, String> {
     let domain = reserve_domain()?;
     let arms: Vec<Arm> = ns.iter().map(|n| arm(kind, n, b)).collect();
-    let (peer, pubs, subs) = peer(domain.id, &arms)?;
+    let (peer, pubs, subs, diag) = peer(domain.id, &arms)?;
     let stop_send = Arc::new(AtomicBool::new(false));
     let stop_recv = Arc::new(AtomicBool::new(false));
     let firsts = Arc::new(Firsts {
@@ -682,7 +811,8 @@ fn run(kind: Kind, round: usize, ns: &[&str], args: &Args, b: &Bins) -> Result<R
     let s = stop_send.clone();
     let send = std::thread::spawn(move || sender(pubs, rate, s));
     let (f, s) = (firsts.clone(), stop_recv.clone());
-    let recv = std::thread::spawn(move || receiver(subs, f, s));
+    let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
+    let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
     // The peer is up: the targets start now.
     std::thread::sleep(Duration::from_millis(200));
     let mut targets = Vec::new();
@@ -706,9 +836,15 @@ fn run(kind: Kind, round: usize, ns: &[&str], args: &Args, b: &Bins) -> Result<R
     let sent = send.join().map_err(|_| "sender panicked")?;
     std::thread::sleep(Duration::from_millis(100));
     stop_recv.store(true, Ordering::Relaxed);
-    let got = recv.join().map_err(|_| "receiver panicked")?;
+    let Received { twists: got, diag } = recv.join().map_err(|_| "receiver panicked")?;
     drop(peer);
     let m = result?;
+    let splits = sent
+        .iter()
+        .zip(&got)
+        .zip(&diag)
+        .map(|((s, g), d)| split(s, g, d, m.t0, m.t1))
+        .collect();
     let arms_lat: Vec<Latency> = sent
         .iter()
         .zip(&got)
@@ -750,6 +886,7 @@ fn run(kind: Kind, round: usize, ns: &[&str], args: &Args, b: &Bins) -> Result<R
         first_twist_ms,
         first_echo_ms,
         alloc: m.alloc,
+        splits,
         load: m.load,
     })
 }
@@ -845,7 +982,7 @@ struct Startup {
 fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
     let domain = reserve_domain()?;
     let a = arm(Kind::Node, "/bench", b);
-    let (mut peer, pubs, subs) = peer(domain.id, std::slice::from_ref(&a))?;
+    let (mut peer, pubs, subs, diag) = peer(domain.id, std::slice::from_ref(&a))?;
     let client = action_client(&mut peer, a.action.as_deref().expect("node"))?;
     let stop_send = Arc::new(AtomicBool::new(false));
     let stop_recv = Arc::new(AtomicBool::new(false));
@@ -857,7 +994,8 @@ fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
     let s = stop_send.clone();
     let send = std::thread::spawn(move || sender(pubs, rate, s));
     let (f, s) = (firsts.clone(), stop_recv.clone());
-    let recv = std::thread::spawn(move || receiver(subs, f, s));
+    let wrenches = vec![a.wrench.clone()];
+    let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
     std::thread::sleep(Duration::from_millis(200));
     let mut t = spawn(&a, domain.id, false)?;
     let goal = ManipulateGoal {
@@ -1011,6 +1149,30 @@ fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load_start: &st
                 r.rss_mb[i],
                 r.load
             );
+        }
+    }
+    if runs.iter().any(|r| r.splits.iter().any(Option::is_some)) {
+        println!(
+            "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
+        );
+        println!(
+            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
+        );
+        println!("|---|---|---|---|---|---|");
+        for r in runs {
+            for (i, sp) in r.splits.iter().enumerate() {
+                if let Some(sp) = sp {
+                    println!(
+                        "| {} | {} | {:.1} | {} | {} | {} |",
+                        r.round + 1,
+                        ns[i],
+                        sp.seconds,
+                        sp.lost_in,
+                        sp.dropped_writes,
+                        sp.lost_out
+                    );
+                }
+            }
         }
     }
     // Node minus relay, paired by round.
