@@ -405,8 +405,10 @@ fn peer(domain: u16, arms: &[Arm]) -> Result<PeerParts, String> {
         )
         .map_err(|e| format!("node: {e}"))?;
     let name = |n: &str| Name::parse(n).map_err(|e| format!("{n}: {e:?}"));
-    // Sensor-like input (best effort); the twist read reliably with room for a burst.
-    let in_qos = sensor_qos(10);
+    // Sensor-like input (best effort), with room for a burst on this side:
+    // with keep last 10, a 2.5 ms stall of this process's DDS thread at 4 kHz
+    // would lose samples before they left; the twist read reliably, likewise.
+    let in_qos = sensor_qos(1000);
     let twist_qos = output_qos().history(History::KeepLast { depth: 1000 });
     let mut pubs = Vec::new();
     let mut subs = Vec::new();

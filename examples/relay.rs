@@ -4,9 +4,11 @@
 //! effort, output reliable, keep last 10) and the node's event loop shape (one
 //! mio poll, no executor), but no engine, no other topics.
 //!
-//!     cargo run --release --example relay -- [WRENCH_TOPIC] [TWIST_TOPIC]
+//!     cargo run --release --example relay -- [WRENCH_TOPIC] [TWIST_TOPIC] [DEPTH]
 //!
-//! Defaults `/relay/wrench` and `/relay/cmd_twist`. Honours `ROS_DOMAIN_ID`
+//! Defaults `/relay/wrench`, `/relay/cmd_twist` and the node's input depth
+//! (keep last 10; a larger DEPTH shows whether samples are lost in the
+//! reader's history, `examples/load_gen.rs`). Honours `ROS_DOMAIN_ID`
 //! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
 //! SIGINT/SIGTERM.
 
@@ -30,6 +32,7 @@ fn main() {
         .get(2)
         .cloned()
         .unwrap_or_else(|| "/relay/cmd_twist".into());
+    let depth: usize = args.get(3).and_then(|d| d.parse().ok()).unwrap_or(10);
     signal::install().expect("signal handlers");
 
     let context = context::make_context().expect("context");
@@ -42,7 +45,7 @@ fn main() {
         )
         .expect("node");
     // The node's own QoS, so the relay is the node's baseline.
-    let sensor_qos = sensor_qos(10);
+    let sensor_qos = sensor_qos(depth);
     let output_qos = output_qos();
     let wt = node
         .create_topic(
