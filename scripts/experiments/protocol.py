@@ -77,6 +77,13 @@ SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen,
 SIM_TARE = 0.6          # s of sim time from the tare to the goal (200 samples at 1 kHz, + margin)
 SIM_PARAMS = ("use_sim_time:=true",)
 GATE_TOPIC = "/pr2/sim/run_until"
+# Lock-step flow control during the goal: the mock may run at most this far
+# (sim time) ahead of the last ~/state and ground truth the runner has
+# received.  The node's ~/state writer keeps 10 unacknowledged samples (100 Hz)
+# and drops beyond them rather than stall the control loop; a runner stalled
+# by a loaded machine would then record a gap.  Held to 5 samples, nothing is
+# lost, and the held mock changes nothing in sim time.
+FLOW_WINDOW = 0.05
 PAUSED_TOPIC = "/pr2/sim/paused"
 
 
@@ -229,6 +236,9 @@ class Client:
         self.gts: List[tuple] = []
         self.last_state = None          # (wall time, row)
         self.last_gt = None
+        # Lock-step flow control (FLOW_WINDOW): the gate follows the recording.
+        self.follow_ns: Optional[int] = None
+        self.gate_ns = 0
         self.node_ns = node_ns
         n = self.peer.node
         n.create_subscription(ContactState, f"{node_ns}/state", self._on_state, reliable_qos(100))
@@ -304,6 +314,7 @@ class Client:
             self.last_state = (time.time(), row)
             if self.recording:
                 self.states.append(row)
+        self._follow()
 
     def _on_gt(self, msg):
         row = gt_row(msg)
@@ -311,6 +322,34 @@ class Client:
             self.last_gt = (time.time(), row)
             if self.recording:
                 self.gts.append(row)
+        self._follow()
+
+    def follow(self, window: float, from_s: float) -> None:
+        """Lock-step flow control: from now on the mock may step up to
+        ``window`` s of sim time past the older of the last ~/state and
+        ground truth received (from ``from_s`` until they come)."""
+        with self.lock:
+            self.follow_ns = int(round(window * 1e9))
+            self.gate_ns = 0
+        self._follow(int(round(from_s * 1e9)))
+
+    def unfollow(self, ns: int) -> None:
+        """End flow control; the mock runs up to ``ns``."""
+        with self.lock:
+            self.follow_ns = None
+        self.run_until(ns)
+
+    def _follow(self, floor_ns: int = 0) -> None:
+        with self.lock:
+            if self.follow_ns is None:
+                return
+            seen = [r[1][0] for r in (self.last_state, self.last_gt) if r is not None]
+            base = max(floor_ns, int(round(min(seen) * 1e9)) if len(seen) == 2 else 0)
+            until = base + self.follow_ns
+            if until < self.gate_ns + 10_000_000:
+                return
+            self.gate_ns = until
+        self.run_until(until)
 
     # -- recording ---------------------------------------------------------------------
     def start_recording(self):
@@ -605,11 +644,12 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
         return rec
     client.start_recording()
     res = client.run_goal(exp.goal_mode, targets, cfg.duration, bound(cfg.duration + cfg.goal_margin),
-                          on_answer=lambda: client.run_until(_sim_ns(SIM_START + 1e6)))
+                          on_answer=lambda: client.follow(FLOW_WINDOW, t_goal))
     res["t_send_sim"] = t_goal
     if "final_stamp" in res and not client.wait_stamps(res["final_stamp"], 30.0):
         res["recording"] = "states or ground truth up to the result's stamp did not arrive in 30 s"
     states, gts = client.stop_recording()
+    client.unfollow(_sim_ns(SIM_START + 1e6))
     t_last = res.get("final_stamp", float("inf"))
     states = [r for r in states if t_goal < r[0] <= t_last]
     gts = [g for g in gts if t_goal < g[0] <= t_last]
