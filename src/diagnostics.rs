@@ -320,4 +320,74 @@ mod tests {
         assert_eq!(d.status[0].level, DiagnosticStatus::OK);
         assert_eq!(d.status[2].level, DiagnosticStatus::OK);
     }
+
+    #[test]
+    fn health_problems_warn_and_a_failed_first_contact_is_an_error() {
+        use compliant_pivot_core::health::{Flags, GeometryProblem};
+        let cfg = Config::default();
+        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+        let topics = Topics::resolve(&names).unwrap();
+        let inputs = Inputs::default();
+        let report = Report {
+            initialised: true,
+            ..Report::default()
+        };
+        let value = |d: &DiagnosticArray, key: &str| {
+            d.status[1]
+                .values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.clone())
+                .unwrap_or_else(|| panic!("no key {key}"))
+        };
+        let snap = Snapshot {
+            fqn: "/compliant_pivot",
+            cfg: &cfg,
+            topics: &topics,
+            inputs: &inputs,
+            now: NodeTime::from_nanos(1_000_000_000),
+            stamp: Time::default(),
+            waiting: None,
+            health: Health {
+                covariance_ok: true,
+                problems: Flags(Flags::FORCE | Flags::HEIGHT),
+                reinitialisations: 2,
+                ..Health::default()
+            },
+            report: &report,
+            mode: Mode::Regulate,
+            fault: None,
+            last_fault: None,
+            active_goal: None,
+            counters: Counters::default(),
+        };
+        let d = diagnostics(&snap);
+        assert_eq!(d.status[1].level, DiagnosticStatus::WARN);
+        assert_eq!(
+            d.status[1].message,
+            "health: force mismatch, height mismatch"
+        );
+        assert_eq!(
+            value(&d, "health problems"),
+            "force mismatch, height mismatch"
+        );
+        assert_eq!(value(&d, "re-initialisations"), "2");
+        assert_eq!(value(&d, "first-contact check"), "ok");
+        let wrong = Snapshot {
+            health: Health {
+                covariance_ok: true,
+                geometry: Some(GeometryProblem::Lever(-0.05)),
+                ..Health::default()
+            },
+            ..snap
+        };
+        let d = diagnostics(&wrong);
+        assert_eq!(d.status[1].level, DiagnosticStatus::ERROR);
+        assert!(
+            d.status[1].message.contains("end_effector.angle_axis"),
+            "{}",
+            d.status[1].message
+        );
+        assert_eq!(value(&d, "health problems"), "none");
+    }
 }
