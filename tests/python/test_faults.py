@@ -408,3 +408,36 @@ def test_refused_goals(robot):
         assert peer.twists_since(t0 + 0.1), "no twists after the refused goal"
         print(f"OUTCOME refused {fields}: {reason}")
     check_limits(peer)
+
+
+def test_a_wrong_angle_axis_is_refused_at_first_contact(node_binary, ros_domain):
+    """Issue "an estimator that knows when it is wrong", through real DDS: the
+    node told the wrong tool axis (theta_e off by pi) initialises from the
+    first in-contact samples, its first-contact check fails (the object
+    angle the contact implies is pi from the tool's), and every goal is
+    refused with the reason naming end_effector.angle_axis; no twist but zero."""
+    peer = Robot(ros_domain)
+    params = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] + ["end_effector.angle_axis:=-x"]
+    node = start_node(node_binary, ("-r", f"__ns:={NS}"), params)
+    peer.start_feeding()
+    try:
+        wait_for(lambda: peer.twists, 20, "a first twist from the node")
+        peer.wait_matched(*peer.pubs.values(), timeout=15, what="the node's subscriptions")
+        t0 = time.monotonic()
+        reason = "first contact: the object angle"
+
+        def refused_with_reason():
+            r = peer.goal()
+            assert not r.accepted, "a goal accepted with the wrong angle axis"
+            return reason in node.output()
+        wait_for(refused_with_reason, 15, "a goal refused at first contact", step=0.3)
+        assert "end_effector.angle_axis" in node.output()
+        for _ in range(3):
+            assert not peer.goal().accepted
+        moved = [m for ts, m in peer.twists_since(t0) if not is_zero(m)]
+        assert not moved, f"motion: {twist_values(moved[0])}"
+        assert peer.twists_since(t0 + 0.1), "no twists while refusing"
+    finally:
+        node.stop()
+        peer.close()
+        print(f"--- node output (rc={node.returncode}) ---\n{node.output()[-3000:]}")
