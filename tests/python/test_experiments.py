@@ -88,6 +88,39 @@ def test_join_and_metrics_on_synthetic_run():
     assert m["t_converge"] == pytest.approx(math.log(5.0), abs=0.02)
 
 
+def test_consistency_of_an_honest_and_of_a_too_large_covariance():
+    """scripts/consistency.py: errors drawn with the reported variances give
+    about 68 % 1-sigma coverage and 95 % of the NEES in its band; the same
+    errors under a covariance 100 times too large give coverage near 1 and
+    almost no NEES in the band."""
+    sys.path.insert(0, str(RUNNER.parent))
+    import consistency
+    rng = np.random.default_rng(7)
+    n = 20000
+    t = np.arange(n) * 0.001
+    sig = np.array([1e-3, 1e-2, 5e-2])
+    cols = {"t": t, "mode": np.full(n, float(analysis.MODE_REGULATE))}
+    for i, q in enumerate(analysis.QUANTITIES):
+        cols["gt_" + q] = np.zeros(n)
+        cols[q] = rng.normal(0.0, sig[i], n)
+        cols["var_" + q] = np.full(n, sig[i] ** 2)
+    cols["nis"] = rng.chisquare(3, n)
+    honest = consistency.run_consistency(cols, 0.0, 3)
+    for q in analysis.QUANTITIES:
+        assert honest["cover_" + q] == pytest.approx(0.683, abs=0.015), q
+    assert honest["nees_in_band"] == pytest.approx(0.95, abs=0.01)
+    assert honest["nees_median"] == pytest.approx(2.37, abs=0.1)
+    assert honest["nis_in_band"] == pytest.approx(0.95, abs=0.01)
+    for q in analysis.QUANTITIES:
+        cols["var_" + q] = cols["var_" + q] * 100.0
+    cols["nis"] = cols["nis"] / 100.0
+    big = consistency.run_consistency(cols, 0.0, 3)
+    assert all(big["cover_" + q] > 0.99 for q in analysis.QUANTITIES)
+    assert big["nees_in_band"] < 0.01 and big["nis_in_band"] < 0.01
+    # The first seconds are left out.
+    assert consistency.run_consistency(cols, 10.0, 3)["samples"] == pytest.approx(n / 2, abs=2)
+
+
 def test_contact_loss_and_no_convergence_are_reported():
     states, gts = _series()
     gts = [g if not (1000.9 < g[0] < 1001.0) else (g[0], 0.0) + g[2:] for g in gts]
