@@ -263,3 +263,27 @@ fn the_idle_output_is_the_last_report_at_rest() {
     e.cancel_goal();
     assert_eq!(e.idle_output(t + 0.6).report.mode, Mode::Idle);
 }
+
+#[test]
+fn a_push_of_exactly_the_threshold_still_allows_a_tare() {
+    // Identity rotations everywhere, so the formed fey is the raw reading exactly.
+    let cfg = Config::default();
+    assert_eq!(cfg.sensor.rotation_rpy, Vector3::zeros());
+    let threshold = cfg.approach.force_threshold;
+    let sign = cfg.sensor.sign;
+    let mut e = Engine::new(cfg);
+    let s = compliant_pivot_core::engine::Sample {
+        stamp: 0.0,
+        // fey = -(sign * F_z) = -threshold.
+        wrench: compliant_pivot_core::types::Wrench::new(
+            Vector3::new(0.0, 0.0, threshold / sign),
+            Vector3::zeros(),
+        ),
+        ee_pose: Isometry3::translation(0.26, 0.0, 0.3),
+        surface_pose: Isometry3::identity(),
+    };
+    e.step(&s);
+    assert_eq!(e.report().f_e, -threshold);
+    assert!(!e.report().initialised);
+    assert_eq!(e.tare(), Ok(()), "at the threshold itself: not in contact");
+}
