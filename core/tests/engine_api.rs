@@ -127,7 +127,7 @@ fn the_prediction_is_driven_by_the_measured_grasp_motion() {
     let mut moved = 0.0_f64;
     for i in 0..200 {
         let t = i as f64 * DT;
-        e.step(&plant.sample(t));
+        let out = e.step(&plant.sample(t));
         let m = formed(&e);
         let (u, dt) = match prev {
             Some((tp, p)) => {
@@ -153,6 +153,17 @@ fn the_prediction_is_driven_by_the_measured_grasp_motion() {
                 x[k]
             );
         }
+        // The covariance, row-major over [x_c, theta_c, f_c, k_s].
+        let p = est.covariance();
+        for (k, g) in r.covariance.iter().enumerate() {
+            let want = p[(k / 4, k % 4)];
+            assert!(
+                (g - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "sample {i}, covariance {k}: engine {g} vs {want}"
+            );
+        }
+        // The contact force on the object, in the surface's axes: -f_c along n = z.
+        assert_eq!(out.contact_force, Vector3::new(0.0, 0.0, -r.f_c));
         assert_eq!(r.initialised, est.is_initialised());
         prev = Some((t, m));
         plant.apply(&tw, DT);
