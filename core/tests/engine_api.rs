@@ -298,3 +298,48 @@ fn a_push_of_exactly_the_threshold_still_allows_a_tare() {
     assert!(!e.report().initialised);
     assert_eq!(e.tare(), Ok(()), "at the threshold itself: not in contact");
 }
+
+#[test]
+fn a_tare_with_a_tool_takes_the_reading_less_the_tool_weight() {
+    // A 0.5 kg tool, its centre of mass off the sensor origin; the sensor's
+    // axes are the base's (identity rotations), so its weight at the sensor
+    // is m g and its moment com x m g.
+    let mut cfg = Config::default();
+    cfg.sensor.tool_mass = 0.5;
+    cfg.sensor.tool_com = Vector3::new(0.0, 0.0, 0.25);
+    cfg.sensor.gravity = Vector3::new(0.0, 0.0, -8.0);
+    cfg.sensor.tare_samples = 4;
+    assert_eq!(cfg.sensor.rotation_rpy, Vector3::zeros());
+    let sign = cfg.sensor.sign;
+    let weight = Vector3::new(0.0, 0.0, -4.0);
+    let moment = Vector3::new(0.0, 0.0, 0.25).cross(&weight);
+    let bias = compliant_pivot_core::types::Wrench::new(
+        Vector3::new(0.1, -0.2, 0.3),
+        Vector3::new(0.01, 0.02, -0.03),
+    );
+    // What the sensor reads out of contact: its bias plus the tool's weight.
+    let raw = compliant_pivot_core::types::Wrench::new(
+        bias.force + sign * weight,
+        bias.torque + sign * moment,
+    );
+    let sample = |stamp: f64| compliant_pivot_core::engine::Sample {
+        stamp,
+        wrench: raw,
+        ee_pose: Isometry3::translation(0.26, 0.0, 0.3),
+        surface_pose: Isometry3::identity(),
+    };
+    let mut e = Engine::new(cfg);
+    e.step(&sample(0.0));
+    assert_eq!(e.tare(), Ok(()));
+    for k in 1..=4 {
+        e.step(&sample(k as f64 * DT));
+    }
+    let h = e.health();
+    assert!(h.tared && !e.taring());
+    assert!(
+        (h.tare_bias.force - bias.force).norm() < 1e-12
+            && (h.tare_bias.torque - bias.torque).norm() < 1e-12,
+        "{:?}",
+        h.tare_bias
+    );
+}
