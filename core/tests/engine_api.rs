@@ -343,3 +343,40 @@ fn a_tare_with_a_tool_takes_the_reading_less_the_tool_weight() {
         h.tare_bias
     );
 }
+
+#[test]
+fn a_backward_stamp_is_reported_with_how_far_back_it_is() {
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    let mut e = Engine::new(Config::default());
+    e.step(&plant.sample(1.0));
+    let out = e.step(&plant.sample(0.75));
+    assert_eq!(
+        out.events.raised,
+        Some(FaultKind::BadStamp(
+            compliant_pivot_core::status::StampProblem::NotAfterPrevious(0.25)
+        ))
+    );
+}
+
+#[test]
+fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
+    // Before any sample: the surface frame t = x, n = z, k = -y at the origin.
+    let e = Engine::new(Config::default());
+    let p = e.idle_output(0.0).object_pose;
+    assert!((p.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-15);
+    assert!((p.rotation * Vector3::x() - Vector3::x()).norm() < 1e-15);
+    // In contact on a surface moved along its x: the pose at o + x_c t, its
+    // z along k.
+    let surface = Isometry3::translation(0.1, 0.0, 0.0);
+    let mut plant = Plant::new(surface, 0.26, 0.08, 1.1);
+    let mut e = Engine::new(Config::default());
+    let mut out = e.step(&plant.sample(0.0));
+    for k in 1..100 {
+        out = e.step(&plant.sample(k as f64 * DT));
+    }
+    let r = out.report;
+    assert!(r.initialised);
+    let want = Vector3::new(0.1 + r.x_c, 0.0, 0.0);
+    assert!((out.object_pose.translation.vector - want).norm() < 1e-12);
+    assert!((out.object_pose.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-12);
+}
