@@ -222,6 +222,9 @@ fn after_a_gap_the_command_is_ramped_over_one_nominal_period() {
         "{:?}",
         out.twist
     );
+    // Only the final limiter bounded it (no controller command while
+    // approaching, nothing clamped): reported as saturated all the same.
+    assert!(out.report.saturated);
     // The next interval, 1 ms: one more step.
     let out = e.step(&plant.sample(0.501));
     let dv = cfg.safety.max_linear_acceleration * (0.501 - 0.5);
@@ -379,4 +382,60 @@ fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
     let want = Vector3::new(0.1 + r.x_c, 0.0, 0.0);
     assert!((out.object_pose.translation.vector - want).norm() < 1e-12);
     assert!((out.object_pose.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-12);
+}
+
+#[test]
+fn the_first_contact_is_checked_at_the_sample_that_initialises() {
+    // A pull instead of a push (fey = +1 N): the filter initialises from it
+    // (init_samples = 1) and the same sample gets the geometry's verdict.
+    let mut cfg = Config::default();
+    cfg.estimator.init_samples = 1;
+    let sign = cfg.sensor.sign;
+    let mut e = Engine::new(cfg);
+    let s = compliant_pivot_core::engine::Sample {
+        stamp: 0.0,
+        wrench: compliant_pivot_core::types::Wrench::new(
+            Vector3::new(0.0, 0.0, -1.0 / sign),
+            Vector3::zeros(),
+        ),
+        ee_pose: Isometry3::translation(0.26, 0.0, 0.3),
+        surface_pose: Isometry3::identity(),
+    };
+    e.step(&s);
+    assert_eq!(e.report().f_e, 1.0);
+    assert!(e.report().initialised);
+    assert_eq!(
+        e.health().geometry,
+        Some(compliant_pivot_core::health::GeometryProblem::ForceSign(
+            1.0
+        ))
+    );
+}
+
+#[test]
+fn the_nis_check_takes_the_applied_updates() {
+    // Sensor noise a thousand times what the filter is told, no NIS gate, a short
+    // window: once the window holds applied updates, their mean NIS is
+    // beyond the bound.
+    let mut cfg = Config::default();
+    cfg.estimator.init_samples = 5;
+    cfg.estimator.nis_gate = 0.0;
+    cfg.estimator.measurement_noise *= 1e-6;
+    cfg.estimator.torque_noise *= 1e-6;
+    cfg.estimator.height_noise *= 1e-6;
+    cfg.health.nis_window = 20;
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
+    plant.force_noise = 0.5;
+    plant.torque_noise = 0.05;
+    let mut e = Engine::new(cfg);
+    for k in 0..60 {
+        e.step(&plant.sample(k as f64 * DT));
+    }
+    let h = e.health();
+    assert!(h.updates >= 20, "{h:?}");
+    assert!(
+        h.problems
+            .contains(compliant_pivot_core::health::Flags::NIS),
+        "{h:?}"
+    );
 }
