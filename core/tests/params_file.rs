@@ -64,8 +64,15 @@ fn shipped_files_load_and_default_yaml_equals_the_built_in_defaults() {
     // One node per PR2 arm, in its namespace: the common section and the arm's.
     use compliant_pivot_core::params::Axis;
     for (ns, side) in [("/left_arm", "l"), ("/right_arm", "r")] {
-        let pr2 = load(&repo_file("config/pr2.yaml"), &format!("{ns}/compliant_pivot")).unwrap();
-        assert_eq!(pr2.frames.end_effector, format!("{side}_gripper_tool_frame"));
+        let pr2 = load(
+            &repo_file("config/pr2.yaml"),
+            &format!("{ns}/compliant_pivot"),
+        )
+        .unwrap();
+        assert_eq!(
+            pr2.frames.end_effector,
+            format!("{side}_gripper_tool_frame")
+        );
         assert_eq!(pr2.frames.sensor, format!("{side}_force_torque_link"));
         assert_eq!(pr2.frames.base, "torso_lift_link");
         assert_eq!(pr2.end_effector.angle_axis, Axis::parse("-x").unwrap());
@@ -74,7 +81,10 @@ fn shipped_files_load_and_default_yaml_equals_the_built_in_defaults() {
     // A node outside both namespaces gets the common part only.
     let other = load(&repo_file("config/pr2.yaml"), "/compliant_pivot").unwrap();
     assert_eq!(other.frames.base, "torso_lift_link");
-    assert_eq!(other.frames.end_effector, Config::default().frames.end_effector);
+    assert_eq!(
+        other.frames.end_effector,
+        Config::default().frames.end_effector
+    );
 }
 
 #[test]
