@@ -7,7 +7,9 @@
 //! cargo build --release --bin compliant_pivot --example relay --example load_gen
 //! target/release/examples/load_gen [--rate 1000] [--seconds 10] [--rounds 3] [--two-arms]
 //! target/release/examples/load_gen --startup 5          # start-up: first twist, first goal accepted
-//! cargo build --release --features count-alloc --bin compliant_pivot --target-dir target/count-alloc
+//! cargo build --release --features count-alloc --bin compliant_pivot
+//! cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc
+//! cargo build --release --bin compliant_pivot            # the plain node again
 //! target/release/examples/load_gen --count-alloc        # allocations per sample
 //! ```
 //!
@@ -38,7 +40,7 @@
 //! with an approach, sent again every 50 ms until one is accepted).
 //!
 //! `--count-alloc`: the node built with `--features count-alloc` (default
-//! binary `target/count-alloc/release/compliant_pivot`): its allocations per
+//! binary `compliant_pivot-count-alloc` beside the node's): its allocations per
 //! sample over the measured window, from the cumulative counts it logs once a
 //! second (src/alloc_count.rs).
 //!
@@ -90,7 +92,7 @@ struct Args {
     /// Only the node built with `--features count-alloc`: allocations per sample.
     #[arg(long)]
     count_alloc: bool,
-    /// The node binary (default: beside this example, or target/count-alloc/release/ with --count-alloc).
+    /// The node binary (default: beside this example; compliant_pivot-count-alloc with --count-alloc).
     #[arg(long)]
     node_bin: Option<PathBuf>,
     /// The relay binary (default: beside this example).
@@ -274,10 +276,7 @@ fn bins(args: &Args) -> Result<Bins, String> {
         .ok_or("where am I?")?
         .to_path_buf();
     let default_node = if args.count_alloc {
-        profile
-            .parent()
-            .map(|t| t.join("count-alloc/release/compliant_pivot"))
-            .ok_or("no target directory")?
+        profile.join("compliant_pivot-count-alloc")
     } else {
         profile.join("compliant_pivot")
     };
@@ -292,7 +291,7 @@ fn bins(args: &Args) -> Result<Bins, String> {
         (
             &b.node,
             if args.count_alloc {
-                "cargo build --release --features count-alloc --bin compliant_pivot --target-dir target/count-alloc"
+                "cargo build --release --features count-alloc --bin compliant_pivot && cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc && cargo build --release --bin compliant_pivot"
             } else {
                 "cargo build --release --bin compliant_pivot"
             },
