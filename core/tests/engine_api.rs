@@ -439,3 +439,34 @@ fn the_nis_check_takes_the_applied_updates() {
         "{h:?}"
     );
 }
+
+#[test]
+fn an_approach_that_feels_contact_waits_for_the_filter_to_initialise() {
+    // Already pushing on the surface, but the filter averages 400 samples
+    // first: the approach's dwell (0.1 s) ends before that, and the goal
+    // waits in place instead of regulating without an estimate.
+    let mut cfg = Config::default();
+    cfg.estimator.init_samples = 400;
+    cfg.approach.force_threshold = 0.4;
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
+    let mut e = Engine::new(cfg.clone());
+    e.step(&plant.sample(0.0));
+    assert!(-e.report().f_e > 1.5 * cfg.approach.force_threshold);
+    let t = e.start_goal(goal()).unwrap();
+    let mut k = 1;
+    loop {
+        let out = e.step(&plant.sample(k as f64 * DT));
+        assert_eq!(out.events.ended, None, "sample {k}");
+        if e.report().initialised {
+            break;
+        }
+        assert_eq!(e.mode(), Mode::Approach, "sample {k}");
+        assert!(out.twist.is_zero() || k < 120, "sample {k}: waits in place");
+        k += 1;
+        assert!(k < 1000);
+    }
+    assert!(k > 300, "the dwell ended long before: {k}");
+    // The sample that initialises the filter starts the regulation.
+    assert_eq!(e.mode(), Mode::Regulate);
+    assert_eq!(e.active_goal(), Some(t));
+}
