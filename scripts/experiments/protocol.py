@@ -84,6 +84,9 @@ GATE_TOPIC = "/pr2/sim/run_until"
 # by a loaded machine would then record a gap.  Held to 5 samples, nothing is
 # lost, and the held mock changes nothing in sim time.
 FLOW_WINDOW = 0.05
+# Lock-step: the mock's wall-clock bound on a step's twist.  The mock's own
+# default (1 s) was hit twice in 120 runs on a loaded two-core machine.
+STEP_TIMEOUT = 10.0
 PAUSED_TOPIC = "/pr2/sim/paused"
 
 
@@ -165,7 +168,7 @@ def mock_argv(seed: int, profile: str, start=START_PLANAR, duration: Optional[fl
             "--initial-planar", ",".join(f"{v:g}" for v in start),
             "--set", "node.ground_truth_every=10"]
     if lockstep:
-        argv += ["--lockstep", "--gate", "--set", f"node.sim_start={SIM_START:g}",
+        argv += ["--lockstep", "--step-timeout", str(STEP_TIMEOUT), "--gate", "--set", f"node.sim_start={SIM_START:g}",
                  "--set", f"node.gate_topic={GATE_TOPIC}", "--set", f"node.paused_topic={PAUSED_TOPIC}"]
     if duration is not None:
         argv += ["--duration", f"{duration:g}"]
