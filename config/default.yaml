@@ -1,7 +1,10 @@
 # compliant_pivot: default parameters (a ROS 2 parameter file).
-# The estimator and controller values are the paper's Table I and the authors'
-# settings (docs/design.md §4 and §5); tests check this file equals the
-# node's built-in defaults, and that every declared parameter appears here.
+# The controller values are the paper's Table I and the authors' settings
+# (docs/design.md §5). The estimator is the one that works across grasps
+# (docs/design.md §4): the paper's noise values with Ks adaptation, the
+# torque measurement and the grasp height; the paper's own estimator is
+# config/paper.yaml (load it after this file). Tests check this file equals
+# the node's built-in defaults, and that every declared parameter appears here.
 # "runtime" marks what `ros2 param set` may change while the node runs.
 compliant_pivot:
   ros__parameters:
@@ -17,7 +20,7 @@ compliant_pivot:
       normal_axis: z                   # tag axis used as n, out of the surface (AprilTag: z)
       filter_time: 0.2                 # runtime; low-pass of the tag pose [s]; 0 = none
     end_effector:
-      angle_axis: x                    # end-effector axis whose planar angle is theta_e
+      angle_axis: '-x'                 # end-effector axis along r = pe - pc (tip to grasp point); -x: the tool's x points at the tip
       grasp_offset: [0.0, 0.0, 0.0]    # grasp point in the end-effector frame [m]
     sensor:
       translation: [-0.18, 0.0, 0.0]   # sensor origin in the end-effector frame [m]
@@ -30,14 +33,14 @@ compliant_pivot:
     estimator:
       nominal_rate: 1000.0             # the rate the per-step noise values below are given at [Hz]
       theta_0: 0.0                     # runtime; grasp rest offset [rad]
-      measurement_form: ratio          # runtime; 'ratio' (tau_e/fey, the paper) or 'torque' (tau_e)
+      measurement_form: torque         # runtime; 'torque' (tau_e) or 'ratio' (tau_e/fey, the paper)
       measurement_noise: [200.0, 10.0, 5000.0]  # runtime; Table I: variances of [tau_e/fey, theta_e, fey]
       torque_noise: 300.0              # runtime; variance of tau_e in the 'torque' form
-      use_height: false                # runtime; add ye = dx tan(theta_c) as a measurement
+      use_height: true                 # runtime; add ye = dx tan(theta_c) as a measurement (the paper: false)
       height_noise: 10.0               # runtime; its variance
       process_noise: [0.01, 0.01, 0.001]  # runtime; Table I: [xc, theta_c, fcy] per step
-      adapt_stiffness: false           # runtime; adapt Ks online
-      stiffness_noise: 3.0e-5          # runtime; Table I: Ks process noise per step when adapting
+      adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
+      stiffness_noise: 3.0e-4          # runtime; Ks process noise per step when adapting (Table I: 3e-5)
       initial_covariance: [0.1, 0.1, 0.1, 1.0e-5]  # runtime; authors' code: [xc, theta_c, fcy, Ks]
       ks_initial: 0.17                 # runtime; Table I: initial Ks [N m/rad]
       keep_ks: false                   # runtime; keep the learnt Ks at a new contact (same grasp)
@@ -57,6 +60,8 @@ compliant_pivot:
       force_sigmas: 5.0
       height_tolerance: 0.05           # runtime; |y_e - dx tan(theta_c)| above this [m]
       nis_window: 500                  # runtime; updates in the NIS window (chi-square 99.9 % bound); 0 = off
+      max_friction: 0.3                # runtime; |f_ex| above max_friction |f_e| + tangential_margin: friction or a bias; 0 = off
+      tangential_margin: 0.1           # runtime; [N]
       max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]
       max_deflection: 1.2              # runtime; first contact: largest turn of the object in the grasp [rad]
     controller:

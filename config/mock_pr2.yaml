@@ -23,7 +23,10 @@ physics:
   # Object and grasp.
   bar_length: 0.12          # L: grasp axis to tip (unknown to the estimator)
   grasp_offset: [0.0, 0.0, 0.0]   # grasp point in the ee frame (0: l_gripper_tool_frame)
-  ee_angle_axis: [1.0, 0.0, 0.0]  # ee axis whose in-plane angle is theta_e
+  # The ee (tool) frame as on a real gripper: x from the wrist through the
+  # fingertips towards the bar's tip; the axis along r = pe - tip is -x
+  # (the node's end_effector.angle_axis '-x'), the sensor is on the wrist side.
+  ee_angle_axis: [-1.0, 0.0, 0.0]
   spring_k0: 0.17           # N m/rad at zero deflection (the paper's initial Ks)
   spring_c3: 3.0            # tau = K0 d (1 + c3 d^2): stiffens ~30% at 0.3 rad; 0 = linear
   theta_0: 0.02             # grasp rest offset (d = theta_c - theta_e + theta_0)
@@ -36,7 +39,7 @@ physics:
   arm_stiffness: 3000.0     # N/m, ee deflection F/K under the contact force; 0 = rigid
 
   # Wrist force/torque sensor (frame l_force_torque_link).
-  sensor_translation: [-0.18, 0.0, 0.0]  # in the ee frame: behind the tool frame
+  sensor_translation: [-0.18, 0.0, 0.0]  # in the ee frame: behind the tool frame, wrist side
   sensor_rpy: [0.0, 0.0, 0.0]
   sensor_sign: 1.0          # +1: reports the wrench the environment applies to the robot
   sensor_bias_force: [0.0, 0.0, 0.0]     # sensor frame, constant

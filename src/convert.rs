@@ -145,6 +145,7 @@ pub fn contact_state(r: &Report, stamp: Time, frame: &str) -> ContactState {
         force_guard: r.force_guard,
         adapting: r.adapting,
         initialised: r.initialised,
+        health: r.health.0,
         update: ShortStr::display(&r.update),
         fault: r.fault.map(|f| f.to_string()).unwrap_or_default(),
     };

@@ -560,6 +560,7 @@ ros_msg!(
         force_guard: bool,
         adapting: bool,
         initialised: bool,
+        health: u8,
         update: ShortStr,
         fault: String,
     }
@@ -571,6 +572,13 @@ impl ContactState {
     pub const MODE_PIVOT: u8 = 3;
     pub const MODE_HOLD: u8 = 4;
     pub const MODE_FAULT: u8 = 5;
+    pub const HEALTH_NIS: u8 = 1;
+    pub const HEALTH_THETA_PINNED: u8 = 2;
+    pub const HEALTH_KS_PINNED: u8 = 4;
+    pub const HEALTH_FORCE: u8 = 8;
+    pub const HEALTH_HEIGHT: u8 = 16;
+    pub const HEALTH_SKIPPING: u8 = 32;
+    pub const HEALTH_TANGENTIAL: u8 = 64;
 }
 
 ros_msg!(

@@ -115,6 +115,13 @@ fn constants_match() {
         ("MODE_PIVOT", ContactState::MODE_PIVOT),
         ("MODE_HOLD", ContactState::MODE_HOLD),
         ("MODE_FAULT", ContactState::MODE_FAULT),
+        ("HEALTH_NIS", ContactState::HEALTH_NIS),
+        ("HEALTH_THETA_PINNED", ContactState::HEALTH_THETA_PINNED),
+        ("HEALTH_KS_PINNED", ContactState::HEALTH_KS_PINNED),
+        ("HEALTH_FORCE", ContactState::HEALTH_FORCE),
+        ("HEALTH_HEIGHT", ContactState::HEALTH_HEIGHT),
+        ("HEALTH_SKIPPING", ContactState::HEALTH_SKIPPING),
+        ("HEALTH_TANGENTIAL", ContactState::HEALTH_TANGENTIAL),
     ] {
         assert!(
             text.contains(&format!("uint8 {name}={value}")),
@@ -125,6 +132,15 @@ fn constants_match() {
     use compliant_pivot_core::modes::Mode;
     assert_eq!(Mode::Fault as u8, ContactState::MODE_FAULT);
     assert_eq!(Mode::Pivot as u8, ContactState::MODE_PIVOT);
+    // The health bits are the monitor's.
+    use compliant_pivot_core::health::Flags;
+    assert_eq!(Flags::NIS, ContactState::HEALTH_NIS);
+    assert_eq!(Flags::THETA_PINNED, ContactState::HEALTH_THETA_PINNED);
+    assert_eq!(Flags::KS_PINNED, ContactState::HEALTH_KS_PINNED);
+    assert_eq!(Flags::FORCE, ContactState::HEALTH_FORCE);
+    assert_eq!(Flags::HEIGHT, ContactState::HEALTH_HEIGHT);
+    assert_eq!(Flags::SKIPPING, ContactState::HEALTH_SKIPPING);
+    assert_eq!(Flags::TANGENTIAL, ContactState::HEALTH_TANGENTIAL);
     let action = read(&repo().join("msg/compliant_pivot_msgs/action/Manipulate.action"));
     assert!(action.contains(&format!(
         "uint8 MODE_REGULATE={}",

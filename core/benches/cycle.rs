@@ -4,7 +4,7 @@
 
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::{Goal, GoalKind};
-use compliant_pivot_core::params::Config;
+use compliant_pivot_core::params::{Config, MeasurementForm};
 use compliant_pivot_core::types::Wrench;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
@@ -19,12 +19,15 @@ fn sample(stamp: f64, wiggle: f64) -> Sample {
     let tau = 0.17 * (th_c - th_e);
     let fcy = tau / dx;
     let k = Unit::new_normalize(-Vector3::y());
+    // The tool frame of a real gripper: its x towards the tip, so its -x
+    // (the default angle axis) at theta_e.
     let ee = Isometry3::from_parts(
         Translation3::new(xe, 0.0, ye),
-        UnitQuaternion::from_axis_angle(&k, th_e),
+        UnitQuaternion::from_axis_angle(&k, th_e)
+            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
     );
     // Environment on robot at the grasp point: F = -fcy z, M = tau k; moved to
-    // the sensor 0.18 m behind along the tool x axis, expressed in the sensor frame.
+    // the sensor 0.18 m behind along the tool's -x, expressed in the sensor frame.
     let f = Vector3::new(0.0, 0.0, -fcy);
     let m_g = tau * k.into_inner();
     let d = ee.rotation * Vector3::new(0.18, 0.0, 0.0);
@@ -42,9 +45,27 @@ fn sample(stamp: f64, wiggle: f64) -> Sample {
 }
 
 fn cycle(c: &mut Criterion) {
+    let mut paper = Config::default();
+    paper.estimator.measurement_form = MeasurementForm::Ratio;
+    paper.estimator.use_height = false;
+    paper.estimator.adapt_stiffness = false;
+    for (name, cfg) in [
+        (
+            "full cycle, defaults (forming + predict + update + control)",
+            Config::default(),
+        ),
+        (
+            "full cycle, the paper's estimator (config/paper.yaml)",
+            paper,
+        ),
+    ] {
+        bench_one(c, name, cfg);
+    }
+}
+
+fn bench_one(c: &mut Criterion, name: &str, mut cfg: Config) {
     // The longest goal the envelope allows (a day of 1 kHz samples: more than
     // criterion runs), so every measured cycle is one of regulation.
-    let mut cfg = Config::default();
     cfg.safety.max_duration = 86_400.0;
     let mut engine = Engine::new(cfg);
     let mut t = 0.0;
@@ -62,7 +83,7 @@ fn cycle(c: &mut Criterion) {
     };
     engine.start_goal(goal).expect("in contact");
     let mut i = 0u64;
-    c.bench_function("full cycle (forming + predict + update + control)", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             i += 1;
             t += 0.001;

@@ -420,6 +420,7 @@ impl Engine {
             force_guard: cmd.is_some_and(|c| c.force_guard),
             adapting: self.cfg.estimator.adapt_stiffness,
             initialised: self.est.is_initialised(),
+            health: self.health.flags(),
             update,
             fault: self.sup.fault(),
         };

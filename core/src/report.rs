@@ -38,6 +38,8 @@ pub struct Report {
     pub force_guard: bool,
     pub adapting: bool,
     pub initialised: bool,
+    /// The estimate's standing health problems (docs/design.md §4, "Health").
+    pub health: Flags,
     pub update: UpdateStatus,
     pub fault: Option<FaultKind>,
 }

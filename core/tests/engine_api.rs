@@ -414,21 +414,25 @@ fn the_first_contact_is_checked_at_the_sample_that_initialises() {
 
 #[test]
 fn the_nis_check_takes_the_applied_updates() {
-    // Sensor noise a thousand times what the filter is told, no NIS gate, a short
+    // Sensor noise far beyond what the filter is told, no NIS gate, a short
     // window: once the window holds applied updates, their mean NIS is
     // beyond the bound.
     let mut cfg = Config::default();
-    cfg.estimator.init_samples = 5;
+    cfg.estimator.init_samples = 20;
     cfg.estimator.nis_gate = 0.0;
     cfg.estimator.measurement_noise *= 1e-6;
     cfg.estimator.torque_noise *= 1e-6;
     cfg.estimator.height_noise *= 1e-6;
+    // ... and the state as certain (else S is the state's covariance, not R).
+    cfg.estimator.process_noise *= 1e-6;
+    cfg.estimator.stiffness_noise *= 1e-6;
+    cfg.estimator.initial_covariance *= 1e-6;
     cfg.health.nis_window = 20;
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
-    plant.force_noise = 0.5;
-    plant.torque_noise = 0.05;
+    plant.force_noise = 0.1;
+    plant.torque_noise = 0.005;
     let mut e = Engine::new(cfg);
-    for k in 0..60 {
+    for k in 0..80 {
         e.step(&plant.sample(k as f64 * DT));
     }
     let h = e.health();

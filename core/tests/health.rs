@@ -19,16 +19,10 @@ use std::f64::consts::PI;
 
 const DT: f64 = 0.001;
 
-/// The real tool frame in the plant's (whose x axis points from the tip to
-/// the grasp point): turned by pi about the plant's y (= -k), so its x axis
-/// points towards the tip.
-fn flip() -> UnitQuaternion<f64> {
-    UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PI)
-}
-
 /// The plant of closed_loop.rs (bar 0.12 m, tip 1 cm above the surface at
 /// theta_e 1.1, PR2 noise) with the sensor 0.18 m behind the grasp point on
-/// the wrist side of the real tool frame, rolled by `roll` about its x axis.
+/// the wrist side of the tool frame (common::Plant: its x axis towards the
+/// tip), rolled by `roll` about its x axis.
 fn realistic(seed: u64, roll: f64) -> Plant {
     let l = 0.12;
     let theta_e: f64 = 1.1;
@@ -42,19 +36,24 @@ fn realistic(seed: u64, roll: f64) -> Plant {
     p.rng = Rng::new(seed);
     p.force_noise = 0.1;
     p.torque_noise = 0.005;
-    let sensor_in_tool = Isometry3::from_parts(
+    p.sensor_in_ee = Isometry3::from_parts(
         Translation3::new(-0.18, 0.0, 0.0),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll),
     );
-    p.sensor_in_ee = Isometry3::from_parts(Translation3::identity(), flip()) * sensor_in_tool;
     p
 }
 
-/// The configuration true to that plant: the angle axis is the tool's -x.
+/// The configuration true to that plant: the defaults (angle axis -x).
 fn configured() -> Config {
+    Config::default()
+}
+
+/// The paper's estimator: config/paper.yaml over the defaults.
+fn papers() -> Config {
     let mut c = Config::default();
-    c.set("end_effector.angle_axis", &ParamValue::String("-x".into()))
-        .unwrap();
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/paper.yaml");
+    c.apply_file(&file, "/compliant_pivot").unwrap();
+    assert!(!c.estimator.use_height && !c.estimator.adapt_stiffness);
     c
 }
 
@@ -79,6 +78,10 @@ struct Ended {
 /// Run `goal` on `plant` with `cfg`; `bias` is added to every force reading
 /// (sensor frame). A refused goal is an end too.
 fn run(cfg: Config, plant: &mut Plant, bias: Vector3<f64>) -> Ended {
+    run_goal(cfg, plant, bias, goal())
+}
+
+fn run_goal(cfg: Config, plant: &mut Plant, bias: Vector3<f64>, goal: Goal) -> Ended {
     let mut engine = Engine::new(cfg);
     let mut t = 0.0;
     let sample = |p: &mut Plant, t: f64| {
@@ -88,7 +91,6 @@ fn run(cfg: Config, plant: &mut Plant, bias: Vector3<f64>) -> Ended {
                 force: s.wrench.force + bias,
                 torque: s.wrench.torque,
             },
-            ee_pose: s.ee_pose * Isometry3::from_parts(Translation3::identity(), flip()),
             ..s
         }
     };
@@ -96,7 +98,7 @@ fn run(cfg: Config, plant: &mut Plant, bias: Vector3<f64>) -> Ended {
         engine.step(&sample(plant, t));
         t += DT;
     }
-    if let Err(refusal) = engine.start_goal(goal()) {
+    if let Err(refusal) = engine.start_goal(goal) {
         return Ended {
             success: false,
             message: refusal.to_string(),
@@ -146,8 +148,12 @@ fn the_real_gripper_geometry_correctly_configured_succeeds() {
 }
 
 #[test]
-fn the_default_angle_axis_on_a_real_gripper_is_refused_at_first_contact() {
-    let e = run(Config::default(), &mut realistic(2, 0.0), Vector3::zeros());
+fn the_old_default_angle_axis_on_a_real_gripper_is_refused_at_first_contact() {
+    // Until 2026-12-17 the default was 'x': the bar's tip through the gripper.
+    let mut cfg = Config::default();
+    cfg.set("end_effector.angle_axis", &ParamValue::String("x".into()))
+        .unwrap();
+    let e = run(cfg, &mut realistic(2, 0.0), Vector3::zeros());
     // theta_e off by pi: beyond the envelope's angle at once, or at first
     // contact a deflection no grasp has; either way the axis is named.
     assert_stopped(&e, &["end_effector.angle_axis"]);
@@ -199,7 +205,7 @@ fn an_untared_force_bias_is_caught_or_harmless() {
 fn the_papers_estimator_on_a_soft_grasp_never_succeeds_on_nonsense() {
     let mut plant = realistic(5, 0.0);
     plant.k0 = 0.08;
-    let e = run(configured(), &mut plant, Vector3::zeros());
+    let e = run(papers(), &mut plant, Vector3::zeros());
     eprintln!("soft grasp: {}", e.message);
     if e.success {
         let tr = plant.truth();
@@ -207,6 +213,45 @@ fn the_papers_estimator_on_a_soft_grasp_never_succeeds_on_nonsense() {
         assert!((tr.theta_c - 0.3).abs() < 0.05, "theta_c {}", tr.theta_c);
     } else {
         assert_stopped(&e, &["estimator", "workspace", "first contact"]);
+    }
+}
+
+#[test]
+fn the_default_estimator_learns_a_grasp_softer_or_stiffer_than_ks_initial() {
+    // A linear grasp of k0 holds a force f at the lever dx only with the
+    // deflection dx f / k0: the force target and the approach's threshold
+    // scale with k0 / 0.17 (the paper's grasp), so a soft grasp's task stays
+    // feasible (|theta_e| under safety.max_angle).
+    for (seed, k0) in [(7, 0.08), (8, 0.5)] {
+        let mut plant = realistic(seed, 0.0);
+        plant.k0 = k0;
+        let scale = (k0 / 0.17_f64).min(1.0);
+        let mut cfg = configured();
+        cfg.approach.force_threshold *= scale;
+        cfg.estimator.init_force *= scale;
+        cfg.estimator.contact_force_min *= scale;
+        cfg.validate().unwrap();
+        let g = Goal {
+            f_d: goal().f_d * scale,
+            duration: 20.0,
+            ..goal()
+        };
+        let e = run_goal(cfg, &mut plant, Vector3::zeros(), g);
+        eprintln!(
+            "k0 {k0}: {} (true theta_c {:.4}, x_c {:.4})",
+            e.message,
+            plant.truth().theta_c,
+            plant.truth().x_c
+        );
+        assert!(e.success, "k0 {k0}: {}", e.message);
+        let tr = plant.truth();
+        assert!(tr.in_contact, "k0 {k0}");
+        assert!(
+            (tr.theta_c - 0.3).abs() < 0.01,
+            "k0 {k0}: theta_c {}",
+            tr.theta_c
+        );
+        assert!((tr.x_c - 0.21).abs() < 0.002, "k0 {k0}: x_c {}", tr.x_c);
     }
 }
 

@@ -17,8 +17,12 @@ through the grasp point perpendicular to ``k``).
 
 Grasp point ``pe = p_ee + R_ee grasp_offset`` (zero offset for the PR2
 ``l_gripper_tool_frame``).  ``theta_e = atan2(a.n, a.t)`` with ``a = R_ee
-ee_angle_axis`` (default the ee x axis): the signed angle about ``k`` from
-``t`` to the projected axis.
+ee_angle_axis``: the signed angle about ``k`` from ``t`` to the projected
+axis.  As on a real parallel gripper, the ee (tool) frame's x axis points
+from the wrist through the fingertips towards the bar's tip, so the axis
+along ``r = pe - tip`` is the ee's -x (the default ``ee_angle_axis``), and
+the wrist F/T sensor sits behind the grasp point on the wrist side
+(``sensor_translation`` [-0.18, 0, 0]).
 
 Bar: rigid, length ``L`` from the grasp axis to the tip, angle ``theta_c``:
 ``r = pe - tip = L [cos theta_c, sin theta_c]`` (so the tip is at ``pe - r``).
@@ -241,7 +245,7 @@ class PhysicsParams:
     # Grasp and object.
     bar_length: float = 0.12          # L, grasp axis to tip (0.10-0.15 plausible)
     grasp_offset: list = field(default_factory=_vec(3))         # ee frame; 0 for l_gripper_tool_frame
-    ee_angle_axis: list = field(default_factory=lambda: [1.0, 0.0, 0.0])  # ee axis whose angle is theta_e
+    ee_angle_axis: list = field(default_factory=lambda: [-1.0, 0.0, 0.0])  # ee axis along r (-x: tool x at the tip)
     spring_k0: float = 0.17           # N m/rad, the paper's initial Ks
     spring_c3: float = 3.0            # tau = K0 d (1 + c3 d^2); 0 = linear (DESIGN section 4)
     theta_0: float = 0.02             # grasp rest offset: rest at theta_c = theta_e - theta_0
@@ -429,9 +433,10 @@ class MockPR2Physics:
             self._update(0.0)
 
     def planar_orientation(self, theta_e: float) -> np.ndarray:
-        """Ee rotation matrix with the ee x axis at angle theta_e in the plane
-        and the ee y axis along -k (the grasp axis, the bar's rotation axis).
-        For a level table with the default axes and theta_e = 0: identity."""
+        """Ee rotation matrix with ``ee_angle_axis`` at angle theta_e in the
+        plane and the ee y axis along -k (the grasp axis, the bar's rotation
+        axis).  For a level table, theta_e = 0 and ``ee_angle_axis`` x: the
+        identity; with the default -x: a half turn about y."""
         c, s = math.cos(theta_e), math.sin(theta_e)
         x = c * self._t + s * self._n
         y = -self._k

@@ -139,6 +139,7 @@ class ContactState(IdlStruct, typename="compliant_pivot_msgs::msg::dds_::Contact
     force_guard: bool = False
     adapting: bool = False
     initialised: bool = False
+    health: uint8 = 0
     update: str = ""
     fault: str = ""
 

@@ -221,7 +221,9 @@ class CyclonePeer:
             now = time.time_ns()
             st = T.Time(sec=now // 1_000_000_000, nanosec=now % 1_000_000_000)
             if i % POSE_EVERY == 0:
-                self.w_ee.write(self._pose(st, EE_Z))
+                # The tool frame of a real gripper: turned by pi about y (its x
+                # at the tip, its -x, the default angle axis, along t).
+                self.w_ee.write(self._pose(st, EE_Z, T.Quaternion(y=1.0, w=0.0)))
                 self.w_surface.write(self._pose(st, SURFACE_Z))
                 self.poses_sent += 1
             self.w_wrench.write(T.WrenchStamped(header=T.Header(stamp=st, frame_id="l_force_torque_link")))
@@ -237,9 +239,9 @@ class CyclonePeer:
                 t_next = time.monotonic()
 
     @staticmethod
-    def _pose(stamp, z):
+    def _pose(stamp, z, q=None):
         return T.PoseStamped(header=T.Header(stamp=stamp, frame_id="base_link"),
-                             pose=T.Pose(position=T.Point(x=0.6, z=z), orientation=T.Quaternion(w=1.0)))
+                             pose=T.Pose(position=T.Point(x=0.6, z=z), orientation=q or T.Quaternion(w=1.0)))
 
     # --- helpers ---------------------------------------------------------------------------
 

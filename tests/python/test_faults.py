@@ -412,12 +412,12 @@ def test_refused_goals(robot):
 
 def test_a_wrong_angle_axis_is_refused_at_first_contact(node_binary, ros_domain):
     """Issue "an estimator that knows when it is wrong", through real DDS: the
-    node told the wrong tool axis (theta_e off by pi) initialises from the
-    first in-contact samples, its first-contact check fails (the object
-    angle the contact implies is pi from the tool's), and every goal is
+    node told the wrong tool axis (x, the old default: theta_e off by pi)
+    initialises from the first in-contact samples, its first-contact check
+    fails (the object angle the contact implies is pi from the tool's), and every goal is
     refused with the reason naming end_effector.angle_axis; no twist but zero."""
     peer = Robot(ros_domain)
-    params = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] + ["end_effector.angle_axis:=-x"]
+    params = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] + ["end_effector.angle_axis:=x"]
     node = start_node(node_binary, ("-r", f"__ns:={NS}"), params)
     peer.start_feeding()
     try:

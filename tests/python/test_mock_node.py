@@ -155,9 +155,11 @@ def test_downward_twist_makes_contact_and_watchdog_stops(mock):
     z2 = L.last(L.pose).pose.position.z
     assert z1 < start - 0.02
     assert abs(z2 - z1) < 2e-5, (z1, z2)
-    # A twist in the ee frame is accepted too (lift along the ee z axis).
+    # A twist in the ee frame is accepted too: lift along the ee's -z (the
+    # tool frame is turned by pi about its y from the planar frame, so that
+    # its x points at the bar's tip and its z points down, away from n).
     for _ in range(25):
-        L.send_twist(vz=0.03, frame="l_gripper_tool_frame")
+        L.send_twist(vz=-0.03, frame="l_gripper_tool_frame")
         time.sleep(0.02)
     time.sleep(0.2)
     assert L.last(L.pose).pose.position.z > z2 + 0.005

@@ -56,6 +56,12 @@ def start(binary, ros_args=(), own_args=(), timeouts=True):
     return start_node(binary, ros_args, params, own_args)
 
 
+
+# The fed tool frame, a real gripper's: turned by pi about y, so that its x
+# points along -t (at the object's tip) and its -x, the default
+# end_effector.angle_axis, along t: theta_e = 0. Quaternion (y, w).
+TOOL_Q_YW = (1.0, 0.0)
+
 class TestPeer(Peer):
     """The rclpy side: a simple robot feeding the node, and a recorder of its outputs."""
 
@@ -129,12 +135,12 @@ class TestPeer(Peer):
                         e.header.stamp = now_msg
                         e.header.frame_id, e.child_frame_id = "base_link", "l_gripper_tool_frame"
                         e.transform.translation.x, e.transform.translation.z = 0.6, 0.9
-                        e.transform.rotation.w = 1.0
+                        e.transform.rotation.y, e.transform.rotation.w = TOOL_Q_YW
                         self.pub_tf.publish(TFMessage(transforms=[e]))
                         self.last_fed["ee"] = time.monotonic()
                 else:
                     if self.feed["ee"]:
-                        self.pub_e.publish(self._pose(now_msg, 0.9))
+                        self.pub_e.publish(self._pose(now_msg, 0.9, TOOL_Q_YW))
                         self.last_fed["ee"] = time.monotonic()
                         self.last_fed_stamp["ee"] = now_msg
                     if self.feed["surface"]:
@@ -150,12 +156,12 @@ class TestPeer(Peer):
                 t_next = time.monotonic()
 
     @staticmethod
-    def _pose(stamp, z):
+    def _pose(stamp, z, q_yw=(0.0, 1.0)):
         p = PoseStamped()
         p.header.stamp = stamp
         p.header.frame_id = "base_link"
         p.pose.position.x, p.pose.position.z = 0.6, z
-        p.pose.orientation.w = 1.0
+        p.pose.orientation.y, p.pose.orientation.w = q_yw
         return p
 
     # --- graph and outputs ---------------------------------------------------------------

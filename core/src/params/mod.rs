@@ -60,8 +60,10 @@ declare_params! {
     }
     /// The grasp on the end-effector.
     end_effector: EndEffectorConfig "end_effector." {
-        /// End-effector axis whose planar angle to t is theta_e.
-        angle_axis: Axis = Axis::X, fixed, Any;
+        /// End-effector axis whose planar angle to t is theta_e: the one
+        /// along r = pe - pc, from the tip to the grasp point. On a parallel
+        /// gripper whose tool x points through the fingertips at the object, -x.
+        angle_axis: Axis = Axis::NEG_X, fixed, Any;
         /// Grasp point (on the fingertip axis) in the end-effector frame [m].
         grasp_offset: Vector3<f64> = Vector3::zeros(), fixed, Range(-1.0, 1.0);
     }
@@ -89,24 +91,29 @@ declare_params! {
         /// Grasp rest offset theta_0 [rad] (0 for a grasp taken at rest):
         /// tau_e = Ks (theta_c - theta_e + theta_0).
         theta_0: f64 = 0.0, runtime, Range(-1.5, 1.5);
-        /// 'ratio' (y1 = tau_e/fey, the paper) or 'torque' (y1 = tau_e).
-        measurement_form: MeasurementForm = MeasurementForm::Ratio, runtime, Any;
+        /// 'ratio' (y1 = tau_e/fey, the paper; config/paper.yaml) or 'torque'
+        /// (y1 = tau_e: no division by the measured force; the default).
+        measurement_form: MeasurementForm = MeasurementForm::Torque, runtime, Any;
         /// Measurement noise variances of [tau_e/fey, theta_e, fey] per sample
         /// at the nominal rate (Table I: 200, 10, 5000).
         measurement_noise: Vector3<f64> = Vector3::new(200.0, 10.0, 5e3), runtime, VARIANCE;
         /// Measurement noise variance of tau_e in the 'torque' form.
         torque_noise: f64 = 300.0, runtime, VARIANCE;
-        /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c).
-        use_height: bool = false, runtime, Any;
+        /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c):
+        /// theta_c and x_c from geometry, so that Ks can be learnt (the
+        /// default; the paper does without: config/paper.yaml).
+        use_height: bool = true, runtime, Any;
         /// Measurement noise variance of the height measurement.
         height_noise: f64 = 10.0, runtime, VARIANCE;
         /// Process noise variances of [xc, theta_c, fcy] per step at the
         /// nominal rate (Table I: 1e-2, 1e-2, 1e-3).
         process_noise: Vector3<f64> = Vector3::new(1e-2, 1e-2, 1e-3), runtime, Range(0.0, 1e6);
-        /// Adapt Ks online (a random walk with stiffness_noise).
-        adapt_stiffness: bool = false, runtime, Any;
-        /// Process noise variance of Ks per step when adapting (Table I: 3e-5).
-        stiffness_noise: f64 = 3e-5, runtime, Range(0.0, 1e3);
+        /// Adapt Ks online (a random walk with stiffness_noise): the default,
+        /// so that a grasp stiffer or softer than ks_initial is learnt.
+        adapt_stiffness: bool = true, runtime, Any;
+        /// Process noise variance of Ks per step when adapting (Table I: 3e-5;
+        /// 10x that by default: Ks settles in about 4 s instead of never).
+        stiffness_noise: f64 = 3e-4, runtime, Range(0.0, 1e3);
         /// Initial covariance diagonal of [xc, theta_c, fcy, Ks] (authors: 0.1, 0.1, 0.1, 1e-5).
         initial_covariance: Vector4<f64> = Vector4::new(0.1, 0.1, 0.1, 1e-5), runtime, VARIANCE;
         /// Initial grasp stiffness Ks [N m/rad] (Table I: 0.17).
@@ -154,6 +161,13 @@ declare_params! {
         /// Updates in the NIS window (its mean against the chi-square 99.9 %
         /// bound); 0 turns the check off.
         nis_window: usize = 500usize, runtime, Range(0.0, 100_000.0);
+        /// Largest friction coefficient |f_ex| / |f_ey| the model's
+        /// frictionless contact tolerates; above it (plus tangential_margin)
+        /// the tangential force is a problem (friction or an untared bias).
+        /// 0 turns the check off.
+        max_friction: f64 = 0.3, runtime, Range(0.0, 10.0);
+        /// See max_friction [N].
+        tangential_margin: f64 = 0.1, runtime, Range(0.0, 100.0);
         /// First contact: largest distance from the grasp point to the contact [m].
         max_lever: f64 = 0.5, runtime, Range(1e-3, 10.0);
         /// First contact: largest turn of the object in the grasp,
@@ -392,6 +406,12 @@ impl Config {
                 "must be below safety.max_force, or contact stops the robot",
             );
         }
+        if self.approach.force_threshold < e.init_force {
+            return bad(
+                "approach.force_threshold",
+                "must be at least estimator.init_force, or the approach ends at a force the estimator never initialises from (for a soft grasp lower both)",
+            );
+        }
         if self.approach.force_threshold <= e.contact_force_min {
             return bad(
                 "approach.force_threshold",
@@ -465,6 +485,19 @@ mod tests {
             }
         ));
         assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn an_approach_threshold_under_the_initialisation_force_is_refused() {
+        let mut c = Config::default();
+        c.approach.force_threshold = c.estimator.init_force;
+        c.validate().unwrap();
+        c.approach.force_threshold = c.estimator.init_force * 0.99;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("approach.force_threshold") && e.contains("init_force"),
+            "{e}"
+        );
     }
 
     #[test]

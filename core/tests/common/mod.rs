@@ -41,7 +41,10 @@ pub struct Plant {
     pub theta_0: f64,
     /// Surface pose in the base frame; `t`, `n` are its x and z axes.
     pub surface: Isometry3<f64>,
-    /// End-effector pose in the base frame (the grasp point is its origin).
+    /// End-effector (tool) pose in the base frame, as on a real parallel
+    /// gripper: the grasp point is its origin, its x axis points from the
+    /// wrist through the fingertips towards the bar's tip, so the axis whose
+    /// angle is `theta_e` is -x (`config/default.yaml`).
     pub ee: Isometry3<f64>,
     /// Sensor frame in the end-effector frame.
     pub sensor_in_ee: Isometry3<f64>,
@@ -75,7 +78,8 @@ impl Plant {
             theta_0: 0.0,
             surface,
             ee: Isometry3::identity(),
-            // As config/default.yaml: the sensor 0.18 m behind the tool frame.
+            // As config/default.yaml: the sensor 0.18 m behind the tool
+            // frame, on the wrist side (away from the tip).
             sensor_in_ee: Isometry3::translation(-0.18, 0.0, 0.0),
             force_noise: 0.0,
             torque_noise: 0.0,
@@ -95,18 +99,20 @@ impl Plant {
         self.t().cross(&self.n())
     }
 
-    /// Place the end-effector: grasp point at planar `(xe, ye)`, x axis at `theta_e` about `k`.
+    /// Place the end-effector: grasp point at planar `(xe, ye)`, its -x axis
+    /// (from the tip to the grasp point) at `theta_e` about `k`.
     pub fn set_planar(&mut self, xe: f64, ye: f64, theta_e: f64) {
         let p = self.surface.translation.vector + xe * self.t() + ye * self.n();
-        // Surface-frame x axis turned by theta_e about k (k = -y of the surface frame).
+        // The surface frame turned by pi about its y (= -k), so that the tool's
+        // x points along -t, then by theta_e about k.
         let k = Unit::new_normalize(self.k());
-        let rot = UnitQuaternion::from_axis_angle(&k, theta_e) * self.surface.rotation;
+        let rot = UnitQuaternion::from_axis_angle(&k, theta_e) * self.surface.rotation * flip();
         self.ee = Isometry3::from_parts(Translation3::from(p), rot);
     }
 
     pub fn planar(&self) -> (f64, f64, f64) {
         let d = self.ee.translation.vector - self.surface.translation.vector;
-        let a = self.ee.rotation * Vector3::x();
+        let a = self.ee.rotation * -Vector3::x();
         (
             d.dot(&self.t()),
             d.dot(&self.n()),
@@ -189,6 +195,12 @@ impl Plant {
         let rot = UnitQuaternion::from_scaled_axis(tw.angular * dt) * self.ee.rotation;
         self.ee = Isometry3::from_parts(Translation3::from(p), rot);
     }
+}
+
+/// The tool frame relative to the planar frame whose x axis points from the
+/// tip to the grasp point: turned by pi about y (= -k).
+pub fn flip() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI)
 }
 
 /// Mount the sensor at `xyz`, `rpy` in the end-effector frame, on the plant

@@ -38,5 +38,17 @@ bool saturated
 bool force_guard              # pivoting: full controller engaged to keep the force in bounds
 bool adapting                 # Ks adaptation on
 bool initialised              # the EKF has been initialised from an in-contact measurement
+
+# Health of the estimate (docs/design.md section 4, "Health"): the problems
+# standing at this sample, one bit each; 0 when none. One that stands for
+# health.persist_time during a goal is a fault (see `fault`).
+uint8 HEALTH_NIS=1            # windowed NIS above its chi-square bound
+uint8 HEALTH_THETA_PINNED=2   # theta_c at its clamp
+uint8 HEALTH_KS_PINNED=4      # k_s at estimator.ks_min or ks_max
+uint8 HEALTH_FORCE=8          # |f_c - f_e| beyond health.force_margin + force_sigmas sigma
+uint8 HEALTH_HEIGHT=16        # y_e below the surface or off dx tan(theta_c)
+uint8 HEALTH_SKIPPING=32      # updates skipped in a row (health.max_skips re-initialises)
+uint8 HEALTH_TANGENTIAL=64    # |f_ex| beyond health.max_friction |f_e| + tangential_margin (friction, an untared bias)
+uint8 health
 string update                 # "applied", or why the last EKF update was skipped
 string fault                  # empty when healthy

@@ -1,0 +1,342 @@
+//! Unit tests of the health checks (docs/design.md §4, "Health").
+use super::*;
+
+fn cfg() -> HealthConfig {
+    HealthConfig::default()
+}
+
+/// The mock's nominal first contact: grasp 0.0324 m up, the contact
+/// 0.1216 m behind it, tool at 0.749 rad, pushing 1.06 N.
+fn contact() -> Planar {
+    Planar {
+        xe: 0.3144,
+        ye: 0.0324,
+        theta_e: 0.749,
+        fey: -1.0613,
+        fex: 0.0,
+        tau_e: -0.1291,
+    }
+}
+
+#[test]
+fn a_plausible_first_contact_passes() {
+    assert_eq!(check_first_contact(&contact(), 0.0, &cfg()), Ok(()));
+}
+
+#[test]
+fn each_implausible_first_contact_is_named() {
+    let c = cfg();
+    let m = Planar {
+        fey: 0.5,
+        ..contact()
+    };
+    assert_eq!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::ForceSign(0.5))
+    );
+    let m = Planar {
+        ye: -0.001,
+        ..contact()
+    };
+    assert_eq!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::BelowSurface(-0.001))
+    );
+    // The torque's sign flipped: the contact would be ahead of the grasp point.
+    let m = Planar {
+        tau_e: 0.1291,
+        ..contact()
+    };
+    assert!(matches!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::Lever(l)) if l < 0.0
+    ));
+    // Too long a lever.
+    let m = Planar {
+        tau_e: -1.0613 * 0.6,
+        ..contact()
+    };
+    assert!(matches!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::Lever(_))
+    ));
+    // The tool angle off by pi (the wrong angle axis).
+    let m = Planar {
+        theta_e: 0.749 - std::f64::consts::PI,
+        ..contact()
+    };
+    assert!(matches!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::Deflection { deflection, .. }) if deflection.abs() > 2.0
+    ));
+    // A deflection within the bound but against the torque: the object
+    // angle (0.26 rad) above the tool's while the surface pushes it down.
+    let m = Planar {
+        theta_e: 0.1,
+        ..contact()
+    };
+    assert!(matches!(
+        check_first_contact(&m, 0.0, &c),
+        Err(GeometryProblem::Deflection { deflection, .. }) if deflection > 0.0
+    ));
+}
+
+#[test]
+fn the_bounds_are_the_configured_ones() {
+    let m = contact();
+    let lever = m.tau_e / m.fey;
+    let reach = lever.hypot(m.ye);
+    let deflection = angle_diff(m.ye.atan2(lever), m.theta_e);
+    let just = |max_lever: f64, max_deflection: f64| HealthConfig {
+        max_lever,
+        max_deflection,
+        ..cfg()
+    };
+    assert_eq!(check_first_contact(&m, 0.0, &just(reach, 3.0)), Ok(()));
+    assert!(check_first_contact(&m, 0.0, &just(reach * 0.999, 3.0)).is_err());
+    assert_eq!(
+        check_first_contact(&m, 0.0, &just(1.0, deflection.abs())),
+        Ok(())
+    );
+    assert!(check_first_contact(&m, 0.0, &just(1.0, deflection.abs() * 0.999)).is_err());
+    // theta_0 moves the tool's rest angle: the same deflection, measured from it.
+    assert!(check_first_contact(&m, 0.3, &just(1.0, deflection.abs() * 0.999)).is_ok());
+}
+
+#[test]
+fn the_nis_bound_is_the_chi_square_quantile() {
+    // chi2(3) 99.9 % = 16.27; chi2(300)/100 99.9 % = 3.8076 (tables).
+    assert!((Monitor::nis_bound(1, 3) - 16.27).abs() < 0.3);
+    assert!((Monitor::nis_bound(100, 3) - 3.8076).abs() < 0.01);
+    assert!(Monitor::nis_bound(500, 4) > 4.0 && Monitor::nis_bound(500, 4) < 4.5);
+}
+
+fn state(x_c: f64, theta_c: f64, f_c: f64, k_s: f64) -> State {
+    State::new(x_c, theta_c, f_c, k_s)
+}
+
+#[test]
+fn a_consistent_estimate_raises_nothing() {
+    let est = EstimatorConfig::default();
+    let c = cfg();
+    let mut mon = Monitor::new(&c);
+    let m = contact();
+    // theta_c so that dx tan(theta_c) is the measured height.
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    for k in 0..2000 {
+        let o = Observation {
+            now: k as f64 * 1e-3,
+            x: &x,
+            p: &p,
+            m: &m,
+            nis: Some(2.0),
+            skipping: None,
+        };
+        assert_eq!(mon.observe(&o, &est, &c), None, "sample {k}");
+        assert!(mon.flags().is_empty());
+    }
+}
+
+#[test]
+fn each_problem_is_flagged_at_once_and_stands_after_persist_time() {
+    let est = EstimatorConfig {
+        adapt_stiffness: true,
+        ..EstimatorConfig::default()
+    };
+    let c = cfg();
+    let m = contact();
+    let dx = 0.1216;
+    let good = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    let cases: [(State, u8); 4] = [
+        (state(good[0], THETA_LIMIT, m.fey, 0.2), Flags::THETA_PINNED),
+        (state(good[0], good[1], m.fey, est.ks_max), Flags::KS_PINNED),
+        (state(good[0], good[1], m.fey - 1.5, 0.2), Flags::FORCE),
+        (state(good[0], good[1] + 0.5, m.fey, 0.2), Flags::HEIGHT),
+    ];
+    for (x, bit) in cases {
+        let mut mon = Monitor::new(&c);
+        let at = |now: f64| Observation {
+            now,
+            x: &x,
+            p: &p,
+            m: &m,
+            nis: None,
+            skipping: None,
+        };
+        assert_eq!(mon.observe(&at(0.0), &est, &c), None, "bit {bit}");
+        assert!(mon.flags().contains(bit), "bit {bit}: {:?}", mon.flags());
+        assert_eq!(
+            mon.observe(&at(c.persist_time * 0.99), &est, &c),
+            None,
+            "bit {bit}"
+        );
+        let p = mon.observe(&at(c.persist_time), &est, &c);
+        assert!(p.is_some_and(|p| p.flag() == bit), "bit {bit}: {p:?}");
+        // Gone for one sample: the time starts again.
+        mon.observe(
+            &Observation {
+                x: &good,
+                ..at(c.persist_time + 0.001)
+            },
+            &est,
+            &c,
+        );
+        assert!(mon.flags().is_empty(), "bit {bit}");
+        assert_eq!(mon.observe(&at(c.persist_time + 0.002), &est, &c), None);
+    }
+}
+
+#[test]
+fn the_force_bound_widens_with_the_force_variance() {
+    let est = EstimatorConfig::default();
+    let c = cfg();
+    let m = contact();
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey - 1.5, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    // 1.5 N off: beyond 1 N + 5 sqrt(1e-4); within 1 N + 5 sqrt(0.04).
+    let mut mon = Monitor::new(&c);
+    let o = Observation {
+        now: 0.0,
+        x: &x,
+        p: &p,
+        m: &m,
+        nis: None,
+        skipping: None,
+    };
+    mon.observe(&o, &est, &c);
+    assert!(mon.flags().contains(Flags::FORCE));
+    let mut wide = p;
+    wide[(FC, FC)] = 0.04;
+    let mut mon = Monitor::new(&c);
+    mon.observe(&Observation { p: &wide, ..o }, &est, &c);
+    assert!(!mon.flags().contains(Flags::FORCE));
+}
+
+#[test]
+fn a_window_of_high_nis_is_flagged_once_full() {
+    let est = EstimatorConfig::default();
+    let c = HealthConfig {
+        nis_window: 10,
+        ..cfg()
+    };
+    let m = contact();
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    let mut mon = Monitor::new(&c);
+    // The defaults measure the height too: four innovations.
+    assert!(est.use_height);
+    let bound = Monitor::nis_bound(10, 4);
+    for k in 0..10 {
+        let o = Observation {
+            now: k as f64 * 1e-3,
+            x: &x,
+            p: &p,
+            m: &m,
+            nis: Some(bound * 1.01),
+            skipping: None,
+        };
+        mon.observe(&o, &est, &c);
+        assert_eq!(mon.flags().contains(Flags::NIS), k == 9, "sample {k}");
+    }
+    // Low values push the mean back under the bound.
+    for k in 10..20 {
+        let o = Observation {
+            now: k as f64 * 1e-3,
+            x: &x,
+            p: &p,
+            m: &m,
+            nis: Some(0.0),
+            skipping: None,
+        };
+        mon.observe(&o, &est, &c);
+    }
+    assert!(!mon.flags().contains(Flags::NIS));
+}
+
+#[test]
+fn skipping_stands_at_once() {
+    let est = EstimatorConfig::default();
+    let c = cfg();
+    let m = contact();
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    let mut mon = Monitor::new(&c);
+    let o = Observation {
+        now: 0.0,
+        x: &x,
+        p: &p,
+        m: &m,
+        nis: None,
+        skipping: Some(400),
+    };
+    assert_eq!(mon.observe(&o, &est, &c), Some(Problem::Skipping(400)));
+    assert_eq!(
+        mon.flags().names().collect::<Vec<_>>(),
+        vec!["updates skipped"]
+    );
+}
+
+#[test]
+fn a_tangential_force_beyond_the_friction_bound_is_flagged() {
+    let est = EstimatorConfig::default();
+    let m0 = contact();
+    let dx = 0.1216;
+    let x = state(m0.xe - dx, (m0.ye / dx).atan(), m0.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    // Bound: 0.3 |f_ey| + 0.1 N = 0.4184 N; the first sample passes the
+    // low-pass unchanged.
+    let bound = 0.3 * m0.fey.abs() + 0.1;
+    let flagged = |c: &HealthConfig, fex: f64| {
+        let m = Planar { fex, ..m0 };
+        let mut mon = Monitor::new(c);
+        let o = Observation {
+            now: 0.0,
+            x: &x,
+            p: &p,
+            m: &m,
+            nis: None,
+            skipping: None,
+        };
+        mon.observe(&o, &est, c);
+        mon.flags().contains(Flags::TANGENTIAL)
+    };
+    let c = cfg();
+    for sign in [1.0, -1.0] {
+        assert!(!flagged(&c, sign * (bound - 1e-3)), "sign {sign}");
+        assert!(flagged(&c, sign * (bound + 1e-3)), "sign {sign}");
+    }
+    let off = HealthConfig {
+        max_friction: 0.0,
+        ..cfg()
+    };
+    assert!(!flagged(&off, 10.0));
+    let mut mon = Monitor::new(&c);
+    let m = Planar { fex: 1.0, ..m0 };
+    let o = Observation {
+        now: 0.0,
+        x: &x,
+        p: &p,
+        m: &m,
+        nis: None,
+        skipping: None,
+    };
+    mon.observe(&o, &est, &c);
+    assert_eq!(
+        mon.flags().names().collect::<Vec<_>>(),
+        vec!["tangential force"]
+    );
+    let o = Observation {
+        now: c.persist_time,
+        ..o
+    };
+    assert!(matches!(
+        mon.observe(&o, &est, &c),
+        Some(Problem::Tangential { .. })
+    ));
+}
