@@ -68,7 +68,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("results", type=Path, nargs="+", help="output directories of run_experiments.py")
     ap.add_argument("--settle", type=float, default=5.0, help="s after the approach left out (default 5)")
-    ap.add_argument("--height", default="regulation_adapt_recommended,pivoting_adapt_recommended",
+    ap.add_argument("--height", default="regulation_default,pivoting_default",
                     help="experiments whose filter has the height row (NIS with 4 dof)")
     args = ap.parse_args(argv)
     height = {s.strip() for s in args.height.split(",") if s.strip()}

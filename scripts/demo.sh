@@ -6,7 +6,7 @@
 #
 #   scripts/demo.sh                         # full protocol: 6 experiments x 20 runs x 15 s (~51 min on 2 cores)
 #   scripts/demo.sh --runs 3 --duration 8   # a quick one (~6 min)
-#   scripts/demo.sh --experiments regulation_adapt_recommended,pivoting_adapt_recommended --runs 2
+#   scripts/demo.sh --experiments regulation_default,pivoting_default --runs 2
 #
 # Steps: scripts/setup_venv.sh (Python 3.11 venv with the ROS 2 wheels and the
 # project's interfaces; ~1 s when done), cargo build --release (the node),

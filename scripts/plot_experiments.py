@@ -7,7 +7,7 @@ theta_c.  Also an overview: the mean absolute errors of all experiments on
 one figure.
 
     .venv/bin/python scripts/plot_experiments.py [--results results] [--out results/plots]
-        [--docs docs --docs-figures overview,pivoting_adapt_recommended]
+        [--docs docs --docs-figures overview,pivoting_default]
 
 One PNG per experiment (<out>/<experiment>.png) and <out>/overview.png;
 --docs copies the chosen figures to that directory (for the README), as
@@ -158,7 +158,7 @@ def main(argv: List[str]) -> int:
     ap.add_argument("--results", type=Path, default=REPO / "results", help="run_experiments.py --out (default %(default)s)")
     ap.add_argument("--out", type=Path, default=None, help="plot directory (default <results>/plots)")
     ap.add_argument("--docs", type=Path, default=None, help="copy the --docs-figures there (e.g. docs)")
-    ap.add_argument("--docs-figures", default="overview,pivoting_adapt_recommended",
+    ap.add_argument("--docs-figures", default="overview,pivoting_default",
                     help="comma-separated figure names to copy (default %(default)s)")
     args = ap.parse_args(argv)
     out = args.out or args.results / "plots"

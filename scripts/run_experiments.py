@@ -9,8 +9,8 @@ through real DDS, and print the results table beside the paper's figures.
         [--node-param key:=value ...] [--domain ID]
 
 Each run starts the node (the experiment's estimator configuration: the
-paper's config/default.yaml, or with config/recommended.yaml; Ks adaptation
-on or off) and a fresh mock PR2 (seed = base seed + run index, printed) at
+defaults, config/default.yaml, or the paper's, config/paper.yaml after it;
+Ks adaptation on or off) and a fresh mock PR2 (seed = base seed + run index, printed) at
 the start pose (grasp at (0.315, 0.10) in the surface frame, hand angle 0.75
 rad, bar tip 2 cm above the table), waits until the node
 sees the mock's inputs, tares in free air, sends a Manipulate goal (approach
@@ -100,6 +100,11 @@ def parse_args(argv: List[str]):
                          "(lock-step always uses the defaults)")
     ap.add_argument("--mock-set", action="append", default=[], metavar="KEY=VALUE",
                     help="extra mock --set for every run (repeatable)")
+    ap.add_argument("--force-scale", type=float, default=1.0,
+                    help="scale the force target drawn from Table I (a soft grasp; default %(default)s)")
+    ap.add_argument("--start", default=None, metavar="X_E,Y_E,THETA_E",
+                    help="start pose (grasp point in the surface frame [m], hand angle [rad]); default "
+                         + ",".join(f"{v:g}" for v in protocol.START_PLANAR))
     ap.add_argument("--domain", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else random in %d-%d)" % DOMAIN_RANGE)
     args = ap.parse_args(argv)
@@ -107,6 +112,8 @@ def parse_args(argv: List[str]):
         ap.error("--runs must be >= 1")
     if not args.duration > 0:
         ap.error("--duration must be > 0")
+    if not 0.0 < args.force_scale <= 10.0:
+        ap.error("--force-scale must be in (0, 10]")
     if args.experiments == "all":
         args.experiment_list = list(EXPERIMENTS)
     else:
@@ -114,6 +121,15 @@ def parse_args(argv: List[str]):
         bad = [s for s in args.experiment_list if s not in EXPERIMENTS]
         if bad:
             ap.error(f"unknown experiment(s) {', '.join(bad)}; known: {', '.join(EXPERIMENTS)}")
+    if args.start is None:
+        args.start = protocol.START_PLANAR
+    else:
+        try:
+            args.start = tuple(float(v) for v in args.start.split(","))
+        except ValueError:
+            args.start = ()
+        if len(args.start) != 3:
+            ap.error("--start takes three numbers: x_e,y_e,theta_e")
     args.lockstep = not args.realtime
     if args.lockstep and args.node_per == "experiment":
         ap.error("--node-per experiment: only with --realtime (each lock-step run restarts the sim time)")
@@ -227,8 +243,9 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         f"Machine: {info.get('uname')}; nproc {info.get('nproc')}; {info.get('cpu', '')}  ",
         f"Code: git {info.get('git', '?')}; node {args.node_bin.resolve().relative_to(REPO) if args.node_bin.resolve().is_relative_to(REPO) else args.node_bin} "
         f"(built {info.get('node_mtime')}, sha256 {info.get('node_sha256')}..., copied before the first run)  ",
-        f"Mock profile: `{args.profile}`; start (x_e, y_e, theta_e) = {protocol.START_PLANAR} (surface frame); "
-        f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach  ",
+        f"Mock profile: `{args.profile}`; start (x_e, y_e, theta_e) = {args.start} (surface frame); "
+        f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach"
+        + (f"; force targets scaled by {args.force_scale:g}" if args.force_scale != 1.0 else "") + "  ",
         f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
         "the same in every experiment)  ",
         ("Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
@@ -323,7 +340,7 @@ def main(argv: List[str]) -> int:
 
     cfg = protocol.RunConfig(duration=args.duration, profile=args.profile,
                              mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)),
-                             lockstep=args.lockstep)
+                             lockstep=args.lockstep, start=args.start, force_scale=args.force_scale)
     client = None
     records: Dict[str, List[Dict]] = {}
     summaries: Dict[str, Dict] = {}
@@ -353,7 +370,7 @@ def main(argv: List[str]) -> int:
                                        f"see {exp_dir / 'node.log'}")
                 for k, seed in enumerate(seeds):
                     if node is not None and node.poll() is not None:
-                        rec = {"experiment": key, "run": k, "seed": seed, "targets": protocol.draw_targets(seed),
+                        rec = {"experiment": key, "run": k, "seed": seed, "targets": protocol.draw_targets(seed, args.force_scale),
                                "ok": False, "failure": f"node exited with status {node.returncode}",
                                "wall_time": 0.0}
                     else:

@@ -40,7 +40,7 @@ VENV_PY = REPO / ".venv" / "bin" / "python"
 MOCK = REPO / "scripts" / "mock_pr2.py"
 NODE_BIN = process.RELEASE_BIN
 DEFAULT_PARAMS = REPO / "config" / "default.yaml"
-RECOMMENDED_PARAMS = REPO / "config" / "recommended.yaml"
+PAPER_PARAMS = REPO / "config" / "paper.yaml"
 
 NODE_NAME = "compliant_pivot"
 PRIV = f"/{NODE_NAME}"
@@ -96,13 +96,13 @@ class Experiment:
     label: str
     mode: str            # "regulation" | "pivoting"
     adapt: bool
-    recommended: bool
+    papers_estimator: bool  # config/paper.yaml after default.yaml; else the defaults
     paper: str           # the paper's figure (DESIGN.md section 7)
 
     def param_args(self) -> List[str]:
         args = ["--params-file", str(DEFAULT_PARAMS)]
-        if self.recommended:
-            args += ["--params-file", str(RECOMMENDED_PARAMS)]
+        if self.papers_estimator:
+            args += ["--params-file", str(PAPER_PARAMS)]
         args += ["-p", f"estimator.adapt_stiffness:={'true' if self.adapt else 'false'}"]
         return args
 
@@ -112,24 +112,29 @@ class Experiment:
 
 
 EXPERIMENTS: Dict[str, Experiment] = {e.key: e for e in [
-    Experiment("regulation", "regulation", "regulation", False, False,
+    Experiment("regulation", "regulation, paper's estimator", "regulation", False, True,
                "x_c ~2 mm, theta_c ~0.04 rad"),
-    Experiment("regulation_adapt", "regulation + Ks adaptation", "regulation", True, False,
+    Experiment("regulation_adapt", "regulation + Ks adaptation, paper's estimator", "regulation", True, True,
                "x_c ~2 mm, theta_c ~0.04 rad"),
-    Experiment("regulation_adapt_recommended", "regulation + Ks adaptation, recommended estimator",
-               "regulation", True, True, "(paper's estimator: ~2 mm, ~0.04 rad)"),
-    Experiment("pivoting", "pivoting", "pivoting", False, False, "theta_c 0.09 rad"),
-    Experiment("pivoting_adapt", "pivoting + Ks adaptation", "pivoting", True, False, "theta_c 0.02 rad"),
-    Experiment("pivoting_adapt_recommended", "pivoting + Ks adaptation, recommended estimator",
-               "pivoting", True, True, "(paper's estimator: 0.02 rad)"),
+    Experiment("regulation_default", "regulation, default estimator",
+               "regulation", True, False, "(paper's estimator: ~2 mm, ~0.04 rad)"),
+    Experiment("pivoting", "pivoting, paper's estimator", "pivoting", False, True, "theta_c 0.09 rad"),
+    Experiment("pivoting_adapt", "pivoting + Ks adaptation, paper's estimator", "pivoting", True, True,
+               "theta_c 0.02 rad"),
+    Experiment("pivoting_default", "pivoting, default estimator",
+               "pivoting", True, False, "(paper's estimator: 0.02 rad)"),
 ]}
 
 
-def draw_targets(seed: int) -> Dict[str, float]:
+def draw_targets(seed: int, force_scale: float = 1.0) -> Dict[str, float]:
     """The run's targets, uniform in the Table I ranges, from its seed (the
-    same seed gives the same targets in every experiment: paired runs)."""
+    same seed gives the same targets in every experiment: paired runs).
+    ``force_scale`` scales the force target (a soft grasp holds Table I's
+    forces only with deflections beyond the envelope's angle)."""
     rng = np.random.default_rng(seed)
-    return {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in TARGET_RANGES.items()}
+    t = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in TARGET_RANGES.items()}
+    t["f_d"] *= force_scale
+    return t
 
 
 # ---------------------------------------------------------------------------
@@ -523,6 +528,7 @@ class RunConfig:
     tare_wait: float = 0.6       # s after the tare's answer, before the goal (200 samples at 1 kHz, + margin)
     goal_margin: float = 45.0    # s on top of the duration (approach, slack)
     mock_extra: Tuple[str, ...] = ()
+    force_scale: float = 1.0     # scales the force target drawn from Table I
     lockstep: bool = False       # simulated time (the node with use_sim_time, the mock in lock-step)
     wall_factor: float = 100.0   # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s); a hang detector, generous: a loaded 2-core machine was seen at 0.017x real time
 
@@ -535,7 +541,7 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
     left, the tare bias included) and stopped after it; else it is already
     running (its estimator still starts the run's contact from
     estimator.ks_initial, unless estimator.keep_ks is true)."""
-    targets = draw_targets(seed)
+    targets = draw_targets(seed, cfg.force_scale)
     rec: Dict = {"experiment": exp.key, "run": k, "seed": seed, "targets": targets,
                  "duration": cfg.duration, "profile": cfg.profile, "start": list(cfg.start), "ok": False}
     t_wall0 = time.time()

@@ -10,9 +10,9 @@ Run with the venv of scripts/setup_venv.sh:
 
 The closed-loop tests (marked slow) run the runner once per module: 2 runs
 each (seeds 2000, 2001; targets drawn from Table I with those seeds) of
-regulation and pivoting with the recommended estimator (Ks adaptation, torque
-form, height measurement: config/recommended.yaml) and pivoting with the
-paper's estimator without adaptation, 10 s after the approach each, on a
+regulation and pivoting with the default estimator (Ks adaptation, torque
+form, height measurement: config/default.yaml) and pivoting with the
+paper's estimator (config/paper.yaml) without adaptation, 10 s after the approach each, on a
 private random ROS_DOMAIN_ID with discovery on localhost.  The thresholds
 are the paper's figures (DESIGN.md section 7), which are means over the
 runs, here too: regulation mean final estimate error at most 2 mm and 0.04
@@ -49,7 +49,7 @@ RUNNER = Path(__file__).resolve().parents[2] / "scripts" / "run_experiments.py"
 RUNS = 2
 DURATION = 10.0
 SEED = 2000
-EXPS = ["regulation_adapt_recommended", "pivoting_adapt_recommended", "pivoting"]
+EXPS = ["regulation_default", "pivoting_default", "pivoting"]
 
 
 # ---------------------------------------------------------------------------
@@ -163,7 +163,45 @@ def test_runner_rejects_bad_arguments():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "unknown experiment" in r.stderr
     r = subprocess.run([py, str(RUNNER), "--help"], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0 and "pivoting_adapt_recommended" in r.stdout
+    assert r.returncode == 0 and "pivoting_default" in r.stdout
+
+
+def test_papers_rows_load_paper_yaml_and_the_default_rows_do_not():
+    for key, exp in protocol.EXPERIMENTS.items():
+        args = exp.param_args()
+        assert args[:2] == ["--params-file", str(protocol.DEFAULT_PARAMS)], key
+        assert (str(protocol.PAPER_PARAMS) in args) == ("paper" in exp.label), key
+    assert protocol.PAPER_PARAMS.exists()
+
+
+def test_robustness_rows_and_verdict():
+    import run_robustness as rb
+    # The rows, each a change of the plant or of the mount.
+    for key in ("bar_0.07", "bar_0.09", "bar_0.14", "ks_0.08_linear", "ks_0.5_stiffening",
+                "rest_offset_+0.04", "rest_offset_-0.04", "tilt_0.1", "tilt_0.2", "tag_yaw_0.3",
+                "tag_yaw_1", "sensor_roll_90", "sensor_roll_180", "noise_x2", "lag_50ms", "bias_0.5N",
+                "friction_hard"):
+        assert key in rb.ROWS, key
+    # A told sensor roll is told to both sides, the same angle.
+    roll = rb.ROWS["sensor_roll_90"]
+    assert roll.mock_set[0].split("=", 1)[1] == roll.node_params[0].split(":=", 1)[1]
+    # A shorter bar starts with its tip 2 cm above the table.
+    x_e, y_e, _ = rb.ROWS["bar_0.07"].start
+    assert abs(y_e - 0.07 * math.sin(rb.REST_ANGLE) - 0.02) < 1e-3
+    args = rb.parse_args(["--rows", "bar_0.07", "--runs", "3", "--domain", "77"])
+    argv = rb.row_argv(args, rb.ROWS["bar_0.07"])
+    assert argv[argv.index("--start") + 1] == f"{x_e:g},{y_e:g},0.75"
+    assert argv[argv.index("--runs") + 1] == "3" and "physics.bar_length=0.07" in argv
+    good = {"runs": 2, "ok": 2, "final_est_x_c": {"mean": 0.0015, "worst": 0.003},
+            "final_task_x_c": {"mean": 0.001, "worst": 0.002},
+            "final_est_theta_c": {"mean": 0.005, "worst": 0.02},
+            "final_task_theta_c": {"mean": 0.004, "worst": 0.01}}
+    assert rb.verdict(good) == "yes"
+    assert rb.verdict({**good, "ok": 1}).startswith("no: 1 run(s) lost")
+    assert "est_x_c 2.5 mm" in rb.verdict({**good, "final_est_x_c": {"mean": 0.0025, "worst": 0.003}})
+    assert "task_theta_c" in rb.verdict({**good, "final_task_theta_c": {"mean": 0.011, "worst": 0.02}})
+    with pytest.raises(SystemExit):
+        rb.parse_args(["--rows", "nonsense"])
 
 
 # ---------------------------------------------------------------------------
@@ -212,24 +250,24 @@ def test_every_run_succeeds_keeps_contact_and_ends_with_zero_twist(experiments):
 
 @pytest.mark.slow
 def test_regulation_estimate_within_the_papers_figures(experiments):
-    key = "regulation_adapt_recommended"
+    key = "regulation_default"
     assert _mean(experiments, key, "final_est_x_c") <= 0.002, _why(experiments, key)
     assert _mean(experiments, key, "final_est_theta_c") <= 0.04, _why(experiments, key)
 
 
 @pytest.mark.slow
 def test_pivoting_with_adaptation_within_the_papers_figure(experiments):
-    key = "pivoting_adapt_recommended"
+    key = "pivoting_default"
     assert _mean(experiments, key, "final_est_theta_c") <= 0.02, _why(experiments, key)
 
 
 @pytest.mark.slow
 def test_pivoting_without_adaptation_measurably_worse(experiments):
     without = _mean(experiments, "pivoting", "final_est_theta_c")
-    with_ = _mean(experiments, "pivoting_adapt_recommended", "final_est_theta_c")
+    with_ = _mean(experiments, "pivoting_default", "final_est_theta_c")
     assert without >= 2.0 * with_ and without - with_ >= 0.02, (
         f"pivoting theta_c estimate error without adaptation {without:.4f} rad, with {with_:.4f} rad\n"
-        + _why(experiments, "pivoting") + _why(experiments, "pivoting_adapt_recommended"))
+        + _why(experiments, "pivoting") + _why(experiments, "pivoting_default"))
 
 
 @pytest.mark.slow
@@ -242,11 +280,11 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, release_node_b
     for i in range(2):
         out = tmp_path / f"r{i}"
         argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
-                "--experiments", "pivoting_adapt_recommended", "--out", str(out),
+                "--experiments", "pivoting_default", "--out", str(out),
                 "--node-bin", str(release_node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
-        outs.append((out / "pivoting_adapt_recommended" / "run_0.csv").read_text().splitlines())
+        outs.append((out / "pivoting_default" / "run_0.csv").read_text().splitlines())
     a, b = outs
     if a != b:
         head = a[0].split(",")
