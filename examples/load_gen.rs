@@ -493,15 +493,22 @@ fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Vec<Vec<i64>>
     let mut sent: Vec<Vec<i64>> = pubs.iter().map(|_| Vec::with_capacity(1 << 16)).collect();
     let mut w = WrenchStamped::default();
     w.header.frame_id = "l_force_torque_link".into();
-    let pose = |z: f64| {
+    let pose = |z: f64, orientation| {
         let mut p = PoseStamped::default();
         p.header.frame_id = "base_link".into();
         p.pose.position.x = 0.6;
         p.pose.position.z = z;
-        p.pose.orientation = IDENTITY;
+        p.pose.orientation = orientation;
         p
     };
-    let (mut ee, mut surface) = (pose(0.9), pose(0.75));
+    // The tool frame of a real gripper, turned by pi about y: its -x (the
+    // default angle axis) along the surface's t, so theta_e = 0.
+    let tool = Quaternion {
+        y: 1.0,
+        w: 0.0,
+        ..IDENTITY
+    };
+    let (mut ee, mut surface) = (pose(0.9, tool), pose(0.75, IDENTITY));
     let every = ((rate / 100.0).round() as u64).max(1);
     let period = 1.0 / rate;
     let mut start = Instant::now();
