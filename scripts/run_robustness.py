@@ -4,7 +4,7 @@ thing changed per row (the plant, or the sensor's mount told through the
 parameters), regulation and pivoting, a few seeds each, against the same
 targets as the experiment table.
 
-    .venv/bin/python scripts/run_robustness.py [--runs 2] [--duration 10]
+    .venv/bin/python scripts/run_robustness.py [--runs 2] [--duration 15]
         [--rows nominal,bar_0.07,...] [--out results/robustness]
         [--seed 1000] [--node-bin target/release/compliant_pivot] [--domain ID]
 
@@ -218,8 +218,9 @@ def main(argv: Sequence[str]) -> int:
         try:
             rc = run_experiments.main(row_argv(args, row))
         except KeyboardInterrupt:
-            interrupted = True
             rc = 130
+        # run_experiments.main takes SIGINT / SIGTERM itself and returns 130.
+        interrupted = rc == 130
         summary_path = args.out / key / "summary.json"
         summaries = json.loads(summary_path.read_text())["summaries"] if summary_path.exists() else {}
         for exp in args.exp_list:
