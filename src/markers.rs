@@ -1,13 +1,13 @@
 //! `~/markers`: the estimated object (arrow from the contact point towards
 //! the grasp, a sphere at the contact), the goal's target, and a status text,
-//! for RViz. A pure function of a cycle's output.
+//! for RViz. A pure function of a cycle's output and the engine's poses.
 
 use crate::convert::{self, fin};
 use crate::msg::*;
-use compliant_pivot_core::report::Output;
+use compliant_pivot_core::report::{Output, Poses};
 
-/// The marker array of `out`, in the base frame `base`.
-pub fn markers(out: &Output, stamp: Time, base: &str) -> MarkerArray {
+/// The marker array of `out` with its `poses`, in the base frame `base`.
+pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerArray {
     let header = Header {
         stamp,
         frame_id: base.into(),
@@ -24,7 +24,7 @@ pub fn markers(out: &Output, stamp: Time, base: &str) -> MarkerArray {
         color: c,
         ..Default::default()
     };
-    let est = convert::iso_to_pose(&out.object_pose);
+    let est = convert::iso_to_pose(&poses.object_pose);
     let arrow = Vector3 {
         x: 0.1,
         y: 0.008,
@@ -54,7 +54,7 @@ pub fn markers(out: &Output, stamp: Time, base: &str) -> MarkerArray {
         ),
     ];
     let target = marker("target", 2, Marker::ARROW, est, arrow, color(0.1, 0.9, 0.2));
-    markers.push(match &out.target_pose {
+    markers.push(match &poses.target_pose {
         Some(t) => Marker {
             pose: convert::iso_to_pose(t),
             ..target
@@ -107,13 +107,14 @@ mod tests {
     fn estimate_target_and_status_with_the_fault() {
         let e = Engine::new(Config::default());
         let mut out = e.idle_output(1.0);
-        let m = markers(&out, Time::default(), "base_link");
+        let mut poses = e.poses();
+        let m = markers(&out, &poses, Time::default(), "base_link");
         assert_eq!(m.markers.len(), 4);
         assert_eq!(m.markers[2].action, Marker::DELETE, "no goal: no target");
         assert!(m.markers.iter().all(|k| k.header.frame_id == "base_link"));
         out.report.fault = Some(FaultKind::NonFiniteInput);
-        out.target_pose = Some(out.object_pose);
-        let m = markers(&out, Time::default(), "base_link");
+        poses.target_pose = Some(poses.object_pose);
+        let m = markers(&out, &poses, Time::default(), "base_link");
         assert_eq!(m.markers[2].action, Marker::ADD);
         assert!(
             m.markers[3].text.contains("FAULT: non-finite input"),

@@ -8,7 +8,7 @@ use crate::clock::NodeTime;
 use crate::convert;
 use crate::msg::*;
 use compliant_pivot_core::params::{Config, TwistFrame};
-use compliant_pivot_core::report::Output;
+use compliant_pivot_core::report::{Output, Poses};
 use std::time::Duration;
 
 /// Zero-twist heartbeat rate while no sample can be formed and
@@ -158,10 +158,12 @@ pub fn zero_or(cfg: &Config, twist: Twist, stamp: Time) -> TwistStamped {
     }
 }
 
-/// `~/object_pose` and `~/contact_wrench` of a cycle's output, every number finite.
+/// `~/object_pose` and `~/contact_wrench` of a cycle's output and the
+/// engine's poses, every number finite.
 pub fn estimate_messages(
     cfg: &Config,
     out: &Output,
+    poses: &Poses,
     stamp: Time,
 ) -> (PoseWithCovarianceStamped, WrenchStamped) {
     let mut bad = 0;
@@ -186,8 +188,8 @@ pub fn estimate_messages(
             frame_id: cfg.frames.base.as_str().into(),
         },
         pose: PoseWithCovariance {
-            pose: convert::iso_to_pose(&out.object_pose),
-            covariance: convert::covariance36(&out.object_covariance),
+            pose: convert::iso_to_pose(&poses.object_pose),
+            covariance: convert::covariance36(&poses.object_covariance),
         },
     };
     (pose, wrench)

@@ -13,7 +13,7 @@ use crate::health::{self, GeometryProblem, Monitor, Observation};
 use crate::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::params::{Config, ParamError, ParamValue};
-use crate::report::{self, Health, Output, Report};
+use crate::report::{self, Health, Output, Poses, Report};
 use crate::safety;
 use crate::status::{
     AbortReason, FaultKind, GoalOutcome, GoalRefusal, Input, StampProblem, TareRefusal,
@@ -599,23 +599,32 @@ impl Engine {
     }
 
     fn output(&self, twist: Twist, report: Report, events: Events) -> Output {
+        Output {
+            twist,
+            report,
+            contact_force: -report.f_c * self.geom.normal_axis.unit(),
+            events,
+        }
+    }
+
+    /// The object pose with its covariance and the target pose of the last
+    /// output ([`Engine::step`] or [`Engine::idle_output`]), from the surface
+    /// frame and the estimate that output reported.
+    pub fn poses(&self) -> Poses {
         let s = self.surface.unwrap_or(SurfaceFrame {
             o: Vector3::zeros(),
             t: Vector3::x(),
             n: Vector3::z(),
             k: -Vector3::y(),
         });
-        Output {
-            twist,
-            report,
-            object_pose: report::pose_on_surface(&s, report.x_c, report.theta_c),
-            object_covariance: report::object_covariance(&s, &report.covariance),
-            contact_force: -report.f_c * self.geom.normal_axis.unit(),
+        let r = &self.report;
+        Poses {
+            object_pose: report::pose_on_surface(&s, r.x_c, r.theta_c),
+            object_covariance: report::object_covariance(&s, &r.covariance),
             target_pose: self
                 .sup
                 .goal()
                 .map(|g| report::pose_on_surface(&s, g.goal.x_d, g.goal.theta_d)),
-            events,
         }
     }
 }

@@ -1,7 +1,8 @@
 //! What a cycle hands to the node: the [`Report`] (`~/state`'s numbers), the
-//! [`Output`] (the twist, the object pose with its covariance, the contact
-//! force, the events) and the estimator's [`Health`]. Plain values; the node
-//! turns them into messages without computing anything.
+//! [`Output`] (the twist, the contact force, the events), the [`Poses`] (the
+//! object pose with its covariance and the target pose, on demand) and the
+//! estimator's [`Health`]. Plain values; the node turns them into messages
+//! without computing anything.
 
 use crate::health::{Flags, GeometryProblem};
 use crate::measurement::SurfaceFrame;
@@ -52,17 +53,24 @@ pub struct Output {
     /// and healthy.
     pub twist: Twist,
     pub report: Report,
-    /// Estimated object pose in the base frame: origin at the contact point,
-    /// x axis from the tip towards the grasp point, z axis along `k`.
+    /// Estimated force the surface applies to the object, in surface-frame axes [N].
+    pub contact_force: Vector3<f64>,
+    /// Goals ended, faults raised or cleared by this call.
+    pub events: Events,
+}
+
+/// The poses of the last output, in the base frame: computed on demand
+/// ([`Engine::poses`](crate::engine::Engine::poses)), not every cycle, since
+/// the node publishes them at its output rates only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Poses {
+    /// Estimated object pose: origin at the contact point, x axis from the
+    /// tip towards the grasp point, z axis along `k`.
     pub object_pose: Isometry3<f64>,
     /// Its covariance, `[x y z rx ry rz]` in the base frame (ROS order).
     pub object_covariance: Matrix6<f64>,
-    /// Estimated force the surface applies to the object, in surface-frame axes [N].
-    pub contact_force: Vector3<f64>,
-    /// Target object pose in the base frame (for markers), when a goal is active.
+    /// Target object pose (for markers), when a goal is active.
     pub target_pose: Option<Isometry3<f64>>,
-    /// Goals ended, faults raised or cleared by this call.
-    pub events: Events,
 }
 
 /// Estimator health for `/diagnostics`.

@@ -365,7 +365,7 @@ fn a_backward_stamp_is_reported_with_how_far_back_it_is() {
 fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
     // Before any sample: the surface frame t = x, n = z, k = -y at the origin.
     let e = Engine::new(Config::default());
-    let p = e.idle_output(0.0).object_pose;
+    let p = e.poses().object_pose;
     assert!((p.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-15);
     assert!((p.rotation * Vector3::x() - Vector3::x()).norm() < 1e-15);
     // In contact on a surface moved along its x: the pose at o + x_c t, its
@@ -380,8 +380,9 @@ fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
     let r = out.report;
     assert!(r.initialised);
     let want = Vector3::new(0.1 + r.x_c, 0.0, 0.0);
-    assert!((out.object_pose.translation.vector - want).norm() < 1e-12);
-    assert!((out.object_pose.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-12);
+    let p = e.poses().object_pose;
+    assert!((p.translation.vector - want).norm() < 1e-12);
+    assert!((p.rotation * Vector3::z() - (-Vector3::y())).norm() < 1e-12);
 }
 
 #[test]

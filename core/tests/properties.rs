@@ -149,7 +149,7 @@ proptest! {
             let nums = [r.x_c, r.theta_c, r.f_c, r.k_s, r.x_e, r.y_e, r.theta_e, r.f_e, r.tau_e, r.nis];
             prop_assert!(nums.iter().chain(r.covariance.iter()).chain(r.innovation.iter()).chain(r.command.iter()).all(|c| c.is_finite()), "{r:?}");
             prop_assert!(out.twist.linear.iter().chain(out.twist.angular.iter()).all(|c| c.is_finite()));
-            prop_assert!(out.object_covariance.iter().all(|c| c.is_finite()));
+            prop_assert!(e.poses().object_covariance.iter().all(|c| c.is_finite()));
         }
     }
 }

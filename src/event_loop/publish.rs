@@ -39,7 +39,8 @@ impl Runtime {
         self.publish_twist(Twist::default(), stamp);
     }
 
-    /// Publish what a cycle produced, each output at its rate.
+    /// Publish what a cycle produced, each output at its rate. Called right
+    /// after the engine produced `out`: its poses are the engine's current ones.
     pub(super) fn emit(&mut self, out: &Output, stamp: Time, now: NodeTime, from_sample: bool) {
         self.handle(out.events, stamp);
         let (twist, nonfinite) = outputs::twist_of(out);
@@ -59,6 +60,8 @@ impl Runtime {
         let cfg = self.cfg();
         let ep = self.ep.as_ref().expect("endpoints");
         let mut dropped = 0;
+        // Computed by the engine only when an output that shows them is due.
+        let poses = (due.state || due.markers).then(|| self.engine.poses());
         let feedback_to = goal_id.filter(|_| due.feedback);
         if due.state || feedback_to.is_some() {
             let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
@@ -69,7 +72,8 @@ impl Runtime {
                 (false, _) => (None, Some(state)),
             };
             if let Some(state) = for_topic {
-                let (pose, wrench) = outputs::estimate_messages(cfg, out, stamp);
+                let poses = poses.as_ref().expect("computed when the state is due");
+                let (pose, wrench) = outputs::estimate_messages(cfg, out, poses, stamp);
                 dropped += alloc_count::write(|| ep.state.publish(state).is_err() as u64);
                 dropped += alloc_count::write(|| ep.object_pose.publish(pose).is_err() as u64);
                 dropped += alloc_count::write(|| ep.contact_wrench.publish(wrench).is_err() as u64);
@@ -80,8 +84,8 @@ impl Runtime {
                     alloc_count::write(|| ep.action.send_feedback(id, feedback).is_err() as u64);
             }
         }
-        if due.markers {
-            let m = markers::markers(out, stamp, &cfg.frames.base);
+        if let Some(poses) = poses.as_ref().filter(|_| due.markers) {
+            let m = markers::markers(out, poses, stamp, &cfg.frames.base);
             dropped += alloc_count::write(|| ep.markers.publish(m).is_err() as u64);
         }
         self.counters.dropped_writes += dropped;

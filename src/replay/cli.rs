@@ -48,7 +48,7 @@ impl Sinks {
         let state = convert::contact_state(&c.output.report, c.stamp, &cfg.frames.surface);
         if let Some((w, ids)) = &mut self.mcap {
             let (twist, _) = outputs::twist_stamped(cfg, c.output, c.stamp);
-            let (pose, wrench) = outputs::estimate_messages(cfg, c.output, c.stamp);
+            let (pose, wrench) = outputs::estimate_messages(cfg, c.output, &c.poses, c.stamp);
             w.write(ids[0], c.log_time, &state)?;
             w.write(ids[1], c.log_time, &twist)?;
             w.write(ids[2], c.log_time, &pose)?;

@@ -40,7 +40,7 @@ use byteorder::{BigEndian, LittleEndian};
 use clap::{CommandFactory, FromArgMatches, Parser};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::params::{Config, PoseSource};
-use compliant_pivot_core::report::Output;
+use compliant_pivot_core::report::{Output, Poses};
 use reader::{Channel, Event, Reader};
 use serde::de::DeserializeOwned;
 use std::cmp::Reverse;
@@ -140,6 +140,8 @@ pub struct Cycle<'a> {
     pub log_time: u64,
     pub stamp: Time,
     pub output: &'a Output,
+    /// The engine's poses at that output.
+    pub poses: Poses,
 }
 
 /// Counts of a replay.
@@ -343,6 +345,7 @@ impl Replayer {
                     log_time: m.log_time,
                     stamp,
                     output: &out,
+                    poses: self.engine.poses(),
                 })?;
             }
         }
@@ -382,6 +385,7 @@ impl Replayer {
                             log_time: m.log_time,
                             stamp,
                             output: &out,
+                            poses: self.engine.poses(),
                         })?;
                     }
                     None => {
