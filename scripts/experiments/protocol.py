@@ -88,6 +88,9 @@ FLOW_WINDOW = 0.05
 # default (1 s) was hit twice in 120 runs on a loaded two-core machine.
 STEP_TIMEOUT = 10.0
 PAUSED_TOPIC = "/pr2/sim/paused"
+# Lock-step: wall-clock bound on the goal's answer and on the first twist
+# after the result (hang detection only).
+LOCKSTEP_WALL_BOUND = 60.0
 
 
 @dataclass(frozen=True)
@@ -431,19 +434,20 @@ class Client:
 
     # -- goal --------------------------------------------------------------------------
     def run_goal(self, mode: int, targets: Dict[str, float], duration: float, timeout: float,
-                 on_answer=None) -> Dict:
+                 on_answer=None, request_timeout: float = 10.0) -> Dict:
         """Send the goal (approach first) and wait for the result;
         ``on_answer()`` is called once the goal is answered (lock-step: the
-        mock is let go then)."""
+        mock is let go then); ``request_timeout``: wall-clock bound on the
+        answer."""
         from cp_ros.peer import WaitTimeout, manipulate_goal, send_goal
 
         goal = manipulate_goal(mode=mode, approach=True, x_d=targets["x_d"], theta_d=targets["theta_d"],
                                f_d=targets["f_d"], duration=float(duration))
         out: Dict = {"t_send": time.time()}
         try:
-            run = send_goal(self.action, goal, timeout=10.0, record_feedback=False)
+            run = send_goal(self.action, goal, timeout=request_timeout, record_feedback=False)
         except WaitTimeout:
-            out["error"] = "no answer to the goal request in 10 s"
+            out["error"] = f"no answer to the goal request in {request_timeout:g} s"
             return out
         out["t_send"] = run.sent_wall
         out["t_answer"] = run.answered_wall
@@ -652,8 +656,11 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
         rec["failure"] = mock_gone() or f"the mock did not reach sim time {t_goal:.3f}: see {mock_log}"
         return rec
     client.start_recording()
+    # Wall-clock bounds here only detect a hang (sim time does not move
+    # without the node): generous, as a machine at load 50 was seen to need
+    # more than 10 s for a goal's answer and 3 s for the first twist after it.
     res = client.run_goal(exp.goal_mode, targets, cfg.duration, bound(cfg.duration + cfg.goal_margin),
-                          on_answer=lambda: client.follow(FLOW_WINDOW, t_goal))
+                          on_answer=lambda: client.follow(FLOW_WINDOW, t_goal), request_timeout=LOCKSTEP_WALL_BOUND)
     res["t_send_sim"] = t_goal
     if "final_stamp" in res and not client.wait_stamps(res["final_stamp"], 30.0):
         res["recording"] = "states or ground truth up to the result's stamp did not arrive in 30 s"
@@ -663,7 +670,7 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
     states = [r for r in states if t_goal < r[0] <= t_last]
     gts = [g for g in gts if t_goal < g[0] <= t_last]
     rec["goal"] = res
-    rec["twist_after"] = client.probe_twist()
+    rec["twist_after"] = client.probe_twist(timeout=LOCKSTEP_WALL_BOUND)
     _record_metrics(rec, exp, res, states, gts, out_dir, k, t_goal)
     rec["state_gaps"] = _gaps(states, 0.01)
     rec["failure"] = _failure(res, rec["metrics"], rec["twist_after"])
