@@ -130,7 +130,7 @@ fn count(cfg: Config, warm: i64, n: i64) -> u64 {
         let msg = outputs::zero_or(&cfg, twist, stamp);
         std::hint::black_box(&msg);
         let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
-        let (p, wr) = outputs::estimate_messages(&cfg, &out, stamp);
+        let (p, wr) = outputs::estimate_messages(&cfg, &out, &engine.poses(), stamp);
         std::hint::black_box((&state, &p, &wr));
     }
     alloc_count::thread() - before
