@@ -162,9 +162,9 @@ impl Ekf {
             return Ok(());
         }
         let dx = model::guard_dx(xe - self.x[model::XC], self.cfg.dx_min);
-        let a = model::process_jacobian(&self.x, u, dx);
+        let (g, a) = model::process_linearised(&self.x, u, dx);
         let f = Matrix4::identity() + a * dt;
-        let mut x = self.x + model::process(&self.x, u, dx) * dt;
+        let mut x = self.x + g * dt;
         let scale = dt * self.cfg.nominal_rate;
         let ks_noise = if self.cfg.adapt_stiffness {
             self.cfg.stiffness_noise
@@ -210,8 +210,7 @@ impl Ekf {
             MeasurementForm::Torque => m.tau_e,
         };
         let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
-        let h = model::measurement(&self.x, dx, form);
-        let mut c = model::measurement_jacobian(&self.x, dx, form);
+        let (h, mut c) = model::measurement_linearised(&self.x, dx, form);
         let mut nu = y - h;
         let mn = &self.cfg.measurement_noise;
         let q1 = match form {
@@ -227,8 +226,10 @@ impl Ekf {
             nu[3] = 0.0;
             q[3] = 1.0;
         }
-        let q = Matrix4::from_diagonal(&q);
-        let s = symmetrise(c * self.p * c.transpose() + q);
+        // `P` is symmetric (symmetrised at every commit), so `P C^T = (C P)^T`
+        // exactly: one product for `S` and `K`.
+        let cp = c * self.p;
+        let s = symmetrise(cp * c.transpose() + Matrix4::from_diagonal(&q));
         let s_inv = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?.inverse();
         let nis = (nu.transpose() * s_inv * nu)[0];
         let innovation = [nu[0], nu[1], nu[2]];
@@ -239,14 +240,16 @@ impl Ekf {
                 nis,
             });
         }
-        let mut k = self.p * c.transpose() * s_inv;
+        let mut k = cp.transpose() * s_inv;
         if !self.cfg.adapt_stiffness {
             k.row_mut(KS).fill(0.0);
         }
         let mut x = self.x + k * nu;
         // Joseph form: valid for any gain, so also for the held Ks row.
         let i_kc = Matrix4::identity() - k * c;
-        let p = symmetrise(i_kc * self.p * i_kc.transpose() + k * q * k.transpose());
+        // `K Q` with `Q` diagonal: the columns of `K` scaled.
+        let kq = Matrix4::from_fn(|i, j| k[(i, j)] * q[j]);
+        let p = symmetrise(i_kc * self.p * i_kc.transpose() + kq * k.transpose());
         self.clamp(&mut x);
         self.commit(x, p)?;
         Ok(UpdateInfo {

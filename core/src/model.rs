@@ -4,6 +4,9 @@
 //! State `x = [xc, theta_c, fcy, Ks]`, input `u = [xe_dot, ye_dot, theta_e_dot]`
 //! (the grasp-point twist in the surface frame), `dx = xe - xc` with `xe` measured.
 //! Every function here is pure; the callers guard `dx -> 0` and `Ks -> 0`.
+//! The EKF evaluates each model with its Jacobian at one state
+//! ([`process_linearised`], [`measurement_linearised`]): they share
+//! `tan(theta_c)` and `cos(theta_c)`, computed once.
 
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
@@ -53,7 +56,12 @@ pub fn guard_dx(dx: f64, dx_min: f64) -> f64 {
 /// Ks_dot      = 0
 /// ```
 pub fn process(x: &State, u: &Input, dx: f64) -> State {
-    let (t, fcy, ks) = (x[THETA].tan(), x[FCY], x[KS]);
+    process_at(x, u, dx, x[THETA].tan())
+}
+
+/// [`process`] with `t = tan(theta_c)` given.
+fn process_at(x: &State, u: &Input, dx: f64, t: f64) -> State {
+    let (fcy, ks) = (x[FCY], x[KS]);
     let (xe_dot, ye_dot, th_dot) = (u[0], u[1], u[2]);
     Vector4::new(
         xe_dot + t * ye_dot,
@@ -68,8 +76,13 @@ pub fn process(x: &State, u: &Input, dx: f64) -> State {
 /// (the paper prints `- Ks ye_dot`, which is wrong by `-3 Ks ye_dot / dx^3`).
 /// Derivatives are with respect to the state, `dx = xe - xc` (so `d dx / d xc = -1`).
 pub fn process_jacobian(x: &State, u: &Input, dx: f64) -> Matrix4<f64> {
-    let (th, fcy, ks) = (x[THETA], x[FCY], x[KS]);
-    let (c, t) = (th.cos(), th.tan());
+    let th = x[THETA];
+    process_jacobian_at(x, u, dx, th.tan(), th.cos())
+}
+
+/// [`process_jacobian`] with `t = tan(theta_c)` and `c = cos(theta_c)` given.
+fn process_jacobian_at(x: &State, u: &Input, dx: f64, t: f64, c: f64) -> Matrix4<f64> {
+    let (fcy, ks) = (x[FCY], x[KS]);
     let (ye_dot, th_dot) = (u[1], u[2]);
     let gamma = t * fcy * ye_dot - ks * th_dot;
     let dx2 = dx * dx;
@@ -84,6 +97,14 @@ pub fn process_jacobian(x: &State, u: &Input, dx: f64) -> Matrix4<f64> {
     a
 }
 
+/// `(G(x)u, A)` at one state, `tan(theta_c)` and `cos(theta_c)` computed once:
+/// [`process`] and [`process_jacobian`].
+pub fn process_linearised(x: &State, u: &Input, dx: f64) -> (State, Matrix4<f64>) {
+    let th = x[THETA];
+    let (t, c) = (th.tan(), th.cos());
+    (process_at(x, u, dx, t), process_jacobian_at(x, u, dx, t, c))
+}
+
 /// Measurement model `h(x)` (§3 and §4), `theta_0` already removed from `theta_e`:
 ///
 /// ```text
@@ -93,18 +114,34 @@ pub fn process_jacobian(x: &State, u: &Input, dx: f64) -> Matrix4<f64> {
 /// h4 = dx tan(theta_c)    (the grasp height ye, the surface being known)
 /// ```
 pub fn measurement(x: &State, dx: f64, form: MeasurementForm) -> Meas {
+    measurement_at(x, dx, form, x[THETA].tan())
+}
+
+/// [`measurement`] with `t = tan(theta_c)` given.
+fn measurement_at(x: &State, dx: f64, form: MeasurementForm, t: f64) -> Meas {
     let (th, fcy, ks) = (x[THETA], x[FCY], x[KS]);
     let h1 = match form {
         MeasurementForm::Ratio => dx,
         MeasurementForm::Torque => dx * fcy,
     };
-    Vector4::new(h1, th - dx * fcy / ks, fcy, dx * th.tan())
+    Vector4::new(h1, th - dx * fcy / ks, fcy, dx * t)
 }
 
 /// `C = dh/dx` (§3; rows 1 and 4 per the chosen forms of §4).
 pub fn measurement_jacobian(x: &State, dx: f64, form: MeasurementForm) -> MeasJacobian {
-    let (th, fcy, ks) = (x[THETA], x[FCY], x[KS]);
-    let c = th.cos();
+    let th = x[THETA];
+    measurement_jacobian_at(x, dx, form, th.tan(), th.cos())
+}
+
+/// [`measurement_jacobian`] with `t = tan(theta_c)` and `c = cos(theta_c)` given.
+fn measurement_jacobian_at(
+    x: &State,
+    dx: f64,
+    form: MeasurementForm,
+    t: f64,
+    c: f64,
+) -> MeasJacobian {
+    let (fcy, ks) = (x[FCY], x[KS]);
     let row1 = match form {
         MeasurementForm::Ratio => [-1.0, 0.0, 0.0, 0.0],
         MeasurementForm::Torque => [-fcy, 0.0, dx, 0.0],
@@ -114,9 +151,20 @@ pub fn measurement_jacobian(x: &State, dx: f64, form: MeasurementForm) -> MeasJa
         row1[0],    row1[1],      row1[2],  row1[3],
         fcy / ks,   1.0,          -dx / ks, dx * fcy / (ks * ks),
         0.0,        0.0,          1.0,      0.0,
-        -th.tan(),  dx / (c * c), 0.0,      0.0,
+        -t,         dx / (c * c), 0.0,      0.0,
     );
     m
+}
+
+/// `(h(x), C)` at one state, `tan(theta_c)` and `cos(theta_c)` computed once:
+/// [`measurement`] and [`measurement_jacobian`].
+pub fn measurement_linearised(x: &State, dx: f64, form: MeasurementForm) -> (Meas, MeasJacobian) {
+    let th = x[THETA];
+    let (t, c) = (th.tan(), th.cos());
+    (
+        measurement_at(x, dx, form, t),
+        measurement_jacobian_at(x, dx, form, t, c),
+    )
 }
 
 /// Task Jacobian `Jt` (§3): the first three rows of `G`,
