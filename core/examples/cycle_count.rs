@@ -13,44 +13,15 @@
 //! the cost of one cycle. `--digest` prints, instead, a digest of every
 //! output's bits, to check that a change keeps the outputs identical.
 
-use compliant_pivot_core::engine::{Engine, Sample};
-use compliant_pivot_core::modes::{Goal, GoalKind};
-use compliant_pivot_core::params::{Config, MeasurementForm};
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::{paper_config, regulating, sample};
+use compliant_pivot_core::engine::Engine;
+use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Output;
-use compliant_pivot_core::types::Wrench;
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use std::hash::{DefaultHasher, Hash, Hasher};
 use std::hint::black_box;
-
-/// `benches/cycle.rs`'s sample: bar of 0.12 m at 0.85 rad, spring 0.17 N m/rad.
-fn sample(stamp: f64, wiggle: f64) -> Sample {
-    let (xe, ye, th_e) = (0.26 + wiggle, 0.09, 1.1);
-    let l: f64 = 0.12;
-    let th_c = (ye / l).asin();
-    let dx = l * th_c.cos();
-    let tau = 0.17 * (th_c - th_e);
-    let fcy = tau / dx;
-    let k = Unit::new_normalize(-Vector3::y());
-    let ee = Isometry3::from_parts(
-        Translation3::new(xe, 0.0, ye),
-        UnitQuaternion::from_axis_angle(&k, th_e)
-            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
-    );
-    let f = Vector3::new(0.0, 0.0, -fcy);
-    let m_g = tau * k.into_inner();
-    let d = ee.rotation * Vector3::new(0.18, 0.0, 0.0);
-    let m_s = m_g + d.cross(&f);
-    let inv = ee.rotation.inverse();
-    Sample {
-        stamp,
-        wrench: Wrench {
-            force: inv * f,
-            torque: inv * m_s,
-        },
-        ee_pose: ee,
-        surface_pose: Isometry3::identity(),
-    }
-}
 
 /// Every number an output carries, bit for bit, and what is computed on demand.
 fn digest(h: &mut DefaultHasher, engine: &Engine, o: &Output) {
@@ -73,34 +44,13 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let check = args.iter().any(|a| a == "--digest");
     let args: Vec<&String> = args.iter().filter(|a| *a != "--digest").collect();
-    let mut cfg = Config::default();
-    match args.first().map(|s| s.as_str()) {
-        None | Some("defaults") => {}
-        Some("paper") => {
-            cfg.estimator.measurement_form = MeasurementForm::Ratio;
-            cfg.estimator.use_height = false;
-            cfg.estimator.adapt_stiffness = false;
-        }
+    let cfg = match args.first().map(|s| s.as_str()) {
+        None | Some("defaults") => Config::default(),
+        Some("paper") => paper_config(),
         Some(other) => panic!("unknown set-up {other}: defaults or paper"),
-    }
-    let cycles: u64 = args.get(1).map_or(20_000, |n| n.parse().expect("cycles"));
-
-    cfg.safety.max_duration = 86_400.0;
-    let mut engine = Engine::new(cfg);
-    let mut t = 0.0;
-    for _ in 0..100 {
-        t += 0.001;
-        engine.step(&sample(t, 0.0));
-    }
-    let goal = Goal {
-        kind: GoalKind::Regulate,
-        approach: false,
-        x_d: 0.2,
-        theta_d: 0.3,
-        f_d: -1.25,
-        duration: 86_400.0,
     };
-    engine.start_goal(goal).expect("in contact");
+    let cycles: u64 = args.get(1).map_or(20_000, |n| n.parse().expect("cycles"));
+    let (mut engine, mut t) = regulating(cfg);
     let mut h = DefaultHasher::new();
     for i in 1..=cycles {
         t += 0.001;
