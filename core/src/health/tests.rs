@@ -115,6 +115,19 @@ fn state(x_c: f64, theta_c: f64, f_c: f64, k_s: f64) -> State {
     State::new(x_c, theta_c, f_c, k_s)
 }
 
+/// A sample at time 0 of the estimate `x`, `p` and the measurement `m`, with
+/// no update and no skipping; tests change the fields they need.
+fn observation<'a>(x: &'a State, p: &'a Matrix4<f64>, m: &'a Planar) -> Observation<'a> {
+    Observation {
+        now: 0.0,
+        x,
+        p,
+        m,
+        nis: None,
+        skipping: None,
+    }
+}
+
 #[test]
 fn a_consistent_estimate_raises_nothing() {
     let est = EstimatorConfig::default();
@@ -128,11 +141,8 @@ fn a_consistent_estimate_raises_nothing() {
     for k in 0..2000 {
         let o = Observation {
             now: k as f64 * 1e-3,
-            x: &x,
-            p: &p,
-            m: &m,
             nis: Some(2.0),
-            skipping: None,
+            ..observation(&x, &p, &m)
         };
         assert_eq!(mon.observe(&o, &est, &c), None, "sample {k}");
         assert!(mon.flags().is_empty());
@@ -160,11 +170,7 @@ fn each_problem_is_flagged_at_once_and_stands_after_persist_time() {
         let mut mon = Monitor::new(&c);
         let at = |now: f64| Observation {
             now,
-            x: &x,
-            p: &p,
-            m: &m,
-            nis: None,
-            skipping: None,
+            ..observation(&x, &p, &m)
         };
         assert_eq!(mon.observe(&at(0.0), &est, &c), None, "bit {bit}");
         assert!(mon.flags().contains(bit), "bit {bit}: {:?}", mon.flags());
@@ -199,14 +205,7 @@ fn the_force_bound_widens_with_the_force_variance() {
     let p = Matrix4::identity() * 1e-4;
     // 1.5 N off: beyond 1 N + 5 sqrt(1e-4); within 1 N + 5 sqrt(0.04).
     let mut mon = Monitor::new(&c);
-    let o = Observation {
-        now: 0.0,
-        x: &x,
-        p: &p,
-        m: &m,
-        nis: None,
-        skipping: None,
-    };
+    let o = observation(&x, &p, &m);
     mon.observe(&o, &est, &c);
     assert!(mon.flags().contains(Flags::FORCE));
     let mut wide = p;
@@ -234,11 +233,8 @@ fn a_window_of_high_nis_is_flagged_once_full() {
     for k in 0..10 {
         let o = Observation {
             now: k as f64 * 1e-3,
-            x: &x,
-            p: &p,
-            m: &m,
             nis: Some(bound * 1.01),
-            skipping: None,
+            ..observation(&x, &p, &m)
         };
         mon.observe(&o, &est, &c);
         assert_eq!(mon.flags().contains(Flags::NIS), k == 9, "sample {k}");
@@ -247,11 +243,8 @@ fn a_window_of_high_nis_is_flagged_once_full() {
     for k in 10..20 {
         let o = Observation {
             now: k as f64 * 1e-3,
-            x: &x,
-            p: &p,
-            m: &m,
             nis: Some(0.0),
-            skipping: None,
+            ..observation(&x, &p, &m)
         };
         mon.observe(&o, &est, &c);
     }
@@ -268,12 +261,8 @@ fn skipping_stands_at_once() {
     let p = Matrix4::identity() * 1e-4;
     let mut mon = Monitor::new(&c);
     let o = Observation {
-        now: 0.0,
-        x: &x,
-        p: &p,
-        m: &m,
-        nis: None,
         skipping: Some(400),
+        ..observation(&x, &p, &m)
     };
     assert_eq!(mon.observe(&o, &est, &c), Some(Problem::Skipping(400)));
     assert_eq!(
@@ -295,14 +284,7 @@ fn a_tangential_force_beyond_the_friction_bound_is_flagged() {
     let flagged = |c: &HealthConfig, fex: f64| {
         let m = Planar { fex, ..m0 };
         let mut mon = Monitor::new(c);
-        let o = Observation {
-            now: 0.0,
-            x: &x,
-            p: &p,
-            m: &m,
-            nis: None,
-            skipping: None,
-        };
+        let o = observation(&x, &p, &m);
         mon.observe(&o, &est, c);
         mon.flags().contains(Flags::TANGENTIAL)
     };
@@ -318,14 +300,7 @@ fn a_tangential_force_beyond_the_friction_bound_is_flagged() {
     assert!(!flagged(&off, 10.0));
     let mut mon = Monitor::new(&c);
     let m = Planar { fex: 1.0, ..m0 };
-    let o = Observation {
-        now: 0.0,
-        x: &x,
-        p: &p,
-        m: &m,
-        nis: None,
-        skipping: None,
-    };
+    let o = observation(&x, &p, &m);
     mon.observe(&o, &est, &c);
     assert_eq!(
         mon.flags().names().collect::<Vec<_>>(),
