@@ -118,6 +118,13 @@ class Peer:
                          else SingleThreadedExecutor(context=self.context))
         self.executor.add_node(self.node)
         self._spin_timeout = spin_timeout
+        # Held around each spin_once and while an action client is built:
+        # rclpy's ActionClient registers itself with the node before it has
+        # its lock, and an executor iterating the waitables meanwhile dies of
+        # an AttributeError (seen once in the suite: the peer's thread gone,
+        # no message after it).
+        self._spin_lock = threading.RLock()
+        self._building = threading.Event()   # the spin loop stands aside (no lock starvation)
         self._done = threading.Event()
         self._thread = None
         if spin:
@@ -126,8 +133,12 @@ class Peer:
 
     def _spin(self):
         while not self._done.is_set() and self.context.ok():
+            if self._building.is_set():
+                time.sleep(0.001)
+                continue
             try:
-                self.executor.spin_once(timeout_sec=self._spin_timeout)
+                with self._spin_lock:
+                    self.executor.spin_once(timeout_sec=self._spin_timeout)
             except Exception as exc:
                 if self._done.is_set() or not self.context.ok():
                     return
@@ -239,7 +250,12 @@ class Peer:
         return wait_future(client.call_async(request), timeout, f"a response from {name}")
 
     def action_client(self, action_type, name: str, **kw) -> ActionClient:
-        return ActionClient(self.node, action_type, name, **kw)
+        self._building.set()
+        try:
+            with self._spin_lock:
+                return ActionClient(self.node, action_type, name, **kw)
+        finally:
+            self._building.clear()
 
     # -- end -------------------------------------------------------------------------------
 
