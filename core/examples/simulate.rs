@@ -1,9 +1,12 @@
 //! The paper's four experiments on the library alone (no ROS): the ideal
 //! plant of `tests/common` (rigid bar, stiffening spring, PR2 sensor noise)
-//! driven by the engine at 1 kHz. A quick way to compare estimator settings;
-//! the real demo (`scripts/demo.sh`) runs the node against the mock PR2 through DDS.
+//! driven by the engine at 1 kHz. A quick way to compare estimator settings,
+//! with the covariance's consistency against the plant's truth (NEES of
+//! `[x_c, theta_c, f_c]` with the diagonal of `P`, 1-sigma coverage, NIS of the
+//! applied updates, after the first 5 s of the goal, as `scripts/consistency.py`
+//! on the mock's runs); the real demo (`scripts/demo.sh`) runs the node against the mock PR2 through DDS.
 //!
-//! cargo run --release --example simulate -- [--runs N] [--duration S] [--seed K] [-p key:=value ...]
+//! cargo run --release --example simulate -- [--runs N] [--duration S] [--verbose] [--k0 K] [--c3 C] [--force-scale F] [-p key:=value ...]
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -12,9 +15,23 @@ use common::{Plant, Rng};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::{Config, ParamValue};
+use compliant_pivot_core::status::UpdateStatus;
 use nalgebra::Isometry3;
 
 const DT: f64 = 0.001;
+/// After the approach, the first seconds left out of the consistency figures.
+const SETTLE: f64 = 5.0;
+/// Two-sided 95 % chi-square quantiles for 3 and 4 degrees of freedom.
+const CHI2_3: (f64, f64) = (0.2158, 9.348);
+const CHI2_4: (f64, f64) = (0.4844, 11.143);
+
+/// Per-sample consistency figures of one run.
+#[derive(Default)]
+struct Consistency {
+    nees: Vec<f64>,
+    covered: [usize; 3],
+    nis: Vec<f64>,
+}
 
 struct RunResult {
     est: [f64; 3],
@@ -22,22 +39,36 @@ struct RunResult {
     converge: f64,
     ks: f64,
     ok: bool,
+    outcome: String,
+    cons: Consistency,
 }
 
-fn run(cfg: &Config, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
+/// The plant's grasp: `tau = k0 d (1 + c3 d^2)`, and the factor on the force
+/// target (a soft grasp holds Table I's forces only at a large deflection).
+#[derive(Clone, Copy)]
+struct Grasp {
+    k0: f64,
+    c3: f64,
+    force_scale: f64,
+}
+
+fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
     let mut rng = Rng::new(1000 + seed);
     let (x_d, theta_d, f_d) = (
         rng.range(0.15, 0.25),
         rng.range(0.25, 0.35),
-        rng.range(-1.45, -1.05),
+        rng.range(-1.45, -1.05) * grasp.force_scale,
     );
     // The mock PR2's default start: grasp at (0.25, 0.10), hand at 0.75 rad,
     // the bar hanging with its tip 2 cm above the surface.
     let mut plant = Plant::new(Isometry3::identity(), 0.25, 0.10, 0.75);
     plant.rng = Rng::new(seed);
-    plant.force_noise = 0.1;
-    plant.torque_noise = 0.005;
-    plant.c3 = 3.0;
+    // The mock PR2's noise: the PR2 recording's, independent at the grasp point.
+    plant.force_noise = 0.13;
+    plant.torque_noise = 0.007;
+    plant.noise_at_grasp = true;
+    plant.k0 = grasp.k0;
+    plant.c3 = grasp.c3;
     let mut e = Engine::new(cfg.clone());
     let mut t = 0.0;
     for _ in 0..10 {
@@ -56,6 +87,7 @@ fn run(cfg: &Config, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
     let mut start = None;
     let mut last_out = 0.0;
     let mut outcome = None;
+    let mut cons = Consistency::default();
     while t < 60.0 {
         let out = e.step(&plant.sample(t));
         plant.apply(&out.twist, DT);
@@ -67,6 +99,21 @@ fn run(cfg: &Config, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
             && ((tr.theta_c - theta_d).abs() > 0.02 || (tr.x_c - x_d).abs() > 0.002)
         {
             last_out = t - t0;
+        }
+        if let Some(t0) = start
+            && t - t0 >= SETTLE
+        {
+            let r = &out.report;
+            let err = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
+            let var = [r.covariance[0], r.covariance[5], r.covariance[10]];
+            cons.nees
+                .push((0..3).map(|i| err[i] * err[i] / var[i]).sum());
+            for i in 0..3 {
+                cons.covered[i] += usize::from(err[i].abs() <= var[i].sqrt());
+            }
+            if r.update == UpdateStatus::Applied {
+                cons.nis.push(r.nis);
+            }
         }
         t += DT;
         if let Some((_, o)) = out.events.ended {
@@ -82,6 +129,8 @@ fn run(cfg: &Config, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
         converge: last_out,
         ks: r.k_s,
         ok: outcome.is_some_and(|o| o.success()) && tr.in_contact,
+        outcome: outcome.map_or("did not end".into(), |o| o.to_string()),
+        cons,
     }
 }
 
@@ -89,6 +138,12 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut runs = 5;
     let mut duration = 15.0;
+    let mut verbose = false;
+    let mut grasp = Grasp {
+        k0: 0.17,
+        c3: 3.0,
+        force_scale: 1.0,
+    };
     let mut overrides = Vec::new();
     let mut i = 0;
     while i < args.len() {
@@ -101,6 +156,19 @@ fn main() {
                 duration = args[i + 1].parse().expect("--duration S");
                 i += 1;
             }
+            "--verbose" => verbose = true,
+            "--k0" => {
+                grasp.k0 = args[i + 1].parse().expect("--k0 N m/rad");
+                i += 1;
+            }
+            "--c3" => {
+                grasp.c3 = args[i + 1].parse().expect("--c3 1/rad^2");
+                i += 1;
+            }
+            "--force-scale" => {
+                grasp.force_scale = args[i + 1].parse().expect("--force-scale F");
+                i += 1;
+            }
             "-p" => {
                 let (k, v) = args[i + 1].split_once(":=").expect("-p key:=value");
                 overrides.push((k.to_string(), ParamValue::parse(v).expect("value")));
@@ -111,14 +179,19 @@ fn main() {
         i += 1;
     }
     let mut base = Config::default();
+    // The force thresholds scale with the force target.
+    base.approach.force_threshold *= grasp.force_scale;
+    base.estimator.init_force *= grasp.force_scale;
+    base.estimator.contact_force_min *= grasp.force_scale;
     base.set_many(&overrides).unwrap_or_else(|e| panic!("{e}"));
     println!(
-        "{runs} runs of {duration} s each, seeds 0..{runs}; ideal plant, stiffening spring (c3 = 3), PR2 noise\n"
+        "{runs} runs of {duration} s each, seeds 0..{runs}; ideal plant, grasp k0 {} N m/rad, c3 {}, forces x{}, PR2 noise\n",
+        grasp.k0, grasp.c3, grasp.force_scale
     );
     println!(
-        "| experiment | est. x_c mean / worst [mm] | est. theta_c mean / worst [rad] | est. f_c mean [N] | task x_c mean [mm] | task theta_c mean / worst [rad] | converge mean [s] | Ks final | ok |"
+        "| experiment | est. x_c mean / worst [mm] | est. theta_c mean / worst [rad] | est. f_c mean [N] | task x_c mean [mm] | task theta_c mean / worst [rad] | converge mean [s] | Ks final | ok | 1-sigma coverage x_c / theta_c / f_c | NEES in 95 % band (median) | NIS in 95 % band (median) |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, kind, adapt) in [
         ("regulation", GoalKind::Regulate, false),
         ("regulation + Ks adaptation", GoalKind::Regulate, true),
@@ -128,13 +201,31 @@ fn main() {
         let mut cfg = base.clone();
         cfg.estimator.adapt_stiffness = adapt;
         let rs: Vec<RunResult> = (0..runs)
-            .map(|s| run(&cfg, kind, s as u64, duration))
+            .map(|s| run(&cfg, grasp, kind, s as u64, duration))
             .collect();
+        if verbose {
+            for (k, r) in rs.iter().enumerate() {
+                eprintln!("{name}, seed {k}: {}", r.outcome);
+            }
+        }
         let n = rs.len() as f64;
         let mean = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).sum::<f64>() / n;
         let worst = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).fold(0.0, f64::max);
+        let nees: Vec<f64> = rs
+            .iter()
+            .flat_map(|r| r.cons.nees.iter().copied())
+            .collect();
+        let nis: Vec<f64> = rs.iter().flat_map(|r| r.cons.nis.iter().copied()).collect();
+        let cover = |i: usize| {
+            rs.iter().map(|r| r.cons.covered[i]).sum::<usize>() as f64 / nees.len().max(1) as f64
+        };
+        let nis_band = if cfg.estimator.use_height {
+            CHI2_4
+        } else {
+            CHI2_3
+        };
         println!(
-            "| {name} | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} | {:.2} | {:.4} / {:.4} | {:.1} | {:.3} | {}/{} |",
+            "| {name} | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} | {:.2} | {:.4} / {:.4} | {:.1} | {:.3} | {}/{} | {:.2} / {:.2} / {:.2} | {:.2} ({:.3}) | {:.2} ({:.3}) |",
             1e3 * mean(&|r| r.est[0].abs()),
             1e3 * worst(&|r| r.est[0].abs()),
             mean(&|r| r.est[1].abs()),
@@ -146,7 +237,25 @@ fn main() {
             mean(&|r| r.converge),
             mean(&|r| r.ks),
             rs.iter().filter(|r| r.ok).count(),
-            rs.len()
+            rs.len(),
+            cover(0),
+            cover(1),
+            cover(2),
+            in_band(&nees, CHI2_3),
+            median(&nees),
+            in_band(&nis, nis_band),
+            median(&nis),
         );
     }
+}
+
+/// Fraction of `v` inside `[lo, hi]`.
+fn in_band(v: &[f64], (lo, hi): (f64, f64)) -> f64 {
+    v.iter().filter(|x| (lo..=hi).contains(*x)).count() as f64 / v.len().max(1) as f64
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s.get(s.len() / 2).copied().unwrap_or(f64::NAN)
 }

@@ -50,6 +50,9 @@ pub struct Plant {
     pub sensor_in_ee: Isometry3<f64>,
     pub force_noise: f64,
     pub torque_noise: f64,
+    /// The noise independent at the grasp point (as the mock PR2's and the
+    /// PR2 recording's) rather than at the sensor origin.
+    pub noise_at_grasp: bool,
     pub rng: Rng,
 }
 
@@ -83,6 +86,7 @@ impl Plant {
             sensor_in_ee: Isometry3::translation(-0.18, 0.0, 0.0),
             force_noise: 0.0,
             torque_noise: 0.0,
+            noise_at_grasp: false,
             rng: Rng::new(1),
         };
         p.set_planar(xe, ye, theta_e);
@@ -165,6 +169,13 @@ impl Plant {
         } else {
             (Vector3::zeros(), Vector3::zeros())
         };
+        let (mut f_env, mut m_g) = (f_env, m_g);
+        if self.noise_at_grasp {
+            for i in 0..3 {
+                f_env[i] += self.force_noise * self.rng.normal();
+                m_g[i] += self.torque_noise * self.rng.normal();
+            }
+        }
         let sensor = self.ee * self.sensor_in_ee;
         let d = self.ee.translation.vector - sensor.translation.vector;
         let m_s = m_g + d.cross(&f_env);
@@ -173,9 +184,11 @@ impl Plant {
             force: inv * f_env,
             torque: inv * m_s,
         };
-        for i in 0..3 {
-            w.force[i] += self.force_noise * self.rng.normal();
-            w.torque[i] += self.torque_noise * self.rng.normal();
+        if !self.noise_at_grasp {
+            for i in 0..3 {
+                w.force[i] += self.force_noise * self.rng.normal();
+                w.torque[i] += self.torque_noise * self.rng.normal();
+            }
         }
         w
     }
