@@ -1,8 +1,8 @@
 # compliant_pivot: default parameters (a ROS 2 parameter file).
 # The controller values are the paper's Table I and the authors' settings
 # (docs/design.md §5). The estimator is the one that works across grasps
-# (docs/design.md §4): the paper's noise values with Ks adaptation, the
-# torque measurement and the grasp height; the paper's own estimator is
+# (docs/design.md §4): Ks adaptation, the torque measurement and the grasp
+# height, with noise in physical units (the sensor's, the arm's); the paper's own estimator is
 # config/paper.yaml (load it after this file). Tests check this file equals
 # the node's built-in defaults, and that every declared parameter appears here.
 # "runtime" marks what `ros2 param set` may change while the node runs.
@@ -31,17 +31,19 @@ compliant_pivot:
       gravity: [0.0, 0.0, -9.81]       # in the base frame [m/s^2]
       tare_samples: 200                # runtime; samples averaged by ~/tare
     estimator:
-      nominal_rate: 1000.0             # the rate the per-step noise values below are given at [Hz]
+      nominal_rate: 1000.0             # expected wrench rate [Hz]: the acceleration bound's step before the rate is seen
       theta_0: 0.0                     # runtime; grasp rest offset [rad]
       measurement_form: torque         # runtime; 'torque' (tau_e) or 'ratio' (tau_e/fey, the paper)
-      measurement_noise: [200.0, 10.0, 5000.0]  # runtime; Table I: variances of [tau_e/fey, theta_e, fey]
-      torque_noise: 300.0              # runtime; variance of tau_e in the 'torque' form
+      # Noise in physical units (docs/design.md §4, "Noise"): variances of one
+      # sample, and spectral densities of the process (per second).
+      measurement_variance: [1.5e-4, 1.0e-7, 0.0169]  # runtime; [tau_e/fey m^2, theta_e rad^2 (the arm), fey N^2 ((0.13 N)^2, the sensor)]
+      torque_variance: 4.9e-5          # runtime; tau_e in the 'torque' form [(N m)^2]: (0.007 N m)^2, the sensor
       use_height: true                 # runtime; add ye = dx tan(theta_c) as a measurement (the paper: false)
-      height_noise: 10.0               # runtime; its variance
-      process_noise: [0.01, 0.01, 0.001]  # runtime; Table I: [xc, theta_c, fcy] per step
+      height_variance: 1.0e-7          # runtime; its variance [m^2] (the arm)
+      process_noise_density: [1.0e-4, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
       adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
-      stiffness_noise: 3.0e-4          # runtime; Ks process noise per step when adapting (Table I: 3e-5)
-      initial_covariance: [0.1, 0.1, 0.1, 1.0e-5]  # runtime; authors' code: [xc, theta_c, fcy, Ks]
+      stiffness_noise_density: 3.0e-5  # runtime; Ks when adapting [(N m/rad)^2/s]
+      initial_covariance: [1.0e-4, 0.09, 0.01, 0.01]  # runtime; [xc m^2, theta_c rad^2, fcy N^2, Ks (N m/rad)^2]
       ks_initial: 0.17                 # runtime; Table I: initial Ks [N m/rad]
       keep_ks: false                   # runtime; keep the learnt Ks at a new contact (same grasp)
       ks_min: 0.01                     # runtime; bounds of the Ks estimate [N m/rad]
@@ -60,6 +62,7 @@ compliant_pivot:
       force_sigmas: 5.0
       height_tolerance: 0.05           # runtime; |y_e - dx tan(theta_c)| above this [m]
       nis_window: 500                  # runtime; updates in the NIS window (chi-square 99.9 % bound); 0 = off
+      nis_warmup: 5000                 # runtime; applied updates after an initialisation left out of it (the filter's convergence)
       max_friction: 0.3                # runtime; |f_ex| above max_friction |f_e| + tangential_margin: friction or a bias; 0 = off
       tangential_margin: 0.1           # runtime; [N]
       max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]

@@ -1,12 +1,11 @@
 //! The discrete EKF of docs/design.md §4 over the model of §3.
 //!
-//! Euler prediction `x+ = x + G(x)u dt`, `F = I + A dt`. The paper's Table I
-//! values are per step at `nominal_rate`; noise is scaled the continuous-discrete
-//! way so the tuning does not change with the sample rate:
-//! `R_step = R dt nominal_rate` (process, over the interval `dt` since the
-//! last sample), `Q_step = Q / (T_s nominal_rate)` (measurement, `T_s` the
-//! stream's nominal sample period, measured over many samples by the
-//! estimator): a single sample after a gap is still one sample.
+//! Euler prediction `x+ = x + G(x)u dt`, `F = I + A dt`. Noise is given in
+//! physical units (§4, "Noise"): the process noise as spectral densities, so
+//! `R_step = diag(process_noise_density, stiffness_noise_density) dt` over the
+//! interval `dt` since the last sample; the measurement noise as the variances
+//! of one sample, `Q_step = diag(measurement variances)`, whatever the rate (a
+//! faster sensor gives more samples, hence more information).
 //!
 //! Beyond the authors' implementation: the innovation is taken at the
 //! prediction; the update is in Joseph form and the covariance symmetrised;
@@ -165,25 +164,20 @@ impl Ekf {
         let (g, a) = model::process_linearised(&self.x, u, dx);
         let f = Matrix4::identity() + a * dt;
         let mut x = self.x + g * dt;
-        let scale = dt * self.cfg.nominal_rate;
         let ks_noise = if self.cfg.adapt_stiffness {
-            self.cfg.stiffness_noise
+            self.cfg.stiffness_noise_density
         } else {
             0.0
         };
-        let pn = &self.cfg.process_noise;
-        let r = Matrix4::from_diagonal(&Vector4::new(pn[0], pn[1], pn[2], ks_noise)) * scale;
+        let q = &self.cfg.process_noise_density;
+        let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], ks_noise)) * dt;
         let p = symmetrise(f * self.p * f.transpose() + r);
         self.clamp(&mut x);
         self.commit(x, p)
     }
 
-    /// Measurement update with the planar measurement `m`, one sample of a
-    /// stream whose nominal sample period is `period` [s] (§4).
-    pub fn update(&mut self, m: &Planar, period: f64) -> Result<UpdateInfo, EkfError> {
-        if !(period > 0.0 && period.is_finite()) {
-            return Err(EkfError::BadStep(period));
-        }
+    /// Measurement update with the planar measurement `m`, one sample (§4).
+    pub fn update(&mut self, m: &Planar) -> Result<UpdateInfo, EkfError> {
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
         if !vals.iter().all(|c| c.is_finite()) {
             return Err(EkfError::NonFinite("measurement"));
@@ -212,13 +206,12 @@ impl Ekf {
         let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
         let (h, mut c) = model::measurement_linearised(&self.x, dx, form);
         let mut nu = y - h;
-        let mn = &self.cfg.measurement_noise;
+        let mv = &self.cfg.measurement_variance;
         let q1 = match form {
-            MeasurementForm::Ratio => mn[0],
-            MeasurementForm::Torque => self.cfg.torque_noise,
+            MeasurementForm::Ratio => mv[0],
+            MeasurementForm::Torque => self.cfg.torque_variance,
         };
-        let mut q = Vector4::new(q1, mn[1], mn[2], self.cfg.height_noise)
-            / (period * self.cfg.nominal_rate);
+        let mut q = Vector4::new(q1, mv[1], mv[2], self.cfg.height_variance);
         if !self.cfg.use_height {
             // A missing row: zero Jacobian row and innovation, unit variance;
             // its gain column is then exactly zero.
@@ -230,8 +223,10 @@ impl Ekf {
         // exactly: one product for `S` and `K`.
         let cp = c * self.p;
         let s = symmetrise(cp * c.transpose() + Matrix4::from_diagonal(&q));
-        let s_inv = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?.inverse();
-        let nis = (nu.transpose() * s_inv * nu)[0];
+        // Solved with the Cholesky factor, `S` never inverted:
+        // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
+        let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
+        let nis = nu.dot(&chol.solve(&nu));
         let innovation = [nu[0], nu[1], nu[2]];
         if self.cfg.nis_gate > 0.0 && nis > self.cfg.nis_gate {
             return Ok(UpdateInfo {
@@ -240,7 +235,7 @@ impl Ekf {
                 nis,
             });
         }
-        let mut k = cp.transpose() * s_inv;
+        let mut k = chol.solve(&cp).transpose();
         if !self.cfg.adapt_stiffness {
             k.row_mut(KS).fill(0.0);
         }

@@ -221,7 +221,7 @@ impl Estimator {
                 break;
             }
         }
-        match predicted.and_then(|_| self.ekf.update(m, period)) {
+        match predicted.and_then(|_| self.ekf.update(m)) {
             Ok(info) => match info.skipped {
                 None => (UpdateStatus::Applied, info),
                 Some(skip) => (UpdateStatus::Skipped(skip), info),

@@ -76,9 +76,11 @@ fn a_cycle_allocates_nothing_in_steady_state() {
         duration: 60.0,
     })
     .unwrap();
-    // With the PR2's sensor noise from here on (the estimator is initialised).
+    // With the PR2's sensor noise from here on (the estimator is initialised),
+    // independent at the grasp point as in the recording.
     plant.force_noise = 0.13;
     plant.torque_noise = 0.007;
+    plant.noise_at_grasp = true;
     // Warm-up, then count: the samples are made before counting starts.
     for _ in 0..500 {
         let out = e.step(&plant.sample(t));

@@ -127,7 +127,7 @@ fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
         tau_e: 0.0,
         ..m
     };
-    let info = ekf.update(&zero, DT).unwrap();
+    let info = ekf.update(&zero).unwrap();
     assert_eq!(info.skipped, Some(Skip::NoContact));
     assert_eq!(*ekf.state(), before);
     assert_eq!(ekf.initialise(&zero), Err(Skip::NoContact));
@@ -140,7 +140,7 @@ fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
     // The grasp point right above the contact point: dx = 0.
     let at = Planar { xe: xc, ..m };
     assert_eq!(
-        ekf.update(&at, DT).unwrap().skipped,
+        ekf.update(&at).unwrap().skipped,
         Some(Skip::NearSingularity)
     );
     ekf.predict(&ModelInput::new(0.0, 0.1, 0.05), xc, DT)
@@ -154,13 +154,10 @@ fn the_ekf_rejects_non_finite_values_with_an_error() {
     let (mut ekf, m) = initialised_ekf(Config::default().estimator);
     let before = *ekf.state();
     assert_eq!(
-        ekf.update(
-            &Planar {
-                tau_e: f64::NAN,
-                ..m
-            },
-            DT
-        ),
+        ekf.update(&Planar {
+            tau_e: f64::NAN,
+            ..m
+        }),
         Err(EkfError::NonFinite("measurement"))
     );
     assert_eq!(
@@ -328,13 +325,13 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
         let mut cfg = Config::default().estimator;
         cfg.adapt_stiffness = true;
         cfg.keep_ks = keep;
-        cfg.stiffness_noise = 1e-3;
+        cfg.stiffness_noise_density = 1e-3;
         let (mut ekf, m) = initialised_ekf(cfg.clone());
         // Measurements that pull Ks away (a stiffer spring than assumed).
         let stiff = Planar { theta_e: 0.9, ..m };
         for _ in 0..3000 {
             ekf.predict(&ModelInput::zeros(), stiff.xe, DT).unwrap();
-            ekf.update(&stiff, DT).unwrap();
+            ekf.update(&stiff).unwrap();
         }
         let learnt = ekf.state()[3];
         assert!(

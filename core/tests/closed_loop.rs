@@ -32,9 +32,11 @@ fn start_plant(surface: Isometry3<f64>, theta_e: f64, seed: u64, noisy: bool) ->
     p.l = l;
     p.rng = Rng::new(seed);
     if noisy {
-        // PR2 noise (docs/design.md §6).
-        p.force_noise = 0.1;
-        p.torque_noise = 0.005;
+        // PR2 noise (docs/design.md §6), independent at the grasp point as
+        // in the recording (the defaults' variances are the sensor's there).
+        p.force_noise = 0.13;
+        p.torque_noise = 0.007;
+        p.noise_at_grasp = true;
     }
     p
 }
@@ -173,8 +175,8 @@ fn pivoting_converges_with_the_end_effector_orientation_held() {
     }
 }
 
-/// With `Ks` initialised 50% too high, adaptation recovers it; without it the
-/// angle estimate is biased.
+/// With `Ks` initialised 50% too high, adaptation recovers it; the angle
+/// estimate, held to the geometry by the height row, is unbiased either way.
 #[test]
 fn stiffness_adaptation_recovers_a_wrong_initial_ks() {
     let goal = Goal {
@@ -214,15 +216,11 @@ fn stiffness_adaptation_recovers_a_wrong_initial_ks() {
         "Ks not recovered: {}",
         adapt.1
     );
-    assert!(
-        no_adapt.0 > 0.05,
-        "no bias without adaptation: {}",
-        no_adapt.0
-    );
-    assert!(
-        adapt.0 < no_adapt.0 / 3.0,
-        "adaptation did not remove the bias"
-    );
+    // With the height row theta_c comes from the geometry: no bias even with
+    // Ks held wrong (before the noise was physical, 0.05 rad and more).
+    for (what, e) in [("held", no_adapt.0), ("adapted", adapt.0)] {
+        assert!(e < 0.005, "theta_c error with Ks {what}: {e}");
+    }
 }
 
 /// A tilted surface and an offset, rotated sensor change nothing planar.

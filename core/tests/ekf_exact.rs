@@ -103,9 +103,8 @@ fn one_prediction_is_euler_with_f_equal_i_plus_a_dt() {
     let dx = model::guard_dx(xe - x0[0], c.dx_min);
     let x1 = x0 + model::process(&x0, &u, dx) * dt;
     let f = Matrix4::identity() + model::process_jacobian(&x0, &u, dx) * dt;
-    let pn = c.process_noise;
-    let r = Matrix4::from_diagonal(&Vector4::new(pn[0], pn[1], pn[2], c.stiffness_noise))
-        * (dt * c.nominal_rate);
+    let q = c.process_noise_density;
+    let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], c.stiffness_noise_density)) * dt;
     let p1 = f * p0 * f.transpose() + r;
     for i in 0..4 {
         assert!(
@@ -127,7 +126,6 @@ fn expected_update(
     x: &State,
     p: &Matrix4<f64>,
     m: &Planar,
-    period: f64,
 ) -> (State, Matrix4<f64>, f64) {
     let form = c.measurement_form;
     let dx = m.xe - x[0];
@@ -139,15 +137,16 @@ fn expected_update(
     let mut cm = model::measurement_jacobian(x, dx, form);
     let mut nu = y - model::measurement(x, dx, form);
     let q1 = match form {
-        MeasurementForm::Ratio => c.measurement_noise[0],
-        MeasurementForm::Torque => c.torque_noise,
+        MeasurementForm::Ratio => c.measurement_variance[0],
+        MeasurementForm::Torque => c.torque_variance,
     };
+    // Variances of one sample, whatever the rate.
     let mut q = Vector4::new(
         q1,
-        c.measurement_noise[1],
-        c.measurement_noise[2],
-        c.height_noise,
-    ) / (period * c.nominal_rate);
+        c.measurement_variance[1],
+        c.measurement_variance[2],
+        c.height_variance,
+    );
     if !c.use_height {
         cm.row_mut(3).fill(0.0);
         nu[3] = 0.0;
@@ -194,10 +193,9 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
             fex: 0.0,
             tau_e: -0.14,
         };
-        let period = 0.002;
-        let info = ekf.update(&m, period).unwrap();
+        let info = ekf.update(&m).unwrap();
         assert_eq!(info.skipped, None);
-        let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m, period);
+        let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m);
         for i in 0..4 {
             assert!(
                 near(ekf.state()[i], x1[i]),
@@ -223,18 +221,6 @@ fn update_guards_at_their_boundaries() {
         ekf
     };
     assert!(matches!(
-        init().update(&meas(), -0.001),
-        Err(EkfError::BadStep(_))
-    ));
-    assert!(matches!(
-        init().update(&meas(), 0.0),
-        Err(EkfError::BadStep(_))
-    ));
-    assert!(matches!(
-        init().update(&meas(), f64::INFINITY),
-        Err(EkfError::BadStep(_))
-    ));
-    assert!(matches!(
         init().predict(&Input::zeros(), 0.31, -0.001),
         Err(EkfError::BadStep(_))
     ));
@@ -243,13 +229,13 @@ fn update_guards_at_their_boundaries() {
         fey: -c.contact_force_min,
         ..meas()
     };
-    assert_eq!(init().update(&at, 0.001).unwrap().skipped, None);
+    assert_eq!(init().update(&at).unwrap().skipped, None);
     let below = Planar {
         fey: -0.99 * c.contact_force_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&below, 0.001).unwrap().skipped,
+        init().update(&below).unwrap().skipped,
         Some(Skip::NoContact)
     );
     // |dx| exactly at dx_min is updated; below it is skipped.
@@ -261,13 +247,13 @@ fn update_guards_at_their_boundaries() {
         xe: xc + 1.0001 * c.dx_min,
         ..meas()
     };
-    assert_eq!(init().update(&at, 0.001).unwrap().skipped, None);
+    assert_eq!(init().update(&at).unwrap().skipped, None);
     let close = Planar {
         xe: xc + 0.5 * c.dx_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&close, 0.001).unwrap().skipped,
+        init().update(&close).unwrap().skipped,
         Some(Skip::NearSingularity)
     );
     // The NIS gate: off at 0; a gate below the NIS skips, above applies.
@@ -275,14 +261,14 @@ fn update_guards_at_their_boundaries() {
         tau_e: -0.2,
         ..meas()
     };
-    let nis = init().update(&m, 0.001).unwrap().nis;
+    let nis = init().update(&m).unwrap().nis;
     assert!(nis > 0.0);
     for (gate, skipped) in [(0.0, false), (0.5 * nis, true), (2.0 * nis, false)] {
         let mut cg = c.clone();
         cg.nis_gate = gate;
         let mut ekf = Ekf::new(cg);
         ekf.initialise(&meas()).unwrap();
-        let info = ekf.update(&m, 0.001).unwrap();
+        let info = ekf.update(&m).unwrap();
         assert_eq!(info.skipped.is_some(), skipped, "gate {gate}, nis {nis}");
     }
 }

@@ -421,14 +421,15 @@ fn the_nis_check_takes_the_applied_updates() {
     let mut cfg = Config::default();
     cfg.estimator.init_samples = 20;
     cfg.estimator.nis_gate = 0.0;
-    cfg.estimator.measurement_noise *= 1e-6;
-    cfg.estimator.torque_noise *= 1e-6;
-    cfg.estimator.height_noise *= 1e-6;
+    cfg.estimator.measurement_variance *= 1e-4;
+    cfg.estimator.torque_variance *= 1e-4;
+    cfg.estimator.height_variance *= 1e-4;
     // ... and the state as certain (else S is the state's covariance, not R).
-    cfg.estimator.process_noise *= 1e-6;
-    cfg.estimator.stiffness_noise *= 1e-6;
-    cfg.estimator.initial_covariance *= 1e-6;
+    cfg.estimator.process_noise_density *= 1e-4;
+    cfg.estimator.stiffness_noise_density *= 1e-4;
+    cfg.estimator.initial_covariance *= 1e-4;
     cfg.health.nis_window = 20;
+    cfg.health.nis_warmup = 0;
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     plant.force_noise = 0.1;
     plant.torque_noise = 0.005;

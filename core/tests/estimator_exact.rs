@@ -175,7 +175,7 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     for k in 1..3 {
         e.step(0.001 * k as f64, &u, &m, Some(0.001));
         ekf.predict(&u, m.xe, 0.001).unwrap();
-        ekf.update(&m, 0.001).unwrap();
+        ekf.update(&m).unwrap();
     }
     assert_eq!(e.period(), Some(0.001));
     // A 3 ms interval: the period moves by 1 % of the interval clipped to
@@ -188,11 +188,11 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     for _ in 0..3 {
         ekf.predict(&u, m.xe, 0.003 / 3.0).unwrap();
     }
-    ekf.update(&m, period).unwrap();
+    ekf.update(&m).unwrap();
     assert_eq!(e.state(), ekf.state());
     assert_eq!(e.covariance(), ekf.covariance());
     // The test sees the difference: one 3 ms step lands elsewhere.
     one_step.predict(&u, m.xe, 0.003).unwrap();
-    one_step.update(&m, period).unwrap();
+    one_step.update(&m).unwrap();
     assert_ne!(e.state(), one_step.state());
 }

@@ -34,8 +34,10 @@ fn realistic(seed: u64, roll: f64) -> Plant {
     );
     p.l = l;
     p.rng = Rng::new(seed);
-    p.force_noise = 0.1;
-    p.torque_noise = 0.005;
+    // The PR2's noise, independent at the grasp point (as the defaults say).
+    p.force_noise = 0.13;
+    p.torque_noise = 0.007;
+    p.noise_at_grasp = true;
     p.sensor_in_ee = Isometry3::from_parts(
         Translation3::new(-0.18, 0.0, 0.0),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll),

@@ -78,7 +78,7 @@ proptest! {
             }
             let _ = ekf.predict(u, m.xe, *dt);
             assert_healthy(&ekf, &cfg)?;
-            let _ = ekf.update(m, *dt);
+            let _ = ekf.update(m);
             assert_healthy(&ekf, &cfg)?;
         }
     }

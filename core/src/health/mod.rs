@@ -230,6 +230,12 @@ pub struct Observation<'a> {
 pub struct Monitor {
     /// The last `nis_window` NIS values (a ring; allocated when configured).
     nis: Vec<f64>,
+    /// `health.nis_warmup`, and the applied updates still to pass before the
+    /// window starts: the filter's convergence after an initialisation (a
+    /// wrong `Ks` being learnt) has large innovations by design, and is not
+    /// an inconsistency.
+    warmup_len: usize,
+    warmup: usize,
     next: usize,
     filled: bool,
     sum: f64,
@@ -244,6 +250,8 @@ impl Monitor {
     pub fn new(cfg: &HealthConfig) -> Monitor {
         Monitor {
             nis: vec![0.0; cfg.nis_window],
+            warmup_len: cfg.nis_warmup,
+            warmup: cfg.nis_warmup,
             next: 0,
             filled: false,
             sum: 0.0,
@@ -254,15 +262,20 @@ impl Monitor {
         }
     }
 
-    /// New settings: the window is re-made if its length changed.
+    /// New settings: the window is re-made if its length changed; a new
+    /// warm-up applies from the next initialisation.
     pub fn set_config(&mut self, cfg: &HealthConfig) {
         if cfg.nis_window != self.nis.len() {
             *self = Monitor::new(cfg);
         }
+        self.warmup_len = cfg.nis_warmup;
     }
 
     /// Forget everything (a new contact, a new goal).
     pub fn reset(&mut self) {
+        self.warmup = self.warmup_len;
+        // The ring too: the running sum subtracts what it overwrites.
+        self.nis.fill(0.0);
         self.next = 0;
         self.filled = false;
         self.sum = 0.0;
@@ -303,10 +316,14 @@ impl Monitor {
         let mut note = |p: Problem| found[p.flag().trailing_zeros() as usize] = Some(p);
 
         if let Some(nis) = o.nis.filter(|_| !self.nis.is_empty()) {
-            self.sum += nis - self.nis[self.next];
-            self.nis[self.next] = nis;
-            self.next = (self.next + 1) % self.nis.len();
-            self.filled |= self.next == 0;
+            if self.warmup > 0 {
+                self.warmup -= 1;
+            } else {
+                self.sum += nis - self.nis[self.next];
+                self.nis[self.next] = nis;
+                self.next = (self.next + 1) % self.nis.len();
+                self.filled |= self.next == 0;
+            }
         }
         if self.filled {
             let n = self.nis.len();

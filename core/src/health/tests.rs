@@ -216,10 +216,11 @@ fn the_force_bound_widens_with_the_force_variance() {
 }
 
 #[test]
-fn a_window_of_high_nis_is_flagged_once_full() {
+fn a_window_of_high_nis_is_flagged_once_full_after_the_warm_up() {
     let est = EstimatorConfig::default();
     let c = HealthConfig {
         nis_window: 10,
+        nis_warmup: 3,
         ..cfg()
     };
     let m = contact();
@@ -230,25 +231,68 @@ fn a_window_of_high_nis_is_flagged_once_full() {
     // The defaults measure the height too: four innovations.
     assert!(est.use_height);
     let bound = Monitor::nis_bound(10, 4);
-    for k in 0..10 {
+    let feed = |mon: &mut Monitor, k: usize, nis: f64| {
         let o = Observation {
             now: k as f64 * 1e-3,
-            nis: Some(bound * 1.01),
+            nis: Some(nis),
             ..observation(&x, &p, &m)
         };
         mon.observe(&o, &est, &c);
-        assert_eq!(mon.flags().contains(Flags::NIS), k == 9, "sample {k}");
+        mon.flags().contains(Flags::NIS)
+    };
+    for round in 0..2 {
+        // The warm-up's updates do not count, however large.
+        for k in 0..3 {
+            assert!(!feed(&mut mon, k, 1e9), "round {round}, warm-up {k}");
+        }
+        for k in 3..13 {
+            assert_eq!(
+                feed(&mut mon, k, bound * 1.01),
+                k == 12,
+                "round {round}, sample {k}"
+            );
+        }
+        // Low values push the mean back under the bound.
+        for k in 13..23 {
+            feed(&mut mon, k, 0.0);
+        }
+        assert!(!mon.flags().contains(Flags::NIS), "round {round}");
+        // A new contact: the warm-up again, then an empty window.
+        mon.reset();
     }
-    // Low values push the mean back under the bound.
-    for k in 10..20 {
-        let o = Observation {
-            now: k as f64 * 1e-3,
-            nis: Some(0.0),
-            ..observation(&x, &p, &m)
-        };
+}
+
+#[test]
+fn a_new_warm_up_applies_from_the_next_initialisation() {
+    let est = EstimatorConfig::default();
+    let mut c = HealthConfig {
+        nis_window: 2,
+        nis_warmup: 0,
+        ..cfg()
+    };
+    let m = contact();
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let p = Matrix4::identity() * 1e-4;
+    let mut mon = Monitor::new(&c);
+    let o = Observation {
+        nis: Some(1e9),
+        ..observation(&x, &p, &m)
+    };
+    c.nis_warmup = 5;
+    mon.set_config(&c);
+    // Not yet: the running window keeps counting.
+    mon.observe(&o, &est, &c);
+    mon.observe(&o, &est, &c);
+    assert!(mon.flags().contains(Flags::NIS));
+    mon.reset();
+    for k in 0..5 {
         mon.observe(&o, &est, &c);
+        assert!(!mon.flags().contains(Flags::NIS), "warm-up {k}");
     }
-    assert!(!mon.flags().contains(Flags::NIS));
+    mon.observe(&o, &est, &c);
+    mon.observe(&o, &est, &c);
+    assert!(mon.flags().contains(Flags::NIS));
 }
 
 #[test]

@@ -7,8 +7,9 @@
 //! change), then the declared check, then the checks across parameters
 //! ([`Config::validate`]).
 //!
-//! Defaults are the paper's Table I (docs/design.md §4) and the authors'
-//! controller settings (§5). No ROS types here: the node maps [`ParamValue`]
+//! Defaults are the paper's Table I for the controller, the authors'
+//! controller settings (§5) and, for the estimator, the one that works across
+//! grasps with noise in physical units (§4; the paper's: config/paper.yaml). No ROS types here: the node maps [`ParamValue`]
 //! to and from `rcl_interfaces`.
 
 mod declare;
@@ -28,6 +29,14 @@ use std::f64::consts::TAU;
 
 /// Variances and spectral densities: positive, and not absurd.
 const VARIANCE: Check = Range(1e-12, 1e12);
+
+// The noise defaults are physical (docs/design.md §4, "Noise"): the
+// measurement variances are the PR2 sensor's noise at the grasp point
+// ((0.13 N)^2, (0.007 N m)^2) and the arm's kinematics ((0.3 mrad)^2,
+// (0.3 mm)^2); the process densities stand for what the frictionless,
+// linear-spring model leaves out (a stiffening grasp, the bar's motion), set
+// on the plant of `core/examples/simulate.rs` for a NEES in its 95 % band,
+// at 3x the smallest values that held every run there.
 
 declare_params! {
     /// Node-wide settings.
@@ -86,7 +95,8 @@ declare_params! {
     }
     /// The EKF (docs/design.md §4).
     estimator: EstimatorConfig "estimator." {
-        /// Rate the per-step noise values are given at [Hz] (Table I: 1000).
+        /// Expected wrench rate [Hz]: the step of the acceleration bound
+        /// before the stream's rate has been seen (the first sample, after a gap).
         nominal_rate: f64 = 1000.0, fixed, Range(1.0, 100_000.0);
         /// Grasp rest offset theta_0 [rad] (0 for a grasp taken at rest):
         /// tau_e = Ks (theta_c - theta_e + theta_0).
@@ -94,28 +104,31 @@ declare_params! {
         /// 'ratio' (y1 = tau_e/fey, the paper; config/paper.yaml) or 'torque'
         /// (y1 = tau_e: no division by the measured force; the default).
         measurement_form: MeasurementForm = MeasurementForm::Torque, runtime, Any;
-        /// Measurement noise variances of [tau_e/fey, theta_e, fey] per sample
-        /// at the nominal rate (Table I: 200, 10, 5000).
-        measurement_noise: Vector3<f64> = Vector3::new(200.0, 10.0, 5e3), runtime, VARIANCE;
-        /// Measurement noise variance of tau_e in the 'torque' form.
-        torque_noise: f64 = 300.0, runtime, VARIANCE;
+        /// Variances of one sample of [tau_e/fey, theta_e, fey] [m^2, rad^2, N^2]:
+        /// tau_e/fey's from the sensor's noise at fey = 1.2 N, tau_e = 0.12 N m;
+        /// the arm's (0.3 mrad)^2; the sensor's (0.13 N)^2.
+        measurement_variance: Vector3<f64> = Vector3::new(1.5e-4, 1e-7, 0.0169), runtime, VARIANCE;
+        /// Variance of one sample of tau_e in the 'torque' form [(N m)^2]: the sensor's (0.007 N m)^2.
+        torque_variance: f64 = 4.9e-5, runtime, VARIANCE;
         /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c):
         /// theta_c and x_c from geometry, so that Ks can be learnt (the
         /// default; the paper does without: config/paper.yaml).
         use_height: bool = true, runtime, Any;
-        /// Measurement noise variance of the height measurement.
-        height_noise: f64 = 10.0, runtime, VARIANCE;
-        /// Process noise variances of [xc, theta_c, fcy] per step at the
-        /// nominal rate (Table I: 1e-2, 1e-2, 1e-3).
-        process_noise: Vector3<f64> = Vector3::new(1e-2, 1e-2, 1e-3), runtime, Range(0.0, 1e6);
-        /// Adapt Ks online (a random walk with stiffness_noise): the default,
+        /// Variance of one sample of the height measurement [m^2]: the arm's (0.3 mm)^2.
+        height_variance: f64 = 1e-7, runtime, VARIANCE;
+        /// Process noise spectral densities of [xc, theta_c, fcy] [m^2/s, rad^2/s, N^2/s]:
+        /// what the model leaves out (the paper's Table I: 1e-2, 1e-2, 1e-3 per 1 ms step).
+        process_noise_density: Vector3<f64> = Vector3::new(1e-4, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
+        /// Adapt Ks online (a random walk with stiffness_noise_density): the default,
         /// so that a grasp stiffer or softer than ks_initial is learnt.
         adapt_stiffness: bool = true, runtime, Any;
-        /// Process noise variance of Ks per step when adapting (Table I: 3e-5;
-        /// 10x that by default: Ks settles in about 4 s instead of never).
-        stiffness_noise: f64 = 3e-4, runtime, Range(0.0, 1e3);
-        /// Initial covariance diagonal of [xc, theta_c, fcy, Ks] (authors: 0.1, 0.1, 0.1, 1e-5).
-        initial_covariance: Vector4<f64> = Vector4::new(0.1, 0.1, 0.1, 1e-5), runtime, VARIANCE;
+        /// Process noise spectral density of Ks when adapting [(N m/rad)^2/s]
+        /// (Ks settles in about 4 s; the paper's Table I: 3e-5 per 1 ms step).
+        stiffness_noise_density: f64 = 3e-5, runtime, Range(0.0, 1e6);
+        /// Initial covariance diagonal of [xc, theta_c, fcy, Ks]
+        /// [m^2, rad^2, N^2, (N m/rad)^2]: (1 cm)^2, (0.3 rad)^2 for a Ks off
+        /// by half, (0.1 N)^2, (0.1 N m/rad)^2 (authors: 0.1, 0.1, 0.1, 1e-5).
+        initial_covariance: Vector4<f64> = Vector4::new(1e-4, 0.09, 0.01, 0.01), runtime, VARIANCE;
         /// Initial grasp stiffness Ks [N m/rad] (Table I: 0.17).
         ks_initial: f64 = 0.17, runtime, Range(1e-4, 1e3);
         /// Keep the learnt Ks when the filter re-initialises at a new contact
@@ -161,6 +174,10 @@ declare_params! {
         /// Updates in the NIS window (its mean against the chi-square 99.9 %
         /// bound); 0 turns the check off.
         nis_window: usize = 500usize, runtime, Range(0.0, 100_000.0);
+        /// Applied updates after an initialisation left out of the NIS window:
+        /// the filter's convergence (a Ks far from ks_initial being learnt
+        /// takes 1-5 s) has large innovations by design.
+        nis_warmup: usize = 5000usize, runtime, Range(0.0, 1e6);
         /// Largest friction coefficient |f_ex| / |f_ey| the model's
         /// frictionless contact tolerates; above it (plus tangential_margin)
         /// the tangential force is a problem (friction or an untared bias).
