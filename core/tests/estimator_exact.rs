@@ -1,7 +1,8 @@
 //! The estimator around the EKF (docs/design.md §4), sample by sample: when
 //! a contact counts as lost and when the filter is reset for it, the
-//! counters of `/diagnostics`, a new tuning taking effect, and the
-//! prediction of a long interval in steps of one nominal period.
+//! counters of `/diagnostics`, a new tuning taking effect, the prediction of
+//! a long interval in steps of one nominal period, and the re-initialisation
+//! after `health.max_skips` skipped updates in a row.
 
 use compliant_pivot_core::ekf::{Ekf, Skip};
 use compliant_pivot_core::estimator::Estimator;
@@ -195,4 +196,89 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     one_step.predict(&u, m.xe, 0.003).unwrap();
     one_step.update(&m).unwrap();
     assert_ne!(e.state(), one_step.state());
+}
+
+/// The grasp point right above the estimated contact point (`x_c = 0.2` after
+/// initialising from `touching`): `|dx|` under `dx_min`, the update skipped,
+/// while the sample itself is one the filter can initialise from.
+fn above_the_contact() -> Planar {
+    Planar {
+        xe: 0.2,
+        ..touching()
+    }
+}
+
+/// `k` samples 1 ms apart from `t0`, each `m`: their statuses.
+fn feed(e: &mut Estimator, t0: f64, k: usize, m: &Planar) -> Vec<UpdateStatus> {
+    (1..=k)
+        .map(|i| e.step(t0 + 0.001 * i as f64, &STILL, m, Some(0.001)).0)
+        .collect()
+}
+
+#[test]
+fn max_skips_skipped_updates_in_a_row_re_initialise_from_the_sample() {
+    let mut e = Estimator::new(cfg());
+    e.set_max_skips(3);
+    assert_eq!(
+        e.step(0.0, &STILL, &touching(), None).0,
+        UpdateStatus::Initialised
+    );
+    let s = feed(&mut e, 0.0, 3, &above_the_contact());
+    let skip = UpdateStatus::Skipped(Skip::NearSingularity);
+    assert_eq!(s, [skip, skip, UpdateStatus::Reinitialised(3)]);
+    assert_eq!(e.counters().reinitialisations, 1);
+    assert_eq!(e.initialised_from(), Some(&above_the_contact()));
+    // From that sample: x_c = 0.2 - 0.11.
+    assert!((e.state()[0] - 0.09).abs() < 1e-12, "{}", e.state()[0]);
+}
+
+#[test]
+fn an_applied_update_restarts_the_count_of_skips() {
+    let mut e = Estimator::new(cfg());
+    e.set_max_skips(3);
+    e.step(0.0, &STILL, &touching(), None);
+    let skip = UpdateStatus::Skipped(Skip::NearSingularity);
+    assert_eq!(feed(&mut e, 0.0, 2, &above_the_contact()), [skip, skip]);
+    assert_eq!(feed(&mut e, 0.002, 1, &touching()), [UpdateStatus::Applied]);
+    // Two more skips are not three in a row; the third is.
+    assert_eq!(feed(&mut e, 0.003, 2, &above_the_contact()), [skip, skip]);
+    assert_eq!(e.counters().reinitialisations, 0);
+    let third = feed(&mut e, 0.005, 1, &above_the_contact());
+    assert_eq!(third, [UpdateStatus::Reinitialised(3)]);
+}
+
+#[test]
+fn stuck_only_after_a_re_initialisation_did_not_help() {
+    let mut e = Estimator::new(cfg());
+    e.set_max_skips(3);
+    e.step(0.0, &STILL, &touching(), None);
+    // Too light to update or to initialise from: max_skips skips in a row,
+    // no re-initialisation, so not stuck (the loss clock, 62.5 ms, has not run out).
+    let light = Planar {
+        fey: -0.1,
+        tau_e: -0.011,
+        ..touching()
+    };
+    let s = feed(&mut e, 0.0, 4, &light);
+    assert!(
+        s.iter()
+            .all(|s| *s == UpdateStatus::Skipped(Skip::NoContact)),
+        "{s:?}"
+    );
+    assert!(e.is_initialised());
+    assert_eq!(e.stuck(), None);
+    // Re-initialised, then max_skips again: stuck.
+    let mut e = Estimator::new(cfg());
+    e.set_max_skips(3);
+    e.step(0.0, &STILL, &touching(), None);
+    feed(&mut e, 0.0, 3, &above_the_contact());
+    assert_eq!(e.stuck(), None, "just re-initialised");
+    let near = Planar {
+        xe: 0.09,
+        ..touching()
+    };
+    feed(&mut e, 0.003, 2, &near);
+    assert_eq!(e.stuck(), None, "two skips of three");
+    feed(&mut e, 0.005, 1, &near);
+    assert_eq!(e.stuck(), Some(3));
 }
