@@ -36,10 +36,10 @@ compliant_pivot:
       measurement_form: torque         # runtime; 'torque' (tau_e) or 'ratio' (tau_e/fey, the paper)
       # Noise in physical units (docs/design.md §4, "Noise"): variances of one
       # sample, and spectral densities of the process (per second).
-      measurement_variance: [1.5e-4, 1.0e-7, 0.0169]  # runtime; [tau_e/fey m^2, theta_e rad^2 (the arm), fey N^2 ((0.13 N)^2, the sensor)]
+      measurement_variance: [1.5e-4, 2.0e-4, 0.0169]  # runtime; [tau_e/fey m^2, theta_e rad^2 (the tag's 2 mrad at 20 Hz, per 1 kHz sample), fey N^2 ((0.13 N)^2, the sensor)]
       torque_variance: 4.9e-5          # runtime; tau_e in the 'torque' form [(N m)^2]: (0.007 N m)^2, the sensor
       use_height: true                 # runtime; add ye = dx tan(theta_c) as a measurement (the paper: false)
-      height_variance: 1.0e-7          # runtime; its variance [m^2] (the arm)
+      height_variance: 5.0e-5          # runtime; its variance [m^2] (the tag's 1 mm at 20 Hz, per 1 kHz sample)
       process_noise_density: [1.0e-4, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
       adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
       stiffness_noise_density: 3.0e-5  # runtime; Ks when adapting [(N m/rad)^2/s]

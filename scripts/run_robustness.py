@@ -34,6 +34,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import run_experiments
 from experiments.protocol import EXPERIMENTS, NODE_BIN, REPO
 
+# The default theta_e variance (config/default.yaml), for rows that set the array.
+THETA_E_VARIANCE = "2.0e-4"
+
 EXPERIMENT_KEYS = ("regulation_default", "pivoting_default")
 
 # Targets (issue 11) on the mean final errors of every row.
@@ -106,8 +109,13 @@ def _rows() -> List[Row]:
         rows.append(Row(f"sensor_roll_{deg}", f"sensor rolled {deg} deg about the tool axis, told",
                         (f"physics.sensor_rpy=[{rad:.9f},0.0,0.0]",),
                         (f"sensor.rotation_rpy:=[{rad:.9f},0.0,0.0]",)))
-    rows.append(Row("noise_x2", "twice the PR2's noise",
-                    ("physics.noise_force=0.26", "physics.noise_torque=0.014")))
+    # A noisier sensor is told as its variances (4x the defaults' f_ey and
+    # tau_e rows, config/default.yaml): untold, the NIS check reports the
+    # filter inconsistent, as it should (docs/design.md §4, "Noise").
+    rows.append(Row("noise_x2", "twice the PR2's noise, told",
+                    ("physics.noise_force=0.26", "physics.noise_torque=0.014"),
+                    ("estimator.torque_variance:=1.96e-4",
+                     "estimator.measurement_variance:=[6.0e-4,%s,0.0676]" % THETA_E_VARIANCE)))
     rows.append(Row("lag_50ms", "arm lag 50 ms", ("physics.lag_tau=0.05",)))
     rows.append(Row("bias_0.5N", "0.5 N force bias, removed by ~/tare",
                     ("physics.sensor_bias_force=[0.3,0.0,0.4]",)))

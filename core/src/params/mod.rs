@@ -32,11 +32,12 @@ const VARIANCE: Check = Range(1e-12, 1e12);
 
 // The noise defaults are physical (docs/design.md §4, "Noise"): the
 // measurement variances are the PR2 sensor's noise at the grasp point
-// ((0.13 N)^2, (0.007 N m)^2) and the arm's kinematics ((0.3 mrad)^2,
-// (0.3 mm)^2); the process densities stand for what the frictionless,
-// linear-spring model leaves out (a stiffening grasp, the bar's motion), set
-// on the plant of `core/examples/simulate.rs` for a NEES in its 95 % band,
-// at 3x the smallest values that held every run there.
+// ((0.13 N)^2, (0.007 N m)^2) and the tag's, which theta_e and y_e are
+// measured against (2 mrad, 1 mm at 20 Hz, as each 1 kHz sample carries it);
+// the process densities stand for what the frictionless, linear-spring
+// model leaves out (a stiffening grasp, the bar's motion), set on the plant
+// of `core/examples/simulate.rs` at 3x the smallest values that held every
+// run there, and checked on the mock PR2 (README, "Results").
 
 declare_params! {
     /// Node-wide settings.
@@ -106,16 +107,18 @@ declare_params! {
         measurement_form: MeasurementForm = MeasurementForm::Torque, runtime, Any;
         /// Variances of one sample of [tau_e/fey, theta_e, fey] [m^2, rad^2, N^2]:
         /// tau_e/fey's from the sensor's noise at fey = 1.2 N, tau_e = 0.12 N m;
-        /// the arm's (0.3 mrad)^2; the sensor's (0.13 N)^2.
-        measurement_variance: Vector3<f64> = Vector3::new(1.5e-4, 1e-7, 0.0169), runtime, VARIANCE;
+        /// theta_e's from the tag's (2 mrad at 20 Hz: (2e-3)^2 x 1000/20, as
+        /// it reaches every 1 kHz sample); the sensor's (0.13 N)^2.
+        measurement_variance: Vector3<f64> = Vector3::new(1.5e-4, 2e-4, 0.0169), runtime, VARIANCE;
         /// Variance of one sample of tau_e in the 'torque' form [(N m)^2]: the sensor's (0.007 N m)^2.
         torque_variance: f64 = 4.9e-5, runtime, VARIANCE;
         /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c):
         /// theta_c and x_c from geometry, so that Ks can be learnt (the
         /// default; the paper does without: config/paper.yaml).
         use_height: bool = true, runtime, Any;
-        /// Variance of one sample of the height measurement [m^2]: the arm's (0.3 mm)^2.
-        height_variance: f64 = 1e-7, runtime, VARIANCE;
+        /// Variance of one sample of the height measurement [m^2]: the tag's
+        /// (1 mm at 20 Hz: (1e-3)^2 x 1000/20).
+        height_variance: f64 = 5e-5, runtime, VARIANCE;
         /// Process noise spectral densities of [xc, theta_c, fcy] [m^2/s, rad^2/s, N^2/s]:
         /// what the model leaves out (the paper's Table I: 1e-2, 1e-2, 1e-3 per 1 ms step).
         process_noise_density: Vector3<f64> = Vector3::new(1e-4, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
