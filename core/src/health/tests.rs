@@ -359,3 +359,141 @@ fn a_tangential_force_beyond_the_friction_bound_is_flagged() {
         Some(Problem::Tangential { .. })
     ));
 }
+
+#[test]
+fn flags_are_empty_only_without_a_flag() {
+    assert!(Flags::default().is_empty());
+    assert!(!Flags(Flags::NIS).is_empty());
+    assert!(!Flags(Flags::TANGENTIAL).is_empty());
+}
+
+/// A consistent estimate of `contact()` with a zero covariance (so the
+/// force bound is `force_margin` exactly) and no NIS window or warm-up.
+fn exact() -> (HealthConfig, State, Matrix4<f64>, Planar) {
+    let m = contact();
+    let dx = 0.1216;
+    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
+    let c = HealthConfig {
+        nis_window: 1,
+        nis_warmup: 0,
+        ..cfg()
+    };
+    (c, x, Matrix4::zeros(), m)
+}
+
+#[test]
+fn the_nis_window_is_judged_only_once_full() {
+    let est = EstimatorConfig::default();
+    let (mut c, x, p, m) = exact();
+    c.nis_window = 10;
+    let mut mon = Monitor::new(&c);
+    let bound = Monitor::nis_bound(10, 4);
+    // One huge value, then zeros: the mean of a full window is 10x the bound,
+    // but nothing is judged before the tenth value.
+    for k in 0..10 {
+        let o = Observation {
+            now: k as f64 * 1e-3,
+            nis: Some(if k == 0 { 100.0 * bound } else { 0.0 }),
+            ..observation(&x, &p, &m)
+        };
+        mon.observe(&o, &est, &c);
+        assert_eq!(mon.flags().contains(Flags::NIS), k == 9, "value {k}");
+    }
+}
+
+#[test]
+fn a_new_window_length_re_makes_the_window() {
+    let est = EstimatorConfig::default();
+    let (mut c, x, p, m) = exact();
+    c.nis_window = 2;
+    let mut mon = Monitor::new(&c);
+    c.nis_window = 4;
+    mon.set_config(&c);
+    let o = Observation {
+        nis: Some(1e9),
+        ..observation(&x, &p, &m)
+    };
+    for k in 0..4 {
+        mon.observe(&o, &est, &c);
+        assert_eq!(mon.flags().contains(Flags::NIS), k == 3, "value {k}");
+    }
+}
+
+#[test]
+fn each_bound_itself_is_not_a_problem() {
+    let est = EstimatorConfig::default();
+    let (mut c, x, p, m) = exact();
+    c.max_friction = 0.25;
+    c.tangential_margin = 0.125;
+    let flagged = |c: &HealthConfig, x: &State, m: &Planar, nis: Option<f64>| {
+        let mut mon = Monitor::new(c);
+        mon.observe(
+            &Observation {
+                nis,
+                ..observation(x, &p, m)
+            },
+            &est,
+            c,
+        );
+        mon.flags()
+    };
+    assert!(flagged(&c, &x, &m, None).is_empty());
+    // NIS: a window of one holds the value itself.
+    let b = Monitor::nis_bound(1, 4);
+    assert!(!flagged(&c, &x, &m, Some(b)).contains(Flags::NIS));
+    assert!(flagged(&c, &x, &m, Some(b * (1.0 + 1e-15))).contains(Flags::NIS));
+    // Force: |f_c - f_ey| = force_margin (1 N) exactly, P = 0. The first
+    // sample of the low-pass is the sample itself.
+    let m2 = Planar { fey: -1.25, ..m };
+    let at = state(x[XC], x[THETA], -0.25, 0.2);
+    assert!(!flagged(&c, &at, &m2, None).contains(Flags::FORCE));
+    let beyond = state(x[XC], x[THETA], -0.25 + 1e-12, 0.2);
+    assert!(flagged(&c, &beyond, &m2, None).contains(Flags::FORCE));
+    // Height: theta_c = 0 predicts y_e = 0; y_e at the tolerance.
+    let flat = state(x[XC], 0.0, x[FC], 0.2);
+    let m3 = Planar {
+        ye: c.height_tolerance,
+        ..m
+    };
+    assert!(!flagged(&c, &flat, &m3, None).contains(Flags::HEIGHT));
+    let m3 = Planar {
+        ye: c.height_tolerance + 1e-12,
+        ..m
+    };
+    assert!(flagged(&c, &flat, &m3, None).contains(Flags::HEIGHT));
+    // Tangential: 0.25 |f_ey| + 0.125 with f_ey = -2: 0.625 N exactly.
+    let push = state(x[XC], x[THETA], -2.0, 0.2);
+    let m4 = Planar {
+        fey: -2.0,
+        fex: 0.625,
+        ..m
+    };
+    assert!(!flagged(&c, &push, &m4, None).contains(Flags::TANGENTIAL));
+    let m4 = Planar {
+        fex: 0.625 + 1e-12,
+        ..m4
+    };
+    assert!(flagged(&c, &push, &m4, None).contains(Flags::TANGENTIAL));
+}
+
+#[test]
+fn restarted_timers_give_a_standing_problem_persist_time_again() {
+    let est = EstimatorConfig::default();
+    let (c, x, p, m) = exact();
+    let mut mon = Monitor::new(&c);
+    // A height far off the prediction: a problem from the first sample.
+    let off = Planar { ye: 0.5, ..m };
+    let at = |now: f64| Observation {
+        now,
+        ..observation(&x, &p, &off)
+    };
+    assert_eq!(mon.observe(&at(0.0), &est, &c), None);
+    let t = c.persist_time;
+    assert!(
+        mon.observe(&at(t), &est, &c).is_some(),
+        "stood persist_time"
+    );
+    mon.restart_timers();
+    assert_eq!(mon.observe(&at(t), &est, &c), None, "a new goal's grace");
+    assert!(mon.observe(&at(2.0 * t), &est, &c).is_some());
+}
