@@ -89,9 +89,9 @@ mod tests {
         assert_eq!(f.update(1.0625, 6.0), 3.0);
         // The same stamp again, or an older one: held.
         assert_eq!(f.update(1.0625, 100.0), 3.0);
-        assert_eq!(f.update(1.0, 100.0), 3.0);
         // Held whatever the input: a zero step does not weigh it by 0 (0 inf is NaN).
         assert_eq!(f.update(1.0625, f64::INFINITY), 3.0);
+        assert_eq!(f.update(1.0, 100.0), 3.0);
         // More than tau later: the whole way.
         assert_eq!(f.update(2.0, 5.0), 5.0);
         // Forgotten: the next sample is taken as it is.
