@@ -3,9 +3,10 @@
 #
 #   compliant_pivot --ros-args --params-file config/default.yaml --params-file config/paper.yaml
 #
-# The defaults differ in three ways (docs/design.md §4): Ks is adapted, the
-# first measurement is the torque tau_e rather than tau_e / f_ey, and the
-# grasp height y_e = dx tan(theta_c) is a fourth measurement. Without them a
+# The defaults differ in four ways (docs/design.md §4): Ks is adapted, the
+# first measurement is the torque tau_e rather than tau_e / f_ey, the grasp
+# height y_e = dx tan(theta_c) is a fourth measurement, and the noise is the
+# sensor's and the tag's rather than Table I's. Without them a
 # grasp stiffer or softer than ks_initial leaves theta_c off by 0.1-0.6 rad
 # (README, "Results"), which the health checks then report as a fault.
 #
