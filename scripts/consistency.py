@@ -26,6 +26,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -64,19 +65,15 @@ def run_consistency(cols, settle: float, m: int) -> dict:
     return out
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("results", type=Path, nargs="+", help="output directories of run_experiments.py")
-    ap.add_argument("--settle", type=float, default=5.0, help="s after the approach left out (default 5)")
-    ap.add_argument("--height", default="regulation_default,pivoting_default",
-                    help="experiments whose filter has the height row (NIS with 4 dof)")
-    args = ap.parse_args(argv)
-    height = {s.strip() for s in args.height.split(",") if s.strip()}
-    print(f"After the first {args.settle:g} s of each goal; successful runs; fractions of samples.\n")
-    print("| experiment | runs | 1-sigma coverage x_c / theta_c / f_c (honest: 0.68) "
-          "| NEES(diag) in 95 % band (median; honest: 0.95, 2.4) | NIS in 95 % band (median) |")
-    print("|---|---|---|---|---|")
-    for res in args.results:
+def table(results: Sequence[Path], settle: float = 5.0,
+          height: Iterable[str] = ("regulation_default", "pivoting_default")) -> str:
+    """The consistency table (markdown) over the runs of each output directory."""
+    height = set(height)
+    lines = [f"After the first {settle:g} s of each goal; successful runs; fractions of samples.", "",
+             "| experiment | runs | 1-sigma coverage x_c / theta_c / f_c (honest: 0.68) "
+             "| NEES(diag) in 95 % band (median; honest: 0.95, 2.4) | NIS in 95 % band (median) |",
+             "|---|---|---|---|---|"]
+    for res in results:
         summary = json.loads((res / "summary.json").read_text())
         for name in summary["summaries"]:
             m = 4 if name in height else 3
@@ -85,7 +82,7 @@ def main(argv=None) -> int:
                 r = json.loads(rec_path.read_text())
                 csv = res / name / f"run_{r['run']}.csv"
                 if r.get("ok") and csv.is_file():
-                    c = run_consistency(analysis.read_csv(csv), args.settle, m)
+                    c = run_consistency(analysis.read_csv(csv), settle, m)
                     if c:
                         rows.append(c)
             if not rows:
@@ -95,8 +92,19 @@ def main(argv=None) -> int:
                 v = [r[k] for r in rows if k in r]
                 return float(np.mean(v)) if v else float("nan")
             cover = " / ".join(f"{mean('cover_' + q):.2f}" for q in analysis.QUANTITIES)
-            print(f"| {name} | {len(rows)} | {cover} | {mean('nees_in_band'):.2f} ({mean('nees_median'):.3g}) "
-                  f"| {mean('nis_in_band'):.2f} ({mean('nis_median'):.3g}, {m} dof) |")
+            lines.append(f"| {name} | {len(rows)} | {cover} | {mean('nees_in_band'):.2f} ({mean('nees_median'):.3g}) "
+                         f"| {mean('nis_in_band'):.2f} ({mean('nis_median'):.3g}, {m} dof) |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("results", type=Path, nargs="+", help="output directories of run_experiments.py")
+    ap.add_argument("--settle", type=float, default=5.0, help="s after the approach left out (default 5)")
+    ap.add_argument("--height", default="regulation_default,pivoting_default",
+                    help="experiments whose filter has the height row (NIS with 4 dof)")
+    args = ap.parse_args(argv)
+    print(table(args.results, args.settle, (s.strip() for s in args.height.split(",") if s.strip())))
     return 0
 
 

@@ -202,6 +202,39 @@ def test_robustness_rows_and_verdict():
     assert "task_theta_c" in rb.verdict({**good, "final_task_theta_c": {"mean": 0.011, "worst": 0.02}})
     with pytest.raises(SystemExit):
         rb.parse_args(["--rows", "nonsense"])
+    # A noisier sensor is told: its f_ey and tau_e variances 4x the defaults'.
+    noisy = dict(p.split(":=", 1) for p in rb.ROWS["noise_x2"].node_params)
+    assert float(noisy["estimator.torque_variance"]) == pytest.approx(4 * 4.9e-5)
+    mv = [float(v) for v in noisy["estimator.measurement_variance"].strip("[]").split(",")]
+    assert mv == pytest.approx([4 * 1.5e-4, float(rb.THETA_E_VARIANCE), 4 * 0.0169])
+
+
+def test_results_document_is_assembled_from_the_reports(tmp_path):
+    """scripts/assemble_results.py: the rows of each invocation, in the
+    protocol's order, every invocation's provenance and its report, the
+    robustness reports with their headings demoted."""
+    sys.path.insert(0, str(RUNNER.parent))
+    import assemble_results as ar
+    head = ("| experiment | runs ok | estimate error x_c [mm] |\n|---|---|---|\n")
+    labels = {k: e.label for k, e in protocol.EXPERIMENTS.items()}
+    dirs = []
+    for name, keys in (("a", ["pivoting_default"]), ("b", ["regulation", "regulation_default"])):
+        d = tmp_path / name
+        d.mkdir()
+        rows = "".join(f"| {labels[k]} | 1/1 | 0.{i}1 |\n" for i, k in enumerate(keys))
+        (d / "results.md").write_text(f"# Experiments\n\nCommand: `run {name}`  \nCode: git abc{name}\n\n"
+                                      f"{head}{rows}\n## Against the targets\n")
+        (d / "summary.json").write_text(json.dumps({"summaries": {}}))
+        dirs.append(d)
+    rob = tmp_path / "rob"
+    rob.mkdir()
+    (rob / "robustness.md").write_text("# Robustness\n\nCommand: `rob`\n\n| row |\n|---|\n| nominal |\n")
+    doc = ar.assemble(dirs, [rob], notes="A note.")
+    order = [doc.index(f"| {labels[k]} | 1/1") for k in ("regulation", "regulation_default", "pivoting_default")]
+    assert order == sorted(order), doc
+    for needle in ("- Command: `run a`", "- Code: git abcb", "- Command: `rob`", "### Robustness",
+                   "| nominal |", "A note.", "### Experiments", "#### Against the targets"):
+        assert needle in doc, needle
 
 
 # ---------------------------------------------------------------------------
