@@ -8,7 +8,7 @@
 //!
 //! Defaults `/relay/wrench`, `/relay/cmd_twist` and the node's input depth
 //! (keep last 10; a larger DEPTH shows whether samples are lost in the
-//! reader's history, `examples/load_gen.rs`). Honours `ROS_DOMAIN_ID`
+//! reader's history, `examples/load_gen/`). Honours `ROS_DOMAIN_ID`
 //! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
 //! SIGINT/SIGTERM.
 

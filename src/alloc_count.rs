@@ -1,5 +1,5 @@
 //! Heap allocations per wrench sample, for the latency benchmark
-//! (`examples/load_gen.rs --count-alloc`).
+//! (`examples/load_gen/ --count-alloc`).
 //!
 //! [`Counting`] is a global allocator that counts every allocation (and
 //! reallocation) process-wide and per thread, then forwards to the system

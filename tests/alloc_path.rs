@@ -6,7 +6,7 @@
 //! the twist message, and the state messages (`~/state`, `~/object_pose`,
 //! `~/contact_wrench`, published at `output.state_rate`). What DDS itself
 //! allocates (deserialising, serialising, sending) is measured in the running
-//! node by `examples/load_gen.rs --count-alloc`. Counts, not times: the
+//! node by `examples/load_gen/ --count-alloc`. Counts, not times: the
 //! assertions hold on any machine.
 
 use compliant_pivot::alloc_count::{self, Counting};

@@ -1,0 +1,227 @@
+//! The native load generator of the latency benchmark: round trips wrench in,
+//! twist out through the compliant_pivot node against the bare ros2-client
+//! relay (`examples/relay.rs`), with a Rust peer on both sides, so the peer is
+//! not the noise (the rclpy peer of `scripts/bench_latency.py` is).
+//!
+//! ```text
+//! cargo build --release --bin compliant_pivot --example relay --example load_gen
+//! target/release/examples/load_gen [--rate 1000] [--seconds 10] [--rounds 3] [--two-arms]
+//! target/release/examples/load_gen --startup 5          # start-up: first twist, first goal accepted
+//! cargo build --release --features count-alloc --bin compliant_pivot
+//! cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc
+//! cargo build --release --bin compliant_pivot            # the plain node again
+//! target/release/examples/load_gen --count-alloc        # allocations per sample
+//! ```
+//!
+//! One invocation runs the node and the relay alternately (node, relay, relay,
+//! node, ...: ABBA pairs, `--rounds` pairs), each run on a private
+//! `ROS_DOMAIN_ID` (reserved with the lock files of `scripts/cp_ros/env.py`,
+//! so parallel test runs never share it) with
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`. For each run the generator's
+//! participant comes up first; then the target is started. One thread
+//! publishes `WrenchStamped` at `--rate` (best effort, like a sensor driver),
+//! each stamped with its wall-clock send time, and the end-effector and
+//! surface poses at 100 Hz (so the node forms every sample and runs the whole
+//! engine: estimator, controller, envelope; no goal, so the twist is the
+//! idle zero twist, one per wrench); another thread takes the twists (which
+//! carry the wrench's stamp) and records the receive time. After the first
+//! echo and `--warmup` seconds, `--seconds` are measured: p50 / p99 / p99.9 /
+//! max of the round trip, samples sent in the window and never echoed (lost),
+//! the target's CPU (utime + stime of `/proc/<pid>/stat` over the window, in
+//! % of one core) and peak RSS (`VmHWM`). Then node minus relay of p50 and
+//! p99, the mean over rounds with a bootstrap 95 % interval over rounds.
+//!
+//! `--two-arms`: two nodes (`-r __ns:=/left_arm`, `/right_arm`) at once,
+//! both driven by this one generator at `--rate`, against two relays.
+//!
+//! `--startup N`: N starts of the node with this peer already running: the
+//! time from spawning it to the first twist received (the idle heartbeat), to
+//! the first echo of a wrench, and to the first goal accepted (a regulate goal
+//! with an approach, sent again every 50 ms until one is accepted).
+//!
+//! `--count-alloc`: the node built with `--features count-alloc` (default
+//! binary `compliant_pivot-count-alloc` beside the node's): its allocations per
+//! sample over the measured window, from the cumulative counts it logs once a
+//! second (src/alloc_count.rs).
+//!
+//! Counts and times only go to stdout; nothing here asserts a timing.
+
+mod clock;
+mod diagnostics;
+mod domain;
+mod feeder;
+mod peer;
+mod proc_stat;
+mod receiver;
+mod report;
+mod run;
+mod startup;
+mod stats;
+mod target;
+
+use clap::Parser;
+use proc_stat::{loadavg, machine};
+use report::{fmt, report};
+use run::run;
+use startup::{Startup, startup};
+use stats::median;
+use std::path::PathBuf;
+use target::{Kind, bins};
+
+#[derive(Parser, Debug, Clone)]
+#[command(
+    about = "Round-trip latency wrench -> twist: the node against the bare relay, native peer"
+)]
+struct Args {
+    /// Wrench rate per arm [Hz].
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Measured seconds per run.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Seconds after the first echo before measuring.
+    #[arg(long, default_value_t = 2.0)]
+    warmup: f64,
+    /// Rounds: each runs the node and the relay once (order alternating).
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
+    /// Two nodes (/left_arm, /right_arm) at once, against two relays.
+    #[arg(long)]
+    two_arms: bool,
+    /// Only start-up: this many starts of the node (first twist, first echo, first goal accepted).
+    #[arg(long, default_value_t = 0)]
+    startup: usize,
+    /// Only the node built with `--features count-alloc`: allocations per sample.
+    #[arg(long)]
+    count_alloc: bool,
+    /// The node binary (default: beside this example; compliant_pivot-count-alloc with --count-alloc).
+    #[arg(long)]
+    node_bin: Option<PathBuf>,
+    /// The relay binary (default: beside this example).
+    #[arg(long)]
+    relay_bin: Option<PathBuf>,
+    /// Bootstrap resamples for the intervals over rounds.
+    #[arg(long, default_value_t = 10000)]
+    bootstrap: usize,
+}
+
+fn main() -> std::process::ExitCode {
+    env_logger::Builder::new()
+        .parse_filters("warn,rustdds=error,ros2_client::distributions=error")
+        .init();
+    let args = Args::parse();
+    match real_main(&args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("load_gen: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main(args: &Args) -> Result<(), String> {
+    if !(args.rate > 0.0 && args.rate <= 20000.0) {
+        return Err(format!("--rate {} out of (0, 20000]", args.rate));
+    }
+    let b = bins(args)?;
+    let machine = machine();
+    let load_start = loadavg();
+    let ns: Vec<&str> = if args.two_arms {
+        vec!["/left_arm", "/right_arm"]
+    } else {
+        vec!["/bench"]
+    };
+    if args.startup > 0 {
+        let mut rows = Vec::new();
+        for i in 0..args.startup {
+            let s = startup(args, &b)?;
+            eprintln!(
+                "start {}: first twist {:.0} ms, first echo {:.0} ms, goal accepted {:.0} ms ({} refused before)",
+                i + 1,
+                s.first_twist_ms,
+                s.first_echo_ms,
+                s.goal_accepted_ms,
+                s.refused
+            );
+            rows.push(s);
+        }
+        let col = |f: &dyn Fn(&Startup) -> f64| {
+            let v: Vec<f64> = rows.iter().map(f).collect();
+            let lo = v.iter().copied().fold(f64::NAN, f64::min);
+            let hi = v.iter().copied().fold(f64::NAN, f64::max);
+            format!("{:.0} ({:.0}-{:.0})", median(&v), lo, hi)
+        };
+        println!(
+            "\nStart-up of the node with the peer running (wrench at {:.0} Hz, poses at 100 Hz), {} starts; {machine}; load average at start {load_start}, at end {}: median (min-max) [ms] from spawn\n",
+            args.rate,
+            rows.len(),
+            loadavg()
+        );
+        println!("| first twist (idle heartbeat) | first echo of a wrench | first goal accepted |");
+        println!("|---|---|---|");
+        println!(
+            "| {} | {} | {} |",
+            col(&|s| s.first_twist_ms),
+            col(&|s| s.first_echo_ms),
+            col(&|s| s.goal_accepted_ms)
+        );
+        return Ok(());
+    }
+    let kinds_of = |k: usize| -> Vec<Kind> {
+        if args.count_alloc {
+            vec![Kind::Node]
+        } else if k.is_multiple_of(2) {
+            vec![Kind::Node, Kind::Relay]
+        } else {
+            vec![Kind::Relay, Kind::Node]
+        }
+    };
+    let mut runs = Vec::new();
+    for k in 0..args.rounds {
+        for kind in kinds_of(k) {
+            let r = run(kind, k, &ns, args, &b)?;
+            eprintln!(
+                "round {} {}: p50 {} us, p99 {} us, p99.9 {} us, max {} us, lost {} of {}, CPU {:?} %, load {}",
+                k + 1,
+                kind.label(),
+                fmt(r.pooled.p50),
+                fmt(r.pooled.p99),
+                fmt(r.pooled.p999),
+                fmt(r.pooled.max),
+                r.pooled.lost,
+                r.pooled.sent,
+                r.cpu.iter().map(|c| format!("{c:.1}")).collect::<Vec<_>>(),
+                r.load
+            );
+            runs.push(r);
+        }
+    }
+    report(&runs, args, &ns, &machine, &load_start);
+    if args.count_alloc {
+        println!(
+            "\nAllocations per wrench sample, node built with --features count-alloc, over each measured window:\n"
+        );
+        println!(
+            "| round | arm | per-sample path (loop thread) | of which DDS writes | process-wide (all threads) |"
+        );
+        println!("|---|---|---|---|---|");
+        for r in &runs {
+            for (i, a) in r.alloc.iter().enumerate() {
+                match a {
+                    Some([p, d, all]) => println!(
+                        "| {} | {} | {p:.2} | {d:.2} | {all:.2} |",
+                        r.round + 1,
+                        ns[i]
+                    ),
+                    None => println!(
+                        "| {} | {} | no count-alloc lines: is {} built with --features count-alloc? | | |",
+                        r.round + 1,
+                        ns[i],
+                        b.node.display()
+                    ),
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! The report: the summary and per-run tables, the loss split, node minus relay.
+
+use crate::Args;
+use crate::clock::now_ns;
+use crate::proc_stat::loadavg;
+use crate::run::Run;
+use crate::stats::{bootstrap, median};
+use crate::target::Kind;
+
+pub(crate) fn fmt(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.0}")
+    } else {
+        "-".into()
+    }
+}
+
+fn summary_row(label: &str, runs: &[&Run]) -> String {
+    let p = |f: &dyn Fn(&Run) -> f64| median(&runs.iter().map(|r| f(r)).collect::<Vec<_>>());
+    let sent: usize = runs.iter().map(|r| r.pooled.sent).sum();
+    let lost: usize = runs.iter().map(|r| r.pooled.lost).sum();
+    let other: usize = runs.iter().map(|r| r.pooled.other).sum();
+    let max = runs.iter().map(|r| r.pooled.max).fold(f64::NAN, f64::max);
+    let cpu = p(&|r| r.cpu.iter().sum::<f64>() / r.cpu.len() as f64);
+    let rss = runs
+        .iter()
+        .flat_map(|r| r.rss_mb.iter().copied())
+        .fold(f64::NAN, f64::max);
+    let twist = p(&|r| median(&r.first_twist_ms));
+    let echo = p(&|r| median(&r.first_echo_ms));
+    format!(
+        "| {label} | {sent} | {lost} | {other} | {} | {} | {} | {} | {cpu:.1} | {rss:.1} | {} / {} |",
+        fmt(p(&|r| r.pooled.p50)),
+        fmt(p(&|r| r.pooled.p99)),
+        fmt(p(&|r| r.pooled.p999)),
+        fmt(max),
+        fmt(twist),
+        fmt(echo),
+    )
+}
+
+pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load_start: &str) {
+    let arms = ns.len();
+    println!(
+        "\nRound trip wrench -> twist, native peer (examples/load_gen.rs), {} arm{} at {:.0} Hz each; \
+         {} round{} x {:.0} s measured per target after {:.0} s warm-up, node and relay alternated; \
+         medians over runs of each run's percentiles, sums of sent/lost; {machine}; load average at start {load_start}, at end {}.\n",
+        arms,
+        if arms > 1 { "s" } else { "" },
+        args.rate,
+        args.rounds,
+        if args.rounds > 1 { "s" } else { "" },
+        args.seconds,
+        args.warmup,
+        loadavg(),
+    );
+    println!(
+        "| target | sent | lost | other twists | p50 [us] | p99 [us] | p99.9 [us] | max [us] | CPU [% of a core, per process] | peak RSS [MB] | start-up to first twist / first echo [ms] |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for kind in [Kind::Node, Kind::Relay] {
+        let rs: Vec<&Run> = runs.iter().filter(|r| r.kind == kind).collect();
+        if !rs.is_empty() {
+            let label = if arms > 1 {
+                format!("{} x{arms}", kind.label())
+            } else {
+                kind.label().to_string()
+            };
+            println!("{}", summary_row(&label, &rs));
+        }
+    }
+    println!("\nPer run:\n");
+    println!(
+        "| round | target | domain | arm | sent | lost | p50 [us] | p99 [us] | p99.9 [us] | max [us] | CPU [%] | peak RSS [MB] | load average |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in runs {
+        for (i, l) in r.arms.iter().enumerate() {
+            println!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {} |",
+                r.round + 1,
+                r.kind.label(),
+                r.domain,
+                ns[i],
+                l.sent,
+                l.lost,
+                fmt(l.p50),
+                fmt(l.p99),
+                fmt(l.p999),
+                fmt(l.max),
+                r.cpu[i],
+                r.rss_mb[i],
+                r.load
+            );
+        }
+    }
+    if runs.iter().any(|r| r.splits.iter().any(Option::is_some)) {
+        println!(
+            "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
+        );
+        println!(
+            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
+        );
+        println!("|---|---|---|---|---|---|");
+        for r in runs {
+            for (i, sp) in r.splits.iter().enumerate() {
+                if let Some(sp) = sp {
+                    println!(
+                        "| {} | {} | {:.1} | {} | {} | {} |",
+                        r.round + 1,
+                        ns[i],
+                        sp.seconds,
+                        sp.lost_in,
+                        sp.dropped_writes,
+                        sp.lost_out
+                    );
+                }
+            }
+        }
+    }
+    // Node minus relay, paired by round.
+    let pairs: Vec<(&Run, &Run)> = (0..args.rounds)
+        .filter_map(|k| {
+            let n = runs.iter().find(|r| r.round == k && r.kind == Kind::Node)?;
+            let r = runs
+                .iter()
+                .find(|r| r.round == k && r.kind == Kind::Relay)?;
+            Some((n, r))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return;
+    }
+    let seed = now_ns() as u64;
+    println!(
+        "\nNode minus relay over {} rounds (mean of the per-round differences, bootstrap 95 % interval over rounds, {} resamples):\n",
+        pairs.len(),
+        args.bootstrap
+    );
+    let d =
+        |f: &dyn Fn(&Run) -> f64| -> Vec<f64> { pairs.iter().map(|(n, r)| f(n) - f(r)).collect() };
+    for (name, v) in [
+        ("p50 [us]", d(&|r| r.pooled.p50)),
+        ("p99 [us]", d(&|r| r.pooled.p99)),
+        ("p99.9 [us]", d(&|r| r.pooled.p999)),
+    ] {
+        let (m, lo, hi) = bootstrap(&v, args.bootstrap, seed);
+        let each: Vec<String> = v.iter().map(|x| format!("{x:+.0}")).collect();
+        println!(
+            "- {name}: {m:+.1} (95 % CI {lo:+.1} .. {hi:+.1}); per round {}",
+            each.join(", ")
+        );
+    }
+    let ratio: Vec<f64> = pairs
+        .iter()
+        .map(|(n, r)| {
+            let mean = |c: &[f64]| c.iter().sum::<f64>() / c.len() as f64;
+            mean(&n.cpu) / mean(&r.cpu)
+        })
+        .collect();
+    let (m, lo, hi) = bootstrap(&ratio, args.bootstrap, seed ^ 0x9e37);
+    println!("- CPU node / relay: {m:.2}x (95 % CI {lo:.2} .. {hi:.2})");
+}

@@ -1,0 +1,178 @@
+//! The targets: the node or the relay per arm, their binaries, starting and stopping them.
+
+use crate::Args;
+use crate::clock::now_ns;
+use compliant_pivot::alloc_count;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub(crate) enum Kind {
+    Node,
+    Relay,
+}
+
+impl Kind {
+    pub(crate) fn label(self) -> &'static str {
+        match self {
+            Kind::Node => "compliant_pivot node",
+            Kind::Relay => "bare ros2-client relay",
+        }
+    }
+}
+
+/// One arm: one target process and its topics.
+#[derive(Debug, Clone)]
+pub(crate) struct Arm {
+    pub(crate) ns: String,
+    pub(crate) wrench: String,
+    pub(crate) twist: String,
+    /// Pose topics (the node only).
+    pub(crate) poses: Option<(String, String)>,
+    pub(crate) action: Option<String>,
+    pub(crate) argv: Vec<String>,
+}
+
+pub(crate) fn arm(kind: Kind, ns: &str, bins: &Bins) -> Arm {
+    match kind {
+        Kind::Node => {
+            let base = format!("{ns}/compliant_pivot");
+            Arm {
+                ns: ns.into(),
+                wrench: format!("{base}/wrench"),
+                twist: format!("{base}/cmd_twist"),
+                poses: Some((format!("{base}/ee_pose"), format!("{base}/surface_pose"))),
+                action: Some(format!("{base}/manipulate")),
+                argv: vec![
+                    bins.node.display().to_string(),
+                    "--ros-args".into(),
+                    "-r".into(),
+                    format!("__ns:={ns}"),
+                ],
+            }
+        }
+        Kind::Relay => {
+            let (w, t) = (
+                format!("{ns}/relay/wrench"),
+                format!("{ns}/relay/cmd_twist"),
+            );
+            Arm {
+                ns: ns.into(),
+                wrench: w.clone(),
+                twist: t.clone(),
+                poses: None,
+                action: None,
+                argv: vec![bins.relay.display().to_string(), w, t],
+            }
+        }
+    }
+}
+
+pub(crate) struct Bins {
+    pub(crate) node: PathBuf,
+    pub(crate) relay: PathBuf,
+}
+
+pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    // target/<profile>/examples/load_gen
+    let profile = exe
+        .parent()
+        .and_then(Path::parent)
+        .ok_or("where am I?")?
+        .to_path_buf();
+    let default_node = if args.count_alloc {
+        profile.join("compliant_pivot-count-alloc")
+    } else {
+        profile.join("compliant_pivot")
+    };
+    let b = Bins {
+        node: args.node_bin.clone().unwrap_or(default_node),
+        relay: args
+            .relay_bin
+            .clone()
+            .unwrap_or_else(|| profile.join("examples/relay")),
+    };
+    for (p, how) in [
+        (
+            &b.node,
+            if args.count_alloc {
+                "cargo build --release --features count-alloc --bin compliant_pivot && cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc && cargo build --release --bin compliant_pivot"
+            } else {
+                "cargo build --release --bin compliant_pivot"
+            },
+        ),
+        (&b.relay, "cargo build --release --example relay"),
+    ] {
+        if !p.exists() {
+            return Err(format!("{} missing: {how}", p.display()));
+        }
+    }
+    Ok(b)
+}
+
+/// A started target process; its stderr is echoed (prefixed), and the
+/// node's count-alloc lines are kept.
+pub(crate) struct Target {
+    pub(crate) child: Child,
+    pub(crate) spawned_ns: i64,
+    pub(crate) alloc: Arc<Mutex<Option<[u64; 4]>>>,
+}
+
+pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, String> {
+    let rust_log = if count_alloc {
+        "warn,ros2_client::service::wrappers=error,compliant_pivot::alloc=info"
+    } else {
+        "warn,ros2_client::service::wrappers=error"
+    };
+    let spawned_ns = now_ns();
+    let mut child = Command::new(&a.argv[0])
+        .args(&a.argv[1..])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .env("RUST_LOG", rust_log)
+        .env(
+            "ROS_DISTRO",
+            std::env::var("ROS_DISTRO").unwrap_or_else(|_| "kilted".into()),
+        )
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("{}: {e}", a.argv[0]))?;
+    let alloc = Arc::new(Mutex::new(None));
+    let stderr = child.stderr.take().expect("piped");
+    let (keep, ns) = (alloc.clone(), a.ns.clone());
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if let Some(c) = alloc_count::parse_line(&line) {
+                *keep.lock().unwrap() = Some(c);
+            } else {
+                eprintln!("  [{ns}] {line}");
+            }
+        }
+    });
+    Ok(Target {
+        child,
+        spawned_ns,
+        alloc,
+    })
+}
+
+pub(crate) fn stop(t: &mut Target) {
+    // SAFETY: signalling our own child by its pid.
+    unsafe { libc::kill(t.child.id() as i32, libc::SIGINT) };
+    let until = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < until {
+        if let Ok(Some(_)) = t.child.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    eprintln!("  target {} ignored SIGINT: killed", t.child.id());
+    let _ = t.child.kill();
+    let _ = t.child.wait();
+}
