@@ -537,4 +537,33 @@ mod tests {
             assert!(hi.is_finite() && hi <= 5.0, "{name}");
         }
     }
+
+    #[test]
+    fn the_edit_distance_is_levenshtein_s() {
+        for (a, b, d) in [
+            ("", "", 0),
+            ("", "abc", 3),
+            ("abc", "", 3),
+            ("abc", "abc", 0),
+            ("kitten", "sitting", 3),
+            ("flaw", "lawn", 2),
+            ("theta0", "theta_0", 1),
+        ] {
+            assert_eq!(levenshtein(a, b), d, "{a} / {b}");
+            assert_eq!(levenshtein(b, a), d, "{b} / {a}");
+        }
+    }
+
+    #[test]
+    fn an_unknown_name_is_told_the_nearest_declared_one_if_near() {
+        let ParamError::Unknown { key, hint } = unknown("estimator.theta0") else {
+            panic!("not Unknown")
+        };
+        assert_eq!(key, "estimator.theta0");
+        assert_eq!(hint, " (did you mean 'estimator.theta_0'?)");
+        let ParamError::Unknown { hint, .. } = unknown("zzzz") else {
+            panic!("not Unknown")
+        };
+        assert_eq!(hint, "", "nothing is near");
+    }
 }
