@@ -4,10 +4,14 @@
 # measurement forming, safety, the mode machine, parameter validation), run in
 # shards so a slice fits a session on two cores, and a summary per file.
 #
-# Usage: scripts/mutants.sh [--shard K/N] [--out DIR] [--list] [-- extra cargo-mutants args]
+# Usage: scripts/mutants.sh [--shard K/N] [--out DIR] [--list] [--groups] [-- extra cargo-mutants args]
 #   --shard K/N   run only shard K of N (0-based), e.g. 0/8; default: all
 #   --out DIR     write the results under DIR/mutants.out (default: ./mutants.out)
 #   --list        list the mutants and exit
+#   --groups      every file of the crate, one group after the other, each with
+#                 only the tests that reach it (far fewer test binaries to build
+#                 per mutant; a narrower selection can only turn a caught mutant
+#                 into a missed one): results under DIR/<group>/mutants.out
 # Results: mutants.out/ (cargo-mutants' own), and the summary on stdout.
 # Not part of scripts/test.sh: the whole set takes hours on two cores.
 # On a shared machine: nice -n 10 scripts/mutants.sh -- --jobs 1 --file core/src/X.rs
@@ -26,10 +30,23 @@ fi
 export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-0}"
 ARGS=(--package compliant_pivot_core --timeout-multiplier 3 --no-shuffle)
 OUT=.
+GROUPS_MODE=0
+# group | files | the tests that reach them (cargo test arguments)
+GROUP_TABLE=(
+  "model|core/src/model.rs|--lib --test jacobians --test properties --test ekf_exact --test controller_exact --test closed_loop --test bad_input"
+  "ekf|core/src/ekf.rs|--lib --test ekf_exact --test bad_input --test properties --test estimator_exact --test jacobians --test closed_loop"
+  "estimator|core/src/estimator.rs core/src/filter.rs|--lib --test estimator_exact --test engine_api --test gaps --test health --test closed_loop"
+  "controller|core/src/controller.rs core/src/modes.rs|--lib --test controller_exact --test closed_loop --test engine_api --test properties"
+  "forming|core/src/measurement.rs core/src/safety.rs|--lib --test forming_exact --test frames --test safety --test bad_input --test engine_api --test closed_loop"
+  "health|core/src/health/mod.rs|--lib --test health --test engine_api --test closed_loop"
+  "engine|core/src/engine.rs core/src/report.rs core/src/status.rs core/src/types.rs|--lib --test alloc --test bad_input --test closed_loop --test engine_api --test gaps --test health --test properties --test safety"
+  "params|core/src/params/mod.rs core/src/params/declare.rs core/src/params/file.rs core/src/params/value.rs core/src/params/vocab.rs|--lib --test params_file --test bad_input"
+)
 while [[ $# -gt 0 ]]; do
   case "$1" in
+    --groups) GROUPS_MODE=1; shift ;;
     --shard) ARGS+=(--shard "$2"); shift 2 ;;
-    --out) OUT="$2"; ARGS+=(--output "$2"); shift 2 ;;
+    --out) OUT="$2"; shift 2 ;;
     --list) exec cargo mutants "${ARGS[@]}" --list ;;
     --) shift; ARGS+=("$@"); break ;;
     *) echo "mutants.sh: unknown argument $1" >&2; exit 2 ;;
@@ -37,7 +54,25 @@ while [[ $# -gt 0 ]]; do
 done
 # cargo-mutants exits 2 when mutants are missed: report, do not stop here.
 set +e
-cargo mutants "${ARGS[@]}"
+if [[ $GROUPS_MODE == 1 ]]; then
+  rc=0
+  dirs=()
+  for g in "${GROUP_TABLE[@]}"; do
+    IFS='|' read -r name files tests <<< "$g"
+    fargs=()
+    for f in $files; do fargs+=(--file "$f"); done
+    echo "==> group $name: $files (tests: $tests)"
+    # shellcheck disable=SC2086
+    cargo mutants "${ARGS[@]}" --output "$OUT/$name" "${fargs[@]}" -- $tests
+    r=$?
+    [[ $r -gt $rc ]] && rc=$r
+    dirs+=("$OUT/$name/mutants.out")
+  done
+  set -e
+  python3 scripts/mutants_summary.py "${dirs[@]}"
+  exit $rc
+fi
+cargo mutants "${ARGS[@]}" --output "$OUT"
 rc=$?
 set -e
 python3 scripts/mutants_summary.py "$OUT/mutants.out"
