@@ -189,8 +189,10 @@ def mock_line(records: Dict[str, List[Dict]]) -> str:
         ls = [s for s in stats if s.get("lockstep")]
         sim = sum(s["sim_time"] for s in ls)
         wall = sum(s["elapsed"] for s in ls)
+        # A run whose node never came up has a mock that stepped no time at all.
+        speed = f"{sim / wall:.3f}x real time" if wall > 0 else "no time stepped"
         return (f"Mock in lock-step (simulated time, {len(ls)} runs): {sim:.0f} s of sim time in {wall:.0f} s of "
-                f"the mock's wall time ({sim / wall:.3f}x real time); steps whose twist did not come within the "
+                f"the mock's wall time ({speed}); steps whose twist did not come within the "
                 f"wall bound: {sum(s['step_timeouts'] for s in ls)}; late twists: "
                 f"{sum(s['late_twists'] for s in ls)}. Load average at the end: "
                 f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")

@@ -209,6 +209,17 @@ def test_robustness_rows_and_verdict():
     assert mv == pytest.approx([4 * 1.5e-4, float(rb.THETA_E_VARIANCE), 4 * 0.0169])
 
 
+def test_the_mock_line_survives_a_run_that_stepped_no_time():
+    """A run whose node never came up leaves a lock-step mock with no time
+    stepped: the report says so instead of dividing by zero."""
+    import run_experiments
+    stats = {"lockstep": True, "sim_time": 0.0, "elapsed": 0.0, "step_timeouts": 0, "late_twists": 0}
+    line = run_experiments.mock_line({"e": [{"mock": stats}]})
+    assert "no time stepped" in line, line
+    stats = {**stats, "sim_time": 10.0, "elapsed": 20.0}
+    assert "0.500x real time" in run_experiments.mock_line({"e": [{"mock": stats}]})
+
+
 def test_results_document_is_assembled_from_the_reports(tmp_path):
     """scripts/assemble_results.py: the rows of each invocation, in the
     protocol's order, every invocation's provenance and its report, the
