@@ -216,86 +216,6 @@ fn the_force_bound_widens_with_the_force_variance() {
 }
 
 #[test]
-fn a_window_of_high_nis_is_flagged_once_full_after_the_warm_up() {
-    let est = EstimatorConfig::default();
-    let c = HealthConfig {
-        nis_window: 10,
-        nis_warmup: 3,
-        ..cfg()
-    };
-    let m = contact();
-    let dx = 0.1216;
-    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
-    let p = Matrix4::identity() * 1e-4;
-    let mut mon = Monitor::new(&c);
-    // The defaults measure the height too: four innovations.
-    assert!(est.use_height);
-    let bound = Monitor::nis_bound(10, 4);
-    let feed = |mon: &mut Monitor, k: usize, nis: f64| {
-        let o = Observation {
-            now: k as f64 * 1e-3,
-            nis: Some(nis),
-            ..observation(&x, &p, &m)
-        };
-        mon.observe(&o, &est, &c);
-        mon.flags().contains(Flags::NIS)
-    };
-    for round in 0..2 {
-        // The warm-up's updates do not count, however large.
-        for k in 0..3 {
-            assert!(!feed(&mut mon, k, 1e9), "round {round}, warm-up {k}");
-        }
-        for k in 3..13 {
-            assert_eq!(
-                feed(&mut mon, k, bound * 1.01),
-                k == 12,
-                "round {round}, sample {k}"
-            );
-        }
-        // Low values push the mean back under the bound.
-        for k in 13..23 {
-            feed(&mut mon, k, 0.0);
-        }
-        assert!(!mon.flags().contains(Flags::NIS), "round {round}");
-        // A new contact: the warm-up again, then an empty window.
-        mon.reset();
-    }
-}
-
-#[test]
-fn a_new_warm_up_applies_from_the_next_initialisation() {
-    let est = EstimatorConfig::default();
-    let mut c = HealthConfig {
-        nis_window: 2,
-        nis_warmup: 0,
-        ..cfg()
-    };
-    let m = contact();
-    let dx = 0.1216;
-    let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
-    let p = Matrix4::identity() * 1e-4;
-    let mut mon = Monitor::new(&c);
-    let o = Observation {
-        nis: Some(1e9),
-        ..observation(&x, &p, &m)
-    };
-    c.nis_warmup = 5;
-    mon.set_config(&c);
-    // Not yet: the running window keeps counting.
-    mon.observe(&o, &est, &c);
-    mon.observe(&o, &est, &c);
-    assert!(mon.flags().contains(Flags::NIS));
-    mon.reset();
-    for k in 0..5 {
-        mon.observe(&o, &est, &c);
-        assert!(!mon.flags().contains(Flags::NIS), "warm-up {k}");
-    }
-    mon.observe(&o, &est, &c);
-    mon.observe(&o, &est, &c);
-    assert!(mon.flags().contains(Flags::NIS));
-}
-
-#[test]
 fn skipping_stands_at_once() {
     let est = EstimatorConfig::default();
     let c = cfg();
@@ -382,44 +302,6 @@ fn exact() -> (HealthConfig, State, Matrix4<f64>, Planar) {
 }
 
 #[test]
-fn the_nis_window_is_judged_only_once_full() {
-    let est = EstimatorConfig::default();
-    let (mut c, x, p, m) = exact();
-    c.nis_window = 10;
-    let mut mon = Monitor::new(&c);
-    let bound = Monitor::nis_bound(10, 4);
-    // One huge value, then zeros: the mean of a full window is 10x the bound,
-    // but nothing is judged before the tenth value.
-    for k in 0..10 {
-        let o = Observation {
-            now: k as f64 * 1e-3,
-            nis: Some(if k == 0 { 100.0 * bound } else { 0.0 }),
-            ..observation(&x, &p, &m)
-        };
-        mon.observe(&o, &est, &c);
-        assert_eq!(mon.flags().contains(Flags::NIS), k == 9, "value {k}");
-    }
-}
-
-#[test]
-fn a_new_window_length_re_makes_the_window() {
-    let est = EstimatorConfig::default();
-    let (mut c, x, p, m) = exact();
-    c.nis_window = 2;
-    let mut mon = Monitor::new(&c);
-    c.nis_window = 4;
-    mon.set_config(&c);
-    let o = Observation {
-        nis: Some(1e9),
-        ..observation(&x, &p, &m)
-    };
-    for k in 0..4 {
-        mon.observe(&o, &est, &c);
-        assert_eq!(mon.flags().contains(Flags::NIS), k == 3, "value {k}");
-    }
-}
-
-#[test]
 fn each_bound_itself_is_not_a_problem() {
     let est = EstimatorConfig::default();
     let (mut c, x, p, m) = exact();
@@ -496,4 +378,103 @@ fn restarted_timers_give_a_standing_problem_persist_time_again() {
     mon.restart_timers();
     assert_eq!(mon.observe(&at(t), &est, &c), None, "a new goal's grace");
     assert!(mon.observe(&at(2.0 * t), &est, &c).is_some());
+}
+
+/// `values` as the NIS of consecutive applied updates of `exact()`'s
+/// estimate, 1 ms apart: whether the NIS flag stands after each.
+fn nis_flags(mon: &mut Monitor, c: &HealthConfig, values: &[f64]) -> Vec<bool> {
+    let est = EstimatorConfig::default();
+    let (_, x, p, m) = exact();
+    values
+        .iter()
+        .enumerate()
+        .map(|(k, nis)| {
+            let o = Observation {
+                now: k as f64 * 1e-3,
+                nis: Some(*nis),
+                ..observation(&x, &p, &m)
+            };
+            mon.observe(&o, &est, c);
+            mon.flags().contains(Flags::NIS)
+        })
+        .collect()
+}
+
+/// `true` at index `at` only, of `n`.
+fn only(at: usize, n: usize) -> Vec<bool> {
+    (0..n).map(|k| k == at).collect()
+}
+
+#[test]
+fn a_window_of_high_nis_is_flagged_once_full_after_the_warm_up() {
+    let c = HealthConfig {
+        nis_window: 10,
+        nis_warmup: 3,
+        ..cfg()
+    };
+    let mut mon = Monitor::new(&c);
+    // The defaults measure the height too: four innovations.
+    assert!(EstimatorConfig::default().use_height);
+    let bound = Monitor::nis_bound(10, 4);
+    for round in 0..2 {
+        // The warm-up's updates do not count, however large.
+        assert_eq!(
+            nis_flags(&mut mon, &c, &[1e9; 3]),
+            [false; 3],
+            "round {round}"
+        );
+        assert_eq!(
+            nis_flags(&mut mon, &c, &[bound * 1.01; 10]),
+            only(9, 10),
+            "round {round}"
+        );
+        // Low values push the mean back under the bound.
+        assert!(!nis_flags(&mut mon, &c, &[0.0; 10])[9], "round {round}");
+        // A new contact: the warm-up again, then an empty window.
+        mon.reset();
+    }
+}
+
+#[test]
+fn a_new_warm_up_applies_from_the_next_initialisation() {
+    let mut c = HealthConfig {
+        nis_window: 2,
+        nis_warmup: 0,
+        ..cfg()
+    };
+    let mut mon = Monitor::new(&c);
+    c.nis_warmup = 5;
+    mon.set_config(&c);
+    // Not yet: the running window keeps counting.
+    assert_eq!(nis_flags(&mut mon, &c, &[1e9; 2]), only(1, 2));
+    mon.reset();
+    assert_eq!(
+        nis_flags(&mut mon, &c, &[1e9; 7]),
+        [false, false, false, false, false, false, true]
+    );
+}
+
+#[test]
+fn the_nis_window_is_judged_only_once_full() {
+    let c = HealthConfig {
+        nis_window: 10,
+        nis_warmup: 0,
+        ..cfg()
+    };
+    let mut mon = Monitor::new(&c);
+    // One huge value, then zeros: the mean of a full window is 10x the bound,
+    // but nothing is judged before the tenth value.
+    let mut values = [0.0; 10];
+    values[0] = 100.0 * Monitor::nis_bound(10, 4);
+    assert_eq!(nis_flags(&mut mon, &c, &values), only(9, 10));
+}
+
+#[test]
+fn a_new_window_length_re_makes_the_window() {
+    let (mut c, ..) = exact();
+    c.nis_window = 2;
+    let mut mon = Monitor::new(&c);
+    c.nis_window = 4;
+    mon.set_config(&c);
+    assert_eq!(nis_flags(&mut mon, &c, &[1e9; 4]), only(3, 4));
 }
