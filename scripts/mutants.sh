@@ -11,7 +11,8 @@
 #   --groups      every file of the crate, one group after the other, each with
 #                 only the tests that reach it (far fewer test binaries to build
 #                 per mutant; a narrower selection can only turn a caught mutant
-#                 into a missed one): results under DIR/<group>/mutants.out
+#                 into a missed one): results under DIR/<group>/mutants.out;
+#                 the args after -- are then cargo-mutants options only (--in-place)
 # Results: mutants.out/ (cargo-mutants' own), and the summary on stdout.
 # Not part of scripts/test.sh: the whole set takes hours on two cores.
 # On a shared machine: nice -n 10 scripts/mutants.sh -- --jobs 1 --file core/src/X.rs
@@ -31,6 +32,8 @@ export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-0}"
 ARGS=(--package compliant_pivot_core --timeout-multiplier 3 --no-shuffle)
 OUT=.
 GROUPS_MODE=0
+EXTRA=()
+LIST=0
 # group | files | the tests that reach them (cargo test arguments)
 GROUP_TABLE=(
   "model|core/src/model.rs|--lib --test jacobians --test properties --test ekf_exact --test controller_exact --test closed_loop --test bad_input"
@@ -47,11 +50,14 @@ while [[ $# -gt 0 ]]; do
     --groups) GROUPS_MODE=1; shift ;;
     --shard) ARGS+=(--shard "$2"); shift 2 ;;
     --out) OUT="$2"; shift 2 ;;
-    --list) exec cargo mutants "${ARGS[@]}" --list ;;
-    --) shift; ARGS+=("$@"); break ;;
+    --list) LIST=1; shift ;;
+    --) shift; EXTRA=("$@"); break ;;
     *) echo "mutants.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
+if [[ $LIST == 1 ]]; then
+  exec cargo mutants "${ARGS[@]}" --list "${EXTRA[@]}"
+fi
 # cargo-mutants exits 2 when mutants are missed: report, do not stop here.
 set +e
 if [[ $GROUPS_MODE == 1 ]]; then
@@ -63,7 +69,7 @@ if [[ $GROUPS_MODE == 1 ]]; then
     for f in $files; do fargs+=(--file "$f"); done
     echo "==> group $name: $files (tests: $tests)"
     # shellcheck disable=SC2086
-    cargo mutants "${ARGS[@]}" --output "$OUT/$name" "${fargs[@]}" -- $tests
+    cargo mutants "${ARGS[@]}" --output "$OUT/$name" "${fargs[@]}" "${EXTRA[@]}" -- $tests
     r=$?
     [[ $r -gt $rc ]] && rc=$r
     dirs+=("$OUT/$name/mutants.out")
@@ -72,7 +78,7 @@ if [[ $GROUPS_MODE == 1 ]]; then
   python3 scripts/mutants_summary.py "${dirs[@]}"
   exit $rc
 fi
-cargo mutants "${ARGS[@]}" --output "$OUT"
+cargo mutants "${ARGS[@]}" --output "$OUT" "${EXTRA[@]}"
 rc=$?
 set -e
 python3 scripts/mutants_summary.py "$OUT/mutants.out"
