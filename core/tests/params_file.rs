@@ -372,3 +372,25 @@ fn sections_apply_as_rcl_applies_them() {
     let c = load(&repo_file("config/default.yaml"), "/other").unwrap();
     assert_eq!(c, Config::default());
 }
+
+/// A parameter file of before the noise had units (per-step numbers) is
+/// refused by name, not read in the new units.
+#[test]
+fn a_file_with_the_old_per_step_noise_names_is_refused() {
+    for old in [
+        "process_noise: [0.01, 0.01, 0.001]",
+        "measurement_noise: [200.0, 10.0, 5000.0]",
+        "torque_noise: 300.0",
+        "height_noise: 10.0",
+        "stiffness_noise: 3.0e-4",
+    ] {
+        let key = old.split(':').next().unwrap();
+        let m = file_error(&format!(
+            "compliant_pivot:\n  ros__parameters:\n    estimator:\n      {old}\n"
+        ));
+        assert!(
+            m.contains(&format!("'estimator.{key}' is not known")),
+            "{m}"
+        );
+    }
+}
