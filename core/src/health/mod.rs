@@ -274,8 +274,12 @@ impl Monitor {
     /// Forget everything (a new contact, a new goal).
     pub fn reset(&mut self) {
         self.warmup = self.warmup_len;
-        // The ring too: the running sum subtracts what it overwrites.
-        self.nis.fill(0.0);
+        // The ring too: the running sum subtracts what it overwrites. Only
+        // if written since: the engine resets on every sample while the
+        // filter is not initialised, and an untouched ring is all zeros.
+        if self.filled || self.next != 0 {
+            self.nis.fill(0.0);
+        }
         self.next = 0;
         self.filled = false;
         self.sum = 0.0;
