@@ -4,7 +4,7 @@
 # measurement forming, safety, the mode machine, parameter validation), run in
 # shards so a slice fits a session on two cores, and a summary per file.
 #
-# Usage: scripts/mutants.sh [--shard K/N] [--out DIR] [--list] [--groups] [-- extra cargo-mutants args]
+# Usage: scripts/mutants.sh [--shard K/N] [--out DIR] [--list] [--groups] [--group NAME]... [-- extra cargo-mutants args]
 #   --shard K/N   run only shard K of N (0-based), e.g. 0/8; default: all
 #   --out DIR     write the results under DIR/mutants.out (default: ./mutants.out)
 #   --list        list the mutants and exit
@@ -13,6 +13,8 @@
 #                 per mutant; a narrower selection can only turn a caught mutant
 #                 into a missed one): results under DIR/<group>/mutants.out;
 #                 the args after -- are then cargo-mutants options only (--in-place)
+#   --group NAME  as --groups, only the named group (repeatable): model, ekf,
+#                 estimator, controller, forming, health, engine, params
 # Results: mutants.out/ (cargo-mutants' own), and the summary on stdout.
 # Not part of scripts/test.sh: the whole set takes hours on two cores.
 # On a shared machine: nice -n 10 scripts/mutants.sh -- --jobs 1 --file core/src/X.rs
@@ -32,6 +34,7 @@ export CARGO_PROFILE_DEV_DEBUG="${CARGO_PROFILE_DEV_DEBUG:-0}"
 ARGS=(--package compliant_pivot_core --timeout-multiplier 3 --no-shuffle)
 OUT=.
 GROUPS_MODE=0
+ONLY=()
 EXTRA=()
 LIST=0
 # group | files | the tests that reach them (cargo test arguments)
@@ -48,6 +51,7 @@ GROUP_TABLE=(
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --groups) GROUPS_MODE=1; shift ;;
+    --group) GROUPS_MODE=1; ONLY+=("$2"); shift 2 ;;
     --shard) ARGS+=(--shard "$2"); shift 2 ;;
     --out) OUT="$2"; shift 2 ;;
     --list) LIST=1; shift ;;
@@ -65,6 +69,7 @@ if [[ $GROUPS_MODE == 1 ]]; then
   dirs=()
   for g in "${GROUP_TABLE[@]}"; do
     IFS='|' read -r name files tests <<< "$g"
+    if [[ ${#ONLY[@]} -gt 0 && ! " ${ONLY[*]} " =~ " $name " ]]; then continue; fi
     fargs=()
     for f in $files; do fargs+=(--file "$f"); done
     echo "==> group $name: $files (tests: $tests)"
