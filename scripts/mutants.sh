@@ -73,6 +73,7 @@ if [[ $GROUPS_MODE == 1 ]]; then
     fargs=()
     for f in $files; do fargs+=(--file "$f"); done
     echo "==> group $name: $files (tests: $tests)"
+    mkdir -p "$OUT/$name"
     # shellcheck disable=SC2086
     cargo mutants "${ARGS[@]}" --output "$OUT/$name" "${fargs[@]}" "${EXTRA[@]}" -- $tests
     r=$?
