@@ -40,7 +40,7 @@ LIST=0
 # group | files | the tests that reach them (cargo test arguments)
 GROUP_TABLE=(
   "model|core/src/model.rs|--lib --test jacobians --test properties --test ekf_exact --test controller_exact --test closed_loop --test bad_input"
-  "ekf|core/src/ekf.rs|--lib --test ekf_exact --test bad_input --test properties --test estimator_exact --test jacobians --test closed_loop"
+  "ekf|core/src/ekf.rs core/src/mat4.rs|--lib --test ekf_exact --test bad_input --test properties --test estimator_exact --test jacobians --test closed_loop"
   "estimator|core/src/estimator.rs core/src/filter.rs|--lib --test estimator_exact --test engine_api --test gaps --test health --test closed_loop"
   "controller|core/src/controller.rs core/src/modes.rs|--lib --test controller_exact --test closed_loop --test engine_api --test properties"
   "forming|core/src/measurement.rs core/src/safety.rs|--lib --test forming_exact --test frames --test safety --test bad_input --test engine_api --test closed_loop"

@@ -8,13 +8,15 @@
 //! faster sensor gives more samples, hence more information).
 //!
 //! Beyond the authors' implementation: the innovation is taken at the
-//! prediction; the update is in Joseph form and the covariance symmetrised;
+//! prediction; the update is in Joseph form and the covariance symmetric by
+//! construction (each product built from its upper triangle, [`crate::mat4`]);
 //! `Ks` stays in `[ks_min, ks_max]`; the update is skipped (and the reason
 //! reported) when the normal force is below the contact threshold, `|dx|` is
 //! near zero, or the NIS gate rejects the sample; a non-finite input is an
 //! error and never reaches the state; without adaptation `Ks` is held (its gain
 //! row is zero) so "no adaptation" means exactly that.
 
+use crate::mat4;
 use crate::measurement::Planar;
 use crate::model::{self, Input, KS, Meas, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
@@ -171,7 +173,7 @@ impl Ekf {
         };
         let q = &self.cfg.process_noise_density;
         let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], ks_noise)) * dt;
-        let p = symmetrise(f * self.p * f.transpose() + r);
+        let p = mat4::sandwich(&f, &self.p) + r;
         self.clamp(&mut x);
         self.commit(x, p)
     }
@@ -219,10 +221,10 @@ impl Ekf {
             nu[3] = 0.0;
             q[3] = 1.0;
         }
-        // `P` is symmetric (symmetrised at every commit), so `P C^T = (C P)^T`
+        // `P` is symmetric (by construction at every commit), so `P C^T = (C P)^T`
         // exactly: one product for `S` and `K`.
-        let cp = c * self.p;
-        let s = symmetrise(cp * c.transpose() + Matrix4::from_diagonal(&q));
+        let cp = mat4::mul(&c, &self.p);
+        let s = mat4::mul_transpose_symmetric(&cp, &c) + Matrix4::from_diagonal(&q);
         // Solved with the Cholesky factor, `S` never inverted:
         // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
@@ -241,10 +243,8 @@ impl Ekf {
         }
         let mut x = self.x + k * nu;
         // Joseph form: valid for any gain, so also for the held Ks row.
-        let i_kc = Matrix4::identity() - k * c;
-        // `K Q` with `Q` diagonal: the columns of `K` scaled.
-        let kq = Matrix4::from_fn(|i, j| k[(i, j)] * q[j]);
-        let p = symmetrise(i_kc * self.p * i_kc.transpose() + kq * k.transpose());
+        let i_kc = Matrix4::identity() - mat4::mul(&k, &c);
+        let p = mat4::sandwich(&i_kc, &self.p) + mat4::scaled_outer(&k, &q);
         self.clamp(&mut x);
         self.commit(x, p)?;
         Ok(UpdateInfo {
@@ -331,9 +331,4 @@ impl Initialiser {
             tau_e,
         })
     }
-}
-
-/// `(P + P^T) / 2`.
-pub fn symmetrise(p: Matrix4<f64>) -> Matrix4<f64> {
-    (p + p.transpose()) * 0.5
 }

@@ -17,6 +17,7 @@ pub mod engine;
 pub mod estimator;
 pub mod filter;
 pub mod health;
+pub mod mat4;
 pub mod measurement;
 pub mod model;
 pub mod modes;

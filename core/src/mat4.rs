@@ -1,0 +1,108 @@
+//! The 4×4 products of the EKF's covariance algebra (docs/design.md §4),
+//! written out so that they inline into the filter's cycle. nalgebra's generic
+//! product is a call per product (about 125 instructions each, eight a cycle:
+//! 14 % of the cycle, `core/examples/cycle_count.rs`); and the symmetric
+//! results are built from their upper triangle, so they are symmetric by
+//! construction and the lower triangle is not computed at all.
+//!
+//! Each is checked against nalgebra's own products in the tests below.
+
+use nalgebra::{Matrix4, Vector4};
+
+/// `a b`.
+#[inline]
+pub fn mul(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
+    let mut r = Matrix4::zeros();
+    for j in 0..4 {
+        for i in 0..4 {
+            r[(i, j)] = a[(i, 0)] * b[(0, j)]
+                + a[(i, 1)] * b[(1, j)]
+                + a[(i, 2)] * b[(2, j)]
+                + a[(i, 3)] * b[(3, j)];
+        }
+    }
+    r
+}
+
+/// `a b^T` where the result is known to be symmetric (`a = m p`, `b = m`,
+/// `p` symmetric): the upper triangle computed, mirrored below.
+#[inline]
+pub fn mul_transpose_symmetric(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f64> {
+    let mut r = Matrix4::zeros();
+    for i in 0..4 {
+        for j in i..4 {
+            let v = a[(i, 0)] * b[(j, 0)]
+                + a[(i, 1)] * b[(j, 1)]
+                + a[(i, 2)] * b[(j, 2)]
+                + a[(i, 3)] * b[(j, 3)];
+            r[(i, j)] = v;
+            r[(j, i)] = v;
+        }
+    }
+    r
+}
+
+/// `m p m^T` for a symmetric `p`: symmetric by construction.
+#[inline]
+pub fn sandwich(m: &Matrix4<f64>, p: &Matrix4<f64>) -> Matrix4<f64> {
+    mul_transpose_symmetric(&mul(m, p), m)
+}
+
+/// `k diag(q) k^T`: symmetric by construction.
+#[inline]
+pub fn scaled_outer(k: &Matrix4<f64>, q: &Vector4<f64>) -> Matrix4<f64> {
+    let mut kq = *k;
+    for j in 0..4 {
+        for i in 0..4 {
+            kq[(i, j)] *= q[j];
+        }
+    }
+    mul_transpose_symmetric(&kq, k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn a() -> Matrix4<f64> {
+        Matrix4::from_fn(|i, j| 1.0 + (i * 4 + j) as f64 * 0.37 - (j as f64) * (i as f64) * 0.21)
+    }
+
+    fn b() -> Matrix4<f64> {
+        Matrix4::from_fn(|i, j| {
+            (i as f64 - 1.3) * (j as f64 + 0.7) + if i == j { 2.0 } else { 0.0 }
+        })
+    }
+
+    fn spd() -> Matrix4<f64> {
+        let m = b();
+        m * m.transpose() + Matrix4::identity()
+    }
+
+    fn close(x: &Matrix4<f64>, y: &Matrix4<f64>) {
+        for (u, v) in x.iter().zip(y.iter()) {
+            assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "{x} against {y}");
+        }
+    }
+
+    #[test]
+    fn the_product_is_nalgebras() {
+        close(&mul(&a(), &b()), &(a() * b()));
+        close(&mul(&b(), &a()), &(b() * a()));
+    }
+
+    #[test]
+    fn the_sandwich_is_m_p_m_transposed_and_exactly_symmetric() {
+        let s = sandwich(&a(), &spd());
+        close(&s, &(a() * spd() * a().transpose()));
+        assert_eq!(s, s.transpose());
+    }
+
+    #[test]
+    fn the_scaled_outer_product_is_k_q_k_transposed() {
+        let q = Vector4::new(0.5, 2.0, 3.0, 0.25);
+        let s = scaled_outer(&a(), &q);
+        close(&s, &(a() * Matrix4::from_diagonal(&q) * a().transpose()));
+        assert_eq!(s, s.transpose());
+    }
+}
