@@ -216,8 +216,16 @@ impl ToolGeometry {
     }
 }
 
-/// `a - b` wrapped into `(-pi, pi]`.
+/// `a - b` wrapped into `(-pi, pi]`: exact (`a - b` itself) when it is
+/// already there, as it is between consecutive samples; otherwise the nearest
+/// multiple of `2 pi` removed (no `sin`/`cos`/`atan2`: a fifth of their cost,
+/// twice a cycle). Not finite in, not finite out.
 pub fn angle_diff(a: f64, b: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
     let d = a - b;
-    d.sin().atan2(d.cos())
+    if d > -PI && d <= PI {
+        return d;
+    }
+    let w = d - TAU * (d / TAU).round();
+    if w <= -PI { w + TAU } else { w }
 }

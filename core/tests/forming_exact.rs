@@ -177,4 +177,24 @@ fn angle_diff_wraps_into_minus_pi_pi() {
     assert!((angle_diff(0.2, 0.5) + 0.3).abs() < 1e-14);
     assert!((angle_diff(3.0, -3.0) - (6.0 - 2.0 * PI)).abs() < 1e-14);
     assert!((angle_diff(-3.0, 3.0) - (2.0 * PI - 6.0)).abs() < 1e-14);
+    // Inside (-pi, pi]: the difference itself, bit for bit.
+    assert_eq!(angle_diff(0.5, 0.2), 0.5 - 0.2);
+    assert_eq!(angle_diff(PI, 0.0), PI);
+    assert_eq!(angle_diff(0.0, PI), PI, "-pi is wrapped to pi");
+    assert_eq!(angle_diff(-PI, 0.0), PI);
+    assert_eq!(angle_diff(0.0, 0.0), 0.0);
+    // Several turns away, either sign, and the ends of the interval.
+    assert!((angle_diff(7.0 * PI + 0.25, 0.0) - (0.25 - PI)).abs() < 1e-12);
+    assert!((angle_diff(-7.0 * PI - 0.25, 0.0) - (PI - 0.25)).abs() < 1e-12);
+    assert!((angle_diff(3.0 * PI, 0.0) - PI).abs() < 1e-12);
+    assert!((angle_diff(-3.0 * PI, 0.0) - PI).abs() < 1e-12);
+    assert!((angle_diff(2.0 * PI + 1e-3, 0.0) - 1e-3).abs() < 1e-12);
+    for k in -20..=20 {
+        let d = angle_diff(k as f64 * 0.7, -(k as f64) * 0.45);
+        assert!(d > -PI && d <= PI, "{k}: {d}");
+        let turns = (k as f64 * 1.15 - d) / (2.0 * PI);
+        assert!((turns - turns.round()).abs() < 1e-12, "{k}: {d}");
+    }
+    assert!(angle_diff(f64::INFINITY, 0.0).is_nan());
+    assert!(angle_diff(f64::NAN, 0.0).is_nan());
 }
