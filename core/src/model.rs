@@ -100,8 +100,7 @@ fn process_jacobian_at(x: &State, u: &Input, dx: f64, t: f64, c: f64) -> Matrix4
 /// `(G(x)u, A)` at one state, `tan(theta_c)` and `cos(theta_c)` computed once:
 /// [`process`] and [`process_jacobian`].
 pub fn process_linearised(x: &State, u: &Input, dx: f64) -> (State, Matrix4<f64>) {
-    let th = x[THETA];
-    let (t, c) = (th.tan(), th.cos());
+    let (t, c) = tan_cos(x[THETA]);
     (process_at(x, u, dx, t), process_jacobian_at(x, u, dx, t, c))
 }
 
@@ -159,12 +158,18 @@ fn measurement_jacobian_at(
 /// `(h(x), C)` at one state, `tan(theta_c)` and `cos(theta_c)` computed once:
 /// [`measurement`] and [`measurement_jacobian`].
 pub fn measurement_linearised(x: &State, dx: f64, form: MeasurementForm) -> (Meas, MeasJacobian) {
-    let th = x[THETA];
-    let (t, c) = (th.tan(), th.cos());
+    let (t, c) = tan_cos(x[THETA]);
     (
         measurement_at(x, dx, form, t),
         measurement_jacobian_at(x, dx, form, t, c),
     )
+}
+
+/// `(tan(theta), cos(theta))` from one `sin_cos`: a third cheaper than `tan`
+/// and `cos` apart, twice a cycle.
+fn tan_cos(theta: f64) -> (f64, f64) {
+    let (s, c) = theta.sin_cos();
+    (s / c, c)
 }
 
 /// Task Jacobian `Jt` (§3): the first three rows of `G`,
