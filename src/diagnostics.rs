@@ -6,6 +6,7 @@ use crate::context::Topics;
 use crate::convert::fin;
 use crate::inputs::{InputStats, Inputs};
 use crate::msg::*;
+use crate::sample_time::Summary;
 use compliant_pivot_core::modes::Mode;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::{Health, Report};
@@ -38,6 +39,8 @@ pub struct Snapshot<'a> {
     pub last_fault: Option<FaultKind>,
     pub active_goal: Option<String>,
     pub counters: Counters,
+    /// The node's own time per wrench sample over the interval since the last diagnostics.
+    pub sample_time: Summary,
 }
 
 fn kv(k: &str, v: String) -> KeyValue {
@@ -45,6 +48,11 @@ fn kv(k: &str, v: String) -> KeyValue {
         key: k.into(),
         value: v,
     }
+}
+
+/// A time of the interval [µs], empty without a sample.
+fn us(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:.2}")).unwrap_or_default()
 }
 
 fn age(i: &InputStats, now: NodeTime) -> String {
@@ -245,6 +253,10 @@ fn controller(s: &Snapshot) -> DiagnosticStatus {
             s.counters.sim_sync_timeouts.to_string(),
         ),
         kv("cmd_twist topic", s.topics.cmd_twist.clone()),
+        kv("samples timed", s.sample_time.count.to_string()),
+        kv("sample time p50 [us]", us(s.sample_time.p50_us)),
+        kv("sample time p99 [us]", us(s.sample_time.p99_us)),
+        kv("sample time max [us]", us(s.sample_time.max_us)),
     ];
     let (level, message) = if !fault.is_empty() {
         (DiagnosticStatus::ERROR, fault)
@@ -300,6 +312,7 @@ mod tests {
             last_fault: Some(stale),
             active_goal: None,
             counters: Counters::default(),
+            sample_time: Summary::default(),
         };
         let d = diagnostics(&snap);
         assert_eq!(d.status.len(), 3);
@@ -360,6 +373,7 @@ mod tests {
             last_fault: None,
             active_goal: None,
             counters: Counters::default(),
+            sample_time: Summary::default(),
         };
         let d = diagnostics(&snap);
         assert_eq!(d.status[1].level, DiagnosticStatus::WARN);
@@ -389,5 +403,56 @@ mod tests {
             d.status[1].message
         );
         assert_eq!(value(&d, "health problems"), "none");
+    }
+
+    #[test]
+    fn the_sample_time_is_in_the_controller_status_empty_without_samples() {
+        let cfg = Config::default();
+        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+        let topics = Topics::resolve(&names).unwrap();
+        let inputs = Inputs::default();
+        let report = Report::default();
+        let snap = Snapshot {
+            fqn: "/compliant_pivot",
+            cfg: &cfg,
+            topics: &topics,
+            inputs: &inputs,
+            now: NodeTime::from_nanos(1_000_000_000),
+            stamp: Time::default(),
+            waiting: None,
+            health: Health::default(),
+            report: &report,
+            mode: Mode::Idle,
+            fault: None,
+            last_fault: None,
+            active_goal: None,
+            counters: Counters::default(),
+            sample_time: Summary::default(),
+        };
+        let value = |d: &DiagnosticArray, key: &str| {
+            d.status[2]
+                .values
+                .iter()
+                .find(|kv| kv.key == key)
+                .map(|kv| kv.value.clone())
+                .unwrap_or_else(|| panic!("no key {key}"))
+        };
+        let d = diagnostics(&snap);
+        assert_eq!(value(&d, "samples timed"), "0");
+        assert_eq!(value(&d, "sample time p99 [us]"), "");
+        let timed = Snapshot {
+            sample_time: Summary {
+                count: 1000,
+                p50_us: Some(12.25),
+                p99_us: Some(31.5),
+                max_us: Some(140.125),
+            },
+            ..snap
+        };
+        let d = diagnostics(&timed);
+        assert_eq!(value(&d, "samples timed"), "1000");
+        assert_eq!(value(&d, "sample time p50 [us]"), "12.25");
+        assert_eq!(value(&d, "sample time p99 [us]"), "31.50");
+        assert_eq!(value(&d, "sample time max [us]"), "140.12");
     }
 }

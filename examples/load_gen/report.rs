@@ -99,24 +99,53 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
         );
         println!(
-            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
+            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received | node's own time per sample, p50 / p99 (worst interval) / max [us] |"
         );
-        println!("|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|");
         for r in runs {
             for (i, sp) in r.splits.iter().enumerate() {
                 if let Some(sp) = sp {
+                    let times = sp.times.map_or("-".into(), |t| {
+                        format!(
+                            "{:.1} / {:.1} ({:.1}) / {:.0} over {} intervals",
+                            t.p50, t.p99, t.p99_worst, t.max, t.intervals
+                        )
+                    });
                     println!(
-                        "| {} | {} | {:.1} | {} | {} | {} |",
+                        "| {} | {} | {:.1} | {} | {} | {} | {} |",
                         r.round + 1,
                         ns[i],
                         sp.seconds,
                         sp.lost_in,
                         sp.dropped_writes,
-                        sp.lost_out
+                        sp.lost_out,
+                        times
                     );
                 }
             }
         }
+    }
+    let times: Vec<_> = runs
+        .iter()
+        .flat_map(|r| r.splits.iter().flatten().filter_map(|sp| sp.times))
+        .collect();
+    if !times.is_empty() {
+        let mut p50: Vec<f64> = times.iter().map(|t| t.p50).collect();
+        let mut p99: Vec<f64> = times.iter().map(|t| t.p99).collect();
+        p50.sort_by(f64::total_cmp);
+        p99.sort_by(f64::total_cmp);
+        let worst = times.iter().map(|t| t.p99_worst).fold(f64::MIN, f64::max);
+        let max = times.iter().map(|t| t.max).fold(f64::MIN, f64::max);
+        println!(
+            "\nThe node's own time per sample (its /diagnostics: wrench taken to twist written), over the {} windows: p50 {:.1} .. {:.1} us, p99 {:.1} .. {:.1} us (worst 1 s interval {:.1} us), longest {:.0} us",
+            times.len(),
+            p50[0],
+            p50[p50.len() - 1],
+            p99[0],
+            p99[p99.len() - 1],
+            worst,
+            max
+        );
     }
     // Node minus relay, paired by round.
     let pairs: Vec<(&Run, &Run)> = (0..args.rounds)

@@ -145,11 +145,17 @@ impl Runtime {
             // queues by now (a lock-step simulation publishes /clock and the
             // poses of a step before its wrench), and a readiness notification
             // lost under load cannot leave them to go stale.
+            let taken = Instant::now();
             self.drain_clock();
             self.drain_poses();
-            self.await_step(m.header.stamp.nanos());
+            let waited = self.await_step(m.header.stamp.nanos());
             match self.clock.now() {
-                Some(now) => self.on_wrench(m, now),
+                Some(now) => {
+                    self.on_wrench(m, now);
+                    // Taken to twist written, the wait for a simulated step left out.
+                    self.sample_times
+                        .record(taken.elapsed().saturating_sub(waited));
+                }
                 None => self.inputs.wrench.reject("before the first /clock".into()),
             }
         }
@@ -158,24 +164,26 @@ impl Runtime {
     /// Under simulated time, hold the wrench stamped `t` [ns] until the
     /// `/clock` tick and the poses due at its stamp are in (crate::sync), at
     /// most `timeouts.sim_sync` of wall time: the simulator is waiting for
-    /// this sample's twist, so nothing else is kept waiting by it.
-    fn await_step(&mut self, t: i64) {
+    /// this sample's twist, so nothing else is kept waiting by it. Returns
+    /// the time it waited.
+    fn await_step(&mut self, t: i64) -> Duration {
         let bound = self.cfg().timeouts.sim_sync;
         if !self.clock.is_sim() || bound <= 0.0 {
-            return;
+            return Duration::ZERO;
         }
         if self.sync.pending(t).is_none() {
             self.sync.settled();
-            return;
+            return Duration::ZERO;
         }
-        let deadline = Instant::now() + Duration::from_secs_f64(bound);
+        let start = Instant::now();
+        let deadline = start + Duration::from_secs_f64(bound);
         loop {
             std::thread::sleep(SYNC_POLL);
             self.drain_clock();
             self.drain_poses();
             if self.sync.pending(t).is_none() {
                 self.sync.settled();
-                return;
+                return start.elapsed();
             }
             if Instant::now() >= deadline {
                 let waited = self.sync.pending(t).map_or("", |s| s.label());
@@ -192,7 +200,7 @@ impl Runtime {
                         "use_sim_time: the {waited} of the wrench's step did not come within timeouts.sim_sync ({bound} s of wall time); going on without it"
                     );
                 }
-                return;
+                return start.elapsed();
             }
         }
     }

@@ -23,6 +23,7 @@ use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
+use crate::sample_time::SampleTimes;
 use crate::sync::StampSync;
 use crate::{convert, logging, markers, services, signal};
 use compliant_pivot_core::engine::Engine;
@@ -75,6 +76,8 @@ pub struct Runtime {
     warned_zero_stamp: bool,
     /// Allocations of the per-sample path (`count-alloc` feature only).
     alloc: PathCounts,
+    /// The node's own time per wrench sample, this diagnostics interval.
+    sample_times: SampleTimes,
 }
 
 impl Runtime {
@@ -133,6 +136,7 @@ impl Runtime {
             warned_sensor_frame: false,
             warned_zero_stamp: false,
             alloc: PathCounts::default(),
+            sample_times: SampleTimes::default(),
         };
         rt.ep().params.announce(&rt.engine);
         Ok(rt)

@@ -136,6 +136,7 @@ impl Runtime {
             _ => None,
         };
         let fqn = self.names.fqn();
+        let sample_time = self.sample_times.take();
         let msg = diagnostics::diagnostics(&Snapshot {
             fqn: &fqn,
             cfg: self.cfg(),
@@ -154,6 +155,7 @@ impl Runtime {
                 sim_sync_timeouts: self.sync.timeouts,
                 ..self.counters
             },
+            sample_time,
         });
         if self.ep().diagnostics.publish(msg).is_err() {
             self.counters.dropped_writes += 1;
