@@ -2,6 +2,7 @@
 finiteness check reaches every floating-point field of the node's output
 messages, the environment and the binary look-up."""
 
+import sys
 import dataclasses
 import math
 import re
@@ -110,7 +111,17 @@ def test_node_binary_given_but_missing(monkeypatch, tmp_path):
 
 
 def test_child_output_and_stop():
-    child = process.Child(["sh", "-c", "echo out; echo err >&2; exec sleep 30"])
+    # The child sets SIGINT's default action itself before it writes: an
+    # ignored SIGINT is inherited through exec (a suite started from a
+    # non-interactive shell's background job has it), and with `sh -c` the
+    # signal could also land before the `exec`. Then `err` on stderr means
+    # the SIGINT that follows finds it ready.
+    child = process.Child([sys.executable, "-c", (
+        "import signal, sys, time\n"
+        "signal.signal(signal.SIGINT, signal.SIG_DFL)\n"
+        "print('out', flush=True)\n"
+        "print('err', file=sys.stderr, flush=True)\n"
+        "time.sleep(30)\n")])
     assert child.wait_output("err", 5) and "out" in child.output()
     assert child.stop(timeout=5) == -2   # SIGINT
     assert child.poll() == -2
