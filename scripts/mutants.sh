@@ -15,7 +15,9 @@
 #                 the args after -- are then cargo-mutants options only (--in-place)
 #   --group NAME  as --groups, only the named group (repeatable): model, ekf,
 #                 estimator, controller, forming, health, engine, params
-# Results: mutants.out/ (cargo-mutants' own), and the summary on stdout.
+# Results: mutants.out/ (cargo-mutants' own), and the summary on stdout, which
+# tells the missed mutants documented as equivalent (scripts/mutants_equivalents.txt)
+# from the others; exit status 0 when there are no others.
 # Not part of scripts/test.sh: the whole set takes hours on two cores.
 # On a shared machine: nice -n 10 scripts/mutants.sh -- --jobs 1 --file core/src/X.rs
 # (--re REGEX selects mutants by name; --in-place, in a scratch git worktree
@@ -64,6 +66,14 @@ if [[ $LIST == 1 ]]; then
 fi
 # cargo-mutants exits 2 when mutants are missed: report, do not stop here.
 set +e
+# The exit status: cargo-mutants' own failure if it failed otherwise (1:
+# usage, 3: timeouts, 4: the unmutated tree fails); else the summary's
+# (0: nothing missed outside scripts/mutants_equivalents.txt, 1: some).
+verdict() {
+  local summary=$?
+  if [[ $rc -ne 0 && $rc -ne 2 ]]; then exit "$rc"; fi
+  exit "$summary"
+}
 if [[ $GROUPS_MODE == 1 ]]; then
   rc=0
   dirs=()
@@ -80,12 +90,10 @@ if [[ $GROUPS_MODE == 1 ]]; then
     [[ $r -gt $rc ]] && rc=$r
     dirs+=("$OUT/$name/mutants.out")
   done
-  set -e
   python3 scripts/mutants_summary.py "${dirs[@]}"
-  exit $rc
+  verdict
 fi
 cargo mutants "${ARGS[@]}" --output "$OUT" "${EXTRA[@]}"
 rc=$?
-set -e
 python3 scripts/mutants_summary.py "$OUT/mutants.out"
-exit $rc
+verdict

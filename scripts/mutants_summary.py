@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Summarise a cargo-mutants output directory (mutants.out/outcomes.json or
 the caught/missed/unviable/timeout lists) per source file, as the Markdown
-table docs/mutants.md carries.
+table docs/mutants.md carries. A missed mutant is a documented equivalent
+when scripts/mutants_equivalents.txt names it (file and description, without
+line and column; at most the count given there); the rest are listed as
+missed outside the equivalents, and the exit status is 1 if there are any.
 
 Usage: scripts/mutants_summary.py [DIR ...]   (default: mutants.out)"""
 
@@ -10,6 +13,41 @@ import pathlib
 import sys
 
 KINDS = ("caught", "missed", "unviable", "timeout")
+EQUIVALENTS = pathlib.Path(__file__).with_name("mutants_equivalents.txt")
+
+
+def equivalents(path=EQUIVALENTS):
+    """{"file: description": (count, why)}"""
+    out = {}
+    for line in path.read_text().splitlines():
+        if not line.strip() or line.startswith("#"):
+            continue
+        count, name, why = (f.strip() for f in line.split(" | ", 2))
+        out[name] = (int(count), why)
+    return out
+
+
+def name_of(line):
+    """`core/src/x.rs:12:5: replace ...` -> `core/src/x.rs: replace ...`"""
+    path, rest = line.split(":", 1)
+    parts = rest.split(":", 2)
+    if len(parts) == 3 and parts[0].isdigit() and parts[1].isdigit():
+        rest = parts[2]
+    return f"{path}:{rest}"
+
+
+def classify(missed, known):
+    """(documented equivalents, the others) of the missed mutants."""
+    used = collections.Counter()
+    documented, others = [], []
+    for m in missed:
+        n = name_of(m)
+        if n in known and used[n] < known[n][0]:
+            used[n] += 1
+            documented.append(m)
+        else:
+            others.append(m)
+    return documented, others
 
 
 def read(dirs):
@@ -34,19 +72,24 @@ def read(dirs):
 def main(argv):
     dirs = argv[1:] or ["mutants.out"]
     rows, missed = read(dirs)
-    print("| file | caught | missed | unviable | timeouts |")
-    print("|---|---|---|---|---|")
+    documented, others = classify(missed, equivalents())
+    equiv = collections.Counter(m.split(":", 1)[0] for m in documented)
+    print("| file | caught | missed | of them documented equivalents | unviable | timeouts |")
+    print("|---|---|---|---|---|---|")
     total = collections.Counter()
     for path in sorted(rows):
         c = rows[path]
         total.update(c)
-        print(f"| `{path}` | {c['caught']} | {c['missed']} | {c['unviable']} | {c['timeout']} |")
-    print(f"| **all** | {total['caught']} | {total['missed']} | {total['unviable']} | {total['timeout']} |")
-    if missed:
-        print("\nMissed:\n")
-        for m in missed:
+        print(f"| `{path}` | {c['caught']} | {c['missed']} | {equiv[path]} | {c['unviable']} | {c['timeout']} |")
+    print(f"| **all** | {total['caught']} | {total['missed']} | {len(documented)} | {total['unviable']} | {total['timeout']} |")
+    if documented:
+        print("\nMissed, documented equivalents (scripts/mutants_equivalents.txt):\n")
+        for m in documented:
             print(f"- `{m}`")
-    return 0
+    print(f"\nMissed outside the documented equivalents: {len(others)}")
+    for m in others:
+        print(f"- `{m}`")
+    return 1 if others else 0
 
 
 if __name__ == "__main__":
