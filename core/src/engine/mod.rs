@@ -3,24 +3,26 @@
 //! twist, with the mode machine of [`modes`](crate::modes) deciding what is
 //! commanded. The node owns an [`Engine`], feeds it samples, goals and
 //! faults, and publishes what it returns; it does no math of its own.
+//!
+//! `step` is here; the checks around the estimate (health, unusable samples,
+//! a tare in progress) are in `checks.rs`, the mode machine's step and the
+//! planar command in `control.rs`.
 
-use crate::controller::{
-    Approach, ApproachStatus, Command, Controller, Targets, out_of_plane, out_of_plane_reference,
-};
+use crate::controller::{Approach, Controller, out_of_plane, out_of_plane_reference};
 use crate::estimator::Estimator;
 use crate::filter::Tare;
-use crate::health::{self, GeometryProblem, Monitor, Observation};
-use crate::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
+use crate::health::{GeometryProblem, Monitor};
+use crate::measurement::{SurfaceFrame, ToolGeometry, angle_diff};
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Health, Output, Poses, Report};
 use crate::safety;
-use crate::status::{
-    AbortReason, FaultKind, GoalOutcome, GoalRefusal, Input, StampProblem, TareRefusal,
-    UpdateStatus,
-};
+use crate::status::{AbortReason, FaultKind, GoalOutcome, GoalRefusal, TareRefusal, UpdateStatus};
 use crate::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
+
+mod checks;
+mod control;
 
 /// One wrench sample with the latest poses, all in the base frame.
 #[derive(Debug, Clone, Copy)]
@@ -426,176 +428,6 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, self.report, events)
-    }
-
-    /// docs/design.md §4, "Health": the first-contact check when the filter
-    /// is initialised (a failure ends the goal), then the running checks (a
-    /// problem that stands during regulation or pivoting is a fault).
-    fn check_health(
-        &mut self,
-        now: f64,
-        m: &Planar,
-        update: UpdateStatus,
-        info: &crate::ekf::UpdateInfo,
-    ) -> Events {
-        let mut events = Events::default();
-        if !self.est.is_initialised() {
-            self.geometry = None;
-            self.health.reset();
-            return events;
-        }
-        if update == UpdateStatus::Initialised {
-            self.health.reset();
-            self.geometry = self.est.initialised_from().and_then(|m0| {
-                health::check_first_contact(m0, self.cfg.estimator.theta_0, &self.cfg.health).err()
-            });
-            if let Some(p) = self.geometry
-                && self.sup.goal_active()
-            {
-                events = events.and(self.end_goal(GoalOutcome::Aborted(AbortReason::Geometry(p))));
-            }
-        }
-        let o = Observation {
-            now,
-            x: self.est.state(),
-            p: self.est.covariance(),
-            m,
-            nis: (update == UpdateStatus::Applied).then_some(info.nis),
-            skipping: self.est.stuck(),
-        };
-        let standing = self
-            .health
-            .observe(&o, &self.cfg.estimator, &self.cfg.health);
-        if let Some(p) = standing
-            && matches!(self.sup.mode(), Mode::Regulate | Mode::Pivot)
-        {
-            events = events.and(self.raise_fault(FaultKind::Estimator(p)));
-        }
-        events
-    }
-
-    /// A sample that cannot be used: a stamp not after the previous one, or a
-    /// pose that jumped. The time base and the jump references restart from
-    /// the refused sample, so the node recovers by itself once inputs are good.
-    fn implausible(&mut self, s: &Sample) -> Option<FaultKind> {
-        let sf = &self.cfg.safety;
-        let last = self.last_poses.replace((s.ee_pose, s.surface_pose));
-        if let Some(p) = self.prev
-            && s.stamp <= p.stamp
-        {
-            self.prev = None;
-            return Some(FaultKind::BadStamp(StampProblem::NotAfterPrevious(
-                p.stamp - s.stamp,
-            )));
-        }
-        let (ee, surface) = last?;
-        let jump = safety::check_jump(
-            Input::EePose,
-            &ee,
-            &s.ee_pose,
-            sf.max_ee_jump,
-            sf.max_ee_rotation_jump,
-        )
-        .and_then(|_| {
-            safety::check_jump(
-                Input::SurfacePose,
-                &surface,
-                &s.surface_pose,
-                sf.max_surface_jump,
-                sf.max_surface_rotation_jump,
-            )
-        });
-        match jump {
-            Err(fault) => {
-                self.prev = None;
-                self.surface = None;
-                Some(fault)
-            }
-            Ok(()) => None,
-        }
-    }
-
-    /// A tare in progress takes the raw sample, less the tool's weight.
-    fn add_to_tare(&mut self, s: &Sample) {
-        let Some(t) = self.tare.as_mut() else {
-            return;
-        };
-        let g = if self.geom.tool_mass > 0.0 {
-            self.geom.gravity_wrench(&s.ee_pose)
-        } else {
-            Wrench::default()
-        };
-        if let Some(bias) = t.add(&(s.wrench - self.geom.sign * g)) {
-            self.bias = bias;
-            self.tared = true;
-            self.tare = None;
-        }
-    }
-
-    /// The mode machine's step and the planar command (§5).
-    fn control(
-        &mut self,
-        now: f64,
-        dt: Option<f64>,
-        m: &Planar,
-    ) -> (Vector3<f64>, Option<Command>, Events) {
-        let none = Events::default();
-        let Some(active) = self.sup.goal().copied() else {
-            return (Vector3::zeros(), None, none);
-        };
-        // A goal sent right after ~/tare waits, still, until the bias is in.
-        if self.tare.is_some() {
-            return (Vector3::zeros(), None, none);
-        }
-        let goal = active.goal;
-        match self.sup.mode() {
-            Mode::Approach => match self.approach.step(&self.cfg.approach, now, m.fey) {
-                ApproachStatus::Moving(u) => (u, None, none),
-                ApproachStatus::Contact if self.est.is_initialised() => {
-                    self.sup.contact_reached();
-                    self.ctrl.reset();
-                    (Vector3::zeros(), None, none)
-                }
-                // Contact felt, the filter still averaging its first samples: wait in place.
-                ApproachStatus::Contact => (Vector3::zeros(), None, none),
-                ApproachStatus::TimedOut => {
-                    let timeout = self.cfg.approach.timeout;
-                    let ev =
-                        self.end_goal(GoalOutcome::Aborted(AbortReason::ApproachTimeout(timeout)));
-                    (Vector3::zeros(), None, ev)
-                }
-            },
-            Mode::Regulate | Mode::Pivot => {
-                let elapsed = active.elapsed.unwrap_or(0.0) + dt.unwrap_or(0.0);
-                if let Some(g) = self.sup.goal_mut() {
-                    g.elapsed = Some(elapsed);
-                }
-                if !self.est.is_initialised() {
-                    let ev = self.end_goal(GoalOutcome::Aborted(AbortReason::ContactLost));
-                    return (Vector3::zeros(), None, ev);
-                }
-                let x = *self.est.state();
-                let t = Targets {
-                    x_d: goal.x_d,
-                    theta_d: goal.theta_d,
-                    f_d: goal.f_d,
-                };
-                let cmd = if self.sup.mode() == Mode::Regulate {
-                    self.ctrl.regulate(&self.cfg.controller, &x, m.xe, &t)
-                } else {
-                    self.ctrl.pivot(&self.cfg.controller, &x, m.xe, &t)
-                };
-                if elapsed >= goal.duration {
-                    let ev = self.end_goal(GoalOutcome::Succeeded {
-                        after: elapsed,
-                        error: cmd.error.into(),
-                    });
-                    return (Vector3::zeros(), Some(cmd), ev);
-                }
-                (cmd.u, Some(cmd), none)
-            }
-            _ => (Vector3::zeros(), None, none),
-        }
     }
 
     fn output(&self, twist: Twist, report: Report, events: Events) -> Output {
