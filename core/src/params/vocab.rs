@@ -126,3 +126,78 @@ param_choice! {
         Grasp = "grasp",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_with_either_sign_and_print_back() {
+        for (word, index, sign) in [
+            ("x", 0, 1.0),
+            ("y", 1, 1.0),
+            ("z", 2, 1.0),
+            ("-x", 0, -1.0),
+            ("-y", 1, -1.0),
+            ("-z", 2, -1.0),
+            ("+y", 1, 1.0),
+        ] {
+            let a = Axis::parse(word).unwrap();
+            assert_eq!(a, Axis { index, sign }, "{word}");
+            let mut unit = Vector3::zeros();
+            unit[index] = sign;
+            assert_eq!(a.unit(), unit, "{word}");
+            assert_eq!(a.to_string(), word.trim_start_matches('+'));
+            assert_eq!(Axis::from_value(&a.to_value()), Ok(a));
+        }
+        for bad in ["", "w", "--x", "-", "xy", "X"] {
+            let e = Axis::parse(bad).unwrap_err();
+            assert!(e.contains("is not an axis"), "{bad}: {e}");
+        }
+        assert!(Axis::from_value(&ParamValue::Integer(0)).is_err());
+        assert_eq!(Axis::choices(), ["x", "y", "z", "-x", "-y", "-z"]);
+        assert_eq!(Axis::X.unit(), Vector3::x());
+        assert_eq!(Axis::NEG_X.unit(), -Vector3::x());
+        assert_eq!(Axis::Z.unit(), Vector3::z());
+    }
+
+    #[test]
+    fn the_measurement_form_is_one_of_two_words() {
+        for (f, w) in [
+            (MeasurementForm::Ratio, "ratio"),
+            (MeasurementForm::Torque, "torque"),
+        ] {
+            assert_eq!(f.to_value(), ParamValue::String(w.into()));
+            assert_eq!(MeasurementForm::from_value(&f.to_value()), Ok(f));
+        }
+        let e = MeasurementForm::from_value(&ParamValue::String("Ratio".into())).unwrap_err();
+        assert!(e.contains("must be one of [\"ratio\", \"torque\"]"), "{e}");
+        assert!(MeasurementForm::from_value(&ParamValue::Integer(1)).is_err());
+    }
+
+    #[test]
+    fn choices_map_each_word_one_way_and_back() {
+        for (v, w) in [(PoseSource::Topics, "topics"), (PoseSource::Tf, "tf")] {
+            assert_eq!(v.word(), w);
+            assert_eq!(PoseSource::from_word(w), Some(v));
+            assert_eq!(PoseSource::from_value(&v.to_value()), Ok(v));
+        }
+        for (v, w) in [
+            (TwistFrame::Base, "base"),
+            (TwistFrame::EndEffector, "end_effector"),
+        ] {
+            assert_eq!(TwistFrame::from_value(&v.to_value()), Ok(v));
+            assert_eq!(v.to_string(), w);
+        }
+        for (v, w) in [
+            (TwistPoint::EndEffector, "end_effector"),
+            (TwistPoint::Grasp, "grasp"),
+        ] {
+            assert_eq!(TwistPoint::from_value(&v.to_value()), Ok(v));
+            assert_eq!(v.to_string(), w);
+        }
+        assert_eq!(PoseSource::from_word("TF"), None);
+        assert!(PoseSource::from_value(&ParamValue::Bool(true)).is_err());
+        assert_eq!(PoseSource::choices(), ["topics", "tf"]);
+    }
+}
