@@ -42,7 +42,7 @@ fn summary_row(label: &str, runs: &[&Run]) -> String {
 pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load_start: &str) {
     let arms = ns.len();
     println!(
-        "\nRound trip wrench -> twist, native peer (examples/load_gen.rs), {} arm{} at {:.0} Hz each; \
+        "\nRound trip wrench -> twist, native peer (examples/load_gen/), {} arm{} at {:.0} Hz each; \
          {} round{} x {:.0} s measured per target after {:.0} s warm-up, node and relay alternated; \
          medians over runs of each run's percentiles, sums of sent/lost; {machine}; load average at start {load_start}, at end {}.\n",
         arms,
