@@ -11,13 +11,18 @@
 //! reader's history, `examples/load_gen/`). Honours `ROS_DOMAIN_ID`
 //! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
 //! SIGINT/SIGTERM.
+//!
+//! Its own time per sample (taken to twist written, as the node's
+//! `/diagnostics` report it, `src/sample_time.rs`) goes to stderr once a
+//! second: `relay sample time: N P50 P99 MAX` [us], which `load_gen` reads.
 
 use compliant_pivot::context::{self, output_qos, sensor_qos};
 use compliant_pivot::msg::{Header, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::sample_time::{self, SampleTimes};
 use compliant_pivot::signal;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn main() {
     env_logger::Builder::new()
@@ -74,6 +79,8 @@ fn main() {
         .unwrap();
     let mut events = Events::with_capacity(8);
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
+    let mut times = SampleTimes::default();
+    let mut reported = Instant::now();
     while signal::received().is_none() {
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(10)))
             && e.kind() != std::io::ErrorKind::Interrupted
@@ -81,6 +88,7 @@ fn main() {
             panic!("poll: {e}");
         }
         while let Ok(Some((w, _))) = sub.take() {
+            let taken = Instant::now();
             let msg = TwistStamped {
                 header: Header {
                     stamp: w.header.stamp,
@@ -89,6 +97,11 @@ fn main() {
                 twist: Twist::default(),
             };
             let _ = publ.publish(msg);
+            times.record(taken.elapsed());
+        }
+        if reported.elapsed() >= Duration::from_secs(1) {
+            reported = Instant::now();
+            eprintln!("{}", sample_time::line("relay", &times.take()));
         }
     }
     drop(sub);

@@ -1,6 +1,8 @@
 //! The node's own time per wrench sample: from the sample taken off its
-//! reader to the twist written (forming, estimation, control, every output
-//! due), without any wait for a simulated-time step. `/diagnostics` reports
+//! reader to its twist written (the poses drained, forming, estimation,
+//! control, the twist's conversion and write; the state, markers and feedback
+//! outputs come after the twist and are not in it), without any wait for a
+//! simulated-time step. `/diagnostics` reports
 //! its median, 99th percentile and maximum over each diagnostics interval,
 //! like ros2_control's execution-time statistics: the part of the round trip
 //! that is the node's, which an outside round-trip measurement cannot
@@ -102,12 +104,73 @@ impl SampleTimes {
     }
 }
 
+/// `WHO sample time: N P50 P99 MAX` [us] (empty quantiles as `-`): how a
+/// process without `/diagnostics` (the benchmark's relay) reports an interval.
+pub fn line(who: &str, s: &Summary) -> String {
+    let us = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+    format!(
+        "{who} sample time: {} {} {} {}",
+        s.count,
+        us(s.p50_us),
+        us(s.p99_us),
+        us(s.max_us)
+    )
+}
+
+/// The [`Summary`] of a [`line`], if `text` is one.
+pub fn parse_line(text: &str) -> Option<Summary> {
+    let (_, rest) = text.split_once(" sample time: ")?;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let [n, p50, p99, max] = f.as_slice() else {
+        return None;
+    };
+    let us = |v: &str| -> Option<Option<f64>> {
+        if v == "-" {
+            Some(None)
+        } else {
+            v.parse().ok().map(Some)
+        }
+    };
+    Some(Summary {
+        count: n.parse().ok()?,
+        p50_us: us(p50)?,
+        p99_us: us(p99)?,
+        max_us: us(max)?,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn us(x: f64) -> Duration {
         Duration::from_secs_f64(x * 1e-6)
+    }
+
+    #[test]
+    fn a_line_reads_back() {
+        let s = Summary {
+            count: 998,
+            p50_us: Some(3.25),
+            p99_us: Some(11.5),
+            max_us: Some(61.125),
+        };
+        let l = line("relay", &s);
+        assert_eq!(l, "relay sample time: 998 3.25 11.50 61.12");
+        let back = parse_line(&l).unwrap();
+        assert_eq!(back.count, 998);
+        assert_eq!(back.p99_us, Some(11.5));
+        assert_eq!(back.max_us, Some(61.12));
+        let empty = line("relay", &Summary::default());
+        assert_eq!(empty, "relay sample time: 0 - - -");
+        assert_eq!(parse_line(&empty), Some(Summary::default()));
+        for bad in [
+            "relay: /a -> /b",
+            "relay sample time: 1 2 3",
+            "x sample time: a 1 2 3",
+        ] {
+            assert_eq!(parse_line(bad), None, "{bad}");
+        }
     }
 
     #[test]

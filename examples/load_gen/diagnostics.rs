@@ -1,22 +1,20 @@
 //! The node's `/diagnostics` counters, and where a window's lost samples went by them.
 
 use compliant_pivot::msg::*;
+use compliant_pivot::sample_time::Summary;
 use std::collections::HashSet;
 
 /// The node's counters from one `/diagnostics` message.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct DiagSnap {
     /// Its stamp [ns, wall clock]: the counters hold everything until then.
-    stamp: i64,
+    pub(crate) stamp: i64,
     /// Wrench samples the node took.
     received: u64,
     twists: u64,
     dropped_writes: u64,
-    /// The node's own time per sample over the interval this message closes
-    /// [us]: median and 99th percentile (`None` without a sample).
-    p50_us: Option<f64>,
-    p99_us: Option<f64>,
-    max_us: Option<f64>,
+    /// The node's own time per sample over the interval this message closes.
+    pub(crate) own: Summary,
 }
 
 /// The counters of the node whose wrench topic is `wrenches[i]`, if `a` is a node's diagnostics.
@@ -40,9 +38,12 @@ pub(crate) fn diag_snap(a: &DiagnosticArray, wrenches: &[String]) -> Option<(usi
             received: n("wrench samples")?,
             twists: n("twists published")?,
             dropped_writes: n("writes dropped")?,
-            p50_us: us("sample time p50 [us]"),
-            p99_us: us("sample time p99 [us]"),
-            max_us: us("sample time max [us]"),
+            own: Summary {
+                count: n("samples timed").unwrap_or(0) as u32,
+                p50_us: us("sample time p50 [us]"),
+                p99_us: us("sample time p99 [us]"),
+                max_us: us("sample time max [us]"),
+            },
         },
     ))
 }
@@ -60,55 +61,6 @@ pub(crate) struct Split {
     pub(crate) lost_out: i64,
     /// The interval [s].
     pub(crate) seconds: f64,
-    /// The node's own time per sample (take to twist written) over the
-    /// diagnostics intervals that lie inside the window.
-    pub(crate) times: Option<SampleTimes>,
-}
-
-/// The node's own time per sample, over a window's diagnostics intervals [us].
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct SampleTimes {
-    pub(crate) intervals: usize,
-    /// Median over the intervals of each interval's median.
-    pub(crate) p50: f64,
-    /// Median and largest over the intervals of each interval's 99th percentile.
-    pub(crate) p99: f64,
-    pub(crate) p99_worst: f64,
-    /// The longest sample.
-    pub(crate) max: f64,
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-/// Over the intervals closed by `snaps` (the first one's interval began
-/// before the window: left out).
-fn sample_times(snaps: &[&DiagSnap]) -> Option<SampleTimes> {
-    let closed = snaps.get(1..)?;
-    let mut p50: Vec<f64> = closed.iter().filter_map(|d| d.p50_us).collect();
-    let mut p99: Vec<f64> = closed.iter().filter_map(|d| d.p99_us).collect();
-    let max = closed
-        .iter()
-        .filter_map(|d| d.max_us)
-        .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))?;
-    if p50.is_empty() || p99.is_empty() {
-        return None;
-    }
-    let p99_worst = p99.iter().copied().fold(f64::MIN, f64::max);
-    Some(SampleTimes {
-        intervals: p99.len(),
-        p50: median(&mut p50),
-        p99: median(&mut p99),
-        p99_worst,
-        max,
-    })
 }
 
 pub(crate) fn split(
@@ -141,6 +93,5 @@ pub(crate) fn split(
         dropped_writes: (b.dropped_writes - a.dropped_writes) as i64,
         lost_out: twists - echoed.len() as i64,
         seconds: (b.stamp - a.stamp) as f64 / 1e9,
-        times: sample_times(&inside),
     })
 }

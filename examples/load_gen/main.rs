@@ -50,6 +50,7 @@ mod clock;
 mod diagnostics;
 mod domain;
 mod feeder;
+mod own_time;
 mod peer;
 mod proc_stat;
 mod receiver;

@@ -2,6 +2,7 @@
 
 use crate::Args;
 use crate::clock::now_ns;
+use crate::own_time::SampleTimes;
 use crate::proc_stat::loadavg;
 use crate::run::Run;
 use crate::stats::{bootstrap, median};
@@ -99,53 +100,50 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
         );
         println!(
-            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received | node's own time per sample, p50 / p99 (worst interval) / max [us] |"
+            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
         );
-        println!("|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|");
         for r in runs {
             for (i, sp) in r.splits.iter().enumerate() {
                 if let Some(sp) = sp {
-                    let times = sp.times.map_or("-".into(), |t| {
-                        format!(
-                            "{:.1} / {:.1} ({:.1}) / {:.0} over {} intervals",
-                            t.p50, t.p99, t.p99_worst, t.max, t.intervals
-                        )
-                    });
                     println!(
-                        "| {} | {} | {:.1} | {} | {} | {} | {} |",
+                        "| {} | {} | {:.1} | {} | {} | {} |",
                         r.round + 1,
                         ns[i],
                         sp.seconds,
                         sp.lost_in,
                         sp.dropped_writes,
-                        sp.lost_out,
-                        times
+                        sp.lost_out
                     );
                 }
             }
         }
     }
-    let times: Vec<_> = runs
-        .iter()
-        .flat_map(|r| r.splits.iter().flatten().filter_map(|sp| sp.times))
-        .collect();
-    if !times.is_empty() {
-        let mut p50: Vec<f64> = times.iter().map(|t| t.p50).collect();
-        let mut p99: Vec<f64> = times.iter().map(|t| t.p99).collect();
-        p50.sort_by(f64::total_cmp);
-        p99.sort_by(f64::total_cmp);
-        let worst = times.iter().map(|t| t.p99_worst).fold(f64::MIN, f64::max);
-        let max = times.iter().map(|t| t.max).fold(f64::MIN, f64::max);
+    if runs.iter().any(|r| r.own.iter().any(Option::is_some)) {
         println!(
-            "\nThe node's own time per sample (its /diagnostics: wrench taken to twist written), over the {} windows: p50 {:.1} .. {:.1} us, p99 {:.1} .. {:.1} us (worst 1 s interval {:.1} us), longest {:.0} us",
-            times.len(),
-            p50[0],
-            p50[p50.len() - 1],
-            p99[0],
-            p99[p99.len() - 1],
-            worst,
-            max
+            "\nOwn time per sample (wrench taken to twist written; the node's from its /diagnostics, the relay's from its stderr; medians over the window's 1 s intervals of each interval's p50 and p99, the worst interval's p99, the longest sample):\n"
         );
+        println!(
+            "| round | target | arm | intervals | p50 [us] | p99 [us] | worst p99 [us] | max [us] |"
+        );
+        println!("|---|---|---|---|---|---|---|---|");
+        for r in runs {
+            for (i, t) in r.own.iter().enumerate() {
+                if let Some(t) = t {
+                    println!(
+                        "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.0} |",
+                        r.round + 1,
+                        r.kind.label(),
+                        ns[i],
+                        t.intervals,
+                        t.p50,
+                        t.p99,
+                        t.p99_worst,
+                        t.max
+                    );
+                }
+            }
+        }
     }
     // Node minus relay, paired by round.
     let pairs: Vec<(&Run, &Run)> = (0..args.rounds)
@@ -168,11 +166,29 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
     );
     let d =
         |f: &dyn Fn(&Run) -> f64| -> Vec<f64> { pairs.iter().map(|(n, r)| f(n) - f(r)).collect() };
-    for (name, v) in [
+    // The own times, averaged over the arms (every arm must have one).
+    let own = |r: &Run, f: &dyn Fn(&SampleTimes) -> f64| -> Option<f64> {
+        let v: Option<Vec<f64>> = r.own.iter().map(|t| t.as_ref().map(f)).collect();
+        v.filter(|v| !v.is_empty())
+            .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let own_d = |f: &dyn Fn(&SampleTimes) -> f64| -> Vec<f64> {
+        pairs
+            .iter()
+            .filter_map(|(n, r)| Some(own(n, f)? - own(r, f)?))
+            .collect()
+    };
+    let mut rows = vec![
         ("p50 [us]", d(&|r| r.pooled.p50)),
         ("p99 [us]", d(&|r| r.pooled.p99)),
         ("p99.9 [us]", d(&|r| r.pooled.p999)),
-    ] {
+    ];
+    let (own50, own99) = (own_d(&|t| t.p50), own_d(&|t| t.p99));
+    if own99.len() == pairs.len() {
+        rows.push(("own time per sample, p50 [us]", own50));
+        rows.push(("own time per sample, p99 [us]", own99));
+    }
+    for (name, v) in rows {
         let (m, lo, hi) = bootstrap(&v, args.bootstrap, seed);
         let each: Vec<String> = v.iter().map(|x| format!("{x:+.0}")).collect();
         println!(

@@ -5,6 +5,7 @@ use crate::clock::now_ns;
 use crate::diagnostics::{Split, split};
 use crate::domain::reserve_domain;
 use crate::feeder::sender;
+use crate::own_time::{SampleTimes, over_window};
 use crate::peer::peer;
 use crate::proc_stat::{clk_tck, cpu_ticks, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
@@ -33,6 +34,8 @@ pub(crate) struct Run {
     pub(crate) alloc: Vec<Option<[f64; 3]>>,
     /// Per arm: where the window's samples went (nodes only).
     pub(crate) splits: Vec<Option<Split>>,
+    /// Per arm: the target's own time per sample over the window.
+    pub(crate) own: Vec<Option<SampleTimes>>,
     pub(crate) load: String,
 }
 
@@ -90,6 +93,19 @@ pub(crate) fn run(
         .zip(&diag)
         .map(|((s, g), d)| split(s, g, d, m.t0, m.t1))
         .collect();
+    let own = match kind {
+        Kind::Node => diag
+            .iter()
+            .map(|d| {
+                let stamped: Vec<_> = d.iter().map(|s| (s.stamp, s.own)).collect();
+                over_window(&stamped, m.t0, m.t1)
+            })
+            .collect(),
+        Kind::Relay => targets
+            .iter()
+            .map(|t| over_window(&t.own.lock().unwrap(), m.t0, m.t1))
+            .collect(),
+    };
     let arms_lat: Vec<Latency> = sent
         .iter()
         .zip(&got)
@@ -132,6 +148,7 @@ pub(crate) fn run(
         first_echo_ms,
         alloc: m.alloc,
         splits,
+        own,
         load: m.load,
     })
 }

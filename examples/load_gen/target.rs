@@ -3,6 +3,7 @@
 use crate::Args;
 use crate::clock::now_ns;
 use compliant_pivot::alloc_count;
+use compliant_pivot::sample_time::{self, Summary};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -114,12 +115,14 @@ pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
     Ok(b)
 }
 
-/// A started target process; its stderr is echoed (prefixed), and the
-/// node's count-alloc lines are kept.
+/// A started target process; its stderr is echoed (prefixed), the node's
+/// count-alloc lines and the relay's sample-time lines kept.
 pub(crate) struct Target {
     pub(crate) child: Child,
     pub(crate) spawned_ns: i64,
     pub(crate) alloc: Arc<Mutex<Option<[u64; 4]>>>,
+    /// The relay's own time per sample, a summary a second, stamped when read.
+    pub(crate) own: Arc<Mutex<Vec<(i64, Summary)>>>,
 }
 
 pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, String> {
@@ -144,12 +147,15 @@ pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, S
         .spawn()
         .map_err(|e| format!("{}: {e}", a.argv[0]))?;
     let alloc = Arc::new(Mutex::new(None));
+    let own = Arc::new(Mutex::new(Vec::new()));
     let stderr = child.stderr.take().expect("piped");
-    let (keep, ns) = (alloc.clone(), a.ns.clone());
+    let (keep, keep_own, ns) = (alloc.clone(), own.clone(), a.ns.clone());
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
             if let Some(c) = alloc_count::parse_line(&line) {
                 *keep.lock().unwrap() = Some(c);
+            } else if let Some(s) = sample_time::parse_line(&line) {
+                keep_own.lock().unwrap().push((now_ns(), s));
             } else {
                 eprintln!("  [{ns}] {line}");
             }
@@ -159,6 +165,7 @@ pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, S
         child,
         spawned_ns,
         alloc,
+        own,
     })
 }
 

@@ -151,10 +151,11 @@ impl Runtime {
             let waited = self.await_step(m.header.stamp.nanos());
             match self.clock.now() {
                 Some(now) => {
+                    // Timed to its twist's write (emit), the wait for a
+                    // simulated step left out.
+                    self.sample_taken = taken.checked_add(waited);
                     self.on_wrench(m, now);
-                    // Taken to twist written, the wait for a simulated step left out.
-                    self.sample_times
-                        .record(taken.elapsed().saturating_sub(waited));
+                    self.sample_taken = None;
                 }
                 None => self.inputs.wrench.reject("before the first /clock".into()),
             }

@@ -78,6 +78,8 @@ pub struct Runtime {
     alloc: PathCounts,
     /// The node's own time per wrench sample, this diagnostics interval.
     sample_times: SampleTimes,
+    /// When the wrench being handled was taken (less any simulated-time wait).
+    sample_taken: Option<Instant>,
 }
 
 impl Runtime {
@@ -137,6 +139,7 @@ impl Runtime {
             warned_zero_stamp: false,
             alloc: PathCounts::default(),
             sample_times: SampleTimes::default(),
+            sample_taken: None,
         };
         rt.ep().params.announce(&rt.engine);
         Ok(rt)

@@ -54,6 +54,9 @@ impl Runtime {
             .plan(now, from_sample, zero, goal_id.is_some());
         if due.twist {
             self.publish_twist(twist, stamp);
+            if let Some(taken) = self.sample_taken.take().filter(|_| from_sample) {
+                self.sample_times.record(taken.elapsed());
+            }
         }
         self.last = *out;
         self.last_stamp = stamp;
