@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{paper_config, regulating, sample};
+use common::{paper_config, regulating, ring};
 use compliant_pivot_core::params::Config;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -26,12 +26,14 @@ fn cycle(c: &mut Criterion) {
 
 fn bench_one(c: &mut Criterion, name: &str, cfg: Config) {
     let (mut engine, mut t) = regulating(cfg);
-    let mut i = 0u64;
+    let ring = ring();
+    let mut i = 0usize;
     c.bench_function(name, |b| {
         b.iter(|| {
             i += 1;
             t += 0.001;
-            let s = sample(t, 1e-5 * ((i % 100) as f64));
+            let mut s = ring[i % ring.len()];
+            s.stamp = t;
             black_box(engine.step(black_box(&s)))
         })
     });

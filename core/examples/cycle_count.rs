@@ -16,7 +16,7 @@
 #[path = "../benches/common/mod.rs"]
 mod common;
 
-use common::{paper_config, regulating, sample};
+use common::{paper_config, regulating, ring};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Output;
@@ -51,10 +51,12 @@ fn main() {
     };
     let cycles: u64 = args.get(1).map_or(20_000, |n| n.parse().expect("cycles"));
     let (mut engine, mut t) = regulating(cfg);
+    let ring = ring();
     let mut h = DefaultHasher::new();
     for i in 1..=cycles {
         t += 0.001;
-        let s = sample(t, 1e-5 * ((i % 100) as f64));
+        let mut s = ring[i as usize % ring.len()];
+        s.stamp = t;
         let o = black_box(engine.step(black_box(&s)));
         if check {
             digest(&mut h, &engine, &o);

@@ -42,6 +42,13 @@ pub fn sample(stamp: f64, wiggle: f64) -> Sample {
     }
 }
 
+/// The 100 samples the measured cycles go through (`wiggle` of 0 to 99 um
+/// along the surface), built before measuring: the harness's trigonometry
+/// is not the cycle's. Sample `i` of a run is `ring[i % 100]` stamped anew.
+pub fn ring() -> Vec<Sample> {
+    (0..100).map(|i| sample(0.0, 1e-5 * i as f64)).collect()
+}
+
 /// The paper's estimator (config/paper.yaml) over the defaults.
 pub fn paper_config() -> Config {
     let mut paper = Config::default();
