@@ -216,16 +216,14 @@ impl ToolGeometry {
     }
 }
 
-/// `a - b` wrapped into `(-pi, pi]`: exact (`a - b` itself) when it is
-/// already there, as it is between consecutive samples; otherwise the nearest
-/// multiple of `2 pi` removed (no `sin`/`cos`/`atan2`: a fifth of their cost,
-/// twice a cycle). Not finite in, not finite out.
+/// `a - b` wrapped into `(-pi, pi]`: the nearest multiple of `2 pi` removed,
+/// so exactly `a - b` when it is already there (the multiple is then 0), as
+/// it is between consecutive samples; no `sin`/`cos`/`atan2` (a fifth of
+/// their cost, twice a cycle). Not finite in, not finite out.
 pub fn angle_diff(a: f64, b: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     let d = a - b;
-    if d > -PI && d <= PI {
-        return d;
-    }
     let w = d - TAU * (d / TAU).round();
+    // `round` takes -pi (and pi) a turn away from zero: back into the interval.
     if w <= -PI { w + TAU } else { w }
 }

@@ -460,4 +460,43 @@ mod tests {
         at.theta_d = -1.2499;
         assert_eq!(check_goal(&at, &s), Ok(()));
     }
+
+    #[test]
+    fn the_longest_goal_itself_is_valid_and_a_goal_must_last() {
+        use crate::modes::GoalKind;
+        let s = SafetyConfig {
+            max_duration: 64.0,
+            ..exact()
+        };
+        let g = |duration: f64| Goal {
+            kind: GoalKind::Pivot,
+            approach: true,
+            x_d: 0.5,
+            theta_d: 0.0,
+            f_d: -1.0,
+            duration,
+        };
+        assert_eq!(check_goal(&g(64.0), &s), Ok(()));
+        assert_eq!(
+            check_goal(&g(64.00001), &s),
+            Err(GoalRefusal::DurationTooLong(64.00001))
+        );
+        assert_eq!(check_goal(&g(1e-9), &s), Ok(()));
+        assert_eq!(
+            check_goal(&g(0.0), &s),
+            Err(GoalRefusal::DurationNotPositive(0.0))
+        );
+        assert_eq!(
+            check_goal(&g(-1.0), &s),
+            Err(GoalRefusal::DurationNotPositive(-1.0))
+        );
+        // The tangential range is closed: its ends are valid targets.
+        let mut at = g(1.0);
+        at.x_d = -0.5;
+        assert_eq!(check_goal(&at, &s), Ok(()));
+        at.x_d = 0.50001;
+        assert_eq!(check_goal(&at, &s), Err(GoalRefusal::XOutOfRange(0.50001)));
+        at.x_d = f64::NAN;
+        assert_eq!(check_goal(&at, &s), Err(GoalRefusal::NonFinite));
+    }
 }
