@@ -392,6 +392,12 @@ mod tests {
             check_jump(Input::SurfacePose, &a, &moved, 0.04, 0.5),
             Ok(())
         );
+        // Each bound itself is no jump (a distance of exactly 0.25, an angle
+        // equal to the bound as computed).
+        let quarter = Isometry3::translation(0.0, 0.25, 0.0);
+        assert_eq!(check_jump(Input::EePose, &a, &quarter, 0.25, 0.5), Ok(()));
+        let angle = a.rotation.angle_to(&turned.rotation);
+        assert_eq!(check_jump(Input::EePose, &a, &turned, 0.02, angle), Ok(()));
     }
 
     #[test]
@@ -431,6 +437,10 @@ mod tests {
         // Inside, near a bound: untouched.
         let (_, c) = clamp_to_envelope(&Vector3::new(0.0, 0.0, -0.5), &m(0.0, 0.5, -1.24), &s);
         assert!(!c);
+        // Standing still at every lower bound is not clamped either.
+        let (out, c) = clamp_to_envelope(&Vector3::zeros(), &m(-0.5, 0.0625, -1.25), &s);
+        assert!(!c, "zero at the lower bounds");
+        assert_eq!(out, Vector3::zeros());
     }
 
     #[test]

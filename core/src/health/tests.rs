@@ -436,6 +436,23 @@ fn a_window_of_high_nis_is_flagged_once_full_after_the_warm_up() {
 }
 
 #[test]
+fn a_reset_clears_a_window_written_only_in_part() {
+    let c = HealthConfig {
+        nis_window: 10,
+        nis_warmup: 0,
+        ..cfg()
+    };
+    let mut mon = Monitor::new(&c);
+    let bound = Monitor::nis_bound(10, 4);
+    // Four huge values, the window not yet full; then a new contact.
+    assert_eq!(nis_flags(&mut mon, &c, &[1e6; 4]), [false; 4]);
+    mon.reset();
+    // A full window just above the bound is flagged: nothing of the four
+    // is left to be subtracted from the running sum as it is overwritten.
+    assert_eq!(nis_flags(&mut mon, &c, &[bound * 1.01; 10]), only(9, 10));
+}
+
+#[test]
 fn a_new_warm_up_applies_from_the_next_initialisation() {
     let mut c = HealthConfig {
         nis_window: 2,
