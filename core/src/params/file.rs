@@ -233,4 +233,37 @@ mod tests {
             assert_eq!(section_matches(pat, fqn), *want, "{pat} vs {fqn}");
         }
     }
+
+    #[test]
+    fn wildcards_stand_for_name_tokens_only() {
+        // A token is letters, digits and '_': what a ROS name's token is.
+        assert!(section_matches("/*", "/a_1"));
+        assert!(!section_matches("/*", "/a-b"));
+        assert!(!section_matches("/**", "/a.b"));
+        assert!(!section_matches("/**/node", "/x-y/node"));
+        assert!(section_matches("/**/node", "/x_y/node"));
+        // A literal token is compared as it is.
+        assert!(section_matches("/a-b", "/a-b"));
+    }
+
+    #[test]
+    fn an_empty_file_or_section_sets_nothing_and_an_empty_value_is_refused() {
+        assert_eq!(entries("", "/n"), Ok(vec![]));
+        assert_eq!(entries("# nothing here\n", "/n"), Ok(vec![]));
+        assert_eq!(entries("/**:\n  ros__parameters:\n", "/n"), Ok(vec![]));
+        let e = entries(
+            "/**:\n  ros__parameters:\n    estimator:\n      nis_gate:\n",
+            "/n",
+        )
+        .unwrap_err();
+        assert_eq!(e, "parameter 'estimator.nis_gate': empty value");
+        let e = entries("- a\n", "/n").unwrap_err();
+        assert!(e.contains("top level must be a mapping"), "{e}");
+        // Nested keys are dotted names; the node's name without its '/' matches too.
+        let got = entries("n:\n  ros__parameters:\n    a:\n      b: 1\n", "n").unwrap();
+        assert_eq!(got.len(), 1);
+        assert_eq!(got[0].name, "a.b");
+        assert_eq!(got[0].value, ParamValue::Integer(1));
+        assert!(!got[0].wildcard);
+    }
 }

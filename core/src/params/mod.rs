@@ -565,5 +565,12 @@ mod tests {
             panic!("not Unknown")
         };
         assert_eq!(hint, "", "nothing is near");
+        // A long name may be further off: a quarter of its length.
+        let long = "estimator.process_noise_densityxyzw";
+        assert_eq!(levenshtein(long, "estimator.process_noise_density"), 4);
+        let ParamError::Unknown { hint, .. } = unknown(long) else {
+            panic!("not Unknown")
+        };
+        assert_eq!(hint, " (did you mean 'estimator.process_noise_density'?)");
     }
 }

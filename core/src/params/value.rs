@@ -92,9 +92,10 @@ impl ParamValue {
         use serde_yaml::Value as Y;
         match v {
             Y::Bool(b) => Ok(ParamValue::Bool(*b)),
+            // An integer that fits i64 is an integer; anything else a double.
             Y::Number(n) => match n.as_i64() {
-                Some(i) if n.is_i64() => Ok(ParamValue::Integer(i)),
-                _ => n
+                Some(i) => Ok(ParamValue::Integer(i)),
+                None => n
                     .as_f64()
                     .map(ParamValue::Double)
                     .ok_or_else(|| format!("number {n} out of range")),
