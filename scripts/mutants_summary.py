@@ -6,6 +6,10 @@ when scripts/mutants_equivalents.txt names it (file and description, without
 line and column; at most the count given there); the rest are listed as
 missed outside the equivalents, and the exit status is 1 if there are any.
 
+A later DIR supersedes the earlier ones for every function it has mutants
+of, so the groups' runs followed by re-runs of some functions on newer code
+give the table of that code.
+
 Usage: scripts/mutants_summary.py [DIR ...]   (default: mutants.out)"""
 
 import collections
@@ -50,22 +54,43 @@ def classify(missed, known):
     return documented, others
 
 
+def function_of(line):
+    """(file, function) a mutant is in: `... in FUNC` or `replace FUNC -> T with V`
+    / `replace FUNC with V`."""
+    path = line.split(":", 1)[0]
+    desc = name_of(line).split(": ", 1)[1]
+    if " in " in desc:
+        return path, desc.rsplit(" in ", 1)[1]
+    rest = desc[len("replace "):] if desc.startswith("replace ") else desc
+    return path, rest.split(" -> ", 1)[0].split(" with ", 1)[0]
+
+
+def outcomes(d):
+    """[(kind, line)] of one cargo-mutants output directory."""
+    d = pathlib.Path(d)
+    out = []
+    for kind in KINDS:
+        f = d / f"{kind}.txt"
+        if f.exists():
+            out += [(kind, line) for line in f.read_text().splitlines() if line.strip()]
+    return out
+
+
 def read(dirs):
+    """Per file, the count of each outcome; and the missed. A later directory
+    supersedes the earlier ones for every function it has mutants of (a
+    re-run of some functions on newer code replaces their earlier results)."""
+    kept = []
+    for d in dirs:
+        new = outcomes(d)
+        covered = {function_of(line) for _, line in new}
+        kept = [(k, line) for k, line in kept if function_of(line) not in covered] + new
     rows = collections.defaultdict(lambda: collections.Counter())
     missed = []
-    for d in dirs:
-        d = pathlib.Path(d)
-        for kind in KINDS:
-            f = d / f"{kind}.txt"
-            if not f.exists():
-                continue
-            for line in f.read_text().splitlines():
-                if not line.strip():
-                    continue
-                path = line.split(":", 1)[0]
-                rows[path][kind] += 1
-                if kind == "missed":
-                    missed.append(line)
+    for kind, line in kept:
+        rows[line.split(":", 1)[0]][kind] += 1
+        if kind == "missed":
+            missed.append(line)
     return rows, missed
 
 

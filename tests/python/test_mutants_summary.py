@@ -50,3 +50,31 @@ def test_the_exit_status_is_the_verdict(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "Missed outside the documented equivalents: 1" in text
     assert "| `core/src/model.rs` | 1 | 2 | 1 | 0 | 0 |" in text
+
+
+def test_functions_of_every_kind_of_mutant():
+    f = summary.function_of
+    assert f("core/src/a.rs:1:2: replace > with >= in Ekf::update") == ("core/src/a.rs", "Ekf::update")
+    assert f("core/src/a.rs:1:2: replace levenshtein -> usize with 0") == ("core/src/a.rs", "levenshtein")
+    assert f("core/src/a.rs:1:2: replace Monitor::reset with ()") == ("core/src/a.rs", "Monitor::reset")
+    assert f("core/src/a.rs:1:2: delete match arm Y::Null in entries") == ("core/src/a.rs", "entries")
+    assert f("core/src/a.rs:1:2: replace match guard p.is_empty() with true in flatten") == \
+        ("core/src/a.rs", "flatten")
+
+
+def test_a_later_run_supersedes_the_functions_it_covers(tmp_path, capsys):
+    old, new = tmp_path / "old", tmp_path / "new"
+    old.mkdir()
+    new.mkdir()
+    (old / "caught.txt").write_text("core/src/m.rs:1:1: replace + with - in g\n")
+    (old / "missed.txt").write_text("core/src/m.rs:9:9: delete - in f\ncore/src/m.rs:3:3: replace * with / in f\n")
+    (new / "caught.txt").write_text("core/src/m.rs:8:8: replace * with / in f\n")
+    rows, missed = summary.read([old, new])
+    # f's two old results are gone; g's stays.
+    assert missed == []
+    assert rows["core/src/m.rs"]["caught"] == 2
+    assert summary.main(["x", str(old), str(new)]) == 0
+    # In the other order the old run wins f back.
+    rows, missed = summary.read([new, old])
+    assert len(missed) == 2
+    capsys.readouterr()
