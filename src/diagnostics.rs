@@ -283,6 +283,16 @@ mod tests {
     use crate::args::{Names, RosArgs};
     use compliant_pivot_core::status::Input;
 
+    /// The value of `key` in status `status` (0 inputs, 1 estimator, 2 controller).
+    fn value(d: &DiagnosticArray, status: usize, key: &str) -> String {
+        d.status[status]
+            .values
+            .iter()
+            .find(|kv| kv.key == key)
+            .map(|kv| kv.value.clone())
+            .unwrap_or_else(|| panic!("no key {key}"))
+    }
+
     #[test]
     fn a_stale_input_is_an_error_in_inputs_and_controller() {
         let cfg = Config::default();
@@ -345,14 +355,6 @@ mod tests {
             initialised: true,
             ..Report::default()
         };
-        let value = |d: &DiagnosticArray, key: &str| {
-            d.status[1]
-                .values
-                .iter()
-                .find(|kv| kv.key == key)
-                .map(|kv| kv.value.clone())
-                .unwrap_or_else(|| panic!("no key {key}"))
-        };
         let snap = Snapshot {
             fqn: "/compliant_pivot",
             cfg: &cfg,
@@ -382,11 +384,11 @@ mod tests {
             "health: force mismatch, height mismatch"
         );
         assert_eq!(
-            value(&d, "health problems"),
+            value(&d, 1, "health problems"),
             "force mismatch, height mismatch"
         );
-        assert_eq!(value(&d, "re-initialisations"), "2");
-        assert_eq!(value(&d, "first-contact check"), "ok");
+        assert_eq!(value(&d, 1, "re-initialisations"), "2");
+        assert_eq!(value(&d, 1, "first-contact check"), "ok");
         let wrong = Snapshot {
             health: Health {
                 covariance_ok: true,
@@ -402,7 +404,7 @@ mod tests {
             "{}",
             d.status[1].message
         );
-        assert_eq!(value(&d, "health problems"), "none");
+        assert_eq!(value(&d, 1, "health problems"), "none");
     }
 
     #[test]
@@ -429,17 +431,9 @@ mod tests {
             counters: Counters::default(),
             sample_time: Summary::default(),
         };
-        let value = |d: &DiagnosticArray, key: &str| {
-            d.status[2]
-                .values
-                .iter()
-                .find(|kv| kv.key == key)
-                .map(|kv| kv.value.clone())
-                .unwrap_or_else(|| panic!("no key {key}"))
-        };
         let d = diagnostics(&snap);
-        assert_eq!(value(&d, "samples timed"), "0");
-        assert_eq!(value(&d, "sample time p99 [us]"), "");
+        assert_eq!(value(&d, 2, "samples timed"), "0");
+        assert_eq!(value(&d, 2, "sample time p99 [us]"), "");
         let timed = Snapshot {
             sample_time: Summary {
                 count: 1000,
@@ -450,9 +444,9 @@ mod tests {
             ..snap
         };
         let d = diagnostics(&timed);
-        assert_eq!(value(&d, "samples timed"), "1000");
-        assert_eq!(value(&d, "sample time p50 [us]"), "12.25");
-        assert_eq!(value(&d, "sample time p99 [us]"), "31.50");
-        assert_eq!(value(&d, "sample time max [us]"), "140.12");
+        assert_eq!(value(&d, 2, "samples timed"), "1000");
+        assert_eq!(value(&d, 2, "sample time p50 [us]"), "12.25");
+        assert_eq!(value(&d, 2, "sample time p99 [us]"), "31.50");
+        assert_eq!(value(&d, 2, "sample time max [us]"), "140.12");
     }
 }

@@ -2,6 +2,7 @@
 //! the node's from its `/diagnostics`, the relay's from its stderr lines
 //! (`compliant_pivot::sample_time`), both one summary per second.
 
+use crate::stats::median;
 use compliant_pivot::sample_time::Summary;
 
 /// Over a window's one-second intervals [us].
@@ -17,16 +18,6 @@ pub(crate) struct SampleTimes {
     pub(crate) max: f64,
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// Over the intervals whose summaries are stamped (by their end) inside
 /// `[t0, t1]`, the first left out: it began before the window.
 pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Option<SampleTimes> {
@@ -36,8 +27,8 @@ pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Optio
         .map(|(_, s)| s)
         .collect();
     let closed = inside.get(1..)?;
-    let mut p50: Vec<f64> = closed.iter().filter_map(|s| s.p50_us).collect();
-    let mut p99: Vec<f64> = closed.iter().filter_map(|s| s.p99_us).collect();
+    let p50: Vec<f64> = closed.iter().filter_map(|s| s.p50_us).collect();
+    let p99: Vec<f64> = closed.iter().filter_map(|s| s.p99_us).collect();
     let max = closed
         .iter()
         .filter_map(|s| s.max_us)
@@ -48,8 +39,8 @@ pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Optio
     let p99_worst = p99.iter().copied().fold(f64::MIN, f64::max);
     Some(SampleTimes {
         intervals: p99.len(),
-        p50: median(&mut p50),
-        p99: median(&mut p99),
+        p50: median(&p50),
+        p99: median(&p99),
         p99_worst,
         max,
     })
