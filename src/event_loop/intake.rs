@@ -6,6 +6,11 @@ use crate::sync::Stream;
 
 /// Poll period of the wait for a simulation step's clock and poses.
 const SYNC_POLL: Duration = Duration::from_micros(50);
+/// In real time, the poses are drained after a wrench only if they were not
+/// for this long: their own readiness events drain them, and a notification
+/// lost under load leaves them at most this much staler (the empty takes
+/// after every wrench cost a third of the node's own time per sample).
+const POSE_SWEEP: Duration = Duration::from_millis(5);
 
 impl Runtime {
     // --- inputs --------------------------------------------------------------------------
@@ -57,6 +62,7 @@ impl Runtime {
         // Before the first /clock, poses keep time zero (a /tf_static must not be lost).
         let now = self.clock.now().unwrap_or_default();
         let wall = Instant::now();
+        self.poses_drained = wall;
         let mut rejected = Vec::new();
         // Called before every wrench: borrow the base frame's name, no copy per sample.
         let Runtime {
@@ -140,14 +146,18 @@ impl Runtime {
                     break;
                 }
             };
-            // The clock and the poses are read after the wrench is taken, woken
-            // or not: whatever a peer published before this wrench is in their
-            // queues by now (a lock-step simulation publishes /clock and the
-            // poses of a step before its wrench), and a readiness notification
-            // lost under load cannot leave them to go stale.
+            // Under simulated time the clock and the poses are read after the
+            // wrench is taken, woken or not: whatever a peer published before
+            // this wrench is in their queues by now (a lock-step simulation
+            // publishes /clock and the poses of a step before its wrench). In
+            // real time their own events drain them, and a sweep here after
+            // POSE_SWEEP without one keeps a readiness notification lost
+            // under load from leaving them stale.
             let taken = Instant::now();
-            self.drain_clock();
-            self.drain_poses();
+            if self.clock.is_sim() || self.poses_drained.elapsed() >= POSE_SWEEP {
+                self.drain_clock();
+                self.drain_poses();
+            }
             let waited = self.await_step(m.header.stamp.nanos());
             match self.clock.now() {
                 Some(now) => {

@@ -80,6 +80,8 @@ pub struct Runtime {
     sample_times: SampleTimes,
     /// When the wrench being handled was taken (less any simulated-time wait).
     sample_taken: Option<Instant>,
+    /// When the pose readers were last drained (intake's POSE_SWEEP).
+    poses_drained: Instant,
 }
 
 impl Runtime {
@@ -140,6 +142,7 @@ impl Runtime {
             alloc: PathCounts::default(),
             sample_times: SampleTimes::default(),
             sample_taken: None,
+            poses_drained: Instant::now(),
         };
         rt.ep().params.announce(&rt.engine);
         Ok(rt)
