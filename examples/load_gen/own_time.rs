@@ -7,7 +7,7 @@ use compliant_pivot::sample_time::Summary;
 
 /// Over a window's one-second intervals [us].
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct SampleTimes {
+pub(crate) struct WindowTimes {
     pub(crate) intervals: usize,
     /// Median over the intervals of each interval's median.
     pub(crate) p50: f64,
@@ -20,7 +20,7 @@ pub(crate) struct SampleTimes {
 
 /// Over the intervals whose summaries are stamped (by their end) inside
 /// `[t0, t1]`, the first left out: it began before the window.
-pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Option<SampleTimes> {
+pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Option<WindowTimes> {
     let inside: Vec<&Summary> = stamped
         .iter()
         .filter(|(t, _)| (t0..=t1).contains(t))
@@ -37,7 +37,7 @@ pub(crate) fn over_window(stamped: &[(i64, Summary)], t0: i64, t1: i64) -> Optio
         return None;
     }
     let p99_worst = p99.iter().copied().fold(f64::MIN, f64::max);
-    Some(SampleTimes {
+    Some(WindowTimes {
         intervals: p99.len(),
         p50: median(&p50),
         p99: median(&p99),

@@ -2,7 +2,7 @@
 
 use crate::Args;
 use crate::clock::now_ns;
-use crate::own_time::SampleTimes;
+use crate::own_time::WindowTimes;
 use crate::proc_stat::loadavg;
 use crate::run::Run;
 use crate::stats::{bootstrap, median};
@@ -167,12 +167,12 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
     let d =
         |f: &dyn Fn(&Run) -> f64| -> Vec<f64> { pairs.iter().map(|(n, r)| f(n) - f(r)).collect() };
     // The own times, averaged over the arms (every arm must have one).
-    let own = |r: &Run, f: &dyn Fn(&SampleTimes) -> f64| -> Option<f64> {
+    let own = |r: &Run, f: &dyn Fn(&WindowTimes) -> f64| -> Option<f64> {
         let v: Option<Vec<f64>> = r.own.iter().map(|t| t.as_ref().map(f)).collect();
         v.filter(|v| !v.is_empty())
             .map(|v| v.iter().sum::<f64>() / v.len() as f64)
     };
-    let own_d = |f: &dyn Fn(&SampleTimes) -> f64| -> Vec<f64> {
+    let own_d = |f: &dyn Fn(&WindowTimes) -> f64| -> Vec<f64> {
         pairs
             .iter()
             .filter_map(|(n, r)| Some(own(n, f)? - own(r, f)?))

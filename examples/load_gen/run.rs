@@ -5,7 +5,7 @@ use crate::clock::now_ns;
 use crate::diagnostics::{Split, split};
 use crate::domain::reserve_domain;
 use crate::feeder::sender;
-use crate::own_time::{SampleTimes, over_window};
+use crate::own_time::{WindowTimes, over_window};
 use crate::peer::peer;
 use crate::proc_stat::{clk_tck, cpu_ticks, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
@@ -35,7 +35,7 @@ pub(crate) struct Run {
     /// Per arm: where the window's samples went (nodes only).
     pub(crate) splits: Vec<Option<Split>>,
     /// Per arm: the target's own time per sample over the window.
-    pub(crate) own: Vec<Option<SampleTimes>>,
+    pub(crate) own: Vec<Option<WindowTimes>>,
     pub(crate) load: String,
 }
 
