@@ -1,6 +1,6 @@
 //! The node's own time per wrench sample: from the sample taken off its
-//! reader to its twist written (the poses drained, forming, estimation,
-//! control, the twist's conversion and write; the state, markers and feedback
+//! reader to its twist written (the poses drained when due, forming,
+//! estimation, control, the twist's conversion and write; the state, markers and feedback
 //! outputs come after the twist and are not in it), without any wait for a
 //! simulated-time step. `/diagnostics` reports
 //! its median, 99th percentile and maximum over each diagnostics interval,

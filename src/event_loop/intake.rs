@@ -64,7 +64,8 @@ impl Runtime {
         let wall = Instant::now();
         self.poses_drained = wall;
         let mut rejected = Vec::new();
-        // Called before every wrench: borrow the base frame's name, no copy per sample.
+        // On the per-sample path (after a wrench under simulated time): borrow
+        // the base frame's name, no copy per call.
         let Runtime {
             ep,
             inputs,
@@ -154,7 +155,9 @@ impl Runtime {
             // POSE_SWEEP without one keeps a readiness notification lost
             // under load from leaving them stale.
             let taken = Instant::now();
-            if self.clock.is_sim() || self.poses_drained.elapsed() >= POSE_SWEEP {
+            if self.clock.is_sim()
+                || taken.saturating_duration_since(self.poses_drained) >= POSE_SWEEP
+            {
                 self.drain_clock();
                 self.drain_poses();
             }
