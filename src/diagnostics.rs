@@ -293,11 +293,51 @@ mod tests {
             .unwrap_or_else(|| panic!("no key {key}"))
     }
 
+    /// What a snapshot borrows: the defaults' configuration and names.
+    struct Fixture {
+        cfg: Config,
+        topics: Topics,
+    }
+
+    impl Fixture {
+        fn new() -> Fixture {
+            let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
+            Fixture {
+                cfg: Config::default(),
+                topics: Topics::resolve(&names).unwrap(),
+            }
+        }
+
+        /// An idle node's snapshot at `now`, nothing wrong.
+        fn snapshot<'a>(
+            &'a self,
+            inputs: &'a Inputs,
+            report: &'a Report,
+            now: NodeTime,
+        ) -> Snapshot<'a> {
+            Snapshot {
+                fqn: "/compliant_pivot",
+                cfg: &self.cfg,
+                topics: &self.topics,
+                inputs,
+                now,
+                stamp: Time::default(),
+                waiting: None,
+                health: Health::default(),
+                report,
+                mode: Mode::Idle,
+                fault: None,
+                last_fault: None,
+                active_goal: None,
+                counters: Counters::default(),
+                sample_time: Summary::default(),
+            }
+        }
+    }
+
     #[test]
     fn a_stale_input_is_an_error_in_inputs_and_controller() {
-        let cfg = Config::default();
-        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
-        let topics = Topics::resolve(&names).unwrap();
+        let f = Fixture::new();
         let mut inputs = Inputs::default();
         let now = NodeTime::from_nanos(1_000_000_000_000);
         inputs.wrench.got(now);
@@ -308,21 +348,10 @@ mod tests {
             timeout: 0.05,
         };
         let snap = Snapshot {
-            fqn: "/compliant_pivot",
-            cfg: &cfg,
-            topics: &topics,
-            inputs: &inputs,
-            now,
-            stamp: Time::default(),
-            waiting: None,
-            health: Health::default(),
-            report: &report,
             mode: Mode::Fault,
             fault: Some(stale),
             last_fault: Some(stale),
-            active_goal: None,
-            counters: Counters::default(),
-            sample_time: Summary::default(),
+            ..f.snapshot(&inputs, &report, now)
         };
         let d = diagnostics(&snap);
         assert_eq!(d.status.len(), 3);
@@ -347,35 +376,21 @@ mod tests {
     #[test]
     fn health_problems_warn_and_a_failed_first_contact_is_an_error() {
         use compliant_pivot_core::health::{Flags, GeometryProblem};
-        let cfg = Config::default();
-        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
-        let topics = Topics::resolve(&names).unwrap();
+        let f = Fixture::new();
         let inputs = Inputs::default();
         let report = Report {
             initialised: true,
             ..Report::default()
         };
         let snap = Snapshot {
-            fqn: "/compliant_pivot",
-            cfg: &cfg,
-            topics: &topics,
-            inputs: &inputs,
-            now: NodeTime::from_nanos(1_000_000_000),
-            stamp: Time::default(),
-            waiting: None,
             health: Health {
                 covariance_ok: true,
                 problems: Flags(Flags::FORCE | Flags::HEIGHT),
                 reinitialisations: 2,
                 ..Health::default()
             },
-            report: &report,
             mode: Mode::Regulate,
-            fault: None,
-            last_fault: None,
-            active_goal: None,
-            counters: Counters::default(),
-            sample_time: Summary::default(),
+            ..f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000))
         };
         let d = diagnostics(&snap);
         assert_eq!(d.status[1].level, DiagnosticStatus::WARN);
@@ -409,28 +424,10 @@ mod tests {
 
     #[test]
     fn the_sample_time_is_in_the_controller_status_empty_without_samples() {
-        let cfg = Config::default();
-        let names = Names::new("compliant_pivot", "/", &RosArgs::default()).unwrap();
-        let topics = Topics::resolve(&names).unwrap();
+        let f = Fixture::new();
         let inputs = Inputs::default();
         let report = Report::default();
-        let snap = Snapshot {
-            fqn: "/compliant_pivot",
-            cfg: &cfg,
-            topics: &topics,
-            inputs: &inputs,
-            now: NodeTime::from_nanos(1_000_000_000),
-            stamp: Time::default(),
-            waiting: None,
-            health: Health::default(),
-            report: &report,
-            mode: Mode::Idle,
-            fault: None,
-            last_fault: None,
-            active_goal: None,
-            counters: Counters::default(),
-            sample_time: Summary::default(),
-        };
+        let snap = f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000));
         let d = diagnostics(&snap);
         assert_eq!(value(&d, 2, "samples timed"), "0");
         assert_eq!(value(&d, 2, "sample time p99 [us]"), "");
