@@ -223,6 +223,10 @@ impl ToolGeometry {
 pub fn angle_diff(a: f64, b: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     let d = a - b;
+    if d.abs() < PI {
+        // The multiple is 0: `round` (a libm call on baseline x86-64) not needed.
+        return d;
+    }
     let w = d - TAU * (d / TAU).round();
     // `round` takes -pi (and pi) a turn away from zero: back into the interval.
     if w <= -PI { w + TAU } else { w }
