@@ -104,6 +104,10 @@ pub fn check_wrench(w: &Wrench, s: &SafetyConfig) -> Result<(), FaultKind> {
     }
 }
 
+/// [`check_jump`] clears a rotation whose half angle is surely below half
+/// the bound: by a margin (a thousandth) far above the angle's rounding.
+const CLEARED: f64 = 0.4995;
+
 /// A pose that moved more than `max_distance` [m] or `max_angle` [rad] since `prev`.
 pub fn check_jump(
     input: Input,
@@ -113,7 +117,15 @@ pub fn check_jump(
     max_angle: f64,
 ) -> Result<(), FaultKind> {
     let distance = (now.translation.vector - prev.translation.vector).norm();
-    let angle = prev.rotation.angle_to(&now.rotation);
+    // The angle is twice `atan2(|v|, |w|)` of the rotation between (`v`, `w`
+    // its quaternion's vector and scalar), which is at most `|v| / |w|`: that
+    // bound clears a small rotation without the `atan2` (two a cycle).
+    let delta = prev.rotation.rotation_to(&now.rotation);
+    let (v, w) = (delta.imag().norm(), delta.scalar().abs());
+    if distance <= max_distance && v <= CLEARED * max_angle * w {
+        return Ok(());
+    }
+    let angle = delta.angle();
     if distance > max_distance || angle > max_angle || !distance.is_finite() {
         Err(FaultKind::PoseJump {
             input,
@@ -230,6 +242,33 @@ mod tests {
         assert!(check_jump(Input::EePose, &a, &a, 0.02, 0.2).is_ok());
         let far = Isometry3::translation(0.0, 1e300, 0.0);
         assert!(check_jump(Input::SurfacePose, &a, &far, 0.02, 0.2).is_err());
+    }
+
+    #[test]
+    fn a_rotation_is_a_jump_from_its_bound_on() {
+        let from = Isometry3::rotation(Vector3::new(0.7, -0.2, 0.1));
+        let axis = Vector3::new(1.0, 2.0, -2.0) / 3.0;
+        let turned = |angle: f64| Isometry3::rotation(axis * angle) * from;
+        for max in [0.2, 1.0, 3.0] {
+            for below in [0.5 * max, 0.99 * max, 0.9995 * max] {
+                let r = check_jump(Input::EePose, &from, &turned(below), 0.02, max);
+                assert!(r.is_ok(), "{below} of at most {max}: {r:?}");
+            }
+            let r = check_jump(Input::SurfacePose, &from, &turned(1.0005 * max), 0.02, max);
+            assert!(
+                matches!(r, Err(FaultKind::PoseJump { input: Input::SurfacePose, distance, angle })
+                    if distance == 0.0 && (angle - 1.0005 * max).abs() < 1e-9),
+                "{max}: {r:?}"
+            );
+        }
+        // Moved too far, and turned within the bound: the angle is reported.
+        let moved = Isometry3::translation(0.0, 0.03, 0.0) * turned(0.1);
+        let r = check_jump(Input::EePose, &from, &moved, 0.02, 0.2);
+        assert!(
+            matches!(r, Err(FaultKind::PoseJump { distance, angle, .. })
+                if (distance - 0.03).abs() < 1e-12 && (angle - 0.1).abs() < 1e-9),
+            "{r:?}"
+        );
     }
 
     #[test]
