@@ -259,7 +259,7 @@ impl Engine {
             fault: self.sup.fault(),
             ..self.report
         };
-        self.output(Twist::default(), report, Events::default())
+        self.output(Twist::default(), &report, Events::default())
     }
 
     /// One wrench sample through forming, EKF, controller. Never panics; a
@@ -427,13 +427,15 @@ impl Engine {
             fault: self.sup.fault(),
         };
         self.surface = Some(surface);
-        self.output(twist, self.report, events)
+        self.output(twist, &self.report, events)
     }
 
-    fn output(&self, twist: Twist, report: Report, events: Events) -> Output {
+    /// The report by reference: it is copied once, into the output (a
+    /// memcpy a copy).
+    fn output(&self, twist: Twist, report: &Report, events: Events) -> Output {
         Output {
             twist,
-            report,
+            report: *report,
             contact_force: -report.f_c * self.geom.normal_axis.unit(),
             events,
         }
