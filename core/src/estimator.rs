@@ -179,10 +179,11 @@ impl Estimator {
             _ => {}
         }
         let c = &mut self.counters;
+        // `matches!`, not `==`: the derived `PartialEq` is a call.
         if status.is_skip() {
             c.skipped += 1;
             c.last_skip = Some(status);
-        } else if status == UpdateStatus::Applied {
+        } else if matches!(status, UpdateStatus::Applied) {
             c.updates += 1;
         }
         c.nis = if info.nis.is_finite() { info.nis } else { 0.0 };

@@ -28,7 +28,9 @@ impl Engine {
             self.health.reset();
             return events;
         }
-        if update == UpdateStatus::Initialised {
+        // `matches!`, not `==`: the derived `PartialEq` is a call that
+        // compares the variants' payloads (twice a cycle).
+        if matches!(update, UpdateStatus::Initialised) {
             self.health.reset();
             self.geometry = self.est.initialised_from().and_then(|m0| {
                 health::check_first_contact(m0, self.cfg.estimator.theta_0, &self.cfg.health).err()
@@ -44,7 +46,7 @@ impl Engine {
             x: self.est.state(),
             p: self.est.covariance(),
             m,
-            nis: (update == UpdateStatus::Applied).then_some(info.nis),
+            nis: matches!(update, UpdateStatus::Applied).then_some(info.nis),
             skipping: self.est.stuck(),
         };
         let standing = self
