@@ -140,13 +140,24 @@ impl ToolGeometry {
     /// surface frame to `[xe, ye, theta_e, fey, fex, tau_e]`. The moment is moved
     /// to the grasp point, `M_g = M_s - d x F`, `d` the sensor-to-grasp vector.
     pub fn planar(&self, w: &Wrench, ee: &Isometry3<f64>, s: &SurfaceFrame) -> Planar {
+        self.planar_at(w, ee, s, &self.grasp_point(ee))
+    }
+
+    /// §2: [`ToolGeometry::planar`] with the grasp point `p_g` given
+    /// ([`ToolGeometry::grasp_point`]; the engine needs it too).
+    pub fn planar_at(
+        &self,
+        w: &Wrench,
+        ee: &Isometry3<f64>,
+        s: &SurfaceFrame,
+        p_g: &Vector3<f64>,
+    ) -> Planar {
         let sensor = ee * self.sensor_in_ee;
         let f = sensor.rotation * w.force;
         let m_s = sensor.rotation * w.torque;
-        let p_g = self.grasp_point(ee);
         let d = p_g - sensor.translation.vector;
         let m_g = m_s - d.cross(&f);
-        let (xe, ye) = s.planar(&p_g);
+        let (xe, ye) = s.planar(p_g);
         let a = ee.rotation * self.angle_axis.unit();
         Planar {
             xe,

@@ -321,8 +321,8 @@ impl Engine {
                 ..self.idle_output(s.stamp)
             };
         }
-        let m = self.geom.planar(&w, &s.ee_pose, &surface);
         let grasp = self.geom.grasp_point(&s.ee_pose);
+        let m = self.geom.planar_at(&w, &s.ee_pose, &surface, &grasp);
         self.last_fey = m.fey;
         self.add_to_tare(s);
 
