@@ -33,6 +33,7 @@ impl Twist {
         Twist { linear, angular }
     }
 
+    #[inline]
     pub fn is_zero(&self) -> bool {
         self.linear == Vector3::zeros() && self.angular == Vector3::zeros()
     }
