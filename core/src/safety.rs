@@ -83,10 +83,13 @@ pub fn limit_twist(tw: &Twist, prev: &Twist, dt: f64, s: &SafetyConfig) -> Optio
     }
     // `prev` was within the speed bounds and the steps shrink towards `tw`,
     // but a `prev` from before a parameter change may not be: bound again.
-    let ratio =
-        (out.linear.norm() / s.max_linear_speed).max(out.angular.norm() / s.max_angular_speed);
-    if ratio > 1.0 {
-        out = (1.0 / ratio) * out;
+    // (A `tw` left as it is was within them: its ratio is the first one.)
+    if limited {
+        let ratio =
+            (out.linear.norm() / s.max_linear_speed).max(out.angular.norm() / s.max_angular_speed);
+        if ratio > 1.0 {
+            out = (1.0 / ratio) * out;
+        }
     }
     out.is_finite().then_some(Limited {
         twist: out,
