@@ -173,7 +173,7 @@ impl Ekf {
         };
         let q = &self.cfg.process_noise_density;
         let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], ks_noise)) * dt;
-        let p = mat4::sandwich(&f, &self.p) + r;
+        let p = mat4::sandwich_process(&f, &self.p) + r;
         self.clamp(&mut x);
         self.commit(x, p)
     }
