@@ -15,9 +15,12 @@
 //! Its own time per sample (taken to twist written, as the node's
 //! `/diagnostics` report it, `src/sample_time.rs`) goes to stderr once a
 //! second: `relay sample time: N P50 P99 MAX` [us], which `load_gen` reads.
+//! Built with the `sample-phases` feature, it also splits that time as the
+//! node does (`src/sample_phases.rs`) and prints the summary at exit.
 
 use compliant_pivot::context::{self, output_qos, sensor_qos};
 use compliant_pivot::msg::{Header, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::sample_phases::{self, Phases};
 use compliant_pivot::sample_time::{self, SampleTimes};
 use compliant_pivot::signal;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
@@ -81,6 +84,7 @@ fn main() {
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
     let mut times = SampleTimes::default();
     let mut reported = Instant::now();
+    let mut phases = Phases::default();
     while signal::received().is_none() {
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(10)))
             && e.kind() != std::io::ErrorKind::Interrupted
@@ -89,6 +93,8 @@ fn main() {
         }
         while let Ok(Some((w, _))) = sub.take() {
             let taken = Instant::now();
+            phases.taken(taken);
+            phases.step_starts();
             let msg = TwistStamped {
                 header: Header {
                     stamp: w.header.stamp,
@@ -96,13 +102,18 @@ fn main() {
                 },
                 twist: Twist::default(),
             };
+            phases.write_starts();
             let _ = publ.publish(msg);
             times.record(taken.elapsed());
+            phases.write_ends();
         }
         if reported.elapsed() >= Duration::from_secs(1) {
             reported = Instant::now();
             eprintln!("{}", sample_time::line("relay", &times.take()));
         }
+    }
+    if sample_phases::ENABLED {
+        eprintln!("{}", sample_phases::line("relay", &phases));
     }
     drop(sub);
     drop(publ);

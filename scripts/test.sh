@@ -35,10 +35,14 @@ step "Format and lints"
 cargo fmt --all -- --check
 if [[ $QUICK == 0 ]]; then
   cargo clippy --workspace --all-targets --locked -- -D warnings
+  # The benchmark's instrumented builds (examples/load_gen/ --count-alloc, --phases).
+  cargo clippy -p compliant_pivot --all-targets --locked --features count-alloc,sample-phases -- -D warnings
 fi
 
 step "Rust tests"
 cargo test --workspace --locked
+# The phase probes as the benchmark builds them (they compile to nothing without the feature).
+cargo test -p compliant_pivot --lib --locked --features sample-phases sample_phases
 
 step "Python tests (mock, node over DDS, experiments)"
 PYTEST_ARGS=(-q -p no:cacheprovider)

@@ -41,6 +41,7 @@ pub mod outputs;
 pub mod params_srv;
 pub mod replay;
 pub mod replies;
+pub mod sample_phases;
 pub mod sample_time;
 pub mod services;
 pub mod signal;

@@ -44,6 +44,20 @@
 //! sample over the measured window, from the cumulative counts it logs once a
 //! second (src/alloc_count.rs).
 //!
+//! `--phases`: the node and the relay built with `--features sample-phases`
+//! (default binaries `compliant_pivot-phases` and `examples/relay-phases`):
+//! each prints, as it stops, its own time split into inputs, step and the
+//! twist's write, and how many writes lost the core (src/sample_phases.rs);
+//! the lines go to stdout as they come.
+//!
+//! ```text
+//! cargo build --release --features sample-phases --bin compliant_pivot --example relay
+//! cp target/release/compliant_pivot target/release/compliant_pivot-phases
+//! cp target/release/examples/relay target/release/examples/relay-phases
+//! cargo build --release --bin compliant_pivot --example relay   # the plain builds again
+//! target/release/examples/load_gen --phases --rounds 2
+//! ```
+//!
 //! Counts and times only go to stdout; nothing here asserts a timing.
 
 mod clock;
@@ -95,6 +109,10 @@ struct Args {
     /// Only the node built with `--features count-alloc`: allocations per sample.
     #[arg(long)]
     count_alloc: bool,
+    /// The node and relay built with `--features sample-phases`: where their
+    /// own time goes, and how often the twist's write was preempted.
+    #[arg(long, conflicts_with = "count_alloc")]
+    phases: bool,
     /// The node binary (default: beside this example; compliant_pivot-count-alloc with --count-alloc).
     #[arg(long)]
     node_bin: Option<PathBuf>,

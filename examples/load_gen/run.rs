@@ -66,7 +66,7 @@ pub(crate) fn run(
     let mut targets = Vec::new();
     let mut result = Err(String::new());
     for a in &arms {
-        match spawn(a, domain.id, args.count_alloc) {
+        match spawn(a, domain.id, args) {
             Ok(t) => targets.push(t),
             Err(e) => {
                 result = Err(e);

@@ -38,7 +38,7 @@ pub(crate) fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
     let wrenches = vec![a.wrench.clone()];
     let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
     std::thread::sleep(Duration::from_millis(200));
-    let mut t = spawn(&a, domain.id, false)?;
+    let mut t = spawn(&a, domain.id, args)?;
     let goal = ManipulateGoal {
         mode: ManipulateGoal::MODE_REGULATE,
         approach: true,

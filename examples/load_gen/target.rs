@@ -85,28 +85,43 @@ pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
         .and_then(Path::parent)
         .ok_or("where am I?")?
         .to_path_buf();
-    let default_node = if args.count_alloc {
-        profile.join("compliant_pivot-count-alloc")
+    let (default_node, default_relay) = if args.count_alloc {
+        ("compliant_pivot-count-alloc", "examples/relay")
+    } else if args.phases {
+        ("compliant_pivot-phases", "examples/relay-phases")
     } else {
-        profile.join("compliant_pivot")
+        ("compliant_pivot", "examples/relay")
     };
     let b = Bins {
-        node: args.node_bin.clone().unwrap_or(default_node),
+        node: args
+            .node_bin
+            .clone()
+            .unwrap_or_else(|| profile.join(default_node)),
         relay: args
             .relay_bin
             .clone()
-            .unwrap_or_else(|| profile.join("examples/relay")),
+            .unwrap_or_else(|| profile.join(default_relay)),
     };
+    let phases_build = "cargo build --release --features sample-phases --bin compliant_pivot --example relay && cp target/release/compliant_pivot target/release/compliant_pivot-phases && cp target/release/examples/relay target/release/examples/relay-phases && cargo build --release --bin compliant_pivot --example relay";
     for (p, how) in [
         (
             &b.node,
             if args.count_alloc {
                 "cargo build --release --features count-alloc --bin compliant_pivot && cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc && cargo build --release --bin compliant_pivot"
+            } else if args.phases {
+                phases_build
             } else {
                 "cargo build --release --bin compliant_pivot"
             },
         ),
-        (&b.relay, "cargo build --release --example relay"),
+        (
+            &b.relay,
+            if args.phases {
+                phases_build
+            } else {
+                "cargo build --release --example relay"
+            },
+        ),
     ] {
         if !p.exists() {
             return Err(format!("{} missing: {how}", p.display()));
@@ -116,7 +131,8 @@ pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
 }
 
 /// A started target process; its stderr is echoed (prefixed), the node's
-/// count-alloc lines and the relay's sample-time lines kept.
+/// count-alloc lines and the relay's sample-time lines kept, the
+/// sample-phases lines printed to stdout.
 pub(crate) struct Target {
     pub(crate) child: Child,
     pub(crate) spawned_ns: i64,
@@ -125,9 +141,11 @@ pub(crate) struct Target {
     pub(crate) own: Arc<Mutex<Vec<(i64, Summary)>>>,
 }
 
-pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, String> {
-    let rust_log = if count_alloc {
+pub(crate) fn spawn(a: &Arm, domain: u16, args: &Args) -> Result<Target, String> {
+    let rust_log = if args.count_alloc {
         "warn,ros2_client::service::wrappers=error,compliant_pivot::alloc=info"
+    } else if args.phases {
+        "warn,ros2_client::service::wrappers=error,compliant_pivot::phases=info"
     } else {
         "warn,ros2_client::service::wrappers=error"
     };
@@ -156,6 +174,10 @@ pub(crate) fn spawn(a: &Arm, domain: u16, count_alloc: bool) -> Result<Target, S
                 *keep.lock().unwrap() = Some(c);
             } else if let Some(s) = sample_time::parse_line(&line) {
                 keep_own.lock().unwrap().push((now_ns(), s));
+            } else if let Some(at) = line.find(" sample phases: ") {
+                // From the target's name on: the node's line has a log prefix.
+                let who = line[..at].rfind(' ').map_or(0, |i| i + 1);
+                println!("  [{ns}] {}", &line[who..]);
             } else {
                 eprintln!("  [{ns}] {line}");
             }

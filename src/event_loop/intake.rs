@@ -155,6 +155,7 @@ impl Runtime {
             // POSE_SWEEP without one keeps a readiness notification lost
             // under load from leaving them stale.
             let taken = Instant::now();
+            self.phases.taken(taken);
             if self.clock.is_sim()
                 || taken.saturating_duration_since(self.poses_drained) >= POSE_SWEEP
             {
@@ -167,6 +168,7 @@ impl Runtime {
                     // Timed to its twist's write (emit), the wait for a
                     // simulated step left out.
                     self.sample_taken = taken.checked_add(waited);
+                    self.phases.step_starts();
                     self.on_wrench(m, now);
                     self.sample_taken = None;
                 }

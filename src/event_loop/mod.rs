@@ -23,6 +23,7 @@ use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
 use crate::replies::{Gate, Replies};
+use crate::sample_phases::{self, Phases};
 use crate::sample_time::SampleTimes;
 use crate::sync::StampSync;
 use crate::{convert, logging, markers, services, signal};
@@ -80,6 +81,8 @@ pub struct Runtime {
     sample_times: SampleTimes,
     /// When the wrench being handled was taken (less any simulated-time wait).
     sample_taken: Option<Instant>,
+    /// Its phases (`sample-phases` feature only).
+    phases: Phases,
     /// When the pose readers were last drained (intake's POSE_SWEEP).
     poses_drained: Instant,
 }
@@ -142,6 +145,7 @@ impl Runtime {
             alloc: PathCounts::default(),
             sample_times: SampleTimes::default(),
             sample_taken: None,
+            phases: Phases::default(),
             poses_drained: Instant::now(),
         };
         rt.ep().params.announce(&rt.engine);
@@ -237,6 +241,9 @@ impl Runtime {
         info!(target: "compliant_pivot", "left the ROS graph");
         if alloc_count::ENABLED {
             info!(target: "compliant_pivot::alloc", "{}", self.alloc.summary());
+        }
+        if sample_phases::ENABLED {
+            info!(target: "compliant_pivot::phases", "{}", sample_phases::line("node", &self.phases));
         }
     }
 }

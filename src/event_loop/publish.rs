@@ -53,9 +53,13 @@ impl Runtime {
             .schedule
             .plan(now, from_sample, zero, goal_id.is_some());
         if due.twist {
+            if from_sample {
+                self.phases.write_starts();
+            }
             self.publish_twist(twist, stamp);
             if let Some(taken) = self.sample_taken.take().filter(|_| from_sample) {
                 self.sample_times.record(taken.elapsed());
+                self.phases.write_ends();
             }
         }
         self.last = *out;
