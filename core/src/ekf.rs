@@ -18,7 +18,7 @@
 
 use crate::mat4;
 use crate::measurement::Planar;
-use crate::model::{self, Input, KS, Meas, MeasurementForm, State, THETA};
+use crate::model::{self, C_PATTERN, F_PATTERN, Input, KS, Meas, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
 use nalgebra::{Matrix4, Vector4};
 use thiserror::Error;
@@ -173,7 +173,7 @@ impl Ekf {
         };
         let q = &self.cfg.process_noise_density;
         let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], ks_noise)) * dt;
-        let p = mat4::sandwich_process(&f, &self.p) + r;
+        let p = mat4::sandwich_sparse(&f, &F_PATTERN, &self.p) + r;
         self.clamp(&mut x);
         self.commit(x, p)
     }
@@ -223,8 +223,9 @@ impl Ekf {
         }
         // `P` is symmetric (by construction at every commit), so `P C^T = (C P)^T`
         // exactly: one product for `S` and `K`.
-        let cp = mat4::mul(&c, &self.p);
-        let s = mat4::mul_transpose_symmetric(&cp, &c) + Matrix4::from_diagonal(&q);
+        let cp = mat4::mul_sparse(&c, &C_PATTERN, &self.p, &mat4::FULL);
+        let s =
+            mat4::mul_transpose_symmetric_sparse(&cp, &c, &C_PATTERN) + Matrix4::from_diagonal(&q);
         // Solved with the Cholesky factor, `S` never inverted:
         // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
@@ -243,7 +244,7 @@ impl Ekf {
         }
         let mut x = self.x + k * nu;
         // Joseph form: valid for any gain, so also for the held Ks row.
-        let i_kc = Matrix4::identity() - mat4::mul(&k, &c);
+        let i_kc = Matrix4::identity() - mat4::mul_sparse(&k, &mat4::FULL, &c, &C_PATTERN);
         let p = mat4::sandwich(&i_kc, &self.p) + mat4::scaled_outer(&k, &q);
         self.clamp(&mut x);
         self.commit(x, p)?;

@@ -3,7 +3,9 @@
 //! product is a call per product (about 125 instructions each, eight a cycle:
 //! 14 % of the cycle, `core/examples/cycle_count.rs`); and the symmetric
 //! results are built from their upper triangle, so they are symmetric by
-//! construction and the lower triangle is not computed at all.
+//! construction and the lower triangle is not computed at all. The products
+//! with a Jacobian (`F`, `C`: `crate::model`'s patterns) leave out the
+//! products with its zeros, about 230 instructions a cycle.
 //!
 //! Each is checked against nalgebra's own products in the tests below.
 
@@ -42,59 +44,76 @@ pub fn mul_transpose_symmetric(a: &Matrix4<f64>, b: &Matrix4<f64>) -> Matrix4<f6
     r
 }
 
+/// Where a 4×4 matrix may be nonzero, `[row][column]`.
+pub type Pattern = [[bool; 4]; 4];
+
+/// Every entry.
+pub const FULL: Pattern = [[true; 4]; 4];
+
+/// Zero outside `pattern`.
+fn within(m: &Matrix4<f64>, pattern: &Pattern) -> bool {
+    (0..16).all(|n| pattern[n / 4][n % 4] || m[(n / 4, n % 4)] == 0.0)
+}
+
+/// [`mul`] for an `a` zero outside `pa` and a `b` zero outside `pb`, the
+/// patterns constants (so the products left out are known when it
+/// compiles): the same numbers, as adding a zero product changes at most the
+/// sign of a zero.
+#[inline(always)]
+pub fn mul_sparse(a: &Matrix4<f64>, pa: &Pattern, b: &Matrix4<f64>, pb: &Pattern) -> Matrix4<f64> {
+    debug_assert!(within(a, pa) && within(b, pb), "{a} or {b} off its pattern");
+    let mut r = Matrix4::zeros();
+    for j in 0..4 {
+        for i in 0..4 {
+            // -0 is the neutral element of +: the first product is taken as it is.
+            let mut v = -0.0;
+            for k in 0..4 {
+                if pa[i][k] && pb[k][j] {
+                    v += a[(i, k)] * b[(k, j)];
+                }
+            }
+            r[(i, j)] = v;
+        }
+    }
+    r
+}
+
+/// [`mul_transpose_symmetric`] for a `b` zero outside `pb` (a constant), as
+/// [`mul_sparse`].
+#[inline(always)]
+pub fn mul_transpose_symmetric_sparse(
+    a: &Matrix4<f64>,
+    b: &Matrix4<f64>,
+    pb: &Pattern,
+) -> Matrix4<f64> {
+    debug_assert!(within(b, pb), "{b} off its pattern");
+    let mut r = Matrix4::zeros();
+    for i in 0..4 {
+        for j in i..4 {
+            let mut v = -0.0;
+            for k in 0..4 {
+                if pb[j][k] {
+                    v += a[(i, k)] * b[(j, k)];
+                }
+            }
+            r[(i, j)] = v;
+            r[(j, i)] = v;
+        }
+    }
+    r
+}
+
 /// `m p m^T` for a symmetric `p`: symmetric by construction.
 #[inline]
 pub fn sandwich(m: &Matrix4<f64>, p: &Matrix4<f64>) -> Matrix4<f64> {
     mul_transpose_symmetric(&mul(m, p), m)
 }
 
-/// [`sandwich`] for the prediction's `F = I + A dt` (§4), `A` as §3 has it:
-/// rows 0 and 1 of `F` are the identity's but for `F(0,1)` and `F(1,0)`, row
-/// 3 is the identity's, only row 2 is full. The products with its zeros are
-/// left out, which gives the same numbers (adding a zero product changes at
-/// most the sign of a zero): about 110 instructions fewer a cycle.
-#[inline]
-pub fn sandwich_process(f: &Matrix4<f64>, p: &Matrix4<f64>) -> Matrix4<f64> {
-    debug_assert!(
-        [(0, 0), (1, 1), (3, 3)].iter().all(|&ij| f[ij] == 1.0)
-            && [(0, 2), (0, 3), (1, 2), (1, 3), (3, 0), (3, 1), (3, 2)]
-                .iter()
-                .all(|&ij| f[ij] == 0.0),
-        "not the pattern of F: {f}"
-    );
-    let (f01, f10) = (f[(0, 1)], f[(1, 0)]);
-    // `f p`, row by row.
-    let mut fp = Matrix4::zeros();
-    for j in 0..4 {
-        fp[(0, j)] = p[(0, j)] + f01 * p[(1, j)];
-        fp[(1, j)] = f10 * p[(0, j)] + p[(1, j)];
-        fp[(2, j)] = f[(2, 0)] * p[(0, j)]
-            + f[(2, 1)] * p[(1, j)]
-            + f[(2, 2)] * p[(2, j)]
-            + f[(2, 3)] * p[(3, j)];
-        fp[(3, j)] = p[(3, j)];
-    }
-    // `(f p) f^T`, the upper triangle, mirrored.
-    let mut r = Matrix4::zeros();
-    for i in 0..4 {
-        let row = |j: usize| match j {
-            0 => fp[(i, 0)] + fp[(i, 1)] * f01,
-            1 => fp[(i, 0)] * f10 + fp[(i, 1)],
-            2 => {
-                fp[(i, 0)] * f[(2, 0)]
-                    + fp[(i, 1)] * f[(2, 1)]
-                    + fp[(i, 2)] * f[(2, 2)]
-                    + fp[(i, 3)] * f[(2, 3)]
-            }
-            _ => fp[(i, 3)],
-        };
-        for j in i..4 {
-            let v = row(j);
-            r[(i, j)] = v;
-            r[(j, i)] = v;
-        }
-    }
-    r
+/// [`sandwich`] for an `m` zero outside `pattern` (a constant), as
+/// [`mul_sparse`]: the prediction's `F P F^T` (§4).
+#[inline(always)]
+pub fn sandwich_sparse(m: &Matrix4<f64>, pattern: &Pattern, p: &Matrix4<f64>) -> Matrix4<f64> {
+    mul_transpose_symmetric_sparse(&mul_sparse(m, pattern, p, &FULL), m, pattern)
 }
 
 /// `k diag(q) k^T`: symmetric by construction.
@@ -147,21 +166,38 @@ mod tests {
         assert_eq!(s, s.transpose());
     }
 
+    /// `m` with the entries outside `pattern` zeroed.
+    fn masked(m: &Matrix4<f64>, pattern: &Pattern) -> Matrix4<f64> {
+        Matrix4::from_fn(|i, j| if pattern[i][j] { m[(i, j)] } else { 0.0 })
+    }
+
     #[test]
-    fn the_process_sandwich_is_the_sandwich_to_the_bit() {
-        // F's pattern (§3), with entries of both signs.
+    fn the_sparse_products_are_the_dense_ones_to_the_bit() {
         #[rustfmt::skip]
-        let f = Matrix4::new(
-            1.0,   0.37, 0.0,  0.0,
-            -0.21, 1.0,  0.0,  0.0,
-            0.13,  -0.7, 1.02, 0.05,
-            0.0,   0.0,  0.0,  1.0,
-        );
-        assert_eq!(sandwich_process(&f, &spd()), sandwich(&f, &spd()));
+        let pa = [
+            [true,  false, true,  false],
+            [true,  true,  true,  true],
+            [false, false, true,  false],
+            [true,  true,  false, false],
+        ];
+        let pb = [
+            [true, true, false, false],
+            [false, true, false, true],
+            [true, true, true, true],
+            [false, false, false, true],
+        ];
+        let (sa, sb) = (masked(&a(), &pa), masked(&b(), &pb));
+        assert_eq!(mul_sparse(&sa, &pa, &sb, &pb), mul(&sa, &sb));
+        assert_eq!(mul_sparse(&sa, &pa, &b(), &FULL), mul(&sa, &b()));
+        assert_eq!(mul_sparse(&a(), &FULL, &sb, &pb), mul(&a(), &sb));
+        let ap = mul(&sa, &spd());
         assert_eq!(
-            sandwich_process(&f, &(spd() * 0.3)),
-            sandwich(&f, &(spd() * 0.3))
+            mul_transpose_symmetric_sparse(&ap, &sa, &pa),
+            mul_transpose_symmetric(&ap, &sa)
         );
+        assert_eq!(sandwich_sparse(&sb, &pb, &spd()), sandwich(&sb, &spd()));
+        assert!(within(&sa, &pa) && within(&a(), &FULL));
+        assert!(!within(&a(), &pa) && !within(&sa, &pb), "off the pattern");
     }
 
     #[test]
