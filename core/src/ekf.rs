@@ -172,8 +172,8 @@ impl Ekf {
             0.0
         };
         let q = &self.cfg.process_noise_density;
-        let r = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], ks_noise)) * dt;
-        let p = mat4::sandwich_sparse(&f, &F_PATTERN, &self.p) + r;
+        let r = Vector4::new(q[0], q[1], q[2], ks_noise) * dt;
+        let p = mat4::add_diagonal(&mat4::sandwich_sparse(&f, &F_PATTERN, &self.p), &r);
         self.clamp(&mut x);
         self.commit(x, p)
     }
@@ -224,8 +224,10 @@ impl Ekf {
         // `P` is symmetric (by construction at every commit), so `P C^T = (C P)^T`
         // exactly: one product for `S` and `K`.
         let cp = mat4::mul_sparse(&c, &C_PATTERN, &self.p, &mat4::FULL);
-        let s =
-            mat4::mul_transpose_symmetric_sparse(&cp, &c, &C_PATTERN) + Matrix4::from_diagonal(&q);
+        let s = mat4::add_diagonal(
+            &mat4::mul_transpose_symmetric_sparse(&cp, &c, &C_PATTERN),
+            &q,
+        );
         // Solved with the Cholesky factor, `S` never inverted:
         // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;

@@ -116,6 +116,16 @@ pub fn sandwich_sparse(m: &Matrix4<f64>, pattern: &Pattern, p: &Matrix4<f64>) ->
     mul_transpose_symmetric_sparse(&mul_sparse(m, pattern, p, &FULL), m, pattern)
 }
 
+/// `m + diag(d)`: the noise matrices of §4 added, their zeros not.
+#[inline]
+pub fn add_diagonal(m: &Matrix4<f64>, d: &Vector4<f64>) -> Matrix4<f64> {
+    let mut r = *m;
+    for i in 0..4 {
+        r[(i, i)] += d[i];
+    }
+    r
+}
+
 /// `k diag(q) k^T`: symmetric by construction.
 #[inline]
 pub fn scaled_outer(k: &Matrix4<f64>, q: &Vector4<f64>) -> Matrix4<f64> {
@@ -198,6 +208,12 @@ mod tests {
         assert_eq!(sandwich_sparse(&sb, &pb, &spd()), sandwich(&sb, &spd()));
         assert!(within(&sa, &pa) && within(&a(), &FULL));
         assert!(!within(&a(), &pa) && !within(&sa, &pb), "off the pattern");
+    }
+
+    #[test]
+    fn the_diagonal_is_added_as_a_diagonal_matrix() {
+        let d = Vector4::new(0.5, -2.0, 3.0, 0.25);
+        assert_eq!(add_diagonal(&a(), &d), a() + Matrix4::from_diagonal(&d));
     }
 
     #[test]
