@@ -212,8 +212,14 @@ impl Estimator {
         };
         // Predict over the whole interval with the measured motion, in steps
         // of about one nominal period; then one sample's update.
-        let period = self.period.unwrap_or(dt);
-        let n = ((dt / period).round() as usize).clamp(1, MAX_SUBSTEPS);
+        let ratio = dt / self.period.unwrap_or(dt);
+        // Below 1.5 it rounds to 1 or less: one step, without libm's `round`
+        // (a call on baseline x86-64), at the nominal rate.
+        let n = if ratio < 1.5 {
+            1
+        } else {
+            (ratio.round() as usize).clamp(1, MAX_SUBSTEPS)
+        };
         let h = dt / n as f64;
         let mut predicted = Ok(());
         for _ in 0..n {
