@@ -20,6 +20,7 @@ use crate::mat4;
 use crate::measurement::Planar;
 use crate::model::{self, C_PATTERN, F_PATTERN, Input, KS, Meas, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
+use crate::types::finite;
 use nalgebra::{Matrix4, Vector4};
 use thiserror::Error;
 
@@ -81,7 +82,7 @@ pub struct Ekf {
 }
 
 fn finite4(v: &Vector4<f64>) -> bool {
-    v.iter().all(|c| c.is_finite())
+    finite(v.iter())
 }
 
 impl Ekf {
@@ -156,7 +157,7 @@ impl Ekf {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(EkfError::BadStep(dt));
         }
-        if !u.iter().all(|c| c.is_finite()) || !xe.is_finite() {
+        if !finite(u.iter()) || !xe.is_finite() {
             return Err(EkfError::NonFinite("input"));
         }
         if !self.initialised {
@@ -181,7 +182,7 @@ impl Ekf {
     /// Measurement update with the planar measurement `m`, one sample (§4).
     pub fn update(&mut self, m: &Planar) -> Result<UpdateInfo, EkfError> {
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
-        if !vals.iter().all(|c| c.is_finite()) {
+        if !finite(&vals) {
             return Err(EkfError::NonFinite("measurement"));
         }
         let skip = |s| {
@@ -268,7 +269,7 @@ impl Ekf {
         if !finite4(&x) {
             return Err(EkfError::NonFinite("state"));
         }
-        if !p.iter().all(|c| c.is_finite()) || p.cholesky().is_none() {
+        if !finite(p.iter()) || p.cholesky().is_none() {
             return Err(EkfError::NotPositiveDefinite);
         }
         self.x = x;

@@ -47,6 +47,15 @@ fn all_finite(v: &Vector3<f64>) -> bool {
     v.iter().all(|c| c.is_finite())
 }
 
+/// Every number finite. All are looked at, no early exit, so the test
+/// vectorises (a non-finite number is the rare case): for the filter's
+/// input, measurement, state and covariance, 48 numbers a cycle. (Three are
+/// cheaper with `all`: a twist's or a wrench's vectors keep it.)
+#[inline]
+pub fn finite<'a>(values: impl IntoIterator<Item = &'a f64>) -> bool {
+    values.into_iter().fold(true, |ok, c| ok & c.is_finite())
+}
+
 macro_rules! arithmetic {
     ($T:ident, $a:ident, $b:ident) => {
         impl Add for $T {
