@@ -440,6 +440,10 @@ mod tests {
         assert_eq!(check_jump(Input::EePose, &a, &quarter, 0.25, 0.5), Ok(()));
         let angle = a.rotation.angle_to(&turned.rotation);
         assert_eq!(check_jump(Input::EePose, &a, &turned, 0.02, angle), Ok(()));
+        // Both at once: the bound on the angle does not clear it, so the
+        // distance's own bound decides there too.
+        let both = Isometry3::from_parts(quarter.translation, turned.rotation);
+        assert_eq!(check_jump(Input::EePose, &a, &both, 0.25, angle), Ok(()));
     }
 
     #[test]
