@@ -2,13 +2,19 @@
 //! subscribe `geometry_msgs/WrenchStamped`, publish a `geometry_msgs/TwistStamped`
 //! with the same stamp for every sample, with the node's QoS (input best
 //! effort, output reliable, keep last 10) and the node's event loop shape (one
-//! mio poll, no executor), but no engine, no other topics.
+//! mio poll, no executor), but no engine, and no other topics than the
+//! node's two pose inputs when it is given them (it drops their samples).
 //!
-//!     cargo run --release --example relay -- [WRENCH_TOPIC] [TWIST_TOPIC] [DEPTH]
+//!     cargo run --release --example relay -- [WRENCH_TOPIC] [TWIST_TOPIC] [DEPTH] [POSE_TOPIC POSE_TOPIC]
 //!
 //! Defaults `/relay/wrench`, `/relay/cmd_twist` and the node's input depth
 //! (keep last 10; a larger DEPTH shows whether samples are lost in the
-//! reader's history, `examples/load_gen/`). Honours `ROS_DOMAIN_ID`
+//! reader's history, `examples/load_gen/`). Given two pose topics
+//! (`geometry_msgs/PoseStamped`, the node's input QoS), it takes their
+//! samples on their readiness, as the node does, and drops them: the
+//! benchmark's peer sends the relay the node's whole input traffic, which
+//! moves how often the scheduler preempts the twist's write (README
+//! "Speed"). Honours `ROS_DOMAIN_ID`
 //! and `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` like the node. Stops on
 //! SIGINT/SIGTERM.
 //!
@@ -19,7 +25,7 @@
 //! node does (`src/sample_phases.rs`) and prints the summary at exit.
 
 use compliant_pivot::context::{self, output_qos, sensor_qos};
-use compliant_pivot::msg::{Header, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::msg::{Header, PoseStamped, Twist, TwistStamped, WrenchStamped};
 use compliant_pivot::sample_phases::{self, Phases};
 use compliant_pivot::sample_time::{self, SampleTimes};
 use compliant_pivot::signal;
@@ -70,7 +76,7 @@ fn main() {
         )
         .unwrap();
     let mut sub = node
-        .create_subscription::<WrenchStamped>(&wt, Some(sensor_qos))
+        .create_subscription::<WrenchStamped>(&wt, Some(sensor_qos.clone()))
         .unwrap();
     let publ = node
         .create_publisher::<TwistStamped>(&tt, Some(output_qos))
@@ -80,6 +86,23 @@ fn main() {
     poll.registry()
         .register(&mut sub, Token(0), Interest::READABLE)
         .unwrap();
+    let mut pose_subs = Vec::new();
+    for (i, topic) in args.iter().skip(4).take(2).enumerate() {
+        let pt = node
+            .create_topic(
+                &Name::parse(topic).unwrap(),
+                MessageTypeName::new("geometry_msgs", "PoseStamped"),
+                &sensor_qos,
+            )
+            .unwrap();
+        let mut ps = node
+            .create_subscription::<PoseStamped>(&pt, Some(sensor_qos.clone()))
+            .unwrap();
+        poll.registry()
+            .register(&mut ps, Token(1 + i), Interest::READABLE)
+            .unwrap();
+        pose_subs.push(ps);
+    }
     let mut events = Events::with_capacity(8);
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
     let mut times = SampleTimes::default();
@@ -90,6 +113,12 @@ fn main() {
             && e.kind() != std::io::ErrorKind::Interrupted
         {
             panic!("poll: {e}");
+        }
+        // The poses first, as the node drains them on their own events.
+        if events.iter().any(|ev| ev.token() != Token(0)) {
+            for ps in &pose_subs {
+                while let Ok(Some(_)) = ps.take() {}
+            }
         }
         while let Ok(Some((w, _))) = sub.take() {
             let taken = Instant::now();

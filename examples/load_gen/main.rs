@@ -23,7 +23,8 @@
 //! each stamped with its wall-clock send time, and the end-effector and
 //! surface poses at 100 Hz (so the node forms every sample and runs the whole
 //! engine: estimator, controller, envelope; no goal, so the twist is the
-//! idle zero twist, one per wrench); another thread takes the twists (which
+//! idle zero twist, one per wrench; the relay takes the poses too and drops
+//! them, so that node and relay get the same traffic); another thread takes the twists (which
 //! carry the wrench's stamp) and records the receive time. After the first
 //! echo and `--warmup` seconds, `--seconds` are measured: p50 / p99 / p99.9 /
 //! max of the round trip, samples sent in the window and never echoed (lost),

@@ -81,7 +81,7 @@ pub(crate) fn peer(domain: u16, arms: &[Arm]) -> Result<PeerParts, String> {
         );
     }
     // The node's counters, to tell where samples are lost.
-    let diag = if arms.iter().any(|a| a.poses.is_some()) {
+    let diag = if arms.iter().any(|a| a.action.is_some()) {
         let q = output_qos().history(History::KeepLast { depth: 100 });
         let t = node
             .create_topic(

@@ -31,8 +31,10 @@ pub(crate) struct Arm {
     pub(crate) ns: String,
     pub(crate) wrench: String,
     pub(crate) twist: String,
-    /// Pose topics (the node only).
+    /// Pose topics: the node's, and the relay's, which takes them and drops
+    /// them, so that the peer sends the same traffic to both.
     pub(crate) poses: Option<(String, String)>,
+    /// The node's action (the node only).
     pub(crate) action: Option<String>,
     pub(crate) argv: Vec<String>,
 }
@@ -56,17 +58,16 @@ pub(crate) fn arm(kind: Kind, ns: &str, bins: &Bins) -> Arm {
             }
         }
         Kind::Relay => {
-            let (w, t) = (
-                format!("{ns}/relay/wrench"),
-                format!("{ns}/relay/cmd_twist"),
-            );
+            let base = format!("{ns}/relay");
+            let (w, t) = (format!("{base}/wrench"), format!("{base}/cmd_twist"));
+            let (e, p) = (format!("{base}/ee_pose"), format!("{base}/surface_pose"));
             Arm {
                 ns: ns.into(),
                 wrench: w.clone(),
                 twist: t.clone(),
-                poses: None,
+                poses: Some((e.clone(), p.clone())),
                 action: None,
-                argv: vec![bins.relay.display().to_string(), w, t],
+                argv: vec![bins.relay.display().to_string(), w, t, "10".into(), e, p],
             }
         }
     }
