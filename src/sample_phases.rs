@@ -52,9 +52,10 @@ pub struct Sample {
     pub during_write: Switches,
 }
 
-/// The phases of every sample timed since start.
+/// The histograms of [`Phases`] (80 kB: made at the first sample counted,
+/// so a build without the feature never holds them).
 #[derive(Debug, Clone, Default)]
-pub struct Phases {
+struct Histograms {
     inputs: SampleTimes,
     step: SampleTimes,
     write: SampleTimes,
@@ -62,6 +63,12 @@ pub struct Phases {
     write_preempted: SampleTimes,
     /// Writes with no switch at all.
     write_alone: SampleTimes,
+}
+
+/// The phases of every sample timed since start.
+#[derive(Debug, Clone, Default)]
+pub struct Phases {
+    h: Option<Box<Histograms>>,
     writes: u64,
     preempted: u64,
     waited: u64,
@@ -74,19 +81,20 @@ pub struct Phases {
 impl Phases {
     /// Count one sample.
     pub fn record(&mut self, s: &Sample) {
-        self.inputs.record(s.inputs);
-        self.step.record(s.step);
-        self.write.record(s.write);
+        let h = self.h.get_or_insert_with(Default::default);
+        h.inputs.record(s.inputs);
+        h.step.record(s.step);
+        h.write.record(s.write);
         self.writes += 1;
         if s.during_write.involuntary > 0 {
             self.preempted += 1;
-            self.write_preempted.record(s.write);
+            h.write_preempted.record(s.write);
         }
         if s.during_write.voluntary > 0 {
             self.waited += 1;
         }
         if s.during_write == Switches::default() {
-            self.write_alone.record(s.write);
+            h.write_alone.record(s.write);
         }
     }
 
@@ -148,18 +156,20 @@ pub fn line(who: &str, p: &Phases) -> String {
     } else {
         0.0
     };
+    let empty = Histograms::default();
+    let h = p.h.as_deref().unwrap_or(&empty);
     format!(
         "{who} sample phases: writes {} preempted {} ({share:.1} %) waited {} | inputs {} | step {} | write {} | write preempted {} ({} samples) | write alone {} ({} samples) [us p50/p99/max]",
         p.writes,
         p.preempted,
         p.waited,
-        q(p.inputs.summary()),
-        q(p.step.summary()),
-        q(p.write.summary()),
-        q(p.write_preempted.summary()),
-        p.write_preempted.summary().count,
-        q(p.write_alone.summary()),
-        p.write_alone.summary().count,
+        q(h.inputs.summary()),
+        q(h.step.summary()),
+        q(h.write.summary()),
+        q(h.write_preempted.summary()),
+        h.write_preempted.summary().count,
+        q(h.write_alone.summary()),
+        h.write_alone.summary().count,
     )
 }
 
@@ -245,5 +255,6 @@ mod tests {
         p.write_ends();
         let expect = if ENABLED { 1 } else { 0 };
         assert_eq!(p.writes, expect);
+        assert_eq!(p.h.is_some(), ENABLED, "the histograms only once counted");
     }
 }
