@@ -30,7 +30,7 @@ use compliant_pivot::sample_phases::{self, Phases};
 use compliant_pivot::sample_time::{self, SampleTimes};
 use compliant_pivot::signal;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile, Subscription};
 use std::time::{Duration, Instant};
 
 fn main() {
@@ -61,13 +61,6 @@ fn main() {
     // The node's own QoS, so the relay is the node's baseline.
     let sensor_qos = sensor_qos(depth);
     let output_qos = output_qos();
-    let wt = node
-        .create_topic(
-            &Name::parse(&wrench_topic).unwrap(),
-            MessageTypeName::new("geometry_msgs", "WrenchStamped"),
-            &sensor_qos,
-        )
-        .unwrap();
     let tt = node
         .create_topic(
             &Name::parse(&twist_topic).unwrap(),
@@ -75,34 +68,28 @@ fn main() {
             &output_qos,
         )
         .unwrap();
-    let mut sub = node
-        .create_subscription::<WrenchStamped>(&wt, Some(sensor_qos.clone()))
-        .unwrap();
     let publ = node
         .create_publisher::<TwistStamped>(&tt, Some(output_qos))
         .unwrap();
 
     let mut poll = Poll::new().unwrap();
-    poll.registry()
-        .register(&mut sub, Token(0), Interest::READABLE)
-        .unwrap();
-    let mut pose_subs = Vec::new();
-    for (i, topic) in args.iter().skip(4).take(2).enumerate() {
-        let pt = node
-            .create_topic(
-                &Name::parse(topic).unwrap(),
-                MessageTypeName::new("geometry_msgs", "PoseStamped"),
-                &sensor_qos,
-            )
-            .unwrap();
-        let mut ps = node
-            .create_subscription::<PoseStamped>(&pt, Some(sensor_qos.clone()))
-            .unwrap();
-        poll.registry()
-            .register(&mut ps, Token(1 + i), Interest::READABLE)
-            .unwrap();
-        pose_subs.push(ps);
-    }
+    let sub = subscribe::<WrenchStamped>(
+        &mut node,
+        &poll,
+        &wrench_topic,
+        "WrenchStamped",
+        &sensor_qos,
+        0,
+    );
+    let pose_subs: Vec<_> = args
+        .iter()
+        .skip(4)
+        .take(2)
+        .enumerate()
+        .map(|(i, topic)| {
+            subscribe::<PoseStamped>(&mut node, &poll, topic, "PoseStamped", &sensor_qos, 1 + i)
+        })
+        .collect();
     let mut events = Events::with_capacity(8);
     eprintln!("relay: {wrench_topic} -> {twist_topic}");
     let mut times = SampleTimes::default();
@@ -147,4 +134,30 @@ fn main() {
     drop(sub);
     drop(publ);
     drop(node);
+}
+
+/// A subscription to `name` (`geometry_msgs/TY`) with `qos`, registered with
+/// `poll` under `token`.
+fn subscribe<M: serde::de::DeserializeOwned + 'static>(
+    node: &mut Node,
+    poll: &Poll,
+    name: &str,
+    ty: &'static str,
+    qos: &QosProfile,
+    token: usize,
+) -> Subscription<M> {
+    let topic = node
+        .create_topic(
+            &Name::parse(name).unwrap(),
+            MessageTypeName::new("geometry_msgs", ty),
+            qos,
+        )
+        .unwrap();
+    let mut sub = node
+        .create_subscription::<M>(&topic, Some(qos.clone()))
+        .unwrap();
+    poll.registry()
+        .register(&mut sub, Token(token), Interest::READABLE)
+        .unwrap();
+    sub
 }
