@@ -109,7 +109,7 @@ fn main() {
         }
         while let Ok(Some((w, _))) = sub.take() {
             let taken = Instant::now();
-            phases.taken(taken);
+            phases.taken(taken, w.header.stamp.nanos());
             phases.step_starts();
             let msg = TwistStamped {
                 header: Header {

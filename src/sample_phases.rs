@@ -1,6 +1,9 @@
-//! Where the own time of a sample goes, for the latency benchmark
-//! (`examples/load_gen/ --phases`; README "Speed"): the own time
-//! (`crate::sample_time`) split into the inputs (from the wrench taken to the
+//! Where the time of a sample goes, for the latency benchmark
+//! (`examples/load_gen/ --phases`; README "Speed"): its arrival (from the
+//! send time in the wrench's stamp to its take, on the wall clock: the peer's
+//! write, the DDS thread's receive and the loop's wake-up; meaningful when the
+//! peer stamps the send time on this machine, as `load_gen` does), and the
+//! own time (`crate::sample_time`) split into the inputs (from the wrench taken to the
 //! step: the pose sweep when due, the clock), the step (the per-sample path up
 //! to the twist's write: forming, the engine, the twist's conversion) and the
 //! write of the twist (serialisation, RustDDS's admission, the doorbell that
@@ -46,6 +49,9 @@ impl Switches {
 /// One sample's phases [durations], and the switches during its write.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
+    /// From the send stamp to the take (`None`: the stamp is not a send
+    /// time on this clock, e.g. zero or ahead).
+    pub arrival: Option<Duration>,
     pub inputs: Duration,
     pub step: Duration,
     pub write: Duration,
@@ -56,6 +62,7 @@ pub struct Sample {
 /// so a build without the feature never holds them).
 #[derive(Debug, Clone, Default)]
 struct Histograms {
+    arrival: SampleTimes,
     inputs: SampleTimes,
     step: SampleTimes,
     write: SampleTimes,
@@ -72,8 +79,9 @@ pub struct Phases {
     writes: u64,
     preempted: u64,
     waited: u64,
-    /// The sample being timed: taken, step start, write start.
+    /// The sample being timed: taken, its arrival, step start, write start.
     taken: Option<Instant>,
+    arrival: Option<Duration>,
     step_start: Option<Instant>,
     write_start: Option<(Instant, Switches)>,
 }
@@ -82,6 +90,9 @@ impl Phases {
     /// Count one sample.
     pub fn record(&mut self, s: &Sample) {
         let h = self.h.get_or_insert_with(Default::default);
+        if let Some(a) = s.arrival {
+            h.arrival.record(a);
+        }
         h.inputs.record(s.inputs);
         h.step.record(s.step);
         h.write.record(s.write);
@@ -98,10 +109,12 @@ impl Phases {
         }
     }
 
-    /// Probe: the wrench was taken at `taken`.
-    pub fn taken(&mut self, taken: Instant) {
+    /// Probe: the wrench stamped `sent_ns` [ns since the epoch] was taken at
+    /// `taken`.
+    pub fn taken(&mut self, taken: Instant, sent_ns: i64) {
         if ENABLED {
             self.taken = Some(taken);
+            self.arrival = arrival(wall_ns(), sent_ns);
             self.step_start = None;
             self.write_start = None;
         }
@@ -132,7 +145,9 @@ impl Phases {
         };
         let (c1, end) = (Switches::now(), Instant::now());
         let step0 = self.step_start.take().unwrap_or(taken).max(taken).min(w0);
+        let arrival = self.arrival.take();
         self.record(&Sample {
+            arrival,
             inputs: step0.saturating_duration_since(taken),
             step: w0.saturating_duration_since(step0),
             write: end.saturating_duration_since(w0),
@@ -144,7 +159,23 @@ impl Phases {
     }
 }
 
-/// `WHO sample phases: writes N preempted K (P %) waited W | inputs .. | step .. | write .. | write preempted .. | write alone ..`,
+/// The wall clock [ns since the epoch].
+fn wall_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+/// From a send stamp `sent_ns` to `now_ns`: `None` unless it is a past time
+/// within a second (a zero or simulated stamp is no send time).
+fn arrival(now_ns: i64, sent_ns: i64) -> Option<Duration> {
+    let d = now_ns.checked_sub(sent_ns)?;
+    (0..1_000_000_000)
+        .contains(&d)
+        .then(|| Duration::from_nanos(d as u64))
+}
+
+/// `WHO sample phases: writes N preempted K (P %) waited W | arrival .. | inputs .. | step .. | write .. | write preempted .. | write alone ..`,
 /// each phase as `p50/p99/max` [µs] (`-` without a sample).
 pub fn line(who: &str, p: &Phases) -> String {
     let q = |s: Summary| {
@@ -159,10 +190,12 @@ pub fn line(who: &str, p: &Phases) -> String {
     let empty = Histograms::default();
     let h = p.h.as_deref().unwrap_or(&empty);
     format!(
-        "{who} sample phases: writes {} preempted {} ({share:.1} %) waited {} | inputs {} | step {} | write {} | write preempted {} ({} samples) | write alone {} ({} samples) [us p50/p99/max]",
+        "{who} sample phases: writes {} preempted {} ({share:.1} %) waited {} | arrival {} ({} samples) | inputs {} | step {} | write {} | write preempted {} ({} samples) | write alone {} ({} samples) [us p50/p99/max]",
         p.writes,
         p.preempted,
         p.waited,
+        q(h.arrival.summary()),
+        h.arrival.summary().count,
         q(h.inputs.summary()),
         q(h.step.summary()),
         q(h.write.summary()),
@@ -183,6 +216,7 @@ mod tests {
 
     fn sample(write: u64, voluntary: i64, involuntary: i64) -> Sample {
         Sample {
+            arrival: (write != 30).then(|| us(100 + write)),
             inputs: us(1),
             step: us(4),
             write: us(write),
@@ -217,7 +251,7 @@ mod tests {
             "{l}"
         );
         assert!(
-            l.contains("| inputs 1.00/1.00/1.00 | step 4.00/4.00/4.00 |"),
+            l.contains("| arrival 110.25/180.00/180.00 (4 samples) | inputs 1.00/1.00/1.00 | step 4.00/4.00/4.00 |"),
             "{l}"
         );
         assert!(l.contains("| write 30.25/80.00/80.00 |"), "{l}");
@@ -228,10 +262,25 @@ mod tests {
         let l = line("relay", &Phases::default());
         assert!(
             l.starts_with(
-                "relay sample phases: writes 0 preempted 0 (0.0 %) waited 0 | inputs -/-/- |"
+                "relay sample phases: writes 0 preempted 0 (0.0 %) waited 0 | arrival -/-/- (0 samples) | inputs -/-/- |"
             ),
             "{l}"
         );
+    }
+
+    #[test]
+    fn an_arrival_is_a_past_send_time_within_a_second() {
+        let s = 1_000_000_000;
+        assert_eq!(arrival(5 * s, 5 * s - 250), Some(Duration::from_nanos(250)));
+        assert_eq!(arrival(5 * s, 5 * s), Some(Duration::ZERO));
+        assert_eq!(
+            arrival(5 * s, 4 * s + 1),
+            Some(Duration::from_nanos(s as u64 - 1))
+        );
+        assert_eq!(arrival(5 * s, 4 * s), None, "a second old: no send time");
+        assert_eq!(arrival(5 * s, 5 * s + 1), None, "ahead");
+        assert_eq!(arrival(5 * s, 0), None, "no stamp");
+        assert_eq!(arrival(i64::MIN, i64::MAX), None);
     }
 
     #[test]
@@ -246,7 +295,7 @@ mod tests {
     #[test]
     fn the_probes_do_nothing_without_the_feature() {
         let mut p = Phases::default();
-        p.taken(Instant::now());
+        p.taken(Instant::now(), wall_ns());
         p.step_starts();
         p.write_starts();
         p.write_ends();

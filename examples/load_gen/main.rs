@@ -47,8 +47,9 @@
 //!
 //! `--phases`: the node and the relay built with `--features sample-phases`
 //! (default binaries `compliant_pivot-phases` and `examples/relay-phases`):
-//! each prints, as it stops, its own time split into inputs, step and the
-//! twist's write, and how many writes lost the core (src/sample_phases.rs);
+//! each prints, as it stops, each wrench's arrival (its send stamp to its
+//! take), its own time split into inputs, step and the twist's write, and
+//! how many writes lost the core (src/sample_phases.rs);
 //! the lines go to stdout as they come.
 //!
 //! ```text

@@ -155,7 +155,7 @@ impl Runtime {
             // POSE_SWEEP without one keeps a readiness notification lost
             // under load from leaving them stale.
             let taken = Instant::now();
-            self.phases.taken(taken);
+            self.phases.taken(taken, m.header.stamp.nanos());
             if self.clock.is_sim()
                 || taken.saturating_duration_since(self.poses_drained) >= POSE_SWEEP
             {
