@@ -7,13 +7,17 @@
 # library cycle (criterion, and callgrind's instruction count when valgrind
 # is there). Each run's standard output goes to OUT under a heading.
 #
-# Usage: scripts/speed_pass.sh OUT.md [ROUNDS]   (ROUNDS: 4 by default)
+# The round-trip runs drive node and relay side by side in turn (load_gen's
+# default, slices of 2.5 s); the A/A runs (--calibrate: the relay in both
+# places) give the benchmark's own resolution at 1 kHz and with two arms.
+#
+# Usage: scripts/speed_pass.sh OUT.md [ROUNDS]   (ROUNDS: pairs of slices, 24 by default)
 # Run it on a quiet machine: it takes about 20 minutes on two cores, and
 # anything else running moves the tails. Not part of scripts/test.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:?usage: scripts/speed_pass.sh OUT.md [ROUNDS]}
-ROUNDS=${2:-4}
+ROUNDS=${2:-24}
 R=target/release
 LG=$R/examples/load_gen
 
@@ -44,10 +48,12 @@ run rate1000 $LG --rate 1000 --rounds "$ROUNDS"
 run rate2000 $LG --rate 2000 --rounds "$ROUNDS"
 run rate4000 $LG --rate 4000 --rounds "$ROUNDS"
 run two_arms $LG --two-arms --rounds "$ROUNDS"
+run calibrate1000 $LG --calibrate --rate 1000 --rounds "$ROUNDS"
+run calibrate_two_arms $LG --calibrate --two-arms --rounds "$ROUNDS"
 run startup $LG --startup 5
 run count-alloc $LG --count-alloc --rounds 2
-run phases1000 $LG --phases --rate 1000 --rounds 2
-run phases4000 $LG --phases --rate 4000 --rounds 2
+run phases1000 $LG --phases --rate 1000 --rounds 8
+run phases4000 $LG --phases --rate 4000 --rounds 8
 run cycle cargo bench --locked -p compliant_pivot_core --bench cycle -- --warm-up-time 3 --measurement-time 8
 if command -v valgrind >/dev/null; then
   for cfg in defaults paper; do

@@ -1,4 +1,5 @@
-//! The sender thread: wrenches at the rate with marked stamps, poses at 100 Hz.
+//! The sender thread: wrenches at the rate with marked stamps, poses at 100 Hz;
+//! to one target, or to two in turn (slices, `crate::interleave`).
 
 use crate::clock::{marked, now_ns};
 use crate::peer::ArmPubs;
@@ -7,12 +8,52 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// The sender: wrench per arm at `rate`, poses at 100 Hz; returns the stamps sent per arm.
-pub(crate) fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Vec<Vec<i64>> {
+/// Which of the targets' publishers a tick goes to: always the first, or by
+/// the slice the send time falls in.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Turns {
+    One,
+    /// Slices of `slice_ns` from `t0_ns` [wall clock], target `order[j % 4]`
+    /// in slice `j` (ABBA: a linear drift of the machine cancels over two pairs).
+    Slices {
+        t0_ns: i64,
+        slice_ns: i64,
+    },
+}
+
+/// The ABBA order of the slices: target index of slice `j`.
+pub(crate) const ORDER: [usize; 4] = [0, 1, 1, 0];
+
+impl Turns {
+    /// The target of a tick at `now_ns`.
+    pub(crate) fn target(self, now_ns: i64) -> usize {
+        match self {
+            Turns::One => 0,
+            Turns::Slices { t0_ns, slice_ns } => {
+                let j = (now_ns - t0_ns).max(0) / slice_ns;
+                ORDER[(j % 4) as usize]
+            }
+        }
+    }
+}
+
+/// The sender: wrench per arm at `rate` and poses at 100 Hz, to the target
+/// `turns` gives each tick (`sets[i]`: target i's publishers); returns the
+/// stamps sent per target, per arm. A target's turn begins with its poses,
+/// so its first wrench has fresh ones.
+pub(crate) fn sender(
+    sets: Vec<Vec<ArmPubs>>,
+    rate: f64,
+    turns: Turns,
+    stop: Arc<AtomicBool>,
+) -> Vec<Vec<Vec<i64>>> {
     // Timer slack 1 ns: sleeps end at their deadlines, not up to 50 us late.
     // SAFETY: prctl on this thread, no pointers.
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1, 0, 0, 0) };
-    let mut sent: Vec<Vec<i64>> = pubs.iter().map(|_| Vec::with_capacity(1 << 16)).collect();
+    let mut sent: Vec<Vec<Vec<i64>>> = sets
+        .iter()
+        .map(|pubs| pubs.iter().map(|_| Vec::with_capacity(1 << 16)).collect())
+        .collect();
     let mut w = WrenchStamped::default();
     w.header.frame_id = "l_force_torque_link".into();
     let pose = |z: f64, orientation| {
@@ -36,6 +77,7 @@ pub(crate) fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Ve
     let mut start = Instant::now();
     let mut k: u64 = 0;
     let mut last = 0i64;
+    let mut previous = usize::MAX;
     while !stop.load(Ordering::Relaxed) {
         let deadline = start + Duration::from_secs_f64(k as f64 * period);
         let now = Instant::now();
@@ -46,11 +88,14 @@ pub(crate) fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Ve
             start = now;
             k = 0;
         }
-        if k.is_multiple_of(every) {
+        let target = turns.target(now_ns());
+        let (pubs, sent) = (&sets[target], &mut sent[target]);
+        if k.is_multiple_of(every) || target != previous {
+            previous = target;
             let t = Time::from_nanos(now_ns());
             ee.header.stamp = t;
             surface.header.stamp = t;
-            for p in &pubs {
+            for p in pubs {
                 if let Some((e, s)) = &p.poses {
                     let _ = e.publish(ee.clone());
                     let _ = s.publish(surface.clone());
@@ -70,4 +115,24 @@ pub(crate) fn sender(pubs: Vec<ArmPubs>, rate: f64, stop: Arc<AtomicBool>) -> Ve
         k += 1;
     }
     sent
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slices_take_turns_abba() {
+        let t = Turns::Slices {
+            t0_ns: 1000,
+            slice_ns: 10,
+        };
+        let at = |ns| t.target(ns);
+        let seq: Vec<usize> = (0..8).map(|j| at(1000 + 10 * j + 5)).collect();
+        assert_eq!(seq, [0, 1, 1, 0, 0, 1, 1, 0]);
+        assert_eq!(at(1009), 0);
+        assert_eq!(at(1010), 1, "a slice begins at its boundary");
+        assert_eq!(at(0), 0, "before the start: the first slice's");
+        assert_eq!(Turns::One.target(1015), 0);
+    }
 }

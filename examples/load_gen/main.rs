@@ -5,7 +5,9 @@
 //!
 //! ```text
 //! cargo build --release --bin compliant_pivot --example relay --example load_gen
-//! target/release/examples/load_gen [--rate 1000] [--seconds 10] [--rounds 3] [--two-arms]
+//! target/release/examples/load_gen [--rate 1000] [--rounds 24] [--slice 2.5] [--two-arms]
+//! target/release/examples/load_gen --calibrate          # the benchmark's resolution: relay against relay
+//! target/release/examples/load_gen --sequential [--seconds 10] [--rounds 3]
 //! target/release/examples/load_gen --startup 5          # start-up: first twist, first goal accepted
 //! cargo build --release --features count-alloc --bin compliant_pivot
 //! cp target/release/compliant_pivot target/release/compliant_pivot-count-alloc
@@ -13,12 +15,21 @@
 //! target/release/examples/load_gen --count-alloc        # allocations per sample
 //! ```
 //!
-//! One invocation runs the node and the relay alternately (node, relay, relay,
-//! node, ...: ABBA pairs, `--rounds` pairs), each run on a private
+//! One invocation drives the node and the relay alternately (node, relay,
+//! relay, node, ...: ABBA pairs, `--rounds` pairs), each on a private
 //! `ROS_DOMAIN_ID` (reserved with the lock files of `scripts/cp_ros/env.py`,
 //! so parallel test runs never share it) with
-//! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`. For each run the generator's
-//! participant comes up first; then the target is started. One thread
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`, with a generator participant
+//! of its own that comes up before the target. By default both targets run
+//! side by side for the whole invocation and the generator drives one at a
+//! time, in slices of `--slice` seconds whose first `--settle` seconds are
+//! left out (`interleave.rs`): a round is two adjacent slices, so the
+//! machine's drift (this VM's speed wanders by ±15 % over a minute) hardly
+//! enters a difference. `--sequential`: a run of its own per target
+//! (`--seconds` measured), the target started for it; that is also the mode
+//! of `--count-alloc`. `--calibrate` puts the relay in the node's place
+//! too (the node's topic names, and the generator's `/diagnostics` reader):
+//! what it reports as node minus relay is the benchmark's own noise. One thread
 //! publishes `WrenchStamped` at `--rate` (best effort, like a sensor driver),
 //! each stamped with its wall-clock send time, and the end-effector and
 //! surface poses at 100 Hz (so the node forms every sample and runs the whole
@@ -26,11 +37,15 @@
 //! idle zero twist, one per wrench; the relay takes the poses too and drops
 //! them, so that node and relay get the same traffic); another thread takes the twists (which
 //! carry the wrench's stamp) and records the receive time. After the first
-//! echo and `--warmup` seconds, `--seconds` are measured: p50 / p99 / p99.9 /
-//! max of the round trip, samples sent in the window and never echoed (lost),
-//! the target's CPU (utime + stime of `/proc/<pid>/stat` over the window, in
-//! % of one core) and peak RSS (`VmHWM`). Then node minus relay of p50 and
-//! p99, the mean over rounds with a bootstrap 95 % interval over rounds.
+//! echo (of both, side by side) and `--warmup` seconds, each window (slice,
+//! or run) is measured: p50 / p99 / p99.9 / max of the round trip, samples
+//! sent in the window and never echoed (lost), the target's CPU (over the
+//! window, in % of one core: side by side its threads' `schedstat`,
+//! sequentially utime + stime of `/proc/<pid>/stat`) and peak RSS
+//! (`VmHWM`). Then node minus relay of p50 and p99, the mean over rounds
+//! with a bootstrap 95 % interval over rounds. The start-up is reported by
+//! sequential runs and `--startup` (side by side, a target's first wrench
+//! waits for its first slice).
 //!
 //! `--two-arms`: two nodes (`-r __ns:=/left_arm`, `/right_arm`) at once,
 //! both driven by this one generator at `--rate`, against two relays.
@@ -66,6 +81,7 @@ mod clock;
 mod diagnostics;
 mod domain;
 mod feeder;
+mod interleave;
 mod own_time;
 mod peer;
 mod proc_stat;
@@ -77,13 +93,14 @@ mod stats;
 mod target;
 
 use clap::Parser;
+use interleave::interleaved;
 use proc_stat::{loadavg, machine};
 use report::{fmt, report};
 use run::run;
 use startup::{Startup, startup};
 use stats::median;
 use std::path::PathBuf;
-use target::{Kind, bins};
+use target::{Kind, bins, label};
 
 #[derive(Parser, Debug, Clone)]
 #[command(
@@ -93,15 +110,32 @@ struct Args {
     /// Wrench rate per arm [Hz].
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
-    /// Measured seconds per run.
+    /// Measured seconds per run (`--sequential`).
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
     /// Seconds after the first echo before measuring.
     #[arg(long, default_value_t = 2.0)]
     warmup: f64,
-    /// Rounds: each runs the node and the relay once (order alternating).
-    #[arg(long, default_value_t = 3)]
-    rounds: usize,
+    /// Rounds: each drives the node and the relay once, in turn (ABBA): a
+    /// pair of slices (default 24), or with `--sequential` a pair of runs
+    /// (default 3).
+    #[arg(long)]
+    rounds: Option<usize>,
+    /// Run the targets one after the other, each in a run of its own
+    /// (`--seconds` measured), instead of side by side in slices.
+    #[arg(long)]
+    sequential: bool,
+    /// The length of a slice [s] (side by side).
+    #[arg(long, default_value_t = 2.5)]
+    slice: f64,
+    /// Seconds at the start of a slice left out (the target wakes from idle).
+    #[arg(long, default_value_t = 0.25)]
+    settle: f64,
+    /// The benchmark's own resolution (A/A): the relay in the node's place
+    /// too (the node's topics, and the peer's `/diagnostics` reader), so any
+    /// difference is the benchmark's.
+    #[arg(long, conflicts_with_all = ["count_alloc", "phases", "startup"])]
+    calibrate: bool,
     /// Two nodes (/left_arm, /right_arm) at once, against two relays.
     #[arg(long)]
     two_arms: bool,
@@ -126,6 +160,18 @@ struct Args {
     bootstrap: usize,
 }
 
+impl Args {
+    /// Side by side in slices (the default; `--count-alloc` runs the node alone).
+    fn interleaved(&self) -> bool {
+        !self.sequential && !self.count_alloc
+    }
+
+    fn rounds(&self) -> usize {
+        self.rounds
+            .unwrap_or(if self.interleaved() { 24 } else { 3 })
+    }
+}
+
 fn main() -> std::process::ExitCode {
     env_logger::Builder::new()
         .parse_filters("warn,rustdds=error,ros2_client::distributions=error")
@@ -143,6 +189,16 @@ fn main() -> std::process::ExitCode {
 fn real_main(args: &Args) -> Result<(), String> {
     if !(args.rate > 0.0 && args.rate <= 20000.0) {
         return Err(format!("--rate {} out of (0, 20000]", args.rate));
+    }
+    if !(args.slice >= 1.5
+        && args.slice <= 60.0
+        && args.settle >= 0.0
+        && args.settle < args.slice - 1.0)
+    {
+        return Err(format!(
+            "--slice {} must be in [1.5, 60] s and --settle {} in [0, slice - 1) s (a slice holds a whole 1 s interval of the own time)",
+            args.slice, args.settle
+        ));
     }
     let b = bins(args)?;
     let machine = machine();
@@ -198,13 +254,28 @@ fn real_main(args: &Args) -> Result<(), String> {
         }
     };
     let mut runs = Vec::new();
-    for k in 0..args.rounds {
+    if args.interleaved() {
+        runs = interleaved(&ns, args, &b)?;
+        for r in &runs {
+            eprintln!(
+                "round {} {}: p50 {} us, p99 {} us, lost {} of {}, CPU {:?} %",
+                r.round + 1,
+                label(r.kind, args.calibrate),
+                fmt(r.pooled.p50),
+                fmt(r.pooled.p99),
+                r.pooled.lost,
+                r.pooled.sent,
+                r.cpu.iter().map(|c| format!("{c:.1}")).collect::<Vec<_>>(),
+            );
+        }
+    }
+    for k in (0..args.rounds()).filter(|_| !args.interleaved()) {
         for kind in kinds_of(k) {
             let r = run(kind, k, &ns, args, &b)?;
             eprintln!(
                 "round {} {}: p50 {} us, p99 {} us, p99.9 {} us, max {} us, lost {} of {}, CPU {:?} %, load {}",
                 k + 1,
-                kind.label(),
+                label(kind, args.calibrate),
                 fmt(r.pooled.p50),
                 fmt(r.pooled.p99),
                 fmt(r.pooled.p999),

@@ -1,4 +1,4 @@
-//! What `/proc` tells: a process's CPU ticks and peak RSS, the load average, the machine.
+//! What `/proc` tells: a process's CPU ticks, CPU time and peak RSS, the load average, the machine.
 
 use std::process::Command;
 
@@ -8,6 +8,23 @@ pub(crate) fn cpu_ticks(pid: u32) -> Option<u64> {
     let after = s.rsplit_once(')')?.1;
     let f: Vec<&str> = after.split_whitespace().collect();
     Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+}
+
+/// Time on a CPU of all a process's threads [ns], from each thread's
+/// `/proc/<pid>/task/<tid>/schedstat` (exact, where the ticks of `stat` are
+/// 10 ms: too coarse for a slice of two seconds).
+pub(crate) fn cpu_ns(pid: u32) -> Option<u64> {
+    let mut sum = 0u64;
+    for t in std::fs::read_dir(format!("/proc/{pid}/task")).ok()? {
+        let path = t.ok()?.path().join("schedstat");
+        if let Some(ns) = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        {
+            sum += ns;
+        }
+    }
+    Some(sum)
 }
 
 /// Peak resident set (`VmHWM`) [MB].

@@ -6,7 +6,7 @@ use crate::own_time::WindowTimes;
 use crate::proc_stat::loadavg;
 use crate::run::Run;
 use crate::stats::{bootstrap, median};
-use crate::target::Kind;
+use crate::target::{Kind, label};
 
 pub(crate) fn fmt(x: f64) -> String {
     if x.is_finite() {
@@ -42,17 +42,30 @@ fn summary_row(label: &str, runs: &[&Run]) -> String {
 
 pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load_start: &str) {
     let arms = ns.len();
+    let rounds = args.rounds();
+    let plural = |n: usize| if n > 1 { "s" } else { "" };
+    let how = if args.interleaved() {
+        format!(
+            "node and relay side by side, driven in turn in slices of {:.1} s (node, relay, relay, node, ...), the first {:.2} s of each left out; {rounds} round{} (pairs of slices) after {:.0} s warm-up",
+            args.slice,
+            args.settle,
+            plural(rounds),
+            args.warmup
+        )
+    } else {
+        format!(
+            "{rounds} round{} x {:.0} s measured per target after {:.0} s warm-up, node and relay alternated",
+            plural(rounds),
+            args.seconds,
+            args.warmup
+        )
+    };
     println!(
         "\nRound trip wrench -> twist, native peer (examples/load_gen/), {} arm{} at {:.0} Hz each; \
-         {} round{} x {:.0} s measured per target after {:.0} s warm-up, node and relay alternated; \
-         medians over runs of each run's percentiles, sums of sent/lost; {machine}; load average at start {load_start}, at end {}.\n",
+         {how}; medians over runs of each run's percentiles, sums of sent/lost; {machine}; load average at start {load_start}, at end {}.\n",
         arms,
-        if arms > 1 { "s" } else { "" },
+        plural(arms),
         args.rate,
-        args.rounds,
-        if args.rounds > 1 { "s" } else { "" },
-        args.seconds,
-        args.warmup,
         loadavg(),
     );
     println!(
@@ -63,9 +76,9 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         let rs: Vec<&Run> = runs.iter().filter(|r| r.kind == kind).collect();
         if !rs.is_empty() {
             let label = if arms > 1 {
-                format!("{} x{arms}", kind.label())
+                format!("{} x{arms}", label(kind, args.calibrate))
             } else {
-                kind.label().to_string()
+                label(kind, args.calibrate).to_string()
             };
             println!("{}", summary_row(&label, &rs));
         }
@@ -80,7 +93,7 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             println!(
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {:.1} | {} |",
                 r.round + 1,
-                r.kind.label(),
+                label(r.kind, args.calibrate),
                 r.domain,
                 ns[i],
                 l.sent,
@@ -133,7 +146,7 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
                     println!(
                         "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.0} |",
                         r.round + 1,
-                        r.kind.label(),
+                        label(r.kind, args.calibrate),
                         ns[i],
                         t.intervals,
                         t.p50,
@@ -146,7 +159,7 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         }
     }
     // Node minus relay, paired by round.
-    let pairs: Vec<(&Run, &Run)> = (0..args.rounds)
+    let pairs: Vec<(&Run, &Run)> = (0..args.rounds())
         .filter_map(|k| {
             let n = runs.iter().find(|r| r.round == k && r.kind == Kind::Node)?;
             let r = runs
@@ -184,15 +197,23 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         ("p99.9 [us]", d(&|r| r.pooled.p999)),
     ];
     let (own50, own99) = (own_d(&|t| t.p50), own_d(&|t| t.p99));
-    if own99.len() == pairs.len() {
+    // Side by side, a slice holds one or two whole intervals: the rounds
+    // where both sides have one.
+    let n_own = own99.len();
+    if n_own > 1 {
         rows.push(("own time per sample, p50 [us]", own50));
         rows.push(("own time per sample, p99 [us]", own99));
     }
     for (name, v) in rows {
         let (m, lo, hi) = bootstrap(&v, args.bootstrap, seed);
         let each: Vec<String> = v.iter().map(|x| format!("{x:+.0}")).collect();
+        let of = if v.len() < pairs.len() {
+            format!(" ({} of the {} rounds)", v.len(), pairs.len())
+        } else {
+            String::new()
+        };
         println!(
-            "- {name}: {m:+.1} (95 % CI {lo:+.1} .. {hi:+.1}); per round {}",
+            "- {name}: {m:+.1} (95 % CI {lo:+.1} .. {hi:+.1}){of}; per round {}",
             each.join(", ")
         );
     }

@@ -4,7 +4,7 @@ use crate::Args;
 use crate::clock::now_ns;
 use crate::diagnostics::{Split, split};
 use crate::domain::reserve_domain;
-use crate::feeder::sender;
+use crate::feeder::{Turns, sender};
 use crate::own_time::{WindowTimes, over_window};
 use crate::peer::peer;
 use crate::proc_stat::{clk_tck, cpu_ticks, loadavg, peak_rss_mb};
@@ -57,7 +57,7 @@ pub(crate) fn run(
     });
     let rate = args.rate;
     let s = stop_send.clone();
-    let send = std::thread::spawn(move || sender(pubs, rate, s));
+    let send = std::thread::spawn(move || sender(vec![pubs], rate, Turns::One, s));
     let (f, s) = (firsts.clone(), stop_recv.clone());
     let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
     let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
@@ -81,7 +81,7 @@ pub(crate) fn run(
         stop(t);
     }
     stop_send.store(true, Ordering::Relaxed);
-    let sent = send.join().map_err(|_| "sender panicked")?;
+    let sent = send.join().map_err(|_| "sender panicked")?.swap_remove(0);
     std::thread::sleep(Duration::from_millis(100));
     stop_recv.store(true, Ordering::Relaxed);
     let Received { twists: got, diag } = recv.join().map_err(|_| "receiver panicked")?;
@@ -114,28 +114,7 @@ pub(crate) fn run(
     let all_sent: Vec<i64> = sent.concat();
     let all_got: Vec<(i64, i64)> = got.concat();
     let pooled = latency(&all_sent, &all_got, m.t0, m.t1);
-    // Exact first echo: the first receive of a stamp that was sent.
-    let first_echo_ms = sent
-        .iter()
-        .zip(&got)
-        .zip(&targets)
-        .map(|((s, g), t)| {
-            let s: HashSet<i64> = s.iter().copied().collect();
-            g.iter()
-                .filter(|(stamp, _)| s.contains(stamp))
-                .map(|(_, r)| *r)
-                .min()
-                .map_or(f64::NAN, |r| (r - t.spawned_ns) as f64 / 1e6)
-        })
-        .collect();
-    let first_twist_ms = got
-        .iter()
-        .zip(&targets)
-        .map(|(g, t)| {
-            g.first()
-                .map_or(f64::NAN, |(_, r)| (r - t.spawned_ns) as f64 / 1e6)
-        })
-        .collect();
+    let (first_twist_ms, first_echo_ms) = first_ms(&sent, &got, &targets);
     Ok(Run {
         kind,
         round,
@@ -151,6 +130,37 @@ pub(crate) fn run(
         own,
         load: m.load,
     })
+}
+
+/// Spawn to the first twist and to the first echo (the first receive of a
+/// stamp that was sent) [ms], per arm: `sent` and `got` per arm, as the targets.
+pub(crate) fn first_ms(
+    sent: &[Vec<i64>],
+    got: &[Vec<(i64, i64)>],
+    targets: &[Target],
+) -> (Vec<f64>, Vec<f64>) {
+    let echo = sent
+        .iter()
+        .zip(got)
+        .zip(targets)
+        .map(|((s, g), t)| {
+            let s: HashSet<i64> = s.iter().copied().collect();
+            g.iter()
+                .filter(|(stamp, _)| s.contains(stamp))
+                .map(|(_, r)| *r)
+                .min()
+                .map_or(f64::NAN, |r| (r - t.spawned_ns) as f64 / 1e6)
+        })
+        .collect();
+    let twist = got
+        .iter()
+        .zip(targets)
+        .map(|(g, t)| {
+            g.first()
+                .map_or(f64::NAN, |(_, r)| (r - t.spawned_ns) as f64 / 1e6)
+        })
+        .collect();
+    (twist, echo)
 }
 
 struct Measured {

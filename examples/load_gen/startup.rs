@@ -3,7 +3,7 @@
 use crate::Args;
 use crate::clock::now_ns;
 use crate::domain::reserve_domain;
-use crate::feeder::sender;
+use crate::feeder::{Turns, sender};
 use crate::peer::{action_client, peer};
 use crate::receiver::{Firsts, receiver};
 use crate::run::alive;
@@ -33,7 +33,7 @@ pub(crate) fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
     });
     let rate = args.rate;
     let s = stop_send.clone();
-    let send = std::thread::spawn(move || sender(pubs, rate, s));
+    let send = std::thread::spawn(move || sender(vec![pubs], rate, Turns::One, s));
     let (f, s) = (firsts.clone(), stop_recv.clone());
     let wrenches = vec![a.wrench.clone()];
     let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));

@@ -25,6 +25,14 @@ impl Kind {
     }
 }
 
+/// A side's name in the report; `calibrate`: the relay is in the node's place.
+pub(crate) fn label(kind: Kind, calibrate: bool) -> &'static str {
+    match kind {
+        Kind::Node if calibrate => "bare relay in the node's place (A/A)",
+        k => k.label(),
+    }
+}
+
 /// One arm: one target process and its topics.
 #[derive(Debug, Clone)]
 pub(crate) struct Arm {
@@ -41,6 +49,28 @@ pub(crate) struct Arm {
 
 pub(crate) fn arm(kind: Kind, ns: &str, bins: &Bins) -> Arm {
     match kind {
+        Kind::Node if bins.calibrate => {
+            // The node's topics and arm (so the peer is as for the node),
+            // served by the relay.
+            let mut a = arm(
+                Kind::Node,
+                ns,
+                &Bins {
+                    calibrate: false,
+                    ..bins.clone()
+                },
+            );
+            let (e, s) = a.poses.clone().expect("the node's poses");
+            a.argv = vec![
+                bins.relay.display().to_string(),
+                a.wrench.clone(),
+                a.twist.clone(),
+                "10".into(),
+                e,
+                s,
+            ];
+            a
+        }
         Kind::Node => {
             let base = format!("{ns}/compliant_pivot");
             Arm {
@@ -73,9 +103,12 @@ pub(crate) fn arm(kind: Kind, ns: &str, bins: &Bins) -> Arm {
     }
 }
 
+#[derive(Debug, Clone)]
 pub(crate) struct Bins {
     pub(crate) node: PathBuf,
     pub(crate) relay: PathBuf,
+    /// The relay in the node's place too (`--calibrate`).
+    pub(crate) calibrate: bool,
 }
 
 pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
@@ -102,6 +135,7 @@ pub(crate) fn bins(args: &Args) -> Result<Bins, String> {
             .relay_bin
             .clone()
             .unwrap_or_else(|| profile.join(default_relay)),
+        calibrate: args.calibrate,
     };
     let phases_build = "cargo build --release --features sample-phases --bin compliant_pivot --example relay && cp target/release/compliant_pivot target/release/compliant_pivot-phases && cp target/release/examples/relay target/release/examples/relay-phases && cargo build --release --bin compliant_pivot --example relay";
     for (p, how) in [
