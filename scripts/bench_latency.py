@@ -8,9 +8,9 @@ For each target (relay, then node) it starts the target (release build), an
 rclpy subscriber process and an rclpy publisher process (separate processes:
 a subscriber sharing the publisher's interpreter lock sees a fraction of the
 samples), on a private ROS_DOMAIN_ID on loopback. The publisher sends
-WrenchStamped at --rate Hz, each stamped with its wall-clock send time (and,
-for the node, end-effector and surface poses at 100 Hz, so every sample runs
-the whole engine); the target publishes a TwistStamped carrying the same stamp;
+WrenchStamped at --rate Hz, each stamped with its wall-clock send time, and
+end-effector and surface poses at 100 Hz (so every sample of the node runs
+the whole engine; the relay takes them and drops them); the target publishes a TwistStamped carrying the same stamp;
 the subscriber records receive time - stamp. After a 2 s warm-up, --seconds of
 samples are measured: p50, p99, max latency, lost samples (sent in the window,
 never echoed), other twists (stamps that echo no sent wrench: the node's zero
@@ -245,8 +245,11 @@ def main():
                        cwd=REPO, check=True)
     rel = REPO / "target" / "release"
     env = dict(ros_env(inherit_domain=False), RUST_LOG="warn")
-    relay = ("bare ros2-client relay", [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist"],
-             "/relay/wrench", "/relay/cmd_twist", None)
+    # The relay takes the node's pose traffic too, and drops it (examples/relay.rs), as in load_gen.
+    relay = ("bare ros2-client relay",
+             [str(rel / "examples" / "relay"), "/relay/wrench", "/relay/cmd_twist", "10",
+              "/relay/ee_pose", "/relay/surface_pose"],
+             "/relay/wrench", "/relay/cmd_twist", "/relay")
     node = ("compliant_pivot node", node_argv(rel / "compliant_pivot", ["-r", "__ns:=/bench"]),
             "/bench/compliant_pivot/wrench", "/bench/compliant_pivot/cmd_twist", "/bench/compliant_pivot")
     runs = []

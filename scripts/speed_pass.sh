@@ -3,7 +3,8 @@
 # prove"), every run the README's table comes from, in one go: builds the
 # release binaries (the plain node and relay, the count-alloc node, the
 # sample-phases node and relay), then runs load_gen at 1, 2 and 4 kHz and
-# with two arms, the start-up, the allocations and the phases, then the
+# with two arms, the start-up, the allocations and the phases, the rclpy
+# peer (scripts/bench_latency.py, when the venv is there), then the
 # library cycle (criterion, and callgrind's instruction count when valgrind
 # is there). Each run's standard output goes to OUT under a heading.
 #
@@ -54,6 +55,9 @@ run startup $LG --startup 5
 run count-alloc $LG --count-alloc --rounds 2
 run phases1000 $LG --phases --rate 1000 --rounds 8
 run phases4000 $LG --phases --rate 4000 --rounds 8
+if [ -x .venv/bin/python ]; then
+  run python_peer .venv/bin/python scripts/bench_latency.py --seconds 10 --repeat 4 --no-build
+fi
 run cycle cargo bench --locked -p compliant_pivot_core --bench cycle -- --warm-up-time 3 --measurement-time 8
 if command -v valgrind >/dev/null; then
   for cfg in defaults paper; do
