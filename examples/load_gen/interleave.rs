@@ -21,7 +21,7 @@ use crate::own_time::over_slice;
 use crate::peer::{Peer, peer};
 use crate::proc_stat::{cpu_ns, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
-use crate::run::{Run, alive};
+use crate::run::{Run, alive, own_times};
 use crate::stats::latency;
 use crate::target::{Arm, Bins, Kind, Target, arm, spawn, stop};
 use std::sync::Arc;
@@ -133,21 +133,9 @@ pub(crate) fn interleaved(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<Run>
         .iter()
         .map(|sl| {
             let (side, s, r) = (&sides[sl.side], &sent[sl.side], &received[sl.side]);
-            let own = match side.kind {
-                Kind::Node => r
-                    .diag
-                    .iter()
-                    .map(|d| {
-                        let stamped: Vec<_> = d.iter().map(|s| (s.stamp, s.own)).collect();
-                        over_slice(&stamped, sl.t0, sl.t1)
-                    })
-                    .collect(),
-                Kind::Relay => side
-                    .targets
-                    .iter()
-                    .map(|t| over_slice(&t.own.lock().unwrap(), sl.t0, sl.t1))
-                    .collect(),
-            };
+            let own = own_times(side.kind, &r.diag, &side.targets, |s| {
+                over_slice(s, sl.t0, sl.t1)
+            });
             let secs = (sl.t1 - sl.t0) as f64 / 1e9;
             Run {
                 kind: side.kind,

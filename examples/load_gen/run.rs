@@ -2,7 +2,7 @@
 
 use crate::Args;
 use crate::clock::now_ns;
-use crate::diagnostics::{Split, split};
+use crate::diagnostics::{DiagSnap, Split, split};
 use crate::domain::reserve_domain;
 use crate::feeder::{Turns, sender};
 use crate::own_time::{WindowTimes, over_window};
@@ -11,6 +11,7 @@ use crate::proc_stat::{clk_tck, cpu_ticks, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
 use crate::stats::{Latency, latency};
 use crate::target::{Arm, Bins, Kind, Target, arm, spawn, stop};
+use compliant_pivot::sample_time::Summary;
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
@@ -93,19 +94,7 @@ pub(crate) fn run(
         .zip(&diag)
         .map(|((s, g), d)| split(s, g, d, m.t0, m.t1))
         .collect();
-    let own = match kind {
-        Kind::Node => diag
-            .iter()
-            .map(|d| {
-                let stamped: Vec<_> = d.iter().map(|s| (s.stamp, s.own)).collect();
-                over_window(&stamped, m.t0, m.t1)
-            })
-            .collect(),
-        Kind::Relay => targets
-            .iter()
-            .map(|t| over_window(&t.own.lock().unwrap(), m.t0, m.t1))
-            .collect(),
-    };
+    let own = own_times(kind, &diag, &targets, |s| over_window(s, m.t0, m.t1));
     let arms_lat: Vec<Latency> = sent
         .iter()
         .zip(&got)
@@ -130,6 +119,26 @@ pub(crate) fn run(
         own,
         load: m.load,
     })
+}
+
+/// The own time per arm over a window (`over`): the node's from its
+/// `/diagnostics`, the relay's from its stderr lines.
+pub(crate) fn own_times(
+    kind: Kind,
+    diag: &[Vec<DiagSnap>],
+    targets: &[Target],
+    over: impl Fn(&[(i64, Summary)]) -> Option<WindowTimes>,
+) -> Vec<Option<WindowTimes>> {
+    match kind {
+        Kind::Node => diag
+            .iter()
+            .map(|d| over(&d.iter().map(|s| (s.stamp, s.own)).collect::<Vec<_>>()))
+            .collect(),
+        Kind::Relay => targets
+            .iter()
+            .map(|t| over(&t.own.lock().unwrap()))
+            .collect(),
+    }
 }
 
 /// Spawn to the first twist and to the first echo (the first receive of a
