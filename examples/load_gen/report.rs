@@ -199,8 +199,7 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
     let (own50, own99) = (own_d(&|t| t.p50), own_d(&|t| t.p99));
     // Side by side, a slice holds one or two whole intervals: the rounds
     // where both sides have one.
-    let n_own = own99.len();
-    if n_own > 1 {
+    if !own99.is_empty() {
         rows.push(("own time per sample, p50 [us]", own50));
         rows.push(("own time per sample, p99 [us]", own99));
     }
