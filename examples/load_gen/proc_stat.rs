@@ -64,3 +64,34 @@ pub(crate) fn machine() -> String {
         .unwrap_or_default();
     format!("{date}, {cpus} CPUs, {model}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// This process's CPU time [ns] by the kernel's process clock.
+    fn process_clock_ns() -> u64 {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: a valid timespec we own.
+        unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+        ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+    }
+
+    #[test]
+    fn cpu_time_counts_this_process_working() {
+        let me = std::process::id();
+        let a = cpu_ns(me).expect("schedstat of this process");
+        // Spin for 20 ms of CPU (not of wall time: a loaded machine stretches it).
+        let c0 = process_clock_ns();
+        let mut x = 0u64;
+        while process_clock_ns() < c0 + 20_000_000 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let b = cpu_ns(me).unwrap();
+        assert!(b >= a + 15_000_000, "{a} -> {b}");
+        assert!(cpu_ns(u32::MAX).is_none(), "no such process");
+    }
+}
