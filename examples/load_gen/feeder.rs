@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Turns {
     One,
-    /// Slices of `slice_ns` from `t0_ns` [wall clock], target `order[j % 4]`
+    /// Slices of `slice_ns` from `t0_ns` [wall clock], target `ORDER[j % 4]`
     /// in slice `j` (ABBA: a linear drift of the machine cancels over two pairs).
     Slices {
         t0_ns: i64,
