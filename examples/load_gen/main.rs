@@ -186,6 +186,23 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// One run's (or slice's) line on stderr.
+fn progress(r: &run::Run, args: &Args) {
+    eprintln!(
+        "round {} {}: p50 {} us, p99 {} us, p99.9 {} us, max {} us, lost {} of {}, CPU {:?} %, load {}",
+        r.round + 1,
+        label(r.kind, args.calibrate),
+        fmt(r.pooled.p50),
+        fmt(r.pooled.p99),
+        fmt(r.pooled.p999),
+        fmt(r.pooled.max),
+        r.pooled.lost,
+        r.pooled.sent,
+        r.cpu.iter().map(|c| format!("{c:.1}")).collect::<Vec<_>>(),
+        r.load
+    );
+}
+
 fn real_main(args: &Args) -> Result<(), String> {
     if !(args.rate > 0.0 && args.rate <= 20000.0) {
         return Err(format!("--rate {} out of (0, 20000]", args.rate));
@@ -253,41 +270,21 @@ fn real_main(args: &Args) -> Result<(), String> {
             vec![Kind::Relay, Kind::Node]
         }
     };
-    let mut runs = Vec::new();
-    if args.interleaved() {
-        runs = interleaved(&ns, args, &b)?;
-        for r in &runs {
-            eprintln!(
-                "round {} {}: p50 {} us, p99 {} us, lost {} of {}, CPU {:?} %",
-                r.round + 1,
-                label(r.kind, args.calibrate),
-                fmt(r.pooled.p50),
-                fmt(r.pooled.p99),
-                r.pooled.lost,
-                r.pooled.sent,
-                r.cpu.iter().map(|c| format!("{c:.1}")).collect::<Vec<_>>(),
-            );
+    let runs = if args.interleaved() {
+        let runs = interleaved(&ns, args, &b)?;
+        runs.iter().for_each(|r| progress(r, args));
+        runs
+    } else {
+        let mut runs = Vec::new();
+        for k in 0..args.rounds() {
+            for kind in kinds_of(k) {
+                let r = run(kind, k, &ns, args, &b)?;
+                progress(&r, args);
+                runs.push(r);
+            }
         }
-    }
-    for k in (0..args.rounds()).filter(|_| !args.interleaved()) {
-        for kind in kinds_of(k) {
-            let r = run(kind, k, &ns, args, &b)?;
-            eprintln!(
-                "round {} {}: p50 {} us, p99 {} us, p99.9 {} us, max {} us, lost {} of {}, CPU {:?} %, load {}",
-                k + 1,
-                label(kind, args.calibrate),
-                fmt(r.pooled.p50),
-                fmt(r.pooled.p99),
-                fmt(r.pooled.p999),
-                fmt(r.pooled.max),
-                r.pooled.lost,
-                r.pooled.sent,
-                r.cpu.iter().map(|c| format!("{c:.1}")).collect::<Vec<_>>(),
-                r.load
-            );
-            runs.push(r);
-        }
-    }
+        runs
+    };
     report(&runs, args, &ns, &machine, &load_start);
     if args.count_alloc {
         println!(

@@ -48,62 +48,43 @@ pub(crate) struct Arm {
 }
 
 pub(crate) fn arm(kind: Kind, ns: &str, bins: &Bins) -> Arm {
-    match kind {
-        Kind::Node if bins.calibrate => {
-            // The node's topics and arm (so the peer is as for the node),
-            // served by the relay.
-            let mut a = arm(
-                Kind::Node,
-                ns,
-                &Bins {
-                    calibrate: false,
-                    ..bins.clone()
-                },
-            );
-            let (e, s) = a.poses.clone().expect("the node's poses");
-            a.argv = vec![
-                bins.relay.display().to_string(),
-                a.wrench.clone(),
-                a.twist.clone(),
-                "10".into(),
-                e,
-                s,
-            ];
-            a
-        }
-        Kind::Node => {
-            let base = format!("{ns}/compliant_pivot");
-            Arm {
-                ns: ns.into(),
-                wrench: format!("{base}/wrench"),
-                twist: format!("{base}/cmd_twist"),
-                poses: Some((format!("{base}/ee_pose"), format!("{base}/surface_pose"))),
-                action: Some(format!("{base}/manipulate")),
-                argv: vec![
-                    bins.node.display().to_string(),
-                    "--ros-args".into(),
-                    "-r".into(),
-                    format!("__ns:={ns}"),
-                ],
-            }
-        }
-        Kind::Relay => {
-            let base = format!("{ns}/relay");
-            let (w, t) = (format!("{base}/wrench"), format!("{base}/cmd_twist"));
-            let (e, p) = (format!("{base}/ee_pose"), format!("{base}/surface_pose"));
-            Arm {
-                ns: ns.into(),
-                wrench: w.clone(),
-                twist: t.clone(),
-                poses: Some((e.clone(), p.clone())),
-                action: None,
-                argv: vec![bins.relay.display().to_string(), w, t, "10".into(), e, p],
-            }
-        }
+    let base = match kind {
+        Kind::Node => format!("{ns}/compliant_pivot"),
+        Kind::Relay => format!("{ns}/relay"),
+    };
+    let topic = |t: &str| format!("{base}/{t}");
+    let (wrench, twist) = (topic("wrench"), topic("cmd_twist"));
+    let (ee, surface) = (topic("ee_pose"), topic("surface_pose"));
+    let argv = if kind == Kind::Node && !bins.calibrate {
+        vec![
+            bins.node.display().to_string(),
+            "--ros-args".into(),
+            "-r".into(),
+            format!("__ns:={ns}"),
+        ]
+    } else {
+        // The relay; in the node's place (`--calibrate`) on the node's
+        // topics, so the peer is as for the node.
+        vec![
+            bins.relay.display().to_string(),
+            wrench.clone(),
+            twist.clone(),
+            "10".into(),
+            ee.clone(),
+            surface.clone(),
+        ]
+    };
+    Arm {
+        ns: ns.into(),
+        wrench,
+        twist,
+        poses: Some((ee, surface)),
+        action: (kind == Kind::Node).then(|| topic("manipulate")),
+        argv,
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(crate) struct Bins {
     pub(crate) node: PathBuf,
     pub(crate) relay: PathBuf,
