@@ -430,8 +430,8 @@ impl Engine {
         self.output(twist, &self.report, events)
     }
 
-    /// The report by reference: it is copied once, into the output (a
-    /// memcpy a copy).
+    /// The report by reference: it is copied once, into the output (each
+    /// copy of it is a memcpy).
     fn output(&self, twist: Twist, report: &Report, events: Events) -> Output {
         Output {
             twist,
