@@ -4,4 +4,4 @@ its configuration loader (config.py).  The rclpy node is scripts/mock_pr2.py.
 Nothing here imports rclpy: the physics runs and is tested with plain numpy.
 """
 
-from .physics import MockPR2Physics, PhysicsParams, TrueState, spring_torque  # noqa: F401
+from .physics import MockPR2Physics, PhysicsParams, TrueState, noise_profiles, spring_torque  # noqa: F401

@@ -110,6 +110,46 @@ grasp point (what the estimator sees, matching the recording), mapped to the
 sensor origin through ``M_s = M_g + d x F`` (correlated at the sensor);
 ``"sensor"`` adds independent noise at the sensor origin instead.
 
+Noise models (all in the sensor frame, the reading the node receives)
+---------------------------------------------------------------------
+The reading is ``true + bias + n_k + drift(t)``, then quantised:
+
+* ``n_k`` source (``noise_reference``): ``"grasp"`` (above, the default for
+  now), ``"sensor"`` (white, independent per axis at the sensor origin with
+  ``noise_force`` / ``noise_torque``, as a datasheet states it) or
+  ``"covariance"``: ``x_k = C w_k``, ``w_k`` standard normal, ``C C^T =
+  noise_covariance`` (6x6 or 36 numbers, [fx fy fz tx ty tz]; Cholesky
+  factor, an eigen-factor if only semi-definite).  With
+  ``noise_covariance_frame = "sensor"`` the covariance is the sensor
+  reading's (sensor axes, sensor origin); with ``"grasp"`` it is the
+  wrench's at the grasp point in ee axes (as the PR2 recording gives it) and
+  is mapped to the sensor by ``f_s = R^T f``, ``m_s = R^T m + (R^T d) x f_s``.
+* colouring, at most one of: ``noise_lowpass_hz`` ``fc`` > 0: a first-order
+  low-pass as sensor firmware applies, discretised exactly over each step,
+  ``n_k = a n_{k-1} + sqrt(1 - a^2) x_k``, ``a = exp(-2 pi fc dt)``: the
+  input is scaled by ``sqrt(1 - a^2)`` so that the per-sample (marginal)
+  covariance after the filter equals the configured one (the filter narrows
+  the band, it does not lower the variance); lag-1 autocorrelation ``a``.
+  ``noise_ar1`` ``rho`` in (0, 1): the same recursion per sample with ``a =
+  rho`` (innovation scaled by ``sqrt(1 - rho^2)``, marginal variance
+  unchanged).  The state starts from a stationary sample; a step of dt = 0
+  holds it.  0 = off (white).
+* drift (``noise_drift_force`` N/min, ``noise_drift_torque`` N m/min):
+  deterministic, linear in the sim time since construction: axis ``i`` of
+  the force (torque) reads ``s_i * rate * t / 60`` more, the signs ``s_i =
+  +-1`` drawn once from the seed (so each axis drifts at the configured rate,
+  the norm at sqrt(3) times it).  Not a random walk: the mean moves at a
+  known rate, which a test (and a bias estimator) can check.
+* quantisation (``noise_quantum_force`` N, ``noise_quantum_torque`` N m):
+  the noisy reading is rounded to the nearest multiple of the count
+  (adds q^2/12 of variance); ``sensor_wrench(noisy=False)`` is not.
+
+``noise_profile`` names a set of these (``noise_profiles()``); the PR2
+recording's covariance is tests/data/pr2_recording_noise.yaml (written by
+scripts/fit_pr2_noise.py).  The noise is drawn once per ``step`` (per
+physics step: the node's ``loop_rate``, 1 kHz by default, which is also the
+wrench rate); the low-pass uses each step's dt, AR(1) is per step.
+
 Not modelled by the estimator (each a parameter here): the stiffening spring
 (``spring_c3``), the rest offset ``theta_0``, tangential friction, the
 velocity lag, the arm deflection, sensor bias/sign/gravity, tag jitter (in the
@@ -118,9 +158,11 @@ node), and the wrong-branch or wedging cases.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
@@ -128,6 +170,8 @@ import numpy as np
 __all__ = [
     "PhysicsParams",
     "TrueState",
+    "noise_profiles",
+    "load_noise_file",
     "MockPR2Physics",
     "spring_torque",
     "rpy_to_matrix",
@@ -268,7 +312,16 @@ class PhysicsParams:
     gravity: list = field(default_factory=lambda: [0.0, 0.0, -9.81])  # base frame
     noise_force: float = 0.13         # N per axis per sample (real PR2, see module doc)
     noise_torque: float = 0.007       # N m per axis per sample
-    noise_reference: str = "grasp"    # where the noise is independent: "grasp" or "sensor"
+    noise_reference: str = "grasp"    # "grasp", "sensor" (white there) or "covariance" (see module doc)
+    noise_covariance: Optional[list] = None   # 6x6 (or 36) [fx fy fz tx ty tz], N^2 / N^2 m / N^2 m^2
+    noise_covariance_frame: str = "sensor"    # covariance given at the "sensor" or at the "grasp" point (ee axes)
+    noise_lowpass_hz: float = 0.0     # Hz, first-order firmware low-pass of the noise; 0 = off
+    noise_ar1: float = 0.0            # AR(1) coefficient per sample in [0, 1); 0 = off (white)
+    noise_quantum_force: float = 0.0  # N per count of the reading; 0 = not quantised
+    noise_quantum_torque: float = 0.0  # N m per count; 0 = not quantised
+    noise_drift_force: float = 0.0    # N per minute per axis, linear drift (random signs); 0 = none
+    noise_drift_torque: float = 0.0   # N m per minute per axis
+    noise_profile: Optional[str] = None  # a name of noise_profiles(): its values where a field is at its default
 
     # Initial grasp point (surface frame) and ee angle; the ee orientation is
     # built so that the ee y axis is -k (the grasp axis along the bar's
@@ -281,6 +334,15 @@ class PhysicsParams:
     initial_ee_quaternion: Optional[list] = None   # [x, y, z, w]; with initial_ee_position
 
     seed: Optional[int] = None        # noise RNG seed (None: random)
+
+    def __post_init__(self) -> None:
+        # A noise profile fills in the fields still at their defaults (an
+        # explicit, non-default value wins).  Unknown names: validate().
+        if self.noise_profile is not None and self.noise_profile in _PROFILE_NAMES:
+            defaults = _field_defaults()
+            for key, value in noise_profiles(self.noise_profile).items():
+                if getattr(self, key) == defaults[key]:
+                    setattr(self, key, value)
 
     @classmethod
     def from_dict(cls, d: Optional[Mapping[str, Any]] = None, **overrides) -> "PhysicsParams":
@@ -340,7 +402,45 @@ class PhysicsParams:
         need(self.tool_mass >= 0.0, "tool_mass", "must be >= 0")
         need(self.noise_force >= 0.0, "noise_force", "must be >= 0")
         need(self.noise_torque >= 0.0, "noise_torque", "must be >= 0")
-        need(self.noise_reference in ("grasp", "sensor"), "noise_reference", 'must be "grasp" or "sensor"')
+        need(self.noise_reference in ("grasp", "sensor", "covariance"), "noise_reference",
+             'must be "grasp", "sensor" or "covariance"')
+        need(self.noise_profile is None or self.noise_profile in _PROFILE_NAMES, "noise_profile",
+             "must be null or one of " + ", ".join(_PROFILE_NAMES))
+        for key in ("noise_lowpass_hz", "noise_ar1", "noise_quantum_force", "noise_quantum_torque",
+                    "noise_drift_force", "noise_drift_torque"):
+            v = getattr(self, key)
+            need(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), key,
+                 "must be a finite number")
+            setattr(self, key, float(v))
+        need(self.noise_lowpass_hz >= 0.0, "noise_lowpass_hz", "must be >= 0 Hz (0 = off)")
+        need(0.0 <= self.noise_ar1 < 1.0, "noise_ar1", "must be in [0, 1) (0 = white)")
+        need(not (self.noise_lowpass_hz > 0.0 and self.noise_ar1 > 0.0), "noise_ar1",
+             "cannot be combined with noise_lowpass_hz (both colour the noise; set at most one)")
+        need(self.noise_quantum_force >= 0.0, "noise_quantum_force", "must be >= 0 N (0 = off)")
+        need(self.noise_quantum_torque >= 0.0, "noise_quantum_torque", "must be >= 0 N m (0 = off)")
+        need(self.noise_drift_force >= 0.0, "noise_drift_force", "must be >= 0 N/min (the sign is drawn)")
+        need(self.noise_drift_torque >= 0.0, "noise_drift_torque", "must be >= 0 N m/min (the sign is drawn)")
+        need(self.noise_covariance_frame in ("sensor", "grasp"), "noise_covariance_frame",
+             'must be "sensor" or "grasp"')
+        if self.noise_reference == "covariance":
+            need(self.noise_covariance is not None, "noise_covariance",
+                 'is needed with noise_reference "covariance"')
+        else:
+            need(self.noise_covariance is None, "noise_covariance",
+                 'is used only with noise_reference "covariance"; set that or leave it null')
+        if self.noise_covariance is not None:
+            try:
+                c = np.asarray(self.noise_covariance, dtype=float)
+            except (TypeError, ValueError):
+                c = None
+            need(c is not None and c.shape in ((6, 6), (36,)) and bool(np.all(np.isfinite(c))),
+                 "noise_covariance", "must be 6x6 or 36 finite numbers (row-major, [fx fy fz tx ty tz])")
+            c = c.reshape(6, 6)
+            scale = float(np.max(np.abs(c))) or 1.0
+            need(bool(np.allclose(c, c.T, rtol=0.0, atol=1e-9 * scale)), "noise_covariance", "must be symmetric")
+            need(float(np.min(np.linalg.eigvalsh(0.5 * (c + c.T)))) >= -1e-10 * scale, "noise_covariance",
+                 "must be positive semi-definite")
+            self.noise_covariance = [[float(v) for v in row] for row in 0.5 * (c + c.T)]
         need(self.contact_branch in ("positive", "negative", "continuous"), "contact_branch",
              'must be "positive", "negative" or "continuous"')
         t = np.asarray(self.surface_tangent_axis)
@@ -362,6 +462,106 @@ class PhysicsParams:
                  "needs initial_ee_position")
         if self.seed is not None:
             need(isinstance(self.seed, int) and not isinstance(self.seed, bool), "seed", "must be an integer")
+
+
+# ---------------------------------------------------------------------------
+# Noise profiles
+
+NOISE_FILE = Path(__file__).resolve().parents[2] / "tests" / "data" / "pr2_recording_noise.yaml"
+_PROFILE_NAMES = ("grasp", "sensor_white", "lowpass_10hz", "lowpass_100hz", "lowpass_500hz", "ar1_0.9",
+                  "quantised", "drift", "pr2_recording")
+_noise_file_cache: dict = {}
+
+
+def _field_defaults() -> dict:
+    out = {}
+    for f in dataclasses.fields(PhysicsParams):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:   # type: ignore[misc]
+            out[f.name] = f.default_factory()                 # type: ignore[misc]
+    return out
+
+
+def load_noise_file(path: Optional[Path | str] = None) -> dict:
+    """The fitted noise of the PR2 recording (scripts/fit_pr2_noise.py):
+    the YAML mapping, ``covariance`` a 6x6 list (grasp point, ee axes)."""
+    path = Path(path) if path is not None else NOISE_FILE
+    key = str(path)
+    if key not in _noise_file_cache:
+        try:
+            import yaml
+        except ImportError as e:  # pragma: no cover - PyYAML is in requirements-ros.txt
+            raise ValueError("physics.noise_profile: PyYAML is needed to read " + key) from e
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as e:
+            raise ValueError(f"physics.noise_profile: cannot read {path}: {e}") from e
+        cov = np.asarray(data.get("covariance"), dtype=float) if isinstance(data, dict) else None
+        if cov is None or cov.shape != (6, 6):
+            raise ValueError(f"physics.noise_profile: {path} has no 6x6 covariance")
+        _noise_file_cache[key] = data
+    return copy.deepcopy(_noise_file_cache[key])
+
+
+def noise_profiles(name: Optional[str] = None):
+    """The standard F/T noise profiles, each a dict of PhysicsParams
+    overrides (``PhysicsParams(**noise_profiles()["drift"])``, or
+    ``noise_profile: drift``); with ``name``, that one dict.
+
+    grasp          today's default: white 0.13 N / 0.007 N m per axis,
+                   independent at the grasp point
+    sensor_white   the same sigmas, white and independent at the sensor
+                   origin (a datasheet's statement)
+    lowpass_10hz, lowpass_100hz, lowpass_500hz
+                   sensor_white through a first-order firmware low-pass at
+                   that cut-off (per-sample variance kept)
+    ar1_0.9        sensor_white coloured by AR(1), rho = 0.9 per sample
+    quantised      sensor_white read in counts of 1/32 N and 1/1000 N m (of
+                   the order of an ATI Mini40/Mini45's resolution with its
+                   DAQ/Net F/T electronics; an illustrative value, not one
+                   sensor's datasheet figure)
+    drift          sensor_white plus a linear drift of 0.03 N per minute per
+                   axis (torque: none)
+    pr2_recording  the covariance fitted to the authors' PR2 recording
+                   (tests/data/pr2_recording_noise.yaml; grasp point, ee
+                   axes), mapped to the sensor
+    """
+    white = dict(noise_force=0.13, noise_torque=0.007)
+    sensor = dict(white, noise_reference="sensor")
+    table = {
+        "grasp": dict(white, noise_reference="grasp"),
+        "sensor_white": sensor,
+        "lowpass_10hz": dict(sensor, noise_lowpass_hz=10.0),
+        "lowpass_100hz": dict(sensor, noise_lowpass_hz=100.0),
+        "lowpass_500hz": dict(sensor, noise_lowpass_hz=500.0),
+        "ar1_0.9": dict(sensor, noise_ar1=0.9),
+        "quantised": dict(sensor, noise_quantum_force=1.0 / 32.0, noise_quantum_torque=1.0 / 1000.0),
+        "drift": dict(sensor, noise_drift_force=0.03),
+    }
+    assert tuple(table) + ("pr2_recording",) == _PROFILE_NAMES
+    if name is None or name == "pr2_recording":
+        table["pr2_recording"] = dict(noise_reference="covariance",
+                                      noise_covariance=load_noise_file()["covariance"],
+                                      noise_covariance_frame="grasp")
+    if name is not None:
+        if name not in table:
+            raise ValueError(f"physics.noise_profile: unknown profile {name!r} (have: {', '.join(_PROFILE_NAMES)})")
+        return copy.deepcopy(table[name])
+    return copy.deepcopy(table)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _psd_factor(c: np.ndarray) -> np.ndarray:
+    """C with C C^T = c: Cholesky, or V sqrt(lambda) if c is only semi-definite."""
+    try:
+        return np.linalg.cholesky(c)
+    except np.linalg.LinAlgError:
+        lam, V = np.linalg.eigh(c)
+        return V * np.sqrt(np.clip(lam, 0.0, None))
 
 
 # ---------------------------------------------------------------------------
@@ -404,6 +604,7 @@ class MockPR2Physics:
         self._xc_prev: Optional[float] = None
         self._theta_prev: Optional[float] = None
         self._friction_s = 0.0
+        self._init_noise()
         self.set_surface_pose(self.p.surface_position, matrix_to_quat(rpy_to_matrix(*self.p.surface_rpy)))
         R_es = rpy_to_matrix(*self.p.sensor_rpy)
         self._sensor_R_ee = R_es
@@ -416,6 +617,56 @@ class MockPR2Physics:
             self.set_ee_pose(self.p.initial_ee_position, q)
         else:
             self.set_planar_ee(*self.p.initial_planar)
+
+    def _init_noise(self) -> None:
+        """The fixed parts of the noise model (module doc, "Noise models")."""
+        p = self.p
+        self._noise_C: Optional[np.ndarray] = None     # covariance reference: x = C w, sensor frame
+        if p.noise_reference == "covariance":
+            C = _psd_factor(np.asarray(p.noise_covariance, dtype=float))
+            if p.noise_covariance_frame == "grasp":
+                # grasp wrench (ee axes) -> sensor reading (sensor axes):
+                # f_s = R^T f, m_s = R^T m + (R^T d) x (R^T f), d = sensor -> grasp.
+                Rt = rpy_to_matrix(*p.sensor_rpy).T
+                d_s = Rt @ (np.asarray(p.grasp_offset, dtype=float) - np.asarray(p.sensor_translation, dtype=float))
+                T = np.zeros((6, 6))
+                T[:3, :3] = Rt
+                T[3:, 3:] = Rt
+                T[3:, :3] = _skew(d_s) @ Rt
+                C = T @ C
+            self._noise_C = C if np.any(C != 0.0) else None
+        self._noise_state: Optional[np.ndarray] = None  # coloured noise n_{k-1}
+        self._drift_rate = np.zeros(6)                  # per second, sensor frame
+        if p.noise_drift_force > 0.0 or p.noise_drift_torque > 0.0:
+            signs = np.where(self.rng.random(6) < 0.5, -1.0, 1.0)
+            self._drift_rate = signs * np.repeat([p.noise_drift_force, p.noise_drift_torque], 3) / 60.0
+
+    def _noise(self, dt: float, R_s: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """This step's additive noise in the sensor frame (without drift)."""
+        p = self.p
+        x = np.zeros(6)
+        if self._noise_C is not None:
+            x = self._noise_C @ self.rng.standard_normal(6)
+        elif p.noise_reference != "covariance" and (p.noise_force > 0.0 or p.noise_torque > 0.0):
+            w = self.rng.standard_normal(6)
+            nf = p.noise_force * w[:3]
+            nm = p.noise_torque * w[3:]
+            if p.noise_reference == "grasp":
+                nm = nm + _cross(R_s.T @ d, nf)   # independent at the grasp point
+            x = np.concatenate([nf, nm])
+        if p.noise_lowpass_hz > 0.0 or p.noise_ar1 > 0.0:
+            if self._noise_state is None:
+                self._noise_state = x                   # a stationary start
+            elif dt > 0.0:
+                if p.noise_lowpass_hz > 0.0:
+                    e = -2.0 * math.pi * p.noise_lowpass_hz * dt
+                    a, b = math.exp(e), math.sqrt(-math.expm1(2.0 * e))   # b = sqrt(1 - a^2)
+                else:
+                    a = p.noise_ar1
+                    b = math.sqrt(1.0 - a * a)
+                self._noise_state = a * self._noise_state + b * x
+            return self._noise_state.copy()
+        return x
 
     # ---- configuration ---------------------------------------------------
     def set_surface_pose(self, position: Sequence[float], quaternion: Sequence[float]) -> None:
@@ -599,9 +850,9 @@ class MockPR2Physics:
         else:
             self._xc_prev = None
         self._theta_prev = c["theta_c"]
-        self._measure()
+        self._measure(dt)
 
-    def _measure(self) -> None:
+    def _measure(self, dt: float = 0.0) -> None:
         p = self.p
         R_s = self._R @ self._sensor_R_ee
         p_s = self._p_act + self._R @ self._sensor_t_ee
@@ -616,15 +867,14 @@ class MockPR2Physics:
         f = p.sensor_sign * (R_s.T @ F) + np.asarray(p.sensor_bias_force)
         m = p.sensor_sign * (R_s.T @ M) + np.asarray(p.sensor_bias_torque)
         self._wrench_true = np.concatenate([f, m])
-        noise = np.zeros(6)
-        if p.noise_force > 0.0 or p.noise_torque > 0.0:
-            w = self.rng.standard_normal(6)
-            nf = p.noise_force * w[:3]
-            nm = p.noise_torque * w[3:]
-            if p.noise_reference == "grasp":
-                nm = nm + _cross(R_s.T @ d, nf)   # independent at the grasp point
-            noise = np.concatenate([nf, nm])
-        self._wrench = self._wrench_true + noise
+        w = self._wrench_true + self._noise(dt, R_s, d)
+        if p.noise_drift_force > 0.0 or p.noise_drift_torque > 0.0:
+            w = w + self._drift_rate * self.time
+        if p.noise_quantum_force > 0.0:
+            w[:3] = p.noise_quantum_force * np.round(w[:3] / p.noise_quantum_force)
+        if p.noise_quantum_torque > 0.0:
+            w[3:] = p.noise_quantum_torque * np.round(w[3:] / p.noise_quantum_torque)
+        self._wrench = w
 
     # ---- accessors ----------------------------------------------------------
     def true_state(self) -> TrueState:
