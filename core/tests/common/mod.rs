@@ -2,11 +2,14 @@
 //! from the physics (geometry + statics), not from the EKF's model code.
 #![allow(dead_code)]
 
+pub mod sensor;
+
 use compliant_pivot_core::engine::Sample;
 use compliant_pivot_core::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
 /// xorshift64* with Box-Muller: deterministic, no extra crates.
+#[derive(Clone)]
 pub struct Rng(u64);
 
 impl Rng {
@@ -54,6 +57,9 @@ pub struct Plant {
     /// PR2 recording's) rather than at the sensor origin.
     pub noise_at_grasp: bool,
     pub rng: Rng,
+    /// A real sensor's model ([`sensor::Sensor`]): when set, [`Plant::sample`]
+    /// reads through it (and `force_noise`, `torque_noise` are not used).
+    pub sensor: Option<sensor::Sensor>,
 }
 
 /// The plant's true contact state.
@@ -88,6 +94,7 @@ impl Plant {
             torque_noise: 0.0,
             noise_at_grasp: false,
             rng: Rng::new(1),
+            sensor: None,
         };
         p.set_planar(xe, ye, theta_e);
         p
@@ -157,10 +164,11 @@ impl Plant {
         t
     }
 
-    /// The sensor reading (sensor frame, environment on robot), with noise.
-    pub fn wrench(&mut self) -> Wrench {
+    /// The wrench the environment applies to the robot, in the base frame:
+    /// the force and its moment about the grasp point.
+    fn contact_wrench(&self) -> (Vector3<f64>, Vector3<f64>) {
         let tr = self.truth();
-        let (f_env, m_g) = if tr.in_contact {
+        if tr.in_contact {
             // F_env = N n with N = -fcy; M_env at the grasp point = (tip - pe) x F.
             let f = -tr.f_c * self.n();
             let dx = tr.x_e - tr.x_c;
@@ -168,22 +176,46 @@ impl Plant {
             (f, tip_minus_pe.cross(&f))
         } else {
             (Vector3::zeros(), Vector3::zeros())
-        };
-        let (mut f_env, mut m_g) = (f_env, m_g);
+        }
+    }
+
+    /// A base-frame force and moment about the grasp point as the sensor
+    /// sees them: in its frame, the moment about its origin.
+    fn to_sensor(&self, f_env: &Vector3<f64>, m_g: &Vector3<f64>) -> Wrench {
+        let sensor = self.ee * self.sensor_in_ee;
+        let d = self.ee.translation.vector - sensor.translation.vector;
+        let m_s = m_g + d.cross(f_env);
+        let inv = sensor.rotation.inverse();
+        Wrench {
+            force: inv * f_env,
+            torque: inv * m_s,
+        }
+    }
+
+    /// The ideal reading: sensor frame, environment on robot, no noise.
+    pub fn clean_wrench(&self) -> Wrench {
+        let (f, m) = self.contact_wrench();
+        self.to_sensor(&f, &m)
+    }
+
+    /// The grasp point from the sensor origin, in the sensor frame.
+    pub fn grasp_in_sensor(&self) -> Vector3<f64> {
+        self.sensor_in_ee
+            .inverse_transform_point(&nalgebra::Point3::origin())
+            .coords
+    }
+
+    /// The sensor reading (sensor frame, environment on robot), with the
+    /// white noise of `force_noise`, `torque_noise` (`noise_at_grasp`).
+    pub fn wrench(&mut self) -> Wrench {
+        let (mut f_env, mut m_g) = self.contact_wrench();
         if self.noise_at_grasp {
             for i in 0..3 {
                 f_env[i] += self.force_noise * self.rng.normal();
                 m_g[i] += self.torque_noise * self.rng.normal();
             }
         }
-        let sensor = self.ee * self.sensor_in_ee;
-        let d = self.ee.translation.vector - sensor.translation.vector;
-        let m_s = m_g + d.cross(&f_env);
-        let inv = sensor.rotation.inverse();
-        let mut w = Wrench {
-            force: inv * f_env,
-            torque: inv * m_s,
-        };
+        let mut w = self.to_sensor(&f_env, &m_g);
         if !self.noise_at_grasp {
             for i in 0..3 {
                 w.force[i] += self.force_noise * self.rng.normal();
@@ -193,10 +225,20 @@ impl Plant {
         w
     }
 
+    /// The reading at `stamp`: through [`Plant::sensor`] when set, else [`Plant::wrench`].
+    pub fn reading(&mut self, stamp: f64) -> Wrench {
+        if self.sensor.is_none() {
+            return self.wrench();
+        }
+        let clean = self.clean_wrench();
+        let d = self.grasp_in_sensor();
+        self.sensor.as_mut().unwrap().read(stamp, &clean, &d)
+    }
+
     pub fn sample(&mut self, stamp: f64) -> Sample {
         Sample {
             stamp,
-            wrench: self.wrench(),
+            wrench: self.reading(stamp),
             ee_pose: self.ee,
             surface_pose: self.surface,
         }
