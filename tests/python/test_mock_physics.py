@@ -615,8 +615,13 @@ def test_noise_ar1():
     p = PhysicsParams(**STILL, noise_profile="ar1_0.9", seed=9)
     rho = 0.9
     n = 4000
-    W, _ = readings(p, n)
+    W, sim = readings(p, n)
     assert_cov(W, sensor_white_cov(), n * (1 - rho ** 2) / (1 + rho ** 2), "ar1")
+    w = sim.sensor_wrench()
+    sim.set_ee_pose(*sim.ee_pose_integrated())     # a step of no time: AR(1) does not advance
+    assert np.array_equal(sim.sensor_wrench(), w)
+    sim.step(0.001, np.zeros(6))
+    assert not np.array_equal(sim.sensor_wrench(), w)
     r1 = lag1(W)
     assert abs(r1.mean() - rho) < K_SIGMA * math.sqrt((1 - rho ** 2) / (6 * n)), r1
     # Without the sqrt(1 - rho^2) scaling the variance would be 5.3x: pooled
