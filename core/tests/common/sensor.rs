@@ -423,7 +423,7 @@ pub fn parse_noise(text: &str) -> Result<SensorNoise, String> {
     use serde_yaml::Value;
     let doc: Value = serde_yaml::from_str(text).map_err(|e| e.to_string())?;
     // The mapping that holds `covariance`, or the document itself.
-    fn find<'a>(v: &'a Value) -> Option<(&'a Value, Option<&'a serde_yaml::Mapping>)> {
+    fn find(v: &Value) -> Option<(&Value, Option<&serde_yaml::Mapping>)> {
         match v {
             Value::Sequence(_) => Some((v, None)),
             Value::Mapping(m) => {

@@ -1,0 +1,673 @@
+//! Robustness of the default estimator to real sensors, in simulated time
+//! (no ROS): the ideal plant of `tests/common` (rigid bar, stiffening
+//! spring) read through the sensor models of `tests/common/sensor.rs`, the
+//! library's `Engine` with the untouched `Config::default()` (only a
+//! profile's sensor mount told to it), as `examples/simulate.rs` drives it.
+//!
+//! Each run: free space, `tare()` and its samples, then a goal with
+//! `approach: true` of `--duration` s at the targets `simulate.rs` draws
+//! (x_d 0.2±0.05, theta_d 0.3±0.05, f_d -1.25±0.2). The robot latches the
+//! commanded twist at its 1 kHz physics ticks; the engine is stepped only
+//! when a wrench sample (with the pose) is due at the sensor's rate.
+//!
+//! Then faults, on the sensor_white profile: a sensor rolled 90 degrees
+//! about its x axis and not told; the mount translation told 5 cm wrong
+//! (config's sensor.translation +0.05 m along x); an untared force bias of
+//! 0.5 N along the sensor's z (across the tool axis, in the plane of
+//! motion: a tangential force, docs/design.md §4 "Health") added after the
+//! tare. Detection: the goal aborted with a health reason (an estimator
+//! health fault or the first-contact check).
+//!
+//! cargo run --release -p compliant_pivot_core --example robustness -- \
+//!   [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] \
+//!   [--faults-only] [--no-faults] [--jobs J] [--out FILE] [--verbose]
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use common::sensor::{Clock, Profile, profiles};
+use common::{Plant, Rng};
+use compliant_pivot_core::engine::{Engine, Sample};
+use compliant_pivot_core::health::Flags;
+use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
+use compliant_pivot_core::params::{Config, ParamValue};
+use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome};
+use compliant_pivot_core::types::Twist;
+use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Two-sided 95 % chi-square quantiles for 3 degrees of freedom.
+const CHI2_3: (f64, f64) = (0.2158, 9.348);
+/// The window of the RMS errors, before the goal's end [s].
+const RMS_WINDOW: f64 = 20.0;
+/// Converged: |x_c err| and |theta_c err| under these from then on.
+const CONVERGED: (f64, f64) = (1e-3, 0.01);
+/// Free space before the tare [s].
+const FREE: f64 = 0.1;
+/// After the goal's duration, how much longer the approach may take [s].
+const SLACK: f64 = 40.0;
+/// The health flags in bit order, with short names for the table.
+const FLAGS: [(u8, &str); 7] = [
+    (Flags::NIS, "NIS"),
+    (Flags::THETA_PINNED, "θ pin"),
+    (Flags::KS_PINNED, "Ks pin"),
+    (Flags::FORCE, "force"),
+    (Flags::HEIGHT, "height"),
+    (Flags::SKIPPING, "skip"),
+    (Flags::TANGENTIAL, "tang."),
+];
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Fault {
+    /// The sensor rolled 90 degrees about its x axis, not told.
+    Roll90,
+    /// `sensor.translation` told 0.05 m off along x.
+    MountOff,
+    /// 0.5 N along the sensor's z after the tare.
+    Bias,
+}
+
+impl Fault {
+    fn name(self) -> &'static str {
+        match self {
+            Fault::Roll90 => "sensor rolled 90° about x, not told",
+            Fault::MountOff => "sensor.translation told 5 cm off (x)",
+            Fault::Bias => "untared 0.5 N bias along sensor z (across the tool axis)",
+        }
+    }
+}
+
+/// One run to do.
+#[derive(Clone)]
+struct Spec {
+    profile: &'static str,
+    p: Profile,
+    kind: GoalKind,
+    seed: u64,
+    fault: Option<Fault>,
+    duration: f64,
+}
+
+/// What one run gave.
+#[derive(Default, Clone)]
+struct RunOut {
+    completed: bool,
+    /// The abort's short reason, if it did not complete.
+    abort: Option<String>,
+    /// Aborted by a health check (estimator health or first contact).
+    health_abort: bool,
+    /// From the goal's start: the end, the first true contact [s].
+    ended_after: Option<f64>,
+    contact_after: Option<f64>,
+    /// The estimate's error against the truth `[x_c, theta_c, f_c]` at the
+    /// end, and its RMS over the last 20 s (of the contact phase).
+    final_err: [f64; 3],
+    rms_err: [f64; 3],
+    /// Truth against target at the end.
+    task_err: [f64; 3],
+    /// From the start of regulation/pivoting, if it converged and stayed.
+    converge: Option<f64>,
+    /// Samples of the contact phase, and of those with the NEES in its band.
+    samples: usize,
+    nees_in: usize,
+    flags: [usize; 7],
+    /// How long regulation/pivoting lasted [s].
+    contact_phase: f64,
+    had_contact_phase: bool,
+    message: String,
+}
+
+/// The short reason of an abort, for counting.
+fn reason(o: &GoalOutcome) -> (String, bool) {
+    fn head(s: String) -> String {
+        let s: String = s
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '(' || *c == '_')
+            .collect();
+        s.trim_end_matches('(').replace('(', "/")
+    }
+    match o {
+        GoalOutcome::Succeeded { .. } => ("succeeded".into(), false),
+        GoalOutcome::Aborted(AbortReason::Fault(FaultKind::Estimator(p))) => {
+            (format!("health {}", head(format!("{p:?}"))), true)
+        }
+        GoalOutcome::Aborted(AbortReason::Geometry(g)) => {
+            (format!("first contact {}", head(format!("{g:?}"))), true)
+        }
+        GoalOutcome::Aborted(AbortReason::Fault(k)) => (head(format!("{k:?}")), false),
+        GoalOutcome::Aborted(r) => (head(format!("{r:?}")), false),
+    }
+}
+
+fn targets(seed: u64) -> (f64, f64, f64) {
+    // As examples/simulate.rs draws them.
+    let mut rng = Rng::new(1000 + seed);
+    (
+        rng.range(0.15, 0.25),
+        rng.range(0.25, 0.35),
+        rng.range(-1.45, -1.05),
+    )
+}
+
+fn run(spec: &Spec) -> RunOut {
+    let (x_d, theta_d, f_d) = targets(spec.seed);
+    // The mock PR2's default start (simulate.rs): grasp at (0.25, 0.10),
+    // hand at 0.75 rad, the tip 2 cm above the surface; stiffening grasp.
+    let mut plant = Plant::new(Isometry3::identity(), 0.25, 0.10, 0.75);
+    plant.k0 = 0.17;
+    plant.c3 = 3.0;
+    plant.rng = Rng::new(spec.seed);
+    let mut cfg = Config::default();
+    spec.p.apply(&mut cfg, &mut plant, spec.seed);
+    match spec.fault {
+        Some(Fault::Roll90) => {
+            plant.sensor_in_ee = Isometry3::from_parts(
+                plant.sensor_in_ee.translation,
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2),
+            );
+        }
+        Some(Fault::MountOff) => {
+            let mut t: Vec<f64> = cfg.sensor.translation.iter().copied().collect();
+            t[0] += 0.05;
+            cfg.set("sensor.translation", &ParamValue::DoubleArray(t))
+                .expect("sensor.translation");
+        }
+        _ => {}
+    }
+    let bias = match spec.fault {
+        Some(Fault::Bias) => Vector3::new(0.0, 0.0, 0.5),
+        _ => Vector3::zeros(),
+    };
+    let mut engine = Engine::new(cfg);
+    let mut clock = Clock::new(spec.p.noise.rate);
+    let (mut cmd, mut held) = (Twist::default(), Twist::default());
+    let mut out = RunOut::default();
+
+    // Phases: free space, taring, the goal.
+    let mut tare_asked = false;
+    let mut tared = false;
+    let mut goal_start: Option<f64> = None;
+    let mut contact_start: Option<f64> = None;
+    // The contact phase's (t, errors), for the RMS window.
+    let mut errs: Vec<(f64, [f64; 3])> = Vec::new();
+    let mut last_out: Option<f64> = None;
+    let mut last_violates = true;
+    let mut ended = None;
+    loop {
+        let ev = clock.advance();
+        plant.apply(&held, ev.dt);
+        if let Some(t) = ev.sample {
+            let mut s: Sample = plant.sample(t);
+            if tared {
+                s.wrench.force += bias;
+            }
+            let o = engine.step(&s);
+            cmd = o.twist;
+            match goal_start {
+                None if !tare_asked && t >= FREE => {
+                    if let Err(e) = engine.tare() {
+                        out.message = format!("tare refused: {e}");
+                        out.abort = Some("tare refused".into());
+                        return out;
+                    }
+                    tare_asked = true;
+                }
+                None if tare_asked && !engine.taring() => {
+                    tared = true;
+                    let goal = Goal {
+                        kind: spec.kind,
+                        approach: true,
+                        x_d,
+                        theta_d,
+                        f_d,
+                        duration: spec.duration,
+                    };
+                    if let Err(e) = engine.start_goal(goal) {
+                        out.message = format!("goal refused: {e}");
+                        out.abort = Some("goal refused".into());
+                        return out;
+                    }
+                    goal_start = Some(t);
+                }
+                None => {}
+                Some(g0) => {
+                    let tr = plant.truth();
+                    if out.contact_after.is_none() && tr.in_contact {
+                        out.contact_after = Some(t - g0);
+                    }
+                    if let Some((_, outcome)) = o.events.ended {
+                        ended = Some((t, outcome));
+                    } else if matches!(engine.mode(), Mode::Regulate | Mode::Pivot) {
+                        let c0 = *contact_start.get_or_insert(t);
+                        out.contact_phase = t - c0;
+                        let r = &o.report;
+                        let e = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
+                        errs.push((t, e));
+                        let violates = e[0].abs() >= CONVERGED.0 || e[1].abs() >= CONVERGED.1;
+                        if violates {
+                            last_out = Some(t - c0);
+                        }
+                        last_violates = violates;
+                        let p = Matrix3::from_fn(|i, j| r.covariance[4 * i + j]);
+                        let ev3 = Vector3::from(e);
+                        let nees = p.try_inverse().map(|pi| (ev3.transpose() * pi * ev3)[0]);
+                        out.samples += 1;
+                        out.nees_in +=
+                            usize::from(nees.is_some_and(|v| (CHI2_3.0..=CHI2_3.1).contains(&v)));
+                        for (k, (bit, _)) in FLAGS.iter().enumerate() {
+                            out.flags[k] += usize::from(r.health.contains(*bit));
+                        }
+                    }
+                    if ended.is_some() || t - g0 > spec.duration + SLACK {
+                        break;
+                    }
+                }
+            }
+        }
+        if ev.tick {
+            held = cmd;
+        }
+    }
+    let g0 = goal_start.unwrap();
+    let t_end = clock.now();
+    let tr = plant.truth();
+    let r = engine.report();
+    out.had_contact_phase = contact_start.is_some();
+    out.final_err = match errs.last() {
+        Some((_, e)) => *e,
+        None => [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c],
+    };
+    let window: Vec<&[f64; 3]> = errs
+        .iter()
+        .filter(|(t, _)| *t >= t_end - RMS_WINDOW)
+        .map(|(_, e)| e)
+        .collect();
+    let n = window.len().max(1) as f64;
+    out.rms_err =
+        std::array::from_fn(|i| (window.iter().map(|e| e[i] * e[i]).sum::<f64>() / n).sqrt());
+    out.task_err = [tr.x_c - x_d, tr.theta_c - theta_d, tr.f_c - f_d];
+    out.converge = match (contact_start, last_violates) {
+        (Some(_), false) => Some(last_out.unwrap_or(0.0)),
+        _ => None,
+    };
+    out.ended_after = Some(t_end - g0);
+    match ended {
+        Some((_, o)) => {
+            out.message = o.to_string();
+            out.completed = o.success() && tr.in_contact;
+            if !out.completed {
+                let (why, health) = reason(&o);
+                out.abort = Some(if o.success() {
+                    "succeeded out of contact".into()
+                } else {
+                    why
+                });
+                out.health_abort = health;
+            }
+        }
+        None => {
+            out.message = "did not end".into();
+            out.abort = Some("did not end".into());
+        }
+    }
+    out
+}
+
+/// Run every spec on `jobs` threads; the results in the specs' order.
+fn run_all(specs: &[Spec], jobs: usize, verbose: bool) -> Vec<RunOut> {
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<RunOut>>> = Mutex::new(vec![None; specs.len()]);
+    let t0 = Instant::now();
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.max(1) {
+            sc.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(spec) = specs.get(i) else { break };
+                    let r = run(spec);
+                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    if verbose || !r.completed || k.is_multiple_of(10) || k == specs.len() {
+                        eprintln!(
+                            "[{k}/{}] {:.0} s: {} {:?}{} seed {}: {}",
+                            specs.len(),
+                            t0.elapsed().as_secs_f64(),
+                            spec.profile,
+                            spec.kind,
+                            spec.fault
+                                .map_or(String::new(), |f| format!(" ({})", f.name())),
+                            spec.seed,
+                            r.message
+                        );
+                    }
+                    results.lock().unwrap()[i] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.unwrap())
+        .collect()
+}
+
+fn task_name(k: GoalKind) -> &'static str {
+    match k {
+        GoalKind::Regulate => "regulation",
+        GoalKind::Pivot => "pivoting",
+    }
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+fn counts(rs: &[&RunOut]) -> String {
+    let mut c: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in rs {
+        if let Some(a) = &r.abort {
+            *c.entry(a.as_str()).or_default() += 1;
+        }
+    }
+    if c.is_empty() {
+        return "—".into();
+    }
+    c.iter()
+        .map(|(k, n)| format!("{k} ×{n}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn main_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
+    writeln!(
+        md,
+        "| profile | task | completed | false aborts (reasons) | x_c err final / RMS [mm] | θ_c err final / RMS [rad] | f_c err final / RMS [N] | task err x_c / θ_c / f_c | contact phase [s] | converge [s] (runs) | NEES in 95 % band | {} |",
+        FLAGS.map(|(_, n)| n).join(" | ")
+    )
+    .unwrap();
+    writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|---|---|{}",
+        "---|".repeat(FLAGS.len())
+    )
+    .unwrap();
+    let mut keys: Vec<(&str, GoalKind)> = Vec::new();
+    for s in specs {
+        if !keys.contains(&(s.profile, s.kind)) {
+            keys.push((s.profile, s.kind));
+        }
+    }
+    for (profile, kind) in keys {
+        let group: Vec<&RunOut> = specs
+            .iter()
+            .zip(rs)
+            .filter(|(s, _)| s.profile == profile && s.kind == kind)
+            .map(|(_, r)| r)
+            .collect();
+        let n = group.len();
+        let done = group.iter().filter(|r| r.completed).count();
+        let est: Vec<&&RunOut> = group.iter().filter(|r| r.had_contact_phase).collect();
+        let m = |f: &dyn Fn(&RunOut) -> f64| mean(est.iter().map(|r| f(r)));
+        let conv: Vec<f64> = group.iter().filter_map(|r| r.converge).collect();
+        let samples: usize = group.iter().map(|r| r.samples).sum();
+        let frac = |x: usize| {
+            if samples == 0 {
+                "—".to_string()
+            } else {
+                format!("{:.2}", x as f64 / samples as f64)
+            }
+        };
+        let flags: Vec<String> = (0..FLAGS.len())
+            .map(|k| frac(group.iter().map(|r| r.flags[k]).sum()))
+            .collect();
+        writeln!(
+            md,
+            "| {profile} | {} | {done}/{n} | {} ({}) | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} / {:.3} | {:.2} mm / {:.4} / {:.3} | {:.1} | {} ({}/{n}) | {} | {} |",
+            task_name(kind),
+            n - done,
+            counts(&group),
+            1e3 * m(&|r| r.final_err[0].abs()),
+            1e3 * m(&|r| r.rms_err[0]),
+            m(&|r| r.final_err[1].abs()),
+            m(&|r| r.rms_err[1]),
+            m(&|r| r.final_err[2].abs()),
+            m(&|r| r.rms_err[2]),
+            1e3 * mean(group.iter().map(|r| r.task_err[0].abs())),
+            mean(group.iter().map(|r| r.task_err[1].abs())),
+            mean(group.iter().map(|r| r.task_err[2].abs())),
+            mean(group.iter().map(|r| r.contact_phase)),
+            if conv.is_empty() {
+                "—".to_string()
+            } else {
+                format!("{:.1}", mean(conv.iter().copied()))
+            },
+            conv.len(),
+            frac(group.iter().map(|r| r.nees_in).sum()),
+            flags.join(" | "),
+        )
+        .unwrap();
+    }
+}
+
+fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
+    writeln!(
+        md,
+        "| fault | task | detected (health abort) | other aborts | completed | detect after goal start [s] mean / max | detect after first contact [s] mean / max | outcomes |"
+    )
+    .unwrap();
+    writeln!(md, "|---|---|---|---|---|---|---|---|").unwrap();
+    let mut keys: Vec<(Fault, GoalKind)> = Vec::new();
+    for s in specs {
+        if let Some(f) = s.fault
+            && !keys.contains(&(f, s.kind))
+        {
+            keys.push((f, s.kind));
+        }
+    }
+    for (fault, kind) in keys {
+        let group: Vec<&RunOut> = specs
+            .iter()
+            .zip(rs)
+            .filter(|(s, _)| s.fault == Some(fault) && s.kind == kind)
+            .map(|(_, r)| r)
+            .collect();
+        let n = group.len();
+        let det: Vec<&&RunOut> = group.iter().filter(|r| r.health_abort).collect();
+        let done = group.iter().filter(|r| r.completed).count();
+        let other = n - det.len() - done;
+        let after_start: Vec<f64> = det.iter().filter_map(|r| r.ended_after).collect();
+        let after_contact: Vec<f64> = det
+            .iter()
+            .filter_map(|r| Some(r.ended_after? - r.contact_after?))
+            .collect();
+        let mm = |v: &[f64]| {
+            if v.is_empty() {
+                "—".to_string()
+            } else {
+                format!(
+                    "{:.2} / {:.2}",
+                    mean(v.iter().copied()),
+                    v.iter().copied().fold(f64::MIN, f64::max)
+                )
+            }
+        };
+        writeln!(
+            md,
+            "| {} | {} | {}/{n} ({:.0} %) | {other} | {done} | {} | {} | {} |",
+            fault.name(),
+            task_name(kind),
+            det.len(),
+            100.0 * det.len() as f64 / n.max(1) as f64,
+            mm(&after_start),
+            mm(&after_contact),
+            counts(&group),
+        )
+        .unwrap();
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut seeds = 5u64;
+    let mut fault_seeds = 20u64;
+    let mut duration = 30.0;
+    let mut only: Option<Vec<String>> = None;
+    let (mut faults, mut main_runs) = (true, true);
+    let mut jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut out_file: Option<String> = None;
+    let mut verbose = false;
+    let mut i = 0;
+    let val = |i: usize, what: &str| -> String {
+        args.get(i + 1)
+            .cloned()
+            .unwrap_or_else(|| panic!("{} needs {what}", args[i]))
+    };
+    while i < args.len() {
+        match args[i].as_str() {
+            "--seeds" => {
+                seeds = val(i, "N").parse().expect("--seeds N");
+                i += 1;
+            }
+            "--fault-seeds" => {
+                fault_seeds = val(i, "N").parse().expect("--fault-seeds N");
+                i += 1;
+            }
+            "--duration" => {
+                duration = val(i, "S").parse().expect("--duration S");
+                i += 1;
+            }
+            "--profiles" => {
+                only = Some(val(i, "a,b,c").split(',').map(str::to_string).collect());
+                i += 1;
+            }
+            "--faults-only" => main_runs = false,
+            "--no-faults" => faults = false,
+            "--jobs" => {
+                jobs = val(i, "J").parse().expect("--jobs J");
+                i += 1;
+            }
+            "--out" => {
+                out_file = Some(val(i, "FILE"));
+                i += 1;
+            }
+            "--verbose" => verbose = true,
+            "-h" | "--help" => {
+                eprintln!(
+                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--jobs J] [--out FILE] [--verbose]"
+                );
+                return;
+            }
+            other => panic!("unknown argument {other}"),
+        }
+        i += 1;
+    }
+    let all = profiles();
+    if let Some(names) = &only {
+        for n in names {
+            assert!(
+                all.iter().any(|(p, _)| p == n),
+                "unknown profile {n}; known: {}",
+                all.iter().map(|(p, _)| *p).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    let chosen: Vec<(&'static str, Profile)> = all
+        .iter()
+        .filter(|(n, _)| only.as_ref().is_none_or(|o| o.iter().any(|x| x == n)))
+        .cloned()
+        .collect();
+    let tasks = [GoalKind::Regulate, GoalKind::Pivot];
+    let mut specs = Vec::new();
+    if main_runs {
+        for (name, p) in &chosen {
+            for kind in tasks {
+                for seed in 0..seeds {
+                    specs.push(Spec {
+                        profile: name,
+                        p: p.clone(),
+                        kind,
+                        seed,
+                        fault: None,
+                        duration,
+                    });
+                }
+            }
+        }
+    }
+    let main_count = specs.len();
+    if faults {
+        let base = all
+            .iter()
+            .find(|(n, _)| *n == "sensor_white")
+            .map(|(_, p)| p.clone())
+            .unwrap();
+        for fault in [Fault::Roll90, Fault::MountOff, Fault::Bias] {
+            for kind in tasks {
+                for seed in 0..fault_seeds {
+                    specs.push(Spec {
+                        profile: "sensor_white",
+                        p: base.clone(),
+                        kind,
+                        seed,
+                        fault: Some(fault),
+                        duration,
+                    });
+                }
+            }
+        }
+    }
+    eprintln!("{} runs on {jobs} threads", specs.len());
+    let t0 = Instant::now();
+    let rs = run_all(&specs, jobs, verbose);
+    let wall = t0.elapsed().as_secs_f64();
+
+    let mut md = String::new();
+    writeln!(
+        md,
+        "# Robustness of the default estimator to sensor models\n"
+    )
+    .unwrap();
+    writeln!(
+        md,
+        "Simulated time, no ROS: the ideal plant (bar 0.12 m, grasp k0 0.17 N m/rad, c3 3) read through each sensor model, `Config::default()` (a profile's sensor mount told to it), tare in free space, then a goal with approach of {duration} s; targets x_d 0.2±0.05 m, theta_d 0.3±0.05 rad, f_d -1.25±0.2 N; {seeds} seeds per profile and task. Errors: the estimate against the plant's truth over the contact phase (regulation/pivoting), mean over runs of |final| and of the RMS over the last {RMS_WINDOW} s; task error: the truth against the target at the end. Converge: from the start of regulation/pivoting, the first time after which |x_c err| < 1 mm and |theta_c err| < 0.01 rad stay (runs that converged). NEES of [x_c, theta_c, f_c] with the 3x3 block of P, in [{}, {}]; flags: fraction of the contact phase's samples with each health flag set.\n",
+        CHI2_3.0, CHI2_3.1
+    )
+    .unwrap();
+    writeln!(md, "| profile | sensor model |\n|---|---|").unwrap();
+    for (name, p) in &chosen {
+        writeln!(md, "| {name} | {} |", p.describe()).unwrap();
+    }
+    writeln!(md).unwrap();
+    if main_count > 0 {
+        main_table(&specs[..main_count], &rs[..main_count], &mut md);
+        writeln!(md).unwrap();
+    }
+    if specs.len() > main_count {
+        writeln!(
+            md,
+            "## Faults (sensor_white profile, {fault_seeds} seeds per fault and task)\n"
+        )
+        .unwrap();
+        fault_table(&specs[main_count..], &rs[main_count..], &mut md);
+        writeln!(md).unwrap();
+    }
+    writeln!(
+        md,
+        "{} runs, {wall:.1} s wall time on {jobs} threads.",
+        specs.len()
+    )
+    .unwrap();
+    print!("{md}");
+    if let Some(f) = out_file {
+        std::fs::write(&f, &md).unwrap_or_else(|e| panic!("{f}: {e}"));
+        eprintln!("wrote {f}");
+    }
+    eprintln!("done in {wall:.1} s");
+}
