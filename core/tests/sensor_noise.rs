@@ -412,6 +412,17 @@ fn a_covariance_loads_from_yaml_flat_or_by_rows() {
     let flat: Vec<String> = bad.transpose().iter().map(|v| format!("{v:e}")).collect();
     assert!(parse_noise(&format!("covariance: [{}]", flat.join(", "))).is_err());
     assert!(parse_noise("covariance: [1, 2, 3]").is_err());
+    // Where the covariance is: `frame`.
+    let flat: Vec<String> = c.transpose().iter().map(|v| format!("{v:e}")).collect();
+    let at = |frame: &str| {
+        parse_noise(&format!(
+            "frame: {frame}\ncovariance: [{}]",
+            flat.join(", ")
+        ))
+    };
+    assert!(at("grasp").unwrap().at_grasp);
+    assert!(!at("sensor").unwrap().at_grasp);
+    assert!(at("base").is_err());
     let neg = Matrix6::<f64>::from_diagonal(&Vector6::new(1.0, 1.0, -1.0, 1.0, 1.0, 1.0));
     let flat: Vec<String> = neg.iter().map(|v| format!("{v}")).collect();
     assert!(parse_noise(&format!("covariance: [{}]", flat.join(", "))).is_err());
@@ -438,10 +449,16 @@ fn the_standard_profiles_are_there() {
     ] {
         assert!(names.contains(&want), "{want} missing from {names:?}");
     }
-    assert_eq!(
-        names.contains(&"pr2_recording"),
-        pr2_recording_path().exists()
-    );
+    let file = pr2_recording_path().exists();
+    assert_eq!(names.contains(&"pr2_recording"), file);
+    assert_eq!(names.contains(&"pr2_recording_48hz"), file);
+    if file {
+        // The fitted profile: at the grasp point, 0.13 N along x as the mock's.
+        let p = common::sensor::profile("pr2_recording").unwrap();
+        assert!(p.noise.at_grasp && p.noise.rate == 1000.0);
+        assert!((p.noise.covariance[(0, 0)].sqrt() - 0.131).abs() < 0.002);
+        assert!(p.noise.covariance.cholesky().is_some());
+    }
     for (name, p) in profiles() {
         // Each one can be instantiated.
         let _ = Sensor::new(p.noise.clone(), 0);

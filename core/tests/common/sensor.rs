@@ -345,8 +345,9 @@ pub fn pr2_recording_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/pr2_recording_noise.yaml")
 }
 
-/// The standard profiles, by name. "pr2_recording" only when its file
-/// ([`pr2_recording_path`]) exists (it panics if the file is there but unreadable).
+/// The standard profiles, by name. "pr2_recording" and "pr2_recording_48hz"
+/// only when their file ([`pr2_recording_path`]) exists (it panics if the
+/// file is there but unreadable).
 pub fn profiles() -> Vec<(&'static str, Profile)> {
     let white = SensorNoise::default;
     let with = |f: &dyn Fn(&mut SensorNoise)| {
@@ -394,7 +395,16 @@ pub fn profiles() -> Vec<(&'static str, Profile)> {
     let path = pr2_recording_path();
     if path.exists() {
         let noise = load_noise(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        v.push(("pr2_recording", Profile::new(noise)));
+        // The file's rate is the recorded feedback topic's (48.6 Hz), not
+        // necessarily the sensor's: its covariance at 1 kHz, and at that rate.
+        v.push((
+            "pr2_recording",
+            Profile::new(SensorNoise {
+                rate: 1000.0,
+                ..noise.clone()
+            }),
+        ));
+        v.push(("pr2_recording_48hz", Profile::new(noise)));
     }
     v
 }
@@ -411,8 +421,10 @@ pub fn profile(name: &str) -> Option<Profile> {
 /// `fx fy fz tx ty tz` (sensor frame, at its origin), as a flat list of 36
 /// numbers or 6 rows of 6, at the top level or under a key `covariance`
 /// (looked for at any depth). Beside it, if present: `rate_hz` (or `rate`)
-/// [Hz], `ar1` (or `lag1`), `lowpass_hz`, `at_grasp` (bool). The rest as
-/// [`SensorNoise::default`].
+/// [Hz], `ar1` (or `lag1`), `lowpass_hz`, `at_grasp` (bool) or `frame`
+/// (`grasp`: the covariance is at the grasp point, in the end-effector's
+/// axes, which are the sensor's for an unrotated mount; `sensor`: at the
+/// sensor origin). The rest as [`SensorNoise::default`].
 pub fn load_noise(path: &Path) -> Result<SensorNoise, String> {
     let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
     parse_noise(&text)
@@ -487,6 +499,12 @@ pub fn parse_noise(text: &str) -> Result<SensorNoise, String> {
         }
         if let Some(v) = m.get("at_grasp").and_then(Value::as_bool) {
             noise.at_grasp = v;
+        }
+        match m.get("frame").and_then(Value::as_str) {
+            Some("grasp") => noise.at_grasp = true,
+            Some("sensor") => noise.at_grasp = false,
+            Some(other) => return Err(format!("frame: '{other}', not 'grasp' or 'sensor'")),
+            None => {}
         }
         if noise.lowpass_hz.is_some() && noise.ar1 != 0.0 {
             return Err("both lowpass_hz and ar1: not modelled".into());
