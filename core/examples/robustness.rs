@@ -10,7 +10,8 @@
 //! commanded twist at its 1 kHz physics ticks; the engine is stepped only
 //! when a wrench sample (with the pose) is due at the sensor's rate.
 //!
-//! Then faults, on the sensor_white profile: a sensor rolled 90 degrees
+//! Then faults, on the sensor_white profile (`--fault-profile`), with a
+//! control (the same profile and seeds, no fault): a sensor rolled 90 degrees
 //! about its x axis and not told; the mount translation told 5 cm wrong
 //! (config's sensor.translation +0.05 m along x); an untared force bias of
 //! 0.5 N along the sensor's z (across the tool axis, in the plane of
@@ -20,7 +21,8 @@
 //!
 //! cargo run --release -p compliant_pivot_core --example robustness -- \
 //!   [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] \
-//!   [--faults-only] [--no-faults] [--jobs J] [--out FILE] [--verbose]
+//!   [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] \
+//!   [--out FILE] [--verbose]
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -63,6 +65,8 @@ const FLAGS: [(u8, &str); 7] = [
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 enum Fault {
+    /// None: the control, the same profile and seeds without a fault.
+    Control,
     /// The sensor rolled 90 degrees about its x axis, not told.
     Roll90,
     /// `sensor.translation` told 0.05 m off along x.
@@ -74,6 +78,7 @@ enum Fault {
 impl Fault {
     fn name(self) -> &'static str {
         match self {
+            Fault::Control => "none (control)",
             Fault::Roll90 => "sensor rolled 90° about x, not told",
             Fault::MountOff => "sensor.translation told 5 cm off (x)",
             Fault::Bias => "untared 0.5 N bias along sensor z (across the tool axis)",
@@ -459,10 +464,10 @@ fn main_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
 fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
     writeln!(
         md,
-        "| fault | task | detected (health abort) | other aborts | completed | detect after goal start [s] mean / max | detect after first contact [s] mean / max | outcomes |"
+        "| fault | task | detected (health abort) | other aborts | completed | detect after goal start [s] mean / max | detect after first contact [s] mean / max | completed runs' task err x_c [mm] / θ_c [rad] mean / max | outcomes |"
     )
     .unwrap();
-    writeln!(md, "|---|---|---|---|---|---|---|---|").unwrap();
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|").unwrap();
     let mut keys: Vec<(Fault, GoalKind)> = Vec::new();
     for s in specs {
         if let Some(f) = s.fault
@@ -498,9 +503,24 @@ fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
                 )
             }
         };
+        let ok: Vec<&&RunOut> = group.iter().filter(|r| r.completed).collect();
+        let harm = if ok.is_empty() {
+            "—".to_string()
+        } else {
+            let x: Vec<f64> = ok.iter().map(|r| 1e3 * r.task_err[0].abs()).collect();
+            let th: Vec<f64> = ok.iter().map(|r| r.task_err[1].abs()).collect();
+            let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+            format!(
+                "{:.2} / {:.2} mm, {:.4} / {:.4} rad",
+                mean(x.iter().copied()),
+                max(&x),
+                mean(th.iter().copied()),
+                max(&th)
+            )
+        };
         writeln!(
             md,
-            "| {} | {} | {}/{n} ({:.0} %) | {other} | {done} | {} | {} | {} |",
+            "| {} | {} | {}/{n} ({:.0} %) | {other} | {done} | {} | {} | {harm} | {} |",
             fault.name(),
             task_name(kind),
             det.len(),
@@ -522,6 +542,7 @@ fn main() {
     let (mut faults, mut main_runs) = (true, true);
     let mut jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out_file: Option<String> = None;
+    let mut fault_profile = "sensor_white".to_string();
     let mut verbose = false;
     let mut i = 0;
     let val = |i: usize, what: &str| -> String {
@@ -549,6 +570,10 @@ fn main() {
             }
             "--faults-only" => main_runs = false,
             "--no-faults" => faults = false,
+            "--fault-profile" => {
+                fault_profile = val(i, "NAME");
+                i += 1;
+            }
             "--jobs" => {
                 jobs = val(i, "J").parse().expect("--jobs J");
                 i += 1;
@@ -560,7 +585,7 @@ fn main() {
             "--verbose" => verbose = true,
             "-h" | "--help" => {
                 eprintln!(
-                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--jobs J] [--out FILE] [--verbose]"
+                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] [--out FILE] [--verbose]"
                 );
                 return;
             }
@@ -603,16 +628,16 @@ fn main() {
     }
     let main_count = specs.len();
     if faults {
-        let base = all
+        let (name, base) = all
             .iter()
-            .find(|(n, _)| *n == "sensor_white")
-            .map(|(_, p)| p.clone())
-            .unwrap();
-        for fault in [Fault::Roll90, Fault::MountOff, Fault::Bias] {
+            .find(|(n, _)| *n == fault_profile)
+            .cloned()
+            .unwrap_or_else(|| panic!("unknown profile {fault_profile}"));
+        for fault in [Fault::Control, Fault::Roll90, Fault::MountOff, Fault::Bias] {
             for kind in tasks {
                 for seed in 0..fault_seeds {
                     specs.push(Spec {
-                        profile: "sensor_white",
+                        profile: name,
                         p: base.clone(),
                         kind,
                         seed,
@@ -652,7 +677,7 @@ fn main() {
     if specs.len() > main_count {
         writeln!(
             md,
-            "## Faults (sensor_white profile, {fault_seeds} seeds per fault and task)\n"
+            "## Faults ({fault_profile} profile, {fault_seeds} seeds per fault and task; the control row: no fault)\n"
         )
         .unwrap();
         fault_table(&specs[main_count..], &rs[main_count..], &mut md);
