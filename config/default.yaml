@@ -29,17 +29,31 @@ compliant_pivot:
       tool_mass: 0.0                   # runtime; mass below the sensor [kg]; 0: rely on the tare
       tool_com: [0.0, 0.0, 0.0]        # runtime; its centre of mass, sensor frame [m]
       gravity: [0.0, 0.0, -9.81]       # in the base frame [m/s^2]
-      tare_samples: 200                # runtime; samples averaged by ~/tare
+      tare_time: 2.0                   # runtime; ~/tare measures the bias and the noise over this long [s]
+      # runtime; covariance of one sample of [fx fy fz tx ty tz] in the sensor
+      # frame, row-major [N^2, N^2 m, (N m)^2]: measured and set by every tare.
+      # This prior is a datasheet's: 0.13 N, 0.007 N m, white at the sensor origin.
+      noise_covariance: [0.0169, 0.0, 0.0, 0.0, 0.0, 0.0,
+                         0.0, 0.0169, 0.0, 0.0, 0.0, 0.0,
+                         0.0, 0.0, 0.0169, 0.0, 0.0, 0.0,
+                         0.0, 0.0, 0.0, 4.9e-5, 0.0, 0.0,
+                         0.0, 0.0, 0.0, 0.0, 4.9e-5, 0.0,
+                         0.0, 0.0, 0.0, 0.0, 0.0, 4.9e-5]
+      noise_correlation_time: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # runtime; per channel [s], measured by every tare; 0: white
     estimator:
       nominal_rate: 1000.0             # expected wrench rate [Hz]: the acceleration bound's step before the rate is seen
       theta_0: 0.0                     # runtime; grasp rest offset [rad]
       measurement_form: torque         # runtime; 'torque' (tau_e) or 'ratio' (tau_e/fey, the paper)
       # Noise in physical units (docs/design.md §4, "Noise"): variances of one
-      # sample, and spectral densities of the process (per second).
-      measurement_variance: [1.5e-4, 2.0e-4, 0.0169]  # runtime; [tau_e/fey m^2, theta_e rad^2 (the tag's 2 mrad at 20 Hz, per 1 kHz sample), fey N^2 ((0.13 N)^2, the sensor)]
-      torque_variance: 4.9e-5          # runtime; tau_e in the 'torque' form [(N m)^2]: (0.007 N m)^2, the sensor
+      # sample at nominal_rate (scaled to the stream's rate), and spectral
+      # densities of the process (per second).
+      wrench_noise: sensor             # runtime; 'sensor' (sensor.noise_covariance mapped to the grasp point) or 'parameters' (the two values below)
+      measurement_variance: [1.5e-4, 2.0e-4, 0.0169]  # runtime; [tau_e/fey m^2 ('parameters' only), theta_e rad^2 (the tag's 2 mrad at 20 Hz, per 1 kHz sample), fey N^2 ('parameters' only)]
+      torque_variance: 4.9e-5          # runtime; tau_e in the 'torque' form [(N m)^2], 'parameters' only
       use_height: true                 # runtime; add ye = dx tan(theta_c) as a measurement (the paper: false)
       height_variance: 5.0e-5          # runtime; its variance [m^2] (the tag's 1 mm at 20 Hz, per 1 kHz sample)
+      noise_scale_max: 20.0            # runtime; ceiling of the online noise adaptation (1: off)
+      noise_adapt_time: 2.0            # runtime; its time constant [s]
       process_noise_density: [1.0e-4, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
       adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
       stiffness_noise_density: 3.0e-5  # runtime; Ks when adapting [(N m/rad)^2/s]
@@ -50,19 +64,19 @@ compliant_pivot:
       ks_max: 10.0
       contact_force_min: 0.2           # runtime; |fey| below this: no contact, update skipped [N]
       init_force: 0.5                  # runtime; |fey| above this counts towards initialisation [N]
-      init_samples: 50                 # runtime; samples averaged for the initial estimate
+      init_time: 0.05                  # runtime; in-contact samples averaged for the initial estimate [s]
       contact_loss_time: 0.1           # runtime; contact lost this long aborts the goal [s]
       dx_min: 0.005                    # runtime; |dx| below this: update skipped [m]
       nis_gate: 0.0                    # runtime; NIS above this rejects the sample; 0 = off
       max_dt: 0.1                      # runtime; a longer gap between samples re-starts prediction [s]
     health:                            # plausibility of the estimate (docs/design.md §4, "Health")
       persist_time: 0.2                # runtime; a problem standing this long is a fault [s]
-      max_skips: 200                   # runtime; skipped updates in a row that re-initialise the filter
+      skip_time: 0.2                   # runtime; updates skipped this long re-initialise the filter [s]
       force_margin: 1.0                # runtime; |f_c - f_e| above force_margin + force_sigmas sqrt(P_fc) [N]
       force_sigmas: 5.0
       height_tolerance: 0.05           # runtime; |y_e - dx tan(theta_c)| above this [m]
-      nis_window: 500                  # runtime; updates in the NIS window (chi-square 99.9 % bound); 0 = off
-      nis_warmup: 5000                 # runtime; applied updates after an initialisation left out of it (the filter's convergence)
+      nis_window_time: 0.5             # runtime; running mean of the NIS [s] (chi-square 99.9 % bound): adapt, warn; 0 = off
+      nis_warmup_time: 5.0             # runtime; after an initialisation left out of it and of the adaptation [s]
       max_friction: 0.3                # runtime; |f_ex| above max_friction |f_e| + tangential_margin: friction or a bias; 0 = off
       tangential_margin: 0.1           # runtime; [N]
       max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]

@@ -21,11 +21,13 @@
   ros__parameters:
     estimator:
       measurement_form: ratio        # y1 = tau_e / f_ey, h1 = dx
+      wrench_noise: parameters       # Table I's values below, not the measured sensor noise
       use_height: false
       adapt_stiffness: false         # the experiments' "+ Ks adaptation" rows set it true
       measurement_variance: [6.76e-4, 3.38e-5, 0.0169]     # Table I: 200, 10, 5000 (times c)
       process_noise_density: [3.38e-5, 3.38e-5, 3.38e-6]  # Table I: 1e-2, 1e-2, 1e-3 per step (times 1000 c)
       stiffness_noise_density: 1.014e-7                    # Table I: 3e-5 per step (times 1000 c)
       initial_covariance: [3.38e-7, 3.38e-7, 3.38e-7, 3.38e-11]  # the authors': 0.1, 0.1, 0.1, 1e-5 (times c)
+      noise_scale_max: 1.0           # no adaptation: the paper's fixed noise
     health:
-      nis_window: 0
+      nis_window_time: 0.0

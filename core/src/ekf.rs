@@ -9,16 +9,15 @@
 //!
 //! Beyond the authors' implementation: the innovation is taken at the
 //! prediction; the update is in Joseph form and the covariance symmetric by
-//! construction (each product built from its upper triangle, [`crate::mat4`]);
+//! construction (`(M + M^T)/2` at every step);
 //! `Ks` stays in `[ks_min, ks_max]`; the update is skipped (and the reason
 //! reported) when the normal force is below the contact threshold, `|dx|` is
 //! near zero, or the NIS gate rejects the sample; a non-finite input is an
 //! error and never reaches the state; without adaptation `Ks` is held (its gain
 //! row is zero) so "no adaptation" means exactly that.
 
-use crate::mat4;
 use crate::measurement::Planar;
-use crate::model::{self, C_PATTERN, F_PATTERN, Input, KS, Meas, MeasurementForm, State, THETA};
+use crate::model::{self, Input, KS, Meas, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
 use crate::types::finite;
 use nalgebra::{Matrix4, Vector4};
@@ -67,7 +66,17 @@ pub struct UpdateInfo {
     pub skipped: Option<Skip>,
     /// `y - h(x_prior)` of the three measurements of §3.
     pub innovation: [f64; 3],
+    /// All four rows of the innovation (the height row 0 without it).
+    pub nu: Vector4<f64>,
+    /// `C P- C^T`: the innovation's covariance less the measurement noise,
+    /// for the covariance matching of [`crate::adapt`].
+    pub predicted: Matrix4<f64>,
     pub nis: f64,
+}
+
+/// `(M + M^T) / 2`: every covariance exactly symmetric.
+pub fn sym(m: &Matrix4<f64>) -> Matrix4<f64> {
+    0.5 * (m + m.transpose())
 }
 
 /// The EKF. `x = [xc, theta_c, fcy, Ks]`.
@@ -174,15 +183,17 @@ impl Ekf {
         };
         let q = &self.cfg.process_noise_density;
         let r = Vector4::new(q[0], q[1], q[2], ks_noise) * dt;
-        let p = mat4::add_diagonal(&mat4::sandwich_sparse(&f, &F_PATTERN, &self.p), &r);
+        let p = sym(&(f * self.p * f.transpose() + Matrix4::from_diagonal(&r)));
         self.clamp(&mut x);
         self.commit(x, p)
     }
 
-    /// Measurement update with the planar measurement `m`, one sample (§4).
-    pub fn update(&mut self, m: &Planar) -> Result<UpdateInfo, EkfError> {
+    /// Measurement update with the planar measurement `m` and the noise
+    /// `q` of this sample (full: the wrench rows carry their cross term;
+    /// built by [`crate::adapt`]), one sample (§4).
+    pub fn update(&mut self, m: &Planar, q: &Matrix4<f64>) -> Result<UpdateInfo, EkfError> {
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
-        if !finite(&vals) {
+        if !finite(&vals) || !finite(q.iter()) {
             return Err(EkfError::NonFinite("measurement"));
         }
         let skip = |s| {
@@ -209,36 +220,34 @@ impl Ekf {
         let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
         let (h, mut c) = model::measurement_linearised(&self.x, dx, form);
         let mut nu = y - h;
-        let mv = &self.cfg.measurement_variance;
-        let q1 = match form {
-            MeasurementForm::Ratio => mv[0],
-            MeasurementForm::Torque => self.cfg.torque_variance,
-        };
-        let mut q = Vector4::new(q1, mv[1], mv[2], self.cfg.height_variance);
+        let mut q = *q;
         if !self.cfg.use_height {
-            // A missing row: zero Jacobian row and innovation, unit variance;
-            // its gain column is then exactly zero.
+            // A missing row: zero Jacobian row and innovation, unit variance
+            // and no cross term; its gain column is then exactly zero.
             c.row_mut(3).fill(0.0);
             nu[3] = 0.0;
-            q[3] = 1.0;
+            q.row_mut(3).fill(0.0);
+            q.column_mut(3).fill(0.0);
+            q[(3, 3)] = 1.0;
         }
-        // `P` is symmetric (by construction at every commit), so `P C^T = (C P)^T`
-        // exactly: one product for `S` and `K`.
-        let cp = mat4::mul_sparse(&c, &C_PATTERN, &self.p, &mat4::FULL);
-        let s = mat4::add_diagonal(
-            &mat4::mul_transpose_symmetric_sparse(&cp, &c, &C_PATTERN),
-            &q,
-        );
+        let cp = c * self.p;
+        let predicted = sym(&(cp * c.transpose()));
+        let s = sym(&(predicted + q));
         // Solved with the Cholesky factor, `S` never inverted:
         // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
         let nis = nu.dot(&chol.solve(&nu));
-        let innovation = [nu[0], nu[1], nu[2]];
+        let info = UpdateInfo {
+            skipped: None,
+            innovation: [nu[0], nu[1], nu[2]],
+            nu,
+            predicted,
+            nis,
+        };
         if self.cfg.nis_gate > 0.0 && nis > self.cfg.nis_gate {
             return Ok(UpdateInfo {
                 skipped: Some(Skip::Gated(nis)),
-                innovation,
-                nis,
+                ..info
             });
         }
         let mut k = chol.solve(&cp).transpose();
@@ -247,15 +256,11 @@ impl Ekf {
         }
         let mut x = self.x + k * nu;
         // Joseph form: valid for any gain, so also for the held Ks row.
-        let i_kc = Matrix4::identity() - mat4::mul_sparse(&k, &mat4::FULL, &c, &C_PATTERN);
-        let p = mat4::sandwich(&i_kc, &self.p) + mat4::scaled_outer(&k, &q);
+        let i_kc = Matrix4::identity() - k * c;
+        let p = sym(&(i_kc * self.p * i_kc.transpose() + k * q * k.transpose()));
         self.clamp(&mut x);
         self.commit(x, p)?;
-        Ok(UpdateInfo {
-            skipped: None,
-            innovation,
-            nis,
-        })
+        Ok(info)
     }
 
     fn clamp(&self, x: &mut State) {

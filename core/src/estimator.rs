@@ -1,8 +1,10 @@
 //! The estimator around the EKF (docs/design.md §4): initialisation from the
 //! mean of in-contact samples, contact tracking (a contact lost for
 //! `contact_loss_time` resets the filter), the prediction and update of each
-//! sample, and the counters of `/diagnostics`.
+//! sample with the adapted measurement noise ([`crate::adapt`]), and the
+//! counters of `/diagnostics`.
 
+use crate::adapt::NoiseScale;
 use crate::ekf::{Ekf, InitStatus, Initialiser, UpdateInfo};
 use crate::filter::LowPass;
 use crate::measurement::Planar;
@@ -28,7 +30,7 @@ pub struct Counters {
     pub nis: f64,
     /// Why the last skipped update was skipped.
     pub last_skip: Option<UpdateStatus>,
-    /// Re-initialisations after `health.max_skips` skipped updates in a row.
+    /// Re-initialisations after `health.skip_time` of skipped updates.
     pub reinitialisations: u64,
 }
 
@@ -46,14 +48,23 @@ pub struct Estimator {
     /// intervals, each clipped to [0.5, 2] times the current value so that a
     /// gap moves it by at most 1 %.
     period: Option<f64>,
-    /// Updates of the initialised filter skipped (or rejected) in a row.
+    /// Since when updates of the initialised filter are skipped (or rejected) in a row.
+    skipping_since: Option<f64>,
+    /// Updates skipped in a row.
     skips_in_a_row: u64,
     /// Re-initialised for skipping and no update applied since.
     reinitialised: bool,
-    /// The measurement the filter was last initialised from.
+    /// Skipped updates before a re-initialisation that followed one made for
+    /// skipping, until an update is applied.
+    stuck: Option<u64>,
+    /// The measurement the filter was last initialised from, and when.
     initialised_from: Option<Planar>,
-    /// `health.max_skips`.
-    max_skips: usize,
+    initialised_at: f64,
+    /// `health.skip_time` and `health.nis_warmup_time` [s].
+    skip_time: f64,
+    warmup_time: f64,
+    /// The measurement noise's online scale.
+    scale: NoiseScale,
 }
 
 impl Estimator {
@@ -66,10 +77,15 @@ impl Estimator {
             contact_force: LowPass::new(CONTACT_FILTER_TIME),
             counters: Counters::default(),
             period: None,
+            skipping_since: None,
             skips_in_a_row: 0,
             reinitialised: false,
+            stuck: None,
             initialised_from: None,
-            max_skips: HealthConfig::default().max_skips,
+            initialised_at: 0.0,
+            skip_time: HealthConfig::default().skip_time,
+            warmup_time: HealthConfig::default().nis_warmup_time,
+            scale: NoiseScale::default(),
         }
     }
 
@@ -108,16 +124,38 @@ impl Estimator {
             .filter(|_| self.ekf.is_initialised())
     }
 
-    /// Updates skipped in a row after a re-initialisation, once they reached
-    /// `max_skips` again: re-initialising did not help.
+    /// Updates skipped in a row right after a re-initialisation, once they
+    /// lasted `health.skip_time` again: re-initialising did not help (the
+    /// filter re-initialises again all the same).
     pub fn stuck(&self) -> Option<u64> {
-        (self.reinitialised && self.skips_in_a_row >= self.max_skips as u64)
-            .then_some(self.skips_in_a_row)
+        self.stuck
     }
 
-    /// `health.max_skips`: updates skipped in a row that re-initialise the filter.
-    pub fn set_max_skips(&mut self, n: usize) {
-        self.max_skips = n.max(1);
+    /// `health.skip_time` and `health.nis_warmup_time`.
+    pub fn set_health(&mut self, h: &HealthConfig) {
+        self.skip_time = h.skip_time;
+        self.warmup_time = h.nis_warmup_time;
+    }
+
+    /// The measurement noise's `[wrench, geometry]` scales.
+    pub fn noise_scale(&self) -> &NoiseScale {
+        &self.scale
+    }
+
+    /// A new measured noise: the scale starts again from it.
+    pub fn reset_noise_scale(&mut self) {
+        self.scale.reset();
+    }
+
+    /// Past the convergence after the last initialisation
+    /// (`health.nis_warmup_time`): innovations judge the noise.
+    pub fn settled(&self, now: f64) -> bool {
+        self.ekf.is_initialised() && now - self.initialised_at >= self.warmup_time
+    }
+
+    /// The sample period [s]: measured, or the nominal one before any interval.
+    pub fn sample_period(&self) -> f64 {
+        self.period.unwrap_or(1.0 / self.cfg.nominal_rate)
     }
 
     /// The nominal sample period [s] measured so far, if any interval was seen.
@@ -130,8 +168,10 @@ impl Estimator {
     pub fn reset(&mut self) {
         self.ekf.reset();
         self.init.reset();
+        self.skipping_since = None;
         self.skips_in_a_row = 0;
         self.reinitialised = false;
+        self.stuck = None;
     }
 
     fn learn_period(&mut self, dt: f64) {
@@ -142,44 +182,52 @@ impl Estimator {
     }
 
     /// One sample at `now`: the measured grasp twist `u` over `dt` (`None`
-    /// after a gap or at the first sample) and the planar measurement `m`.
-    /// `health.max_skips` updates skipped in a row re-initialise the filter
-    /// from `m` (docs/design.md §4, "Health").
+    /// after a gap or at the first sample), the planar measurement `m` and
+    /// its base noise `q` ([`crate::adapt::base_noise`]). Updates skipped for
+    /// `health.skip_time` re-initialise the filter from `m`, every time
+    /// (docs/design.md §4, "Health").
     pub fn step(
         &mut self,
         now: f64,
         u: &Input,
         m: &Planar,
         dt: Option<f64>,
+        q: &Matrix4<f64>,
     ) -> (UpdateStatus, UpdateInfo) {
-        let max_skips = self.max_skips;
         if let Some(dt) = dt {
             self.learn_period(dt);
         }
         self.track_contact(now, m);
-        let (mut status, info) = self.estimate(u, m, dt);
+        let (mut status, info) = self.estimate(u, m, dt, &self.scale.apply(q));
         match status {
-            UpdateStatus::Initialised | UpdateStatus::Applied => {
+            UpdateStatus::Initialised => self.on_initialised(now, m, false),
+            UpdateStatus::Applied => {
+                self.skipping_since = None;
                 self.skips_in_a_row = 0;
                 self.reinitialised = false;
+                self.stuck = None;
+                if self.settled(now) {
+                    let adapt = (self.cfg.noise_adapt_time, self.cfg.noise_scale_max);
+                    let h = self.cfg.use_height;
+                    self.scale
+                        .observe(now, &info.nu, &info.predicted, q, h, adapt);
+                }
             }
             UpdateStatus::Skipped(_) | UpdateStatus::Rejected(_) => {
                 self.skips_in_a_row += 1;
-                if self.skips_in_a_row == max_skips as u64
-                    && !self.reinitialised
-                    && self.ekf.initialise(m).is_ok()
-                {
+                let since = *self.skipping_since.get_or_insert(now);
+                if now - since >= self.skip_time && self.ekf.initialise(m).is_ok() {
+                    if self.reinitialised {
+                        self.stuck = Some(self.skips_in_a_row);
+                    }
                     self.counters.reinitialisations += 1;
-                    self.initialised_from = Some(*m);
-                    self.reinitialised = true;
                     status = UpdateStatus::Reinitialised(self.skips_in_a_row);
-                    self.skips_in_a_row = 0;
+                    self.on_initialised(now, m, true);
                 }
             }
             _ => {}
         }
         let c = &mut self.counters;
-        // `matches!`, not `==`: the derived `PartialEq` is a call.
         if status.is_skip() {
             c.skipped += 1;
             c.last_skip = Some(status);
@@ -190,11 +238,28 @@ impl Estimator {
         (status, info)
     }
 
+    fn on_initialised(&mut self, now: f64, m: &Planar, for_skipping: bool) {
+        if for_skipping {
+            self.initialised_from = Some(*m);
+        }
+        self.initialised_at = now;
+        self.skipping_since = None;
+        self.skips_in_a_row = 0;
+        self.reinitialised = for_skipping;
+    }
+
     /// §4: initialise from the mean of in-contact samples, then predict and update.
-    fn estimate(&mut self, u: &Input, m: &Planar, dt: Option<f64>) -> (UpdateStatus, UpdateInfo) {
+    fn estimate(
+        &mut self,
+        u: &Input,
+        m: &Planar,
+        dt: Option<f64>,
+        q: &Matrix4<f64>,
+    ) -> (UpdateStatus, UpdateInfo) {
         let e = &self.cfg;
         if !self.ekf.is_initialised() {
-            let status = match self.init.add(m, e.init_force, e.init_samples) {
+            let samples = self.init_samples();
+            let status = match self.init.add(m, e.init_force, samples) {
                 InitStatus::NoContact => UpdateStatus::WaitingForContact,
                 InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
                 InitStatus::Ready(mean) => match self.ekf.initialise(&mean) {
@@ -228,13 +293,18 @@ impl Estimator {
                 break;
             }
         }
-        match predicted.and_then(|_| self.ekf.update(m)) {
+        match predicted.and_then(|_| self.ekf.update(m, q)) {
             Ok(info) => match info.skipped {
                 None => (UpdateStatus::Applied, info),
                 Some(skip) => (UpdateStatus::Skipped(skip), info),
             },
             Err(err) => (UpdateStatus::Rejected(err), UpdateInfo::default()),
         }
+    }
+
+    /// `estimator.init_time` in samples of this stream (at least one).
+    pub fn init_samples(&self) -> usize {
+        ((self.cfg.init_time / self.sample_period()).round() as usize).max(1)
     }
 
     /// Contact bookkeeping: a contact lost for `contact_loss_time` resets the filter.

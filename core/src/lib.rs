@@ -11,6 +11,7 @@
 //! chains it all per sample; [`report`] and [`status`] are what it returns.
 //! [`types`] and [`filter`] are small leaves.
 
+pub mod adapt;
 pub mod controller;
 pub mod ekf;
 pub mod engine;
@@ -21,6 +22,7 @@ pub mod mat4;
 pub mod measurement;
 pub mod model;
 pub mod modes;
+pub mod noise;
 pub mod params;
 pub mod report;
 pub mod safety;

@@ -4,7 +4,7 @@
 
 use crate::params::{Axis, Config, TwistFrame, TwistPoint};
 use crate::types::{Twist, Wrench};
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix2, Matrix2x6, Matrix6, RowVector6, UnitQuaternion, Vector3};
 
 /// The surface frame in the base frame: origin `o`, tangent `t`, normal `n`, `k = t x n`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,6 +169,30 @@ impl ToolGeometry {
         }
     }
 
+    /// The rows of `[tau_e, f_ey]` as linear functions of the compensated
+    /// sensor wrench `[F_s; M_s]` (§2: `f = R F_s`, `M_g = R M_s - d x f`):
+    /// the map the wrench's noise reaches the measurement through (bias and
+    /// gravity are offsets, and leave it unchanged).
+    pub fn wrench_rows(
+        &self,
+        ee: &Isometry3<f64>,
+        s: &SurfaceFrame,
+        p_g: &Vector3<f64>,
+    ) -> Matrix2x6<f64> {
+        let sensor = ee * self.sensor_in_ee;
+        let r_inv = sensor.rotation.inverse();
+        let d = p_g - sensor.translation.vector;
+        // tau_e = k·(R M_s) - k·(d x R F_s) = (R^T k)·M_s - (R^T (k x d))·F_s
+        let tau_f = -(r_inv * s.k.cross(&d));
+        let tau_m = r_inv * s.k;
+        // f_ey = -n·(R F_s)
+        let fey_f = -(r_inv * s.n);
+        let mut j = Matrix2x6::zeros();
+        j.set_row(0, &row6(&tau_f, &tau_m));
+        j.set_row(1, &row6(&fey_f, &Vector3::zeros()));
+        j
+    }
+
     /// A planar command `[xe_dot, ye_dot, theta_e_dot]` of the grasp point,
     /// plus out-of-plane terms `(v_k, w_out)` (`v_k` along `k`, `w_out` perpendicular to `k`),
     /// to the 3D twist the robot is sent: the velocity of the chosen point, in
@@ -225,6 +249,17 @@ impl ToolGeometry {
             angular: w,
         }
     }
+}
+
+fn row6(f: &Vector3<f64>, m: &Vector3<f64>) -> RowVector6<f64> {
+    RowVector6::new(f.x, f.y, f.z, m.x, m.y, m.z)
+}
+
+/// The covariance of `[tau_e, f_ey]` from the sensor's covariance `sigma`
+/// through [`ToolGeometry::wrench_rows`] `J`: `J sigma J^T`.
+pub fn wrench_covariance(j: &Matrix2x6<f64>, sigma: &Matrix6<f64>) -> Matrix2<f64> {
+    let c = j * sigma * j.transpose();
+    0.5 * (c + c.transpose())
 }
 
 /// `a - b` wrapped into `(-pi, pi]`: the nearest multiple of `2 pi` removed,

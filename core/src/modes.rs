@@ -59,6 +59,8 @@ pub struct Events {
     pub raised: Option<FaultKind>,
     /// The standing fault was cleared.
     pub cleared: Option<FaultKind>,
+    /// A tare ended ([`crate::engine::Engine::last_tare`] says how).
+    pub tare_done: bool,
 }
 
 impl Events {
@@ -68,6 +70,7 @@ impl Events {
             ended: later.ended.or(self.ended),
             raised: later.raised.or(self.raised),
             cleared: later.cleared.or(self.cleared),
+            tare_done: later.tare_done || self.tare_done,
         }
     }
 }

@@ -89,10 +89,18 @@ pub struct Health {
     pub tared: bool,
     /// The estimate's standing health problems (docs/design.md §4, "Health").
     pub problems: Flags,
-    /// Re-initialisations after `health.max_skips` skipped updates in a row.
+    /// Re-initialisations after `health.skip_time` of skipped updates.
     pub reinitialisations: u64,
     /// The first-contact check's verdict on the current contact.
     pub geometry: Option<GeometryProblem>,
+    /// The measurement noise's adaptive `[wrench, geometry]` scales
+    /// (docs/design.md §4, "Adaptation"), and whether one is at
+    /// `estimator.noise_scale_max`.
+    pub noise_scale: [f64; 2],
+    pub noise_saturated: bool,
+    /// The running mean NIS is out of its band (a warning while the
+    /// adaptation has room).
+    pub inconsistent: bool,
 }
 
 /// The planar pose `(x, theta)` on the surface as a base-frame pose: origin

@@ -21,6 +21,7 @@ impl Engine {
         m: &Planar,
         update: UpdateStatus,
         info: &crate::ekf::UpdateInfo,
+        q: &nalgebra::Matrix4<f64>,
     ) -> Events {
         let mut events = Events::default();
         if !self.est.is_initialised() {
@@ -32,8 +33,16 @@ impl Engine {
         // compares the variants' payloads (twice a cycle).
         if matches!(update, UpdateStatus::Initialised) {
             self.health.reset();
+            // The noise of the mean tau_e: one sample's (colour included,
+            // so each counts as independent) over the samples averaged.
+            let tau_sd = (q[(0, 0)] / self.est.init_samples() as f64).sqrt();
+            let tau_sd = match self.cfg.estimator.measurement_form {
+                crate::model::MeasurementForm::Torque => tau_sd,
+                crate::model::MeasurementForm::Ratio => tau_sd * m.fey.abs(),
+            };
             self.geometry = self.est.initialised_from().and_then(|m0| {
-                health::check_first_contact(m0, self.cfg.estimator.theta_0, &self.cfg.health).err()
+                let theta_0 = self.cfg.estimator.theta_0;
+                health::check_first_contact(m0, theta_0, tau_sd, &self.cfg.health).err()
             });
             if let Some(p) = self.geometry
                 && self.sup.goal_active()
@@ -48,6 +57,12 @@ impl Engine {
             m,
             nis: matches!(update, UpdateStatus::Applied).then_some(info.nis),
             skipping: self.est.stuck(),
+            settled: self.est.settled(now),
+            scale: self.est.noise_scale().scale(),
+            saturated: self
+                .est
+                .noise_scale()
+                .saturated(self.cfg.estimator.noise_scale_max),
         };
         let standing = self
             .health
@@ -101,20 +116,42 @@ impl Engine {
         }
     }
 
-    /// A tare in progress takes the raw sample, less the tool's weight.
-    pub(super) fn add_to_tare(&mut self, s: &Sample) {
+    /// A tare in progress takes the raw sample, less the tool's weight; at
+    /// its end the bias and the measured noise replace the old ones (the
+    /// noise as parameters, `sensor.noise_covariance` and
+    /// `sensor.noise_correlation_time`), and the contact estimate, formed
+    /// with the old bias, starts again. A tare that measures nothing
+    /// changes nothing.
+    pub(super) fn add_to_tare(&mut self, s: &Sample) -> Events {
         let Some(t) = self.tare.as_mut() else {
-            return;
+            return Events::default();
         };
         let g = if self.geom.tool_mass > 0.0 {
             self.geom.gravity_wrench(&s.ee_pose)
         } else {
             Wrench::default()
         };
-        if let Some(bias) = t.add(&(s.wrench - self.geom.sign * g)) {
-            self.bias = bias;
-            self.tared = true;
-            self.tare = None;
+        if !t.add(s.stamp, &(s.wrench - self.geom.sign * g)) {
+            return Events::default();
+        }
+        let result = t.finish();
+        self.tare = None;
+        if let Ok(n) = &result {
+            let mut next = self.cfg.clone();
+            let applied = n.parameters().iter().try_for_each(|(k, v)| next.set(k, v));
+            if applied.is_ok() {
+                self.cfg = next;
+                self.bias = n.bias;
+                self.tared = true;
+                self.est.reset_noise_scale();
+                self.est.reset();
+                self.health.reset();
+            }
+        }
+        self.last_tare = Some(result);
+        Events {
+            tare_done: true,
+            ..Events::default()
         }
     }
 }

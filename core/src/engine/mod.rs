@@ -8,12 +8,14 @@
 //! a tare in progress) are in `checks.rs`, the mode machine's step and the
 //! planar command in `control.rs`.
 
+use crate::adapt;
 use crate::controller::{Approach, Controller, out_of_plane, out_of_plane_reference};
 use crate::estimator::Estimator;
-use crate::filter::Tare;
 use crate::health::{GeometryProblem, Monitor};
 use crate::measurement::{SurfaceFrame, ToolGeometry, angle_diff};
+use crate::model::MeasurementForm;
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
+use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Health, Output, Poses, Report};
 use crate::safety;
@@ -55,7 +57,9 @@ pub struct Engine {
     sup: Supervisor,
     bias: Wrench,
     tared: bool,
-    tare: Option<Tare>,
+    tare: Option<NoiseMeter>,
+    /// How the last tare ended.
+    last_tare: Option<Result<MeasuredNoise, NoiseError>>,
     prev: Option<Previous>,
     surface: Option<SurfaceFrame>,
     last_fey: f64,
@@ -86,7 +90,7 @@ impl Engine {
         };
         let health = Monitor::new(&cfg.health);
         let mut est = Estimator::new(cfg.estimator.clone());
-        est.set_max_skips(cfg.health.max_skips);
+        est.set_health(&cfg.health);
         Engine {
             geom: ToolGeometry::from_config(&cfg),
             est,
@@ -97,6 +101,7 @@ impl Engine {
             bias: Wrench::default(),
             tared: false,
             tare: None,
+            last_tare: None,
             prev: None,
             surface: None,
             last_fey: 0.0,
@@ -118,7 +123,7 @@ impl Engine {
         self.geom = ToolGeometry::from_config(&self.cfg);
         self.est.set_config(self.cfg.estimator.clone());
         self.health.set_config(&self.cfg.health);
-        self.est.set_max_skips(self.cfg.health.max_skips);
+        self.est.set_health(&self.cfg.health);
         Ok(())
     }
 
@@ -149,6 +154,12 @@ impl Engine {
             geometry: self.geometry,
             tare_bias: self.bias,
             tared: self.tared,
+            noise_scale: self.est.noise_scale().scale(),
+            noise_saturated: self
+                .est
+                .noise_scale()
+                .saturated(self.cfg.estimator.noise_scale_max),
+            inconsistent: self.health.flags().contains(crate::health::Flags::NIS),
         }
     }
 
@@ -204,8 +215,12 @@ impl Engine {
         self.end_goal(GoalOutcome::Aborted(AbortReason::ShuttingDown))
     }
 
-    /// `~/tare`: start averaging `sensor.tare_samples` samples as the new bias.
-    /// Refused in contact, during a goal or before any sample.
+    /// `~/tare`: measure the bias and the noise over the next
+    /// `sensor.tare_time` seconds. Refused during a goal, before any sample,
+    /// and on evidence of contact that an untared sensor cannot fake: the
+    /// estimator in contact since a tare, with a contact whose geometry
+    /// passed the first-contact check. Never on the size of the reading: a
+    /// fresh sensor's offset and the tool's weight are what a tare removes.
     pub fn tare(&mut self) -> Result<(), TareRefusal> {
         if self.sup.goal_active() {
             return Err(TareRefusal::GoalActive);
@@ -213,11 +228,17 @@ impl Engine {
         if self.prev.is_none() {
             return Err(TareRefusal::NoSample);
         }
-        if self.est.is_initialised() || -self.last_fey > self.cfg.approach.force_threshold {
+        if self.tared && self.est.in_contact() && self.geometry.is_none() {
             return Err(TareRefusal::InContact(self.last_fey));
         }
-        self.tare = Some(Tare::start(self.cfg.sensor.tare_samples));
+        let period = self.est.sample_period();
+        self.tare = Some(NoiseMeter::start(self.cfg.sensor.tare_time, period));
         Ok(())
+    }
+
+    /// How the last tare ended: what it measured, or why it measured nothing.
+    pub fn last_tare(&self) -> Option<&Result<MeasuredNoise, NoiseError>> {
+        self.last_tare.as_ref()
     }
 
     /// A tare is being averaged.
@@ -324,7 +345,8 @@ impl Engine {
         let grasp = self.geom.grasp_point(&s.ee_pose);
         let m = self.geom.planar_at(&w, &s.ee_pose, &surface, &grasp);
         self.last_fey = m.fey;
-        self.add_to_tare(s);
+        events = events.and(self.add_to_tare(s));
+        let q = self.base_noise(&m, &s.ee_pose, &surface, &grasp);
 
         // Estimation (§4).
         let u = match (self.prev, dt) {
@@ -338,8 +360,8 @@ impl Engine {
             }
             _ => Vector3::zeros(),
         };
-        let (update, info) = self.est.step(s.stamp, &u, &m, dt);
-        events = events.and(self.check_health(s.stamp, &m, update, &info));
+        let (update, info) = self.est.step(s.stamp, &u, &m, dt, &q);
+        events = events.and(self.check_health(s.stamp, &m, update, &info, &q));
         self.prev = Some(Previous {
             stamp: s.stamp,
             grasp,
@@ -428,6 +450,22 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, &self.report, events)
+    }
+
+    /// The measurement noise of this sample before adaptation (§4, "Noise").
+    fn base_noise(
+        &self,
+        m: &crate::measurement::Planar,
+        ee: &Isometry3<f64>,
+        surface: &SurfaceFrame,
+        grasp: &Vector3<f64>,
+    ) -> nalgebra::Matrix4<f64> {
+        let j = self.geom.wrench_rows(ee, surface, grasp);
+        let y1 = match self.cfg.estimator.measurement_form {
+            MeasurementForm::Ratio => m.tau_e / m.fey,
+            MeasurementForm::Torque => m.tau_e,
+        };
+        adapt::base_noise(&self.cfg, &j, y1, m.fey, self.est.sample_period())
     }
 
     /// The report by reference: it is copied once, into the output (each

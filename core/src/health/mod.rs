@@ -73,9 +73,15 @@ impl fmt::Display for GeometryProblem {
 /// lever `dx = tau_e / f_ey` behind the grasp point, the object at
 /// `theta_c = atan2(y_e, dx)`; the grasp spring then turns it by
 /// `theta_c - (theta_e - theta_0)`, the sign of `tau_e` (`tau_e = Ks (theta_c - theta_e + theta_0)`, `Ks > 0`).
+///
+/// `tau_sd` is the standard deviation of the mean `tau_e` (its noise over
+/// the samples averaged, colour included): the sign of a deflection is
+/// judged only beyond four of its standard deviations, so that a sensor's
+/// coloured noise cannot fake a spring twisted against the torque.
 pub fn check_first_contact(
     m: &Planar,
     theta_0: f64,
+    tau_sd: f64,
     cfg: &HealthConfig,
 ) -> Result<(), GeometryProblem> {
     if m.fey >= 0.0 {
@@ -90,7 +96,10 @@ pub fn check_first_contact(
     }
     let theta_c = m.ye.atan2(lever);
     let deflection = angle_diff(theta_c, m.theta_e - theta_0);
-    let against = deflection.abs() > DEFLECTION_SIGN_FLOOR && deflection * m.tau_e < 0.0;
+    // d theta_c / d lever = -y_e / (lever^2 + y_e^2), d lever = d tau_e / f_ey.
+    let theta_sd = m.ye / (lever * lever + m.ye * m.ye) * tau_sd / m.fey.abs();
+    let floor = DEFLECTION_SIGN_FLOOR.max(4.0 * theta_sd);
+    let against = deflection.abs() > floor && deflection * m.tau_e < 0.0;
     if deflection.abs() > cfg.max_deflection || against {
         return Err(GeometryProblem::Deflection {
             theta_c,
@@ -103,8 +112,16 @@ pub fn check_first_contact(
 /// A problem of the running estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Problem {
-    /// The mean NIS over `health.nis_window` updates above its bound.
-    Nis { mean: f64, bound: f64 },
+    /// The running mean NIS (`health.nis_window_time`) above its bound;
+    /// `scale` the measurement noise's `[wrench, geometry]` adaptive scales.
+    /// A warning while the adaptation has room; a fault with it `saturated`
+    /// at `estimator.noise_scale_max`.
+    Nis {
+        mean: f64,
+        bound: f64,
+        scale: [f64; 2],
+        saturated: bool,
+    },
     /// `theta_c` held at its clamp [rad].
     ThetaPinned(f64),
     /// `Ks` held at `estimator.ks_min` or `ks_max` while adapting [N m/rad].
@@ -141,10 +158,26 @@ impl Problem {
 impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Problem::Nis { mean, bound } => write!(
-                f,
-                "estimator inconsistent: mean NIS {mean:.2} over health.nis_window above its bound {bound:.2}"
-            ),
+            Problem::Nis {
+                mean,
+                bound,
+                scale,
+                saturated,
+            } => {
+                write!(
+                    f,
+                    "estimator inconsistent: mean NIS {mean:.2} over health.nis_window_time above its bound {bound:.2}, the noise scaled x{:.1} (wrench) and x{:.1} (poses)",
+                    scale[0], scale[1]
+                )?;
+                if *saturated {
+                    write!(
+                        f,
+                        ", at estimator.noise_scale_max: the measurements contradict the model (check sensor.translation, sensor.rotation_rpy, end_effector.*)"
+                    )
+                } else {
+                    write!(f, ": adapting the measurement noise")
+                }
+            }
             Problem::ThetaPinned(t) => {
                 write!(f, "estimator: theta_c pinned at its bound {t:.3} rad")
             }
@@ -220,25 +253,22 @@ pub struct Observation<'a> {
     pub m: &'a Planar,
     /// The NIS of an update applied at this sample.
     pub nis: Option<f64>,
-    /// Updates skipped in a row since the last re-initialisation, once it
-    /// reached `health.max_skips` again.
+    /// Updates skipped in a row since a re-initialisation made for skipping.
     pub skipping: Option<u64>,
+    /// Past the warm-up after the last initialisation (`health.nis_warmup_time`).
+    pub settled: bool,
+    /// The measurement noise's adaptive scales, and whether one is at its ceiling.
+    pub scale: [f64; 2],
+    pub saturated: bool,
 }
 
 /// The running checks and how long each problem has stood.
 #[derive(Debug, Clone)]
 pub struct Monitor {
-    /// The last `nis_window` NIS values (a ring; allocated when configured).
-    nis: Vec<f64>,
-    /// `health.nis_warmup`, and the applied updates still to pass before the
-    /// window starts: the filter's convergence after an initialisation (a
-    /// wrong `Ks` being learnt) has large innovations by design, and is not
-    /// an inconsistency.
-    warmup_len: usize,
-    warmup: usize,
-    next: usize,
-    filled: bool,
-    sum: f64,
+    /// The NIS's running mean (time constant `health.nis_window_time`), from
+    /// the first applied update after the warm-up, and since when.
+    nis_mean: Option<(f64, f64)>,
+    last_nis: Option<f64>,
     f_ey: LowPass,
     f_ex: LowPass,
     /// When each flag's problem began (index: bit position).
@@ -247,14 +277,10 @@ pub struct Monitor {
 }
 
 impl Monitor {
-    pub fn new(cfg: &HealthConfig) -> Monitor {
+    pub fn new(_cfg: &HealthConfig) -> Monitor {
         Monitor {
-            nis: vec![0.0; cfg.nis_window],
-            warmup_len: cfg.nis_warmup,
-            warmup: cfg.nis_warmup,
-            next: 0,
-            filled: false,
-            sum: 0.0,
+            nis_mean: None,
+            last_nis: None,
             f_ey: LowPass::new(FORCE_FILTER_TIME),
             f_ex: LowPass::new(FORCE_FILTER_TIME),
             since: [None; PROBLEMS],
@@ -262,27 +288,13 @@ impl Monitor {
         }
     }
 
-    /// New settings: the window is re-made if its length changed; a new
-    /// warm-up applies from the next initialisation.
-    pub fn set_config(&mut self, cfg: &HealthConfig) {
-        if cfg.nis_window != self.nis.len() {
-            *self = Monitor::new(cfg);
-        }
-        self.warmup_len = cfg.nis_warmup;
-    }
+    /// New settings take effect at the next sample.
+    pub fn set_config(&mut self, _cfg: &HealthConfig) {}
 
     /// Forget everything (a new contact, a new goal).
     pub fn reset(&mut self) {
-        self.warmup = self.warmup_len;
-        // The ring too: the running sum subtracts what it overwrites. Only
-        // if written since: the engine resets on every sample while the
-        // filter is not initialised, and an untouched ring is all zeros.
-        if self.filled || self.next != 0 {
-            self.nis.fill(0.0);
-        }
-        self.next = 0;
-        self.filled = false;
-        self.sum = 0.0;
+        self.nis_mean = None;
+        self.last_nis = None;
         self.f_ey = LowPass::new(FORCE_FILTER_TIME);
         self.f_ex = LowPass::new(FORCE_FILTER_TIME);
         self.since = [None; PROBLEMS];
@@ -295,16 +307,47 @@ impl Monitor {
         self.since = [None; PROBLEMS];
     }
 
+    /// Just after the last sample's time seen by the NIS check (for tests
+    /// that continue a series).
+    #[cfg(test)]
+    pub(crate) fn clock(&self) -> f64 {
+        self.last_nis.map_or(0.0, |t| t + 1e-3)
+    }
+
     pub fn flags(&self) -> Flags {
         self.flags
     }
 
     /// The one-sided bound of the mean of `n` NIS values of an `dim`-row
     /// measurement: `chi2(n dim) / n` at 99.9 % (Wilson–Hilferty).
-    pub fn nis_bound(n: usize, dim: usize) -> f64 {
-        let k = (n * dim) as f64;
+    pub fn nis_bound(n: f64, dim: usize) -> f64 {
+        let k = n * dim as f64;
         let a = 2.0 / (9.0 * k);
-        k * (1.0 - a + NIS_Z * a.sqrt()).powi(3) / n as f64
+        k * (1.0 - a + NIS_Z * a.sqrt()).powi(3) / n
+    }
+
+    /// The running mean of the NIS of applied updates after the warm-up, and
+    /// its bound: a running mean of time constant `tau` over samples `h`
+    /// apart has the variance of a mean of `2 tau / h - 1` samples. `None`
+    /// until it has run for `tau`.
+    fn nis_check(&mut self, o: &Observation, dim: usize, tau: f64) -> Option<(f64, f64)> {
+        if tau <= 0.0 || !o.settled {
+            self.nis_mean = None;
+            return None;
+        }
+        let nis = o.nis?;
+        let h = self.last_nis.map_or(0.0, |t| o.now - t);
+        self.last_nis = Some(o.now);
+        let (since, mean) = match self.nis_mean {
+            None => (o.now, nis),
+            Some((since, m)) => (since, m + (h / tau).min(1.0) * (nis - m)),
+        };
+        self.nis_mean = Some((since, mean));
+        if o.now - since < tau || h <= 0.0 {
+            return None;
+        }
+        let n = (2.0 * tau / h - 1.0).max(1.0);
+        Some((mean, Self::nis_bound(n, dim)))
     }
 
     /// One sample of an initialised filter: the problem that has stood for
@@ -319,23 +362,16 @@ impl Monitor {
         let mut found: [Option<Problem>; PROBLEMS] = [None; PROBLEMS];
         let mut note = |p: Problem| found[p.flag().trailing_zeros() as usize] = Some(p);
 
-        if let Some(nis) = o.nis.filter(|_| !self.nis.is_empty()) {
-            if self.warmup > 0 {
-                self.warmup -= 1;
-            } else {
-                self.sum += nis - self.nis[self.next];
-                self.nis[self.next] = nis;
-                self.next = (self.next + 1) % self.nis.len();
-                self.filled |= self.next == 0;
-            }
-        }
-        if self.filled {
-            let n = self.nis.len();
-            let dim = if est.use_height { 4 } else { 3 };
-            let (mean, bound) = (self.sum / n as f64, Self::nis_bound(n, dim));
-            if mean > bound {
-                note(Problem::Nis { mean, bound });
-            }
+        let dim = if est.use_height { 4 } else { 3 };
+        if let Some((mean, bound)) = self.nis_check(o, dim, cfg.nis_window_time)
+            && mean > bound
+        {
+            note(Problem::Nis {
+                mean,
+                bound,
+                scale: o.scale,
+                saturated: o.saturated,
+            });
         }
         if x[THETA].abs() >= THETA_LIMIT {
             note(Problem::ThetaPinned(x[THETA]));
@@ -375,9 +411,18 @@ impl Monitor {
                 Some(p) => {
                     flags |= 1 << i;
                     let since = *self.since[i].get_or_insert(o.now);
-                    // Skipping is persistent by construction (max_skips twice).
+                    // Skipping is persistent by construction (skip_time twice);
+                    // an inconsistency the adaptation still absorbs only warns.
                     let lasted = o.now - since >= cfg.persist_time;
-                    if standing.is_none() && (lasted || matches!(p, Problem::Skipping(_))) {
+                    let fatal = !matches!(
+                        p,
+                        Problem::Nis {
+                            saturated: false,
+                            ..
+                        }
+                    );
+                    if standing.is_none() && fatal && (lasted || matches!(p, Problem::Skipping(_)))
+                    {
                         standing = Some(*p);
                     }
                 }

@@ -20,7 +20,7 @@ fn contact() -> Planar {
 
 #[test]
 fn a_plausible_first_contact_passes() {
-    assert_eq!(check_first_contact(&contact(), 0.0, &cfg()), Ok(()));
+    assert_eq!(check_first_contact(&contact(), 0.0, 0.0, &cfg()), Ok(()));
 }
 
 #[test]
@@ -31,7 +31,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert_eq!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::ForceSign(0.5))
     );
     let m = Planar {
@@ -39,7 +39,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert_eq!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::BelowSurface(-0.001))
     );
     // The torque's sign flipped: the contact would be ahead of the grasp point.
@@ -48,7 +48,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert!(matches!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::Lever(l)) if l < 0.0
     ));
     // Too long a lever.
@@ -57,7 +57,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert!(matches!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::Lever(_))
     ));
     // The tool angle off by pi (the wrong angle axis).
@@ -66,7 +66,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert!(matches!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::Deflection { deflection, .. }) if deflection.abs() > 2.0
     ));
     // A deflection within the bound but against the torque: the object
@@ -76,7 +76,7 @@ fn each_implausible_first_contact_is_named() {
         ..contact()
     };
     assert!(matches!(
-        check_first_contact(&m, 0.0, &c),
+        check_first_contact(&m, 0.0, 0.0, &c),
         Err(GeometryProblem::Deflection { deflection, .. }) if deflection > 0.0
     ));
 }
@@ -92,23 +92,23 @@ fn the_bounds_are_the_configured_ones() {
         max_deflection,
         ..cfg()
     };
-    assert_eq!(check_first_contact(&m, 0.0, &just(reach, 3.0)), Ok(()));
-    assert!(check_first_contact(&m, 0.0, &just(reach * 0.999, 3.0)).is_err());
+    assert_eq!(check_first_contact(&m, 0.0, 0.0, &just(reach, 3.0)), Ok(()));
+    assert!(check_first_contact(&m, 0.0, 0.0, &just(reach * 0.999, 3.0)).is_err());
     assert_eq!(
-        check_first_contact(&m, 0.0, &just(1.0, deflection.abs())),
+        check_first_contact(&m, 0.0, 0.0, &just(1.0, deflection.abs())),
         Ok(())
     );
-    assert!(check_first_contact(&m, 0.0, &just(1.0, deflection.abs() * 0.999)).is_err());
+    assert!(check_first_contact(&m, 0.0, 0.0, &just(1.0, deflection.abs() * 0.999)).is_err());
     // theta_0 moves the tool's rest angle: the same deflection, measured from it.
-    assert!(check_first_contact(&m, 0.3, &just(1.0, deflection.abs() * 0.999)).is_ok());
+    assert!(check_first_contact(&m, 0.3, 0.0, &just(1.0, deflection.abs() * 0.999)).is_ok());
 }
 
 #[test]
 fn the_nis_bound_is_the_chi_square_quantile() {
     // chi2(3) 99.9 % = 16.27; chi2(300)/100 99.9 % = 3.8076 (tables).
-    assert!((Monitor::nis_bound(1, 3) - 16.27).abs() < 0.3);
-    assert!((Monitor::nis_bound(100, 3) - 3.8076).abs() < 0.01);
-    assert!(Monitor::nis_bound(500, 4) > 4.0 && Monitor::nis_bound(500, 4) < 4.5);
+    assert!((Monitor::nis_bound(1.0, 3) - 16.27).abs() < 0.3);
+    assert!((Monitor::nis_bound(100.0, 3) - 3.8076).abs() < 0.01);
+    assert!(Monitor::nis_bound(500.0, 4) > 4.0 && Monitor::nis_bound(500.0, 4) < 4.5);
 }
 
 fn state(x_c: f64, theta_c: f64, f_c: f64, k_s: f64) -> State {
@@ -125,6 +125,9 @@ fn observation<'a>(x: &'a State, p: &'a Matrix4<f64>, m: &'a Planar) -> Observat
         m,
         nis: None,
         skipping: None,
+        settled: true,
+        scale: [1.0; 2],
+        saturated: false,
     }
 }
 
@@ -294,8 +297,7 @@ fn exact() -> (HealthConfig, State, Matrix4<f64>, Planar) {
     let dx = 0.1216;
     let x = state(m.xe - dx, (m.ye / dx).atan(), m.fey, 0.2);
     let c = HealthConfig {
-        nis_window: 1,
-        nis_warmup: 0,
+        nis_window_time: 0.0,
         ..cfg()
     };
     (c, x, Matrix4::zeros(), m)
@@ -320,10 +322,8 @@ fn each_bound_itself_is_not_a_problem() {
         mon.flags()
     };
     assert!(flagged(&c, &x, &m, None).is_empty());
-    // NIS: a window of one holds the value itself.
-    let b = Monitor::nis_bound(1, 4);
-    assert!(!flagged(&c, &x, &m, Some(b)).contains(Flags::NIS));
-    assert!(flagged(&c, &x, &m, Some(b * (1.0 + 1e-15))).contains(Flags::NIS));
+    // The NIS window off: no value is judged.
+    assert!(flagged(&c, &x, &m, Some(1e12)).is_empty());
     // Force: |f_c - f_ey| = force_margin (1 N) exactly, P = 0. The first
     // sample of the low-pass is the sample itself.
     let m2 = Planar { fey: -1.25, ..m };
@@ -382,16 +382,18 @@ fn restarted_timers_give_a_standing_problem_persist_time_again() {
 
 /// `values` as the NIS of consecutive applied updates of `exact()`'s
 /// estimate, 1 ms apart: whether the NIS flag stands after each.
-fn nis_flags(mon: &mut Monitor, c: &HealthConfig, values: &[f64]) -> Vec<bool> {
+fn nis_flags(mon: &mut Monitor, c: &HealthConfig, values: &[f64], settled: bool) -> Vec<bool> {
     let est = EstimatorConfig::default();
     let (_, x, p, m) = exact();
+    let start = mon.clock();
     values
         .iter()
         .enumerate()
         .map(|(k, nis)| {
             let o = Observation {
-                now: k as f64 * 1e-3,
+                now: start + k as f64 * 1e-3,
                 nis: Some(*nis),
+                settled,
                 ..observation(&x, &p, &m)
             };
             mon.observe(&o, &est, c);
@@ -405,93 +407,81 @@ fn only(at: usize, n: usize) -> Vec<bool> {
     (0..n).map(|k| k == at).collect()
 }
 
-#[test]
-fn a_window_of_high_nis_is_flagged_once_full_after_the_warm_up() {
-    let c = HealthConfig {
-        nis_window: 10,
-        nis_warmup: 3,
+/// A window of 10 ms at 1 kHz: its mean is worth `2 tau / h - 1` = 19 samples.
+fn windowed() -> HealthConfig {
+    HealthConfig {
+        nis_window_time: 0.01,
         ..cfg()
-    };
+    }
+}
+
+#[test]
+fn a_running_mean_of_high_nis_is_flagged_once_it_has_run_its_time() {
+    let c = windowed();
     let mut mon = Monitor::new(&c);
     // The defaults measure the height too: four innovations.
     assert!(EstimatorConfig::default().use_height);
-    let bound = Monitor::nis_bound(10, 4);
+    let bound = Monitor::nis_bound(19.0, 4);
     for round in 0..2 {
-        // The warm-up's updates do not count, however large.
+        // Judged from the window's time on (the 11th value, 10 ms after the first).
         assert_eq!(
-            nis_flags(&mut mon, &c, &[1e9; 3]),
-            [false; 3],
+            nis_flags(&mut mon, &c, &[bound * 1.01; 12], true),
+            {
+                let mut v = vec![false; 10];
+                v.extend([true, true]);
+                v
+            },
             "round {round}"
         );
-        assert_eq!(
-            nis_flags(&mut mon, &c, &[bound * 1.01; 10]),
-            only(9, 10),
+        // Low values bring the mean back under the bound.
+        assert!(
+            !nis_flags(&mut mon, &c, &[0.0; 30], true)[29],
             "round {round}"
         );
-        // Low values push the mean back under the bound.
-        assert!(!nis_flags(&mut mon, &c, &[0.0; 10])[9], "round {round}");
-        // A new contact: the warm-up again, then an empty window.
         mon.reset();
     }
 }
 
 #[test]
-fn a_reset_clears_a_window_written_only_in_part() {
-    let c = HealthConfig {
-        nis_window: 10,
-        nis_warmup: 0,
-        ..cfg()
-    };
+fn nothing_counts_before_the_filter_has_settled() {
+    let c = windowed();
     let mut mon = Monitor::new(&c);
-    let bound = Monitor::nis_bound(10, 4);
-    // Four huge values, the window not yet full; then a new contact.
-    assert_eq!(nis_flags(&mut mon, &c, &[1e6; 4]), [false; 4]);
-    mon.reset();
-    // A full window just above the bound is flagged: nothing of the four
-    // is left to be subtracted from the running sum as it is overwritten.
-    assert_eq!(nis_flags(&mut mon, &c, &[bound * 1.01; 10]), only(9, 10));
+    assert_eq!(nis_flags(&mut mon, &c, &[1e9; 30], false), vec![false; 30]);
+    // Settled: the window starts then, not before.
+    let flags = nis_flags(&mut mon, &c, &[1e9; 30], true);
+    assert_eq!(flags.iter().position(|f| *f), Some(10));
 }
 
 #[test]
-fn a_new_warm_up_applies_from_the_next_initialisation() {
-    let mut c = HealthConfig {
-        nis_window: 2,
-        nis_warmup: 0,
-        ..cfg()
+fn an_inconsistency_the_adaptation_absorbs_warns_and_one_at_its_ceiling_stops() {
+    let est = EstimatorConfig::default();
+    let c = windowed();
+    let (_, x, p, m) = exact();
+    let run = |saturated: bool| {
+        let mut mon = Monitor::new(&c);
+        (0..400)
+            .filter_map(|k| {
+                let o = Observation {
+                    now: k as f64 * 1e-3,
+                    nis: Some(1e3),
+                    saturated,
+                    scale: [3.0, 1.0],
+                    ..observation(&x, &p, &m)
+                };
+                mon.observe(&o, &est, &c)
+            })
+            .next()
     };
-    let mut mon = Monitor::new(&c);
-    c.nis_warmup = 5;
-    mon.set_config(&c);
-    // Not yet: the running window keeps counting.
-    assert_eq!(nis_flags(&mut mon, &c, &[1e9; 2]), only(1, 2));
-    mon.reset();
-    assert_eq!(
-        nis_flags(&mut mon, &c, &[1e9; 7]),
-        [false, false, false, false, false, false, true]
-    );
-}
-
-#[test]
-fn the_nis_window_is_judged_only_once_full() {
-    let c = HealthConfig {
-        nis_window: 10,
-        nis_warmup: 0,
-        ..cfg()
+    assert_eq!(run(false), None, "a warning only");
+    let Some(Problem::Nis {
+        saturated, scale, ..
+    }) = run(true)
+    else {
+        panic!("no fault at the ceiling");
     };
-    let mut mon = Monitor::new(&c);
-    // One huge value, then zeros: the mean of a full window is 10x the bound,
-    // but nothing is judged before the tenth value.
-    let mut values = [0.0; 10];
-    values[0] = 100.0 * Monitor::nis_bound(10, 4);
-    assert_eq!(nis_flags(&mut mon, &c, &values), only(9, 10));
-}
-
-#[test]
-fn a_new_window_length_re_makes_the_window() {
-    let (mut c, ..) = exact();
-    c.nis_window = 2;
-    let mut mon = Monitor::new(&c);
-    c.nis_window = 4;
-    mon.set_config(&c);
-    assert_eq!(nis_flags(&mut mon, &c, &[1e9; 4]), only(3, 4));
+    assert!(saturated);
+    assert_eq!(scale, [3.0, 1.0]);
+    let msg = run(true).unwrap().to_string();
+    assert!(msg.contains("estimator.noise_scale_max"), "{msg}");
+    assert!(msg.contains("x3.0"), "{msg}");
 }

@@ -19,16 +19,23 @@ mod vocab;
 
 pub use declare::ParamDef;
 pub use value::{Check, ParamError, ParamKind, ParamType, ParamValue};
-pub use vocab::{Axis, PoseSource, TwistFrame, TwistPoint};
+pub use vocab::{Axis, PoseSource, TwistFrame, TwistPoint, WrenchNoise};
 
 use crate::declare_params;
 pub use crate::model::MeasurementForm;
 use Check::{Any, NonEmpty, OneOf, Range};
-use nalgebra::{Vector3, Vector4};
+use nalgebra::{Matrix6, Vector3, Vector4};
 use std::f64::consts::TAU;
 
 /// Variances and spectral densities: positive, and not absurd.
 const VARIANCE: Check = Range(1e-12, 1e12);
+
+/// A datasheet's noise: 0.13 N and 0.007 N m per sample, white and
+/// independent per axis at the sensor origin (the PR2's magnitudes, §6).
+fn default_noise_covariance() -> Matrix6<f64> {
+    let (f, t) = (0.13_f64.powi(2), 0.007_f64.powi(2));
+    Matrix6::from_diagonal(&nalgebra::Vector6::new(f, f, f, t, t, t))
+}
 
 // The noise defaults are physical (docs/design.md §4, "Noise"): the
 // measurement variances are the PR2 sensor's noise at the grasp point
@@ -91,8 +98,20 @@ declare_params! {
         tool_com: Vector3<f64> = Vector3::zeros(), runtime, Range(-1.0, 1.0);
         /// Gravity in the base frame [m/s^2].
         gravity: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81), fixed, Range(-20.0, 20.0);
-        /// Wrench samples averaged by a tare.
-        tare_samples: usize = 200usize, runtime, Range(1.0, 100_000.0);
+        /// Length of a tare [s]: the bias and the noise covariance are measured
+        /// over it. 2 s leaves about 60 independent samples behind the slowest
+        /// firmware low-pass supported (10 Hz: a correlation time of 32 ms).
+        tare_time: f64 = 2.0, runtime, Range(1e-3, 60.0);
+        /// Covariance of one sample of the reading in the sensor frame, row-major
+        /// over [fx, fy, fz, tx, ty, tz] [N^2, N^2 m, (N m)^2]. Every tare measures
+        /// it and sets it; the default is a datasheet's: 0.13 N and 0.007 N m,
+        /// white and independent per axis at the sensor origin.
+        noise_covariance: Matrix6<f64> = default_noise_covariance(), runtime, Range(-1e6, 1e6);
+        /// Integrated autocorrelation time of each channel [s] (a firmware
+        /// low-pass makes successive samples correlated); 0: white. Every tare
+        /// measures it; the filter counts one sample as sample_period/time
+        /// independent samples.
+        noise_correlation_time: [f64; 6] = [0.0; 6], runtime, Range(0.0, 10.0);
     }
     /// The EKF (docs/design.md §4).
     estimator: EstimatorConfig "estimator." {
@@ -105,20 +124,34 @@ declare_params! {
         /// 'ratio' (y1 = tau_e/fey, the paper; config/paper.yaml) or 'torque'
         /// (y1 = tau_e: no division by the measured force; the default).
         measurement_form: MeasurementForm = MeasurementForm::Torque, runtime, Any;
-        /// Variances of one sample of [tau_e/fey, theta_e, fey] [m^2, rad^2, N^2]:
-        /// tau_e/fey's from the sensor's noise at fey = 1.2 N, tau_e = 0.12 N m;
-        /// theta_e's from the tag's (2 mrad at 20 Hz: (2e-3)^2 x 1000/20, as
-        /// it reaches every 1 kHz sample); the sensor's (0.13 N)^2.
+        /// Where the noise of the wrench rows (tau_e or tau_e/fey, and fey)
+        /// comes from: 'sensor' (sensor.noise_covariance, measured at each
+        /// tare, mapped to the grasp point) or 'parameters' (the values below;
+        /// the paper's, config/paper.yaml).
+        wrench_noise: WrenchNoise = WrenchNoise::Sensor, runtime, Any;
+        /// Variances of one sample at estimator.nominal_rate of [tau_e/fey,
+        /// theta_e, fey] [m^2, rad^2, N^2]; a stream at another rate has them
+        /// scaled by nominal_rate / rate (design.md §4). The first and last are
+        /// used only with wrench_noise 'parameters'. theta_e's is the tag's
+        /// (2 mrad at 20 Hz: (2e-3)^2 x 1000/20).
         measurement_variance: Vector3<f64> = Vector3::new(1.5e-4, 2e-4, 0.0169), runtime, VARIANCE;
-        /// Variance of one sample of tau_e in the 'torque' form [(N m)^2]: the sensor's (0.007 N m)^2.
+        /// With wrench_noise 'parameters': variance of one sample of tau_e
+        /// in the 'torque' form at nominal_rate [(N m)^2].
         torque_variance: f64 = 4.9e-5, runtime, VARIANCE;
         /// Add the grasp height ye as a fourth measurement (h4 = dx tan theta_c):
         /// theta_c and x_c from geometry, so that Ks can be learnt (the
         /// default; the paper does without: config/paper.yaml).
         use_height: bool = true, runtime, Any;
-        /// Variance of one sample of the height measurement [m^2]: the tag's
-        /// (1 mm at 20 Hz: (1e-3)^2 x 1000/20).
+        /// Variance of one sample at nominal_rate of the height measurement
+        /// [m^2]: the tag's (1 mm at 20 Hz: (1e-3)^2 x 1000/20).
         height_variance: f64 = 5e-5, runtime, VARIANCE;
+        /// Largest factor by which the online adaptation (covariance matching
+        /// on the innovations, design.md §4 "Adaptation") may scale the
+        /// measurement noise above its base (measured at tare, or the
+        /// parameters); 1 turns the adaptation off.
+        noise_scale_max: f64 = 20.0, runtime, Range(1.0, 1e6);
+        /// Time constant of that adaptation [s].
+        noise_adapt_time: f64 = 2.0, runtime, Range(0.01, 600.0);
         /// Process noise spectral densities of [xc, theta_c, fcy] [m^2/s, rad^2/s, N^2/s]:
         /// what the model leaves out (the paper's Table I: 1e-2, 1e-2, 1e-3 per 1 ms step).
         process_noise_density: Vector3<f64> = Vector3::new(1e-4, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
@@ -145,8 +178,8 @@ declare_params! {
         contact_force_min: f64 = 0.2, runtime, Range(1e-3, 100.0);
         /// |fey| above which samples count towards initialisation [N].
         init_force: f64 = 0.5, runtime, Range(1e-3, 100.0);
-        /// Consecutive in-contact samples averaged to initialise the filter (§4).
-        init_samples: usize = 50usize, runtime, Range(1.0, 10_000.0);
+        /// In-contact samples averaged to initialise the filter, as a time [s] (§4).
+        init_time: f64 = 0.05, runtime, Range(1e-4, 10.0);
         /// Contact lost for longer than this [s] aborts the goal and re-initialises the filter.
         contact_loss_time: f64 = 0.1, runtime, Range(1e-3, 10.0);
         /// |dx| below which the update is skipped (singularity) [m].
@@ -164,9 +197,10 @@ declare_params! {
     health: HealthConfig "health." {
         /// How long a problem must stand to abort the goal [s].
         persist_time: f64 = 0.2, runtime, Range(0.0, 10.0);
-        /// Updates skipped in a row after which the filter re-initialises
-        /// from the measurement (a second time in a row: a fault).
-        max_skips: usize = 200usize, runtime, Range(1.0, 1e6);
+        /// Updates skipped in a row for this long [s] re-initialise the filter
+        /// from the measurement, every time; skipping again for as long right
+        /// after a re-initialisation is a problem (it ends a goal).
+        skip_time: f64 = 0.2, runtime, Range(1e-3, 60.0);
         /// |f_c - f_ey| (f_ey low-passed 0.05 s) above force_margin +
         /// force_sigmas sqrt(P[f_c]) is a problem [N].
         force_margin: f64 = 1.0, runtime, Range(0.0, 1000.0);
@@ -174,13 +208,15 @@ declare_params! {
         force_sigmas: f64 = 5.0, runtime, Range(0.0, 1000.0);
         /// |y_e - dx tan(theta_c)| above this is a problem [m].
         height_tolerance: f64 = 0.05, runtime, Range(1e-4, 1.0);
-        /// Updates in the NIS window (its mean against the chi-square 99.9 %
-        /// bound); 0 turns the check off.
-        nis_window: usize = 500usize, runtime, Range(0.0, 100_000.0);
-        /// Applied updates after an initialisation left out of the NIS window:
-        /// the filter's convergence (a Ks far from ks_initial being learnt
-        /// takes 1-5 s) has large innovations by design.
-        nis_warmup: usize = 5000usize, runtime, Range(0.0, 1e6);
+        /// Time constant of the running mean of the NIS [s], judged against
+        /// its chi-square 99.9 % bound: above it the noise adapts, then a
+        /// warning; an abort only with the adaptation at its ceiling. 0 turns
+        /// the check off.
+        nis_window_time: f64 = 0.5, runtime, Range(0.0, 600.0);
+        /// Time after an initialisation left out of the NIS check and the
+        /// adaptation [s]: the filter's convergence (a Ks far from ks_initial
+        /// being learnt takes 1-5 s) has large innovations by design.
+        nis_warmup_time: f64 = 5.0, runtime, Range(0.0, 600.0);
         /// Largest friction coefficient |f_ex| / |f_ey| the model's
         /// frictionless contact tolerates; above it (plus tangential_margin)
         /// the tangential force is a problem (friction or an untared bias).

@@ -1,7 +1,7 @@
 //! Parameter values as ROS 2 types them, the declarative checks of a
 //! declaration, and the conversion of each Rust field type to and from a value.
 
-use nalgebra::{Vector3, Vector4};
+use nalgebra::{Matrix6, Vector3, Vector4};
 use std::fmt;
 use thiserror::Error;
 
@@ -331,6 +331,40 @@ impl ParamType for Vector4<f64> {
     }
     fn from_value(v: &ParamValue) -> Result<Vector4<f64>, String> {
         fixed::<4>(v).map(Vector4::from)
+    }
+}
+
+impl ParamType for [f64; 6] {
+    const KIND: ParamKind = ParamKind::DoubleArray;
+    fn to_value(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.to_vec())
+    }
+    fn from_value(v: &ParamValue) -> Result<[f64; 6], String> {
+        fixed(v)
+    }
+}
+
+/// A covariance, row-major: 36 numbers, symmetric and positive semi-definite
+/// with a positive diagonal.
+impl ParamType for Matrix6<f64> {
+    const KIND: ParamKind = ParamKind::DoubleArray;
+    fn to_value(&self) -> ParamValue {
+        ParamValue::DoubleArray(self.transpose().iter().copied().collect())
+    }
+    fn from_value(v: &ParamValue) -> Result<Matrix6<f64>, String> {
+        let a = fixed::<36>(v)?;
+        let m = Matrix6::from_row_slice(&a);
+        let scale = m.diagonal().amax();
+        if m.diagonal().iter().any(|d| *d <= 0.0) {
+            return Err("a covariance needs a positive diagonal".into());
+        }
+        if (m - m.transpose()).amax() > 1e-9 * scale {
+            return Err("a covariance must be symmetric".into());
+        }
+        if m.symmetric_eigenvalues().min() < -1e-9 * scale {
+            return Err("a covariance must be positive semi-definite".into());
+        }
+        Ok(m)
     }
 }
 

@@ -127,6 +127,19 @@ param_choice! {
     }
 }
 
+param_choice! {
+    /// Where the noise of the wrench rows of the measurement comes from.
+    pub enum WrenchNoise {
+        /// `sensor.noise_covariance` (measured at every tare) mapped through
+        /// the measurement's linear map, cross terms included.
+        Sensor = "sensor",
+        /// `estimator.torque_variance` or `measurement_variance[0]`, and
+        /// `measurement_variance[2]`, per sample at `estimator.nominal_rate`
+        /// (the paper's Table I: config/paper.yaml).
+        Parameters = "parameters",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
