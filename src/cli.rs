@@ -27,6 +27,14 @@ struct Cli {
     /// Print the parameter reference as a Markdown table and exit.
     #[arg(long)]
     print_params: bool,
+    /// After every tare that measured the sensor's noise, write the two
+    /// parameters it set (sensor.noise_covariance, sensor.noise_correlation_time)
+    /// to FILE as a ROS 2 parameter file for this node (the layout of
+    /// `ros2 param dump`), replaced atomically (FILE.tmp, then a rename).
+    /// Start the node with `--ros-args --params-file FILE` to keep them.
+    /// Default: no file is written.
+    #[arg(long, value_name = "FILE")]
+    noise_file: Option<PathBuf>,
 }
 
 /// The parameter list for `--help`, from the declarations.
@@ -139,7 +147,7 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         return fail(format!("installing signal handlers: {e}"));
     }
     let rt = match event_loop::Runtime::new(cfg, names, ros.rosout_logs.unwrap_or(true)) {
-        Ok(rt) => rt,
+        Ok(rt) => rt.with_noise_file(cli.noise_file),
         Err(e) => return fail(e),
     };
     match rt.run() {

@@ -8,6 +8,7 @@ use crate::inputs::{InputStats, Inputs};
 use crate::msg::*;
 use crate::sample_time::Summary;
 use compliant_pivot_core::modes::Mode;
+use compliant_pivot_core::noise::{MeasuredNoise, NoiseError};
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::{Health, Report};
 use compliant_pivot_core::status::FaultKind;
@@ -41,6 +42,65 @@ pub struct Snapshot<'a> {
     pub counters: Counters,
     /// The node's own time per wrench sample over the interval since the last diagnostics.
     pub sample_time: Summary,
+    /// How the last tare ended (`Engine::last_tare`).
+    pub last_tare: Option<Result<MeasuredNoise, NoiseError>>,
+}
+
+/// What an inconsistent estimator means, for the diagnostics' key-value.
+pub const INCONSISTENT_MEANING: &str =
+    "the measurement noise is larger than measured at tare; the filter has scaled it";
+
+/// The estimator status's message while inconsistent and not saturated.
+pub fn inconsistent_message(h: &Health) -> String {
+    format!(
+        "estimator inconsistent: noise adapted x{:.2} / x{:.2}",
+        h.noise_scale[0], h.noise_scale[1]
+    )
+}
+
+/// The log line when the estimator turns inconsistent: the statistic and the scale.
+pub fn inconsistency_line(h: &Health, cfg: &Config) -> String {
+    let max = cfg.estimator.noise_scale_max;
+    let tail = if h.noise_saturated {
+        format!(
+            "; at estimator.noise_scale_max ({max}): the measurements contradict the model, a goal is aborted (check the tare, sensor.*, end_effector.*)"
+        )
+    } else {
+        format!("; the scale has room up to estimator.noise_scale_max ({max})")
+    };
+    format!(
+        "estimator inconsistent: the running mean NIS over health.nis_window_time ({} s) is above its chi-square bound (last NIS {:.2}); {}: noise scaled x{:.2} (wrench) / x{:.2} (poses){tail}",
+        cfg.health.nis_window_time, h.nis, INCONSISTENT_MEANING, h.noise_scale[0], h.noise_scale[1]
+    )
+}
+
+/// `[a, b, c]` with `digits` decimals.
+fn list(v: &[f64], digits: usize) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.digits$}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// The last tare's measured noise as key-values.
+fn tare_values(t: &Option<Result<MeasuredNoise, NoiseError>>) -> Vec<KeyValue> {
+    match t {
+        None => vec![kv("last tare", "none".into())],
+        Some(Err(e)) => vec![kv("last tare", format!("failed: {e}"))],
+        Some(Ok(n)) => {
+            let [force, torque] = crate::services::noise_stds(n);
+            let ms: Vec<f64> = n.correlation_time.iter().map(|t| t * 1e3).collect();
+            vec![
+                kv("last tare", "measured".into()),
+                kv("tare noise std force [N]", list(&force, 4)),
+                kv("tare noise std torque [N m]", list(&torque, 5)),
+                kv(
+                    "tare noise correlation time [fx fy fz tx ty tz] [ms]",
+                    list(&ms, 2),
+                ),
+                kv("tare samples", n.samples.to_string()),
+                kv("tare outliers rejected", n.rejected.to_string()),
+            ]
+        }
+    }
 }
 
 fn kv(k: &str, v: String) -> KeyValue {
@@ -158,7 +218,7 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
     let last_skip = h.last_skip.map(|u| u.to_string()).unwrap_or_default();
     let problems = h.problems.names().collect::<Vec<_>>().join(", ");
     let geometry = h.geometry.map(|g| g.to_string());
-    let values = vec![
+    let mut values = vec![
         kv("covariance positive definite", h.covariance_ok.to_string()),
         kv("NIS (last update)", format!("{:.3}", fin(h.nis, &mut bad))),
         kv("innovation", format!("{:?}", r.innovation)),
@@ -190,7 +250,19 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
                 h.tare_bias.force.x, h.tare_bias.force.y, h.tare_bias.force.z
             ),
         ),
+        kv("noise scale wrench", format!("{:.3}", h.noise_scale[0])),
+        kv("noise scale poses", format!("{:.3}", h.noise_scale[1])),
+        kv("noise scale saturated", h.noise_saturated.to_string()),
+        kv(
+            "inconsistent",
+            if h.inconsistent {
+                INCONSISTENT_MEANING.to_string()
+            } else {
+                "no".into()
+            },
+        ),
     ];
+    values.extend(tare_values(&s.last_tare));
     let (level, message) = if r.initialised && !h.covariance_ok {
         (
             DiagnosticStatus::ERROR,
@@ -198,6 +270,16 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
         )
     } else if let Some(g) = geometry {
         (DiagnosticStatus::ERROR, g)
+    } else if h.noise_saturated {
+        (
+            DiagnosticStatus::ERROR,
+            format!(
+                "estimator inconsistent: noise adapted x{:.2} / x{:.2}, at estimator.noise_scale_max: the measurements contradict the model",
+                h.noise_scale[0], h.noise_scale[1]
+            ),
+        )
+    } else if h.inconsistent {
+        (DiagnosticStatus::WARN, inconsistent_message(h))
     } else if !problems.is_empty() {
         (DiagnosticStatus::WARN, format!("health: {problems}"))
     } else if h.last_skip.is_some() && r.in_contact && r.update.is_skip() {
@@ -331,6 +413,7 @@ mod tests {
                 active_goal: None,
                 counters: Counters::default(),
                 sample_time: Summary::default(),
+                last_tare: None,
             }
         }
     }
@@ -445,5 +528,117 @@ mod tests {
         assert_eq!(value(&d, 2, "sample time p50 [us]"), "12.25");
         assert_eq!(value(&d, 2, "sample time p99 [us]"), "31.50");
         assert_eq!(value(&d, 2, "sample time max [us]"), "140.12");
+    }
+
+    #[test]
+    fn an_inconsistent_estimator_warns_and_a_saturated_one_is_an_error() {
+        use compliant_pivot_core::health::Flags;
+        let f = Fixture::new();
+        let inputs = Inputs::default();
+        let report = Report {
+            initialised: true,
+            ..Report::default()
+        };
+        let snap = Snapshot {
+            health: Health {
+                covariance_ok: true,
+                problems: Flags(Flags::NIS),
+                noise_scale: [3.25, 1.5],
+                inconsistent: true,
+                ..Health::default()
+            },
+            mode: Mode::Regulate,
+            ..f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000))
+        };
+        let d = diagnostics(&snap);
+        assert_eq!(d.status[1].level, DiagnosticStatus::WARN);
+        assert_eq!(
+            d.status[1].message,
+            "estimator inconsistent: noise adapted x3.25 / x1.50"
+        );
+        assert_eq!(value(&d, 1, "inconsistent"), INCONSISTENT_MEANING);
+        assert_eq!(value(&d, 1, "noise scale wrench"), "3.250");
+        assert_eq!(value(&d, 1, "noise scale poses"), "1.500");
+        assert_eq!(value(&d, 1, "noise scale saturated"), "false");
+        let line = inconsistency_line(&snap.health, &f.cfg);
+        assert!(line.contains("x3.25 (wrench) / x1.50 (poses)"), "{line}");
+        assert!(line.contains("NIS"), "{line}");
+        let saturated = Snapshot {
+            health: Health {
+                noise_scale: [20.0, 1.0],
+                noise_saturated: true,
+                ..snap.health
+            },
+            ..snap
+        };
+        let d = diagnostics(&saturated);
+        assert_eq!(d.status[1].level, DiagnosticStatus::ERROR);
+        assert!(
+            d.status[1].message.contains("noise_scale_max"),
+            "{}",
+            d.status[1].message
+        );
+        assert_eq!(value(&d, 1, "noise scale saturated"), "true");
+        let consistent = Snapshot {
+            health: Health {
+                covariance_ok: true,
+                noise_scale: [1.0, 1.0],
+                ..Health::default()
+            },
+            ..saturated
+        };
+        let d = diagnostics(&consistent);
+        assert_eq!(d.status[1].level, DiagnosticStatus::OK);
+        assert_eq!(value(&d, 1, "inconsistent"), "no");
+    }
+
+    #[test]
+    fn the_last_tares_noise_is_reported() {
+        use compliant_pivot_core::types::Wrench;
+        let f = Fixture::new();
+        let inputs = Inputs::default();
+        let report = Report::default();
+        let snap = f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000));
+        let d = diagnostics(&snap);
+        assert_eq!(value(&d, 1, "last tare"), "none");
+        let n = MeasuredNoise {
+            bias: Wrench::default(),
+            covariance: nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::new(
+                0.0169, 0.01, 0.04, 4.9e-5, 1e-4, 2.5e-5,
+            )),
+            correlation_time: [0.001, 0.001, 0.001, 0.032, 0.032, 0.001],
+            period: 0.001,
+            samples: 2001,
+            rejected: 1,
+        };
+        let tared = Snapshot {
+            last_tare: Some(Ok(n)),
+            ..f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000))
+        };
+        let d = diagnostics(&tared);
+        assert_eq!(value(&d, 1, "last tare"), "measured");
+        assert_eq!(
+            value(&d, 1, "tare noise std force [N]"),
+            "[0.1300, 0.1000, 0.2000]"
+        );
+        assert_eq!(
+            value(&d, 1, "tare noise std torque [N m]"),
+            "[0.00700, 0.01000, 0.00500]"
+        );
+        assert_eq!(
+            value(
+                &d,
+                1,
+                "tare noise correlation time [fx fy fz tx ty tz] [ms]"
+            ),
+            "[1.00, 1.00, 1.00, 32.00, 32.00, 1.00]"
+        );
+        assert_eq!(value(&d, 1, "tare outliers rejected"), "1");
+        let failed = Snapshot {
+            last_tare: Some(Err(NoiseError::NoPeriod)),
+            ..f.snapshot(&inputs, &report, NodeTime::from_nanos(1_000_000_000))
+        };
+        let d = diagnostics(&failed);
+        assert!(value(&d, 1, "last tare").starts_with("failed: "));
     }
 }

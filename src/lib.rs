@@ -16,6 +16,7 @@
 //! - [`goal_server`] + [`goals`]: the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
 //! - [`params_srv`]: the parameter services, backed by the engine's Config;
 //! - [`replies`]: service replies held until the client can hear them;
+//! - [`noise_file`]: the parameter file a tare writes (`--noise-file`);
 //! - [`event_loop`]: the poll loop, timers and shutdown;
 //! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing;
 //! - [`alloc_count`]: allocations per sample (the `count-alloc` feature).
@@ -37,6 +38,7 @@ pub mod inputs;
 pub mod logging;
 pub mod markers;
 pub mod msg;
+pub mod noise_file;
 pub mod outputs;
 pub mod params_srv;
 pub mod replay;

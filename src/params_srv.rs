@@ -165,6 +165,24 @@ impl ParamServices {
         self.publish_event(new_parameters, Vec::new());
     }
 
+    /// Announce on `/parameter_events` the parameters `names` as changed,
+    /// with the engine's values (what a tare set, as a `ros2 param set`'s
+    /// change is announced).
+    pub fn announce_changed(&self, engine: &Engine, names: &[&str]) {
+        let changed: Vec<raw::Parameter> = names
+            .iter()
+            .filter_map(|n| {
+                get_value(engine, n).map(|v| raw::Parameter {
+                    name: (*n).into(),
+                    value: to_raw(&v),
+                })
+            })
+            .collect();
+        if !changed.is_empty() {
+            self.publish_event(Vec::new(), changed);
+        }
+    }
+
     fn publish_event(
         &self,
         new_parameters: Vec<raw::Parameter>,
@@ -436,10 +454,12 @@ mod tests {
         assert!(!d.read_only && d.r#type == raw::ParameterType::DOUBLE_ARRAY);
         assert_eq!(d.floating_point_range.len(), 1);
         assert_eq!(d.floating_point_range[0].to_value, 100.0);
-        let d = describe("sensor.tare_samples");
-        assert_eq!(d.r#type, raw::ParameterType::INTEGER);
-        assert_eq!(d.integer_range[0].from_value, 1);
-        assert!(d.floating_point_range.is_empty());
+        let d = describe("sensor.tare_time");
+        assert!(!d.read_only && d.r#type == raw::ParameterType::DOUBLE);
+        assert_eq!(d.floating_point_range.len(), 1);
+        assert_eq!(d.floating_point_range[0].from_value, 1e-3);
+        assert_eq!(d.floating_point_range[0].to_value, 60.0);
+        assert!(d.integer_range.is_empty());
         let d = describe("use_sim_time");
         assert!(d.read_only && d.r#type == raw::ParameterType::BOOL);
         assert_eq!(describe("nope").r#type, raw::ParameterType::NOT_SET);

@@ -133,6 +133,8 @@ impl<R> Pending<R> {
 pub struct Replies {
     pub gate: Gate,
     pub tare: Pending<crate::msg::TriggerResponse>,
+    /// Tare requests accepted, answered (through `tare`) when the tare ends.
+    pub tare_waiting: crate::services::TareWaiting,
     pub stop: Pending<crate::msg::TriggerResponse>,
     pub goal: Pending<ros2_client::action::SendGoalResponse>,
     pub cancel: Pending<ros2_client::action::CancelGoalResponse>,
@@ -146,6 +148,7 @@ impl Replies {
         Replies {
             gate,
             tare: Pending::new(&t.tare),
+            tare_waiting: Vec::new(),
             stop: Pending::new(&t.stop),
             goal: Pending::new(&action("send_goal")),
             cancel: Pending::new(&action("cancel_goal")),

@@ -422,7 +422,8 @@ class Client:
         except WaitTimeout:
             return None
 
-    def tare(self, timeout: float = 5.0):
+    def tare(self, timeout: float = 30.0):
+        # The reply comes once the tare has measured (sensor.tare_time of stamps).
         return self._trigger("tare", timeout)
 
     def stop_node_goal(self, timeout: float = 3.0):
@@ -578,10 +579,9 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
             rec["failure"] = "tare failed: " + ("no answer" if r is None else r.message)
             return rec
         rec["tare_message"] = r.message
-        # The tare averages the next sensor.tare_samples (200) wrench samples
-        # after answering.  A goal sent meanwhile would be accepted and wait
-        # for the bias; waiting here keeps the tare out of the recording and
-        # of the approach time.
+        # The tare answers once it has measured the bias and the noise
+        # (sensor.tare_time of wrench stamps); the short wait keeps its end
+        # out of the recording and of the approach time.
         time.sleep(cfg.tare_wait)
         client.start_recording()
         res = client.run_goal(exp.goal_mode, targets, cfg.duration, cfg.duration + cfg.goal_margin)

@@ -35,6 +35,7 @@ use compliant_pivot_core::status::{FaultKind, Input};
 use log::{debug, info, warn};
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 mod intake;
@@ -48,6 +49,8 @@ const TICK: Duration = Duration::from_millis(10);
 const SHUTDOWN_FLUSH: Duration = Duration::from_millis(150);
 /// At most this many samples are taken from one reader per wake-up.
 const MAX_TAKE: usize = 2000;
+/// At most one "estimator inconsistent" warning this often.
+const INCONSISTENT_WARN_EVERY: Duration = Duration::from_secs(10);
 pub struct Runtime {
     replies: Replies,
     engine: Engine,
@@ -85,6 +88,12 @@ pub struct Runtime {
     phases: Phases,
     /// When the pose readers were last drained (intake's POSE_SWEEP).
     poses_drained: Instant,
+    /// `--noise-file`: where a tare's measured noise is written.
+    noise_file: Option<PathBuf>,
+    /// The estimator was inconsistent at the last output (its NIS flag).
+    inconsistent: bool,
+    /// When the last "estimator inconsistent" warning was logged.
+    inconsistent_warned: Option<Instant>,
 }
 
 impl Runtime {
@@ -147,9 +156,18 @@ impl Runtime {
             sample_taken: None,
             phases: Phases::default(),
             poses_drained: Instant::now(),
+            noise_file: None,
+            inconsistent: false,
+            inconsistent_warned: None,
         };
         rt.ep().params.announce(&rt.engine);
         Ok(rt)
+    }
+
+    /// Write every tare's measured noise to `path` (`--noise-file`).
+    pub fn with_noise_file(mut self, path: Option<PathBuf>) -> Runtime {
+        self.noise_file = path;
+        self
     }
 
     fn ep(&self) -> &Endpoints {
@@ -229,6 +247,7 @@ impl Runtime {
         let stamp = self.stamp_now();
         let ev = self.engine.shutdown();
         self.handle(ev, stamp);
+        self.answer_unfinished_tares();
         self.publish_zero(stamp);
         // Let the reliable writers deliver the zero twist and the results.
         std::thread::sleep(SHUTDOWN_FLUSH);

@@ -6,8 +6,12 @@ use super::*;
 impl Runtime {
     // --- events and outputs --------------------------------------------------------------
 
-    /// Act on what the engine reported: log faults, end goals (with a zero twist when one fails).
+    /// Act on what the engine reported: log faults, end goals (with a zero
+    /// twist when one fails), answer the requests waiting for a tare's end.
     pub(super) fn handle(&mut self, events: Events, report_stamp: Time) {
+        if events.tare_done {
+            self.tare_done(report_stamp);
+        }
         if let Some(kind) = events.raised {
             warn!(target: "compliant_pivot", "fault: {kind}; commanding zero twist");
             self.last_fault = Some(kind);
@@ -22,6 +26,108 @@ impl Runtime {
                 self.publish_zero(report_stamp);
             }
         }
+    }
+
+    /// A tare ended: answer the requests waiting for it; on success log what
+    /// it removed and measured, announce the two noise parameters it set on
+    /// `/parameter_events` (the parameter services serve the engine's
+    /// configuration, so `get_parameters` has them already) and write them
+    /// to `--noise-file`.
+    fn tare_done(&mut self, stamp: Time) {
+        let Some(result) = self.engine.last_tare().copied() else {
+            return;
+        };
+        let mut resp = services::tare_reply(&result);
+        // The engine keeps what the tare measured unless its configuration
+        // refused it (then it changed nothing).
+        let kept = result.as_ref().is_ok_and(|n| {
+            n.parameters()
+                .iter()
+                .all(|(k, v)| self.engine.config().get(k).as_ref() == Some(v))
+        });
+        if result.is_ok() && !kept {
+            resp = crate::msg::TriggerResponse {
+                success: false,
+                message: format!(
+                    "tare measured but not applied (the noise parameters refused it), bias and noise unchanged: {}",
+                    resp.message
+                ),
+            };
+        }
+        match &result {
+            Ok(_) if !kept => warn!(target: "compliant_pivot", "{}", resp.message),
+            Ok(n) => {
+                info!(target: "compliant_pivot", "{}", resp.message);
+                let names = n.parameters().map(|(k, _)| k);
+                let ep = self.ep.as_ref().expect("endpoints");
+                ep.params.announce_changed(&self.engine, &names);
+                if let Some(path) = &self.noise_file {
+                    let text = crate::noise_file::render(
+                        &self.names.fqn(),
+                        &self.cfg().frames.sensor,
+                        stamp.seconds(),
+                        n,
+                    );
+                    match crate::noise_file::write_atomically(path, &text) {
+                        Ok(()) => {
+                            info!(target: "compliant_pivot", "tare: the measured noise written to {} (pass it with --params-file)", path.display())
+                        }
+                        Err(e) => {
+                            warn!(target: "compliant_pivot", "tare: writing the noise file {}: {e}", path.display())
+                        }
+                    }
+                }
+            }
+            Err(_) => warn!(target: "compliant_pivot", "{}", resp.message),
+        }
+        let Runtime { ep, replies, .. } = self;
+        let ep = ep.as_ref().expect("endpoints");
+        for id in std::mem::take(&mut replies.tare_waiting) {
+            replies
+                .tare
+                .reply(&replies.gate, id, resp.clone(), |id, r| {
+                    drop(ep.tare.send_response(id, r))
+                });
+        }
+    }
+
+    /// On shutdown: the tare requests still waiting get a failure.
+    pub(super) fn answer_unfinished_tares(&mut self) {
+        let Runtime { ep, replies, .. } = self;
+        let ep = ep.as_ref().expect("endpoints");
+        for id in std::mem::take(&mut replies.tare_waiting) {
+            let resp = TriggerResponse {
+                success: false,
+                message: "the node is shutting down: the tare did not end".into(),
+            };
+            drop(ep.tare.send_response(id, resp));
+        }
+    }
+
+    /// The estimator's consistency, at each output: a warning (at most one
+    /// per [`INCONSISTENT_WARN_EVERY`]) when it turns inconsistent.
+    fn watch_consistency(&mut self, report: &compliant_pivot_core::report::Report) {
+        use compliant_pivot_core::health::Flags;
+        let now = report.health.contains(Flags::NIS);
+        let turned_on = now && !self.inconsistent;
+        self.inconsistent = now;
+        if !turned_on {
+            return;
+        }
+        let wall = Instant::now();
+        if self
+            .inconsistent_warned
+            .is_some_and(|t| wall.saturating_duration_since(t) < INCONSISTENT_WARN_EVERY)
+        {
+            return;
+        }
+        self.inconsistent_warned = Some(wall);
+        let h = self.engine.health();
+        warn!(
+            target: "compliant_pivot",
+            "{}",
+            diagnostics::inconsistency_line(&h, self.cfg())
+        );
     }
 
     pub(super) fn publish_twist(&mut self, twist: Twist, stamp: Time) {
@@ -43,6 +149,7 @@ impl Runtime {
     /// after the engine produced `out`: its poses are the engine's current ones.
     pub(super) fn emit(&mut self, out: &Output, stamp: Time, now: NodeTime, from_sample: bool) {
         self.handle(out.events, stamp);
+        self.watch_consistency(&out.report);
         let (twist, nonfinite) = outputs::twist_of(out);
         if nonfinite {
             self.counters.nonfinite_outputs += 1;
@@ -163,6 +270,7 @@ impl Runtime {
                 ..self.counters
             },
             sample_time,
+            last_tare: self.engine.last_tare().copied(),
         });
         if self.ep().diagnostics.publish(msg).is_err() {
             self.counters.dropped_writes += 1;

@@ -13,7 +13,13 @@ impl Runtime {
             ..
         } = self;
         let ep = ep.as_mut().expect("endpoints");
-        services::serve_tare(&ep.tare, &mut replies.tare, &replies.gate, engine);
+        services::serve_tare(
+            &ep.tare,
+            &mut replies.tare,
+            &replies.gate,
+            engine,
+            &mut replies.tare_waiting,
+        );
         let (stopped, stop_served) =
             services::serve_stop(&ep.stop, &mut replies.stop, &replies.gate, engine);
         let changed = ep.params.serve(engine, &replies.gate);

@@ -325,10 +325,11 @@ def test_goal_feedback_and_cancel(system):
 def test_stop_and_tare_services(system):
     node, peer = system()
     peer.wait_matched()
-    r = peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request())
+    # The reply comes when the tare has ended (sensor.tare_time, 2 s of
+    # stamps), saying what it removed and measured.
+    r = peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request(), timeout=15)
     assert r.success, r.message
-    # Sent during the tare (200 samples at 500 Hz): accepted, it waits for the
-    # bias, then moves.
+    assert r.message.startswith("tared: bias force"), r.message
     run = peer.send_goal()
     assert run.accepted
     peer.wait_nonzero_twist()
@@ -340,6 +341,61 @@ def test_stop_and_tare_services(system):
     assert res.status == GoalStatus.STATUS_ABORTED
     time.sleep(0.1)
     assert all(is_zero(m) for _, m in peer.twists_since(time.monotonic() - 0.05))
+
+
+def test_tare_answers_at_its_end_sets_the_noise_and_writes_the_noise_file(system, node_binary):
+    import yaml
+    from rcl_interfaces.msg import ParameterEvent
+    names = ["sensor.noise_covariance", "sensor.noise_correlation_time"]
+    with tempfile.TemporaryDirectory(prefix="cp_noise_") as tmp:
+        path = os.path.join(tmp, "noise.yaml")
+        node, peer = system(own_args=("--noise-file", path))
+        events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
+        peer.wait_matched()
+        wait_for(lambda: peer.diagnostics or None, 10, "diagnostics")
+        t0 = time.monotonic()
+        r = peer.call(Trigger, f"{peer.priv}/tare", Trigger.Request(), timeout=15)
+        waited = time.monotonic() - t0
+        assert r.success, r.message
+        # Answered at the tare's end: sensor.tare_time (2 s) of wrench stamps.
+        assert waited > 1.5, f"answered after {waited:.2f} s"
+        for part in ("tared: bias force", "N m; noise std force", "correlation time", "ms;", "outliers rejected"):
+            assert part in r.message, r.message
+        # The same line in the log.
+        wait_for(lambda: [m for _, m in peer.logs if m.msg == r.message and m.level == Log.INFO] or None, 5,
+                 "the tare's INFO line on /rosout")
+        # The two parameters it set, announced as changed.
+        ev = wait_for(lambda: next((e for _, e in events if e.node == peer.priv
+                                    and {p.name for p in e.changed_parameters} == set(names)), None), 5,
+                      "the tare's parameters on /parameter_events")
+        announced = {p.name: list(p.value.double_array_value) for p in ev.changed_parameters}
+        # get_parameters serves the engine's new values.
+        got = peer.call(GetParameters, f"{peer.priv}/get_parameters", GetParameters.Request(names=names)).values
+        served = {n: list(v.double_array_value) for n, v in zip(names, got)}
+        assert served == announced
+        assert len(served[names[0]]) == 36 and len(served[names[1]]) == 6
+        # The file: ros2 param dump's layout, the same values, no temporary left.
+        wait_for(lambda: os.path.exists(path) or None, 5, "the noise file")
+        assert not os.path.exists(path + ".tmp")
+        doc = yaml.safe_load(open(path))  # PyYAML, as `ros2 param load` reads it
+        sensor = doc[peer.priv]["ros__parameters"]["sensor"]
+        assert {f"sensor.{k}": v for k, v in sensor.items()} == served
+        assert all(isinstance(x, float) for v in sensor.values() for x in v)
+        # The node's own loader takes it back for this node.
+        p = subprocess.run([node_binary, "--check-params", path, "--ros-args", "-r", "__ns:=/test"],
+                           capture_output=True, text=True, timeout=20)
+        assert p.returncode == 0 and "2 parameters set" in p.stdout, p.stdout + p.stderr
+        # /diagnostics reports the tare's noise.
+        def tare_diag():
+            for _, d in list(peer.diagnostics):
+                for st in d.status:
+                    if st.name.endswith(": estimator"):
+                        kv = {v.key: v.value for v in st.values}
+                        if kv.get("last tare") == "measured":
+                            return kv
+            return None
+        kv = wait_for(tare_diag, 5, "the tare's noise on /diagnostics")
+        assert "tare noise std force [N]" in kv and "noise scale wrench" in kv, kv
 
 
 @pytest.mark.parametrize("which", ["wrench", "ee", "surface"])

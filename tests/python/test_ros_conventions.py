@@ -123,10 +123,10 @@ def test_descriptors_ranges_type_changes_and_use_sim_time(node_binary, peer):
     try:
         peer.wait_node("compliant_pivot")
         d = peer.call(DescribeParameters, "/compliant_pivot/describe_parameters",
-                      DescribeParameters.Request(names=["controller.max_twist", "sensor.tare_samples",
+                      DescribeParameters.Request(names=["controller.max_twist", "sensor.tare_time",
                                                         "use_sim_time"])).descriptors
         assert d[0].floating_point_range and d[0].floating_point_range[0].to_value == 1.0
-        assert d[1].integer_range and d[1].integer_range[0].from_value == 1
+        assert d[1].floating_point_range and d[1].floating_point_range[0].from_value == 1e-3
         assert d[2].read_only and d[2].type == ParameterType.PARAMETER_BOOL
         # No implicit type change, as rcl: an integer for a double is refused.
         r = set_param(peer, "/compliant_pivot", "estimator.max_dt",
