@@ -128,10 +128,11 @@ struct RunOut {
 
 /// The short reason of an abort, for counting.
 fn reason(o: &GoalOutcome) -> (String, bool) {
+    /// The variants' names of a Debug string: "Workspace(Height(0.01))" is "Workspace/Height".
     fn head(s: String) -> String {
         let s: String = s
             .chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '(' || *c == '_')
+            .take_while(|c| c.is_alphabetic() || *c == '(' || *c == '_')
             .collect();
         s.trim_end_matches('(').replace('(', "/")
     }
