@@ -101,21 +101,20 @@ matches the per-sample sigma (std of the differences is sqrt(2) larger:
 ``noise_torque = 0.007`` N m per axis per sample, white, applied at 1 kHz
 (the recording cannot show correlation below 20 ms; assuming the 50 Hz
 samples are single 1 kHz samples, the per-sample sigma is the same).
-The grasp-point torque noise of the recording is far smaller than a lever
-of 0.18 m times the force noise (0.023 N m), so the real noise is not
-independent at the sensor origin; the recording's grasp torque noise is
-correlated with one force axis (rho = 0.75, slope 0.06 m).  Hence the default
-``noise_reference = "grasp"``: independent force and torque noise at the
-grasp point (what the estimator sees, matching the recording), mapped to the
-sensor origin through ``M_s = M_g + d x F`` (correlated at the sensor);
-``"sensor"`` adds independent noise at the sensor origin instead.
+The recording's grasp-point torque noise is correlated with one force axis
+(rho 0.77 between f_z and tau_y): what white noise at a sensor origin some
+centimetres from the grasp gives.  The default is therefore
+``noise_reference = "sensor"``: white and independent per axis at the sensor
+origin, as a datasheet states it (the node measures the resulting cross
+terms at its tare); ``"grasp"`` (independent at the grasp point, mapped to
+the sensor through ``M_s = M_g + d x F``) and the fitted ``pr2_recording``
+profile are kept as profiles.
 
 Noise models (all in the sensor frame, the reading the node receives)
 ---------------------------------------------------------------------
 The reading is ``true + bias + n_k + drift(t)``, then quantised:
 
-* ``n_k`` source (``noise_reference``): ``"grasp"`` (above, the default for
-  now), ``"sensor"`` (white, independent per axis at the sensor origin with
+* ``n_k`` source (``noise_reference``): ``"grasp"`` (above), ``"sensor"`` (the default) (white, independent per axis at the sensor origin with
   ``noise_force`` / ``noise_torque``, as a datasheet states it) or
   ``"covariance"``: ``x_k = C w_k``, ``w_k`` standard normal, ``C C^T =
   noise_covariance`` (6x6 or 36 numbers, [fx fy fz tx ty tz]; Cholesky
@@ -312,7 +311,7 @@ class PhysicsParams:
     gravity: list = field(default_factory=lambda: [0.0, 0.0, -9.81])  # base frame
     noise_force: float = 0.13         # N per axis per sample (real PR2, see module doc)
     noise_torque: float = 0.007       # N m per axis per sample
-    noise_reference: str = "grasp"    # "grasp", "sensor" (white there) or "covariance" (see module doc)
+    noise_reference: str = "sensor"   # "sensor" (white there, a datasheet's), "grasp" or "covariance" (see module doc)
     noise_covariance: Optional[list] = None   # 6x6 (or 36) [fx fy fz tx ty tz], N^2 / N^2 m / N^2 m^2
     noise_covariance_frame: str = "sensor"    # covariance given at the "sensor" or at the "grasp" point (ee axes)
     noise_lowpass_hz: float = 0.0     # Hz, first-order firmware low-pass of the noise; 0 = off

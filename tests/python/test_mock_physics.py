@@ -562,9 +562,9 @@ def test_noise_profiles_table():
     assert table["sensor_white"] == dict(noise_force=0.13, noise_torque=0.007, noise_reference="sensor")
     assert table["lowpass_500hz"]["noise_lowpass_hz"] == 500.0 and table["ar1_0.9"]["noise_ar1"] == 0.9
     assert table["drift"]["noise_drift_force"] == 0.03
-    # The default is still today's grasp-point white noise, no extras.
+    # The default is a datasheet's: white at the sensor origin, no extras.
     d = PhysicsParams()
-    assert (d.noise_reference, d.noise_force, d.noise_torque, d.noise_profile) == ("grasp", 0.13, 0.007, None)
+    assert (d.noise_reference, d.noise_force, d.noise_torque, d.noise_profile) == ("sensor", 0.13, 0.007, None)
     assert d.noise_lowpass_hz == d.noise_ar1 == d.noise_quantum_force == d.noise_drift_force == 0.0
     # An explicit non-default value wins over the profile's.
     q = PhysicsParams(noise_profile="lowpass_10hz", noise_lowpass_hz=50.0)
