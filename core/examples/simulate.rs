@@ -75,6 +75,16 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
         e.step(&plant.sample(t));
         t += DT;
     }
+    // A tare out of contact first, as on the robot: the filter takes the
+    // noise it measures (at the grasp point here), not the sensor-frame prior.
+    e.tare().expect("tare accepted");
+    while e.taring() {
+        e.step(&plant.sample(t));
+        t += DT;
+    }
+    if let Some(Err(err)) = e.last_tare() {
+        panic!("tare failed: {err}");
+    }
     e.start_goal(Goal {
         kind,
         approach: true,
@@ -88,7 +98,9 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
     let mut last_out = 0.0;
     let mut outcome = None;
     let mut cons = Consistency::default();
-    while t < 60.0 {
+    // 60 s from the goal on at most (as before the tare).
+    let end = t + 60.0;
+    while t < end {
         let out = e.step(&plant.sample(t));
         plant.apply(&out.twist, DT);
         if start.is_none() && matches!(e.mode(), Mode::Regulate | Mode::Pivot) {

@@ -81,8 +81,12 @@ fn a_cycle_allocates_nothing_in_steady_state() {
     plant.force_noise = 0.13;
     plant.torque_noise = 0.007;
     plant.noise_at_grasp = true;
-    // Warm-up, then count: the samples are made before counting starts.
-    for _ in 0..500 {
+    // Warm-up, then count: the samples are made before counting starts. Past
+    // health.nis_warmup_time after the initialisation, so that the counted
+    // cycles run the NIS check and the noise adaptation too (new: both start
+    // only once the filter has settled).
+    let warmup = ((Config::default().health.nis_warmup_time + 0.5) / DT) as usize;
+    for _ in 0..warmup {
         let out = e.step(&plant.sample(t));
         plant.apply(&out.twist, DT);
         t += DT;
@@ -97,6 +101,7 @@ fn a_cycle_allocates_nothing_in_steady_state() {
     }
     COUNTING.with(|c| c.set(false));
     assert_eq!(e.mode(), Mode::Pivot, "{:?}", e.report());
+    assert!(e.health().updates > 0, "{:?}", e.health());
     assert!(moving > 0, "the goal commanded nothing");
     assert_eq!(
         ALLOCATIONS.load(Ordering::SeqCst),

@@ -10,11 +10,12 @@ use compliant_pivot_core::measurement::Planar;
 use compliant_pivot_core::model::Input as ModelInput;
 use compliant_pivot_core::modes::{Events, Goal, GoalKind, Mode};
 use compliant_pivot_core::params::Config;
+use compliant_pivot_core::params::EstimatorConfig;
 use compliant_pivot_core::report::Output;
 use compliant_pivot_core::status::{
     AbortReason, FaultKind, GoalOutcome, GoalRefusal, Input, TareRefusal, UpdateStatus,
 };
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Matrix4, Vector4};
 
 const DT: f64 = 0.001;
 
@@ -25,7 +26,12 @@ fn in_contact_plant() -> Plant {
 /// An engine regulating on `plant`, 0.5 s into the goal.
 fn regulating(plant: &mut Plant) -> (Engine, f64) {
     let mut e = Engine::new(Config::default());
-    let mut t = 0.0;
+    let t = regulate(&mut e, plant, 0.0);
+    (e, t)
+}
+
+/// `e` from `t` on: 0.1 s on `plant`, then 0.5 s into a regulation goal.
+fn regulate(e: &mut Engine, plant: &mut Plant, mut t: f64) -> f64 {
     for _ in 0..100 {
         e.step(&plant.sample(t));
         t += DT;
@@ -46,7 +52,19 @@ fn regulating(plant: &mut Plant) -> (Engine, f64) {
         t += DT;
     }
     assert_eq!(e.mode(), Mode::Regulate);
-    (e, t)
+    t
+}
+
+/// Steps `plant` from `t` until the tare in progress ends: the samples it
+/// took and the time.
+fn finish_tare(e: &mut Engine, plant: &mut Plant, mut t: f64) -> (usize, f64) {
+    for n in 1..=100_000 {
+        t += DT;
+        if e.step(&plant.sample(t)).events.tare_done {
+            return (n, t);
+        }
+    }
+    panic!("the tare never ended");
 }
 
 /// An EKF initialised from one in-contact measurement, and that measurement.
@@ -62,6 +80,18 @@ fn initialised_ekf(cfg: compliant_pivot_core::params::EstimatorConfig) -> (Ekf, 
     };
     ekf.initialise(&m).unwrap();
     (ekf, m)
+}
+
+/// The diagonal noise of one sample from the parameters (the old default of
+/// `Ekf::update`).
+fn noise(c: &EstimatorConfig) -> Matrix4<f64> {
+    let mv = &c.measurement_variance;
+    Matrix4::from_diagonal(&Vector4::new(
+        c.torque_variance,
+        mv[1],
+        mv[2],
+        c.height_variance,
+    ))
 }
 
 fn all_finite(out: &Output) -> bool {
@@ -120,14 +150,15 @@ fn nan_pose_and_stamp_are_faults_too() {
 
 #[test]
 fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
-    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
+    let c = Config::default().estimator;
+    let (mut ekf, m) = initialised_ekf(c.clone());
     let before = *ekf.state();
     let zero = Planar {
         fey: 0.0,
         tau_e: 0.0,
         ..m
     };
-    let info = ekf.update(&zero).unwrap();
+    let info = ekf.update(&zero, &noise(&c)).unwrap();
     assert_eq!(info.skipped, Some(Skip::NoContact));
     assert_eq!(*ekf.state(), before);
     assert_eq!(ekf.initialise(&zero), Err(Skip::NoContact));
@@ -135,12 +166,13 @@ fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
 
 #[test]
 fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
-    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
+    let c = Config::default().estimator;
+    let (mut ekf, m) = initialised_ekf(c.clone());
     let xc = ekf.state()[0];
     // The grasp point right above the contact point: dx = 0.
     let at = Planar { xe: xc, ..m };
     assert_eq!(
-        ekf.update(&at).unwrap().skipped,
+        ekf.update(&at, &noise(&c)).unwrap().skipped,
         Some(Skip::NearSingularity)
     );
     ekf.predict(&ModelInput::new(0.0, 0.1, 0.05), xc, DT)
@@ -151,14 +183,36 @@ fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
 
 #[test]
 fn the_ekf_rejects_non_finite_values_with_an_error() {
-    let (mut ekf, m) = initialised_ekf(Config::default().estimator);
+    let c = Config::default().estimator;
+    let (mut ekf, m) = initialised_ekf(c.clone());
     let before = *ekf.state();
     assert_eq!(
-        ekf.update(&Planar {
-            tau_e: f64::NAN,
-            ..m
-        }),
+        ekf.update(
+            &Planar {
+                tau_e: f64::NAN,
+                ..m
+            },
+            &noise(&c)
+        ),
         Err(EkfError::NonFinite("measurement"))
+    );
+    // The noise is an input too: a non-finite one is refused the same way.
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut q = noise(&c);
+        q[(0, 2)] = bad;
+        assert_eq!(
+            ekf.update(&m, &q),
+            Err(EkfError::NonFinite("measurement noise"))
+        );
+    }
+    // ... but only where an update would use it: with no contact the sample
+    // is skipped first (the ratio form's noise divides by f_ey = 0).
+    let mut nan = noise(&c);
+    nan[(0, 0)] = f64::NAN;
+    let none = Planar { fey: 0.0, ..m };
+    assert_eq!(
+        ekf.update(&none, &nan).unwrap().skipped,
+        Some(compliant_pivot_core::ekf::Skip::NoContact)
     );
     assert_eq!(
         ekf.predict(&ModelInput::new(f64::NAN, 0.0, 0.0), 0.26, DT),
@@ -241,6 +295,9 @@ fn goals_are_refused_with_a_reason() {
 
 #[test]
 fn stop_cancel_and_tare_rules() {
+    // Never tared: the reading's size is no evidence of contact (a fresh
+    // sensor's offset can fake one), so a tare is accepted even in contact
+    // once the goal has stopped; only a goal refuses it.
     let mut plant = in_contact_plant();
     let (mut e, t) = regulating(&mut plant);
     assert_eq!(e.tare(), Err(TareRefusal::GoalActive));
@@ -249,10 +306,29 @@ fn stop_cancel_and_tare_rules() {
     assert_eq!(o.to_string(), "stopped by ~/stop");
     let out = e.step(&plant.sample(t));
     assert!(out.twist.is_zero() && e.mode() == Mode::Idle);
+    assert!(!e.health().tared);
+    assert_eq!(e.tare(), Ok(()));
+
+    // Tared in free space, then in a contact that passed its first-contact
+    // check: refused in contact (new: the refusal needs a tare before).
+    let mut plant = in_contact_plant();
+    let (xe, ye, th) = plant.planar();
+    plant.set_planar(xe, 0.3, th);
+    let mut e = Engine::new(Config::default());
+    e.step(&plant.sample(0.0));
+    e.tare().unwrap();
+    let (_, t) = finish_tare(&mut e, &mut plant, 0.0);
+    assert!(e.health().tared);
+    plant.set_planar(xe, ye, th);
+    let t = regulate(&mut e, &mut plant, t);
+    assert_eq!(e.tare(), Err(TareRefusal::GoalActive));
+    e.stop();
+    let out = e.step(&plant.sample(t));
+    assert!(out.twist.is_zero() && e.mode() == Mode::Idle);
     assert!(matches!(e.tare(), Err(TareRefusal::InContact(_))));
     assert_eq!(e.cancel_goal(), Events::default());
-    // Lifted clear, a tare is accepted and completes after tare_samples.
-    let (xe, _, th) = plant.planar();
+    // Lifted clear, a tare is accepted and completes after sensor.tare_time
+    // of stamps (was sensor.tare_samples samples).
     plant.set_planar(xe, 0.3, th);
     let mut t = t;
     for _ in 0..200 {
@@ -261,11 +337,14 @@ fn stop_cancel_and_tare_rules() {
     }
     e.tare().unwrap();
     assert!(e.taring());
-    for _ in 0..Config::default().sensor.tare_samples {
-        t += DT;
-        e.step(&plant.sample(t));
-    }
+    let (n, _) = finish_tare(&mut e, &mut plant, t);
+    let expected = (Config::default().sensor.tare_time / DT).round() as usize + 1;
+    assert!(
+        n.abs_diff(expected) <= 1,
+        "{n} samples, {expected} expected"
+    );
     assert!(!e.taring() && e.health().tared);
+    assert!(matches!(e.last_tare(), Some(Ok(_))), "{:?}", e.last_tare());
 }
 
 #[test]
@@ -331,7 +410,7 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
         let stiff = Planar { theta_e: 0.9, ..m };
         for _ in 0..3000 {
             ekf.predict(&ModelInput::zeros(), stiff.xe, DT).unwrap();
-            ekf.update(&stiff).unwrap();
+            ekf.update(&stiff, &noise(&cfg)).unwrap();
         }
         let learnt = ekf.state()[3];
         assert!(
@@ -363,7 +442,8 @@ fn a_goal_during_a_tare_waits_for_it() {
         duration: 5.0,
     };
     e.start_goal(g).unwrap();
-    let n = Config::default().sensor.tare_samples;
+    // The tare is sensor.tare_time of stamps now: that many samples at 1 kHz.
+    let n = (Config::default().sensor.tare_time / DT).round() as usize;
     for i in 0..n + 50 {
         t += DT;
         let out = e.step(&plant.sample(t));

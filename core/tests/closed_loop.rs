@@ -33,7 +33,9 @@ fn start_plant(surface: Isometry3<f64>, theta_e: f64, seed: u64, noisy: bool) ->
     p.rng = Rng::new(seed);
     if noisy {
         // PR2 noise (docs/design.md §6), independent at the grasp point as
-        // in the recording (the defaults' variances are the sensor's there).
+        // in the recording. The defaults' prior is white at the sensor
+        // instead: a noisy plant is tared first (`tared`) so that the filter
+        // takes the noise the node measures.
         p.force_noise = 0.13;
         p.torque_noise = 0.007;
         p.noise_at_grasp = true;
@@ -41,14 +43,33 @@ fn start_plant(surface: Isometry3<f64>, theta_e: f64, seed: u64, noisy: bool) ->
     p
 }
 
-fn run(cfg: Config, plant: &mut Plant, goal: Goal, seconds: f64) -> Run {
-    let mut engine = Engine::new(cfg);
-    let mut t = 0.0;
-    // A few samples so the engine has a measurement, then the goal.
+/// A few samples so the engine has a measurement; then, for a noisy plant
+/// (out of contact at the start), a tare: the bias and the noise measured
+/// over `sensor.tare_time`. The time after.
+fn start(engine: &mut Engine, plant: &mut Plant, mut t: f64) -> f64 {
     for _ in 0..10 {
         engine.step(&plant.sample(t));
         t += DT;
     }
+    if plant.force_noise > 0.0 {
+        assert!(!plant.truth().in_contact);
+        engine.tare().expect("tare accepted");
+        while engine.taring() {
+            engine.step(&plant.sample(t));
+            t += DT;
+        }
+        assert!(
+            matches!(engine.last_tare(), Some(Ok(_))),
+            "{:?}",
+            engine.last_tare()
+        );
+    }
+    t
+}
+
+fn run(cfg: Config, plant: &mut Plant, goal: Goal, seconds: f64) -> Run {
+    let mut engine = Engine::new(cfg);
+    let mut t = start(&mut engine, plant, 0.0);
     engine.start_goal(goal).expect("goal accepted");
     let mut modes = vec![engine.mode()];
     let mut max_twist: f64 = 0.0;
@@ -262,11 +283,7 @@ fn regulation_on_a_tilted_surface_with_an_offset_rotated_sensor() {
 fn contact_loss_aborts_the_goal_with_zero_twist() {
     let mut plant = start_plant(Isometry3::identity(), 1.1, 9, true);
     let mut engine = Engine::new(Config::default());
-    let mut t = 0.0;
-    for _ in 0..10 {
-        engine.step(&plant.sample(t));
-        t += DT;
-    }
+    let mut t = start(&mut engine, &mut plant, 0.0);
     let goal = Goal {
         kind: GoalKind::Regulate,
         approach: true,
@@ -276,7 +293,9 @@ fn contact_loss_aborts_the_goal_with_zero_twist() {
         duration: 30.0,
     };
     engine.start_goal(goal).unwrap();
-    while engine.mode() != Mode::Regulate || t < 8.0 {
+    // 8 s from the start as before, the tare's 2 s after it.
+    let regulating_from = t + 8.0;
+    while engine.mode() != Mode::Regulate || t < regulating_from {
         let out = engine.step(&plant.sample(t));
         plant.apply(&out.twist, DT);
         t += DT;
@@ -284,7 +303,7 @@ fn contact_loss_aborts_the_goal_with_zero_twist() {
             panic!("goal ended early: {o:?} in mode {:?}", engine.mode());
         }
         assert!(
-            t < 20.0,
+            t < regulating_from + 12.0,
             "never regulating: {:?} {:?}",
             engine.mode(),
             engine.report()

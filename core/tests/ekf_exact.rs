@@ -27,6 +27,30 @@ fn meas() -> Planar {
     }
 }
 
+/// The old diagonal noise of one sample: what `Ekf::update` used before it
+/// took the noise as an argument.
+fn diagonal_noise(c: &EstimatorConfig) -> Matrix4<f64> {
+    let q1 = match c.measurement_form {
+        MeasurementForm::Ratio => c.measurement_variance[0],
+        MeasurementForm::Torque => c.torque_variance,
+    };
+    let mv = &c.measurement_variance;
+    Matrix4::from_diagonal(&Vector4::new(q1, mv[1], mv[2], c.height_variance))
+}
+
+/// A full noise: the diagonal one with a cross term between the wrench rows
+/// (y1, fey) and one to the height row (which a missing height row drops).
+fn full_noise(c: &EstimatorConfig) -> Matrix4<f64> {
+    let mut q = diagonal_noise(c);
+    let r02 = 0.4 * (q[(0, 0)] * q[(2, 2)]).sqrt();
+    let r03 = 0.2 * (q[(0, 0)] * q[(3, 3)]).sqrt();
+    q[(0, 2)] = r02;
+    q[(2, 0)] = r02;
+    q[(0, 3)] = r03;
+    q[(3, 0)] = r03;
+    q
+}
+
 fn near(a: f64, b: f64) -> bool {
     (a - b).abs() <= EPS * (1.0 + b.abs())
 }
@@ -126,6 +150,7 @@ fn expected_update(
     x: &State,
     p: &Matrix4<f64>,
     m: &Planar,
+    q: &Matrix4<f64>,
 ) -> (State, Matrix4<f64>, f64) {
     let form = c.measurement_form;
     let dx = m.xe - x[0];
@@ -136,23 +161,16 @@ fn expected_update(
     let y = Vector4::new(y1, m.theta_e - c.theta_0, m.fey, m.ye);
     let mut cm = model::measurement_jacobian(x, dx, form);
     let mut nu = y - model::measurement(x, dx, form);
-    let q1 = match form {
-        MeasurementForm::Ratio => c.measurement_variance[0],
-        MeasurementForm::Torque => c.torque_variance,
-    };
-    // Variances of one sample, whatever the rate.
-    let mut q = Vector4::new(
-        q1,
-        c.measurement_variance[1],
-        c.measurement_variance[2],
-        c.height_variance,
-    );
+    // The noise of the sample as given; a missing height row has unit
+    // variance and no cross term.
+    let mut q = *q;
     if !c.use_height {
         cm.row_mut(3).fill(0.0);
         nu[3] = 0.0;
-        q[3] = 1.0;
+        q.row_mut(3).fill(0.0);
+        q.column_mut(3).fill(0.0);
+        q[(3, 3)] = 1.0;
     }
-    let q = Matrix4::from_diagonal(&q);
     let s = cm * p * cm.transpose() + q;
     let s_inv = s.try_inverse().unwrap();
     let nis = (nu.transpose() * s_inv * nu)[0];
@@ -170,10 +188,14 @@ fn expected_update(
 
 #[test]
 fn one_update_is_the_kalman_update_in_joseph_form() {
-    for (adapt, form, height) in [
-        (false, MeasurementForm::Ratio, false),
-        (true, MeasurementForm::Ratio, false),
-        (true, MeasurementForm::Torque, true),
+    // The noise is now the caller's: the old diagonal one, and a full one
+    // (cross terms) in each configuration.
+    for (adapt, form, height, full) in [
+        (false, MeasurementForm::Ratio, false, false),
+        (true, MeasurementForm::Ratio, false, false),
+        (true, MeasurementForm::Torque, true, false),
+        (false, MeasurementForm::Ratio, false, true),
+        (true, MeasurementForm::Torque, true, true),
     ] {
         let mut c = cfg();
         c.adapt_stiffness = adapt;
@@ -193,9 +215,14 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
             fex: 0.0,
             tau_e: -0.14,
         };
-        let info = ekf.update(&m).unwrap();
+        let q = if full {
+            full_noise(&c)
+        } else {
+            diagonal_noise(&c)
+        };
+        let info = ekf.update(&m, &q).unwrap();
         assert_eq!(info.skipped, None);
-        let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m);
+        let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m, &q);
         for i in 0..4 {
             assert!(
                 near(ekf.state()[i], x1[i]),
@@ -206,6 +233,27 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
         }
         assert!((ekf.covariance() - p1).norm() < 1e-10, "{adapt} {form:?}");
         assert!(near(info.nis, nis), "{} vs {nis}", info.nis);
+        // The innovation's four rows and C P- C^T, for the adaptation.
+        let dx = m.xe - x0[0];
+        let mut cm = model::measurement_jacobian(&x0, dx, form);
+        if !height {
+            cm.row_mut(3).fill(0.0);
+        }
+        let predicted = cm * p0 * cm.transpose();
+        for i in 0..3 {
+            assert_eq!(info.nu[i], info.innovation[i]);
+        }
+        if !height {
+            assert_eq!(info.nu[3], 0.0);
+        } else {
+            assert!(near(
+                info.nu[3],
+                m.ye - model::measurement(&x0, dx, form)[3]
+            ));
+        }
+        let rel = (info.predicted - predicted).norm() / predicted.norm();
+        assert!(rel < 1e-12, "predicted {rel:e}");
+        assert_eq!(info.predicted, info.predicted.transpose());
         if !adapt {
             assert_eq!(ekf.state()[3], x0[3], "Ks held without adaptation");
         }
@@ -220,6 +268,7 @@ fn update_guards_at_their_boundaries() {
         ekf.initialise(&meas()).unwrap();
         ekf
     };
+    let q = diagonal_noise(&c);
     assert!(matches!(
         init().predict(&Input::zeros(), 0.31, -0.001),
         Err(EkfError::BadStep(_))
@@ -229,13 +278,13 @@ fn update_guards_at_their_boundaries() {
         fey: -c.contact_force_min,
         ..meas()
     };
-    assert_eq!(init().update(&at).unwrap().skipped, None);
+    assert_eq!(init().update(&at, &q).unwrap().skipped, None);
     let below = Planar {
         fey: -0.99 * c.contact_force_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&below).unwrap().skipped,
+        init().update(&below, &q).unwrap().skipped,
         Some(Skip::NoContact)
     );
     // |dx| exactly at dx_min is updated; below it is skipped.
@@ -247,13 +296,13 @@ fn update_guards_at_their_boundaries() {
         xe: xc + 1.0001 * c.dx_min,
         ..meas()
     };
-    assert_eq!(init().update(&at).unwrap().skipped, None);
+    assert_eq!(init().update(&at, &q).unwrap().skipped, None);
     let close = Planar {
         xe: xc + 0.5 * c.dx_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&close).unwrap().skipped,
+        init().update(&close, &q).unwrap().skipped,
         Some(Skip::NearSingularity)
     );
     // The NIS gate: off at 0; a gate below the NIS skips, above applies.
@@ -261,14 +310,14 @@ fn update_guards_at_their_boundaries() {
         tau_e: -0.2,
         ..meas()
     };
-    let nis = init().update(&m).unwrap().nis;
+    let nis = init().update(&m, &q).unwrap().nis;
     assert!(nis > 0.0);
     for (gate, skipped) in [(0.0, false), (0.5 * nis, true), (2.0 * nis, false)] {
         let mut cg = c.clone();
         cg.nis_gate = gate;
         let mut ekf = Ekf::new(cg);
         ekf.initialise(&meas()).unwrap();
-        let info = ekf.update(&m).unwrap();
+        let info = ekf.update(&m, &q).unwrap();
         assert_eq!(info.skipped.is_some(), skipped, "gate {gate}, nis {nis}");
     }
 }

@@ -1,6 +1,6 @@
 //! The engine's small API, call by call: its configuration, the standing
-//! fault, cancel and shutdown as events, the tare's contact rule at its
-//! threshold, a non-finite rotation refused like a non-finite position; and
+//! fault, cancel and shutdown as events, the tare's contact rule (a checked
+//! contact after a tare), a non-finite rotation refused like a non-finite position; and
 //! the pipeline's own arithmetic: the measured grasp motion as the
 //! prediction's input, the surface frame's low-pass between samples, the
 //! acceleration bound after a gap.
@@ -8,9 +8,10 @@
 mod common;
 
 use common::Plant;
+use compliant_pivot_core::adapt;
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::estimator::Estimator;
-use compliant_pivot_core::measurement::{Planar, angle_diff};
+use compliant_pivot_core::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome, TareRefusal};
@@ -67,8 +68,28 @@ fn cancel_and_shutdown_end_the_goal_with_their_reason() {
     assert_eq!(e.mode(), Mode::Idle);
 }
 
+/// Steps `e` with `sample(stamp)` from `t` until the tare in progress ends;
+/// the time then.
+fn finish_tare(
+    e: &mut Engine,
+    mut sample: impl FnMut(f64) -> compliant_pivot_core::engine::Sample,
+    mut t: f64,
+) -> f64 {
+    for _ in 0..100_000 {
+        t += DT;
+        if e.step(&sample(t)).events.tare_done {
+            return t;
+        }
+    }
+    panic!("the tare never ended");
+}
+
 #[test]
-fn a_tare_is_refused_at_the_contact_threshold_and_accepted_below_it() {
+fn a_tare_is_refused_only_in_a_checked_contact_after_a_tare() {
+    // The rule changed: the reading's size no longer refuses a tare (an
+    // untared sensor's offset or the tool's weight is what it removes); only
+    // an estimator in contact, after a tare, with a contact that passed its
+    // first-contact check does.
     let cfg = Config::default();
     let threshold = cfg.approach.force_threshold;
     // Out of contact, not initialised; a raw push on the sensor along the
@@ -82,18 +103,63 @@ fn a_tare_is_refused_at_the_contact_threshold_and_accepted_below_it() {
         s.wrench.torque = nalgebra::Vector3::zeros();
         s
     };
-    for (f, refused) in [(1.5 * threshold, true), (0.5 * threshold, false)] {
+    for f in [1.5 * threshold, 0.5 * threshold] {
         let mut e = Engine::new(cfg.clone());
         let s = push(f);
         e.step(&s);
         let fey = e.report().f_e;
         assert!((fey + f).abs() < 1e-9, "fey {fey} for a push of {f}");
-        match e.tare() {
-            Err(TareRefusal::InContact(x)) => assert!(refused, "refused at {f}: {x}"),
-            Ok(()) => assert!(!refused, "accepted at {f}"),
-            Err(other) => panic!("{other:?}"),
-        }
+        assert_eq!(e.tare(), Ok(()), "untared, a push of {f}");
     }
+    // Untared, in a real contact the filter initialised on: accepted.
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
+    let mut e = Engine::new(cfg.clone());
+    for k in 0..100 {
+        e.step(&plant.sample(k as f64 * DT));
+    }
+    assert!(e.report().initialised && !e.health().tared);
+    assert_eq!(e.tare(), Ok(()));
+    // Tared lifted clear, then in that contact: refused, with the force.
+    let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    let mut e = Engine::new(cfg.clone());
+    e.step(&plant.sample(0.0));
+    e.tare().unwrap();
+    let mut t = finish_tare(&mut e, |t| plant.sample(t), 0.0);
+    assert!(e.health().tared);
+    plant.set_planar(0.26, 0.08, 1.1);
+    for _ in 0..100 {
+        t += DT;
+        e.step(&plant.sample(t));
+    }
+    assert!(e.report().initialised && e.health().geometry.is_none());
+    let fey = e.report().f_e;
+    assert_eq!(e.tare(), Err(TareRefusal::InContact(fey)));
+    // Tared, then a "contact" that fails the first-contact check (a pull,
+    // fey > 0): no evidence of contact, accepted.
+    let sign = cfg.sensor.sign;
+    let raw = |f: f64| {
+        move |stamp: f64| compliant_pivot_core::engine::Sample {
+            stamp,
+            wrench: compliant_pivot_core::types::Wrench::new(
+                Vector3::new(0.0, 0.0, f / sign),
+                Vector3::zeros(),
+            ),
+            ee_pose: Isometry3::translation(0.26, 0.0, 0.3),
+            surface_pose: Isometry3::identity(),
+        }
+    };
+    let mut e = Engine::new(cfg.clone());
+    e.step(&raw(0.0)(0.0));
+    e.tare().unwrap();
+    let mut t = finish_tare(&mut e, raw(0.0), 0.0);
+    assert!(e.health().tared);
+    for _ in 0..100 {
+        t += DT;
+        e.step(&raw(-1.0)(t));
+    }
+    assert_eq!(e.report().f_e, 1.0);
+    assert!(e.report().initialised && e.health().geometry.is_some());
+    assert_eq!(e.tare(), Ok(()));
 }
 
 /// The planar measurements the engine formed, from its report.
@@ -118,6 +184,7 @@ fn the_prediction_is_driven_by_the_measured_grasp_motion() {
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     let mut e = Engine::new(cfg.clone());
     let mut est = Estimator::new(cfg.estimator.clone());
+    let geom = ToolGeometry::from_config(&cfg);
     // Along t, along n and about k (= -y of the flat surface).
     let tw = Twist::new(
         Vector3::new(0.01, 0.0, 0.004),
@@ -142,7 +209,14 @@ fn the_prediction_is_driven_by_the_measured_grasp_motion() {
             }
             None => (Vector3::zeros(), None),
         };
-        est.step(t, &u, &m, dt);
+        // The base noise as the engine builds it: the sensor's covariance
+        // through this sample's geometry, at the period known before it.
+        let ee = plant.sample(t).ee_pose;
+        let surface =
+            SurfaceFrame::from_pose(&Isometry3::identity(), geom.tangent_axis, geom.normal_axis);
+        let j = geom.wrench_rows(&ee, &surface, &geom.grasp_point(&ee));
+        let q = adapt::base_noise(&cfg, &j, m.tau_e, m.fey, est.sample_period());
+        est.step(t, &u, &m, dt, &q);
         let r = e.report();
         let x = est.state();
         let got = [r.x_c, r.theta_c, r.f_c, r.k_s];
@@ -280,6 +354,8 @@ fn the_idle_output_is_the_last_report_at_rest() {
 
 #[test]
 fn a_push_of_exactly_the_threshold_still_allows_a_tare() {
+    // The threshold no longer bounds a tare (the rule is a checked contact
+    // after a tare, above); kept: a push at it, untared, is accepted.
     // Identity rotations everywhere, so the formed fey is the raw reading exactly.
     let cfg = Config::default();
     assert_eq!(cfg.sensor.rotation_rpy, Vector3::zeros());
@@ -311,7 +387,8 @@ fn a_tare_with_a_tool_takes_the_reading_less_the_tool_weight() {
     cfg.sensor.tool_mass = 0.5;
     cfg.sensor.tool_com = Vector3::new(0.0, 0.0, 0.25);
     cfg.sensor.gravity = Vector3::new(0.0, 0.0, -8.0);
-    cfg.sensor.tare_samples = 4;
+    // A tare is a time now, and needs 20 samples to measure the noise.
+    cfg.sensor.tare_time = 0.03;
     assert_eq!(cfg.sensor.rotation_rpy, Vector3::zeros());
     let sign = cfg.sensor.sign;
     let weight = Vector3::new(0.0, 0.0, -4.0);
@@ -334,9 +411,7 @@ fn a_tare_with_a_tool_takes_the_reading_less_the_tool_weight() {
     let mut e = Engine::new(cfg);
     e.step(&sample(0.0));
     assert_eq!(e.tare(), Ok(()));
-    for k in 1..=4 {
-        e.step(&sample(k as f64 * DT));
-    }
+    finish_tare(&mut e, sample, 0.0);
     let h = e.health();
     assert!(h.tared && !e.taring());
     assert!(
@@ -388,9 +463,9 @@ fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
 #[test]
 fn the_first_contact_is_checked_at_the_sample_that_initialises() {
     // A pull instead of a push (fey = +1 N): the filter initialises from it
-    // (init_samples = 1) and the same sample gets the geometry's verdict.
+    // (init_time of one sample) and the same sample gets the geometry's verdict.
     let mut cfg = Config::default();
-    cfg.estimator.init_samples = 1;
+    cfg.estimator.init_time = DT;
     let sign = cfg.sensor.sign;
     let mut e = Engine::new(cfg);
     let s = compliant_pivot_core::engine::Sample {
@@ -419,17 +494,19 @@ fn the_nis_check_takes_the_applied_updates() {
     // window: once the window holds applied updates, their mean NIS is
     // beyond the bound.
     let mut cfg = Config::default();
-    cfg.estimator.init_samples = 20;
+    cfg.estimator.init_time = 20.0 * DT;
     cfg.estimator.nis_gate = 0.0;
+    // The wrench rows' noise is the sensor's covariance now.
+    cfg.sensor.noise_covariance *= 1e-4;
     cfg.estimator.measurement_variance *= 1e-4;
-    cfg.estimator.torque_variance *= 1e-4;
     cfg.estimator.height_variance *= 1e-4;
     // ... and the state as certain (else S is the state's covariance, not R).
     cfg.estimator.process_noise_density *= 1e-4;
     cfg.estimator.stiffness_noise_density *= 1e-4;
     cfg.estimator.initial_covariance *= 1e-4;
-    cfg.health.nis_window = 20;
-    cfg.health.nis_warmup = 0;
+    // A window of 20 ms, judged from its first 20 ms on; no warm-up.
+    cfg.health.nis_window_time = 20.0 * DT;
+    cfg.health.nis_warmup_time = 0.0;
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     plant.force_noise = 0.1;
     plant.torque_noise = 0.005;
@@ -452,7 +529,7 @@ fn an_approach_that_feels_contact_waits_for_the_filter_to_initialise() {
     // first: the approach's dwell (0.1 s) ends before that, and the goal
     // waits in place instead of regulating without an estimate.
     let mut cfg = Config::default();
-    cfg.estimator.init_samples = 400;
+    cfg.estimator.init_time = 400.0 * DT;
     cfg.approach.force_threshold = 0.4;
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     let mut e = Engine::new(cfg.clone());

@@ -2,21 +2,23 @@
 //! a contact counts as lost and when the filter is reset for it, the
 //! counters of `/diagnostics`, a new tuning taking effect, the prediction of
 //! a long interval in steps of one nominal period, and the re-initialisation
-//! after `health.max_skips` skipped updates in a row.
+//! each time updates are skipped for `health.skip_time`.
 
 use compliant_pivot_core::ekf::{Ekf, Skip};
 use compliant_pivot_core::estimator::Estimator;
 use compliant_pivot_core::measurement::Planar;
 use compliant_pivot_core::model::Input;
-use compliant_pivot_core::params::{Config, EstimatorConfig};
+use compliant_pivot_core::params::{Config, EstimatorConfig, HealthConfig};
 use compliant_pivot_core::status::UpdateStatus;
+use nalgebra::{Matrix4, Vector4};
 
 /// Powers of two, so that stamp differences are exact.
 const LOSS_TIME: f64 = 0.0625;
 
 fn cfg() -> EstimatorConfig {
     let mut c = Config::default().estimator;
-    c.init_samples = 1;
+    // One sample (init_time is a time now: one nominal period).
+    c.init_time = 0.001;
     c.init_force = 0.5;
     c.contact_force_min = 0.2;
     c.contact_loss_time = LOSS_TIME;
@@ -43,6 +45,28 @@ fn free() -> Planar {
     }
 }
 
+/// The diagonal noise of one sample from the parameters (the torque form),
+/// as the EKF used before it took the noise as an argument.
+fn noise() -> Matrix4<f64> {
+    let c = cfg();
+    let mv = &c.measurement_variance;
+    Matrix4::from_diagonal(&Vector4::new(
+        c.torque_variance,
+        mv[1],
+        mv[2],
+        c.height_variance,
+    ))
+}
+
+/// Skipping for `health.skip_time` re-initialises: 1.5 ms, so that three
+/// skips 1 ms apart (spanning 2 ms) do, two do not (was max_skips = 3).
+fn skip_health() -> HealthConfig {
+    HealthConfig {
+        skip_time: 0.0015,
+        ..HealthConfig::default()
+    }
+}
+
 /// No motion.
 const STILL: Input = Input::new(0.0, 0.0, 0.0);
 
@@ -51,7 +75,7 @@ fn not_in_contact_before_the_first_initialisation() {
     let mut e = Estimator::new(cfg());
     assert!(!e.in_contact(), "no contact before any sample");
     // A sample too light to initialise from: still not in contact.
-    e.step(1.0, &STILL, &free(), None);
+    e.step(1.0, &STILL, &free(), None, &noise());
     assert!(!e.is_initialised());
     assert!(!e.in_contact());
 }
@@ -60,7 +84,7 @@ fn not_in_contact_before_the_first_initialisation() {
 fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
     let mut e = Estimator::new(cfg());
     assert_eq!(
-        e.step(1.0, &STILL, &touching(), None).0,
+        e.step(1.0, &STILL, &touching(), None, &noise()).0,
         UpdateStatus::Initialised
     );
     assert!(e.in_contact() && e.is_initialised());
@@ -68,7 +92,7 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
     // sample's) the normal force is gone: no longer in contact at once, but
     // the estimate is kept for contact_loss_time.
     let lost = 1.5;
-    e.step(lost, &STILL, &free(), Some(0.5));
+    e.step(lost, &STILL, &free(), Some(0.5), &noise());
     assert!(!e.in_contact(), "the force is gone");
     assert!(e.is_initialised(), "kept for contact_loss_time");
     e.step(
@@ -76,15 +100,22 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
         &STILL,
         &free(),
         Some(0.5 * LOSS_TIME),
+        &noise(),
     );
     assert!(e.is_initialised(), "half of contact_loss_time: kept");
     // Exactly contact_loss_time after the loss: reset.
-    e.step(lost + LOSS_TIME, &STILL, &free(), Some(0.5 * LOSS_TIME));
+    e.step(
+        lost + LOSS_TIME,
+        &STILL,
+        &free(),
+        Some(0.5 * LOSS_TIME),
+        &noise(),
+    );
     assert!(!e.is_initialised(), "contact_loss_time reached: reset");
     assert!(!e.in_contact());
-    // The next in-contact sample initialises again (init_samples = 1).
+    // The next in-contact sample initialises again (init_time: one sample).
     assert_eq!(
-        e.step(2.0, &STILL, &touching(), None).0,
+        e.step(2.0, &STILL, &touching(), None, &noise()).0,
         UpdateStatus::Initialised
     );
     assert!(e.in_contact());
@@ -93,14 +124,14 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
 #[test]
 fn a_contact_regained_in_time_keeps_the_filter() {
     let mut e = Estimator::new(cfg());
-    e.step(1.0, &STILL, &touching(), None);
-    e.step(1.5, &STILL, &free(), None);
+    e.step(1.0, &STILL, &touching(), None, &noise());
+    e.step(1.5, &STILL, &free(), None, &noise());
     assert!(!e.in_contact());
     // Back before contact_loss_time: in contact, and the loss clock restarts.
-    e.step(1.5 + 0.5 * LOSS_TIME, &STILL, &touching(), None);
+    e.step(1.5 + 0.5 * LOSS_TIME, &STILL, &touching(), None, &noise());
     assert!(e.in_contact());
-    e.step(2.0, &STILL, &free(), None);
-    e.step(2.0 + 0.5 * LOSS_TIME, &STILL, &free(), None);
+    e.step(2.0, &STILL, &free(), None, &noise());
+    e.step(2.0 + 0.5 * LOSS_TIME, &STILL, &free(), None, &noise());
     assert!(
         e.is_initialised(),
         "lost since 2.0, not since 1.5: not yet reset"
@@ -113,27 +144,27 @@ fn the_counters_count_applied_and_skipped_updates() {
     let c = e.counters();
     assert_eq!((c.updates, c.skipped, c.last_skip), (0, 0, None));
     // Waiting for contact: a skip.
-    let (s, _) = e.step(0.0, &STILL, &free(), None);
+    let (s, _) = e.step(0.0, &STILL, &free(), None, &noise());
     assert_eq!(s, UpdateStatus::WaitingForContact);
     assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
     // The initialisation is neither.
-    e.step(0.001, &STILL, &touching(), Some(0.001));
+    e.step(0.001, &STILL, &touching(), Some(0.001), &noise());
     assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
     // Two applied updates.
     for k in 2..4 {
-        let (s, info) = e.step(0.001 * k as f64, &STILL, &touching(), Some(0.001));
+        let (s, info) = e.step(0.001 * k as f64, &STILL, &touching(), Some(0.001), &noise());
         assert_eq!(s, UpdateStatus::Applied);
         assert_eq!(e.counters().nis, info.nis);
     }
     assert_eq!((e.counters().updates, e.counters().skipped), (2, 1));
     // A sample without a normal force (contact not yet lost): skipped.
-    let (s, _) = e.step(0.004, &STILL, &free(), Some(0.001));
+    let (s, _) = e.step(0.004, &STILL, &free(), Some(0.001), &noise());
     assert_eq!(s, UpdateStatus::Skipped(Skip::NoContact));
     let c = e.counters();
     assert_eq!((c.updates, c.skipped), (2, 2));
     assert_eq!(c.last_skip, Some(UpdateStatus::Skipped(Skip::NoContact)));
     // A sample after a gap: skipped too.
-    let (s, _) = e.step(0.005, &STILL, &touching(), None);
+    let (s, _) = e.step(0.005, &STILL, &touching(), None, &noise());
     assert_eq!(s, UpdateStatus::AfterGap);
     assert_eq!((e.counters().updates, e.counters().skipped), (2, 3));
     assert_eq!(e.counters().last_skip, Some(UpdateStatus::AfterGap));
@@ -142,24 +173,24 @@ fn the_counters_count_applied_and_skipped_updates() {
 #[test]
 fn a_new_tuning_takes_effect_for_the_next_sample() {
     let mut c = cfg();
-    c.init_samples = 3;
+    c.init_time = 0.003;
     let mut e = Estimator::new(c.clone());
     assert_eq!(
-        e.step(0.0, &STILL, &touching(), None).0,
+        e.step(0.0, &STILL, &touching(), None, &noise()).0,
         UpdateStatus::Initialising { count: 1, of: 3 }
     );
     // Now one sample is enough.
     e.set_config(cfg());
     assert_eq!(
-        e.step(0.001, &STILL, &touching(), None).0,
+        e.step(0.001, &STILL, &touching(), None, &noise()).0,
         UpdateStatus::Initialised
     );
     // A longer contact_loss_time: a loss of 0.0625 s no longer resets.
     let mut slow = cfg();
     slow.contact_loss_time = 4.0 * LOSS_TIME;
     e.set_config(slow);
-    e.step(1.0, &STILL, &free(), None);
-    e.step(1.0 + LOSS_TIME, &STILL, &free(), None);
+    e.step(1.0, &STILL, &free(), None, &noise());
+    e.step(1.0 + LOSS_TIME, &STILL, &free(), None, &noise());
     assert!(e.is_initialised(), "the new contact_loss_time applies");
 }
 
@@ -170,18 +201,18 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     let u = Input::new(0.01, -0.02, 0.1);
     let mut e = Estimator::new(c.clone());
     let mut ekf = Ekf::new(c.clone());
-    e.step(0.0, &u, &m, None);
+    e.step(0.0, &u, &m, None, &noise());
     ekf.initialise(&m).unwrap();
     // Two samples 1 ms apart: the period is 1 ms; one prediction each.
     for k in 1..3 {
-        e.step(0.001 * k as f64, &u, &m, Some(0.001));
+        e.step(0.001 * k as f64, &u, &m, Some(0.001), &noise());
         ekf.predict(&u, m.xe, 0.001).unwrap();
-        ekf.update(&m).unwrap();
+        ekf.update(&m, &noise()).unwrap();
     }
     assert_eq!(e.period(), Some(0.001));
     // A 3 ms interval: the period moves by 1 % of the interval clipped to
     // twice the period, and the interval is predicted in three 1 ms steps.
-    let (s, _) = e.step(0.005, &u, &m, Some(0.003));
+    let (s, _) = e.step(0.005, &u, &m, Some(0.003), &noise());
     assert_eq!(s, UpdateStatus::Applied);
     let period = 0.001 + 0.01 * (0.002 - 0.001);
     assert_eq!(e.period(), Some(period));
@@ -189,12 +220,12 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     for _ in 0..3 {
         ekf.predict(&u, m.xe, 0.003 / 3.0).unwrap();
     }
-    ekf.update(&m).unwrap();
+    ekf.update(&m, &noise()).unwrap();
     assert_eq!(e.state(), ekf.state());
     assert_eq!(e.covariance(), ekf.covariance());
     // The test sees the difference: one 3 ms step lands elsewhere.
     one_step.predict(&u, m.xe, 0.003).unwrap();
-    one_step.update(&m).unwrap();
+    one_step.update(&m, &noise()).unwrap();
     assert_ne!(e.state(), one_step.state());
 }
 
@@ -211,16 +242,19 @@ fn above_the_contact() -> Planar {
 /// `k` samples 1 ms apart from `t0`, each `m`: their statuses.
 fn feed(e: &mut Estimator, t0: f64, k: usize, m: &Planar) -> Vec<UpdateStatus> {
     (1..=k)
-        .map(|i| e.step(t0 + 0.001 * i as f64, &STILL, m, Some(0.001)).0)
+        .map(|i| {
+            e.step(t0 + 0.001 * i as f64, &STILL, m, Some(0.001), &noise())
+                .0
+        })
         .collect()
 }
 
 #[test]
-fn max_skips_skipped_updates_in_a_row_re_initialise_from_the_sample() {
+fn updates_skipped_for_skip_time_re_initialise_from_the_sample() {
     let mut e = Estimator::new(cfg());
-    e.set_max_skips(3);
+    e.set_health(&skip_health());
     assert_eq!(
-        e.step(0.0, &STILL, &touching(), None).0,
+        e.step(0.0, &STILL, &touching(), None, &noise()).0,
         UpdateStatus::Initialised
     );
     let s = feed(&mut e, 0.0, 3, &above_the_contact());
@@ -235,8 +269,8 @@ fn max_skips_skipped_updates_in_a_row_re_initialise_from_the_sample() {
 #[test]
 fn an_applied_update_restarts_the_count_of_skips() {
     let mut e = Estimator::new(cfg());
-    e.set_max_skips(3);
-    e.step(0.0, &STILL, &touching(), None);
+    e.set_health(&skip_health());
+    e.step(0.0, &STILL, &touching(), None, &noise());
     let skip = UpdateStatus::Skipped(Skip::NearSingularity);
     assert_eq!(feed(&mut e, 0.0, 2, &above_the_contact()), [skip, skip]);
     assert_eq!(feed(&mut e, 0.002, 1, &touching()), [UpdateStatus::Applied]);
@@ -250,9 +284,9 @@ fn an_applied_update_restarts_the_count_of_skips() {
 #[test]
 fn stuck_only_after_a_re_initialisation_did_not_help() {
     let mut e = Estimator::new(cfg());
-    e.set_max_skips(3);
-    e.step(0.0, &STILL, &touching(), None);
-    // Too light to update or to initialise from: max_skips skips in a row,
+    e.set_health(&skip_health());
+    e.step(0.0, &STILL, &touching(), None, &noise());
+    // Too light to update or to initialise from: skip_time of skips in a row,
     // no re-initialisation, so not stuck (the loss clock, 62.5 ms, has not run out).
     let light = Planar {
         fey: -0.1,
@@ -267,10 +301,10 @@ fn stuck_only_after_a_re_initialisation_did_not_help() {
     );
     assert!(e.is_initialised());
     assert_eq!(e.stuck(), None);
-    // Re-initialised, then max_skips again: stuck.
+    // Re-initialised, then skip_time of skips again: stuck.
     let mut e = Estimator::new(cfg());
-    e.set_max_skips(3);
-    e.step(0.0, &STILL, &touching(), None);
+    e.set_health(&skip_health());
+    e.step(0.0, &STILL, &touching(), None, &noise());
     feed(&mut e, 0.0, 3, &above_the_contact());
     assert_eq!(e.stuck(), None, "just re-initialised");
     let near = Planar {
@@ -279,6 +313,41 @@ fn stuck_only_after_a_re_initialisation_did_not_help() {
     };
     feed(&mut e, 0.003, 2, &near);
     assert_eq!(e.stuck(), None, "two skips of three");
-    feed(&mut e, 0.005, 1, &near);
+    // New: skipping for skip_time re-initialises every time, the second
+    // one included (it is then stuck).
+    assert_eq!(
+        feed(&mut e, 0.005, 1, &near),
+        [UpdateStatus::Reinitialised(3)]
+    );
     assert_eq!(e.stuck(), Some(3));
+    assert_eq!(e.counters().reinitialisations, 2);
+    // An applied update ends it (x_c is now 0.09 - 0.11: `near` is 0.11 away).
+    assert_eq!(feed(&mut e, 0.006, 1, &near), [UpdateStatus::Applied]);
+    assert_eq!(e.stuck(), None);
+}
+
+#[test]
+fn skipping_is_timed_by_the_stamps_not_counted() {
+    // Samples 10 ms apart: the second skip is already 10 ms after the first,
+    // past a skip_time of 5 ms (a count of samples would need more of them).
+    let mut e = Estimator::new(cfg());
+    e.set_health(&HealthConfig {
+        skip_time: 0.005,
+        ..HealthConfig::default()
+    });
+    e.step(0.0, &STILL, &touching(), None, &noise());
+    let skip = UpdateStatus::Skipped(Skip::NearSingularity);
+    let s: Vec<_> = (1..=2)
+        .map(|i| {
+            e.step(
+                0.01 * i as f64,
+                &STILL,
+                &above_the_contact(),
+                Some(0.01),
+                &noise(),
+            )
+            .0
+        })
+        .collect();
+    assert_eq!(s, [skip, UpdateStatus::Reinitialised(2)]);
 }

@@ -83,7 +83,15 @@ fn a_sample_after_a_gap_counts_as_one_sample() {
 fn the_period_is_measured_and_a_gap_barely_moves_it() {
     use compliant_pivot_core::estimator::Estimator;
     use compliant_pivot_core::measurement::Planar;
-    use nalgebra::Vector3;
+    use nalgebra::{Matrix4, Vector3, Vector4};
+    let c = Config::default().estimator;
+    let mv = c.measurement_variance;
+    let q = Matrix4::from_diagonal(&Vector4::new(
+        c.torque_variance,
+        mv[1],
+        mv[2],
+        c.height_variance,
+    ));
     let mut est = Estimator::new(Config::default().estimator);
     let m = Planar {
         xe: 0.26,
@@ -96,10 +104,10 @@ fn the_period_is_measured_and_a_gap_barely_moves_it() {
     let mut t = 0.0;
     for _ in 0..1000 {
         t += 0.002;
-        est.step(t, &Vector3::zeros(), &m, Some(0.002));
+        est.step(t, &Vector3::zeros(), &m, Some(0.002), &q);
     }
     assert!((est.period().unwrap() - 0.002).abs() < 1e-12);
-    est.step(t + 0.1, &Vector3::zeros(), &m, Some(0.1));
+    est.step(t + 0.1, &Vector3::zeros(), &m, Some(0.1), &q);
     let p = est.period().unwrap();
     assert!(p > 0.002 && p <= 0.002 * 1.011, "{p}");
 }

@@ -14,7 +14,7 @@ use compliant_pivot_core::measurement::Planar;
 use compliant_pivot_core::modes::{Goal, GoalKind};
 use compliant_pivot_core::params::{Config, ParamValue};
 use compliant_pivot_core::status::UpdateStatus;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix4, Translation3, UnitQuaternion, Vector3, Vector4};
 use std::f64::consts::PI;
 
 const DT: f64 = 0.001;
@@ -34,10 +34,11 @@ fn realistic(seed: u64, roll: f64) -> Plant {
     );
     p.l = l;
     p.rng = Rng::new(seed);
-    // The PR2's noise, independent at the grasp point (as the defaults say).
+    // The PR2's noise, independent at the sensor origin: as the defaults now
+    // say (sensor.noise_covariance; it was at the grasp point before).
     p.force_noise = 0.13;
     p.torque_noise = 0.007;
-    p.noise_at_grasp = true;
+    p.noise_at_grasp = false;
     p.sensor_in_ee = Isometry3::from_parts(
         Translation3::new(-0.18, 0.0, 0.0),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll),
@@ -269,14 +270,25 @@ fn updates_skipped_for_good_are_a_fault_after_one_re_initialisation() {
 
 /// The lock-up of the issue: an initialisation with a tiny `tau_e / f_ey`
 /// puts `|dx|` under `dx_min`, and every update after is skipped. After
-/// `health.max_skips` of them the filter starts again from the measurement
+/// `health.skip_time` of them the filter starts again from the measurement
 /// and updates again.
 #[test]
 fn a_locked_up_filter_re_initialises_from_the_measurement() {
     let cfg = configured();
     let mut est = Estimator::new(cfg.estimator.clone());
-    let max_skips = cfg.health.max_skips;
-    est.set_max_skips(max_skips);
+    est.set_health(&cfg.health);
+    // skip_time (0.2 s) of skips 1 ms apart: 201 of them (the first at 0),
+    // give or take one for the stamps' rounding (was max_skips = 200).
+    let max_skips = (cfg.health.skip_time / DT).round() as usize + 1;
+    // The parameters' diagonal noise (the estimator takes it as given).
+    let e = &cfg.estimator;
+    let mv = e.measurement_variance;
+    let q = Matrix4::from_diagonal(&Vector4::new(
+        e.torque_variance,
+        mv[1],
+        mv[2],
+        e.height_variance,
+    ));
     let good = Planar {
         xe: 0.3,
         ye: 0.03,
@@ -292,15 +304,15 @@ fn a_locked_up_filter_re_initialises_from_the_measurement() {
     };
     let mut t = 0.0;
     let mut status = UpdateStatus::NoSample;
-    for _ in 0..cfg.estimator.init_samples {
-        status = est.step(t, &Vector3::zeros(), &bad, Some(DT)).0;
+    for _ in 0..est.init_samples() {
+        status = est.step(t, &Vector3::zeros(), &bad, Some(DT), &q).0;
         t += DT;
     }
     assert_eq!(status, UpdateStatus::Initialised);
     // Now the true torque: |dx| of the state is still 1 mm, the updates skip.
     let mut reinit_at = None;
     for k in 1..=max_skips + 5 {
-        let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT));
+        let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT), &q);
         t += DT;
         if let UpdateStatus::Reinitialised(n) = s {
             reinit_at = Some((k, n));
@@ -308,10 +320,15 @@ fn a_locked_up_filter_re_initialises_from_the_measurement() {
         }
         assert!(matches!(s, UpdateStatus::Skipped(_)), "sample {k}: {s:?}");
     }
-    assert_eq!(reinit_at, Some((max_skips, max_skips as u64)));
+    let (k, n) = reinit_at.expect("re-initialised");
+    assert!(
+        k.abs_diff(max_skips) <= 1,
+        "after {k} skips, {max_skips} expected"
+    );
+    assert_eq!(n, k as u64);
     assert!((est.state()[0] - (good.xe - good.tau_e / good.fey)).abs() < 1e-12);
     assert_eq!(est.counters().reinitialisations, 1);
-    let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT));
+    let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT), &q);
     assert_eq!(s, UpdateStatus::Applied);
     assert_eq!(est.stuck(), None);
 }

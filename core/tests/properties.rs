@@ -4,15 +4,16 @@
 
 mod common;
 
+use compliant_pivot_core::adapt;
 use compliant_pivot_core::controller::{self, Controller, Targets};
 use compliant_pivot_core::ekf::Ekf;
 use compliant_pivot_core::engine::{Engine, Sample};
-use compliant_pivot_core::measurement::Planar;
-use compliant_pivot_core::model::{Input, State};
+use compliant_pivot_core::measurement::{Planar, SurfaceFrame, ToolGeometry};
+use compliant_pivot_core::model::{Input, MeasurementForm, State};
 use compliant_pivot_core::modes::{Goal, GoalKind};
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::types::Wrench;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix4, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
 fn planar() -> impl Strategy<Value = Planar> {
@@ -35,6 +36,21 @@ fn planar() -> impl Strategy<Value = Planar> {
 
 fn input() -> impl Strategy<Value = Input> {
     (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_map(|(a, b, c)| Input::new(a, b, c))
+}
+
+/// The base noise of `m` as the engine builds it (the sensor's covariance
+/// through the default geometry at the identity pose), times `scale` (the
+/// online adaptation's range, 1 to `estimator.noise_scale_max`).
+fn noise(cfg: &Config, m: &Planar, dt: f64, scale: f64) -> Matrix4<f64> {
+    let g = ToolGeometry::from_config(cfg);
+    let ee = Isometry3::identity();
+    let s = SurfaceFrame::from_pose(&Isometry3::identity(), g.tangent_axis, g.normal_axis);
+    let j = g.wrench_rows(&ee, &s, &g.grasp_point(&ee));
+    let y1 = match cfg.estimator.measurement_form {
+        MeasurementForm::Ratio => m.tau_e / m.fey,
+        MeasurementForm::Torque => m.tau_e,
+    };
+    adapt::base_noise(cfg, &j, y1, m.fey, dt) * scale
 }
 
 fn assert_healthy(ekf: &Ekf, cfg: &Config) -> Result<(), TestCaseError> {
@@ -64,12 +80,19 @@ proptest! {
     fn ekf_stays_healthy_for_any_finite_input(
         steps in prop::collection::vec((planar(), input(), 1e-4..0.05f64), 1..60),
         adapt in any::<bool>(), torque in any::<bool>(), height in any::<bool>(),
+        parameters in any::<bool>(), scale in 1.0..20.0f64,
     ) {
         let mut cfg = Config::default();
         cfg.estimator.adapt_stiffness = adapt;
         cfg.estimator.use_height = height;
-        if torque {
-            cfg.estimator.measurement_form = compliant_pivot_core::params::MeasurementForm::Torque;
+        // Both forms (the default is now 'torque': set either explicitly).
+        cfg.estimator.measurement_form = if torque {
+            MeasurementForm::Torque
+        } else {
+            MeasurementForm::Ratio
+        };
+        if parameters {
+            cfg.estimator.wrench_noise = compliant_pivot_core::params::WrenchNoise::Parameters;
         }
         let mut ekf = Ekf::new(cfg.estimator.clone());
         for (m, u, dt) in &steps {
@@ -78,7 +101,7 @@ proptest! {
             }
             let _ = ekf.predict(u, m.xe, *dt);
             assert_healthy(&ekf, &cfg)?;
-            let _ = ekf.update(m);
+            let _ = ekf.update(m, &noise(&cfg, m, *dt, scale));
             assert_healthy(&ekf, &cfg)?;
         }
     }

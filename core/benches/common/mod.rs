@@ -4,7 +4,7 @@
 
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::{Goal, GoalKind};
-use compliant_pivot_core::params::{Config, MeasurementForm};
+use compliant_pivot_core::params::{Config, MeasurementForm, WrenchNoise};
 use compliant_pivot_core::types::Wrench;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
@@ -55,12 +55,17 @@ pub fn paper_config() -> Config {
     paper.estimator.measurement_form = MeasurementForm::Ratio;
     paper.estimator.use_height = false;
     paper.estimator.adapt_stiffness = false;
+    // config/paper.yaml now also fixes the noise: Table I's, not adapted.
+    paper.estimator.wrench_noise = WrenchNoise::Parameters;
+    paper.estimator.noise_scale_max = 1.0;
     paper
 }
 
-/// An engine with `cfg` regulating from 100 in-contact samples on; returns
-/// it and the last sample's stamp. The longest goal the envelope allows (a
-/// day of 1 kHz samples), so every measured cycle is one of regulation.
+/// An engine with `cfg` regulating from 100 in-contact samples on, then
+/// regulating past `health.nis_warmup_time` so that the measured cycles are
+/// the settled ones (the NIS check and the noise adaptation run only then);
+/// returns it and the last sample's stamp. The longest goal the envelope
+/// allows (a day of 1 kHz samples), so every measured cycle is one of regulation.
 pub fn regulating(mut cfg: Config) -> (Engine, f64) {
     cfg.safety.max_duration = 86_400.0;
     let mut engine = Engine::new(cfg);
@@ -78,5 +83,14 @@ pub fn regulating(mut cfg: Config) -> (Engine, f64) {
         duration: 86_400.0,
     };
     engine.start_goal(goal).expect("in contact");
+    let ring = ring();
+    let settle = ((engine.config().health.nis_warmup_time + 0.5) / 0.001) as usize;
+    for i in 0..settle {
+        t += 0.001;
+        let mut s = ring[i % ring.len()];
+        s.stamp = t;
+        engine.step(&s);
+    }
+    assert!(engine.active_goal().is_some(), "{:?}", engine.report());
     (engine, t)
 }
