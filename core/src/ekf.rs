@@ -193,7 +193,7 @@ impl Ekf {
     /// built by [`crate::adapt`]), one sample (§4).
     pub fn update(&mut self, m: &Planar, q: &Matrix4<f64>) -> Result<UpdateInfo, EkfError> {
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
-        if !finite(&vals) || !finite(q.iter()) {
+        if !finite(&vals) {
             return Err(EkfError::NonFinite("measurement"));
         }
         let skip = |s| {
@@ -211,6 +211,10 @@ impl Ekf {
         let dx = m.xe - self.x[model::XC];
         if dx.abs() < self.cfg.dx_min {
             return skip(Skip::NearSingularity);
+        }
+        // After the skips: the ratio form's noise divides by f_ey.
+        if !finite(q.iter()) {
+            return Err(EkfError::NonFinite("measurement noise"));
         }
         let form = self.cfg.measurement_form;
         let y1 = match form {

@@ -402,11 +402,6 @@ fn nis_flags(mon: &mut Monitor, c: &HealthConfig, values: &[f64], settled: bool)
         .collect()
 }
 
-/// `true` at index `at` only, of `n`.
-fn only(at: usize, n: usize) -> Vec<bool> {
-    (0..n).map(|k| k == at).collect()
-}
-
 /// A window of 10 ms at 1 kHz: its mean is worth `2 tau / h - 1` = 19 samples.
 fn windowed() -> HealthConfig {
     HealthConfig {

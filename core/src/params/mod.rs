@@ -33,7 +33,8 @@ const VARIANCE: Check = Range(1e-12, 1e12);
 /// A datasheet's noise: 0.13 N and 0.007 N m per sample, white and
 /// independent per axis at the sensor origin (the PR2's magnitudes, §6).
 fn default_noise_covariance() -> Matrix6<f64> {
-    let (f, t) = (0.13_f64.powi(2), 0.007_f64.powi(2));
+    // (0.13 N)^2 and (0.007 N m)^2, written as the YAML writes them.
+    let (f, t) = (0.0169, 4.9e-5);
     Matrix6::from_diagonal(&nalgebra::Vector6::new(f, f, f, t, t, t))
 }
 
