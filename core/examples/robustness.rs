@@ -697,3 +697,63 @@ fn main() {
     }
     eprintln!("done in {wall:.1} s");
 }
+
+/// The table's claims as tests, one seed each (`cargo test --example
+/// robustness`): with the untouched defaults every sensor model completes
+/// its goal, and the faults the checks must catch end the goal.
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(profile: &'static str, p: Profile, kind: GoalKind, fault: Option<Fault>) -> Spec {
+        Spec {
+            profile,
+            p,
+            kind,
+            seed: 3,
+            fault,
+            duration: 15.0,
+        }
+    }
+
+    #[test]
+    fn every_sensor_model_completes_its_goal_with_the_defaults() {
+        for (name, p) in profiles() {
+            for kind in [GoalKind::Regulate, GoalKind::Pivot] {
+                let r = run(&spec(name, p.clone(), kind, None));
+                assert!(r.completed, "{name} {kind:?}: {:?} {}", r.abort, r.message);
+                // The drift's bias grows after the tare: its error is the
+                // bias's, not the filter's (docs/robustness.md).
+                let (x_tol, th_tol) = if name == "drift" {
+                    (0.02, 0.05)
+                } else {
+                    (0.005, 0.012)
+                };
+                assert!(
+                    r.final_err[0].abs() < x_tol,
+                    "{name} {kind:?}: x_c {:?}",
+                    r.final_err
+                );
+                assert!(
+                    r.final_err[1].abs() < th_tol,
+                    "{name} {kind:?}: theta_c {:?}",
+                    r.final_err
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn an_untold_roll_and_a_bias_across_the_tool_end_the_goal() {
+        let p = common::sensor::profile("sensor_white").expect("the default profile");
+        let r = run(&spec(
+            "sensor_white",
+            p.clone(),
+            GoalKind::Regulate,
+            Some(Fault::Roll90),
+        ));
+        assert!(!r.completed, "roll: {}", r.message);
+        let r = run(&spec("sensor_white", p, GoalKind::Pivot, Some(Fault::Bias)));
+        assert!(r.health_abort, "bias: {:?} {}", r.abort, r.message);
+    }
+}
