@@ -74,8 +74,12 @@ MACHINE_TIMEOUTS = ("timeouts.wrench:=0.15", "timeouts.ee_pose:=0.25", "timeouts
 # every run sees the same samples at the same sim times on any machine.
 SIM_START = 100.0
 SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen, settled)
-SIM_TARE = 0.6          # s of sim time from the tare to the goal (200 samples at 1 kHz, + margin)
-SIM_PARAMS = ("use_sim_time:=true",)
+# The tare measures the bias and the noise over sensor.tare_time of stamps and
+# answers then; the lock-step runs keep it short (the mock's noise is white,
+# so half a second is 500 independent samples), and let the mock run through it.
+SIM_TARE_TIME = 0.5
+SIM_TARE = SIM_TARE_TIME + 0.6  # s of sim time from the tare to the goal (the tare, + margin)
+SIM_PARAMS = ("use_sim_time:=true", f"sensor.tare_time:={SIM_TARE_TIME}")
 GATE_TOPIC = "/pr2/sim/run_until"
 # Lock-step flow control during the goal: the mock may run at most this far
 # (sim time) ahead of the last ~/state and ground truth the runner has
@@ -426,6 +430,14 @@ class Client:
         # The reply comes once the tare has measured (sensor.tare_time of stamps).
         return self._trigger("tare", timeout)
 
+    def tare_async(self, timeout: float = 30.0):
+        """Ask for ``~/tare`` and return its future (lock-step: the mock must
+        run through the tare before it can answer); None if no service."""
+        client = self.peer.service_client(self.Trigger, f"{self.node_ns}/tare")
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        return client.call_async(self.Trigger.Request())
+
     def stop_node_goal(self, timeout: float = 3.0):
         return self._trigger("stop", timeout)
 
@@ -645,16 +657,25 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
     if err:
         rec["failure"] = mock_gone() or err
         return rec
-    r = client.tare()
-    if r is None or not r.success:
-        rec["failure"] = "tare failed: " + ("no answer" if r is None else r.message)
-        return rec
-    rec["tare_message"] = r.message
+    future = client.tare_async()
     t_goal = t_settle + SIM_TARE
     client.run_until(_sim_ns(t_goal))
     if not client.wait_paused(_sim_ns(t_goal), bound(SIM_TARE)):
         rec["failure"] = mock_gone() or f"the mock did not reach sim time {t_goal:.3f}: see {mock_log}"
         return rec
+    from cp_ros.peer import WaitTimeout, wait_for
+
+    r = None
+    if future is not None:
+        try:
+            wait_for(future.done, 10.0, "the tare's answer", step=0.005)
+            r = future.result()
+        except WaitTimeout:
+            r = None
+    if r is None or not r.success:
+        rec["failure"] = "tare failed: " + ("no answer" if r is None else r.message)
+        return rec
+    rec["tare_message"] = r.message
     client.start_recording()
     # Wall-clock bounds here only detect a hang (sim time does not move
     # without the node): generous, as a machine at load 50 was seen to need
