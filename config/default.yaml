@@ -79,6 +79,10 @@ compliant_pivot:
       nis_warmup_time: 5.0             # runtime; after an initialisation left out of it and of the adaptation [s]
       max_friction: 0.3                # runtime; |f_ex| above max_friction |f_e| + tangential_margin: friction or a bias; 0 = off
       tangential_margin: 0.1           # runtime; [N]
+      free_space_time: 0.1             # runtime; an approach's start: the force averaged over this long [s]; 0 = off
+      free_space_force: 0.2            # runtime; ... above this (or 5 sigma of the mean) in free air: an untared bias [N]
+      max_force_angle: 0.7             # runtime; a force further than this from the normal: a sensor rotation not told [rad]
+      direction_force: 0.3             # runtime; ... judged above this force (low-passed 0.05 s) [N]
       max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]
       max_deflection: 1.2              # runtime; first contact: largest turn of the object in the grasp [rad]
     controller:

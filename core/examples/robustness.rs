@@ -144,6 +144,9 @@ fn reason(o: &GoalOutcome) -> (String, bool) {
         GoalOutcome::Aborted(AbortReason::Geometry(g)) => {
             (format!("first contact {}", head(format!("{g:?}"))), true)
         }
+        GoalOutcome::Aborted(AbortReason::Force(p)) => {
+            (format!("force {}", head(format!("{p:?}"))), true)
+        }
         GoalOutcome::Aborted(AbortReason::Fault(k)) => (head(format!("{k:?}")), false),
         GoalOutcome::Aborted(r) => (head(format!("{r:?}")), false),
     }

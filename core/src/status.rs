@@ -3,7 +3,7 @@
 //! on the wire; nothing here allocates.
 
 use crate::ekf::{EkfError, Skip};
-use crate::health::{GeometryProblem, Problem};
+use crate::health::{ForceProblem, GeometryProblem, Problem};
 use std::fmt;
 
 /// One of the node's three inputs.
@@ -225,6 +225,8 @@ pub enum AbortReason {
     ApproachTimeout(f64),
     /// The first-contact check failed (health::check_first_contact).
     Geometry(GeometryProblem),
+    /// The measured force contradicts the configuration (health::force).
+    Force(ForceProblem),
     /// `~/stop`.
     Stopped,
     Cancelled,
@@ -262,6 +264,7 @@ impl fmt::Display for GoalOutcome {
                 write!(f, "approach: no contact within {t} s")
             }
             GoalOutcome::Aborted(AbortReason::Geometry(p)) => write!(f, "aborted: {p}"),
+            GoalOutcome::Aborted(AbortReason::Force(p)) => write!(f, "aborted: {p}"),
             GoalOutcome::Aborted(AbortReason::Stopped) => write!(f, "stopped by ~/stop"),
             GoalOutcome::Aborted(AbortReason::Cancelled) => write!(f, "cancelled"),
             GoalOutcome::Aborted(AbortReason::ShuttingDown) => write!(f, "node shutting down"),

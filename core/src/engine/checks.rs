@@ -75,6 +75,31 @@ impl Engine {
         events
     }
 
+    /// health::force, during a goal: the free-air reading at the start of
+    /// an approach and the direction of a force (`f_ek` its component out of
+    /// the plane, `var_fey` one sample's variance of `f_ey`); a problem ends
+    /// the goal.
+    pub(super) fn check_force(&mut self, now: f64, m: &Planar, f_ek: f64, var_fey: f64) -> Events {
+        if !self.sup.goal_active() || self.tare.is_some() {
+            return Events::default();
+        }
+        let h = &self.cfg.health;
+        let contact = self.cfg.approach.force_threshold;
+        let free = match (self.free_space.as_mut(), self.sup.mode()) {
+            (Some(fs), Mode::Approach) if h.free_space_time > 0.0 => {
+                fs.add(now, (m.fex, m.fey), var_fey, contact, h)
+            }
+            _ => None,
+        };
+        let threshold = h.direction_force;
+        let force = [m.fex, m.fey, f_ek];
+        let problem = free.or_else(|| self.direction.check(now, force, threshold, h));
+        match problem {
+            Some(p) => self.end_goal(GoalOutcome::Aborted(AbortReason::Force(p))),
+            None => Events::default(),
+        }
+    }
+
     /// A sample that cannot be used: a stamp not after the previous one, or a
     /// pose that jumped. The time base and the jump references restart from
     /// the refused sample, so the node recovers by itself once inputs are good.

@@ -11,7 +11,7 @@
 use crate::adapt;
 use crate::controller::{Approach, Controller, out_of_plane, out_of_plane_reference};
 use crate::estimator::Estimator;
-use crate::health::{GeometryProblem, Monitor};
+use crate::health::{Direction, FreeSpace, GeometryProblem, Monitor};
 use crate::measurement::{SurfaceFrame, ToolGeometry, angle_diff};
 use crate::model::MeasurementForm;
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
@@ -71,6 +71,10 @@ pub struct Engine {
     health: Monitor,
     /// The first-contact check's verdict on the current contact.
     geometry: Option<GeometryProblem>,
+    /// The goal's free-air check at the start of its approach, and the
+    /// direction of a contact force (health::force).
+    free_space: Option<FreeSpace>,
+    direction: Direction,
     report: Report,
 }
 
@@ -109,6 +113,8 @@ impl Engine {
             last_twist: Twist::default(),
             health,
             geometry: None,
+            free_space: None,
+            direction: Direction::default(),
             report,
         }
     }
@@ -190,6 +196,9 @@ impl Engine {
         self.ctrl.reset();
         self.approach = Approach::default();
         self.last_twist = Twist::default();
+        // An approach from free air starts by checking that the sensor reads nothing there.
+        self.free_space = (goal.approach && !self.est.is_initialised()).then(FreeSpace::default);
+        self.direction.reset();
         Ok(self.sup.start(goal))
     }
 
@@ -347,6 +356,9 @@ impl Engine {
         self.last_fey = m.fey;
         events = events.and(self.add_to_tare(s));
         let q = self.base_noise(&m, &s.ee_pose, &surface, &grasp);
+        // The force's component out of the plane, for the direction check.
+        let f_ek = ((s.ee_pose * self.geom.sensor_in_ee).rotation * w.force).dot(&surface.k);
+        events = events.and(self.check_force(s.stamp, &m, f_ek, q[(2, 2)]));
 
         // Estimation (§4).
         let u = match (self.prev, dt) {

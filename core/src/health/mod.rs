@@ -16,6 +16,9 @@ use crate::params::{EstimatorConfig, HealthConfig};
 use nalgebra::Matrix4;
 use std::fmt;
 
+pub mod force;
+pub use force::{Direction, ForceProblem, FreeSpace};
+
 /// Time constant of the low-pass on `f_ey` and `f_ex` the force checks use [s].
 const FORCE_FILTER_TIME: f64 = 0.05;
 /// Below this deflection [rad] its sign is not judged (noise).

@@ -225,6 +225,20 @@ declare_params! {
         max_friction: f64 = 0.3, runtime, Range(0.0, 10.0);
         /// See max_friction [N].
         tangential_margin: f64 = 0.1, runtime, Range(0.0, 100.0);
+        /// Start of an approach: the planar force is averaged over this long [s];
+        /// 0 turns the free-space check off.
+        free_space_time: f64 = 0.1, runtime, Range(0.0, 10.0);
+        /// Start of an approach, in free air: a mean planar force above this
+        /// (or five standard deviations of the mean, if more) is an untared
+        /// bias and ends the goal [N].
+        free_space_force: f64 = 0.2, runtime, Range(0.0, 100.0);
+        /// A force above direction_force further than this from the surface
+        /// normal, for persist_time, is a sensor rotation not told: the goal
+        /// ends [rad] (friction of 0.3 is 0.29 rad).
+        max_force_angle: f64 = 0.7, runtime, Range(0.0, 3.2);
+        /// The force (low-passed 0.05 s) above which its direction is judged
+        /// [N]: ten times a datasheet's 0.13 N of noise after that filter.
+        direction_force: f64 = 0.3, runtime, Range(0.0, 100.0);
         /// First contact: largest distance from the grasp point to the contact [m].
         max_lever: f64 = 0.5, runtime, Range(1e-3, 10.0);
         /// First contact: largest turn of the object in the grasp,
