@@ -87,6 +87,10 @@ impl Fault {
 }
 
 /// One run to do.
+/// The configuration every run starts from: the defaults, or `--params-file`
+/// applied to them (a ROS 2 parameter file, as the node reads it).
+static BASE: std::sync::OnceLock<Config> = std::sync::OnceLock::new();
+
 #[derive(Clone)]
 struct Spec {
     profile: &'static str,
@@ -170,7 +174,7 @@ fn run(spec: &Spec) -> RunOut {
     plant.k0 = 0.17;
     plant.c3 = 3.0;
     plant.rng = Rng::new(spec.seed);
-    let mut cfg = Config::default();
+    let mut cfg = BASE.get().cloned().unwrap_or_default();
     spec.p.apply(&mut cfg, &mut plant, spec.seed);
     match spec.fault {
         Some(Fault::Roll90) => {
@@ -587,9 +591,19 @@ fn main() {
                 i += 1;
             }
             "--verbose" => verbose = true,
+            "--params-file" => {
+                let path = val(i, "FILE");
+                let mut cfg = Config::default();
+                if let Err(e) = cfg.apply_file(std::path::Path::new(&path), "/compliant_pivot") {
+                    eprintln!("--params-file {path}: {e}");
+                    std::process::exit(2);
+                }
+                BASE.set(cfg).expect("one --params-file");
+                i += 1;
+            }
             "-h" | "--help" => {
                 eprintln!(
-                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] [--out FILE] [--verbose]"
+                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] [--out FILE] [--params-file FILE] [--verbose]"
                 );
                 return;
             }

@@ -386,7 +386,8 @@ pub fn profiles() -> Vec<(&'static str, Profile)> {
                 n.torque_quantum = 0.005;
             }),
         ),
-        ("drift", with(&|n| n.drift = 0.2)),
+        // A few 0.01 N per minute, as a strain-gauge sensor warming up.
+        ("drift", with(&|n| n.drift = 0.03)),
         (
             "noise_x2",
             Profile::new(SensorNoise::white(2.0 * FORCE_SIGMA, 2.0 * TORQUE_SIGMA)),
