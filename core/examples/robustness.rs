@@ -739,13 +739,7 @@ mod tests {
             for kind in [GoalKind::Regulate, GoalKind::Pivot] {
                 let r = run(&spec(name, p.clone(), kind, None));
                 assert!(r.completed, "{name} {kind:?}: {:?} {}", r.abort, r.message);
-                // The drift's bias grows after the tare: its error is the
-                // bias's, not the filter's (docs/robustness.md).
-                let (x_tol, th_tol) = if name == "drift" {
-                    (0.02, 0.05)
-                } else {
-                    (0.005, 0.012)
-                };
+                let (x_tol, th_tol) = (0.005, 0.012);
                 assert!(
                     r.final_err[0].abs() < x_tol,
                     "{name} {kind:?}: x_c {:?}",
