@@ -83,6 +83,8 @@ compliant_pivot:
       free_space_force: 0.2            # runtime; ... above this (or 5 sigma of the mean) in free air: an untared bias [N]
       max_force_angle: 0.7             # runtime; a force further than this from the normal: a sensor rotation not told [rad]
       direction_force: 0.3             # runtime; ... judged above this force (low-passed 0.05 s) [N]
+      converged_x_c: 0.002             # runtime; "converged": sqrt(P[x_c]) below this [m]
+      converged_theta_c: 0.01          # runtime; ... and sqrt(P[theta_c]) below this [rad]
       max_lever: 0.5                   # runtime; first contact: largest grasp-to-contact distance [m]
       max_deflection: 1.2              # runtime; first contact: largest turn of the object in the grasp [rad]
     controller:
@@ -111,6 +113,7 @@ compliant_pivot:
       max_angular_acceleration: 4.0    # runtime; change of w per second [rad/s^2]
       max_force: 30.0                  # runtime; |F| at the sensor above this stops [N]
       max_torque: 5.0                  # runtime; |M| at the sensor above this stops [N m]
+      max_distance: 10.0               # runtime; end-effector and tag farther from the base: refused [m]
       max_ee_jump: 0.02                # runtime; end-effector move between samples [m]
       max_ee_rotation_jump: 0.2        # runtime; [rad]
       max_surface_jump: 0.05           # runtime; tag move between samples [m]

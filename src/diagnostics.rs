@@ -239,6 +239,7 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
             geometry.clone().unwrap_or_else(|| "ok".into()),
         ),
         kv("initialised", r.initialised.to_string()),
+        kv("estimator state", r.lifecycle.to_string()),
         kv("in contact", r.in_contact.to_string()),
         kv("adapting Ks", r.adapting.to_string()),
         kv("k_s [N m/rad]", format!("{:.4}", fin(r.k_s, &mut bad))),

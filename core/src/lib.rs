@@ -18,6 +18,7 @@ pub mod engine;
 pub mod estimator;
 pub mod filter;
 pub mod health;
+pub mod lifecycle;
 pub mod mat4;
 pub mod measurement;
 pub mod model;

@@ -61,6 +61,8 @@ pub struct Events {
     pub cleared: Option<FaultKind>,
     /// A tare ended ([`crate::engine::Engine::last_tare`] says how).
     pub tare_done: bool,
+    /// The estimator's lifecycle changed (one INFO line each).
+    pub lifecycle: Option<crate::lifecycle::Transition>,
 }
 
 impl Events {
@@ -71,6 +73,7 @@ impl Events {
             raised: later.raised.or(self.raised),
             cleared: later.cleared.or(self.cleared),
             tare_done: later.tare_done || self.tare_done,
+            lifecycle: later.lifecycle.or(self.lifecycle),
         }
     }
 }

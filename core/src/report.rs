@@ -43,6 +43,8 @@ pub struct Report {
     pub health: Flags,
     pub update: UpdateStatus,
     pub fault: Option<FaultKind>,
+    /// Whether the estimate can be trusted (docs/design.md §4, "Lifecycle").
+    pub lifecycle: crate::lifecycle::Lifecycle,
 }
 
 /// What one cycle produces.

@@ -68,6 +68,8 @@ pub enum FaultKind {
         distance: f64,
         angle: f64,
     },
+    /// A pose farther from the base than `safety.max_distance` [m]: finite, but absurd.
+    FarAway { input: Input, distance: f64 },
     /// A wrench stamp that cannot be used.
     BadStamp(StampProblem),
     /// The measured grasp left the envelope during a goal.
@@ -111,6 +113,10 @@ impl fmt::Display for FaultKind {
             } => write!(
                 f,
                 "{input} jumped {distance:.3e} m, {angle:.3} rad between samples (safety.max_*_jump)"
+            ),
+            FaultKind::FarAway { input, distance } => write!(
+                f,
+                "{input} is {distance:.3e} m from the base (safety.max_distance): refused"
             ),
             FaultKind::BadStamp(StampProblem::NotAfterPrevious(d)) => write!(
                 f,

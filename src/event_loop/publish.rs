@@ -12,6 +12,9 @@ impl Runtime {
         if events.tare_done {
             self.tare_done(report_stamp);
         }
+        if let Some(t) = events.lifecycle {
+            info!(target: "compliant_pivot", "{t}");
+        }
         if let Some(kind) = events.raised {
             warn!(target: "compliant_pivot", "fault: {kind}; commanding zero twist");
             self.last_fault = Some(kind);

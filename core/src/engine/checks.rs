@@ -22,12 +22,12 @@ impl Engine {
         update: UpdateStatus,
         info: &crate::ekf::UpdateInfo,
         q: &nalgebra::Matrix4<f64>,
-    ) -> Events {
+    ) -> (Events, Option<health::Problem>) {
         let mut events = Events::default();
         if !self.est.is_initialised() {
             self.geometry = None;
             self.health.reset();
-            return events;
+            return (events, None);
         }
         // `matches!`, not `==`: the derived `PartialEq` is a call that
         // compares the variants' payloads (twice a cycle).
@@ -72,7 +72,7 @@ impl Engine {
         {
             events = events.and(self.raise_fault(FaultKind::Estimator(p)));
         }
-        events
+        (events, standing)
     }
 
     /// health::force, during a goal: the free-air reading at the start of
@@ -113,6 +113,17 @@ impl Engine {
             return Some(FaultKind::BadStamp(StampProblem::NotAfterPrevious(
                 p.stamp - s.stamp,
             )));
+        }
+        for (input, pose) in [
+            (Input::EePose, &s.ee_pose),
+            (Input::SurfacePose, &s.surface_pose),
+        ] {
+            let distance = pose.translation.vector.norm();
+            if distance > sf.max_distance {
+                self.prev = None;
+                self.surface = None;
+                return Some(FaultKind::FarAway { input, distance });
+            }
         }
         let (ee, surface) = last?;
         let jump = safety::check_jump(

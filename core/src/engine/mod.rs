@@ -12,6 +12,7 @@ use crate::adapt;
 use crate::controller::{Approach, Controller, out_of_plane, out_of_plane_reference};
 use crate::estimator::Estimator;
 use crate::health::{Direction, FreeSpace, GeometryProblem, Monitor};
+use crate::lifecycle::{Lifecycle, Seen, Tracker};
 use crate::measurement::{SurfaceFrame, ToolGeometry, angle_diff};
 use crate::model::MeasurementForm;
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
@@ -75,6 +76,8 @@ pub struct Engine {
     /// direction of a contact force (health::force).
     free_space: Option<FreeSpace>,
     direction: Direction,
+    /// Whether the estimate can be trusted (docs/design.md §4, "Lifecycle").
+    lifecycle: Tracker,
     report: Report,
 }
 
@@ -115,6 +118,7 @@ impl Engine {
             geometry: None,
             free_space: None,
             direction: Direction::default(),
+            lifecycle: Tracker::default(),
             report,
         }
     }
@@ -192,7 +196,17 @@ impl Engine {
         if let Some(p) = self.geometry {
             return Err(GoalRefusal::Geometry(p));
         }
+        // A goal starts from a state it can trust: the health statistics of
+        // the idle time are not its own, nor a noise scale at its ceiling.
         self.health.restart_timers();
+        self.health.reset_nis();
+        if self
+            .est
+            .noise_scale()
+            .saturated(self.cfg.estimator.noise_scale_max)
+        {
+            self.est.reset_noise_scale();
+        }
         self.ctrl.reset();
         self.approach = Approach::default();
         self.last_twist = Twist::default();
@@ -268,6 +282,44 @@ impl Engine {
         ev
     }
 
+    /// A fault on an input: the goal ends, and the estimate, which may have
+    /// seen the fault coming, is dropped: it re-initialises from the good
+    /// samples after it (docs/design.md §4, "Lifecycle").
+    fn input_fault(&mut self, kind: FaultKind) -> Events {
+        let ev = self.raise_fault(kind);
+        self.drop_estimate();
+        let now = self.report.stamp;
+        ev.and(self.track_lifecycle(now, Some(kind)))
+    }
+
+    /// Forget the contact estimate and what the checks knew of it.
+    fn drop_estimate(&mut self) {
+        self.est.reset();
+        self.health.reset();
+        self.geometry = None;
+    }
+
+    /// The lifecycle's step at this sample (`fault`: an input fault or a
+    /// standing problem).
+    fn track_lifecycle(&mut self, now: f64, fault: Option<FaultKind>) -> Events {
+        let seen = Seen {
+            fault,
+            initialised: self.est.is_initialised(),
+            settled: self.est.settled(now),
+            p: self.est.covariance(),
+            flagged: !self.health.flags().is_empty(),
+        };
+        Events {
+            lifecycle: self.lifecycle.step(&seen, &self.cfg.health),
+            ..Events::default()
+        }
+    }
+
+    /// Where the estimate stands (docs/design.md §4, "Lifecycle").
+    pub fn lifecycle(&self) -> Lifecycle {
+        self.lifecycle.state()
+    }
+
     /// The node's inputs are all fresh again: a stale-input fault is cleared
     /// (back to [`Mode::Idle`]; a new goal is needed).
     pub fn inputs_fresh(&mut self) -> Events {
@@ -300,7 +352,7 @@ impl Engine {
             && finite_iso(&s.ee_pose)
             && finite_iso(&s.surface_pose);
         if !finite {
-            let ev = self.raise_fault(FaultKind::NonFiniteInput);
+            let ev = self.input_fault(FaultKind::NonFiniteInput);
             let stamp = if s.stamp.is_finite() {
                 s.stamp
             } else {
@@ -314,7 +366,7 @@ impl Engine {
         let mut events = self.sup.clear_if(FaultKind::of_one_sample);
         if let Some(fault) = self.implausible(s) {
             // The sample is refused: the estimator never sees it; the goal ends.
-            events = events.and(self.raise_fault(fault));
+            events = events.and(self.input_fault(fault));
             self.report.update = match fault {
                 FaultKind::BadStamp(_) => UpdateStatus::StampNotAfterPrevious,
                 _ => self.report.update,
@@ -345,7 +397,7 @@ impl Engine {
         let w = self.geom.compensate(&s.wrench, &self.bias, &s.ee_pose);
         if let Err(fault) = safety::check_wrench(&w, &self.cfg.safety) {
             // Kept out of the estimate; `prev` stays, so the next step spans both intervals.
-            events = events.and(self.raise_fault(fault));
+            events = events.and(self.input_fault(fault));
             return Output {
                 events,
                 ..self.idle_output(s.stamp)
@@ -373,7 +425,14 @@ impl Engine {
             _ => Vector3::zeros(),
         };
         let (update, info) = self.est.step(s.stamp, &u, &m, dt, &q);
-        events = events.and(self.check_health(s.stamp, &m, update, &info, &q));
+        let (ev, standing) = self.check_health(s.stamp, &m, update, &info, &q);
+        events = events.and(ev);
+        // A problem standing, whatever the mode: the estimate is dropped.
+        let suspect = standing.map(FaultKind::Estimator);
+        if suspect.is_some() {
+            self.drop_estimate();
+        }
+        events = events.and(self.track_lifecycle(s.stamp, suspect));
         self.prev = Some(Previous {
             stamp: s.stamp,
             grasp,
@@ -459,6 +518,7 @@ impl Engine {
             health: self.health.flags(),
             update,
             fault: self.sup.fault(),
+            lifecycle: self.lifecycle.state(),
         };
         self.surface = Some(surface);
         self.output(twist, &self.report, events)

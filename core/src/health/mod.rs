@@ -304,6 +304,12 @@ impl Monitor {
         self.flags = Flags::default();
     }
 
+    /// Forget the NIS's running mean (a new goal judges its own innovations).
+    pub fn reset_nis(&mut self) {
+        self.nis_mean = None;
+        self.last_nis = None;
+    }
+
     /// Forget only how long problems have stood: a new goal gets
     /// `persist_time` before a standing problem aborts it.
     pub fn restart_timers(&mut self) {

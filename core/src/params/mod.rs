@@ -239,6 +239,10 @@ declare_params! {
         /// The force (low-passed 0.05 s) above which its direction is judged
         /// [N]: ten times a datasheet's 0.13 N of noise after that filter.
         direction_force: f64 = 0.3, runtime, Range(0.0, 100.0);
+        /// Lifecycle: "converged" needs sqrt(P[x_c]) below this [m]...
+        converged_x_c: f64 = 0.002, runtime, Range(1e-6, 1.0);
+        /// ... and sqrt(P[theta_c]) below this [rad] (docs/design.md §4, "Lifecycle").
+        converged_theta_c: f64 = 0.01, runtime, Range(1e-6, 1.0);
         /// First contact: largest distance from the grasp point to the contact [m].
         max_lever: f64 = 0.5, runtime, Range(1e-3, 10.0);
         /// First contact: largest turn of the object in the grasp,
@@ -304,6 +308,9 @@ declare_params! {
         max_force: f64 = 30.0, runtime, Range(0.1, 1000.0);
         /// Torque magnitude at the sensor (compensated) above which the robot stops [N m].
         max_torque: f64 = 5.0, runtime, Range(0.01, 100.0);
+        /// Largest distance of the end-effector and of the surface from the
+        /// base [m]: a pose farther is absurd and the sample is refused.
+        max_distance: f64 = 10.0, runtime, Range(0.1, 1e4);
         /// Largest end-effector translation between two samples [m]; more rejects the sample.
         max_ee_jump: f64 = 0.02, runtime, Range(1e-4, 0.5);
         /// Largest end-effector rotation between two samples [rad].
