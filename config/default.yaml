@@ -30,6 +30,7 @@ compliant_pivot:
       tool_com: [0.0, 0.0, 0.0]        # runtime; its centre of mass, sensor frame [m]
       gravity: [0.0, 0.0, -9.81]       # in the base frame [m/s^2]
       tare_time: 2.0                   # runtime; ~/tare measures the bias and the noise over this long [s]
+      tare_at_start: false             # tare once at start-up (the object held clear of the surface)
       # runtime; covariance of one sample of [fx fy fz tx ty tz] in the sensor
       # frame, row-major [N^2, N^2 m, (N m)^2]: measured and set by every tare.
       # This prior is a datasheet's: 0.13 N, 0.007 N m, white at the sensor origin.

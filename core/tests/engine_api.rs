@@ -553,3 +553,34 @@ fn an_approach_that_feels_contact_waits_for_the_filter_to_initialise() {
     assert_eq!(e.mode(), Mode::Regulate);
     assert_eq!(e.active_goal(), Some(t));
 }
+
+#[test]
+fn a_start_up_tare_measures_the_offset_of_a_fresh_sensor_by_itself() {
+    // A fresh sensor reads its offset (3 N along z here) in free air.
+    let offset = Vector3::new(0.0, 0.0, 3.0);
+    let run = |at_start: bool| {
+        let mut cfg = Config::default();
+        cfg.sensor.tare_at_start = at_start;
+        cfg.sensor.tare_time = 0.1;
+        let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+        let mut e = Engine::new(cfg);
+        for k in 0..200 {
+            let mut s = plant.sample(k as f64 * DT);
+            s.wrench.force += offset;
+            e.step(&s);
+        }
+        e
+    };
+    let e = run(true);
+    let h = e.health();
+    assert!(h.tared, "{h:?}");
+    assert!(
+        (h.tare_bias.force - offset).norm() < 1e-9,
+        "{:?}",
+        h.tare_bias
+    );
+    assert!(matches!(e.last_tare(), Some(Ok(_))));
+    // Not asked for: nothing is tared.
+    let e = run(false);
+    assert!(!e.health().tared && e.last_tare().is_none());
+}

@@ -433,11 +433,16 @@ impl Engine {
             self.drop_estimate();
         }
         events = events.and(self.track_lifecycle(s.stamp, suspect));
+        let first = self.prev.is_none() && self.last_tare.is_none() && self.tare.is_none();
         self.prev = Some(Previous {
             stamp: s.stamp,
             grasp,
             theta_e: m.theta_e,
         });
+        if first && self.cfg.sensor.tare_at_start && !self.tared {
+            // Refused only during a goal, which cannot have started yet.
+            let _ = self.tare();
+        }
 
         // Control (§5), inside the envelope.
         if self.sup.goal_active()

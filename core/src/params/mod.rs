@@ -103,6 +103,9 @@ declare_params! {
         /// over it. 2 s leaves about 60 independent samples behind the slowest
         /// firmware low-pass supported (10 Hz: a correlation time of 32 ms).
         tare_time: f64 = 2.0, runtime, Range(1e-3, 60.0);
+        /// Tare once at start-up, at the second sample (the arm must then be
+        /// in free space, the object clear of the surface).
+        tare_at_start: bool = false, fixed, Any;
         /// Covariance of one sample of the reading in the sensor frame, row-major
         /// over [fx, fy, fz, tx, ty, tz] [N^2, N^2 m, (N m)^2]. Every tare measures
         /// it and sets it; the default is a datasheet's: 0.13 N and 0.007 N m,
