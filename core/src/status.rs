@@ -68,7 +68,7 @@ pub enum FaultKind {
         distance: f64,
         angle: f64,
     },
-    /// A pose farther from the base than `safety.max_distance` [m]: finite, but absurd.
+    /// A pose with a coordinate beyond `safety.max_distance` [m]: finite, but absurd.
     FarAway { input: Input, distance: f64 },
     /// A wrench stamp that cannot be used.
     BadStamp(StampProblem),
@@ -116,7 +116,7 @@ impl fmt::Display for FaultKind {
             ),
             FaultKind::FarAway { input, distance } => write!(
                 f,
-                "{input} is {distance:.3e} m from the base (safety.max_distance): refused"
+                "{input} has a coordinate of {distance:.3e} m in the base frame, beyond safety.max_distance: refused"
             ),
             FaultKind::BadStamp(StampProblem::NotAfterPrevious(d)) => write!(
                 f,

@@ -93,32 +93,32 @@ fn inject(bad: impl FnOnce(&mut Sample), expect: impl Fn(&FaultKind) -> bool) {
 }
 
 #[test]
-fn a_finite_absurd_end_effector_position_is_a_pose_jump() {
+fn a_finite_absurd_end_effector_position_is_refused_as_far_away() {
     inject(
         |s| s.ee_pose.translation.vector.y = 1e300,
         |f| {
             matches!(
                 f,
-                FaultKind::PoseJump {
+                FaultKind::FarAway {
                     input: Input::EePose,
-                    ..
-                }
+                    distance
+                } if *distance == 1e300
             )
         },
     );
 }
 
 #[test]
-fn a_finite_absurd_surface_position_is_a_pose_jump() {
+fn a_finite_absurd_surface_position_is_refused_as_far_away() {
     inject(
         |s| s.surface_pose.translation.vector.y = 1e300,
         |f| {
             matches!(
                 f,
-                FaultKind::PoseJump {
+                FaultKind::FarAway {
                     input: Input::SurfacePose,
-                    ..
-                }
+                    distance
+                } if *distance == 1e300
             )
         },
     );

@@ -317,8 +317,8 @@ class Row:
 
 
 FAULTS = {
-    "ee_y_1e300": Row("ee", set_pos_y(1e300), "ee_pose jumped", count=1, gap=GAP),
-    "surface_y_1e300": Row("surface", set_pos_y(1e300), "surface_pose jumped", count=1, gap=GAP),
+    "ee_y_1e300": Row("ee", set_pos_y(1e300), "beyond safety.max_distance", count=1, gap=GAP),
+    "surface_y_1e300": Row("surface", set_pos_y(1e300), "beyond safety.max_distance", count=1, gap=GAP),
     "ee_jump_out_of_plane": Row("ee", ee_out_of_plane, "ee_pose jumped", hold=0.3),
     "force_1e4": Row("wrench", big_force, "force limit", duration=0.5),
     "ee_nan": Row("ee", ee_nan, "ee_pose message rejected", count=1, gap=GAP),
@@ -434,9 +434,11 @@ def test_a_wrong_angle_axis_is_refused_at_first_contact(node_binary, ros_domain)
         assert "end_effector.angle_axis" in node.output()
         for _ in range(3):
             assert not peer.goal().accepted
+        # The refusals can all come within 0.1 s of t0 (the estimate was in
+        # before it): give the twists the time the check below looks at.
+        wait_for(lambda: peer.twists_since(t0 + 0.1), 5, "twists while refusing")
         moved = [m for ts, m in peer.twists_since(t0) if not is_zero(m)]
         assert not moved, f"motion: {twist_values(moved[0])}"
-        assert peer.twists_since(t0 + 0.1), "no twists while refusing"
     finally:
         node.stop()
         peer.close()

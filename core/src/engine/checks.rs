@@ -118,7 +118,8 @@ impl Engine {
             (Input::EePose, &s.ee_pose),
             (Input::SurfacePose, &s.surface_pose),
         ] {
-            let distance = pose.translation.vector.norm();
+            // The largest coordinate: the norm of 1e300 overflows.
+            let distance = pose.translation.vector.amax();
             if distance > sf.max_distance {
                 self.prev = None;
                 self.surface = None;

@@ -181,25 +181,27 @@ impl fmt::Display for Problem {
                     write!(f, ": adapting the measurement noise")
                 }
             }
-            Problem::ThetaPinned(t) => {
-                write!(f, "estimator: theta_c pinned at its bound {t:.3} rad")
-            }
+            Problem::ThetaPinned(t) => write!(
+                f,
+                "estimator: theta_c {t:.3} rad pinned at its bound {THETA_LIMIT} rad (for health.persist_time): check end_effector.angle_axis and surface.normal_axis"
+            ),
             Problem::KsPinned(k) => write!(
                 f,
-                "estimator: Ks pinned at {k:.4} N m/rad (estimator.ks_min / ks_max)"
+                "estimator: Ks {k:.4} N m/rad pinned at a bound (estimator.ks_min / estimator.ks_max, for health.persist_time): the grasp's stiffness is outside them, or the model does not fit"
             ),
             Problem::Force { f_c, f_ey, bound } => write!(
                 f,
-                "estimator: f_c {f_c:.3} N is {:.3} N from the measured f_e {f_ey:.3} N (bound {bound:.3} N): check the tare and sensor.rotation_rpy",
+                "estimator: f_c {f_c:.3} N is {:.3} N from the measured f_e {f_ey:.3} N, beyond its bound {bound:.3} N (health.force_margin + health.force_sigmas sqrt(P[f_c])): check the tare and sensor.rotation_rpy",
                 (f_c - f_ey).abs()
             ),
             Problem::Height { y_e, predicted } => write!(
                 f,
-                "estimator: grasp height {y_e:.4} m, the estimate says {predicted:.4} m (health.height_tolerance): check end_effector.angle_axis, sensor.* and the tare"
+                "estimator: grasp height {y_e:.4} m, the estimate says {predicted:.4} m: {:.4} m apart, beyond health.height_tolerance: check end_effector.angle_axis, sensor.* and the tare",
+                (y_e - predicted).abs()
             ),
             Problem::Skipping(n) => write!(
                 f,
-                "estimator: {n} updates skipped in a row after a re-initialisation (|dx| near zero or no contact)"
+                "estimator: {n} updates skipped in a row for health.skip_time right after a re-initialisation (|dx| below estimator.dx_min, or no contact)"
             ),
             Problem::Tangential { f_ex, bound } => write!(
                 f,

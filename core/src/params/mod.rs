@@ -311,8 +311,8 @@ declare_params! {
         max_force: f64 = 30.0, runtime, Range(0.1, 1000.0);
         /// Torque magnitude at the sensor (compensated) above which the robot stops [N m].
         max_torque: f64 = 5.0, runtime, Range(0.01, 100.0);
-        /// Largest distance of the end-effector and of the surface from the
-        /// base [m]: a pose farther is absurd and the sample is refused.
+        /// Largest coordinate of the end-effector and of the surface in the
+        /// base frame [m]: a pose farther is absurd and the sample is refused.
         max_distance: f64 = 10.0, runtime, Range(0.1, 1e4);
         /// Largest end-effector translation between two samples [m]; more rejects the sample.
         max_ee_jump: f64 = 0.02, runtime, Range(1e-4, 0.5);
