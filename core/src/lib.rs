@@ -19,7 +19,6 @@ pub mod estimator;
 pub mod filter;
 pub mod health;
 pub mod lifecycle;
-pub mod mat4;
 pub mod measurement;
 pub mod model;
 pub mod modes;

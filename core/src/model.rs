@@ -8,7 +8,6 @@
 //! ([`process_linearised`], [`measurement_linearised`]): they share
 //! `tan(theta_c)` and `cos(theta_c)`, computed once.
 
-use crate::mat4::Pattern;
 use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 /// `[xc, theta_c, fcy, Ks]`.
@@ -155,24 +154,6 @@ fn measurement_jacobian_at(
     );
     m
 }
-
-/// Where `F = I + A dt` may be nonzero ([`process_jacobian`]'s `A` and the
-/// diagonal): [`crate::mat4::sandwich_sparse`] leaves out the products with its zeros.
-pub const F_PATTERN: Pattern = [
-    [true, true, false, false],
-    [true, true, false, false],
-    [true, true, true, true],
-    [false, false, false, true],
-];
-
-/// Where `C` may be nonzero, either form (row 4 is zero without the height):
-/// [`crate::mat4::mul_sparse`] leaves out the products with its zeros.
-pub const C_PATTERN: Pattern = [
-    [true, false, true, false],
-    [true, true, true, true],
-    [false, false, true, false],
-    [true, true, false, false],
-];
 
 /// `(h(x), C)` at one state, `tan(theta_c)` and `cos(theta_c)` computed once:
 /// [`measurement`] and [`measurement_jacobian`].
