@@ -4,9 +4,10 @@
 # recovery goal in the same engine, with the untouched defaults, on the
 # library alone in simulated time (core/examples/faults.rs).
 # Usage: scripts/fault_table.sh [runner options, e.g. --seeds 3 --long]
+# (FAULTS_OUT=FILE writes FILE instead of docs/faults.md.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT=docs/faults.md
+OUT=${FAULTS_OUT:-docs/faults.md}
 ARGS=("--jobs" "$(nproc)" "$@")
 cargo build --release --locked -p compliant_pivot_core --example faults
 TMP=$(mktemp)
