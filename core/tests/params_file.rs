@@ -246,24 +246,24 @@ fn runtime_sets_are_validated_and_atomic() {
     assert_eq!(c.approach.timeout, 20.0);
 }
 
-/// The README's parameter reference is the generated table, so the docs cannot drift.
+/// docs/parameters.md's parameter reference is the generated table, so the docs cannot drift.
 #[test]
-fn readme_parameter_reference_is_current() {
-    let readme = std::fs::read_to_string(repo_file("README.md")).unwrap();
+fn docs_parameter_reference_is_current() {
+    let doc = std::fs::read_to_string(repo_file("docs/parameters.md")).unwrap();
     let begin = "<!-- parameters:begin -->\n";
     let end = "<!-- parameters:end -->";
-    let start = readme
+    let start = doc
         .find(begin)
-        .expect("README lacks the parameters:begin marker")
+        .expect("docs/parameters.md lacks the parameters:begin marker")
         + begin.len();
-    let stop = readme[start..]
+    let stop = doc[start..]
         .find(end)
-        .expect("README lacks the parameters:end marker")
+        .expect("docs/parameters.md lacks the parameters:end marker")
         + start;
     let expected = compliant_pivot_core::params::reference_table();
     assert!(
-        readme[start..stop].trim() == expected.trim(),
-        "README parameter table is stale; regenerate it with\n  cargo run --bin compliant_pivot -- --print-params\n"
+        doc[start..stop].trim() == expected.trim(),
+        "docs/parameters.md parameter table is stale; regenerate it with\n  cargo run --bin compliant_pivot -- --print-params\n"
     );
 }
 

@@ -278,13 +278,18 @@ def test_sim_time_holds_a_wrench_for_the_pose_of_its_step(node_binary, peer):
 
 
 def test_the_readme_run_commands_survive_the_shell():
-    """Every `-r ~/...` remap in the README's shell blocks is quoted: bash
-    expands an unquoted `~` to the home directory and nothing is remapped."""
-    readme = (REPO / "README.md").read_text()
-    blocks = readme.split("```bash")[1:]
-    commands = [b.split("```")[0] for b in blocks]
-    remaps = [line for c in commands for line in c.splitlines() if "~/" in line]
-    assert remaps, "no ~/ remap in the README's commands"
-    for line in remaps:
+    """Every `-r ~/...` remap in the shell blocks of README.md and of every
+    docs/*.md is quoted: bash expands an unquoted `~` to the home directory
+    and nothing is remapped."""
+    files = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+    remaps = []
+    for path in files:
+        text = path.read_text()
+        for fence in ("```bash", "```sh\n", "```shell"):
+            for block in text.split(fence)[1:]:
+                remaps += [(path.name, line) for line in block.split("```")[0].splitlines() if "~/" in line]
+    assert remaps, "no ~/ remap in the shell blocks of README.md and docs/*.md"
+    assert any(name == "README.md" for name, _ in remaps), "no ~/ remap in the README's commands"
+    for name, line in remaps:
         for token in line.split():
-            assert not token.startswith("~/"), f"unquoted ~/ in: {line.strip()}"
+            assert not token.startswith("~/"), f"unquoted ~/ in {name}: {line.strip()}"
