@@ -15,7 +15,9 @@ Each row of FAULTS: a fresh node on its own ROS_DOMAIN_ID, a regulation goal
 cleared).  Then: (a) no twist of the whole run above the safety.max_* speeds
 or non-finite; (b) a zero twist within the row's bound after the first faulty
 message (generous: the machine is loaded); (c) the goal aborted with the
-fault's text; (d) once the fault is gone a new goal is accepted and moves.
+fault's text; (d) once the fault is gone a new goal in the same node is
+accepted, moves and succeeds, its estimate within 2 mm / 0.01 rad of the
+plant's truth.
 The refused goals share one node: refused, the reason in the node's log, no
 motion.
 """
@@ -49,6 +51,7 @@ RATE = 500.0                       # Hz, every input
 SETTLE = 1.0
 
 GOAL = dict(mode=0, approach=False, x_d=0.2, theta_d=0.3, f_d=-1.25, duration=60.0)
+RECOVERY_S = 2.0                   # the recovery goal's duration [s]: it must succeed
 NS, NAME = "/faults", "compliant_pivot"
 PRIV = f"{NS}/{NAME}"
 
@@ -68,11 +71,12 @@ def norms(t):
 
 
 def plant():
-    """The static in-contact plant: ee pose, surface pose, sensor wrench (sensor frame)."""
+    """The static in-contact plant: ee pose, surface pose, sensor wrench (sensor frame),
+    the ee rotation and the true state."""
     sim = MockPR2Physics(PhysicsParams(noise_force=0.0, noise_torque=0.0, lag_tau=0.0, arm_stiffness=0.0))
     sim.set_planar_ee(0.25, 0.08, 1.2)
     assert sim.state.in_contact and sim.state.f_c < -1.0, sim.state
-    return sim.ee_pose(), sim.surface_pose(), sim.sensor_wrench(noisy=False), sim.ee_rotation()
+    return sim.ee_pose(), sim.surface_pose(), sim.sensor_wrench(noisy=False), sim.ee_rotation(), sim.state
 
 
 @dataclass
@@ -111,7 +115,7 @@ class Robot(Peer):
             "surface": n.create_publisher(PoseStamped, f"{PRIV}/surface_pose", sensor_qos(10)),
         }
         self.action = self.action_client(Manipulate, f"{PRIV}/manipulate")
-        (pe, qe), (ps, qs), w, self.R_ee = plant()
+        (pe, qe), (ps, qs), w, self.R_ee, self.truth = plant()
         self.base = {"ee": (pe, qe), "surface": (ps, qs), "wrench": w}
         self.mods = {}
         self.mod_lock = threading.Lock()
@@ -193,12 +197,12 @@ class Robot(Peer):
     def goal(self, **fields):
         return send_goal(self.action, manipulate_goal(**{**GOAL, **fields}), 10.0)
 
-    def goal_accepted(self, timeout=15.0):
+    def goal_accepted(self, timeout=15.0, **fields):
         """A regulation goal accepted (retried while the estimator initialises or a fault clears)."""
         box = []
 
         def try_goal():
-            run = self.goal()
+            run = self.goal(**fields)
             if run.accepted:
                 box.append(run)
                 return True
@@ -370,15 +374,22 @@ def test_fault(robot, name):
     assert t_zero - t_inj <= bound, f"zero twist {t_zero - t_inj:.3f} s after the injection (bound {bound})"
     # The robot stays stopped while the fault stands.
     assert not moving, f"non-zero twists after the zero twist, during the fault: {moving[:5]}"
-    # (d) the fault gone: a new goal accepted, moving again.
+    # (d) the fault gone: a new goal in the same node accepted, moving, and
+    # it succeeds with the estimate within 2 mm and 0.01 rad of the plant's
+    # truth (the estimate re-initialised from the samples after the fault).
     t_clear = time.monotonic()
-    run2 = peer.goal_accepted()
+    run2 = peer.goal_accepted(duration=RECOVERY_S)
     peer.wait_nonzero_twist(t_clear)
     OUTCOMES[name]["regoal_after"] = time.monotonic() - t_clear
+    res2 = run2.result(timeout=RECOVERY_S + 10)
+    final = res2.result.final_state
+    err = (final.x_c - peer.truth.x_c, final.theta_c - peer.truth.theta_c)
+    OUTCOMES[name]["recovery"] = (res2.status, res2.result.message, err)
     # (a) the whole run.
     OUTCOMES[name]["max_v"], OUTCOMES[name]["max_w"] = check_limits(peer)
-    run2.cancel()
     print(f"OUTCOME {name}: {OUTCOMES[name]}")
+    assert res2.status == GoalStatus.STATUS_SUCCEEDED and res2.result.success, res2.result.message
+    assert abs(err[0]) < 0.002 and abs(err[1]) < 0.01, err
 
 
 REFUSED = [
