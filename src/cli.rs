@@ -77,6 +77,44 @@ pub fn build_config(ros: &RosArgs, names: &Names) -> Result<(Config, Vec<String>
     Ok((cfg, warnings))
 }
 
+/// `--check-params FILE`: the configuration the node would start with, as
+/// rcl builds it: the `--ros-args --params-file` files, then FILE, then the
+/// `-p` overrides; every error of a file at once; exit status 1 on any.
+fn check_params(file: &std::path::Path, ros: &RosArgs, names: &Names) -> ExitCode {
+    let (mut cfg, warnings) = match build_config(
+        &RosArgs {
+            params: Vec::new(),
+            ..ros.clone()
+        },
+        names,
+    ) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    for w in warnings {
+        println!("warning: {w}");
+    }
+    let applied = match cfg.apply_file(file, &names.fqn()) {
+        Ok(a) => a,
+        Err(e) => return fail(e),
+    };
+    for w in &applied.warnings {
+        println!("{}: warning: {w}", file.display());
+    }
+    let overrides = ros.params_for(&names.node);
+    if let Err(e) = cfg.set_many(&overrides) {
+        return fail(format!("-p override: {e}"));
+    }
+    println!(
+        "{}: valid for node {} ({} parameters set, {} -p overrides)",
+        file.display(),
+        names.fqn(),
+        applied.set,
+        overrides.len()
+    );
+    ExitCode::SUCCESS
+}
+
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
     // Before the logger exists too: plain stderr.
     eprintln!("compliant_pivot: error: {msg}");
@@ -117,22 +155,7 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         Err(e) => return fail(e),
     };
     if let Some(file) = &cli.check_params {
-        let mut cfg = Config::default();
-        return match cfg.apply_file(file, &names.fqn()) {
-            Ok(applied) => {
-                for w in &applied.warnings {
-                    println!("{}: warning: {w}", file.display());
-                }
-                println!(
-                    "{}: valid for node {} ({} parameters set)",
-                    file.display(),
-                    names.fqn(),
-                    applied.set
-                );
-                ExitCode::SUCCESS
-            }
-            Err(e) => fail(e),
-        };
+        return check_params(file, &ros, &names);
     }
     let (cfg, warnings) = match build_config(&ros, &names) {
         Ok(c) => c,

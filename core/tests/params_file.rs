@@ -394,3 +394,51 @@ fn a_file_with_the_old_per_step_noise_names_is_refused() {
         );
     }
 }
+
+#[test]
+fn a_file_with_three_errors_reports_all_three() {
+    let text = "/compliant_pivot:\n  ros__parameters:\n    estimator:\n      ks_initial: -1.0\n      nis_gate: 'x'\n    safety:\n      max_speed_typo: 1.0\n";
+    let e = load_text(text, "/compliant_pivot").unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.starts_with("3 errors: "), "{msg}");
+    for key in [
+        "estimator.ks_initial",
+        "estimator.nis_gate",
+        "safety.max_speed_typo",
+    ] {
+        assert!(msg.contains(key), "{key} missing from: {msg}");
+    }
+    // One error is reported as itself.
+    let one = "/**:\n  ros__parameters:\n    estimator:\n      ks_initial: -1.0\n";
+    let e = load_text(one, "/compliant_pivot").unwrap_err().to_string();
+    assert!(
+        !e.contains("errors:") && e.contains("estimator.ks_initial"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_relational_error_names_the_parameter_being_set_and_the_other() {
+    let mut cfg = Config::default();
+    // ks_min set above ks_max: ks_min is blamed, with ks_max and its value.
+    let e = cfg
+        .set_at_runtime("estimator.ks_min", &ParamValue::Double(20.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'estimator.ks_min'") && e.contains("must be below estimator.ks_max (10.0)"),
+        "{e}"
+    );
+    // ks_max set below ks_min: ks_max is blamed.
+    let e = cfg
+        .set_at_runtime("estimator.ks_max", &ParamValue::Double(0.001))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("'estimator.ks_max'")
+            && e.contains("must be greater than estimator.ks_min (0.01)"),
+        "{e}"
+    );
+    // Nothing changed.
+    assert_eq!(cfg, Config::default());
+}

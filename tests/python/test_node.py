@@ -22,6 +22,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -501,6 +502,29 @@ def test_bad_parameter_file_exits_non_zero_naming_the_key(node_binary, ros_domai
         assert p.returncode != 0 and key in p.stdout + p.stderr
     finally:
         os.unlink(path)
+
+
+def test_check_params_reports_every_error_and_applies_p(node_binary, ros_domain):
+    """As rcl: --check-params builds the start-up configuration (the file, then
+    -p), and a file with three errors reports all three."""
+    path = write_params("compliant_pivot:\n  ros__parameters:\n    estimator:\n      ks_initial: -1.0\n"
+                        "      nis_gate: x\n    safety:\n      max_speed_typo: 1.0\n")
+    try:
+        p = subprocess.run([node_binary, "--check-params", path], capture_output=True, text=True, timeout=20)
+        out = p.stdout + p.stderr
+        assert p.returncode != 0 and "3 errors" in out, out
+        for key in ("estimator.ks_initial", "estimator.nis_gate", "safety.max_speed_typo"):
+            assert key in out, out
+    finally:
+        os.unlink(path)
+    ok = str(Path(__file__).resolve().parents[2] / "config" / "default.yaml")
+    p = subprocess.run([node_binary, "--check-params", ok, "--ros-args", "-p", "estimator.ks_min:=50.0"],
+                       capture_output=True, text=True, timeout=20)
+    out = p.stdout + p.stderr
+    assert p.returncode != 0 and "estimator.ks_min" in out and "estimator.ks_max" in out, out
+    p = subprocess.run([node_binary, "--check-params", ok, "--ros-args", "-p", "estimator.ks_min:=0.05"],
+                       capture_output=True, text=True, timeout=20)
+    assert p.returncode == 0 and "1 -p overrides" in p.stdout, p.stdout + p.stderr
 
 
 def test_good_parameter_file_checks_and_p_overrides(node_binary, ros_domain):

@@ -429,25 +429,55 @@ impl Config {
 
     /// Set several parameters at once (a file, or a batch of overrides):
     /// each is checked alone, then the result as a whole.
+    /// Every error of the batch is reported, not only the first; the checks
+    /// across parameters name the one being set.
     pub fn set_many(&mut self, items: &[(String, ParamValue)]) -> Result<(), ParamError> {
         let mut next = self.clone();
-        for (name, value) in items {
-            next.apply(name, value)?;
+        let mut errors: Vec<ParamError> = items
+            .iter()
+            .filter_map(|(name, value)| next.apply(name, value).err())
+            .collect();
+        if errors.is_empty() {
+            let names: Vec<&str> = items.iter().map(|(n, _)| n.as_str()).collect();
+            errors.extend(next.validate_setting(&names).err());
         }
-        next.validate()?;
-        *self = next;
-        Ok(())
+        match errors.len() {
+            0 => {
+                *self = next;
+                Ok(())
+            }
+            1 => Err(errors.remove(0)),
+            _ => Err(ParamError::Several(errors)),
+        }
     }
 
     /// Checks across parameters; single values are checked by their declarations.
     pub fn validate(&self) -> Result<(), ParamError> {
+        self.validate_setting(&[])
+    }
+
+    /// [`Config::validate`], naming in a conflict between two parameters the
+    /// one of `set` (being set), with the other and its value.
+    fn validate_setting(&self, set: &[&str]) -> Result<(), ParamError> {
         let bad = |key: &str, reason: &str| {
             let value = self.get(key).expect("a declared parameter");
             Err(ParamError::invalid(key, &value, reason))
         };
+        let value = |key: &str| self.get(key).expect("a declared parameter");
+        // `lower` must be below `upper`: blame the one being set.
+        let order = |lower: &str, upper: &str| {
+            if set.contains(&lower) && !set.contains(&upper) {
+                bad(lower, &format!("must be below {upper} ({})", value(upper)))
+            } else {
+                bad(
+                    upper,
+                    &format!("must be greater than {lower} ({})", value(lower)),
+                )
+            }
+        };
         let e = &self.estimator;
         if e.ks_min >= e.ks_max {
-            return bad("estimator.ks_max", "must be greater than estimator.ks_min");
+            return order("estimator.ks_min", "estimator.ks_max");
         }
         if !(e.ks_min..=e.ks_max).contains(&e.ks_initial) {
             return bad(
@@ -466,10 +496,7 @@ impl Config {
             );
         }
         if e.init_force <= e.contact_force_min {
-            return bad(
-                "estimator.init_force",
-                "must exceed estimator.contact_force_min",
-            );
+            return order("estimator.contact_force_min", "estimator.init_force");
         }
         let sf = &self.safety;
         if sf.x_range[0] >= sf.x_range[1] {

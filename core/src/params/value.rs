@@ -148,6 +148,9 @@ pub enum ParamError {
     },
     #[error("parameter file '{file}': {reason}")]
     File { file: String, reason: String },
+    /// Every error of a batch (a file, the -p overrides), not only the first.
+    #[error("{} errors: {}", .0.len(), .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
+    Several(Vec<ParamError>),
 }
 
 impl ParamError {
@@ -166,6 +169,7 @@ impl ParamError {
             | ParamError::ReadOnly { key }
             | ParamError::WrongType { key, .. } => Some(key),
             ParamError::File { .. } => None,
+            ParamError::Several(all) => all.first().and_then(|e| e.key()),
         }
     }
 }
