@@ -331,4 +331,135 @@ mod tests {
         s.reset();
         assert_eq!(s.scale(), [1.0, 1.0]);
     }
+
+    #[test]
+    fn the_parameters_form_scales_with_the_stream_in_either_form() {
+        let mut cfg = Config::default();
+        cfg.set(
+            "estimator.wrench_noise",
+            &ParamValue::String("parameters".into()),
+        )
+        .unwrap();
+        let (j, _) = geometry(&cfg);
+        // Torque form at 100 Hz: a tenth of the variance per sample.
+        let q = base_noise(&cfg, &j, 0.1, -1.2, 1e-2);
+        let expect = Vector4::new(4.9e-6, 2e-5, 0.00169, 5e-6);
+        assert!((q.diagonal() - expect).amax() < 1e-15, "{}", q.diagonal());
+        assert_eq!(q[(0, 2)], 0.0);
+        cfg.set(
+            "estimator.measurement_form",
+            &ParamValue::String("ratio".into()),
+        )
+        .unwrap();
+        let q = base_noise(&cfg, &j, 0.1, -1.2, 1e-2);
+        assert!((q[(0, 0)] - 1.5e-5).abs() < 1e-18, "{}", q[(0, 0)]);
+    }
+
+    #[test]
+    fn the_ratio_forms_cross_term_is_linearised_too() {
+        let mut cfg = Config::default();
+        cfg.set(
+            "estimator.measurement_form",
+            &ParamValue::String("ratio".into()),
+        )
+        .unwrap();
+        let (j, _) = geometry(&cfg);
+        let (y1, fey) = (0.25, -2.0);
+        let q = base_noise(&cfg, &j, y1, fey, 1e-3);
+        let c = wrench_covariance(&j, &cfg.sensor.noise_covariance);
+        // d(tau/f) = (d tau - y1 d f) / f against d f.
+        let cross = (c[(0, 1)] - y1 * c[(1, 1)]) / fey;
+        assert!(
+            (q[(0, 2)] / cross - 1.0).abs() < 1e-12,
+            "{} vs {cross}",
+            q[(0, 2)]
+        );
+        assert_eq!(q[(2, 0)], q[(0, 2)]);
+        assert!((q[(2, 2)] - c[(1, 1)]).abs() < 1e-15);
+        let var = (c[(0, 0)] - 2.0 * y1 * c[(0, 1)] + y1 * y1 * c[(1, 1)]) / (fey * fey);
+        assert!((q[(0, 0)] / var - 1.0).abs() < 1e-12);
+    }
+
+    /// Two updates 1/8 s apart, a window of 1/2 s: the first only starts the
+    /// running means at the base, the second moves them a quarter of the way.
+    fn two_steps(with_height: bool) -> NoiseScale {
+        let base = Matrix4::from_diagonal(&Vector4::new(1.0, 2.0, 4.0, 8.0));
+        let predicted = Matrix4::from_diagonal(&Vector4::new(1.0, 2.0, 0.0, 0.0));
+        let nu = Vector4::new(3.0, 4.0, 4.0, 0.0);
+        let mut s = NoiseScale::default();
+        s.observe(1.0, &nu, &predicted, &base, with_height, (0.5, 100.0));
+        assert_eq!(s.scale(), [1.0, 1.0], "the first update is the base");
+        s.observe(1.125, &nu, &predicted, &base, with_height, (0.5, 100.0));
+        s
+    }
+
+    #[test]
+    fn the_scale_is_the_matched_covariance_over_a_running_window() {
+        // nu nu^T - C P- C^T on the diagonal: (8, 14, 16, 0); the means
+        // base + (outer - base) / 4: (2.75, 5, 7, 6). Wrench rows 0 and 2:
+        // (2.75 / 1 + 7 / 4) / 2; geometric rows 1 and 3: (5 / 2 + 6 / 8) / 2.
+        let close = |s: NoiseScale, expect: [f64; 2]| {
+            let got = s.scale();
+            assert!(
+                (got[0] - expect[0]).abs() < 1e-12 && (got[1] - expect[1]).abs() < 1e-12,
+                "{got:?} vs {expect:?}"
+            );
+        };
+        close(two_steps(true), [2.25, 1.625]);
+        // Without the height, the geometric group is the angle alone: 5 / 2.
+        close(two_steps(false), [2.25, 2.5]);
+    }
+
+    #[test]
+    fn a_sample_at_or_before_the_last_moves_nothing_and_a_long_gap_restarts() {
+        let base = Matrix4::from_diagonal(&Vector4::new(1.0, 2.0, 4.0, 8.0));
+        let nu = Vector4::new(3.0, 4.0, 4.0, 0.0);
+        let mut s = two_steps(true);
+        let before = s;
+        s.observe(
+            1.125,
+            &(nu * 10.0),
+            &Matrix4::zeros(),
+            &base,
+            true,
+            (0.5, 100.0),
+        );
+        s.observe(
+            1.0,
+            &(nu * 10.0),
+            &Matrix4::zeros(),
+            &base,
+            true,
+            (0.5, 100.0),
+        );
+        assert_eq!(s.scale(), before.scale());
+        // A gap longer than the window: the means are this sample alone.
+        // (9 / 1 + 16 / 4) / 2 and (16 / 2 + 0 / 8) / 2.
+        s.observe(5.0, &nu, &Matrix4::zeros(), &base, true, (0.5, 100.0));
+        let got = s.scale();
+        assert!(
+            (got[0] - 6.5).abs() < 1e-12 && (got[1] - 4.0).abs() < 1e-12,
+            "{got:?}"
+        );
+        // The scales of a group apply to its rows and columns.
+        let q = s.apply(&Matrix4::from_element(1.0));
+        assert!((q[(0, 2)] - 6.5).abs() < 1e-12);
+        assert!((q[(1, 3)] - 4.0).abs() < 1e-12);
+        assert!((q[(0, 1)] - 26.0f64.sqrt()).abs() < 1e-12);
+        // Even without a window (each sample alone), a repeated stamp is
+        // not a new sample (0 / 0 must not weigh it by 1).
+        let mut s = NoiseScale::default();
+        s.observe(1.0, &nu, &Matrix4::zeros(), &base, true, (0.0, 100.0));
+        s.observe(2.0, &nu, &Matrix4::zeros(), &base, true, (0.0, 100.0));
+        let before = s.scale();
+        s.observe(
+            2.0,
+            &(nu * 2.0),
+            &Matrix4::zeros(),
+            &base,
+            true,
+            (0.0, 100.0),
+        );
+        assert_eq!(s.scale(), before);
+    }
 }

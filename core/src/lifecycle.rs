@@ -233,4 +233,130 @@ mod tests {
         p[(1, 1)] = (cfg.converged_theta_c * 1.01).powi(2);
         assert!(!Tracker::converged(&p, &cfg));
     }
+
+    #[test]
+    fn each_state_and_transition_has_its_words() {
+        use Lifecycle::*;
+        let words: Vec<String> = [Uninitialised, FreeSpace, Acquired, Converged, Suspect]
+            .iter()
+            .map(|l| l.to_string())
+            .collect();
+        assert_eq!(
+            words,
+            [
+                "uninitialised",
+                "free space",
+                "contact acquired",
+                "converged",
+                "suspect"
+            ]
+        );
+        let plain = Transition {
+            from: FreeSpace,
+            to: Acquired,
+            cause: None,
+        };
+        assert_eq!(
+            plain.to_string(),
+            "estimator: free space -> contact acquired"
+        );
+        let faulted = Transition {
+            from: Converged,
+            to: Suspect,
+            cause: Some(FaultKind::NonFiniteInput),
+        };
+        assert_eq!(
+            faulted.to_string(),
+            "estimator: converged -> suspect (non-finite input (wrench, pose or stamp)): \
+             the estimate is dropped and re-initialises from the samples after it"
+        );
+    }
+
+    #[test]
+    fn a_covariance_exactly_at_a_bound_is_not_converged() {
+        // sqrt(x * x) is x exactly: each bound met with equality.
+        let cfg = HealthConfig::default();
+        let mut p = Matrix4::zeros();
+        p[(0, 0)] = cfg.converged_x_c * cfg.converged_x_c;
+        assert!(!Tracker::converged(&p, &cfg), "x_c at its bound");
+        p[(0, 0)] = 0.0;
+        p[(1, 1)] = cfg.converged_theta_c * cfg.converged_theta_c;
+        assert!(!Tracker::converged(&p, &cfg), "theta_c at its bound");
+        // Both well inside; a negative variance (rounding) counts as zero.
+        p[(1, 1)] = -1e-30;
+        assert!(Tracker::converged(&p, &cfg));
+        // theta_c alone too wide.
+        p[(1, 1)] = 1.0;
+        assert!(!Tracker::converged(&p, &cfg));
+    }
+
+    #[test]
+    fn each_transition_is_taken_only_under_its_condition() {
+        let cfg = HealthConfig::default();
+        let tight = Matrix4::identity() * 1e-8;
+        let ready = Seen {
+            initialised: true,
+            settled: true,
+            ..seen(&tight)
+        };
+        // Converged but not settled: stays acquired; settled: converges.
+        let mut t = Tracker::default();
+        assert_eq!(t.step(&ready, &cfg).unwrap().to, Lifecycle::Acquired);
+        let early = Seen {
+            settled: false,
+            ..ready
+        };
+        assert_eq!(t.step(&early, &cfg), None);
+        assert_eq!(t.state(), Lifecycle::Acquired);
+        let tr = t.step(&ready, &cfg).unwrap();
+        assert_eq!(
+            tr,
+            Transition {
+                from: Lifecycle::Acquired,
+                to: Lifecycle::Converged,
+                cause: None
+            }
+        );
+        // Converged stays converged while nothing is flagged, even unsettled.
+        assert_eq!(t.step(&ready, &cfg), None);
+        assert_eq!(t.step(&early, &cfg), None);
+        assert_eq!(t.state(), Lifecycle::Converged);
+        // A fault from converged, then good and initialised: acquired, no cause.
+        let fault = Seen {
+            fault: Some(FaultKind::NonFiniteCommand),
+            ..ready
+        };
+        assert_eq!(
+            t.step(&fault, &cfg),
+            Some(Transition {
+                from: Lifecycle::Converged,
+                to: Lifecycle::Suspect,
+                cause: Some(FaultKind::NonFiniteCommand)
+            })
+        );
+        assert_eq!(t.state(), Lifecycle::Suspect);
+        assert_eq!(
+            t.step(&ready, &cfg),
+            Some(Transition {
+                from: Lifecycle::Suspect,
+                to: Lifecycle::Acquired,
+                cause: None
+            })
+        );
+        // Uninitialised straight to acquired by an initialised sample.
+        let mut t = Tracker::default();
+        assert_eq!(
+            t.step(&ready, &cfg).map(|tr| (tr.from, tr.to)),
+            Some((Lifecycle::Uninitialised, Lifecycle::Acquired))
+        );
+        // Free space, initialised: acquired; not initialised in acquired: free space.
+        let mut t = Tracker::default();
+        t.step(&seen(&tight), &cfg);
+        assert_eq!(t.state(), Lifecycle::FreeSpace);
+        assert_eq!(t.step(&early, &cfg).unwrap().to, Lifecycle::Acquired);
+        assert_eq!(
+            t.step(&seen(&tight), &cfg).unwrap().to,
+            Lifecycle::FreeSpace
+        );
+    }
 }

@@ -204,4 +204,137 @@ mod tests {
         assert_eq!(d.check(0.501, [0.0, 0.0, 50.0], 1.0, &cfg), None);
         assert_eq!(hold(&mut d, 0.502, 1.0, [0.0, -2.0, 0.0]), None);
     }
+
+    #[test]
+    fn each_problem_says_what_it_measured_and_what_to_check() {
+        let fs = ForceProblem::FreeSpace {
+            force: 0.5,
+            bound: 0.2,
+        }
+        .to_string();
+        assert!(
+            fs.starts_with(
+                "free space: the sensor reads 0.500 N before any contact (bound 0.200 N"
+            ),
+            "{fs}"
+        );
+        assert!(fs.contains("tare again (~/tare)"), "{fs}");
+        let d = ForceProblem::Direction {
+            angle: 1.047,
+            force: 2.0,
+        }
+        .to_string();
+        assert!(
+            d.starts_with("contact force 2.00 N points 1.05 rad from the surface normal"),
+            "{d}"
+        );
+        assert!(d.contains("sensor.rotation_rpy"), "{d}");
+    }
+
+    /// `cfg` with a window and a persistence of 1/8 s, for stamps 1/128 s
+    /// apart from 1 s: every time below is exact.
+    fn dyadic() -> HealthConfig {
+        HealthConfig {
+            free_space_time: 0.125,
+            persist_time: 0.125,
+            ..HealthConfig::default()
+        }
+    }
+
+    fn stamp(k: usize) -> f64 {
+        1.0 + k as f64 / 128.0
+    }
+
+    #[test]
+    fn the_free_space_window_ends_at_its_length_and_averages_every_sample() {
+        let cfg = dyadic();
+        let mut fs = FreeSpace::default();
+        // f_ex = k / 16 over k = 0..=16: a mean of 0.5 N, judged at k = 16.
+        let judged: Vec<(usize, ForceProblem)> = (0..40)
+            .filter_map(|k| {
+                fs.add(stamp(k), (k as f64 / 16.0, 0.0), 0.0, 1.0, &cfg)
+                    .map(|p| (k, p))
+            })
+            .collect();
+        assert_eq!(
+            judged,
+            [(
+                16,
+                ForceProblem::FreeSpace {
+                    force: 0.5,
+                    bound: 0.2
+                }
+            )]
+        );
+    }
+
+    #[test]
+    fn the_free_space_bound_is_five_sigmas_of_the_mean_when_above_the_parameter() {
+        let cfg = dyadic();
+        let mut fs = FreeSpace::default();
+        // 17 samples of variance 0.1 on each channel.
+        let p = (0..40).find_map(|k| fs.add(stamp(k), (0.0, -0.9), 0.1, 1.0, &cfg));
+        let Some(ForceProblem::FreeSpace { force, bound }) = p else {
+            panic!("not caught: {p:?}");
+        };
+        let expect = 5.0 * (2.0 * 0.1 / 17.0_f64).sqrt();
+        assert!((bound - expect).abs() < 1e-12, "{bound} vs {expect}");
+        assert!((force - 0.9).abs() < 1e-12, "{force}");
+        // A mean force exactly at the bound is within it.
+        let cfg = HealthConfig {
+            free_space_force: 0.25,
+            ..dyadic()
+        };
+        let mut fs = FreeSpace::default();
+        assert_eq!(
+            (0..40).find_map(|k| fs.add(stamp(k), (0.0, -0.25), 0.0, 1.0, &cfg)),
+            None
+        );
+    }
+
+    #[test]
+    fn the_force_angle_takes_the_push_and_the_rest_of_the_force() {
+        // 3 N along the normal of 5 N: the rest is 4 N.
+        assert!((force_angle(-3.0, 5.0) - 4.0f64.atan2(3.0)).abs() < 1e-15);
+        assert!((force_angle(3.0, 5.0) - 4.0f64.atan2(-3.0)).abs() < 1e-15);
+        assert!((force_angle(0.5, 0.5) - std::f64::consts::PI).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_direction_check_persists_from_its_first_sample_off_the_normal() {
+        let cfg = dyadic();
+        let hold = |d: &mut Direction, k0: usize, k1: usize, f: [f64; 3], threshold: f64| {
+            (k0..k1).find_map(|k| d.check(stamp(k), f, threshold, &cfg).map(|p| (k, p)))
+        };
+        // 2 N in the plane, 1 N of it along the normal: 1.05 rad off, judged
+        // exactly persist_time after the first sample.
+        let off = [3.0f64.sqrt(), -1.0, 0.0];
+        let mut d = Direction::default();
+        let p = hold(&mut d, 0, 40, off, 1.0);
+        assert!(
+            matches!(p, Some((16, ForceProblem::Direction { force, angle }))
+                if (force - 2.0).abs() < 1e-9 && (angle - std::f64::consts::FRAC_PI_3).abs() < 1e-9),
+            "{p:?}"
+        );
+        // A reset forgets when it began: another persist_time from the next sample.
+        let mut d = Direction::default();
+        assert_eq!(hold(&mut d, 0, 10, off, 1.0), None);
+        d.reset();
+        let p = hold(&mut d, 10, 40, off, 1.0);
+        assert!(matches!(p, Some((26, _))), "{p:?}");
+        // Exactly the threshold, or exactly the angle bound: within them.
+        let bound = [0.0, -3.0, 4.0];
+        let mut d = Direction::default();
+        assert_eq!(hold(&mut d, 0, 40, bound, 5.0), None);
+        assert!(hold(&mut d, 40, 80, bound, 4.99).is_some());
+        let at = HealthConfig {
+            max_force_angle: force_angle(-3.0, 5.0),
+            ..dyadic()
+        };
+        let mut d = Direction::default();
+        assert_eq!(
+            (0..40).find_map(|k| d.check(stamp(k), bound, 1.0, &at)),
+            None
+        );
+    }
 }
