@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Set up the Python side of compliant_pivot: a CPython 3.11 venv with the ROS 2
-# (Kilted) wheels from PyPI (scripts/requirements-ros.txt) and the interface
-# packages of msg/ (compliant_pivot_msgs, and the tf2_msgs test shim) built with
-# cmake and installed into the venv prefix, so that
+# wheels of one distro from PyPI (Kilted: scripts/requirements-ros.txt; Jazzy:
+# scripts/requirements-ros-jazzy.txt) and the interface packages of msg/
+# (compliant_pivot_msgs, and the tf2_msgs test shim) built with cmake against
+# those wheels and installed into the venv prefix, so that
 #     .venv/bin/python -c 'import rclpy, compliant_pivot_msgs.msg'
 # works with no environment variables (DESIGN.md section 9); and the Python
 # project of scripts/ (scripts/pyproject.toml: the packages cp_ros, experiments,
@@ -10,38 +11,57 @@
 # scripts and tests import them from any directory.  Ends with
 # scripts/check_interfaces.py (imports, pub/sub and action round trips).
 #
-# Usage: scripts/setup_venv.sh [--force] [--no-check]
-#   VENV=<dir>    venv location (default <repo>/.venv)
+# Usage: scripts/setup_venv.sh [--distro jazzy|kilted] [--force] [--no-check]
+#   --distro D    the ROS 2 distro of the wheels: kilted (default; venv .venv)
+#                 or jazzy (venv .venv-jazzy); without it $ROS_DISTRO, if set
+#   VENV=<dir>    venv location (default <repo>/.venv, <repo>/.venv-jazzy)
 #   PYTHON=<exe>  interpreter to create it with (default python3.11, python3)
 #   --force       reinstall the requirements and rebuild the interfaces
 #   --no-check    skip the self-test at the end
 #
-# Idempotent: stamps in <venv>/.compliant_pivot_setup/ hold hashes of the
-# requirements, of each interface package's sources and of scripts/pyproject.toml
-# (and of this script); only what changed is redone, and a run with nothing
-# changed only verifies (about 1 s).  Build directories
-# are under <repo>/build/ros_interfaces/.  Works from any working directory.
+# Idempotent: stamps in <venv>/.compliant_pivot_setup/ hold the distro and the
+# hashes of the requirements, of each interface package's sources and of
+# scripts/pyproject.toml (and of this script); only what changed is redone, and
+# a run with nothing changed only verifies (about 1 s).  A venv is for one
+# distro: another distro's venv is refused.  Build directories are under
+# <repo>/build/ros_interfaces/ (Jazzy: build/ros_interfaces-jazzy/).  Works from
+# any working directory.
 set -euo pipefail
 
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-VENV="$(realpath -m "${VENV:-$REPO/.venv}")"
-REQ="$REPO/scripts/requirements-ros.txt"
 CHECK="$REPO/scripts/check_interfaces.py"
-BUILD_ROOT="$REPO/build/ros_interfaces"
-STAMPS="$VENV/.compliant_pivot_setup"
 # Interface packages under msg/, in build order.
 INTERFACE_PKGS=(tf2_msgs compliant_pivot_msgs)
 
 FORCE=0
 RUN_CHECK=1
-for arg in "$@"; do
-  case "$arg" in
+DISTRO=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
     --force) FORCE=1 ;;
     --no-check) RUN_CHECK=0 ;;
-    -h|--help) sed -n '2,23p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
-    *) echo "setup_venv.sh: unknown argument: $arg (see --help)" >&2; exit 2 ;;
+    --distro) [[ $# -ge 2 ]] || { echo "setup_venv.sh: --distro needs a value (jazzy or kilted)" >&2; exit 2; }
+              DISTRO="$2"; shift ;;
+    --distro=*) DISTRO="${1#--distro=}" ;;
+    -h|--help) sed -n '2,29p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "setup_venv.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
+  shift
 done
+DISTRO_FROM="--distro"
+if [[ -z "$DISTRO" ]]; then
+  if [[ -n "${ROS_DISTRO:-}" ]]; then DISTRO="$ROS_DISTRO" DISTRO_FROM="ROS_DISTRO"
+  else DISTRO=kilted DISTRO_FROM="the default"; fi
+fi
+case "$DISTRO" in
+  kilted) DEFAULT_VENV="$REPO/.venv" REQ="$REPO/scripts/requirements-ros.txt"
+          BUILD_ROOT="$REPO/build/ros_interfaces" ;;
+  jazzy)  DEFAULT_VENV="$REPO/.venv-jazzy" REQ="$REPO/scripts/requirements-ros-jazzy.txt"
+          BUILD_ROOT="$REPO/build/ros_interfaces-jazzy" ;;
+  *) echo "setup_venv.sh: unsupported ROS 2 distro '$DISTRO' (from $DISTRO_FROM): jazzy or kilted" >&2; exit 2 ;;
+esac
+VENV="$(realpath -m "${VENV:-$DEFAULT_VENV}")"
+STAMPS="$VENV/.compliant_pivot_setup"
 
 T0=$SECONDS
 # The wheels' ros_wheels_bootstrapper (.pth) re-executes the venv's Python with
@@ -71,16 +91,17 @@ run_logged() {
   fi
 }
 
-mkdir -p "$BUILD_ROOT/logs"
+mkdir -p "$BUILD_ROOT/logs" "$REPO/build/ros_interfaces"
+LOGS="${BUILD_ROOT#"$REPO"/}/logs"
 # One setup at a time per repository (tests and CI may start it concurrently).
-exec 9> "$BUILD_ROOT/.lock"
+exec 9> "$REPO/build/ros_interfaces/.lock"
 if ! flock -n 9; then
   say "another setup_venv.sh is running; waiting for it"
   flock 9
 fi
 
 # ---------------------------------------------------------------------------
-say "venv: $VENV"
+say "venv: $VENV (ROS 2 $DISTRO, from $DISTRO_FROM)"
 find_python() {
   local candidate
   for candidate in ${PYTHON:-} python3.11 python3; do
@@ -107,14 +128,22 @@ if ! venv_ok; then
   say "creating venv with $BASE_PYTHON ($("$BASE_PYTHON" --version 2>&1))"
   "$BASE_PYTHON" -m venv "$VENV"
 fi
+# A venv holds one distro's wheels (the ros-<pkg> names are shared): refuse
+# to install another distro's over them.
+# (A venv set up before the distro stamp existed has Kilted's.)
+VENV_DISTRO="$(cat "$STAMPS/distro" 2>/dev/null || { [[ -f "$STAMPS/pip.sha256" ]] && echo kilted; } || true)"
+if [[ -n "$VENV_DISTRO" && "$VENV_DISTRO" != "$DISTRO" ]]; then
+  die "$VENV was set up for ROS 2 $VENV_DISTRO, not $DISTRO: remove it, or pick another VENV"
+fi
 PY="$VENV/bin/python"
 PY_ID="$("$PY" -c 'import sys, platform; print(sys.version, platform.machine(), sys.base_prefix)')"
 mkdir -p "$STAMPS"
+echo "$DISTRO" > "$STAMPS/distro"
 
 # ---------------------------------------------------------------------------
 PIP_HASH="$({ printf '%s\n' "$PY_ID"; cat "$REQ"; } | hash_stdin)"
 if [[ $FORCE == 1 || "$(cat "$STAMPS/pip.sha256" 2>/dev/null)" != "$PIP_HASH" ]]; then
-  say "installing $(grep -c '==' "$REQ") pinned packages from ${REQ#"$REPO"/} (log: build/ros_interfaces/logs/pip.log)"
+  say "installing $(grep -c '==' "$REQ") pinned packages from ${REQ#"$REPO"/} (log: $LOGS/pip.log)"
   t=$SECONDS
   rm -f "$STAMPS/pip.sha256"
   run_logged "$BUILD_ROOT/logs/pip.log" \
@@ -154,7 +183,7 @@ if [[ ${#TO_BUILD[@]} -gt 0 ]]; then
     src="$REPO/msg/$pkg"
     bld="$BUILD_ROOT/$pkg"
     log="$BUILD_ROOT/logs/$pkg.log"
-    say "building interface package $pkg (msg/$pkg -> $VENV; log: build/ros_interfaces/logs/$pkg.log)"
+    say "building interface package $pkg (msg/$pkg -> $VENV; log: $LOGS/$pkg.log)"
     rm -f "$STAMPS/$pkg.sha256"
     # Remove what an earlier build installed (a deleted message must go too).
     if [[ -f "$STAMPS/$pkg.manifest" ]]; then
@@ -211,7 +240,7 @@ for name in sys.argv[2:]:
 }
 if [[ $FORCE == 1 || "$(cat "$STAMPS/scripts.sha256" 2>/dev/null)" != "$(scripts_hash)" ]] ||
    ! scripts_installed; then
-  say "installing the scripts' Python project (scripts/pyproject.toml, editable; log: build/ros_interfaces/logs/scripts.log)"
+  say "installing the scripts' Python project (scripts/pyproject.toml, editable; log: $LOGS/scripts.log)"
   rm -f "$STAMPS/scripts.sha256"
   # pip builds an editable wheel only with a setuptools that can write wheels
   # (>= 70.1, or the wheel package); the venv's may not, and the install must
