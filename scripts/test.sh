@@ -9,7 +9,8 @@
 #      parameters, bad input) and the message layouts,
 #   3. pytest tests/python: interfaces, the mock's physics, the node through
 #      real DDS against rclpy peers, and short closed-loop experiments,
-#   4. the outside contract probe (../shared/tools/contract_probe.py), when present.
+#   4. the ROS 2 Jazzy venv (.venv-jazzy) and tests/python/test_distro_interop.py with it,
+#   5. the outside contract probe (../shared/tools/contract_probe.py), when present.
 # Usage: scripts/test.sh [--quick]   (--quick: skip clippy and the experiments)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,7 +23,8 @@ step() { printf '\n==> %s\n' "$*"; }
 command -v cargo >/dev/null || { echo "error: cargo not found: install the Rust toolchain (rustup) first" >&2; exit 2; }
 
 step "Python venv with the ROS 2 wheels and compliant_pivot_msgs"
-scripts/setup_venv.sh
+# Kilted, whatever ROS_DISTRO a sourced ROS setup left in the environment.
+scripts/setup_venv.sh --distro kilted
 PY="$ROOT/.venv/bin/python"
 
 step "Build (debug): library, node, examples"
@@ -48,6 +50,12 @@ step "Python tests (mock, node over DDS, experiments)"
 PYTEST_ARGS=(-q -p no:cacheprovider)
 [[ $QUICK == 1 ]] && PYTEST_ARGS+=(-m "not slow")
 "$PY" -m pytest "${PYTEST_ARGS[@]}" tests/python
+
+step "ROS 2 Jazzy: .venv-jazzy (Jazzy wheels, our interfaces) and the interop test with its rclpy"
+# About 2 min from scratch on 2 cores, 1 s when up to date; the normal run above
+# ran the same test with Kilted's rclpy (.venv).
+VENV="$ROOT/.venv-jazzy" scripts/setup_venv.sh --distro jazzy
+"$ROOT/.venv-jazzy/bin/python" -m pytest "${PYTEST_ARGS[@]}" tests/python/test_distro_interop.py
 
 PROBE="$ROOT/../shared/tools/contract_probe.py"
 if [[ -f "$PROBE" ]]; then
