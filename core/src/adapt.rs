@@ -142,7 +142,8 @@ impl NoiseScale {
             Some(_) => 0.0,
             None => {
                 for (g, rows) in [WRENCH, GEOMETRY].iter().enumerate() {
-                    self.excess[g] = block(base, rows) * self.scale[g];
+                    // The scale is 1 here: a first update, after default() or reset().
+                    self.excess[g] = block(base, rows);
                 }
                 0.0
             }

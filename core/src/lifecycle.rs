@@ -126,7 +126,7 @@ impl Tracker {
         (from != next).then_some(Transition {
             from,
             to: next,
-            cause: s.fault.filter(|_| next == Suspect),
+            cause: s.fault,
         })
     }
 }

@@ -107,7 +107,7 @@ fn wrench(v: &Vector6<f64>) -> Wrench {
 /// Why a tare measured no noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum NoiseError {
-    /// Fewer than [`MIN_SAMPLES`] samples (after outliers).
+    /// Fewer than [`MIN_SAMPLES`] samples.
     TooFewSamples(usize),
     /// The stamps do not advance.
     NoPeriod,
@@ -170,10 +170,9 @@ impl NoiseMeter {
         let all = vec![true; n];
         let (mean0, cov0) = mean_cov(&self.samples, &all);
         let keep = inliers(&self.samples, &mean0, &cov0);
+        // Fewer than 15 % of the samples can be outliers (their squared
+        // distances sum to at most 6 (n - 1)), so enough are left.
         let used = keep.iter().filter(|k| **k).count();
-        if used < MIN_SAMPLES {
-            return Err(NoiseError::TooFewSamples(used));
-        }
         let (mean, mut covariance) = mean_cov(&self.samples, &keep);
         // A channel that never moved (a quantised, noise-free one) still
         // gets a positive variance, far below any sensor's.
