@@ -58,7 +58,7 @@ case "$DISTRO" in
           BUILD_ROOT="$REPO/build/ros_interfaces" ;;
   jazzy)  DEFAULT_VENV="$REPO/.venv-jazzy" REQ="$REPO/scripts/requirements-ros-jazzy.txt"
           BUILD_ROOT="$REPO/build/ros_interfaces-jazzy" ;;
-  *) echo "setup_venv.sh: unsupported ROS 2 distro '$DISTRO' (from $DISTRO_FROM): jazzy or kilted" >&2; exit 2 ;;
+  *) echo "setup_venv.sh: unsupported ROS 2 distro '$DISTRO' (from $DISTRO_FROM): jazzy or kilted (--distro overrides ROS_DISTRO)" >&2; exit 2 ;;
 esac
 VENV="$(realpath -m "${VENV:-$DEFAULT_VENV}")"
 STAMPS="$VENV/.compliant_pivot_setup"
