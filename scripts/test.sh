@@ -41,6 +41,10 @@ if [[ $QUICK == 0 ]]; then
   cargo clippy -p compliant_pivot --all-targets --locked --features count-alloc,sample-phases -- -D warnings
 fi
 
+step "The other distros' builds compile (Jazzy, Lyrical)"
+cargo check --locked --no-default-features --features jazzy
+cargo check --locked --no-default-features --features lyrical
+
 step "Rust tests"
 cargo test --workspace --locked
 # The phase probes as the benchmark builds them (they compile to nothing without the feature).
