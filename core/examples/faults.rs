@@ -35,8 +35,6 @@ use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome, Input};
 use compliant_pivot_core::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Vector3};
 use std::fmt::Write as _;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The recovery goal's bounds on the estimate's error against the truth.
@@ -553,48 +551,26 @@ fn run(spec: &Spec) -> CaseOut {
 
 /// Run every spec on `jobs` threads; the results in the specs' order.
 fn run_all(specs: &[Spec], jobs: usize, verbose: bool) -> Vec<CaseOut> {
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<CaseOut>>> = Mutex::new(vec![None; specs.len()]);
-    let t0 = Instant::now();
+    let n = specs.len();
     let cfg = Config::default();
-    std::thread::scope(|sc| {
-        for _ in 0..jobs.max(1) {
-            sc.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(spec) = specs.get(i) else { break };
-                    let r = run(spec);
-                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    if verbose || !r.pass(&cfg) || k.is_multiple_of(10) || k == specs.len() {
-                        eprintln!(
-                            "[{k}/{}] {:.0} s: {} {} s {} seed {}: goal 1 {}; recovery {}{}",
-                            specs.len(),
-                            t0.elapsed().as_secs_f64(),
-                            spec.fault.name(),
-                            spec.duration,
-                            spec.phase.name(),
-                            spec.seed,
-                            r.goal1,
-                            r.recovery,
-                            if r.note.is_empty() {
-                                String::new()
-                            } else {
-                                format!(" [{}]", r.note)
-                            }
-                        );
-                    }
-                    results.lock().unwrap()[i] = Some(r);
-                }
-            });
+    common::par_map(specs, jobs, run, |k, secs, spec, r: &CaseOut| {
+        if verbose || !r.pass(&cfg) || k.is_multiple_of(10) || k == n {
+            let note = if r.note.is_empty() {
+                String::new()
+            } else {
+                format!(" [{}]", r.note)
+            };
+            eprintln!(
+                "[{k}/{n}] {secs:.0} s: {} {} s {} seed {}: goal 1 {}; recovery {}{note}",
+                spec.fault.name(),
+                spec.duration,
+                spec.phase.name(),
+                spec.seed,
+                r.goal1,
+                r.recovery
+            );
         }
-    });
-    results
-        .into_inner()
-        .unwrap()
-        .into_iter()
-        .map(|r| r.unwrap())
-        .collect()
+    })
 }
 
 fn specs(seeds: u64, long: bool) -> Vec<Spec> {

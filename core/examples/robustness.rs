@@ -38,8 +38,6 @@ use compliant_pivot_core::types::Twist;
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Two-sided 95 % chi-square quantiles for 3 degrees of freedom.
@@ -332,42 +330,18 @@ fn run(spec: &Spec) -> RunOut {
 
 /// Run every spec on `jobs` threads; the results in the specs' order.
 fn run_all(specs: &[Spec], jobs: usize, verbose: bool) -> Vec<RunOut> {
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<RunOut>>> = Mutex::new(vec![None; specs.len()]);
-    let t0 = Instant::now();
-    std::thread::scope(|sc| {
-        for _ in 0..jobs.max(1) {
-            sc.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(spec) = specs.get(i) else { break };
-                    let r = run(spec);
-                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                    if verbose || !r.completed || k.is_multiple_of(10) || k == specs.len() {
-                        eprintln!(
-                            "[{k}/{}] {:.0} s: {} {:?}{} seed {}: {}",
-                            specs.len(),
-                            t0.elapsed().as_secs_f64(),
-                            spec.profile,
-                            spec.kind,
-                            spec.fault
-                                .map_or(String::new(), |f| format!(" ({})", f.name())),
-                            spec.seed,
-                            r.message
-                        );
-                    }
-                    results.lock().unwrap()[i] = Some(r);
-                }
-            });
+    let n = specs.len();
+    common::par_map(specs, jobs, run, |k, secs, spec, r: &RunOut| {
+        if verbose || !r.completed || k.is_multiple_of(10) || k == n {
+            let fault = spec
+                .fault
+                .map_or(String::new(), |f| format!(" ({})", f.name()));
+            eprintln!(
+                "[{k}/{n}] {secs:.0} s: {} {:?}{fault} seed {}: {}",
+                spec.profile, spec.kind, spec.seed, r.message
+            );
         }
-    });
-    results
-        .into_inner()
-        .unwrap()
-        .into_iter()
-        .map(|r| r.unwrap())
-        .collect()
+    })
 }
 
 fn task_name(k: GoalKind) -> &'static str {

@@ -287,3 +287,40 @@ pub fn tilted(origin: Vector3<f64>, axis: Vector3<f64>, angle: f64) -> Isometry3
         UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), angle),
     )
 }
+
+/// `f` over `items` on `jobs` threads, the results in the items' order
+/// (independent of `jobs`); `progress(done, seconds, item, result)` after
+/// each, for a progress line.
+pub fn par_map<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> R + Sync,
+    progress: impl Fn(usize, f64, &T, &R) + Sync,
+) -> Vec<R> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|sc| {
+        for _ in 0..jobs.max(1) {
+            sc.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    progress(k, t0.elapsed().as_secs_f64(), item, &r);
+                    results.lock().unwrap()[i] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.unwrap())
+        .collect()
+}
