@@ -453,41 +453,12 @@ impl Engine {
         let (planar, cmd, ev) = self.control(s.stamp, dt, &m);
         events = events.and(ev);
         let (planar, clamped) = safety::clamp_to_envelope(&planar, &m, &self.cfg.safety);
-        let (twist, limited) = if self.sup.goal_active() {
-            let c = &self.cfg.controller;
-            let gains = (
-                c.out_of_plane_position_gain,
-                c.out_of_plane_orientation_gain,
-            );
-            let oop = match self.sup.goal_mut() {
-                Some(g) => {
-                    let reference = g.reference.get_or_insert_with(|| {
-                        out_of_plane_reference(&s.ee_pose, &surface, &grasp, m.theta_e)
-                    });
-                    out_of_plane(gains, reference, &s.ee_pose, &surface, &grasp, m.theta_e)
-                }
-                None => (0.0, Vector3::zeros()),
-            };
-            let tw = self.geom.twist_3d(
-                &planar,
-                oop,
-                &s.ee_pose,
-                &surface,
-                self.cfg.output.twist_frame,
-                self.cfg.output.twist_point,
-            );
-            // The final limiter: nothing is added to the twist after it.
-            let step = dt.unwrap_or(1.0 / self.cfg.estimator.nominal_rate);
-            match safety::limit_twist(&tw, &self.last_twist, step, &self.cfg.safety) {
-                Some(l) => (l.twist, l.limited),
-                None => {
-                    events = events.and(self.raise_fault(FaultKind::NonFiniteCommand));
-                    (Twist::default(), false)
-                }
-            }
+        let (twist, limited, ev) = if self.sup.goal_active() {
+            self.goal_twist(&planar, s, &surface, &grasp, m.theta_e, dt)
         } else {
-            (Twist::default(), false)
+            (Twist::default(), false, Events::default())
         };
+        events = events.and(ev);
         self.last_twist = twist;
         let active = !twist.is_zero() || self.sup.goal_active();
 
@@ -527,6 +498,52 @@ impl Engine {
         };
         self.surface = Some(surface);
         self.output(twist, &self.report, events)
+    }
+
+    /// During a goal: the planar command with the out-of-plane hold (§5) as
+    /// the 3D twist, through the final limiter (nothing is added to the
+    /// twist after it); whether the limiter acted; a non-finite command's fault.
+    fn goal_twist(
+        &mut self,
+        planar: &Vector3<f64>,
+        s: &Sample,
+        surface: &SurfaceFrame,
+        grasp: &Vector3<f64>,
+        theta_e: f64,
+        dt: Option<f64>,
+    ) -> (Twist, bool, Events) {
+        let c = &self.cfg.controller;
+        let gains = (
+            c.out_of_plane_position_gain,
+            c.out_of_plane_orientation_gain,
+        );
+        let oop = match self.sup.goal_mut() {
+            Some(g) => {
+                let reference = g.reference.get_or_insert_with(|| {
+                    out_of_plane_reference(&s.ee_pose, surface, grasp, theta_e)
+                });
+                out_of_plane(gains, reference, &s.ee_pose, surface, grasp, theta_e)
+            }
+            None => (0.0, Vector3::zeros()),
+        };
+        let out = &self.cfg.output;
+        let tw = self.geom.twist_3d(
+            planar,
+            oop,
+            &s.ee_pose,
+            surface,
+            out.twist_frame,
+            out.twist_point,
+        );
+        let step = dt.unwrap_or(1.0 / self.cfg.estimator.nominal_rate);
+        match safety::limit_twist(&tw, &self.last_twist, step, &self.cfg.safety) {
+            Some(l) => (l.twist, l.limited, Events::default()),
+            None => (
+                Twist::default(),
+                false,
+                self.raise_fault(FaultKind::NonFiniteCommand),
+            ),
+        }
     }
 
     /// The measurement noise of this sample before adaptation (§4, "Noise").
