@@ -64,8 +64,8 @@ compliant_pivot:
       ks_min: 0.01                     # runtime; bounds of the Ks estimate [N m/rad]
       ks_max: 10.0
       contact_force_min: 0.2           # runtime; |fey| below this: no contact, update skipped [N]
-      init_force: 0.5                  # runtime; |fey| above this counts towards initialisation [N]
-      init_time: 0.05                  # runtime; in-contact samples averaged for the initial estimate [s]
+      init_force: 0.5                  # runtime; least mean |fey| of the samples averaged to initialise [N]
+      init_time: 0.2                   # runtime; in-contact samples averaged for the initial estimate [s]
       contact_loss_time: 0.1           # runtime; contact lost this long aborts the goal [s]
       dx_min: 0.005                    # runtime; |dx| below this: update skipped [m]
       nis_gate: 0.0                    # runtime; NIS above this rejects the sample; 0 = off

@@ -132,8 +132,10 @@ impl Ekf {
     }
 
     /// Initialise from an in-contact measurement (§4):
-    /// `xc = xe - tau_e/fey`, `theta_c = theta_e - theta_0 + tau_e/Ks`, `fcy = fey`.
-    pub fn initialise(&mut self, m: &Planar) -> Result<(), Skip> {
+    /// `xc = xe - tau_e/fey`, `theta_c = theta_e - theta_0 + tau_e/Ks`, `fcy = fey`;
+    /// `r` is the noise of `m` in the update's rows (of the mean, if `m`
+    /// is one), which [`Ekf::initial_covariance`] carries into `P0`.
+    pub fn initialise(&mut self, m: &Planar, r: &Matrix4<f64>) -> Result<(), Skip> {
         if m.fey.abs() < self.cfg.contact_force_min {
             return Err(Skip::NoContact);
         }
@@ -154,11 +156,43 @@ impl Ekf {
         if !finite4(&x) {
             return Err(Skip::NoContact);
         }
+        let p = self.initial_covariance(m, ks, r);
+        if !finite(p.iter()) {
+            return Err(Skip::NoContact);
+        }
         self.x = x;
-        self.p = Matrix4::from_diagonal(&self.cfg.initial_covariance);
+        self.p = p;
         self.initialised = true;
         self.initialised_once = true;
         Ok(())
+    }
+
+    /// `P0 = diag(initial_covariance) + J r J^T` (§4 "Initialisation"): the
+    /// configured prior plus the noise of the measurement the state was
+    /// formed from, `J` the initialisation's Jacobian in the update's rows
+    /// `[y1, theta_e, f_ey, y_e]`. A few samples of a small first-contact
+    /// force give an `x_c` tens of millimetres off; `P0` now says so.
+    fn initial_covariance(&self, m: &Planar, ks: f64, r: &Matrix4<f64>) -> Matrix4<f64> {
+        let (f, tau) = (m.fey, m.tau_e);
+        // Columns: y1, theta_e, f_ey, y_e; rows: xc, theta_c, fcy, Ks.
+        #[rustfmt::skip]
+        let j = match self.cfg.measurement_form {
+            // y1 = tau_e: xc = xe - y1/f, theta_c = theta_e - theta_0 + y1/Ks.
+            MeasurementForm::Torque => Matrix4::new(
+                -1.0 / f, 0.0, tau / (f * f), 0.0,
+                1.0 / ks, 1.0, 0.0,           0.0,
+                0.0,      0.0, 1.0,           0.0,
+                0.0,      0.0, 0.0,           0.0,
+            ),
+            // y1 = tau_e/f: xc = xe - y1, theta_c = theta_e - theta_0 + y1 f/Ks.
+            MeasurementForm::Ratio => Matrix4::new(
+                -1.0,   0.0, 0.0,           0.0,
+                f / ks, 1.0, tau / (f * ks), 0.0,
+                0.0,    0.0, 1.0,           0.0,
+                0.0,    0.0, 0.0,           0.0,
+            ),
+        };
+        sym(&(Matrix4::from_diagonal(&self.cfg.initial_covariance) + j * r * j.transpose()))
     }
 
     /// Prediction over `dt` with the grasp-point twist `u`.
@@ -289,6 +323,9 @@ impl Ekf {
 
 /// The mean of `init_samples` consecutive in-contact measurements, from which
 /// the filter initialises (§4: one sample's `tau_e / fey` is too noisy).
+/// A sample below `contact_force_min` restarts it; a full window whose mean
+/// force is below `init_force` is dropped (a single noisy sample near
+/// `init_force` no longer restarts a 0.2 s window).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Initialiser {
     sum: [f64; 5],
@@ -298,7 +335,8 @@ pub struct Initialiser {
 /// Where an initialisation stands after a sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum InitStatus {
-    /// `|fey|` below `init_force`: the average restarts.
+    /// `|fey|` below `contact_force_min`, or a window's mean below
+    /// `init_force`: the average restarts.
     NoContact,
     Averaging {
         count: usize,
@@ -313,8 +351,10 @@ impl Initialiser {
         *self = Initialiser::default();
     }
 
-    pub fn add(&mut self, m: &Planar, init_force: f64, samples: usize) -> InitStatus {
-        if m.fey.abs() < init_force {
+    /// `forces`: `(contact_force_min, init_force)`.
+    pub fn add(&mut self, m: &Planar, forces: (f64, f64), samples: usize) -> InitStatus {
+        let (contact_force, init_force) = forces;
+        if m.fey.abs() < contact_force {
             self.reset();
             return InitStatus::NoContact;
         }
@@ -335,6 +375,9 @@ impl Initialiser {
         let n = self.count as f64;
         let [xe, ye, theta_e, fey, tau_e] = self.sum.map(|s| s / n);
         self.reset();
+        if fey.abs() < init_force {
+            return InitStatus::NoContact;
+        }
         InitStatus::Ready(Planar {
             xe,
             ye,

@@ -216,7 +216,9 @@ impl Estimator {
             UpdateStatus::Skipped(_) | UpdateStatus::Rejected(_) => {
                 self.skips_in_a_row += 1;
                 let since = *self.skipping_since.get_or_insert(now);
-                if now - since >= self.skip_time && self.ekf.initialise(m).is_ok() {
+                if now - since >= self.skip_time
+                    && self.ekf.initialise(m, &self.scale.apply(q)).is_ok()
+                {
                     if self.reinitialised {
                         self.stuck = Some(self.skips_in_a_row);
                     }
@@ -259,16 +261,22 @@ impl Estimator {
         let e = &self.cfg;
         if !self.ekf.is_initialised() {
             let samples = self.init_samples();
-            let status = match self.init.add(m, e.init_force, samples) {
+            let status = match self
+                .init
+                .add(m, (e.contact_force_min, e.init_force), samples)
+            {
                 InitStatus::NoContact => UpdateStatus::WaitingForContact,
                 InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
-                InitStatus::Ready(mean) => match self.ekf.initialise(&mean) {
-                    Ok(()) => {
-                        self.initialised_from = Some(mean);
-                        UpdateStatus::Initialised
+                // The mean of `samples` samples: its noise is `q / samples`.
+                InitStatus::Ready(mean) => {
+                    match self.ekf.initialise(&mean, &(q / samples as f64)) {
+                        Ok(()) => {
+                            self.initialised_from = Some(mean);
+                            UpdateStatus::Initialised
+                        }
+                        Err(skip) => UpdateStatus::InitialisationFailed(skip),
                     }
-                    Err(skip) => UpdateStatus::InitialisationFailed(skip),
-                },
+                }
             };
             return (status, UpdateInfo::default());
         }

@@ -30,9 +30,9 @@ fn regulating(plant: &mut Plant) -> (Engine, f64) {
     (e, t)
 }
 
-/// `e` from `t` on: 0.1 s on `plant`, then 0.5 s into a regulation goal.
+/// `e` from `t` on: 0.3 s on `plant` (past `init_time`), then 0.5 s into a regulation goal.
 fn regulate(e: &mut Engine, plant: &mut Plant, mut t: f64) -> f64 {
-    for _ in 0..100 {
+    for _ in 0..300 {
         e.step(&plant.sample(t));
         t += DT;
     }
@@ -78,7 +78,7 @@ fn initialised_ekf(cfg: compliant_pivot_core::params::EstimatorConfig) -> (Ekf, 
         fex: 0.0,
         tau_e: -0.1,
     };
-    ekf.initialise(&m).unwrap();
+    ekf.initialise(&m, &nalgebra::Matrix4::zeros()).unwrap();
     (ekf, m)
 }
 
@@ -161,7 +161,10 @@ fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
     let info = ekf.update(&zero, &noise(&c)).unwrap();
     assert_eq!(info.skipped, Some(Skip::NoContact));
     assert_eq!(*ekf.state(), before);
-    assert_eq!(ekf.initialise(&zero), Err(Skip::NoContact));
+    assert_eq!(
+        ekf.initialise(&zero, &nalgebra::Matrix4::zeros()),
+        Err(Skip::NoContact)
+    );
 }
 
 #[test]
@@ -418,7 +421,7 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
             "Ks did not move: {learnt}"
         );
         ekf.reset();
-        ekf.initialise(&m).unwrap();
+        ekf.initialise(&m, &nalgebra::Matrix4::zeros()).unwrap();
         let expected = if keep { learnt } else { cfg.ks_initial };
         assert_eq!(ekf.state()[3], expected, "keep_ks = {keep}");
     }

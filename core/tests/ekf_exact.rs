@@ -61,7 +61,7 @@ fn initialisation_solves_h_for_the_state() {
     c.theta_0 = 0.02;
     let mut ekf = Ekf::new(c.clone());
     let m = meas();
-    ekf.initialise(&m).unwrap();
+    ekf.initialise(&m, &Matrix4::zeros()).unwrap();
     let x = ekf.state();
     assert!(near(x[0], m.xe - m.tau_e / m.fey), "{x}");
     assert!(
@@ -75,6 +75,67 @@ fn initialisation_solves_h_for_the_state() {
     );
 }
 
+/// `P0 = diag(initial_covariance) + J R J^T` with `J` the initialisation's
+/// Jacobian in the update's rows `[y1, theta_e, f_ey, y_e]`, here by central
+/// differences of the initialisation itself, in both measurement forms.
+#[test]
+fn initial_covariance_carries_the_measurements_noise() {
+    for form in [MeasurementForm::Torque, MeasurementForm::Ratio] {
+        let mut c = cfg();
+        c.measurement_form = form;
+        let m = meas();
+        let y1 = match form {
+            MeasurementForm::Torque => m.tau_e,
+            MeasurementForm::Ratio => m.tau_e / m.fey,
+        };
+        // The measurement with row `k` moved by `d`.
+        let moved = |k: usize, d: f64| {
+            let mut p = m;
+            match k {
+                0 => {
+                    p.tau_e = match form {
+                        MeasurementForm::Torque => m.tau_e + d,
+                        MeasurementForm::Ratio => (y1 + d) * m.fey,
+                    }
+                }
+                1 => p.theta_e += d,
+                2 => {
+                    p.fey += d;
+                    if form == MeasurementForm::Ratio {
+                        p.tau_e = y1 * p.fey;
+                    }
+                }
+                _ => p.ye += d,
+            }
+            let mut e = Ekf::new(c.clone());
+            e.initialise(&p, &Matrix4::zeros()).unwrap();
+            *e.state()
+        };
+        let h = 1e-6;
+        let j = Matrix4::from_fn(|i, k| (moved(k, h)[i] - moved(k, -h)[i]) / (2.0 * h));
+        #[rustfmt::skip]
+        let r = Matrix4::new(
+            4e-4, 0.0,  2e-4, 0.0,
+            0.0,  1e-6, 0.0,  0.0,
+            2e-4, 0.0,  9e-3, 0.0,
+            0.0,  0.0,  0.0,  1e-6,
+        );
+        let mut ekf = Ekf::new(c.clone());
+        ekf.initialise(&m, &r).unwrap();
+        let want = Matrix4::from_diagonal(&c.initial_covariance) + j * r * j.transpose();
+        let got = ekf.covariance();
+        assert!(
+            (got - want).abs().max() < 1e-8 * (1.0 + want.abs().max()),
+            "{form:?}: {got} vs {want}"
+        );
+        // The noise adds to the prior: x_c's variance grows by (R00 + ...)/f^2.
+        assert!(
+            got[(0, 0)] > c.initial_covariance[0] * 1.5,
+            "{form:?}: {got}"
+        );
+    }
+}
+
 #[test]
 fn initialisation_guards() {
     let c = cfg();
@@ -85,27 +146,33 @@ fn initialisation_guards() {
         tau_e: -0.01,
         ..meas()
     };
-    assert!(ekf.initialise(&at).is_ok());
+    assert!(ekf.initialise(&at, &Matrix4::zeros()).is_ok());
     let mut ekf = Ekf::new(c.clone());
     let below = Planar {
         fey: -0.9 * c.contact_force_min,
         ..at
     };
-    assert_eq!(ekf.initialise(&below), Err(Skip::NoContact));
+    assert_eq!(
+        ekf.initialise(&below, &Matrix4::zeros()),
+        Err(Skip::NoContact)
+    );
     assert!(!ekf.is_initialised());
     // A non-finite state is refused.
     let nan = Planar {
         xe: f64::NAN,
         ..meas()
     };
-    assert_eq!(ekf.initialise(&nan), Err(Skip::NoContact));
+    assert_eq!(
+        ekf.initialise(&nan, &Matrix4::zeros()),
+        Err(Skip::NoContact)
+    );
     assert!(!ekf.is_initialised());
 }
 
 #[test]
 fn a_new_tuning_clamps_ks_into_its_new_bounds() {
     let mut ekf = Ekf::new(cfg());
-    ekf.initialise(&meas()).unwrap();
+    ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
     let mut c = cfg();
     c.ks_max = 0.1;
     c.ks_min = 0.05;
@@ -118,7 +185,7 @@ fn one_prediction_is_euler_with_f_equal_i_plus_a_dt() {
     let mut c = cfg();
     c.adapt_stiffness = true;
     let mut ekf = Ekf::new(c.clone());
-    ekf.initialise(&meas()).unwrap();
+    ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
     let x0: State = *ekf.state();
     let p0 = *ekf.covariance();
     let u = Input::new(0.004, -0.003, 0.002);
@@ -203,7 +270,7 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
         c.use_height = height;
         c.theta_0 = 0.01;
         let mut ekf = Ekf::new(c.clone());
-        ekf.initialise(&meas()).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
         let x0 = *ekf.state();
         let p0 = *ekf.covariance();
         // A measurement off the prior so the innovation is not zero.
@@ -265,7 +332,7 @@ fn update_guards_at_their_boundaries() {
     let c = cfg();
     let init = || {
         let mut ekf = Ekf::new(c.clone());
-        ekf.initialise(&meas()).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
         ekf
     };
     let q = diagonal_noise(&c);
@@ -316,11 +383,14 @@ fn update_guards_at_their_boundaries() {
         let mut cg = c.clone();
         cg.nis_gate = gate;
         let mut ekf = Ekf::new(cg);
-        ekf.initialise(&meas()).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
         let info = ekf.update(&m, &q).unwrap();
         assert_eq!(info.skipped.is_some(), skipped, "gate {gate}, nis {nis}");
     }
 }
+
+/// `(contact_force_min, init_force)` [N].
+const F: (f64, f64) = (0.2, 0.5);
 
 #[test]
 fn the_initialiser_averages_consecutive_in_contact_samples() {
@@ -335,14 +405,14 @@ fn the_initialiser_averages_consecutive_in_contact_samples() {
         tau_e: -0.2,
     };
     assert_eq!(
-        init.add(&a, 0.5, 3),
+        init.add(&a, F, 3),
         InitStatus::Averaging { count: 1, of: 3 }
     );
     assert_eq!(
-        init.add(&b, 0.5, 3),
+        init.add(&b, F, 3),
         InitStatus::Averaging { count: 2, of: 3 }
     );
-    match init.add(&b, 0.5, 3) {
+    match init.add(&b, F, 3) {
         InitStatus::Ready(m) => {
             assert!(near(m.xe, (a.xe + 2.0 * b.xe) / 3.0));
             assert!(near(m.ye, (a.ye + 2.0 * b.ye) / 3.0));
@@ -352,27 +422,39 @@ fn the_initialiser_averages_consecutive_in_contact_samples() {
         }
         other => panic!("{other:?}"),
     }
-    // After a result it starts over; a sample at the force threshold counts,
-    // one below it restarts the count; reset restarts it too.
-    let at = Planar { fey: -0.5, ..a };
+    // After a result it starts over; a sample at the contact force counts,
+    // one below it restarts the count.
+    let at = Planar { fey: -0.2, ..a };
     assert_eq!(
-        init.add(&at, 0.5, 3),
+        init.add(&at, F, 3),
         InitStatus::Averaging { count: 1, of: 3 }
     );
-    let below = Planar { fey: -0.49, ..a };
-    assert_eq!(init.add(&below, 0.5, 3), InitStatus::NoContact);
+    let below = Planar { fey: -0.19, ..a };
+    assert_eq!(init.add(&below, F, 3), InitStatus::NoContact);
     assert_eq!(
-        init.add(&a, 0.5, 3),
+        init.add(&a, F, 3),
         InitStatus::Averaging { count: 1, of: 3 }
     );
+    // A full window whose mean force is below init_force is dropped; one at
+    // it is taken, a light sample inside it included.
+    let light = Planar { fey: -0.3, ..a };
+    init.reset();
+    for _ in 0..2 {
+        init.add(&light, F, 3);
+    }
+    assert_eq!(init.add(&at, F, 3), InitStatus::NoContact);
+    let strong = Planar { fey: -0.6, ..a };
+    init.add(&light, F, 3);
+    init.add(&strong, F, 3);
+    assert!(matches!(init.add(&strong, F, 3), InitStatus::Ready(m) if near(m.fey, -0.5)));
     init.reset();
     assert_eq!(
-        init.add(&a, 0.5, 3),
+        init.add(&a, F, 3),
         InitStatus::Averaging { count: 1, of: 3 }
     );
     // One sample is enough when one is asked.
     assert!(matches!(
-        Initialiser::default().add(&a, 0.5, 1),
+        Initialiser::default().add(&a, F, 1),
         InitStatus::Ready(_)
     ));
 }

@@ -114,7 +114,7 @@ fn a_tare_is_refused_only_in_a_checked_contact_after_a_tare() {
     // Untared, in a real contact the filter initialised on: accepted.
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     let mut e = Engine::new(cfg.clone());
-    for k in 0..100 {
+    for k in 0..300 {
         e.step(&plant.sample(k as f64 * DT));
     }
     assert!(e.report().initialised && !e.health().tared);
@@ -127,7 +127,7 @@ fn a_tare_is_refused_only_in_a_checked_contact_after_a_tare() {
     let mut t = finish_tare(&mut e, |t| plant.sample(t), 0.0);
     assert!(e.health().tared);
     plant.set_planar(0.26, 0.08, 1.1);
-    for _ in 0..100 {
+    for _ in 0..300 {
         t += DT;
         e.step(&plant.sample(t));
     }
@@ -153,7 +153,7 @@ fn a_tare_is_refused_only_in_a_checked_contact_after_a_tare() {
     e.tare().unwrap();
     let mut t = finish_tare(&mut e, raw(0.0), 0.0);
     assert!(e.health().tared);
-    for _ in 0..100 {
+    for _ in 0..300 {
         t += DT;
         e.step(&raw(-1.0)(t));
     }
@@ -317,7 +317,7 @@ fn the_idle_output_is_the_last_report_at_rest() {
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     let mut e = Engine::new(cfg);
     let mut t = 0.0;
-    for _ in 0..100 {
+    for _ in 0..300 {
         e.step(&plant.sample(t));
         t += DT;
     }
@@ -449,7 +449,7 @@ fn the_object_pose_is_on_the_surface_frame_and_defaults_to_the_base_axes() {
     let mut plant = Plant::new(surface, 0.26, 0.08, 1.1);
     let mut e = Engine::new(Config::default());
     let mut out = e.step(&plant.sample(0.0));
-    for k in 1..100 {
+    for k in 1..300 {
         out = e.step(&plant.sample(k as f64 * DT));
     }
     let r = out.report;

@@ -202,7 +202,7 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     let mut e = Estimator::new(c.clone());
     let mut ekf = Ekf::new(c.clone());
     e.step(0.0, &u, &m, None, &noise());
-    ekf.initialise(&m).unwrap();
+    ekf.initialise(&m, &noise()).unwrap();
     // Two samples 1 ms apart: the period is 1 ms; one prediction each.
     for k in 1..3 {
         e.step(0.001 * k as f64, &u, &m, Some(0.001), &noise());

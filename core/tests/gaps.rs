@@ -29,7 +29,7 @@ fn settled(seed: u64) -> (Engine, Plant, f64) {
         e.step(&plant.sample(t));
         t += DT;
     }
-    assert!(e.report().initialised);
+    assert!(e.report().initialised, "{:?}", e.report().update);
     (e, plant, t)
 }
 
@@ -125,7 +125,7 @@ fn a_gap_longer_than_max_dt_reinitialises_the_estimator() {
     // It initialises again from the next in-contact samples.
     let mut t = t + gap;
     let mut seen = Vec::new();
-    for _ in 0..100 {
+    for _ in 0..300 {
         t += DT;
         seen.push(e.step(&plant.sample(t)).report.update);
     }

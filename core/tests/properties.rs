@@ -97,7 +97,7 @@ proptest! {
         let mut ekf = Ekf::new(cfg.estimator.clone());
         for (m, u, dt) in &steps {
             if !ekf.is_initialised() {
-                let _ = ekf.initialise(m);
+                let _ = ekf.initialise(m, &nalgebra::Matrix4::zeros());
             }
             let _ = ekf.predict(u, m.xe, *dt);
             assert_healthy(&ekf, &cfg)?;

@@ -36,7 +36,7 @@ fn regulating() -> (Engine, Plant, f64) {
     let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.08, 1.1);
     let mut e = Engine::new(Config::default());
     let mut t = 0.0;
-    for _ in 0..100 {
+    for _ in 0..300 {
         e.step(&plant.sample(t));
         t += DT;
     }
@@ -72,8 +72,9 @@ fn inject(bad: impl FnOnce(&mut Sample), expect: impl Fn(&FaultKind) -> bool) {
         Some((_, GoalOutcome::Aborted(AbortReason::Fault(f)))) => assert_eq!(f, fault),
         other => panic!("goal not aborted: {other:?}"),
     }
-    // Good samples again: the fault clears by itself; the robot stays still.
-    for _ in 0..200 {
+    // Good samples again: the fault clears by itself; the robot stays still
+    // (and the estimate, dropped with the fault, initialises again).
+    for _ in 0..400 {
         t += DT;
         let out = e.step(&plant.sample(t));
         assert!(out.twist.is_zero());

@@ -180,10 +180,10 @@ declare_params! {
         ks_max: f64 = 10.0, runtime, Range(1e-4, 1e3);
         /// |fey| below which there is no contact and the update is skipped [N].
         contact_force_min: f64 = 0.2, runtime, Range(1e-3, 100.0);
-        /// |fey| above which samples count towards initialisation [N].
+        /// Least mean |fey| of the samples averaged to initialise the filter [N].
         init_force: f64 = 0.5, runtime, Range(1e-3, 100.0);
         /// In-contact samples averaged to initialise the filter, as a time [s] (§4).
-        init_time: f64 = 0.05, runtime, Range(1e-4, 10.0);
+        init_time: f64 = 0.2, runtime, Range(1e-4, 10.0);
         /// Contact lost for longer than this [s] aborts the goal and re-initialises the filter.
         contact_loss_time: f64 = 0.1, runtime, Range(1e-3, 10.0);
         /// |dx| below which the update is skipped (singularity) [m].
