@@ -54,6 +54,8 @@ pub struct RosArgs {
     pub log_levels: Vec<(Option<String>, LogLevel)>,
     pub rosout_logs: Option<bool>,
     pub stdout_logs: Option<bool>,
+    /// `-e/--enclave` (validated as rcl validates it; see [`security`]).
+    pub enclave: Option<String>,
 }
 
 /// One `-r` rule, optionally restricted to one node (`node:from:=to`).
@@ -120,9 +122,19 @@ pub fn split_args(args: &[String]) -> Result<(Vec<String>, RosArgs), String> {
             "--disable-rosout-logs" => ros.rosout_logs = Some(false),
             "--enable-stdout-logs" => ros.stdout_logs = Some(true),
             "--disable-stdout-logs" => ros.stdout_logs = Some(false),
-            "--enable-external-lib-logs" | "--disable-external-lib-logs" => {}
-            "-e" | "--enclave" | "--log-file-name" | "--log-config-file" => {
-                let _ = value(&mut i, a)?;
+            // rcl's file logging (its "external library", spdlog, writing
+            // ~/.ros/log): this node writes no log file, so disabling it is
+            // what already happens and asking for it is refused.
+            "--disable-external-lib-logs" => {}
+            "--enable-external-lib-logs" | "--log-file-name" | "--log-config-file" => {
+                return Err(format!(
+                    "--ros-args {a}: this node writes no log file (rcl's file logging); its lines go to stdout and /rosout (record /rosout, or redirect stdout)"
+                ));
+            }
+            "-e" | "--enclave" => {
+                let v = value(&mut i, a)?;
+                validate_enclave(&v).map_err(|e| format!("--enclave '{v}': {e}"))?;
+                ros.enclave = Some(v);
             }
             other => return Err(format!("--ros-args: unknown argument '{other}'")),
         }
@@ -345,6 +357,44 @@ impl Names {
     }
 }
 
+/// rcl's enclave name rules: absolute, `/`-separated tokens (as a namespace).
+fn validate_enclave(name: &str) -> Result<(), String> {
+    if name == "/" {
+        return Ok(());
+    }
+    let rest = name
+        .strip_prefix('/')
+        .ok_or("an enclave name is absolute (starts with '/')")?;
+    if rest.ends_with('/') {
+        return Err("an enclave name does not end with '/'".into());
+    }
+    rest.split('/').try_for_each(validate_token)
+}
+
+/// What rcl does with DDS security (`ROS_SECURITY_ENABLE`,
+/// `ROS_SECURITY_STRATEGY`, read through `env`), for a node without it
+/// (ros2-client has no SROS2): not enabled, the enclave has no effect and
+/// the node starts; enabled and `Enforce`, rcl refuses to start without
+/// its security files, and so does this node; enabled and `Permissive`
+/// (rcl's default), rcl runs unsecured with a warning: `Ok(Some(warning))`.
+pub fn security(
+    enclave: Option<&str>,
+    env: impl Fn(&str) -> Option<String>,
+) -> Result<Option<String>, String> {
+    if env("ROS_SECURITY_ENABLE").as_deref() != Some("true") {
+        return Ok(None);
+    }
+    let enclave = enclave.unwrap_or("/");
+    if env("ROS_SECURITY_STRATEGY").as_deref() == Some("Enforce") {
+        return Err(format!(
+            "ROS_SECURITY_ENABLE=true with ROS_SECURITY_STRATEGY=Enforce: this node has no DDS security (SROS2), so it cannot start in enclave '{enclave}'; unset ROS_SECURITY_ENABLE or use the Permissive strategy"
+        ));
+    }
+    Ok(Some(format!(
+        "ROS_SECURITY_ENABLE=true: this node has no DDS security (SROS2); running unsecured in enclave '{enclave}' (ROS_SECURITY_STRATEGY Permissive, as rcl does without security files)"
+    )))
+}
+
 fn validate_token(tok: &str) -> Result<(), String> {
     let first = tok.chars().next().ok_or("empty name component")?;
     if !(first.is_ascii_alphabetic() || first == '_') {
@@ -365,6 +415,49 @@ fn validate_token(tok: &str) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn enclave_and_log_file_options_are_rcls_or_refused() {
+        let (_, ros) = split_args(&argv(
+            "--ros-args -e /arms/left --disable-external-lib-logs",
+        ))
+        .unwrap();
+        assert_eq!(ros.enclave.as_deref(), Some("/arms/left"));
+        for bad in ["-e arms", "--enclave /a/", "--enclave /a//b", "-e /9a"] {
+            let e = split_args(&argv(&format!("--ros-args {bad}"))).unwrap_err();
+            assert!(e.contains("--enclave"), "{bad}: {e}");
+        }
+        for opt in [
+            "--log-file-name f",
+            "--log-config-file c",
+            "--enable-external-lib-logs",
+        ] {
+            let e = split_args(&argv(&format!("--ros-args {opt}"))).unwrap_err();
+            assert!(e.contains("writes no log file"), "{opt}: {e}");
+        }
+        let env = |pairs: &'static [(&'static str, &'static str)]| {
+            move |k: &str| {
+                pairs
+                    .iter()
+                    .find(|(n, _)| *n == k)
+                    .map(|(_, v)| v.to_string())
+            }
+        };
+        assert_eq!(security(Some("/a"), env(&[])), Ok(None));
+        assert_eq!(
+            security(None, env(&[("ROS_SECURITY_ENABLE", "false")])),
+            Ok(None)
+        );
+        const ON: &[(&str, &str)] = &[("ROS_SECURITY_ENABLE", "true")];
+        let w = security(Some("/a"), env(ON)).unwrap().unwrap();
+        assert!(w.contains("unsecured") && w.contains("'/a'"), "{w}");
+        const ENFORCE: &[(&str, &str)] = &[
+            ("ROS_SECURITY_ENABLE", "true"),
+            ("ROS_SECURITY_STRATEGY", "Enforce"),
+        ];
+        let e = security(None, env(ENFORCE)).unwrap_err();
+        assert!(e.contains("cannot start") && e.contains("'/'"), "{e}");
+    }
 
     fn argv(s: &str) -> Vec<String> {
         s.split_whitespace().map(String::from).collect()

@@ -157,10 +157,14 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
     if let Some(file) = &cli.check_params {
         return check_params(file, &ros, &names);
     }
-    let (cfg, warnings) = match build_config(&ros, &names) {
+    let (cfg, mut warnings) = match build_config(&ros, &names) {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
+    match args::security(ros.enclave.as_deref(), |k| std::env::var(k).ok()) {
+        Ok(w) => warnings.extend(w),
+        Err(e) => return fail(e),
+    }
     let logger = logging::logger_name(&names.namespace, &names.node);
     logging::init(ros.log_level_for(&logger), ros.stdout_logs.unwrap_or(true));
     for w in warnings {
