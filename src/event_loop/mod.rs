@@ -17,12 +17,11 @@ use crate::context::{Topics, make_context};
 use crate::cycle::{self, Formed};
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
-use crate::goal_server::GoalServer;
 use crate::inputs::{Block, Inputs};
 use crate::logging::Throttle;
 use crate::msg::*;
 use crate::outputs::{self, Schedule};
-use crate::replies::{Gate, Replies};
+use crate::replies::Gate;
 use crate::sample_phases::{self, Phases};
 use crate::sample_time::SampleTimes;
 use crate::sync::StampSync;
@@ -32,14 +31,18 @@ use compliant_pivot_core::modes::Events;
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Output;
 use compliant_pivot_core::status::{FaultKind, Input};
+use goal_server::GoalServer;
 use log::{debug, info, warn};
+use replies::Replies;
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+mod goal_server;
 mod intake;
 mod publish;
+mod replies;
 mod serve;
 
 /// Longest poll sleep: bounds the latency of stale-input detection, of the

@@ -3,10 +3,10 @@
 //! engine ended. The engine owns the goal; this file speaks the action
 //! protocol around it ([`Goals`] maps its tickets to the action's ids).
 
+use super::replies::Replies;
 use crate::endpoints::ManipulateServer;
 use crate::goals::{self, Goals};
 use crate::msg::*;
-use crate::replies::Replies;
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::{Events, Goal, GoalKind, GoalTicket};
 use compliant_pivot_core::status::{AbortReason, GoalOutcome, GoalRefusal};
