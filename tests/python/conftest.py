@@ -16,9 +16,7 @@ Fixtures:
   ros_environment      rclpy and the interfaces importable, for tests that import them late;
   skip_or_fail         the function that skips a test (fails it under CI) for something missing;
   node_binary          the debug node binary (cp_ros.process.node_binary: $COMPLIANT_PIVOT_BIN,
-                       else cargo build);
-  release_node_binary  the release node binary ($COMPLIANT_PIVOT_BIN, else target/release,
-                       built when missing).
+                       else cargo build).
 """
 
 import importlib
@@ -168,8 +166,3 @@ def node_binary():
     """The debug node binary ($COMPLIANT_PIVOT_BIN if set, else built with cargo)."""
     return str(_node_binary(release=False))
 
-
-@pytest.fixture(scope="session")
-def release_node_binary():
-    """The release node binary ($COMPLIANT_PIVOT_BIN if set, else target/release, built when missing)."""
-    return _node_binary(release=True)

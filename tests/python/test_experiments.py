@@ -24,10 +24,11 @@ at least twice, and 0.02 rad more than, that with adaptation); every run
 must keep contact and end with a zero twist.  Nothing is hard-coded: every
 figure comes from the recorded ground truth.
 
-The node binary (conftest.py's release_node_binary): $COMPLIANT_PIVOT_BIN if
-set, else target/release/compliant_pivot if present (as it is after
-scripts/demo.sh or cargo build --release), else it is built with `cargo build
---release --bin compliant_pivot` (about 2 min from scratch on 2 cores).
+The node binary (conftest.py's node_binary): $COMPLIANT_PIVOT_BIN if set,
+else the debug build scripts/test.sh made (the math is optimised in debug
+builds too: Cargo.toml's profile.dev; lock-step runs in simulated time, so
+the binary's speed changes the wall time only, never the trace). Building
+the release binary here took 2-3 min of a CI run for no other test.
 Without rclpy and the interfaces, or without the binary, the closed-loop
 tests are skipped (failed under CI).
 """
@@ -252,12 +253,12 @@ def test_results_document_is_assembled_from_the_reports(tmp_path):
 # Closed loop through DDS
 
 @pytest.fixture(scope="module")
-def experiments(ros_environment, release_node_binary, tmp_path_factory):
+def experiments(ros_environment, node_binary, tmp_path_factory):
     """The runner, once, on the run's ROS_DOMAIN_ID (conftest.py)."""
     out = tmp_path_factory.mktemp("experiments")
     argv = [sys.executable, str(RUNNER), "--runs", str(RUNS), "--duration", str(DURATION),
             "--seed", str(SEED), "--experiments", ",".join(EXPS), "--out", str(out),
-            "--node-bin", str(release_node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+            "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     log = f"runner exit {r.returncode}\n--- stdout\n{r.stdout}\n--- stderr\n{r.stderr[-4000:]}"
     assert r.returncode in (0, 1), log
@@ -315,7 +316,7 @@ def test_pivoting_without_adaptation_measurably_worse(experiments):
 
 
 @pytest.mark.slow
-def test_lockstep_runs_of_one_seed_are_identical(ros_environment, release_node_binary, tmp_path):
+def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, tmp_path):
     """Lock-step (the runner's default): two runs of one experiment with one
     seed give the same CSV trace byte for byte (the node on /clock with its
     default timeouts, the mock stepping in sim time).  A difference names
@@ -325,7 +326,7 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, release_node_b
         out = tmp_path / f"r{i}"
         argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
                 "--experiments", "pivoting_default", "--out", str(out),
-                "--node-bin", str(release_node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+                "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
         outs.append((out / "pivoting_default" / "run_0.csv").read_text().splitlines())
