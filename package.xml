@@ -20,6 +20,27 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
 
+  <!-- The Python tests (tests/python, pytest with rclpy peers): what they
+       import. cyclonedds, mcap, mcap_ros2 and rosbags have no rosdep keys:
+       scripts/requirements-ros.txt installs them from PyPI. -->
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>python3-matplotlib</test_depend>
+  <test_depend>rclpy</test_depend>
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>rmw_fastrtps_cpp</test_depend>
+  <test_depend>action_msgs</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
+  <test_depend>compliant_pivot_msgs</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
+  <test_depend>geometry_msgs</test_depend>
+  <test_depend>rcl_interfaces</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>std_srvs</test_depend>
+  <test_depend>tf2_msgs</test_depend>
+  <test_depend>visualization_msgs</test_depend>
+
   <export>
     <build_type>ament_cargo</build_type>
   </export>
