@@ -8,8 +8,10 @@
 # works with no environment variables (DESIGN.md section 9); and the Python
 # project of scripts/ (scripts/pyproject.toml: the packages cp_ros, experiments,
 # mock_pr2 and the script modules) installed in editable mode, offline, so the
-# scripts and tests import them from any directory.  Ends with
-# scripts/check_interfaces.py (imports, pub/sub and action round trips).
+# scripts and tests import them from any directory; and colcon, enough for
+# `colcon list` (scripts/requirements-colcon.txt: tests/python/test_colcon.py).
+# Ends with scripts/check_interfaces.py (imports, pub/sub and action round
+# trips).
 #
 # Usage: scripts/setup_venv.sh [--distro jazzy|kilted] [--force] [--no-check]
 #   --distro D    the ROS 2 distro of the wheels: kilted (default; venv .venv)
@@ -43,7 +45,7 @@ while [[ $# -gt 0 ]]; do
     --distro) [[ $# -ge 2 ]] || { echo "setup_venv.sh: --distro needs a value (jazzy or kilted)" >&2; exit 2; }
               DISTRO="$2"; shift ;;
     --distro=*) DISTRO="${1#--distro=}" ;;
-    -h|--help) sed -n '2,29p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,30p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "setup_venv.sh: unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -152,6 +154,23 @@ if [[ $FORCE == 1 || "$(cat "$STAMPS/pip.sha256" 2>/dev/null)" != "$PIP_HASH" ]]
   say "requirements installed ($((SECONDS - t)) s)"
 else
   say "requirements up to date (${REQ#"$REPO"/} unchanged)"
+fi
+
+# colcon for `colcon list` (tests/python/test_colcon.py), with the distro's
+# pins as constraints; a stamp of its own, so a change of these pins does not
+# rebuild the interfaces.
+COLCON_REQ="$REPO/scripts/requirements-colcon.txt"
+COLCON_HASH="$({ printf '%s\n' "$PY_ID"; cat "$REQ" "$COLCON_REQ"; } | hash_stdin)"
+if [[ $FORCE == 1 || "$(cat "$STAMPS/colcon.sha256" 2>/dev/null)" != "$COLCON_HASH" ]] ||
+   ! "$PY" -c 'import colcon_core, colcon_ros, colcon_cargo, colcon_package_information' > /dev/null 2>&1; then
+  say "installing colcon from ${COLCON_REQ#"$REPO"/} (log: $LOGS/colcon.log)"
+  rm -f "$STAMPS/colcon.sha256"
+  run_logged "$BUILD_ROOT/logs/colcon.log" \
+    "$PY" -m pip install --disable-pip-version-check --no-input --progress-bar off -r "$REQ" -r "$COLCON_REQ"
+  echo "$COLCON_HASH" > "$STAMPS/colcon.sha256"
+  say "  colcon installed"
+else
+  say "colcon up to date (${COLCON_REQ#"$REPO"/} unchanged)"
 fi
 
 # ---------------------------------------------------------------------------
