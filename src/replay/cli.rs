@@ -21,14 +21,17 @@ impl Sinks {
         let mcap = match out {
             Some(p) => {
                 let mut w = writer::McapOut::create(p, compression)?;
+                // The node publishes all four with output_qos() (endpoints.rs).
+                let qos = crate::context::output_qos();
                 let ids = [
-                    w.channel(&topics.state, "compliant_pivot_msgs/ContactState")?,
-                    w.channel(&topics.cmd_twist, "geometry_msgs/TwistStamped")?,
+                    w.channel(&topics.state, "compliant_pivot_msgs/ContactState", &qos)?,
+                    w.channel(&topics.cmd_twist, "geometry_msgs/TwistStamped", &qos)?,
                     w.channel(
                         &topics.object_pose,
                         "geometry_msgs/PoseWithCovarianceStamped",
+                        &qos,
                     )?,
-                    w.channel(&topics.contact_wrench, "geometry_msgs/WrenchStamped")?,
+                    w.channel(&topics.contact_wrench, "geometry_msgs/WrenchStamped", &qos)?,
                 ];
                 Some((w, ids))
             }
@@ -186,6 +189,16 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         Ok(s) => {
             let wall = started.elapsed().as_secs_f64();
             let span = s.duration();
+            // Before the summary, which stays the last line (compare_replay.py reads it).
+            let qos: Vec<String> = s
+                .input_qos
+                .iter()
+                .map(|(t, q)| format!("{t} {q}"))
+                .collect();
+            eprintln!(
+                "compliant_pivot_replay: recorded QoS of the inputs: {}",
+                qos.join("; ")
+            );
             eprintln!(
                 "compliant_pivot_replay: {}: {} messages, {} wrenches ({} samples, {} waiting, {} before /clock), {} poses ({} refused), {} faults, {} out of log order; {} states written; {:.3} s of recording in {:.3} s ({:.0}x real time)",
                 cli.file.display(),

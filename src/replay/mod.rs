@@ -164,6 +164,9 @@ pub struct Summary {
     /// Log time span of the file's messages [ns].
     pub first_log_time: Option<u64>,
     pub last_log_time: Option<u64>,
+    /// Each input topic with the QoS its publishers offered, as recorded
+    /// (rosbag2's `offered_qos_profiles`, described by `reader::describe_qos`).
+    pub input_qos: Vec<(String, String)>,
 }
 
 impl Summary {
@@ -288,6 +291,12 @@ impl Replayer {
                     encoding: c.message_encoding.clone(),
                 });
             }
+        }
+        if role != Role::Ignored {
+            self.summary.input_qos.push((
+                c.topic.clone(),
+                reader::describe_qos(&c.offered_qos_profiles),
+            ));
         }
         self.roles.insert(c.id, role);
         Ok(())

@@ -2,6 +2,9 @@
 //! the `mcap` crate's sans-io [`LinearReader`] (one chunk decompressed at a
 //! time), so memory stays flat in the file's length. Schemas and channels are
 //! kept as they come; each message is handed out once with its channel id.
+//! A channel's rosbag2 `offered_qos_profiles` metadata is kept as text and
+//! read by [`offered_qos`] (never an error: a file without it, or with one
+//! this reader does not understand, replays the same).
 
 use super::ReplayError;
 use mcap::McapError;
@@ -18,6 +21,92 @@ pub struct Channel {
     pub message_encoding: String,
     pub schema_name: String,
     pub schema_encoding: String,
+    /// The channel's `offered_qos_profiles` metadata (rosbag2's YAML), empty when absent.
+    pub offered_qos_profiles: String,
+}
+
+/// What one recorded publisher offered: the policies of rosbag2's
+/// `offered_qos_profiles` that matter to a subscriber, as rmw's short names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OfferedQos {
+    pub history: String,
+    pub depth: u64,
+    pub reliability: String,
+    pub durability: String,
+}
+
+/// A policy written as rmw's string (rosbag2 metadata version 9, Jazzy and
+/// later) or as its enum value (version 8 and before: `names[value]`).
+fn policy(v: &serde_yaml::Value, names: &[&str]) -> Option<String> {
+    match v {
+        serde_yaml::Value::String(s) => Some(s.clone()),
+        serde_yaml::Value::Number(n) => {
+            let i = n.as_u64()? as usize;
+            Some(names.get(i).copied().unwrap_or("unknown").to_string())
+        }
+        _ => None,
+    }
+}
+
+/// The profiles of an `offered_qos_profiles` value (see
+/// [`super::writer::offered_qos_profiles`] for the format); `Err` when it is not
+/// a YAML sequence of profiles with history, depth, reliability and durability.
+pub fn offered_qos(yaml: &str) -> Result<Vec<OfferedQos>, String> {
+    let v: serde_yaml::Value = serde_yaml::from_str(yaml).map_err(|e| e.to_string())?;
+    let seq = v.as_sequence().ok_or("not a YAML sequence")?;
+    seq.iter()
+        .map(|p| {
+            let field = |k: &str| p.get(k).ok_or(format!("a profile without {k}"));
+            let bad = |k: &str| format!("{k}: not a policy");
+            Ok(OfferedQos {
+                history: policy(
+                    field("history")?,
+                    &["system_default", "keep_last", "keep_all"],
+                )
+                .ok_or_else(|| bad("history"))?,
+                depth: field("depth")?.as_u64().ok_or_else(|| bad("depth"))?,
+                reliability: policy(
+                    field("reliability")?,
+                    &[
+                        "system_default",
+                        "reliable",
+                        "best_effort",
+                        "unknown",
+                        "best_available",
+                    ],
+                )
+                .ok_or_else(|| bad("reliability"))?,
+                durability: policy(
+                    field("durability")?,
+                    &[
+                        "system_default",
+                        "transient_local",
+                        "volatile",
+                        "unknown",
+                        "best_available",
+                    ],
+                )
+                .ok_or_else(|| bad("durability"))?,
+            })
+        })
+        .collect()
+}
+
+/// One line about a channel's recorded QoS: `best_effort volatile` per
+/// publisher (joined by ` + `), `none recorded`, or why it could not be read.
+pub fn describe_qos(yaml: &str) -> String {
+    if yaml.trim().is_empty() {
+        return "none recorded".into();
+    }
+    match offered_qos(yaml) {
+        Ok(p) if p.is_empty() => "no publisher recorded".into(),
+        Ok(p) => p
+            .iter()
+            .map(|q| format!("{} {}", q.reliability, q.durability))
+            .collect::<Vec<_>>()
+            .join(" + "),
+        Err(e) => format!("unreadable offered_qos_profiles ({e})"),
+    }
 }
 
 /// One message record: its channel, log time [ns] and payload (CDR for rosbag2).
@@ -124,6 +213,11 @@ impl<R: Read> Reader<R> {
                         message_encoding: c.message_encoding,
                         schema_name,
                         schema_encoding,
+                        offered_qos_profiles: c
+                            .metadata
+                            .get("offered_qos_profiles")
+                            .cloned()
+                            .unwrap_or_default(),
                     };
                     self.channels.insert(ch.id, ch.clone());
                     return Ok(Some(Event::Channel(ch)));

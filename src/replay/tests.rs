@@ -1,6 +1,6 @@
 //! The replay on small MCAP files written here: a clean run, and each error.
 
-use super::writer::{McapOut, csv_header, csv_row, encode};
+use super::writer::{INFINITE, McapOut, csv_header, csv_row, encode, offered_qos_profiles};
 use super::*;
 use crate::args::RosArgs;
 use compliant_pivot_core::params::ParamValue;
@@ -52,7 +52,13 @@ fn recording(chans: &[Chan], n: u64, wrench_payload: Option<Vec<u8>>) -> Vec<u8>
     let mut ids = Vec::new();
     for (topic, schema, senc, menc) in chans {
         let s = w.add_schema(schema, senc, b"").unwrap();
-        ids.push(w.add_channel(s, topic, menc, &BTreeMap::new()).unwrap());
+        // The wrench as rosbag2 records a best-effort sensor (the graph
+        // reports no history); the poses without the key, as older files.
+        let mut meta = BTreeMap::new();
+        if topic.ends_with("wrench") {
+            meta.insert("offered_qos_profiles".to_string(), SENSOR_OFFER.to_string());
+        }
+        ids.push(w.add_channel(s, topic, menc, &meta).unwrap());
     }
     let t0 = 1_700_000_000_000_000_000u64;
     let mut seq = 0;
@@ -86,6 +92,24 @@ fn recording(chans: &[Chan], n: u64, wrench_payload: Option<Vec<u8>>) -> Vec<u8>
     w.into_inner().into_inner()
 }
 
+/// An `offered_qos_profiles` as `ros2 bag record` (Jazzy) writes it for a
+/// best-effort publisher seen through the graph.
+const SENSOR_OFFER: &str = "- history: unknown
+  depth: 0
+  reliability: best_effort
+  durability: volatile
+  deadline:
+    sec: 9223372036
+    nsec: 854775807
+  lifespan:
+    sec: 9223372036
+    nsec: 854775807
+  liveliness: automatic
+  liveliness_lease_duration:
+    sec: 9223372036
+    nsec: 854775807
+  avoid_ros_namespace_conventions: false";
+
 fn run(bytes: &[u8]) -> Result<(Summary, Vec<ContactState>), ReplayError> {
     let (inputs, _) = topics();
     let cfg = Config::default();
@@ -113,6 +137,16 @@ fn a_clean_recording_gives_one_state_per_wrench_on_the_wrench_stamps() {
         1_000_000
     );
     assert_eq!(s.faults, 0);
+    // The recorded QoS of each input is reported; a channel without it replays the same.
+    assert_eq!(
+        s.input_qos,
+        [
+            ("/compliant_pivot/wrench", "best_effort volatile"),
+            ("/compliant_pivot/ee_pose", "none recorded"),
+            ("/compliant_pivot/surface_pose", "none recorded"),
+        ]
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+    );
     // The same file replayed twice gives the same numbers, bit for bit.
     let (_, again) = run(&bytes).unwrap();
     assert_eq!(states, again);
@@ -229,6 +263,22 @@ fn the_output_file_reads_back_with_its_schemas_and_the_csv_has_every_column() {
                 assert_eq!(
                     (c.message_encoding.as_str(), c.schema_encoding.as_str()),
                     ("cdr", "ros2msg")
+                );
+                // The node's output QoS (context::output_qos) on every channel.
+                assert_eq!(
+                    c.offered_qos_profiles,
+                    offered_qos_profiles(&[crate::context::output_qos()]),
+                    "{}",
+                    c.topic
+                );
+                assert_eq!(
+                    reader::offered_qos(&c.offered_qos_profiles).unwrap(),
+                    [reader::OfferedQos {
+                        history: "keep_last".into(),
+                        depth: 10,
+                        reliability: "reliable".into(),
+                        durability: "volatile".into(),
+                    }]
                 );
                 topics_seen.push((c.topic, c.schema_name));
             }
@@ -393,4 +443,110 @@ fn under_use_sim_time_the_recorded_clock_is_the_nodes_clock() {
         (20, 1, 19, 0)
     );
     assert_eq!(stamps[0].sec, 100);
+}
+
+#[test]
+fn offered_qos_profiles_is_rosbag2s_yaml_for_each_publisher() {
+    use ros2_client::QosProfile;
+    use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+    use std::time::Duration;
+    // The node's outputs, byte for byte what rosbag2's YAML::Dump gives.
+    let expected = "- history: keep_last
+  depth: 10
+  reliability: reliable
+  durability: volatile
+  deadline:
+    sec: 9223372036
+    nsec: 854775807
+  lifespan:
+    sec: 9223372036
+    nsec: 854775807
+  liveliness: automatic
+  liveliness_lease_duration:
+    sec: 9223372036
+    nsec: 854775807
+  avoid_ros_namespace_conventions: false";
+    assert_eq!(
+        offered_qos_profiles(&[crate::context::output_qos()]),
+        expected
+    );
+    // Two publishers, one best effort, transient local, keep last 5, with a deadline.
+    let other = QosProfile {
+        deadline: Some(Duration::from_millis(1500)),
+        ..QosProfile::subscription_default()
+            .durability(Durability::TransientLocal)
+            .history(History::KeepLast { depth: 5 })
+    };
+    let reliable_all = QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Block,
+        })
+        .history(History::KeepAll);
+    let text = offered_qos_profiles(&[other, reliable_all]);
+    let v: serde_yaml::Value = serde_yaml::from_str(&text).unwrap();
+    let p = v.as_sequence().unwrap();
+    assert_eq!(p.len(), 2);
+    let s = |i: usize, k: &str| p[i][k].as_str().unwrap().to_string();
+    let n = |i: usize, k: &str, f: &str| p[i][k][f].as_u64().unwrap();
+    assert_eq!(
+        (s(0, "history"), p[0]["depth"].as_u64(), s(0, "reliability")),
+        ("keep_last".into(), Some(5), "best_effort".into())
+    );
+    assert_eq!(s(0, "durability"), "transient_local");
+    assert_eq!(
+        (n(0, "deadline", "sec"), n(0, "deadline", "nsec")),
+        (1, 500_000_000)
+    );
+    assert_eq!(
+        (n(0, "lifespan", "sec"), n(0, "lifespan", "nsec") as u32),
+        INFINITE
+    );
+    assert_eq!(s(0, "liveliness"), "automatic");
+    assert_eq!(
+        p[0]["avoid_ros_namespace_conventions"].as_bool(),
+        Some(false)
+    );
+    assert_eq!(
+        (s(1, "history"), s(1, "reliability"), s(1, "durability")),
+        ("keep_all".into(), "reliable".into(), "volatile".into())
+    );
+    assert_eq!(offered_qos_profiles(&[]), "[]");
+    assert_eq!(reader::offered_qos("[]").unwrap(), []);
+}
+
+#[test]
+fn the_reader_takes_both_rosbag2_qos_forms_and_never_fails_on_them() {
+    let v9 = reader::offered_qos(SENSOR_OFFER).unwrap();
+    assert_eq!(
+        v9,
+        [reader::OfferedQos {
+            history: "unknown".into(),
+            depth: 0,
+            reliability: "best_effort".into(),
+            durability: "volatile".into(),
+        }]
+    );
+    // Metadata version 8 and before (Humble, Iron): the rmw enum values.
+    let v8 = "- history: 1\n  depth: 7\n  reliability: 1\n  durability: 1\n  deadline:\n    sec: 0\n    nsec: 0\n";
+    assert_eq!(
+        reader::offered_qos(v8).unwrap(),
+        [reader::OfferedQos {
+            history: "keep_last".into(),
+            depth: 7,
+            reliability: "reliable".into(),
+            durability: "transient_local".into(),
+        }]
+    );
+    assert_eq!(reader::describe_qos(""), "none recorded");
+    assert_eq!(reader::describe_qos("[]"), "no publisher recorded");
+    assert!(reader::describe_qos("- history: [").starts_with("unreadable"));
+    assert!(reader::describe_qos("- depth: 3").contains("without history"));
+    let two = format!(
+        "{SENSOR_OFFER}\n{}",
+        offered_qos_profiles(&[crate::context::output_qos()])
+    );
+    assert_eq!(
+        reader::describe_qos(&two),
+        "best_effort volatile + reliable volatile"
+    );
 }

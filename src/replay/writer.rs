@@ -1,12 +1,15 @@
 //! The replay's outputs: an MCAP file in rosbag2's layout (profile `ros2`,
 //! schemas `ros2msg` named `pkg/msg/Type`, messages `cdr` with the 4-byte
-//! encapsulation header, channels named as the node's resolved topics) and a
-//! CSV of every ContactState.
+//! encapsulation header, channels named as the node's resolved topics, each
+//! with rosbag2's `offered_qos_profiles` metadata: the node's own QoS, see
+//! [`offered_qos_profiles`]) and a CSV of every ContactState.
 
 use super::ReplayError;
 use super::schemas;
 use crate::msg::ContactState;
 use byteorder::LittleEndian;
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, Liveliness, Reliability};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -21,6 +24,72 @@ pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, ReplayError> {
     out.extend_from_slice(&[0, 1, 0, 0]);
     out.extend_from_slice(&body);
     Ok(out)
+}
+
+/// rmw's `RMW_DURATION_INFINITE` ({9223372036, 854775807}), what the graph
+/// reports, and rosbag2 records, for an infinite deadline, lifespan or lease.
+pub const INFINITE: (u64, u32) = (9_223_372_036, 854_775_807);
+
+/// The channel metadata value `offered_qos_profiles` of rosbag2's MCAP
+/// storage plugin: one profile per publisher, as YAML text.
+///
+/// The format is rosbag2's metadata version 9, followed from
+/// `rosbag2_storage/src/rosbag2_storage/qos.cpp` (`YAML::convert<rclcpp::QoS>::encode`,
+/// `serialize_rclcpp_qos_vector`: `YAML::Dump` of a sequence) and
+/// `rosbag2_storage_mcap/src/mcap_storage.cpp` (`create_topic`: the key on each
+/// channel's metadata), ros2/rosbag2 branch `jazzy` (0.26.5); the same two
+/// functions, unchanged, on rolling after the April 2025 QoS change (#1960)
+/// that Kilted branched from. Policies are rmw's short strings
+/// (`rmw_qos_*_policy_to_str`: `keep_last`, `reliable`, `best_effort`,
+/// `volatile`, `transient_local`, `automatic`, `manual_by_topic`; the same in
+/// the Jazzy and Kilted librmw), durations `{sec, nsec}` with
+/// [`INFINITE`] for none. Both distros' readers auto-detect this string form
+/// (and the integer form of version 8), so both read it.
+pub fn offered_qos_profiles(profiles: &[QosProfile]) -> String {
+    use std::fmt::Write as _;
+    if profiles.is_empty() {
+        return "[]".into();
+    }
+    let dur = |d: Option<std::time::Duration>| match d {
+        None => INFINITE,
+        Some(d) => (d.as_secs(), d.subsec_nanos()),
+    };
+    let mut out = String::new();
+    for (i, q) in profiles.iter().enumerate() {
+        let (history, depth) = match q.history {
+            History::KeepLast { depth } => ("keep_last", depth),
+            History::KeepAll => ("keep_all", 0),
+        };
+        let reliability = match q.reliability {
+            Reliability::BestEffort => "best_effort",
+            Reliability::Reliable { .. } => "reliable",
+        };
+        let durability = match q.durability {
+            Durability::Volatile => "volatile",
+            Durability::TransientLocal => "transient_local",
+        };
+        let liveliness = match q.liveliness {
+            Liveliness::Automatic => "automatic",
+            Liveliness::ManualByTopic => "manual_by_topic",
+        };
+        if i > 0 {
+            out.push('\n');
+        }
+        let _ = write!(
+            out,
+            "- history: {history}\n  depth: {depth}\n  reliability: {reliability}\n  durability: {durability}\n"
+        );
+        for (key, d) in [("deadline", q.deadline), ("lifespan", q.lifespan)] {
+            let (sec, nsec) = dur(d);
+            let _ = write!(out, "  {key}:\n    sec: {sec}\n    nsec: {nsec}\n");
+        }
+        let (sec, nsec) = dur(q.liveliness_lease);
+        let _ = write!(
+            out,
+            "  liveliness: {liveliness}\n  liveliness_lease_duration:\n    sec: {sec}\n    nsec: {nsec}\n  avoid_ros_namespace_conventions: false"
+        );
+    }
+    out
 }
 
 /// An MCAP file of ROS 2 messages.
@@ -66,8 +135,8 @@ impl McapOut {
         })
     }
 
-    /// A channel `topic` of ROS type `ty` (`pkg/Type`); its id.
-    pub fn channel(&mut self, topic: &str, ty: &str) -> Result<u16, ReplayError> {
+    /// A channel `topic` of ROS type `ty` (`pkg/Type`) published with `qos`; its id.
+    pub fn channel(&mut self, topic: &str, ty: &str, qos: &QosProfile) -> Result<u16, ReplayError> {
         let schema = self
             .w
             .add_schema(
@@ -76,8 +145,12 @@ impl McapOut {
                 schemas::ros2msg(ty).as_bytes(),
             )
             .map_err(werr)?;
+        let metadata = BTreeMap::from([(
+            "offered_qos_profiles".to_string(),
+            offered_qos_profiles(std::slice::from_ref(qos)),
+        )]);
         self.w
-            .add_channel(schema, topic, "cdr", &BTreeMap::new())
+            .add_channel(schema, topic, "cdr", &metadata)
             .map_err(werr)
     }
 
