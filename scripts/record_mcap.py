@@ -25,6 +25,14 @@ the executor's backlog; compliant_pivot_replay reads in log order (its
 reorder window).  Sensor topics are subscribed best effort, the others
 reliable, all keep-last 1000 so that a slow callback does not lose samples.
 
+Each channel carries, as rosbag2's MCAP plugin writes it, the metadata
+``offered_qos_profiles``: the QoS of every publisher of the topic in the
+graph (``get_publishers_info_by_topic``) when its first message arrives
+(:func:`offered_qos_profiles`), so that ``ros2 bag play`` offers the recorded
+QoS.  A channel is registered at its first message (until the graph shows a
+publisher, at most :data:`GRAPH_WAIT` s, its messages wait); a topic with no
+message gets its channel when the recording stops.
+
 Stops after ``--duration`` seconds or on SIGINT/SIGTERM, closes the file
 (summary and index written) and prints the message count per topic.  Once
 every subscription exists it prints ``record_mcap: recording`` (for scripts
@@ -59,6 +67,15 @@ NODE_OUTPUTS = {
 SENSOR_TYPES = {"geometry_msgs/msg/WrenchStamped", "geometry_msgs/msg/PoseStamped"}
 SEPARATOR = "=" * 80
 DEPTH = 1000
+# Seconds a topic's first messages wait for its publisher to show in the graph.
+GRAPH_WAIT = 1.0
+# rmw's short names of the policies (rmw_qos_*_policy_to_str, the same in the
+# Jazzy and the Kilted librmw), by enum value; rosbag2 writes "unknown" for
+# the UNKNOWN value and for what the graph cannot tell (history, depth 0).
+HISTORY = {0: "system_default", 1: "keep_last", 2: "keep_all"}
+RELIABILITY = {0: "system_default", 1: "reliable", 2: "best_effort", 4: "best_available"}
+DURABILITY = {0: "system_default", 1: "transient_local", 2: "volatile", 4: "best_available"}
+LIVELINESS = {0: "system_default", 1: "automatic", 3: "manual_by_topic", 5: "best_available"}
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
               "uint32", "int64", "uint64", "string", "wstring"}
 
@@ -117,6 +134,45 @@ def ros2msg_schema(ros_type: str) -> str:
         body = _msg_file(f"{dpkg}/msg/{dname}").read_text()
         text += f"{SEPARATOR}\nMSG: {dep}\n{body if body.endswith(chr(10)) else body + chr(10)}"
     return text
+
+
+def _rmw_time(d) -> str:
+    """A duration (rclpy Duration, or nanoseconds) as rosbag2's ``{sec, nsec}``
+    mapping; rclpy's Infinite (2**63 - 1 ns) is rmw's RMW_DURATION_INFINITE,
+    {9223372036, 854775807}."""
+    ns = int(getattr(d, "nanoseconds", d))
+    sec, nsec = divmod(max(ns, 0), 1_000_000_000)
+    return f"    sec: {sec}\n    nsec: {nsec}\n"
+
+
+def offered_qos_profiles(profiles) -> str:
+    """rosbag2's ``offered_qos_profiles`` text for these rclpy QoS profiles.
+
+    Followed from ros2/rosbag2, branch jazzy (0.26.5):
+    rosbag2_storage/src/rosbag2_storage/qos.cpp (``YAML::convert<rclcpp::QoS>::encode``
+    at metadata version 9, ``serialize_rclcpp_qos_vector`` = ``YAML::Dump`` of the
+    sequence) and rosbag2_storage_mcap/src/mcap_storage.cpp (``create_topic``: the
+    channel metadata key).  Rolling after the April 2025 QoS change (#1960), which
+    Kilted branched from, encodes the same; the readers of both auto-detect this
+    string form (and version 8's integers).  The same text as
+    src/replay/writer.rs ``offered_qos_profiles``: one block per publisher, in
+    yaml-cpp's layout, no final newline; ``[]`` for none.
+    """
+    blocks = []
+    for q in profiles:
+        def name(table, value):
+            return table.get(int(value), "unknown")
+        blocks.append(
+            f"- history: {name(HISTORY, q.history)}\n"
+            f"  depth: {int(q.depth)}\n"
+            f"  reliability: {name(RELIABILITY, q.reliability)}\n"
+            f"  durability: {name(DURABILITY, q.durability)}\n"
+            f"  deadline:\n{_rmw_time(q.deadline)}"
+            f"  lifespan:\n{_rmw_time(q.lifespan)}"
+            f"  liveliness: {name(LIVELINESS, q.liveliness)}\n"
+            f"  liveliness_lease_duration:\n{_rmw_time(q.liveliness_lease_duration)}"
+            f"  avoid_ros_namespace_conventions: {'true' if q.avoid_ros_namespace_conventions else 'false'}")
+    return "\n".join(blocks) if blocks else "[]"
 
 
 def _message_class(ros_type: str):
@@ -196,37 +252,67 @@ def main(argv=None) -> int:
     writer = Writer(f, compression=CompressionType.NONE)
     writer.start(profile="ros2", library="compliant_pivot record_mcap.py")
     schema_ids: Dict[str, int] = {}
+    channels: Dict[str, int] = {}
+    # Messages of a topic whose channel is not registered yet: (log, publish, data).
+    pending: Dict[str, List] = {}
+    first_seen: Dict[str, float] = {}
     counts: Dict[str, int] = {}
     seq = [0]
     subs = []
+
+    def write(name: str, received: int, published: int, data: bytes) -> None:
+        seq[0] += 1
+        writer.add_message(channel_id=channels[name], log_time=received, data=data, publish_time=published,
+                           sequence=seq[0])
+        counts[name] += 1
+
+    def register(name: str, force: bool) -> None:
+        """The channel of ``name`` with its publishers' QoS, once the graph has
+        one (or ``force``); then its waiting messages, in order."""
+        if name in channels:
+            return
+        publishers = node.get_publishers_info_by_topic(name)
+        if not publishers and not force:
+            return
+        ty = topics[name]
+        channels[name] = writer.register_channel(
+            topic=name, message_encoding="cdr", schema_id=schema_ids[ty],
+            metadata={"offered_qos_profiles": offered_qos_profiles([p.qos_profile for p in publishers])})
+        for m in pending.pop(name, []):
+            write(name, *m)
+
     for name, ty in topics.items():
         if ty not in schema_ids:
             schema_ids[ty] = writer.register_schema(name=ty, encoding="ros2msg",
                                                     data=ros2msg_schema(ty).encode())
-        channel = writer.register_channel(topic=name, message_encoding="cdr", schema_id=schema_ids[ty])
         counts[name] = 0
         best_effort = ty in SENSOR_TYPES
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                          reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
 
-        def callback(channel: int, name: str, data: bytes, info) -> None:
+        def callback(name: str, data: bytes, info) -> None:
             # As rosbag2: log time = reception (DDS), publish time = the writer's source timestamp.
             received = info.get("received_timestamp") or time.time_ns()
             published = info.get("source_timestamp") or received
-            seq[0] += 1
-            writer.add_message(channel_id=channel, log_time=received, data=data, publish_time=published,
-                               sequence=seq[0])
-            counts[name] += 1
+            if name in channels:
+                write(name, received, published, data)
+            else:
+                first_seen.setdefault(name, time.monotonic())
+                pending.setdefault(name, []).append((received, published, data))
 
         # Two positional arguments: rclpy passes the message info (reception time) too.
-        subs.append(node.create_subscription(_message_class(ty), name, functools.partial(callback, channel, name),
+        subs.append(node.create_subscription(_message_class(ty), name, functools.partial(callback, name),
                                              qos, raw=True))
     print(f"record_mcap: recording {len(topics)} topics to {args.out}", flush=True)
     end = None if args.duration is None else time.monotonic() + args.duration
     try:
         while not stop["flag"] and (end is None or time.monotonic() < end):
             rclpy.spin_once(node, timeout_sec=0.05)
+            for name in list(pending):
+                register(name, force=time.monotonic() - first_seen[name] > GRAPH_WAIT)
     finally:
+        for name in topics:
+            register(name, force=True)
         writer.finish()
         f.close()
         for s in subs:
