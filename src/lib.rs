@@ -37,6 +37,7 @@ pub mod inputs;
 pub mod logging;
 pub mod markers;
 pub mod msg;
+pub mod node_core;
 pub mod noise_file;
 pub mod outputs;
 pub mod params_srv;

@@ -1,50 +1,9 @@
-//! `~/tare` and `~/stop` (std_srvs/Trigger), answered from the engine.
-//!
-//! A tare's reply waits for the tare's end (`sensor.tare_time` of wrench
-//! stamps later): the request ids are held in [`TareWaiting`] and answered,
-//! through the replies' [`Pending`] queue, when a cycle's events say
-//! `tare_done`, with what the tare removed and measured.
+//! What `~/tare` answers (std_srvs/Trigger): the text of a tare's reply,
+//! with what it removed and measured. The requests themselves are served
+//! by the event loop (`event_loop::serve`) through the node core.
 
-use crate::endpoints::Trigger;
 use crate::msg::TriggerResponse;
-use crate::replies::Gate;
-use crate::replies::Pending;
-use compliant_pivot_core::engine::Engine;
-use compliant_pivot_core::modes::Events;
 use compliant_pivot_core::noise::{MeasuredNoise, NoiseError};
-use log::{info, warn};
-use ros2_client::RmwRequestId;
-
-/// Tare requests accepted and waiting for the tare's end.
-pub type TareWaiting = Vec<RmwRequestId>;
-
-/// Tare requests: accepted out of contact (the reply comes when the tare
-/// ends, see [`tare_reply`]), refused at once with the reason.
-pub fn serve_tare(
-    srv: &Trigger,
-    pending: &mut Pending<TriggerResponse>,
-    gate: &Gate,
-    engine: &mut Engine,
-    waiting: &mut TareWaiting,
-) {
-    while let Ok(Some((id, _))) = srv.receive_request() {
-        match engine.tare() {
-            Ok(()) => {
-                let t = engine.config().sensor.tare_time;
-                info!(target: "compliant_pivot", "tare: measuring the bias and the noise over the next {t} s");
-                waiting.push(id);
-            }
-            Err(why) => {
-                warn!(target: "compliant_pivot", "tare refused: {why}");
-                let resp = TriggerResponse {
-                    success: false,
-                    message: why.to_string(),
-                };
-                pending.reply(gate, id, resp, |id, r| drop(srv.send_response(id, r)));
-            }
-        }
-    }
-}
 
 /// Per-axis standard deviations of the measured noise: `[force, torque]`.
 pub fn noise_stds(n: &MeasuredNoise) -> [[f64; 3]; 2] {
@@ -85,36 +44,6 @@ pub fn tare_reply(result: &Result<MeasuredNoise, NoiseError>) -> TriggerResponse
             message: format!("tare failed, bias and noise unchanged: {e}"),
         },
     }
-}
-
-/// Stop requests: the goal (if any) aborted. The events for the goal server,
-/// and whether any request came (a stop commands zero even without a goal).
-pub fn serve_stop(
-    srv: &Trigger,
-    pending: &mut Pending<TriggerResponse>,
-    gate: &Gate,
-    engine: &mut Engine,
-) -> (Events, bool) {
-    let mut events = Events::default();
-    let mut served = false;
-    while let Ok(Some((id, _))) = srv.receive_request() {
-        served = true;
-        let ev = engine.stop();
-        let had_goal = ev.ended.is_some();
-        events = events.and(ev);
-        info!(target: "compliant_pivot", "stop: zero twist commanded{}", if had_goal { ", goal aborted" } else { "" });
-        let message = if had_goal {
-            "goal aborted, zero twist commanded"
-        } else {
-            "zero twist commanded"
-        };
-        let resp = TriggerResponse {
-            success: true,
-            message: message.into(),
-        };
-        pending.reply(gate, id, resp, |id, r| drop(srv.send_response(id, r)));
-    }
-    (events, served)
 }
 
 #[cfg(test)]

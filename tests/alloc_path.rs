@@ -1,21 +1,19 @@
 //! The node's per-sample path, without DDS, allocates nothing in steady
 //! state (issue "Latency you can prove"): a counting global allocator around
 //! a few thousand samples of what the event loop does per wrench between the
-//! DDS take and the DDS write: the poses (from their topics, or from TF with
-//! its lookups), the stamp checks and the engine's step (`cycle::on_wrench`),
-//! the twist message, and the state messages (`~/state`, `~/object_pose`,
-//! `~/contact_wrench`, published at `output.state_rate`). What DDS itself
+//! DDS take and the DDS write, the node core's own path (`NodeCore`): the
+//! poses (from their topics, or from TF with its lookups), the stamp checks
+//! and the engine's step, the twist message, and the state messages
+//! (`~/state`, `~/object_pose`, `~/contact_wrench`, at `output.state_rate`). What DDS itself
 //! allocates (deserialising, serialising, sending) is measured in the running
 //! node by `examples/load_gen/ --count-alloc`. Counts, not times: the
 //! assertions hold on any machine.
 
 use compliant_pivot::alloc_count::{self, Counting};
 use compliant_pivot::clock::NodeTime;
-use compliant_pivot::cycle::{self, Formed};
-use compliant_pivot::inputs::Inputs;
+use compliant_pivot::cycle::Formed;
 use compliant_pivot::msg::*;
-use compliant_pivot::{convert, outputs};
-use compliant_pivot_core::engine::Engine;
+use compliant_pivot::node_core::{NodeCore, Out};
 use compliant_pivot_core::params::{Config, PoseSource};
 use std::time::Duration;
 
@@ -72,12 +70,13 @@ fn transform(parent: &str, child: &str, p: Pose, k: i64) -> TransformStamped {
 }
 
 /// Allocations on this thread over `n` samples after `warm` of warm-up;
-/// every sample must have stepped the engine.
-fn count(cfg: Config, warm: i64, n: i64) -> u64 {
-    let topics = ("/ee_pose", "/surface_pose");
-    let mut engine = Engine::new(cfg.clone());
-    let mut inputs = Inputs::default();
-    let base = cfg.frames.base.clone();
+/// every sample must have stepped the engine and published its twist.
+fn count(mut cfg: Config, warm: i64, n: i64) -> u64 {
+    // The markers (a MarkerArray: vectors by design, 10 Hz) once, in the warm-up.
+    cfg.output.markers_rate = 0.1;
+    let t0 = NodeTime::from_nanos(T0);
+    let mut core = NodeCore::new(cfg.clone(), ("/ee_pose".into(), "/surface_pose".into()), t0);
+    let mut outs: Vec<Out> = Vec::with_capacity(16);
     let (ee, surface) = (pose(0.9), pose(0.75));
     // Messages are made before counting (DDS hands them over made).
     let total = warm + n;
@@ -102,38 +101,46 @@ fn count(cfg: Config, warm: i64, n: i64) -> u64 {
         .collect();
     let mut tf_msgs = tf_msgs.into_iter();
     let mut before = 0;
+    let mut states = 0;
     for (k, w) in wrenches.iter().enumerate() {
         let k = k as i64;
         if k == warm {
             before = alloc_count::thread();
         }
-        let now = NodeTime::from_nanos(T0) + DT * (k as u32);
+        let now = t0 + DT * (k as u32);
         let tf = tf_msgs.next().expect("one per sample");
         // Poses at 100 Hz, as the benchmark sends them.
         if k % 10 == 0 {
             match cfg.general.pose_source {
                 PoseSource::Topics => {
                     let mut m = ee_msgs[k as usize].clone();
-                    inputs.on_pose(true, &m, &base, now).unwrap();
+                    core.on_pose(true, &m, now, &mut outs).unwrap();
                     m.pose = surface;
-                    inputs.on_pose(false, &m, &base, now).unwrap();
+                    core.on_pose(false, &m, now, &mut outs).unwrap();
                 }
-                PoseSource::Tf => inputs.on_tf(tf, false, now).unwrap(),
+                PoseSource::Tf => core.on_tf(tf, false, now, &mut outs).unwrap(),
             }
         } else {
             drop(tf);
         }
-        let (stamp, out, formed) = cycle::on_wrench(&mut engine, &mut inputs, topics, w, now);
+        let formed = core.on_wrench(w, now, &mut outs);
         assert_eq!(formed, Formed::Stepped, "sample {k}");
-        let (twist, nonfinite) = outputs::twist_of(&out);
-        assert!(!nonfinite);
-        let msg = outputs::zero_or(&cfg, twist, stamp);
-        std::hint::black_box(&msg);
-        let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
-        let (p, wr) = outputs::estimate_messages(&cfg, &out, &engine.poses(), stamp);
-        std::hint::black_box((&state, &p, &wr));
+        assert!(
+            outs.iter().any(|o| matches!(o, Out::Twist { .. })),
+            "sample {k}: no twist"
+        );
+        states += outs
+            .iter()
+            .filter(|o| matches!(o, Out::State { .. }))
+            .count();
+        for o in outs.drain(..) {
+            std::hint::black_box(&o);
+        }
     }
-    alloc_count::thread() - before
+    let allocations = alloc_count::thread() - before;
+    // The state messages went out at output.state_rate (100 Hz).
+    assert!(states as i64 >= total / 10 - 1, "{states} state outputs");
+    allocations
 }
 
 #[test]

@@ -4,58 +4,15 @@
 //! protocol around it ([`Goals`] maps its tickets to the action's ids).
 
 use super::replies::Replies;
+use crate::clock::NodeTime;
 use crate::endpoints::ManipulateServer;
 use crate::goals::{self, Goals};
 use crate::msg::*;
-use compliant_pivot_core::engine::Engine;
-use compliant_pivot_core::modes::{Events, Goal, GoalKind, GoalTicket};
-use compliant_pivot_core::status::{AbortReason, GoalOutcome, GoalRefusal};
+use crate::node_core::{NodeCore, Out};
+use compliant_pivot_core::modes::GoalTicket;
+use compliant_pivot_core::status::{AbortReason, GoalOutcome};
 use log::{info, warn};
 use ros2_client::action::{GetResultResponse, GoalId, GoalStatusEnum, SendGoalResponse};
-use std::fmt;
-
-/// Why the node refused a goal.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Refusal {
-    /// The engine's reason.
-    Engine(GoalRefusal),
-    /// `mode` is neither MODE_REGULATE nor MODE_PIVOT.
-    UnknownMode(u8),
-    /// An input has not arrived yet.
-    Waiting(String),
-}
-
-impl fmt::Display for Refusal {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Refusal::Engine(r) => write!(f, "{r}"),
-            Refusal::UnknownMode(m) => {
-                write!(
-                    f,
-                    "mode {m} is neither MODE_REGULATE (0) nor MODE_PIVOT (1)"
-                )
-            }
-            Refusal::Waiting(why) => write!(f, "{why}"),
-        }
-    }
-}
-
-/// The engine's goal of a `Manipulate` goal message.
-pub fn goal_of(g: &ManipulateGoal) -> Result<Goal, Refusal> {
-    let kind = match g.mode {
-        ManipulateGoal::MODE_REGULATE => GoalKind::Regulate,
-        ManipulateGoal::MODE_PIVOT => GoalKind::Pivot,
-        m => return Err(Refusal::UnknownMode(m)),
-    };
-    Ok(Goal {
-        kind,
-        approach: g.approach,
-        x_d: g.x_d,
-        theta_d: g.theta_d,
-        f_d: g.f_d,
-        duration: g.duration,
-    })
-}
 
 /// The action status a goal's outcome ends it with.
 pub fn status_of(o: &GoalOutcome) -> GoalStatusEnum {
@@ -72,29 +29,24 @@ pub struct GoalServer {
 }
 
 impl GoalServer {
-    /// The action's id of the engine's active goal (for feedback).
-    pub fn active_id(&self, engine: &Engine) -> Option<GoalId> {
-        engine.active_goal().and_then(|t| self.book.id_of(t))
+    /// The action's id of the goal `ticket` (for feedback).
+    pub fn id_of(&self, ticket: GoalTicket) -> Option<GoalId> {
+        self.book.id_of(ticket)
     }
 
-    /// Goal requests: each accepted or refused, with the reason in the log.
-    /// Returns true if one was accepted.
+    /// Goal requests: each accepted or refused by the node core, with the
+    /// reason in the log.
     pub fn serve_goals(
         &mut self,
         action: &ManipulateServer,
         replies: &mut Replies,
-        engine: &mut Engine,
-        waiting: Option<&str>,
-    ) -> bool {
-        let mut accepted_any = false;
+        core: &mut NodeCore,
+        now: Option<NodeTime>,
+        clock_topic: &str,
+    ) {
         while let Ok(Some((req_id, req))) = action.receive_goal() {
             let g = req.goal;
-            let verdict = goal_of(&g).and_then(|goal| {
-                if let Some(why) = waiting {
-                    return Err(Refusal::Waiting(why.to_string()));
-                }
-                engine.start_goal(goal).map_err(Refusal::Engine)
-            });
+            let verdict = core.request_goal(&g, now, clock_topic);
             let stamp = ros2_client::builtin_interfaces::Time::now();
             let resp = SendGoalResponse {
                 accepted: verdict.is_ok(),
@@ -118,32 +70,31 @@ impl GoalServer {
                     );
                     self.book.start(ticket, req.goal_id, stamp);
                     let _ = action.send_goal_statuses(self.book.status_array());
-                    accepted_any = true;
                 }
                 Err(why) => {
                     warn!(target: "compliant_pivot", "goal {:?} rejected: {why}", req.goal_id)
                 }
             }
         }
-        accepted_any
     }
 
-    /// Cancel requests: the engine's goal cancelled (its end comes back in the events).
+    /// Cancel requests: the core's goal cancelled (its end comes back in `outs`).
     pub fn serve_cancels(
         &mut self,
         action: &ManipulateServer,
         replies: &mut Replies,
-        engine: &mut Engine,
-    ) -> Events {
-        let mut events = Events::default();
+        core: &mut NodeCore,
+        now: NodeTime,
+        outs: &mut Vec<Out>,
+    ) {
         while let Ok(Some((req_id, req))) = action.receive_cancel_request() {
             let Some(target) = goals::cancel_target(&req) else {
                 warn!(target: "compliant_pivot", "unreadable cancel request");
                 continue;
             };
-            let resp = match self.book.cancel_request(engine.active_goal(), &target) {
+            let resp = match self.book.cancel_request(core.active_goal(), &target) {
                 Ok(info) => {
-                    events = events.and(engine.cancel_goal());
+                    core.cancel_goal(now, outs);
                     ros2_client::action::CancelGoalResponse {
                         return_code: ros2_client::action_msgs::CancelGoalResponseEnum::None,
                         goals_canceling: vec![info],
@@ -155,7 +106,6 @@ impl GoalServer {
                 drop(action.send_cancel_response(id, r))
             });
         }
-        events
     }
 
     /// Result requests: answered now for ended goals, held for the active one.
@@ -205,6 +155,8 @@ impl GoalServer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node_core::{Refusal, goal_of};
+    use compliant_pivot_core::modes::GoalKind;
     use compliant_pivot_core::status::FaultKind;
 
     #[test]

@@ -63,40 +63,30 @@ impl Runtime {
         let now = self.clock.now().unwrap_or_default();
         let wall = Instant::now();
         self.poses_drained = wall;
-        let mut rejected = Vec::new();
-        // On the per-sample path (after a wrench under simulated time): borrow
-        // the base frame's name, no copy per call.
+        let mut outs = std::mem::take(&mut self.outs);
         let Runtime {
             ep,
-            inputs,
+            core,
             throttle,
-            engine,
             sync,
             ..
         } = self;
-        let base = engine.config().frames.base.as_str();
         let ep = ep.as_ref().expect("endpoints");
         for (is_ee, sub) in [(true, &ep.ee_pose), (false, &ep.surface_pose)] {
             let Some(sub) = sub else { continue };
+            let (stream, key) = if is_ee {
+                (Stream::EePose, "ee_reject")
+            } else {
+                (Stream::SurfacePose, "surface_reject")
+            };
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
-                        let stream = if is_ee {
-                            Stream::EePose
-                        } else {
-                            Stream::SurfacePose
-                        };
                         sync.seen(stream, m.header.stamp.nanos());
-                        if let Err(why) = inputs.on_pose(is_ee, &m, base, now) {
-                            let key = if is_ee { "ee_reject" } else { "surface_reject" };
-                            if throttle.ready(key, wall) {
-                                warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
-                            }
-                            rejected.push(if is_ee {
-                                Input::EePose
-                            } else {
-                                Input::SurfacePose
-                            });
+                        if let Err(why) = core.on_pose(is_ee, &m, now, &mut outs)
+                            && throttle.ready(key, wall)
+                        {
+                            warn!(target: "compliant_pivot", "ignoring a pose message: {why}");
                         }
                     }
                     Ok(None) => break,
@@ -112,11 +102,10 @@ impl Runtime {
             for _ in 0..MAX_TAKE {
                 match sub.take() {
                     Ok(Some((m, _))) => {
-                        if let Err(why) = inputs.on_tf(m, is_static, now) {
-                            if throttle.ready("tf_reject", wall) {
-                                warn!(target: "compliant_pivot", "ignoring a {why}");
-                            }
-                            rejected.push(Input::EePose);
+                        if let Err(why) = core.on_tf(m, is_static, now, &mut outs)
+                            && throttle.ready("tf_reject", wall)
+                        {
+                            warn!(target: "compliant_pivot", "ignoring a {why}");
                         }
                     }
                     Ok(None) => break,
@@ -127,14 +116,8 @@ impl Runtime {
                 }
             }
         }
-        // A refused input during a goal ends it, as a refused wrench sample does.
-        if let Some(input) = rejected.first()
-            && self.engine.active_goal().is_some()
-        {
-            let ev = self.engine.raise_fault(FaultKind::RejectedInput(*input));
-            let stamp = self.stamp_now();
-            self.handle(ev, stamp);
-        }
+        self.publish(&mut outs);
+        self.outs = outs;
     }
 
     pub(super) fn drain_wrench(&mut self) {
@@ -143,7 +126,7 @@ impl Runtime {
                 Ok(Some((m, _))) => m,
                 Ok(None) => break,
                 Err(e) => {
-                    self.inputs.wrench.reject(format!("{e:?}"));
+                    self.core.wrench_refused(format!("{e:?}"));
                     break;
                 }
             };
@@ -172,7 +155,7 @@ impl Runtime {
                     self.on_wrench(m, now);
                     self.sample_taken = None;
                 }
-                None => self.inputs.wrench.reject("before the first /clock".into()),
+                None => self.core.wrench_refused("before the first /clock".into()),
             }
         }
     }
@@ -221,48 +204,15 @@ impl Runtime {
         }
     }
 
-    pub(super) fn poses(
-        &self,
-        now: NodeTime,
-    ) -> Result<(nalgebra::Isometry3<f64>, nalgebra::Isometry3<f64>), Block> {
-        let t = &self.topics;
-        self.inputs
-            .poses(self.cfg(), (&t.ee_pose, &t.surface_pose), now)
-    }
-
     pub(super) fn on_wrench(&mut self, w: WrenchStamped, now: NodeTime) {
-        if w.header.stamp.is_zero() && !self.warned_zero_stamp {
-            warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
-            self.warned_zero_stamp = true;
-        }
-        if !self.warned_sensor_frame {
-            let frame = w.header.frame_id.trim_start_matches('/');
-            if !frame.is_empty() && frame != self.cfg().frames.sensor {
-                warn!(
-                    target: "compliant_pivot",
-                    "wrench in frame '{frame}' but frames.sensor is '{}'; the sensor.* parameters describe the sensor frame",
-                    self.cfg().frames.sensor
-                );
-                self.warned_sensor_frame = true;
-            }
-        }
-        let t = &self.topics;
-        let (stamp, out, formed) = cycle::on_wrench(
-            &mut self.engine,
-            &mut self.inputs,
-            (&t.ee_pose, &t.surface_pose),
-            &w,
-            now,
-        );
-        match formed {
+        let mut outs = std::mem::take(&mut self.outs);
+        match self.core.on_wrench(&w, now, &mut outs) {
             Formed::Waiting(why) if self.throttle.ready("waiting", Instant::now()) => {
                 info!(target: "compliant_pivot", "waiting for inputs: {why}");
             }
-            Formed::Stepped if out.events.cleared.is_some() => {
-                info!(target: "compliant_pivot", "fault cleared: inputs good again (a new goal is needed)");
-            }
             _ => {}
         }
-        self.emit(&out, stamp, now, true);
+        self.publish(&mut outs);
+        self.outs = outs;
     }
 }

@@ -14,23 +14,20 @@ use crate::alloc_count::{self, PathCounts, Probe};
 use crate::args::Names;
 use crate::clock::{Clock, NodeTime};
 use crate::context::{Topics, make_context};
-use crate::cycle::{self, Formed};
+use crate::cycle::Formed;
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
-use crate::inputs::{Block, Inputs};
+use crate::inputs::Block;
 use crate::logging::Throttle;
 use crate::msg::*;
-use crate::outputs::{self, Schedule};
+use crate::node_core::{NodeCore, Out};
 use crate::replies::Gate;
 use crate::sample_phases::{self, Phases};
 use crate::sample_time::SampleTimes;
 use crate::sync::StampSync;
-use crate::{convert, logging, markers, services, signal};
-use compliant_pivot_core::engine::Engine;
-use compliant_pivot_core::modes::Events;
+use crate::{logging, signal};
+use compliant_pivot_core::noise::MeasuredNoise;
 use compliant_pivot_core::params::Config;
-use compliant_pivot_core::report::Output;
-use compliant_pivot_core::status::{FaultKind, Input};
 use goal_server::GoalServer;
 use log::{debug, info, warn};
 use replies::Replies;
@@ -52,11 +49,12 @@ const TICK: Duration = Duration::from_millis(10);
 const SHUTDOWN_FLUSH: Duration = Duration::from_millis(150);
 /// At most this many samples are taken from one reader per wake-up.
 const MAX_TAKE: usize = 2000;
-/// At most one "estimator inconsistent" warning this often.
-const INCONSISTENT_WARN_EVERY: Duration = Duration::from_secs(10);
 pub struct Runtime {
     replies: Replies,
-    engine: Engine,
+    /// The node's behaviour; this loop only moves its inputs and outputs.
+    core: NodeCore,
+    /// The core's outputs, reused (the per-sample path allocates nothing).
+    outs: Vec<Out>,
     names: Names,
     topics: Topics,
     poll: Poll,
@@ -64,13 +62,7 @@ pub struct Runtime {
     ep: Option<Endpoints>,
     node: Option<Node>,
     context: Option<Context>,
-    inputs: Inputs,
-    schedule: Schedule,
     goals: GoalServer,
-    /// The last output, for diagnostics and a goal's final state.
-    last: Output,
-    last_stamp: Time,
-    last_fault: Option<FaultKind>,
     counters: Counters,
     diag_window_start: NodeTime,
     clock: Clock,
@@ -79,8 +71,6 @@ pub struct Runtime {
     /// Wall time of the last "waiting for /clock" diagnostics.
     clock_wait_reported: Option<Instant>,
     throttle: Throttle,
-    warned_sensor_frame: bool,
-    warned_zero_stamp: bool,
     /// Allocations of the per-sample path (`count-alloc` feature only).
     alloc: PathCounts,
     /// The node's own time per wrench sample, this diagnostics interval.
@@ -93,10 +83,6 @@ pub struct Runtime {
     poses_drained: Instant,
     /// `--noise-file`: where a tare's measured noise is written.
     noise_file: Option<PathBuf>,
-    /// The estimator was inconsistent at the last output (its NIS flag).
-    inconsistent: bool,
-    /// When the last "estimator inconsistent" warning was logged.
-    inconsistent_warned: Option<Instant>,
 }
 
 impl Runtime {
@@ -130,40 +116,32 @@ impl Runtime {
         drop(graph);
         let clock = Clock::new(cfg.general.use_sim_time);
         let now = clock.now().unwrap_or_default();
-        let engine = Engine::new(cfg);
+        let pose_topics = (topics.ee_pose.clone(), topics.surface_pose.clone());
         let rt = Runtime {
             replies: Replies::new(Gate::new(context.domain_participant()), &topics),
-            schedule: Schedule::new(engine.config(), now),
-            last: engine.idle_output(0.0),
-            engine,
+            core: NodeCore::new(cfg, pose_topics, now),
+            outs: Vec::with_capacity(16),
             names,
             topics,
             poll,
             ep: Some(ep),
             node: Some(node),
             context: Some(context),
-            inputs: Inputs::default(),
             goals: GoalServer::default(),
-            last_stamp: Time::default(),
-            last_fault: None,
             counters: Counters::default(),
             diag_window_start: now,
             clock,
             sync: StampSync::default(),
             clock_wait_reported: None,
             throttle: Throttle::default(),
-            warned_sensor_frame: false,
-            warned_zero_stamp: false,
             alloc: PathCounts::default(),
             sample_times: SampleTimes::default(),
             sample_taken: None,
             phases: Phases::default(),
             poses_drained: Instant::now(),
             noise_file: None,
-            inconsistent: false,
-            inconsistent_warned: None,
         };
-        rt.ep().params.announce(&rt.engine);
+        rt.ep().params.announce(rt.core.engine());
         Ok(rt)
     }
 
@@ -178,7 +156,7 @@ impl Runtime {
     }
 
     fn cfg(&self) -> &Config {
-        self.engine.config()
+        self.core.config()
     }
 
     /// Run until SIGINT/SIGTERM; then stop, publish a final zero twist and leave.
@@ -215,7 +193,7 @@ impl Runtime {
             // The per-sample path: inputs in, outputs out (allocations counted
             // under the count-alloc feature).
             let probe = Probe::start();
-            let taken = self.inputs.wrench.total;
+            let taken = self.core.inputs().wrench.total;
             if clock || poses {
                 self.drain_clock();
                 self.drain_poses();
@@ -223,7 +201,8 @@ impl Runtime {
             if wrench {
                 self.drain_wrench();
             }
-            self.alloc.end(probe, self.inputs.wrench.total - taken);
+            self.alloc
+                .end(probe, self.core.inputs().wrench.total - taken);
             if services || action {
                 self.replies.gate.update();
             }
@@ -247,11 +226,11 @@ impl Runtime {
     // --- shutdown ------------------------------------------------------------------------
 
     fn shutdown(&mut self) {
-        let stamp = self.stamp_now();
-        let ev = self.engine.shutdown();
-        self.handle(ev, stamp);
+        let now = self.clock.now().unwrap_or_default();
+        let mut outs = std::mem::take(&mut self.outs);
+        self.core.shutdown(now, &mut outs);
+        self.publish(&mut outs);
         self.answer_unfinished_tares();
-        self.publish_zero(stamp);
         // Let the reliable writers deliver the zero twist and the results.
         std::thread::sleep(SHUTDOWN_FLUSH);
         logging::detach_rosout();

@@ -13,7 +13,7 @@ pub struct Replies {
     pub gate: Gate,
     pub tare: Pending<TriggerResponse>,
     /// Tare requests accepted, answered (through `tare`) when the tare ends.
-    pub tare_waiting: crate::services::TareWaiting,
+    pub tare_waiting: Vec<ros2_client::RmwRequestId>,
     pub stop: Pending<TriggerResponse>,
     pub goal: Pending<SendGoalResponse>,
     pub cancel: Pending<CancelGoalResponse>,

@@ -1,4 +1,5 @@
-//! The services and the action, served from the loop.
+//! The services and the action, served from the loop: each request handed
+//! to the node core, its reply held until the client can hear it.
 
 use super::*;
 
@@ -6,55 +7,83 @@ impl Runtime {
     // --- services and the action ---------------------------------------------------------
 
     pub(super) fn serve_services(&mut self) {
+        let mut outs = std::mem::take(&mut self.outs);
+        self.serve_tare();
+        self.serve_stop(&mut outs);
         let Runtime {
-            ep,
-            engine,
-            replies,
-            ..
+            ep, core, replies, ..
         } = self;
         let ep = ep.as_mut().expect("endpoints");
-        services::serve_tare(
-            &ep.tare,
-            &mut replies.tare,
-            &replies.gate,
-            engine,
-            &mut replies.tare_waiting,
-        );
-        let (stopped, stop_served) =
-            services::serve_stop(&ep.stop, &mut replies.stop, &replies.gate, engine);
-        let changed = ep.params.serve(engine, &replies.gate);
+        let changed = ep.params.serve(core.engine_mut(), &replies.gate);
         if !changed.is_empty() {
             debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
         }
-        let stamp = self.stamp_now();
-        if stop_served && stopped.ended.is_none() {
-            // A stop with no goal still commands zero at once.
-            self.publish_zero(stamp);
+        self.publish(&mut outs);
+        self.outs = outs;
+    }
+
+    /// Tare requests: accepted (the reply waits for the tare's end, see
+    /// `publish::tare_done`) or refused at once with the reason.
+    fn serve_tare(&mut self) {
+        let Runtime {
+            ep, core, replies, ..
+        } = self;
+        let srv = &ep.as_ref().expect("endpoints").tare;
+        while let Ok(Some((id, _))) = srv.receive_request() {
+            match core.tare() {
+                Ok(()) => replies.tare_waiting.push(id),
+                Err(why) => {
+                    let resp = TriggerResponse {
+                        success: false,
+                        message: why.to_string(),
+                    };
+                    replies.tare.reply(&replies.gate, id, resp, |id, r| {
+                        drop(srv.send_response(id, r))
+                    });
+                }
+            }
         }
-        self.handle(stopped, stamp);
+    }
+
+    /// Stop requests: the goal (if any) aborted, zero twist at once.
+    fn serve_stop(&mut self, outs: &mut Vec<Out>) {
+        let now = self.clock.now().unwrap_or_default();
+        let Runtime {
+            ep, core, replies, ..
+        } = self;
+        let srv = &ep.as_ref().expect("endpoints").stop;
+        while let Ok(Some((id, _))) = srv.receive_request() {
+            let message = if core.stop(now, outs) {
+                "goal aborted, zero twist commanded"
+            } else {
+                "zero twist commanded"
+            };
+            let resp = TriggerResponse {
+                success: true,
+                message: message.into(),
+            };
+            replies.stop.reply(&replies.gate, id, resp, |id, r| {
+                drop(srv.send_response(id, r))
+            });
+        }
     }
 
     pub(super) fn serve_action(&mut self) {
         let now = self.clock.now();
-        let waiting = match now.map(|t| self.poses(t)) {
-            None => Some(format!("use_sim_time: waiting for {}", self.topics.clock)),
-            Some(Err(Block::Waiting(why))) => Some(why),
-            Some(_) => None,
-        };
-        let ep = self.ep.as_ref().expect("endpoints");
-        if self.goals.serve_goals(
-            &ep.action,
-            &mut self.replies,
-            &mut self.engine,
-            waiting.as_deref(),
-        ) {
-            self.schedule.feedback.restart(now.unwrap_or_default());
-        }
-        let cancelled = self
-            .goals
-            .serve_cancels(&ep.action, &mut self.replies, &mut self.engine);
-        self.goals.serve_results(&ep.action, &mut self.replies);
-        let stamp = self.stamp_now();
-        self.handle(cancelled, stamp);
+        let mut outs = std::mem::take(&mut self.outs);
+        let Runtime {
+            ep,
+            core,
+            replies,
+            goals,
+            topics,
+            ..
+        } = self;
+        let action = &ep.as_ref().expect("endpoints").action;
+        goals.serve_goals(action, replies, core, now, &topics.clock);
+        goals.serve_cancels(action, replies, core, now.unwrap_or_default(), &mut outs);
+        goals.serve_results(action, replies);
+        self.publish(&mut outs);
+        self.outs = outs;
     }
 }

@@ -8,13 +8,12 @@
 //! out of log order in the file are put back in order (a heap of that many
 //! seconds of messages: memory stays flat in the file's length). Each
 //! message's log time (the recorder's reception time) stands for the node's
-//! clock at its arrival (`/clock` under `use_sim_time`); no wall clock is read. The library code is the node's:
-//! poses through [`Inputs::on_pose`] / [`Inputs::on_tf`], and every wrench as
-//! the node's `on_wrench` does it — [`inputs::check_stamp`], the poses of
-//! [`Inputs::poses`] (waiting, stale-pose faults), [`Engine::step`] or the idle
-//! output — and the messages of [`convert`] and [`outputs`]. A wrench gap
-//! longer than `timeouts.wrench` raises the stale-wrench fault as the node's
-//! timer does. Goals, `~/tare` and runtime parameter changes are not in a
+//! clock at its arrival (`/clock` under `use_sim_time`); no wall clock is read. The code is the live
+//! node's: its [`NodeCore`] takes the poses, the TF messages and every wrench
+//! (the stamp checks, the poses or why there are none, the engine's step or
+//! the idle output), and its timer raises the stale-wrench fault for a gap
+//! longer than `timeouts.wrench`; the messages are those of [`convert`] and
+//! [`outputs`]. Goals, `~/tare` and runtime parameter changes are not in a
 //! recording and are not replayed: the engine runs without a goal (the
 //! estimator runs, the command is zero) unless faulted.
 //!
@@ -32,13 +31,12 @@ use crate::args::{self, Names};
 use crate::cli::{DEFAULT_NAMESPACE, DEFAULT_NODE_NAME, build_config};
 use crate::clock::NodeTime;
 use crate::context::Topics;
-use crate::cycle::{self, Formed};
-use crate::inputs::Inputs;
+use crate::cycle::Formed;
 use crate::msg::*;
+use crate::node_core::{NodeCore, Out};
 use crate::{convert, outputs};
 use byteorder::{BigEndian, LittleEndian};
 use clap::{CommandFactory, FromArgMatches, Parser};
-use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::report::{Output, Poses};
 use reader::{Channel, Event, Reader};
@@ -224,8 +222,10 @@ pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
 
 /// The node's per-message logic without DDS.
 pub struct Replayer {
-    engine: Engine,
-    inputs: Inputs,
+    /// The live node's core, driven by the file's messages.
+    core: NodeCore,
+    /// Its outputs (the replay writes every sample's own, below).
+    outs: Vec<Out>,
     topics: InputTopics,
     roles: HashMap<u16, Role>,
     sim_now: Option<NodeTime>,
@@ -235,8 +235,12 @@ pub struct Replayer {
 impl Replayer {
     pub fn new(cfg: Config, topics: InputTopics) -> Replayer {
         Replayer {
-            engine: Engine::new(cfg),
-            inputs: Inputs::default(),
+            core: NodeCore::new(
+                cfg,
+                (topics.ee_pose.clone(), topics.surface_pose.clone()),
+                NodeTime::default(),
+            ),
+            outs: Vec::new(),
             topics,
             roles: HashMap::new(),
             sim_now: None,
@@ -245,7 +249,7 @@ impl Replayer {
     }
 
     pub fn config(&self) -> &Config {
-        self.engine.config()
+        self.core.config()
     }
 
     fn role_of(&self, topic: &str) -> Role {
@@ -341,23 +345,22 @@ impl Replayer {
                 why,
             })
         }
-        // The node's timer: no wrench for longer than its timeout is a fault.
+        // The node's timers: no wrench for longer than its timeout is a fault.
         if let Some(now) = self.now(m.log_time)
-            && let Some(kind) = self.inputs.wrench_stale(self.config(), now)
+            && self.core.tick(now, &mut self.outs).is_some()
         {
-            let ev = self.engine.raise_fault(kind);
-            if ev.raised.is_some() {
-                self.summary.faults += 1;
-                let stamp = now.msg();
-                let out = self.engine.idle_output(stamp.seconds());
-                emit(Cycle {
-                    log_time: m.log_time,
-                    stamp,
-                    output: &out,
-                    poses: self.engine.poses(),
-                })?;
-            }
+            self.summary.faults += 1;
+            let stamp = now.msg();
+            let out = self.core.engine().idle_output(stamp.seconds());
+            emit(Cycle {
+                log_time: m.log_time,
+                stamp,
+                output: &out,
+                poses: self.core.engine().poses(),
+            })?;
         }
+        // Published live; a replay writes every sample's outputs itself.
+        self.outs.clear();
         match role {
             Role::Clock => {
                 let c: Clock = dec(m, topic, role)?;
@@ -367,12 +370,8 @@ impl Replayer {
                 let p: PoseStamped = dec(m, topic, role)?;
                 self.summary.poses += 1;
                 let now = self.now(m.log_time).unwrap_or_default();
-                let base = self.config().frames.base.clone();
-                if self
-                    .inputs
-                    .on_pose(role == Role::Ee, &p, &base, now)
-                    .is_err()
-                {
+                let is_ee = role == Role::Ee;
+                if self.core.on_pose(is_ee, &p, now, &mut self.outs).is_err() {
                     self.summary.rejected_poses += 1;
                 }
             }
@@ -380,7 +379,8 @@ impl Replayer {
                 let t: TFMessage = dec(m, topic, role)?;
                 self.summary.poses += 1;
                 let now = self.now(m.log_time).unwrap_or_default();
-                if self.inputs.on_tf(t, role == Role::TfStatic, now).is_err() {
+                let is_static = role == Role::TfStatic;
+                if self.core.on_tf(t, is_static, now, &mut self.outs).is_err() {
                     self.summary.rejected_poses += 1;
                 }
             }
@@ -389,17 +389,18 @@ impl Replayer {
                 self.summary.wrenches += 1;
                 match self.now(m.log_time) {
                     Some(now) => {
-                        let (stamp, out) = self.on_wrench(&w, now);
+                        self.on_wrench(&w, now);
+                        let core = &self.core;
                         emit(Cycle {
                             log_time: m.log_time,
-                            stamp,
-                            output: &out,
-                            poses: self.engine.poses(),
+                            stamp: core.last_stamp(),
+                            output: core.last(),
+                            poses: core.engine().poses(),
                         })?;
                     }
                     None => {
                         self.summary.before_clock += 1;
-                        self.inputs.wrench.reject("before the first /clock".into());
+                        self.core.wrench_refused("before the first /clock".into());
                     }
                 }
             }
@@ -408,25 +409,17 @@ impl Replayer {
         Ok(())
     }
 
-    /// The node's per-sample path ([`cycle::on_wrench`]), counted.
-    fn on_wrench(&mut self, w: &WrenchStamped, now: NodeTime) -> (Time, Output) {
-        let t = &self.topics;
-        let (stamp, out, formed) = cycle::on_wrench(
-            &mut self.engine,
-            &mut self.inputs,
-            (&t.ee_pose, &t.surface_pose),
-            w,
-            now,
-        );
-        match formed {
+    /// The node's per-sample path ([`NodeCore::on_wrench`]), counted.
+    fn on_wrench(&mut self, w: &WrenchStamped, now: NodeTime) {
+        match self.core.on_wrench(w, now, &mut self.outs) {
             Formed::Stepped => self.summary.samples += 1,
             Formed::Waiting(_) => self.summary.waiting += 1,
             Formed::Refused => {}
         }
-        if out.events.raised.is_some() {
+        self.outs.clear();
+        if self.core.last().events.raised.is_some() {
             self.summary.faults += 1;
         }
-        (stamp, out)
     }
 
     /// After the last message: the inputs the node needs that the file lacks.

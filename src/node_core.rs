@@ -1,0 +1,549 @@
+//! The node's behaviour without I/O (docs/architecture.md, "Node core"):
+//! typed inputs with the node's time in, typed outputs out. No DDS, no
+//! threads, no wall clock: the live event loop (`event_loop`), the MCAP
+//! replay (`replay`) and a headless run drive the same [`NodeCore`], so
+//! what one does the others do by construction.
+//!
+//! Inputs: a wrench sample, a pose, a TF message, a timer tick, the
+//! requests (tare, stop, a goal, a cancel) and the shutdown, each with the
+//! node's time `now`. Outputs: [`Out`] values appended to the caller's
+//! vector (reused: the per-sample path allocates nothing), in the order a
+//! driver publishes them. Every twist goes through [`NodeCore::push_twist`]
+//! after the engine's final limiter; nothing adds to it afterwards.
+
+use crate::clock::NodeTime;
+use crate::convert;
+use crate::cycle::{self, Formed};
+use crate::inputs::{Block, Inputs};
+use crate::markers;
+use crate::msg::*;
+use crate::outputs::{self, Schedule};
+use crate::services;
+use compliant_pivot_core::engine::Engine;
+use compliant_pivot_core::modes::{Events, Goal, GoalKind, GoalTicket};
+use compliant_pivot_core::noise::MeasuredNoise;
+use compliant_pivot_core::params::Config;
+use compliant_pivot_core::report::{Output, Report};
+use compliant_pivot_core::status::{FaultKind, GoalOutcome, GoalRefusal, Input, TareRefusal};
+use log::{info, warn};
+use std::fmt;
+use std::time::Duration;
+
+/// At most one "estimator inconsistent" warning this often (node time).
+const INCONSISTENT_WARN_EVERY: Duration = Duration::from_secs(10);
+
+/// Why the node refused a goal.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refusal {
+    /// The engine's reason.
+    Engine(GoalRefusal),
+    /// `mode` is neither MODE_REGULATE nor MODE_PIVOT.
+    UnknownMode(u8),
+    /// An input has not arrived yet.
+    Waiting(String),
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Refusal::Engine(r) => write!(f, "{r}"),
+            Refusal::UnknownMode(m) => {
+                write!(
+                    f,
+                    "mode {m} is neither MODE_REGULATE (0) nor MODE_PIVOT (1)"
+                )
+            }
+            Refusal::Waiting(why) => write!(f, "{why}"),
+        }
+    }
+}
+
+/// The engine's goal of a `Manipulate` goal message.
+pub fn goal_of(g: &ManipulateGoal) -> Result<Goal, Refusal> {
+    let kind = match g.mode {
+        ManipulateGoal::MODE_REGULATE => GoalKind::Regulate,
+        ManipulateGoal::MODE_PIVOT => GoalKind::Pivot,
+        m => return Err(Refusal::UnknownMode(m)),
+    };
+    Ok(Goal {
+        kind,
+        approach: g.approach,
+        x_d: g.x_d,
+        theta_d: g.theta_d,
+        f_d: g.f_d,
+        duration: g.duration,
+    })
+}
+
+/// One output of the node, for its driver to publish.
+// The state variant is large (three messages); the vector holding them is
+// reused, so the size costs nothing per sample, and a box would allocate.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum Out {
+    /// `~/cmd_twist`: the engine's twist after its final limiter, or zero.
+    Twist { msg: TwistStamped, zero: bool },
+    /// `~/state`, `~/object_pose`, `~/contact_wrench`, at `output.state_rate`.
+    State {
+        state: ContactState,
+        object_pose: PoseWithCovarianceStamped,
+        contact_wrench: WrenchStamped,
+    },
+    /// The active goal's feedback, at `output.feedback_rate`.
+    Feedback {
+        goal: GoalTicket,
+        state: ContactState,
+    },
+    /// `~/markers`, at `output.markers_rate`.
+    Markers(MarkerArray),
+    /// The engine ended a goal: its result.
+    GoalEnded {
+        goal: GoalTicket,
+        outcome: GoalOutcome,
+        final_state: ContactState,
+    },
+    /// A tare ended: the reply for every request waiting on it, and the
+    /// noise it measured and the engine applied (the parameters it set).
+    TareDone {
+        reply: TriggerResponse,
+        applied: Option<MeasuredNoise>,
+    },
+}
+
+/// The node's state: the engine, the latest inputs, the output schedule
+/// and what was last published. One owner for each.
+pub struct NodeCore {
+    engine: Engine,
+    inputs: Inputs,
+    /// The pose topics' names, for "waiting for" reasons.
+    pose_topics: (String, String),
+    schedule: Schedule,
+    /// The last output, for diagnostics and a goal's final state, and its stamp.
+    last: Output,
+    last_stamp: Time,
+    last_fault: Option<FaultKind>,
+    nonfinite_outputs: u64,
+    warned_sensor_frame: bool,
+    warned_zero_stamp: bool,
+    /// The estimator was inconsistent at the last output (its NIS flag).
+    inconsistent: bool,
+    inconsistent_warned: Option<NodeTime>,
+}
+
+impl NodeCore {
+    /// A node configured by `cfg`, started at `now`; `pose_topics` name the
+    /// end-effector and surface pose topics in its messages.
+    pub fn new(cfg: Config, pose_topics: (String, String), now: NodeTime) -> NodeCore {
+        let engine = Engine::new(cfg);
+        NodeCore {
+            schedule: Schedule::new(engine.config(), now),
+            last: engine.idle_output(0.0),
+            last_stamp: Time::default(),
+            engine,
+            inputs: Inputs::default(),
+            pose_topics,
+            last_fault: None,
+            nonfinite_outputs: 0,
+            warned_sensor_frame: false,
+            warned_zero_stamp: false,
+            inconsistent: false,
+            inconsistent_warned: None,
+        }
+    }
+
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// The engine, for the parameter services (they set its configuration).
+    pub fn engine_mut(&mut self) -> &mut Engine {
+        &mut self.engine
+    }
+
+    pub fn config(&self) -> &Config {
+        self.engine.config()
+    }
+
+    pub fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+
+    /// Diagnostics end a window of the inputs' statistics.
+    pub fn close_input_window(&mut self, seconds: f64) {
+        self.inputs.close_window(seconds);
+    }
+
+    pub fn last(&self) -> &Output {
+        &self.last
+    }
+
+    /// The stamp of [`NodeCore::last`] (a wrench's, or the node's time).
+    pub fn last_stamp(&self) -> Time {
+        self.last_stamp
+    }
+
+    pub fn last_fault(&self) -> Option<FaultKind> {
+        self.last_fault
+    }
+
+    pub fn nonfinite_outputs(&self) -> u64 {
+        self.nonfinite_outputs
+    }
+
+    /// The schedule, for the diagnostics' rate.
+    pub fn schedule_mut(&mut self) -> &mut Schedule {
+        &mut self.schedule
+    }
+
+    /// The poses a sample would use now, or why there are none.
+    pub fn poses(
+        &self,
+        now: NodeTime,
+    ) -> Result<(nalgebra::Isometry3<f64>, nalgebra::Isometry3<f64>), Block> {
+        let (ee, surface) = &self.pose_topics;
+        self.inputs.poses(self.engine.config(), (ee, surface), now)
+    }
+
+    /// Why a goal could not start now for want of an input, if so.
+    pub fn waiting(&self, now: Option<NodeTime>, clock_topic: &str) -> Option<String> {
+        match now.map(|t| self.poses(t)) {
+            None => Some(format!("use_sim_time: waiting for {clock_topic}")),
+            Some(Err(Block::Waiting(why))) => Some(why),
+            Some(_) => None,
+        }
+    }
+
+    // --- inputs ---------------------------------------------------------------------------
+
+    /// A pose on `~/ee_pose` (`is_ee`) or `~/surface_pose`; the reason when
+    /// it is refused. A refused pose during a goal ends it (as a refused
+    /// wrench sample does).
+    pub fn on_pose(
+        &mut self,
+        is_ee: bool,
+        m: &PoseStamped,
+        now: NodeTime,
+        outs: &mut Vec<Out>,
+    ) -> Result<(), String> {
+        let base = self.engine.config().frames.base.as_str();
+        let r = self.inputs.on_pose(is_ee, m, base, now);
+        if r.is_err() {
+            let input = if is_ee {
+                Input::EePose
+            } else {
+                Input::SurfacePose
+            };
+            self.refused_input(input, now, outs);
+        }
+        r
+    }
+
+    /// A `/tf` or `/tf_static` message; as [`NodeCore::on_pose`].
+    pub fn on_tf(
+        &mut self,
+        m: TFMessage,
+        is_static: bool,
+        now: NodeTime,
+        outs: &mut Vec<Out>,
+    ) -> Result<(), String> {
+        let r = self.inputs.on_tf(m, is_static, now);
+        if r.is_err() {
+            self.refused_input(Input::EePose, now, outs);
+        }
+        r
+    }
+
+    fn refused_input(&mut self, input: Input, now: NodeTime, outs: &mut Vec<Out>) {
+        if self.engine.active_goal().is_some() {
+            let ev = self.engine.raise_fault(FaultKind::RejectedInput(input));
+            self.handle(ev, now.msg(), outs);
+        }
+    }
+
+    /// A wrench received at `now`: the per-sample path (`cycle::on_wrench`)
+    /// and what it publishes. Returns how the sample was formed.
+    pub fn on_wrench(&mut self, w: &WrenchStamped, now: NodeTime, outs: &mut Vec<Out>) -> Formed {
+        self.warn_once_about(w);
+        let (ee, surface) = &self.pose_topics;
+        let (stamp, out, formed) =
+            cycle::on_wrench(&mut self.engine, &mut self.inputs, (ee, surface), w, now);
+        if formed == Formed::Stepped && out.events.cleared.is_some() {
+            info!(target: "compliant_pivot", "fault cleared: inputs good again (a new goal is needed)");
+        }
+        self.emit(&out, stamp, now, true, outs);
+        formed
+    }
+
+    fn warn_once_about(&mut self, w: &WrenchStamped) {
+        if w.header.stamp.is_zero() && !self.warned_zero_stamp {
+            warn!(target: "compliant_pivot", "wrench messages carry no stamp; using the receive time");
+            self.warned_zero_stamp = true;
+        }
+        if !self.warned_sensor_frame {
+            let frame = w.header.frame_id.trim_start_matches('/');
+            let sensor = &self.engine.config().frames.sensor;
+            if !frame.is_empty() && frame != sensor {
+                warn!(
+                    target: "compliant_pivot",
+                    "wrench in frame '{frame}' but frames.sensor is '{sensor}'; the sensor.* parameters describe the sensor frame"
+                );
+                self.warned_sensor_frame = true;
+            }
+        }
+    }
+
+    /// The timers at `now`: no wrench for longer than its timeout is a
+    /// fault (returned when it is raised now); while no sample can be
+    /// formed, the zero-twist heartbeat.
+    pub fn tick(&mut self, now: NodeTime, outs: &mut Vec<Out>) -> Option<FaultKind> {
+        let cfg = self.engine.config();
+        match (self.inputs.wrench.last, self.inputs.wrench_stale(cfg, now)) {
+            (None, _) => {
+                self.heartbeat(now, outs);
+                None
+            }
+            (Some(_), Some(kind)) => {
+                let ev = self.engine.raise_fault(kind);
+                let stamp = now.msg();
+                self.handle(ev, stamp, outs);
+                if ev.raised.is_some() {
+                    self.push_twist(Twist::default(), stamp, outs);
+                }
+                self.heartbeat(now, outs);
+                ev.raised
+            }
+            (Some(_), None) => None,
+        }
+    }
+
+    fn heartbeat(&mut self, now: NodeTime, outs: &mut Vec<Out>) {
+        if !self.schedule.heartbeat_due(now) {
+            return;
+        }
+        let stamp = now.msg();
+        let out = self.engine.idle_output(stamp.seconds());
+        self.emit(&out, stamp, now, false, outs);
+    }
+
+    // --- requests -------------------------------------------------------------------------
+
+    /// `~/tare`: accepted (its reply comes with [`Out::TareDone`]) or refused.
+    pub fn tare(&mut self) -> Result<(), TareRefusal> {
+        let r = self.engine.tare();
+        match &r {
+            Ok(()) => {
+                let t = self.engine.config().sensor.tare_time;
+                info!(target: "compliant_pivot", "tare: measuring the bias and the noise over the next {t} s");
+            }
+            Err(why) => warn!(target: "compliant_pivot", "tare refused: {why}"),
+        }
+        r
+    }
+
+    /// `~/stop`: the goal ends (if any) and the twist drops to zero at
+    /// once. Returns whether a goal was aborted.
+    pub fn stop(&mut self, now: NodeTime, outs: &mut Vec<Out>) -> bool {
+        let ev = self.engine.stop();
+        let stamp = now.msg();
+        let had_goal = ev.ended.is_some();
+        info!(target: "compliant_pivot", "stop: zero twist commanded{}", if had_goal { ", goal aborted" } else { "" });
+        if !had_goal {
+            // A stop with no goal still commands zero at once.
+            self.push_twist(Twist::default(), stamp, outs);
+        }
+        self.handle(ev, stamp, outs);
+        had_goal
+    }
+
+    /// A wrench message the driver could not take or use (`why`).
+    pub fn wrench_refused(&mut self, why: String) {
+        self.inputs.wrench.reject(why);
+    }
+
+    /// A goal request at `now` (`None`: under simulated time before the
+    /// first `/clock`): the engine's ticket, or why it is refused.
+    pub fn request_goal(
+        &mut self,
+        g: &ManipulateGoal,
+        now: Option<NodeTime>,
+        clock_topic: &str,
+    ) -> Result<GoalTicket, Refusal> {
+        let goal = goal_of(g)?;
+        if let Some(why) = self.waiting(now, clock_topic) {
+            return Err(Refusal::Waiting(why));
+        }
+        let t = self.engine.start_goal(goal).map_err(Refusal::Engine)?;
+        self.schedule.feedback.restart(now.unwrap_or_default());
+        Ok(t)
+    }
+
+    /// The engine's active goal.
+    pub fn active_goal(&self) -> Option<GoalTicket> {
+        self.engine.active_goal()
+    }
+
+    /// Cancel the active goal.
+    pub fn cancel_goal(&mut self, now: NodeTime, outs: &mut Vec<Out>) {
+        let ev = self.engine.cancel_goal();
+        self.handle(ev, now.msg(), outs);
+    }
+
+    /// The node stops: the goal ends and a final zero twist goes out.
+    pub fn shutdown(&mut self, now: NodeTime, outs: &mut Vec<Out>) {
+        let stamp = now.msg();
+        let ev = self.engine.shutdown();
+        self.handle(ev, stamp, outs);
+        self.push_twist(Twist::default(), stamp, outs);
+    }
+
+    // --- outputs --------------------------------------------------------------------------
+
+    /// Act on what the engine reported: log faults, end goals (with a zero
+    /// twist when one fails), answer the requests waiting for a tare's end.
+    fn handle(&mut self, events: Events, stamp: Time, outs: &mut Vec<Out>) {
+        if events.tare_done {
+            self.tare_done(outs);
+        }
+        if let Some(t) = events.lifecycle {
+            info!(target: "compliant_pivot", "{t}");
+        }
+        if let Some(kind) = events.raised {
+            warn!(target: "compliant_pivot", "fault: {kind}; commanding zero twist");
+            self.last_fault = Some(kind);
+        }
+        if let Some((goal, outcome)) = events.ended {
+            let surface = &self.engine.config().frames.surface;
+            let final_state = convert::contact_state(self.engine.report(), stamp, surface);
+            outs.push(Out::GoalEnded {
+                goal,
+                outcome,
+                final_state,
+            });
+            if !outcome.success() {
+                self.push_twist(Twist::default(), stamp, outs);
+            }
+        }
+    }
+
+    /// A tare ended: its reply, and the noise it measured if the engine
+    /// kept it (its configuration may refuse it: then nothing changed).
+    fn tare_done(&mut self, outs: &mut Vec<Out>) {
+        let Some(result) = self.engine.last_tare().copied() else {
+            return;
+        };
+        let mut reply = services::tare_reply(&result);
+        let cfg = self.engine.config();
+        let kept = result.as_ref().is_ok_and(|n| {
+            n.parameters()
+                .iter()
+                .all(|(k, v)| cfg.get(k).as_ref() == Some(v))
+        });
+        if result.is_ok() && !kept {
+            reply = TriggerResponse {
+                success: false,
+                message: format!(
+                    "tare measured but not applied (the noise parameters refused it), bias and noise unchanged: {}",
+                    reply.message
+                ),
+            };
+        }
+        if kept {
+            info!(target: "compliant_pivot", "{}", reply.message);
+        } else {
+            warn!(target: "compliant_pivot", "{}", reply.message);
+        }
+        let applied = result.ok().filter(|_| kept);
+        outs.push(Out::TareDone { reply, applied });
+    }
+
+    /// The estimator's consistency, at each output: a warning (at most one
+    /// per [`INCONSISTENT_WARN_EVERY`] of node time) when it turns inconsistent.
+    fn watch_consistency(&mut self, report: &Report, now: NodeTime) {
+        use compliant_pivot_core::health::Flags;
+        let on = report.health.contains(Flags::NIS);
+        let turned_on = on && !self.inconsistent;
+        self.inconsistent = on;
+        if !turned_on
+            || self
+                .inconsistent_warned
+                .is_some_and(|t| now.saturating_duration_since(t) < INCONSISTENT_WARN_EVERY)
+        {
+            return;
+        }
+        self.inconsistent_warned = Some(now);
+        let h = self.engine.health();
+        warn!(
+            target: "compliant_pivot",
+            "{}",
+            crate::diagnostics::inconsistency_line(&h, self.engine.config())
+        );
+    }
+
+    /// The one way a twist leaves the node.
+    fn push_twist(&mut self, twist: Twist, stamp: Time, outs: &mut Vec<Out>) {
+        let zero = twist == Twist::default();
+        let msg = outputs::zero_or(self.engine.config(), twist, stamp);
+        outs.push(Out::Twist { msg, zero });
+        self.schedule.sent_twist(zero);
+    }
+
+    /// What a cycle produced, each output at its rate. Called right after
+    /// the engine produced `out`: its poses are the engine's current ones.
+    fn emit(
+        &mut self,
+        out: &Output,
+        stamp: Time,
+        now: NodeTime,
+        from_sample: bool,
+        outs: &mut Vec<Out>,
+    ) {
+        self.handle(out.events, stamp, outs);
+        self.watch_consistency(&out.report, now);
+        let (twist, nonfinite) = outputs::twist_of(out);
+        if nonfinite {
+            self.nonfinite_outputs += 1;
+        }
+        let zero = twist == Twist::default();
+        let goal = self.engine.active_goal();
+        let due = self.schedule.plan(now, from_sample, zero, goal.is_some());
+        if due.twist {
+            self.push_twist(twist, stamp, outs);
+        }
+        self.last = *out;
+        self.last_stamp = stamp;
+        let cfg = self.engine.config();
+        // Computed by the engine only when an output that shows them is due.
+        let poses = (due.state || due.markers).then(|| self.engine.poses());
+        let feedback_to = goal.filter(|_| due.feedback);
+        if due.state || feedback_to.is_some() {
+            let state = convert::contact_state(&out.report, stamp, &cfg.frames.surface);
+            // One copy only when both take it.
+            let (for_topic, for_feedback) = match (due.state, feedback_to) {
+                (true, Some(_)) => (Some(state.clone()), Some(state)),
+                (true, None) => (Some(state), None),
+                (false, _) => (None, Some(state)),
+            };
+            if let Some(state) = for_topic {
+                let poses = poses.as_ref().expect("computed when the state is due");
+                let (object_pose, contact_wrench) =
+                    outputs::estimate_messages(cfg, out, poses, stamp);
+                outs.push(Out::State {
+                    state,
+                    object_pose,
+                    contact_wrench,
+                });
+            }
+            if let (Some(goal), Some(state)) = (feedback_to, for_feedback) {
+                outs.push(Out::Feedback { goal, state });
+            }
+        }
+        if let Some(poses) = poses.as_ref().filter(|_| due.markers) {
+            outs.push(Out::Markers(markers::markers(
+                out,
+                poses,
+                stamp,
+                &cfg.frames.base,
+            )));
+        }
+    }
+}
