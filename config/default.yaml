@@ -13,6 +13,8 @@ compliant_pivot:
       end_effector: l_gripper_tool_frame   # the twist is the velocity of its origin
       sensor: l_force_torque_link      # F/T sensor frame (wrench header frame_id)
       surface: table_tag               # the surface (AprilTag) frame, followed live
+      tf_cache_time: 1.0               # [s] pose history per /tf link and of ~/ee_pose (tf2's cache_time)
+      tf_tolerance: 0.05               # [s] wrench stamp beyond the ee pose history: hold nearest; farther waits
     pose_source: topics                # 'topics' (~/ee_pose, ~/surface_pose) or 'tf'
     use_sim_time: false                # time from /clock instead of the system clock
     surface:

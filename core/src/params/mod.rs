@@ -65,6 +65,12 @@ declare_params! {
         sensor: String = "l_force_torque_link", fixed, NonEmpty;
         /// Surface (tag) frame, followed live.
         surface: String = "table_tag", fixed, NonEmpty;
+        /// History kept per dynamic transform (/tf) and of ~/ee_pose, behind
+        /// its newest stamp [s] (at most 1024 samples); tf2's cache_time.
+        tf_cache_time: f64 = 1.0, runtime, Range(1e-3, 10.0);
+        /// How far a wrench stamp may lie beyond the end-effector pose history
+        /// [s]: the nearest sample is held; farther, the sample waits (tf2: 0).
+        tf_tolerance: f64 = 0.05, runtime, Range(0.0, 1.0);
     }
     /// The surface frame from the tag pose.
     surface: SurfaceConfig "surface." {
