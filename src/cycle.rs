@@ -1,6 +1,6 @@
 //! One wrench message through the node's per-sample path, without I/O: the
 //! stamp (the receive time when it carries none), the stamp checks, the poses
-//! of the sample or why there are none, and the engine's step or idle output.
+//! at that stamp or why there are none, and the engine's step or idle output.
 //! The event loop and the replay both run it, so a replay runs exactly the
 //! node's code on the recorded samples.
 
@@ -8,6 +8,7 @@ use crate::clock::NodeTime;
 use crate::convert;
 use crate::inputs::{self, Block, Inputs};
 use crate::msg::{Time, WrenchStamped};
+use crate::tf::At;
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::report::Output;
 
@@ -39,7 +40,7 @@ pub fn on_wrench(
     let cfg = engine.config();
     let poses = inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead)
         .map_err(Block::Fault)
-        .and_then(|_| inputs.poses(cfg, pose_topics, now));
+        .and_then(|_| inputs.poses_at(cfg, pose_topics, At::Stamp(stamp), now));
     match poses {
         Ok((ee_pose, surface_pose)) => {
             let fresh = engine.inputs_fresh();

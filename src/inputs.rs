@@ -1,12 +1,18 @@
-//! The node's inputs between samples: the latest end-effector and surface
-//! poses (from their topics or from TF), arrival statistics, and the decision
+//! The node's inputs between samples: the end-effector and surface poses
+//! (from their topics or from TF), arrival statistics, and the decision
 //! whether a wrench sample can be formed now, waits, or faults on a stale
 //! input. No DDS here: messages come in, a [`Block`] or the poses go out.
+//!
+//! Time (docs/design.md §8, "Poses in time"): the end-effector pose is looked
+//! up at the wrench's stamp, from a short history of `~/ee_pose` or of the
+//! TF chain, with tf2's semantics ([`crate::tf`]); the surface pose is the
+//! latest (from TF: at the chain's latest common time), being slow and
+//! low-passed (`surface.filter_time`). Staleness is by arrival, as before.
 
 use crate::clock::NodeTime;
 use crate::convert;
 use crate::msg::{PoseStamped, TFMessage, Time};
-use crate::tf::TfBuffer;
+use crate::tf::{At, History, LookupError, TfBuffer, Window};
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::status::{FaultKind, Input, StampProblem};
 use nalgebra::Isometry3;
@@ -77,20 +83,43 @@ pub enum Block {
     Fault(FaultKind),
 }
 
-/// The latest poses and the statistics of all three inputs.
-#[derive(Default)]
+/// The poses and the statistics of all three inputs.
 pub struct Inputs {
     pub wrench: InputStats,
     pub ee: InputStats,
     pub surface: InputStats,
-    ee_pose: Option<Isometry3<f64>>,
+    /// `~/ee_pose` by stamp (preallocated, as a TF link's).
+    ee_history: History,
     surface_pose: Option<Isometry3<f64>>,
     pub tf: TfBuffer,
 }
 
+impl Default for Inputs {
+    fn default() -> Inputs {
+        Inputs {
+            wrench: InputStats::default(),
+            ee: InputStats::default(),
+            surface: InputStats::default(),
+            ee_history: History::new(false),
+            surface_pose: None,
+            tf: TfBuffer::default(),
+        }
+    }
+}
+
+/// The lookup window of the configuration.
+fn window(cfg: &Config) -> Window {
+    Window {
+        tolerance: cfg.frames.tf_tolerance,
+        cache_time: cfg.frames.tf_cache_time,
+    }
+}
+
 impl Inputs {
     /// A pose message on `~/ee_pose` (`is_ee`) or `~/surface_pose`; the reason
-    /// when it is rejected (wrong frame, bad quaternion, non-finite).
+    /// when it is rejected (wrong frame, bad quaternion, non-finite). The
+    /// end-effector pose goes into its history at its stamp (a zero stamp is
+    /// the arrival's, as for the wrench); the surface pose replaces the last.
     pub fn on_pose(
         &mut self,
         is_ee: bool,
@@ -115,7 +144,12 @@ impl Inputs {
             Ok(iso) => {
                 stats.got(now);
                 if is_ee {
-                    self.ee_pose = Some(iso);
+                    let stamp = if m.header.stamp.is_zero() {
+                        now.msg()
+                    } else {
+                        m.header.stamp
+                    };
+                    self.ee_history.insert(stamp.nanos(), iso);
                 } else {
                     self.surface_pose = Some(iso);
                 }
@@ -133,8 +167,14 @@ impl Inputs {
         let mut first_error = Ok(());
         for t in m.transforms {
             let r = convert::transform_to_iso(&t.transform).and_then(|iso| {
-                self.tf
-                    .insert(&t.header.frame_id, &t.child_frame_id, iso, is_static, now)
+                self.tf.insert(
+                    &t.header.frame_id,
+                    &t.child_frame_id,
+                    iso,
+                    is_static,
+                    t.header.stamp,
+                    now,
+                )
             });
             if let Err(why) = r
                 && first_error.is_ok()
@@ -148,14 +188,31 @@ impl Inputs {
         first_error
     }
 
-    /// The poses a sample needs now, or why there are none.
+    /// The poses a sample would use now (the latest), or why there are none.
     pub fn poses(
         &self,
         cfg: &Config,
         topics: (&str, &str),
         now: NodeTime,
     ) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
+        self.poses_at(cfg, topics, At::Latest, now)
+    }
+
+    /// The poses of the sample stamped `at`, or why there are none: the
+    /// end-effector pose at the stamp (within `frames.tf_tolerance` beyond
+    /// its history, else [`Block::Waiting`]), the surface pose the latest.
+    /// A stale input (by arrival, `timeouts.*`) is a fault first, so a pose
+    /// stream that stops faults as it always did. Allocates nothing unless
+    /// it blocks.
+    pub fn poses_at(
+        &self,
+        cfg: &Config,
+        topics: (&str, &str),
+        at: At,
+        now: NodeTime,
+    ) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
         let to = &cfg.timeouts;
+        let window = window(cfg);
         let stale = |input, age, timeout| {
             Block::Fault(FaultKind::Stale {
                 input,
@@ -163,11 +220,18 @@ impl Inputs {
                 timeout,
             })
         };
+        let stamp = match at {
+            At::Latest => None,
+            At::Stamp(t) => Some(t.nanos()),
+        };
         match cfg.general.pose_source {
             PoseSource::Topics => {
-                let ee = self.ee_pose.ok_or_else(|| {
-                    Block::Waiting(format!("no end-effector pose yet on {}", topics.0))
-                })?;
+                if self.ee_history.is_empty() {
+                    return Err(Block::Waiting(format!(
+                        "no end-effector pose yet on {}",
+                        topics.0
+                    )));
+                }
                 let surface = self.surface_pose.ok_or_else(|| {
                     Block::Waiting(format!("no surface pose yet on {}", topics.1))
                 })?;
@@ -177,25 +241,42 @@ impl Inputs {
                 if let Some(age) = self.surface.age(now).filter(|a| *a > to.surface_pose) {
                     return Err(stale(Input::SurfacePose, age, to.surface_pose));
                 }
+                let ee = self.ee_history.at(stamp, window).map_err(|miss| {
+                    Block::Waiting(format!(
+                        "end-effector pose on {} at the wrench's stamp: {}",
+                        topics.0,
+                        miss.describe(stamp.unwrap_or(0), window.tolerance)
+                    ))
+                })?;
                 Ok((ee, surface))
             }
             PoseSource::Tf => {
                 let f = &cfg.frames;
-                let lookup = |target: &str, timeout: f64, input| {
-                    let l = self
-                        .tf
-                        .lookup(&f.base, target)
-                        .map_err(|e| Block::Waiting(format!("TF {} -> {target}: {e}", f.base)))?;
-                    match l
-                        .oldest
-                        .map(|t| now.saturating_duration_since(t).as_secs_f64())
-                    {
-                        Some(age) if age > timeout => Err(stale(input, age, timeout)),
-                        _ => Ok(l.pose),
+                let lookup = |target: &str, at: At, timeout: f64, input| {
+                    let age = |oldest: Option<NodeTime>| {
+                        oldest
+                            .map(|t| now.saturating_duration_since(t).as_secs_f64())
+                            .filter(|age| *age > timeout)
+                    };
+                    match self.tf.lookup(&f.base, target, at, window) {
+                        Ok(l) => match age(l.oldest) {
+                            Some(age) => Err(stale(input, age, timeout)),
+                            None => Ok(l.pose),
+                        },
+                        Err(LookupError::Extrapolation { why, oldest }) => match age(oldest) {
+                            Some(age) => Err(stale(input, age, timeout)),
+                            None => Err(Block::Waiting(format!(
+                                "TF {} -> {target} at the wrench's stamp: {why}",
+                                f.base
+                            ))),
+                        },
+                        Err(LookupError::Chain(e)) => {
+                            Err(Block::Waiting(format!("TF {} -> {target}: {e}", f.base)))
+                        }
                     }
                 };
-                let ee = lookup(&f.end_effector, to.ee_pose, Input::EePose)?;
-                let surface = lookup(&f.surface, to.surface_pose, Input::SurfacePose)?;
+                let ee = lookup(&f.end_effector, at, to.ee_pose, Input::EePose)?;
+                let surface = lookup(&f.surface, At::Latest, to.surface_pose, Input::SurfacePose)?;
                 Ok((ee, surface))
             }
         }
@@ -294,6 +375,142 @@ mod tests {
             check_stamp(old, now, 0.5).is_ok(),
             "old stamps are the engine's and staleness's business"
         );
+    }
+
+    fn ee_at(ms: i64, x: f64, yaw: f64) -> PoseStamped {
+        let q = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw);
+        let mut m = pose("base_link", 1.0);
+        m.header.stamp = Time::from_nanos(T0 + ms * MS);
+        m.pose.position.x = x;
+        m.pose.orientation.w = q.w;
+        m.pose.orientation.z = q.k;
+        m
+    }
+
+    const T0: i64 = 1_000_000_000_000;
+    const MS: i64 = 1_000_000;
+
+    fn stamp(ms: i64) -> At {
+        At::Stamp(Time::from_nanos(T0 + ms * MS))
+    }
+
+    fn node(ms: i64) -> NodeTime {
+        NodeTime::from_nanos(T0 + ms * MS)
+    }
+
+    #[test]
+    fn the_ee_pose_is_looked_up_at_the_wrench_stamp() {
+        let cfg = Config::default();
+        assert_eq!(cfg.frames.tf_tolerance, 0.05);
+        let topics = ("/ee", "/surface");
+        let mut i = Inputs::default();
+        i.on_pose(false, &pose("base_link", 1.0), "base_link", node(0))
+            .unwrap();
+        for (ms, x, yaw) in [(0, 0.0, 0.0), (10, 1.0, 0.2), (20, 3.0, 0.6)] {
+            i.on_pose(true, &ee_at(ms, x, yaw), "base_link", node(ms))
+                .unwrap();
+        }
+        let now = node(21);
+        let ee = |at| i.poses_at(&cfg, topics, at, now).map(|(ee, _)| ee);
+        // Mid stamp: translation and rotation interpolated.
+        let mid = ee(stamp(15)).unwrap();
+        assert!((mid.translation.x - 2.0).abs() < 1e-12);
+        assert!((mid.rotation.angle() - 0.4).abs() < 1e-12);
+        // Exact hits: the sample itself (the lock-step mock's case).
+        let hit = ee(stamp(10)).unwrap();
+        assert_eq!(hit.translation.x, 1.0);
+        assert!((hit.rotation.angle() - 0.2).abs() < 1e-15);
+        // Within the tolerance beyond the newest: the newest, held.
+        assert_eq!(ee(stamp(20 + 50)).unwrap().translation.x, 3.0);
+        assert_eq!(ee(At::Latest).unwrap().translation.x, 3.0);
+        assert_eq!(i.poses(&cfg, topics, now).unwrap().0.translation.x, 3.0);
+        // Beyond it, either way: the sample waits, naming the parameter.
+        for ms in [20 + 51, -51] {
+            match ee(stamp(ms)) {
+                Err(Block::Waiting(why)) => {
+                    assert!(
+                        why.contains("/ee") && why.contains("frames.tf_tolerance"),
+                        "{why}"
+                    )
+                }
+                other => panic!("at {ms} ms: {other:?}"),
+            }
+        }
+        // With tf2's default (no tolerance) even 1 ms beyond waits.
+        let mut strict = cfg.clone();
+        strict.frames.tf_tolerance = 0.0;
+        assert!(i.poses_at(&strict, topics, stamp(21), now).is_err());
+        assert!(i.poses_at(&strict, topics, stamp(20), now).is_ok());
+        // Stale by arrival is a fault first, whatever the stamp.
+        let late = node(20 + 150);
+        assert!(matches!(
+            i.poses_at(&cfg, topics, stamp(20), late),
+            Err(Block::Fault(FaultKind::Stale {
+                input: Input::EePose,
+                ..
+            }))
+        ));
+    }
+
+    fn tf_msg(parent: &str, child: &str, ms: i64, x: f64) -> TFMessage {
+        let mut t = crate::msg::TransformStamped::default();
+        t.header.stamp = Time::from_nanos(T0 + ms * MS);
+        t.header.frame_id = parent.into();
+        t.child_frame_id = child.into();
+        t.transform.translation.x = x;
+        t.transform.rotation.w = 1.0;
+        TFMessage {
+            transforms: vec![t],
+        }
+    }
+
+    #[test]
+    fn tf_poses_at_the_stamp_and_the_surface_at_its_latest() {
+        let mut cfg = Config::default();
+        cfg.general.pose_source = PoseSource::Tf;
+        let (ee, tag) = (cfg.frames.end_effector.clone(), cfg.frames.surface.clone());
+        let topics = ("/ee", "/surface");
+        let mut i = Inputs::default();
+        i.on_tf(tf_msg("base_link", "torso", -1000, 0.5), true, node(0))
+            .unwrap();
+        for (ms, x) in [(0, 0.0), (10, 1.0)] {
+            i.on_tf(tf_msg("torso", &ee, ms, x), false, node(ms))
+                .unwrap();
+        }
+        // The tag at 20 Hz: its one sample is far behind the wrench, held.
+        i.on_tf(tf_msg("base_link", &tag, -40, 2.0), false, node(0))
+            .unwrap();
+        let (e, s) = i.poses_at(&cfg, topics, stamp(4), node(10)).unwrap();
+        assert!((e.translation.x - 0.9).abs() < 1e-12, "{}", e.translation.x);
+        assert_eq!(s.translation.x, 2.0);
+        match i.poses_at(&cfg, topics, stamp(70), node(10)) {
+            Err(Block::Waiting(why)) => {
+                assert!(
+                    why.contains("into the future") && why.contains(&ee),
+                    "{why}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+        // The end-effector transforms stop: past timeouts.ee_pose by arrival
+        // it is the stale fault (not a wait), as before.
+        match i.poses_at(&cfg, topics, stamp(200), node(200)) {
+            Err(Block::Fault(FaultKind::Stale { input, .. })) => assert_eq!(input, Input::EePose),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_pose_without_a_stamp_is_stamped_on_arrival() {
+        let cfg = Config::default();
+        let mut i = Inputs::default();
+        i.on_pose(true, &pose("base_link", 1.0), "base_link", node(5))
+            .unwrap();
+        i.on_pose(false, &pose("", 1.0), "base_link", node(5))
+            .unwrap();
+        let topics = ("/ee", "/surface");
+        assert!(i.poses_at(&cfg, topics, stamp(5), node(5)).is_ok());
+        assert!(i.poses_at(&cfg, topics, stamp(5 - 51), node(5)).is_err());
     }
 
     #[test]
