@@ -1,22 +1,24 @@
 #!/usr/bin/env bash
 # The first command to run: sets everything up on a fresh machine, then runs
-# the paper's experiments (Almeida & Karayiannidis, IROS 2017, section VI)
-# against the compliant_pivot node and the mock PR2 through real ROS 2 (DDS)
-# and prints the results table beside the paper's figures.
+# the paper's experiments (Almeida & Karayiannidis, IROS 2017, section VI):
+# the node's own core against the mock PR2's physics, headless in simulated
+# time (src/headless: one process a run, the runs on every core), and prints
+# the results table beside the paper's figures, with a progress line.
 #
-#   scripts/demo.sh                         # full protocol: 6 experiments x 20 runs x 15 s (~51 min on 2 cores)
-#   scripts/demo.sh --runs 3 --duration 8   # a quick one (~6 min)
+#   scripts/demo.sh                         # full protocol: 6 experiments x 20 runs x 15 s (~35 s on 2 cores)
+#   scripts/demo.sh --dds                   # the same with the real node over DDS against the rclpy mock (~50 min)
 #   scripts/demo.sh --experiments regulation_default,pivoting_default --runs 2
 #
 # Steps: scripts/setup_venv.sh (Python 3.11 venv with the ROS 2 wheels and the
-# project's interfaces; ~1 s when done), cargo build --release (the node),
-# scripts/run_experiments.py with every argument passed through (see its
-# --help: --runs, --duration, --experiments, --out, --profile, --seed, ...),
-# then scripts/plot_experiments.py (PNG plots into <out>/plots).
+# project's interfaces; ~1 s when done), cargo build --release (the node and
+# the headless runner), scripts/run_experiments.py with every argument passed
+# through (see its --help: --runs, --duration, --experiments, --out,
+# --profile, --seed, --jobs, --dds, ...), then scripts/plot_experiments.py
+# (PNG plots into <out>/plots).
 # Results: results/results.md (table, seeds, machine, per-run rows),
 # results/<experiment>/run_<k>.csv (time series), results/plots/*.png.
 #
-# DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a
+# With --dds, DDS stays on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) on a
 # private ROS_DOMAIN_ID (random unless ROS_DOMAIN_ID is set), so other users
 # and parallel runs do not cross.  Ctrl-C stops the runner, which stops the
 # node and the mock (they also get SIGTERM if the runner dies).

@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Dict, List
 
 from cp_ros.env import DOMAIN_RANGE, ros_env
-from experiments import analysis, protocol
+from experiments import analysis, headless, protocol
 from experiments.protocol import EXPERIMENTS, REPO
 
 DEFINITIONS = f"""\
@@ -105,6 +105,16 @@ def parse_args(argv: List[str]):
     ap.add_argument("--start", default=None, metavar="X_E,Y_E,THETA_E",
                     help="start pose (grasp point in the surface frame [m], hand angle [rad]); default "
                          + ",".join(f"{v:g}" for v in protocol.START_PLANAR))
+    ap.add_argument("--dds", action="store_true",
+                    help="run the real node binary against the rclpy mock PR2 over DDS (lock-step, or "
+                         "--realtime); default: headless, the node's core against the mock's physics in "
+                         "one process (target/release/compliant_pivot_headless), the same protocol in "
+                         "simulated time")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                    help="headless: runs in parallel (default: the cores, %(default)s); the results do "
+                         "not depend on it")
+    ap.add_argument("--headless-bin", type=Path, default=headless.HEADLESS_BIN,
+                    help="headless runner binary (default %(default)s)")
     ap.add_argument("--domain", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else random in %d-%d)" % DOMAIN_RANGE)
     args = ap.parse_args(argv)
@@ -130,6 +140,10 @@ def parse_args(argv: List[str]):
             args.start = ()
         if len(args.start) != 3:
             ap.error("--start takes three numbers: x_e,y_e,theta_e")
+    if args.realtime:
+        args.dds = True
+    if args.jobs < 1:
+        ap.error("--jobs must be >= 1")
     args.lockstep = not args.realtime
     if args.lockstep and args.node_per == "experiment":
         ap.error("--node-per experiment: only with --realtime (each lock-step run restarts the sim time)")
@@ -139,8 +153,11 @@ def parse_args(argv: List[str]):
         args.node_params = list(protocol.SIM_PARAMS) + args.node_param
     else:
         args.node_params = ([] if args.node_default_timeouts else list(protocol.MACHINE_TIMEOUTS)) + args.node_param
-    if not args.node_bin.exists():
+    if args.dds and not args.node_bin.exists():
         ap.error(f"node binary {args.node_bin} not found: cargo build --release (scripts/demo.sh does it)")
+    if not args.dds and not args.headless_bin.exists():
+        ap.error(f"headless binary {args.headless_bin} not found: cargo build --release "
+                 "(scripts/demo.sh does it)")
     return args
 
 
@@ -185,6 +202,13 @@ def mock_line(records: Dict[str, List[Dict]]) -> str:
     load = os.getloadavg()
     if not stats:
         return f"Mock loop: no statistics. Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    if any(s.get("headless") for s in stats):
+        sim = sum(s["sim_time"] for s in stats)
+        wall = sum(s["elapsed"] for s in stats)
+        return (f"Headless (the node's core against the mock's physics in Rust, one process a run, "
+                f"{len(stats)} runs): {sim:.0f} s of sim time in {wall:.1f} s of the runs' wall time "
+                f"({sim / max(wall, 1e-9):.0f}x real time a run). Load average at the end: "
+                f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     if any(s.get("lockstep") for s in stats):
         ls = [s for s in stats if s.get("lockstep")]
         sim = sum(s["sim_time"] for s in ls)
@@ -243,14 +267,17 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         f"Command: `{' '.join(['scripts/run_experiments.py'] + sys.argv[1:])}`  ",
         f"Date: {started.strftime('%Y-%m-%d %H:%M:%S %Z').strip()} (local time {started.astimezone().isoformat(timespec='seconds')})  ",
         f"Machine: {info.get('uname')}; nproc {info.get('nproc')}; {info.get('cpu', '')}  ",
-        f"Code: git {info.get('git', '?')}; node {args.node_bin.resolve().relative_to(REPO) if args.node_bin.resolve().is_relative_to(REPO) else args.node_bin} "
+        f"Code: git {info.get('git', '?')}; node {args.binary.resolve().relative_to(REPO) if args.binary.resolve().is_relative_to(REPO) else args.binary} "
         f"(built {info.get('node_mtime')}, sha256 {info.get('node_sha256')}..., copied before the first run)  ",
         f"Mock profile: `{args.profile}`; start (x_e, y_e, theta_e) = {args.start} (surface frame); "
         f"{args.runs} runs per experiment, {args.duration:g} s of regulation / pivoting after the approach"
         + (f"; force targets scaled by {args.force_scale:g}" if args.force_scale != 1.0 else "") + "  ",
         f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
         "the same in every experiment)  ",
-        ("Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
+        ("Time: headless, simulated (the node's core and the mock's physics in one process, "
+         f"src/headless; tare at +{protocol.SIM_SETTLE:g} s, goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s, "
+         f"{args.jobs} job(s))  " if not args.dds else
+         "Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
          f"mock_pr2.py --lockstep --gate from sim time {protocol.SIM_START:g} s; tare at +{protocol.SIM_SETTLE:g} s, "
          f"goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s)  " if args.lockstep else
          "Time: real time (--realtime)  "),
@@ -325,11 +352,16 @@ def main(argv: List[str]) -> int:
     # give different experiments different nodes.
     bin_dir = out / ".node_bin"
     bin_dir.mkdir(parents=True, exist_ok=True)
-    node_bin = bin_dir / args.node_bin.name
-    shutil.copy2(args.node_bin, node_bin)
+    args.binary = args.node_bin if args.dds else args.headless_bin
+    node_bin = bin_dir / args.binary.name
+    shutil.copy2(args.binary, node_bin)
     info["node_sha256"] = hashlib.sha256(node_bin.read_bytes()).hexdigest()[:16]
-    info["node_mtime"] = datetime.datetime.fromtimestamp(args.node_bin.stat().st_mtime).astimezone().isoformat(
+    info["node_mtime"] = datetime.datetime.fromtimestamp(args.binary.stat().st_mtime).astimezone().isoformat(
         timespec="seconds")
+
+    if not args.dds:
+        args.headless_bin = node_bin
+        return finish(args, out, info, started, *run_headless(args, out))
 
     procs = protocol.Processes(env)
 
@@ -399,7 +431,50 @@ def main(argv: List[str]) -> int:
         procs.stop_all()
     if client is not None:
         client.close()
+    return finish(args, out, info, started, records, summaries, wall, time.time() - t_all, interrupted)
+
+
+def run_headless(args, out: Path):
+    """Every run headless, ``args.jobs`` at a time, with a progress line."""
+    cfg = protocol.RunConfig(duration=args.duration, profile=args.profile,
+                             mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)),
+                             lockstep=True, start=args.start, force_scale=args.force_scale)
+    seeds = [args.seed + k for k in range(args.runs)]
+    tasks, dirs = [], {}
+    for key in args.experiment_list:
+        exp_dir = out / key
+        exp_dir.mkdir(parents=True, exist_ok=True)
+        for old in [*exp_dir.glob("run_*.csv"), *exp_dir.glob("run_*.json"), *exp_dir.glob("*.log")]:
+            old.unlink()
+        dirs[key] = exp_dir
+        tasks += [(EXPERIMENTS[key], k, seed, exp_dir, cfg) for k, seed in enumerate(seeds)]
+    t_all = time.time()
+    done = {"n": 0, "sim": 0.0}
+
+    def progress(rec):
+        done["n"] += 1
+        done["sim"] += (rec.get("mock") or {}).get("sim_time", 0.0)
+        el = time.time() - t_all
+        left = el / done["n"] * (len(tasks) - done["n"])
+        (dirs[rec["experiment"]] / f"run_{rec['run']}.json").write_text(json.dumps(rec, indent=1, default=str))
+        print(f"[{done['n']}/{len(tasks)}] {rec['experiment']} {fmt_run(rec)}; "
+              f"{done['sim'] / max(el, 1e-9):.0f} sim s per wall s, about {left:.0f} s left", flush=True)
+
+    interrupted = False
+    try:
+        recs = headless.run_many(tasks, args.jobs, on_done=progress, extra_params=args.node_param,
+                                 binary=args.headless_bin)
+    except KeyboardInterrupt:
+        interrupted, recs = True, []
+    records: Dict[str, List[Dict]] = {key: [r for r in recs if r["experiment"] == key] for key in args.experiment_list}
+    summaries = {key: analysis.summarize(rs) for key, rs in records.items()}
     total = time.time() - t_all
+    wall = {key: sum(r.get("wall_time", 0.0) for r in rs) / max(args.jobs, 1) for key, rs in records.items()}
+    return records, summaries, wall, total, interrupted
+
+
+def finish(args, out: Path, info: Dict, started, records, summaries, wall, total, interrupted) -> int:
+    """The report, the summary and the exit status."""
     summaries = {k: v for k, v in summaries.items() if v["runs"] > 0}
     if not summaries:
         return 130 if interrupted else 2

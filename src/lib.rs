@@ -33,6 +33,7 @@ pub mod endpoints;
 pub mod event_loop;
 pub mod goals;
 pub mod graph;
+pub mod headless;
 pub mod inputs;
 pub mod logging;
 pub mod markers;

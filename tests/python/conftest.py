@@ -16,15 +16,19 @@ Fixtures:
   ros_environment      rclpy and the interfaces importable, for tests that import them late;
   skip_or_fail         the function that skips a test (fails it under CI) for something missing;
   node_binary          the debug node binary (cp_ros.process.node_binary: $COMPLIANT_PIVOT_BIN,
-                       else cargo build).
+                       else cargo build);
+  headless_binary      the headless runner, debug (cargo build --bin compliant_pivot_headless).
 """
 
 import importlib
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
 
 SETUP_HINT = "run scripts/setup_venv.sh and use .venv/bin/python -m pytest"
 
@@ -166,3 +170,10 @@ def node_binary():
     """The debug node binary ($COMPLIANT_PIVOT_BIN if set, else built with cargo)."""
     return str(_node_binary(release=False))
 
+
+@pytest.fixture(scope="session")
+def headless_binary():
+    """The headless runner (src/headless), debug build (cargo build first)."""
+    path = ROOT / "target" / "debug" / "compliant_pivot_headless"
+    subprocess.run(["cargo", "build", "--quiet", "--bin", "compliant_pivot_headless"], cwd=ROOT, check=True)
+    return str(path)

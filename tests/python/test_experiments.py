@@ -1,36 +1,36 @@
-"""The paper's experiments, short, through real DDS: the compliant_pivot node
-binary against the mock PR2 (scripts/mock_pr2.py, profile "paper": PR2
-sensor noise, a spring that stiffens at large deflection, arm lag and
-deflection, grasp rest offset), driven by scripts/run_experiments.py.
+"""The paper's experiments, short: scripts/run_experiments.py headless (its
+default: the node's core against the mock PR2's physics in Rust, one
+process a run, src/headless), with the mock's "paper" profile (PR2 sensor
+noise, a spring that stiffens at large deflection, arm lag and deflection,
+grasp rest offset); and beside it the real node binary against the rclpy
+mock over DDS in lock-step (--dds), which must give the same trace.
 
 Run with the venv of scripts/setup_venv.sh:
 
-    .venv/bin/python -m pytest tests/python/test_experiments.py          # all (~2-3 min)
+    .venv/bin/python -m pytest tests/python/test_experiments.py          # all (~1-2 min)
     .venv/bin/python -m pytest -m "not slow" tests/python/test_experiments.py   # offline parts only
 
-The closed-loop tests (marked slow) run the runner once per module: 2 runs
-each (seeds 2000, 2001; targets drawn from Table I with those seeds) of
+The closed-loop tests (marked slow) run the runner once per module: 4 runs
+each (seeds 2000..2003; targets drawn from Table I with those seeds) of
 regulation and pivoting with the default estimator (Ks adaptation, torque
 form, height measurement: config/default.yaml) and pivoting with the
-paper's estimator (config/paper.yaml) without adaptation, 10 s after the approach each, on a
-private random ROS_DOMAIN_ID with discovery on localhost.  The thresholds
-are the paper's figures (DESIGN.md section 7), which are means over the
-runs, here too: regulation mean final estimate error at most 2 mm and 0.04
-rad, pivoting with adaptation at most 0.02 rad (the x_c estimate wanders by
-about +-1 mm over fractions of a second, so a single run can exceed 2 mm at
-its last sample while the mean does not); pivoting
-without adaptation must be measurably worse (its mean theta_c estimate error
-at least twice, and 0.02 rad more than, that with adaptation); every run
-must keep contact and end with a zero twist.  Nothing is hard-coded: every
-figure comes from the recorded ground truth.
+paper's estimator (config/paper.yaml) without adaptation, 10 s after the
+approach each.  The thresholds are the paper's figures (docs/design.md
+section 7), which are means over the runs, here too: regulation mean final
+estimate error at most 2 mm and 0.04 rad, pivoting with adaptation at most
+0.02 rad; pivoting without adaptation must be measurably worse (its mean
+theta_c estimate error at least twice, and 0.02 rad more than, that with
+adaptation); every run must keep contact and end with a zero twist.
+Nothing is hard-coded: every figure comes from the recorded ground truth.
 
-The node binary (conftest.py's node_binary): $COMPLIANT_PIVOT_BIN if set,
-else the debug build scripts/test.sh made (the math is optimised in debug
-builds too: Cargo.toml's profile.dev; lock-step runs in simulated time, so
-the binary's speed changes the wall time only, never the trace). Building
-the release binary here took 2-3 min of a CI run for no other test.
-Without rclpy and the interfaces, or without the binary, the closed-loop
-tests are skipped (failed under CI).
+Over DDS (on a private random ROS_DOMAIN_ID, discovery on localhost): two
+lock-step runs of one seed give the same trace byte for byte, and a run with
+noise and tag jitter off gives the headless run's trace (to 1e-9).
+
+The binaries (conftest.py): the debug node ($COMPLIANT_PIVOT_BIN if set) and
+the debug headless runner, both built by scripts/test.sh (the math is
+optimised in debug builds too: Cargo.toml's profile.dev). Without rclpy and
+the interfaces the DDS tests are skipped (failed under CI).
 """
 
 import json
@@ -47,7 +47,7 @@ from experiments import analysis, protocol
 
 RUNNER = Path(__file__).resolve().parents[2] / "scripts" / "run_experiments.py"
 
-RUNS = 2
+RUNS = 4
 DURATION = 10.0
 SEED = 2000
 EXPS = ["regulation_default", "pivoting_default", "pivoting"]
@@ -250,15 +250,16 @@ def test_results_document_is_assembled_from_the_reports(tmp_path):
 
 
 # ---------------------------------------------------------------------------
-# Closed loop through DDS
+# Closed loop: headless (the runner's default), and the DDS path beside it
 
 @pytest.fixture(scope="module")
-def experiments(ros_environment, node_binary, tmp_path_factory):
-    """The runner, once, on the run's ROS_DOMAIN_ID (conftest.py)."""
+def experiments(headless_binary, tmp_path_factory):
+    """The runner, once, headless: the node's core against the mock's
+    physics in one process (src/headless), on two jobs."""
     out = tmp_path_factory.mktemp("experiments")
     argv = [sys.executable, str(RUNNER), "--runs", str(RUNS), "--duration", str(DURATION),
             "--seed", str(SEED), "--experiments", ",".join(EXPS), "--out", str(out),
-            "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+            "--headless-bin", str(headless_binary), "--jobs", "2"]
     r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     log = f"runner exit {r.returncode}\n--- stdout\n{r.stdout}\n--- stderr\n{r.stderr[-4000:]}"
     assert r.returncode in (0, 1), log
@@ -324,7 +325,7 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, t
     outs = []
     for i in range(2):
         out = tmp_path / f"r{i}"
-        argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
+        argv = [sys.executable, str(RUNNER), "--dds", "--runs", "1", "--duration", "2", "--seed", str(SEED),
                 "--experiments", "pivoting_default", "--out", str(out),
                 "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
@@ -338,3 +339,64 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, t
                 if i < min(len(a), len(b)) else "length")
         pytest.fail(f"{len(a)} vs {len(b)} rows; first difference at row {i}: {cols}\n{a[i] if i < len(a) else ''}\n"
                     f"{b[i] if i < len(b) else ''}")
+
+
+# Noise and tag jitter off: both paths then compute the same numbers (the
+# physics agree to rounding: test_sim_equivalence.py; the node's core is the
+# same code), so the traces agree to within rounding carried by the loop.
+QUIET = ["--mock-set", "physics.noise_force=0", "--mock-set", "physics.noise_torque=0",
+         "--mock-set", "node.tag_jitter_position=0", "--mock-set", "node.tag_jitter_angle=0"]
+
+
+def _trace(out, key="pivoting_default"):
+    lines = (out / key / "run_0.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    rows = [ln.split(",") for ln in lines[1:]]
+    num = [i for i, h in enumerate(head) if all(_isnum(r[i]) for r in rows)]
+    return head, np.array([[float(r[i]) for i in num] for r in rows]), [head[i] for i in num]
+
+
+def _isnum(v):
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
+
+
+@pytest.mark.slow
+def test_headless_equals_the_lockstep_run_over_dds(ros_environment, node_binary, headless_binary, tmp_path):
+    """One seed, noise and jitter off: the headless run and the real node
+    against the rclpy mock over DDS give the same trace, row for row,
+    every number within 1e-9 of its column's scale."""
+    outs = {}
+    for mode in ("dds", "headless"):
+        out = tmp_path / mode
+        argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
+                "--experiments", "pivoting_default", "--out", str(out), *QUIET]
+        argv += (["--dds", "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
+                 if mode == "dds" else ["--headless-bin", str(headless_binary)])
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, f"{mode}: runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
+        outs[mode] = _trace(out)
+    (hd, d, cols), (hh, h, _) = outs["dds"], outs["headless"]
+    assert hd == hh and d.shape == h.shape and len(d) > 100, (d.shape, h.shape)
+    scale = np.maximum(np.abs(d).max(axis=0), 1e-6)
+    err = np.abs(d - h) / scale
+    row, col = np.unravel_index(np.argmax(err), err.shape)
+    assert err.max() < 1e-9, f"row {row}, {cols[col]}: dds {d[row, col]!r}, headless {h[row, col]!r}"
+
+
+def test_headless_results_do_not_depend_on_the_jobs(headless_binary, tmp_path):
+    """Two seeds on one job and on two: the same traces, byte for byte."""
+    texts = []
+    for jobs in (1, 2):
+        out = tmp_path / f"j{jobs}"
+        argv = [sys.executable, str(RUNNER), "--runs", "2", "--duration", "1", "--seed", str(SEED),
+                "--experiments", "regulation_default", "--out", str(out), "--jobs", str(jobs),
+                "--headless-bin", str(headless_binary)]
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
+        texts.append([(out / "regulation_default" / f"run_{k}.csv").read_text() for k in range(2)])
+    assert texts[0] == texts[1]
+    assert texts[0][0] != texts[0][1], "two seeds, two traces"

@@ -1,0 +1,272 @@
+//! A run of the paper's protocol in one process, no DDS: the node's own
+//! core ([`NodeCore`], the code the live node runs) against the mock PR2's
+//! physics in Rust (`compliant_pivot_sim`, equal to the Python mock's:
+//! tests/python/test_sim_equivalence.py), stepped in simulated time as the
+//! lock-step runs over DDS step it (scripts/experiments/protocol.py,
+//! `_run_lockstep`): the inputs from the mock's start, `~/tare` at
+//! `settle`, the goal at `settle + tare`, the states and the ground truth
+//! recorded from the goal to its result, then the twist watched for
+//! `probe` seconds. `scripts/run_experiments.py` runs it by default
+//! (`--dds` for the real node over DDS).
+
+pub mod mock;
+
+use crate::clock::NodeTime;
+use crate::msg::*;
+use crate::node_core::{NodeCore, Out};
+use compliant_pivot_core::params::Config;
+use compliant_pivot_core::status::GoalOutcome;
+use mock::{Mock, MockConfig};
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+/// The run: the mock, the goal and the protocol's times [s of sim time].
+#[derive(Debug, Clone, Deserialize)]
+pub struct RunSpec {
+    pub mock: MockConfig,
+    pub goal: GoalSpec,
+    /// From the mock's start to the tare (protocol.SIM_SETTLE).
+    pub settle: f64,
+    /// From the tare to the goal (protocol.SIM_TARE).
+    pub tare: f64,
+    /// After the goal's duration, how long the result may take.
+    pub margin: f64,
+    /// After the result, how long the twist is watched.
+    #[serde(default = "default_probe")]
+    pub probe: f64,
+}
+
+fn default_probe() -> f64 {
+    0.5
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub struct GoalSpec {
+    pub mode: u8,
+    pub approach: bool,
+    pub x_d: f64,
+    pub theta_d: f64,
+    pub f_d: f64,
+    pub duration: f64,
+}
+
+/// What the runner records, as protocol.py's lock-step run records it.
+#[derive(Debug, Default, Serialize)]
+pub struct RunRecord {
+    pub tare: Option<Reply>,
+    pub goal: Value,
+    /// `protocol.state_row` of each `~/state` from the goal to its result.
+    pub states: Vec<Value>,
+    /// `protocol.gt_row` of each ground truth from the goal to its result.
+    pub gts: Vec<Value>,
+    /// The twists after the result: `{n, zero, max_abs}`.
+    pub twist_after: Value,
+    pub steps: u64,
+    pub sim_time: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Reply {
+    pub success: bool,
+    pub message: String,
+}
+
+fn state_row(m: &ContactState) -> Value {
+    let c = &m.covariance;
+    let b = |x: bool| if x { 1.0 } else { 0.0 };
+    json!([
+        m.header.stamp.seconds(),
+        m.mode,
+        m.x_c,
+        m.theta_c,
+        m.f_c,
+        m.k_s,
+        c[0],
+        c[5],
+        c[10],
+        c[15],
+        m.x_e,
+        m.y_e,
+        m.theta_e,
+        m.f_e,
+        m.tau_e,
+        m.nis,
+        m.x_d,
+        m.theta_d,
+        m.f_d,
+        m.command[0],
+        m.command[1],
+        m.command[2],
+        b(m.in_contact),
+        b(m.saturated),
+        b(m.force_guard),
+        b(m.initialised),
+        m.fault
+    ])
+}
+
+fn gt_row(stamp: f64, t: &compliant_pivot_sim::TrueState) -> Value {
+    let b = if t.in_contact { 1.0 } else { 0.0 };
+    json!([
+        stamp,
+        b,
+        t.x_c,
+        t.theta_c,
+        t.f_c,
+        t.k_s,
+        t.x_e,
+        t.y_e,
+        t.theta_e,
+        t.deflection
+    ])
+}
+
+/// Where the protocol stands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Up to the tare.
+    Settle,
+    /// The tare runs; the goal is sent at its time.
+    Tare,
+    /// The goal runs; the states are recorded.
+    Goal,
+    /// The result came; the twist is watched until the time given.
+    Probe(f64),
+}
+
+/// The whole run, or why it could not start (a configuration error).
+pub fn run(spec: &RunSpec, cfg: Config) -> Result<RunRecord, String> {
+    let mut mock = Mock::new(spec.mock.clone())?;
+    let t0 = mock.start_ns() as f64 * 1e-9;
+    let (t_tare, t_goal) = (t0 + spec.settle, t0 + spec.settle + spec.tare);
+    let t_limit = t_goal + spec.goal.duration + spec.margin;
+    let topics = ("~/ee_pose".to_string(), "~/surface_pose".to_string());
+    let mut core = NodeCore::new(cfg, topics, NodeTime::from_nanos(mock.start_ns()));
+    let mut outs: Vec<Out> = Vec::new();
+    let mut rec = RunRecord {
+        goal: json!({}),
+        ..RunRecord::default()
+    };
+    let mut phase = Phase::Settle;
+    let (mut probed, mut probe_max) = (0u64, 0.0f64);
+    loop {
+        let msgs = mock.step();
+        let now = NodeTime::from_nanos(mock.ns(mock.k));
+        let t = now.seconds();
+        for (is_ee, p) in [(true, &msgs.ee_pose), (false, &msgs.tag_pose)] {
+            if let Some(p) = p {
+                let _ = core.on_pose(is_ee, p, now, &mut outs);
+            }
+        }
+        core.on_wrench(&msgs.wrench, now, &mut outs);
+        core.tick(now, &mut outs);
+        let recording = matches!(phase, Phase::Goal);
+        for out in outs.drain(..) {
+            match out {
+                Out::Twist { msg, .. } => {
+                    mock.on_twist(&msg);
+                    if let Phase::Probe(_) = phase {
+                        probed += 1;
+                        probe_max = [msg.twist.linear, msg.twist.angular]
+                            .iter()
+                            .flat_map(|v| [v.x, v.y, v.z])
+                            .fold(probe_max, |m, c| m.max(c.abs()));
+                    }
+                }
+                Out::State { state, .. } if recording && state.header.stamp.seconds() > t_goal => {
+                    rec.states.push(state_row(&state))
+                }
+                Out::TareDone { reply, .. } => {
+                    rec.tare = Some(Reply {
+                        success: reply.success,
+                        message: reply.message,
+                    })
+                }
+                Out::GoalEnded {
+                    outcome,
+                    final_state,
+                    ..
+                } => {
+                    rec.goal = goal_result(&outcome, &final_state, t_goal);
+                    phase = Phase::Probe(t + spec.probe);
+                }
+                _ => {}
+            }
+        }
+        if let (true, Some(truth)) = (recording, msgs.truth)
+            && t > t_goal
+        {
+            rec.gts.push(gt_row(t, &truth));
+        }
+        match phase {
+            Phase::Settle if t >= t_tare - 1e-9 => {
+                if let Err(why) = core.tare() {
+                    rec.tare = Some(Reply {
+                        success: false,
+                        message: why.to_string(),
+                    });
+                    break;
+                }
+                phase = Phase::Tare;
+            }
+            Phase::Tare if t >= t_goal - 1e-9 => {
+                if !rec.tare.as_ref().is_some_and(|r| r.success) {
+                    break;
+                }
+                let g = &spec.goal;
+                let goal = ManipulateGoal {
+                    mode: g.mode,
+                    approach: g.approach,
+                    x_d: g.x_d,
+                    theta_d: g.theta_d,
+                    f_d: g.f_d,
+                    duration: g.duration,
+                };
+                match core.request_goal(&goal, Some(now), "/clock") {
+                    Ok(_) => {
+                        rec.goal = json!({"accepted": true, "t_send_sim": t_goal});
+                        phase = Phase::Goal;
+                    }
+                    Err(why) => {
+                        rec.goal = json!({"accepted": false, "message": why.to_string()});
+                        break;
+                    }
+                }
+            }
+            Phase::Goal if t > t_limit => {
+                rec.goal["error"] = json!(format!(
+                    "no result in {:.0} s of sim time",
+                    spec.goal.duration + spec.margin
+                ));
+                break;
+            }
+            Phase::Probe(until) if t >= until => break,
+            _ => {}
+        }
+    }
+    rec.twist_after =
+        json!({"n": probed, "zero": probed > 0 && probe_max == 0.0, "max_abs": probe_max});
+    rec.steps = mock.k;
+    rec.sim_time = mock.k as f64 * 1e-3;
+    Ok(rec)
+}
+
+/// The result as protocol.py's `run_goal` reports it.
+fn goal_result(outcome: &GoalOutcome, fs: &ContactState, t_goal: f64) -> Value {
+    // action_msgs/GoalStatus: SUCCEEDED 4, CANCELED 5, ABORTED 6.
+    let status = match outcome {
+        GoalOutcome::Succeeded { .. } => 4,
+        GoalOutcome::Aborted(compliant_pivot_core::status::AbortReason::Cancelled) => 5,
+        GoalOutcome::Aborted(_) => 6,
+    };
+    json!({
+        "accepted": true,
+        "t_send_sim": t_goal,
+        "status": status,
+        "success": outcome.success(),
+        "message": outcome.to_string(),
+        "final_stamp": fs.header.stamp.seconds(),
+        "final_state": {"x_c": fs.x_c, "theta_c": fs.theta_c, "f_c": fs.f_c, "k_s": fs.k_s,
+                        "mode": fs.mode, "fault": fs.fault},
+    })
+}
