@@ -11,6 +11,7 @@ use crate::msg::{Time, WrenchStamped};
 use crate::tf::At;
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::report::Output;
+use compliant_pivot_core::status::{FaultKind, StampProblem};
 
 /// How the sample was formed.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,7 +41,24 @@ pub fn on_wrench(
     let cfg = engine.config();
     let poses = inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead)
         .map_err(Block::Fault)
-        .and_then(|_| inputs.poses_at(cfg, pose_topics, At::Stamp(stamp), now));
+        .and_then(|_| {
+            inputs
+                .poses_at(cfg, pose_topics, At::Stamp(stamp), now)
+                .map_err(|block| {
+                    // A stamp too old for the pose history that is not after
+                    // the last sample stepped on: the bad stamp the engine
+                    // would name with poses, not a wait.
+                    let last = engine.report().stamp;
+                    match block {
+                        Block::Waiting(_) if stamp.seconds() <= last => {
+                            Block::Fault(FaultKind::BadStamp(StampProblem::NotAfterPrevious(
+                                last - stamp.seconds(),
+                            )))
+                        }
+                        other => other,
+                    }
+                })
+        });
     match poses {
         Ok((ee_pose, surface_pose)) => {
             let fresh = engine.inputs_fresh();

@@ -309,3 +309,42 @@ fn a_tare_replies_at_its_end_with_what_it_measured() {
     // It ended after tare_time of samples, not before.
     assert!(k as f64 >= tare_time * 1000.0, "after {k} samples");
 }
+
+/// The end-effector pose is looked up at the wrench's stamp (docs/design.md
+/// §8, "Poses in time"): a wrench newer than the pose history by more than
+/// `frames.tf_tolerance` waits; one older than it and not after the last
+/// sample is the bad stamp it always was, not a wait.
+#[test]
+fn a_wrench_beyond_the_pose_history_waits_or_is_a_bad_stamp() {
+    let mut rig = Rig::new(in_contact());
+    for _ in 0..50 {
+        assert_eq!(rig.step().0, Formed::Stepped);
+    }
+    let now = rig.now();
+    let s = rig.plant.sample(now.msg().seconds());
+    let mut outs = Vec::new();
+    let ahead = Time::from_nanos(now.msg().nanos() + 60_000_000);
+    match rig.core.on_wrench(&wrench_msg(&s, ahead), now, &mut outs) {
+        Formed::Waiting(why) => assert!(
+            why.contains("into the future") && why.contains("frames.tf_tolerance"),
+            "{why}"
+        ),
+        other => panic!("{other:?}"),
+    }
+    assert!(rig.core.last_fault().is_none(), "a wait, not a fault");
+    let back = Time::from_nanos(now.msg().nanos() - 2_000_000_000);
+    assert_eq!(
+        rig.core.on_wrench(&wrench_msg(&s, back), now, &mut outs),
+        Formed::Refused
+    );
+    assert!(
+        matches!(
+            rig.core.last_fault(),
+            Some(FaultKind::BadStamp(
+                compliant_pivot_core::status::StampProblem::NotAfterPrevious(d)
+            )) if (d - 2.0).abs() < 1e-6
+        ),
+        "{:?}",
+        rig.core.last_fault()
+    );
+}
