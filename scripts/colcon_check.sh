@@ -98,9 +98,10 @@ expect() {  # name path type
 expect compliant_pivot src/compliant_pivot ament_cargo
 expect compliant_pivot_msgs src/compliant_pivot/msg/compliant_pivot_msgs 'ros\.ament_cmake'
 expect compliant_pivot_core src/compliant_pivot/core cargo
+expect compliant_pivot_sim src/compliant_pivot/sim cargo
 grep -q -P '^tf2_msgs\t' <<< "$LIST" && fail "colcon list offers the tf2_msgs shim (it would shadow the real tf2_msgs)"
-[[ "$(wc -l <<< "$LIST")" == 3 ]] || fail "colcon list lists other packages than the three expected"
-say "discovery: compliant_pivot, compliant_pivot_msgs, compliant_pivot_core; no tf2_msgs"
+[[ "$(wc -l <<< "$LIST")" == 4 ]] || fail "colcon list lists other packages than the four expected"
+say "discovery: compliant_pivot, compliant_pivot_msgs, compliant_pivot_core, compliant_pivot_sim; no tf2_msgs"
 [[ $LIST_ONLY == 1 ]] && { say "ok (--list-only)"; exit 0; }
 
 # --- 2. build, against the ROS 2 wheels of the venv ---------------------------

@@ -67,8 +67,10 @@ def test_colcon_lists_node_and_interfaces_not_the_shim(colcon_available, tmp_pat
     assert packages.get("compliant_pivot_msgs") == ("src/compliant_pivot/msg/compliant_pivot_msgs",
                                                     "ros.ament_cmake"), report
     assert packages.get("compliant_pivot_core") == ("src/compliant_pivot/core", "cargo"), report
+    assert packages.get("compliant_pivot_sim") == ("src/compliant_pivot/sim", "cargo"), report
     assert "tf2_msgs" not in packages, report
-    assert set(packages) == {"compliant_pivot", "compliant_pivot_msgs", "compliant_pivot_core"}, report
+    assert set(packages) == {"compliant_pivot", "compliant_pivot_msgs", "compliant_pivot_core",
+                             "compliant_pivot_sim"}, report
 
 
 def test_the_shim_is_ignored_even_where_colcon_crawls_msg(colcon_available, tmp_path):

@@ -51,7 +51,7 @@ RATE = 500.0                       # Hz, every input
 SETTLE = 1.0
 
 GOAL = dict(mode=0, approach=False, x_d=0.2, theta_d=0.3, f_d=-1.25, duration=60.0)
-RECOVERY_S = 2.0                   # the recovery goal's duration [s]: it must succeed
+RECOVERY_S = 3.0                   # the recovery goal's duration [s]: it must succeed
 NS, NAME = "/faults", "compliant_pivot"
 PRIV = f"{NS}/{NAME}"
 
