@@ -21,6 +21,13 @@
 //! (preallocated: inserting allocates nothing once a link exists). Ages
 //! for the staleness watchdog are measured from arrival: a chain is as old
 //! as its oldest non-static link's last message.
+//!
+//! Also unlike tf2: a second sample of a stamp replaces the first (tf2 keeps
+//! both unless equal); a new parent of a frame starts its history anew (tf2
+//! keeps the parent per sample and does not interpolate across a change);
+//! a sample older than every sample of a full history is dropped, and one
+//! more than 1 s older than the newest clears the history (a jump back in
+//! time, which tf2_ros's listener answers by clearing its buffer).
 
 use crate::clock::NodeTime;
 use crate::msg::Time;
