@@ -166,7 +166,11 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         Err(e) => return fail(e),
     }
     let logger = logging::logger_name(&names.namespace, &names.node);
-    logging::init(ros.log_level_for(&logger), ros.stdout_logs.unwrap_or(true));
+    logging::init(
+        ros.log_level_for(&logger),
+        ros.stdout_logs.unwrap_or(true),
+        &logger,
+    );
     for w in warnings {
         log::warn!(target: "compliant_pivot", "{w}");
     }

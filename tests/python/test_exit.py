@@ -7,7 +7,7 @@ Run with the venv of scripts/setup_venv.sh:
 An rclpy peer on the test's own ROS_DOMAIN_ID watches the graph while the
 node starts; once the peer lists the node's topics, services and action, the
 node gets the signal.  The test asserts that the process exits with status 0
-and no ' ERROR ' line, and that the peer's graph lists none of the node's
+and no '[ERROR] ' line (rcutils' console format), and that the peer's graph lists none of the node's
 endpoints (topic and service names it added, and no publisher or
 subscription of the node left on the topics the peer shares with it:
 /rosout, /parameter_events) -- both within loose bounds, as the machine may
@@ -119,7 +119,7 @@ def test_signal_leaves_the_graph(node_binary, watcher, sig, record_property):
     record_property("graph_clear_s", None if clear_s is None else round(clear_s, 3))
     assert rc == 0, f"exit status {rc}\n{out}"
     assert exit_s < EXIT_BOUND, f"{sig.name}: exit took {exit_s:.2f} s\n{out}"
-    errors = [line for line in out.splitlines() if " ERROR " in line]
+    errors = [line for line in out.splitlines() if "[ERROR] " in line]
     assert not errors, "ERROR lines at exit:\n" + "\n".join(errors)
     assert "left the ROS graph" in out, out
     assert clear_s is not None and clear_s < CLEAR_BOUND, (
