@@ -159,6 +159,42 @@ def test_log_levels_are_validated_and_debug_reaches_rosout(node_binary, peer):
         node.stop()
 
 
+def test_console_lines_follow_rcutils_console_output_format(node_binary, ros_domain):
+    """RCUTILS_CONSOLE_OUTPUT_FORMAT with every rcutils token and an unknown one;
+    not a terminal and RCUTILS_COLORIZED_OUTPUT unset: no colour."""
+    tokens = ["severity", "name", "time_as_nanoseconds", "time", "date_time_with_ms", "file_name", "line_number",
+              "function_name", "bogus", "message"]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RCUTILS_")}
+    env["RCUTILS_CONSOLE_OUTPUT_FORMAT"] = "<" + "|".join("{%s}" % t for t in tokens)
+    before = time.time_ns()
+    node = start_node(node_binary, ["-r", "__ns:=/left_arm"], env=env)
+    try:
+        assert node.wait_output("|left_arm.compliant_pivot|", 20), node.output()
+    finally:
+        node.stop()
+    after = time.time_ns()
+    out = node.output()
+    lines = [line for line in out.splitlines() if line.startswith("<") and "|left_arm.compliant_pivot|" in line]
+    assert lines, out
+    assert "\x1b" not in out, out
+    fields = dict(zip(tokens, lines[0][1:].split("|", len(tokens) - 1)))
+    assert fields["severity"] == "INFO", lines[0]
+    ns = int(fields["time_as_nanoseconds"])
+    assert before <= ns <= after and len(fields["time_as_nanoseconds"]) == 19, lines[0]
+    assert fields["time"] == f"{ns // 10**9}.{ns % 10**9:09d}", lines[0]
+    local = time.localtime(ns // 10**9)
+    assert fields["date_time_with_ms"] == time.strftime("%Y-%m-%d %H:%M:%S", local) + f".{ns % 10**9 // 10**6:03d}"
+    assert fields["file_name"].startswith("src/") and fields["file_name"].endswith(".rs"), lines[0]
+    assert fields["line_number"].isdigit() and int(fields["line_number"]) > 0, lines[0]
+    assert fields["function_name"].startswith("compliant_pivot::"), lines[0]
+    assert fields["bogus"] == "{bogus}", lines[0]
+    assert fields["message"], lines[0]
+    # The last of the node's lines, at SIGINT, in the same format.
+    assert lines[-1].endswith("|left the ROS graph"), out
+    # No line of the node's logger in the old env_logger form.
+    assert "compliant_pivot]" not in out, out
+
+
 def test_use_sim_time_waits_for_clock_then_runs_on_it(node_binary, peer):
     twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos())
     diags = peer.record(DiagnosticArray, "/diagnostics", reliable_qos())
