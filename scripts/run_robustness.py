@@ -6,9 +6,10 @@ targets as the experiment table.
 
     .venv/bin/python scripts/run_robustness.py [--runs 2] [--duration 15]
         [--rows nominal,bar_0.07,...] [--out results/robustness]
-        [--seed 1000] [--node-bin target/release/compliant_pivot] [--domain ID]
+        [--seed 1000] [--jobs N] [--dds [--node-bin target/release/compliant_pivot] [--domain ID]]
 
-Each row is one call of run_experiments.py (lock-step, simulated time) with
+Each row is one call of run_experiments.py (headless, or lock-step over DDS
+with --dds; simulated time either way) with
 the row's mock settings (``--mock-set``), node parameters (``--node-param``),
 start pose and profile, into ``<out>/<row>/``; this script then reads each
 row's summary.json and writes ``<out>/robustness.md``: per row and
@@ -33,9 +34,6 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import run_experiments
 from experiments.protocol import EXPERIMENTS, NODE_BIN, REPO
-
-# The default theta_e variance (config/default.yaml), for rows that set the array.
-THETA_E_VARIANCE = "2.0e-4"
 
 EXPERIMENT_KEYS = ("regulation_default", "pivoting_default")
 
@@ -109,13 +107,14 @@ def _rows() -> List[Row]:
         rows.append(Row(f"sensor_roll_{deg}", f"sensor rolled {deg} deg about the tool axis, told",
                         (f"physics.sensor_rpy=[{rad:.9f},0.0,0.0]",),
                         (f"sensor.rotation_rpy:=[{rad:.9f},0.0,0.0]",)))
-    # A noisier sensor is told as its variances (4x the defaults' f_ey and
-    # tau_e rows, config/default.yaml): untold, the NIS check reports the
-    # filter inconsistent, as it should (docs/design.md §4, "Noise").
-    rows.append(Row("noise_x2", "twice the PR2's noise, told",
-                    ("physics.noise_force=0.26", "physics.noise_torque=0.014"),
-                    ("estimator.torque_variance:=1.96e-4",
-                     "estimator.measurement_variance:=[6.0e-4,%s,0.0676]" % THETA_E_VARIANCE)))
+    # Twice the PR2's noise, not told: the tare measures it (docs/design.md §4, "Noise").
+    rows.append(Row("noise_x2", "twice the PR2's noise, not told",
+                    ("physics.noise_force=0.26", "physics.noise_torque=0.014")))
+    # The mock's sensor noise profiles (physics.py's noise_profiles()), not told.
+    for name in ("grasp", "lowpass_10hz", "lowpass_100hz", "lowpass_500hz", "ar1_0.9", "quantised", "drift",
+                 "pr2_recording"):
+        rows.append(Row(f"noise_{name}", f"sensor noise profile {name}, not told",
+                        (f"physics.noise_profile={name}",)))
     rows.append(Row("lag_50ms", "arm lag 50 ms", ("physics.lag_tau=0.05",)))
     rows.append(Row("bias_0.5N", "0.5 N force bias, removed by ~/tare",
                     ("physics.sensor_bias_force=[0.3,0.0,0.4]",)))
@@ -137,7 +136,11 @@ def parse_args(argv: Sequence[str]):
                     help="experiments per row (default %(default)s)")
     ap.add_argument("--out", type=Path, default=REPO / "results" / "robustness")
     ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--dds", action="store_true",
+                    help="the real node over DDS (run_experiments.py --dds); default: headless")
+    ap.add_argument("--jobs", type=int, default=None, help="headless: runs in parallel (default: the cores)")
     ap.add_argument("--node-bin", type=Path, default=NODE_BIN)
+    ap.add_argument("--headless-bin", type=Path, default=None)
     ap.add_argument("--domain", type=int, default=None)
     args = ap.parse_args(argv)
     args.row_list = list(ROWS) if args.rows == "all" else [s.strip() for s in args.rows.split(",") if s.strip()]
@@ -153,8 +156,14 @@ def parse_args(argv: Sequence[str]):
 
 def row_argv(args, row: Row) -> List[str]:
     argv = ["--runs", str(args.runs), "--duration", f"{args.duration:g}", "--experiments", ",".join(args.exp_list),
-            "--out", str(args.out / row.key), "--seed", str(args.seed), "--node-bin", str(args.node_bin),
-            "--profile", row.profile]
+            "--out", str(args.out / row.key), "--seed", str(args.seed), "--profile", row.profile]
+    if args.dds:
+        argv += ["--dds", "--node-bin", str(args.node_bin)]
+    else:
+        if args.headless_bin is not None:
+            argv += ["--headless-bin", str(args.headless_bin)]
+        if args.jobs is not None:
+            argv += ["--jobs", str(args.jobs)]
     if args.domain is not None:
         argv += ["--domain", str(args.domain)]
     if row.start is not None:

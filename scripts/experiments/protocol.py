@@ -75,11 +75,12 @@ MACHINE_TIMEOUTS = ("timeouts.wrench:=0.15", "timeouts.ee_pose:=0.25", "timeouts
 SIM_START = 100.0
 SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen, settled)
 # The tare measures the bias and the noise over sensor.tare_time of stamps and
-# answers then; the lock-step runs keep it short (the mock's noise is white,
-# so half a second is 500 independent samples), and let the mock run through it.
-SIM_TARE_TIME = 0.5
+# answers then; the runs use the node's default (2 s: enough independent
+# samples of a 10 Hz firmware low-pass to measure its colour; 0.5 s left the
+# coloured-noise rows of the robustness table with x_c errors twice as large).
+SIM_TARE_TIME = 2.0
 SIM_TARE = SIM_TARE_TIME + 0.6  # s of sim time from the tare to the goal (the tare, + margin)
-SIM_PARAMS = ("use_sim_time:=true", f"sensor.tare_time:={SIM_TARE_TIME}")
+SIM_PARAMS = ("use_sim_time:=true",)
 GATE_TOPIC = "/pr2/sim/run_until"
 # Lock-step flow control during the goal: the mock may run at most this far
 # (sim time) ahead of the last ~/state and ground truth the runner has

@@ -203,11 +203,15 @@ def test_robustness_rows_and_verdict():
     assert "task_theta_c" in rb.verdict({**good, "final_task_theta_c": {"mean": 0.011, "worst": 0.02}})
     with pytest.raises(SystemExit):
         rb.parse_args(["--rows", "nonsense"])
-    # A noisier sensor is told: its f_ey and tau_e variances 4x the defaults'.
-    noisy = dict(p.split(":=", 1) for p in rb.ROWS["noise_x2"].node_params)
-    assert float(noisy["estimator.torque_variance"]) == pytest.approx(4 * 4.9e-5)
-    mv = [float(v) for v in noisy["estimator.measurement_variance"].strip("[]").split(",")]
-    assert mv == pytest.approx([4 * 1.5e-4, float(rb.THETA_E_VARIANCE), 4 * 0.0169])
+    # Noise is never told: the tare measures it; every mock noise profile is a row.
+    assert rb.ROWS["noise_x2"].node_params == ()
+    for name in ("lowpass_10hz", "ar1_0.9", "quantised", "drift", "pr2_recording"):
+        row = rb.ROWS[f"noise_{name}"]
+        assert row.mock_set == (f"physics.noise_profile={name}",) and row.node_params == (), row
+    # Headless by default; --dds runs the node binary over DDS.
+    assert "--dds" not in argv and "--node-bin" not in argv
+    dds = rb.row_argv(rb.parse_args(["--rows", "bar_0.07", "--dds"]), rb.ROWS["bar_0.07"])
+    assert "--dds" in dds and "--node-bin" in dds
 
 
 def test_the_mock_line_survives_a_run_that_stepped_no_time():
