@@ -9,11 +9,11 @@
 //! planar command in `control.rs`.
 
 use crate::adapt;
-use crate::controller::{Approach, Controller, out_of_plane, out_of_plane_reference};
+use crate::controller::{Approach, Command, Controller, out_of_plane, out_of_plane_reference};
 use crate::estimator::Estimator;
 use crate::health::{Direction, FreeSpace, GeometryProblem, Monitor};
 use crate::lifecycle::{Lifecycle, Seen, Tracker};
-use crate::measurement::{SurfaceFrame, ToolGeometry, angle_diff};
+use crate::measurement::{Planar, SurfaceFrame, ToolGeometry, angle_diff};
 use crate::model::MeasurementForm;
 use crate::modes::{Events, Goal, GoalTicket, Mode, Supervisor};
 use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter};
@@ -22,7 +22,7 @@ use crate::report::{self, Health, Output, Poses, Report};
 use crate::safety;
 use crate::status::{AbortReason, FaultKind, GoalOutcome, GoalRefusal, TareRefusal, UpdateStatus};
 use crate::types::{Twist, Wrench};
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Matrix4, Vector3};
 
 mod checks;
 mod control;
@@ -46,6 +46,27 @@ struct Previous {
     stamp: f64,
     grasp: Vector3<f64>,
     theta_e: f64,
+}
+
+/// What forming (§2) made of one sample, for the later stages.
+struct Formed {
+    surface: SurfaceFrame,
+    grasp: Vector3<f64>,
+    m: Planar,
+    /// The measurement noise before adaptation (§4, "Noise").
+    q: Matrix4<f64>,
+}
+
+/// The command of one sample (§5), and what shaped it.
+struct Commanded {
+    /// The planar command inside the envelope.
+    planar: Vector3<f64>,
+    /// The controller's, in regulation or pivoting.
+    cmd: Option<Command>,
+    /// The 3D twist after the final limiter.
+    twist: Twist,
+    /// Saturated, clamped to the envelope or limited.
+    saturated: bool,
 }
 
 /// The pipeline. See the module documentation.
@@ -346,45 +367,80 @@ impl Engine {
 
     /// One wrench sample through forming, EKF, controller. Never panics; a
     /// non-finite input faults the engine (goal aborted) and gives a zero twist.
+    /// The stages, in order: admission, time step, forming (§2), estimation
+    /// (§4), the mode machine and controller inside the envelope with the
+    /// final limiter (§5), the report.
     pub fn step(&mut self, s: &Sample) -> Output {
+        let mut events = Events::default();
+        if !self.admit(s, &mut events) {
+            return self.refused(s, events);
+        }
+        let dt = self.time_step(s.stamp);
+        let Some(f) = self.form(s, dt, &mut events) else {
+            return self.refused(s, events);
+        };
+        let (update, innovation) = self.estimate(s.stamp, dt, &f, &mut events);
+        self.advance(s.stamp, &f);
+        let c = self.command(s, dt, &f, &mut events);
+        self.set_report(s.stamp, &f, update, innovation, &c);
+        self.surface = Some(f.surface);
+        self.output(c.twist, &self.report, events)
+    }
+
+    /// A sample that cannot be used: non-finite, or implausible (§5
+    /// "Safety"), is refused with a fault; `false` then. The estimator never
+    /// sees it.
+    fn admit(&mut self, s: &Sample, events: &mut Events) -> bool {
         let finite = s.stamp.is_finite()
             && s.wrench.is_finite()
             && finite_iso(&s.ee_pose)
             && finite_iso(&s.surface_pose);
         if !finite {
-            let ev = self.input_fault(FaultKind::NonFiniteInput);
-            let stamp = if s.stamp.is_finite() {
-                s.stamp
-            } else {
-                self.report.stamp
-            };
-            return Output {
-                events: ev,
-                ..self.idle_output(stamp)
-            };
+            *events = self.input_fault(FaultKind::NonFiniteInput);
+            return false;
         }
-        let mut events = self.sup.clear_if(FaultKind::of_one_sample);
-        if let Some(fault) = self.implausible(s) {
-            // The sample is refused: the estimator never sees it; the goal ends.
-            events = events.and(self.input_fault(fault));
-            self.report.update = match fault {
-                FaultKind::BadStamp(_) => UpdateStatus::StampNotAfterPrevious,
-                _ => self.report.update,
-            };
-            return Output {
-                events,
-                ..self.idle_output(s.stamp)
-            };
+        *events = self.sup.clear_if(FaultKind::of_one_sample);
+        let Some(fault) = self.implausible(s) else {
+            return true;
+        };
+        // The goal ends.
+        *events = events.and(self.input_fault(fault));
+        if let FaultKind::BadStamp(_) = fault {
+            self.report.update = UpdateStatus::StampNotAfterPrevious;
         }
-        let interval = self.prev.map(|p| s.stamp - p.stamp);
+        false
+    }
+
+    /// The zero-twist output of a refused sample, at its stamp if that is
+    /// finite (else at the last one).
+    fn refused(&self, s: &Sample, events: Events) -> Output {
+        let stamp = if s.stamp.is_finite() {
+            s.stamp
+        } else {
+            self.report.stamp
+        };
+        Output {
+            events,
+            ..self.idle_output(stamp)
+        }
+    }
+
+    /// `dt` (§4, "Time step"): `None` for the first sample and after a gap.
+    fn time_step(&mut self, now: f64) -> Option<f64> {
+        let interval = self.prev.map(|p| now - p.stamp);
         let dt = interval.filter(|d| *d <= self.cfg.estimator.max_dt);
         if interval.is_some() && dt.is_none() {
             // A gap longer than estimator.max_dt: the motion in it is unknown,
             // so the contact estimate is dropped and re-initialised (§4).
             self.est.reset();
         }
+        dt
+    }
 
-        // Forming (§2).
+    /// Forming (§2): the filtered surface frame, the compensated wrench's
+    /// planar measurements, their noise; the tare and the force checks
+    /// take the sample here. `None`: the wrench was refused (a fault).
+    fn form(&mut self, s: &Sample, dt: Option<f64>, events: &mut Events) -> Option<Formed> {
         let raw = SurfaceFrame::from_pose(
             &s.surface_pose,
             self.geom.tangent_axis,
@@ -397,77 +453,131 @@ impl Engine {
         let w = self.geom.compensate(&s.wrench, &self.bias, &s.ee_pose);
         if let Err(fault) = safety::check_wrench(&w, &self.cfg.safety) {
             // Kept out of the estimate; `prev` stays, so the next step spans both intervals.
-            events = events.and(self.input_fault(fault));
-            return Output {
-                events,
-                ..self.idle_output(s.stamp)
-            };
+            *events = events.and(self.input_fault(fault));
+            return None;
         }
         let grasp = self.geom.grasp_point(&s.ee_pose);
         let m = self.geom.planar_at(&w, &s.ee_pose, &surface, &grasp);
         self.last_fey = m.fey;
-        events = events.and(self.add_to_tare(s));
+        // Before the noise: a tare that ends here changes the configuration.
+        *events = events.and(self.add_to_tare(s));
         let q = self.base_noise(&m, &s.ee_pose, &surface, &grasp);
         // The force's component out of the plane, for the direction check.
         let f_ek = ((s.ee_pose * self.geom.sensor_in_ee).rotation * w.force).dot(&surface.k);
-        events = events.and(self.check_force(s.stamp, &m, f_ek, q[(2, 2)]));
+        *events = events.and(self.check_force(s.stamp, &m, f_ek, q[(2, 2)]));
+        Some(Formed {
+            surface,
+            grasp,
+            m,
+            q,
+        })
+    }
 
-        // Estimation (§4).
-        let u = match (self.prev, dt) {
-            (Some(p), Some(dt)) => {
-                let d = grasp - p.grasp;
-                Vector3::new(
-                    d.dot(&surface.t) / dt,
-                    d.dot(&surface.n) / dt,
-                    angle_diff(m.theta_e, p.theta_e) / dt,
-                )
-            }
-            _ => Vector3::zeros(),
-        };
-        let (update, info) = self.est.step(s.stamp, &u, &m, dt, &q);
-        let (ev, standing) = self.check_health(s.stamp, &m, update, &info, &q);
-        events = events.and(ev);
+    /// Estimation (§4): the EKF's step, its health checks (a problem
+    /// standing drops the estimate) and the lifecycle; the update's status
+    /// and innovation, for the report.
+    fn estimate(
+        &mut self,
+        now: f64,
+        dt: Option<f64>,
+        f: &Formed,
+        events: &mut Events,
+    ) -> (UpdateStatus, [f64; 3]) {
+        let u = self.measured_input(dt, f);
+        let (update, info) = self.est.step(now, &u, &f.m, dt, &f.q);
+        let (ev, standing) = self.check_health(now, &f.m, update, &info, &f.q);
+        *events = events.and(ev);
         // A problem standing, whatever the mode: the estimate is dropped.
         let suspect = standing.map(FaultKind::Estimator);
         if suspect.is_some() {
             self.drop_estimate();
         }
-        events = events.and(self.track_lifecycle(s.stamp, suspect));
+        *events = events.and(self.track_lifecycle(now, suspect));
+        (update, info.innovation)
+    }
+
+    /// The input `u` (§4, "Time step and input"): the grasp point's
+    /// displacement on `t` and `n` and the wrapped change of `theta_e`, over
+    /// `dt`; zero without a previous sample.
+    fn measured_input(&self, dt: Option<f64>, f: &Formed) -> Vector3<f64> {
+        match (self.prev, dt) {
+            (Some(p), Some(dt)) => {
+                let d = f.grasp - p.grasp;
+                Vector3::new(
+                    d.dot(&f.surface.t) / dt,
+                    d.dot(&f.surface.n) / dt,
+                    angle_diff(f.m.theta_e, p.theta_e) / dt,
+                )
+            }
+            _ => Vector3::zeros(),
+        }
+    }
+
+    /// The sample becomes the previous one; after the very first,
+    /// `sensor.tare_at_start` starts the tare.
+    fn advance(&mut self, now: f64, f: &Formed) {
         let first = self.prev.is_none() && self.last_tare.is_none() && self.tare.is_none();
         self.prev = Some(Previous {
-            stamp: s.stamp,
-            grasp,
-            theta_e: m.theta_e,
+            stamp: now,
+            grasp: f.grasp,
+            theta_e: f.m.theta_e,
         });
         if first && self.cfg.sensor.tare_at_start && !self.tared {
             // Refused only during a goal, which cannot have started yet.
             let _ = self.tare();
         }
+    }
 
-        // Control (§5), inside the envelope.
+    /// Control (§5): the workspace check during a goal, the mode machine and
+    /// the planar command, clamped to the envelope, then the 3D twist
+    /// through the final limiter (zero without a goal).
+    fn command(
+        &mut self,
+        s: &Sample,
+        dt: Option<f64>,
+        f: &Formed,
+        events: &mut Events,
+    ) -> Commanded {
         if self.sup.goal_active()
-            && let Err(fault) = safety::check_envelope(&m, &self.cfg.safety)
+            && let Err(fault) = safety::check_envelope(&f.m, &self.cfg.safety)
         {
-            events = events.and(self.raise_fault(fault));
+            *events = events.and(self.raise_fault(fault));
         }
-        let (planar, cmd, ev) = self.control(s.stamp, dt, &m);
-        events = events.and(ev);
-        let (planar, clamped) = safety::clamp_to_envelope(&planar, &m, &self.cfg.safety);
+        let (planar, cmd, ev) = self.control(s.stamp, dt, &f.m);
+        *events = events.and(ev);
+        let (planar, clamped) = safety::clamp_to_envelope(&planar, &f.m, &self.cfg.safety);
         let (twist, limited, ev) = if self.sup.goal_active() {
-            self.goal_twist(&planar, s, &surface, &grasp, m.theta_e, dt)
+            self.goal_twist(&planar, s, &f.surface, &f.grasp, f.m.theta_e, dt)
         } else {
             (Twist::default(), false, Events::default())
         };
-        events = events.and(ev);
+        *events = events.and(ev);
         self.last_twist = twist;
-        let active = !twist.is_zero() || self.sup.goal_active();
+        Commanded {
+            planar,
+            cmd,
+            twist,
+            saturated: cmd.is_some_and(|c| c.saturated) || clamped || limited,
+        }
+    }
 
-        // Report.
+    /// The report of a sample that went through the pipeline: the estimate
+    /// after it, the measurements, the targets and the command.
+    fn set_report(
+        &mut self,
+        now: f64,
+        f: &Formed,
+        update: UpdateStatus,
+        innovation: [f64; 3],
+        c: &Commanded,
+    ) {
         let x = *self.est.state();
         let p = self.est.covariance();
+        let m = &f.m;
         let targets = self.sup.goal().map(|g| g.goal);
+        let active = !c.twist.is_zero() || self.sup.goal_active();
         self.report = Report {
-            stamp: s.stamp,
+            stamp: now,
             mode: self.sup.mode(),
             x_c: x[0],
             theta_c: x[1],
@@ -479,16 +589,16 @@ impl Engine {
             theta_e: m.theta_e,
             f_e: m.fey,
             tau_e: m.tau_e,
-            innovation: info.innovation,
+            innovation,
             nis: self.est.counters().nis,
             x_d: targets.map_or(0.0, |g| g.x_d),
             theta_d: targets.map_or(0.0, |g| g.theta_d),
             f_d: targets.map_or(0.0, |g| g.f_d),
-            error: cmd.map_or([0.0; 3], |c| c.error.into()),
-            command: if active { planar.into() } else { [0.0; 3] },
+            error: c.cmd.map_or([0.0; 3], |c| c.error.into()),
+            command: if active { c.planar.into() } else { [0.0; 3] },
             in_contact: self.est.in_contact(),
-            saturated: cmd.is_some_and(|c| c.saturated) || clamped || limited,
-            force_guard: cmd.is_some_and(|c| c.force_guard),
+            saturated: c.saturated,
+            force_guard: c.cmd.is_some_and(|c| c.force_guard),
             adapting: self.cfg.estimator.adapt_stiffness,
             initialised: self.est.is_initialised(),
             health: self.health.flags(),
@@ -496,8 +606,6 @@ impl Engine {
             fault: self.sup.fault(),
             lifecycle: self.lifecycle.state(),
         };
-        self.surface = Some(surface);
-        self.output(twist, &self.report, events)
     }
 
     /// During a goal: the planar command with the out-of-plane hold (§5) as
