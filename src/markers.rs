@@ -12,18 +12,6 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
         stamp,
         frame_id: base.into(),
     };
-    let color = |r, g, b| ColorRGBA { r, g, b, a: 0.9 };
-    let marker = |ns: &str, id, kind, pose: Pose, scale: Vector3, c: ColorRGBA| Marker {
-        header: header.clone(),
-        ns: ns.into(),
-        id,
-        r#type: kind,
-        action: Marker::ADD,
-        pose,
-        scale,
-        color: c,
-        ..Default::default()
-    };
     let est = convert::iso_to_pose(&poses.object_pose);
     let arrow = Vector3 {
         x: 0.1,
@@ -35,8 +23,9 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
         y: 0.015,
         z: 0.015,
     };
-    let mut markers = vec![
+    let markers = vec![
         marker(
+            &header,
             "estimate",
             0,
             Marker::ARROW,
@@ -45,6 +34,7 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
             color(0.1, 0.4, 1.0),
         ),
         marker(
+            &header,
             "estimate",
             1,
             Marker::SPHERE,
@@ -52,9 +42,52 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
             dot,
             color(1.0, 0.5, 0.0),
         ),
+        target(&header, poses, est, arrow),
+        status(&header, out, est),
     ];
-    let target = marker("target", 2, Marker::ARROW, est, arrow, color(0.1, 0.9, 0.2));
-    markers.push(match &poses.target_pose {
+    MarkerArray { markers }
+}
+
+fn color(r: f32, g: f32, b: f32) -> ColorRGBA {
+    ColorRGBA { r, g, b, a: 0.9 }
+}
+
+/// One marker to add; the rest of its fields default.
+fn marker(
+    header: &Header,
+    ns: &str,
+    id: i32,
+    kind: i32,
+    pose: Pose,
+    scale: Vector3,
+    color: ColorRGBA,
+) -> Marker {
+    Marker {
+        header: header.clone(),
+        ns: ns.into(),
+        id,
+        r#type: kind,
+        action: Marker::ADD,
+        pose,
+        scale,
+        color,
+        ..Default::default()
+    }
+}
+
+/// The goal's target as an arrow; without a goal, its deletion (RViz would
+/// keep showing the last one).
+fn target(header: &Header, poses: &Poses, est: Pose, arrow: Vector3) -> Marker {
+    let target = marker(
+        header,
+        "target",
+        2,
+        Marker::ARROW,
+        est,
+        arrow,
+        color(0.1, 0.9, 0.2),
+    );
+    match &poses.target_pose {
         Some(t) => Marker {
             pose: convert::iso_to_pose(t),
             ..target
@@ -63,7 +96,11 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
             action: Marker::DELETE,
             ..target
         },
-    });
+    }
+}
+
+/// The mode, `f_c`, `theta_c` and any fault as text above the estimate.
+fn status(header: &Header, out: &Output, est: Pose) -> Marker {
     let r = &out.report;
     let mut text_pose = est;
     text_pose.position.z += 0.06;
@@ -82,18 +119,19 @@ pub fn markers(out: &Output, poses: &Poses, stamp: Time, base: &str) -> MarkerAr
         y: 0.0,
         z: 0.02,
     };
-    markers.push(Marker {
+    let white = color(1.0, 1.0, 1.0);
+    Marker {
         text,
         ..marker(
+            header,
             "status",
             3,
             Marker::TEXT_VIEW_FACING,
             text_pose,
             scale,
-            color(1.0, 1.0, 1.0),
+            white,
         )
-    });
-    MarkerArray { markers }
+    }
 }
 
 #[cfg(test)]
