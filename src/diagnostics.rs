@@ -213,31 +213,47 @@ fn inputs(s: &Snapshot) -> DiagnosticStatus {
 }
 
 fn estimator(s: &Snapshot) -> DiagnosticStatus {
-    let (h, r) = (&s.health, s.report);
-    let mut bad = 0;
+    let h = &s.health;
     let last_skip = h.last_skip.map(|u| u.to_string()).unwrap_or_default();
     let problems = h.problems.names().collect::<Vec<_>>().join(", ");
     let geometry = h.geometry.map(|g| g.to_string());
+    let values = estimator_values(s, &last_skip, &problems, geometry.as_deref());
+    let (level, message) = estimator_level(s, &last_skip, &problems, geometry);
+    DiagnosticStatus {
+        level,
+        name: format!("{}: estimator", s.fqn),
+        message,
+        hardware_id: s.cfg.frames.sensor.clone(),
+        values,
+    }
+}
+
+/// The estimator's values: its health, state, tare and noise adaptation.
+fn estimator_values(
+    s: &Snapshot,
+    last_skip: &str,
+    problems: &str,
+    geometry: Option<&str>,
+) -> Vec<KeyValue> {
+    let (h, r) = (&s.health, s.report);
+    let mut bad = 0;
     let mut values = vec![
         kv("covariance positive definite", h.covariance_ok.to_string()),
         kv("NIS (last update)", format!("{:.3}", fin(h.nis, &mut bad))),
         kv("innovation", format!("{:?}", r.innovation)),
         kv("updates applied", h.updates.to_string()),
         kv("updates skipped", h.skipped.to_string()),
-        kv("last skip", last_skip.clone()),
+        kv("last skip", last_skip.to_string()),
         kv(
             "health problems",
             if problems.is_empty() {
                 "none".into()
             } else {
-                problems.clone()
+                problems.to_string()
             },
         ),
         kv("re-initialisations", h.reinitialisations.to_string()),
-        kv(
-            "first-contact check",
-            geometry.clone().unwrap_or_else(|| "ok".into()),
-        ),
+        kv("first-contact check", geometry.unwrap_or("ok").to_string()),
         kv("initialised", r.initialised.to_string()),
         kv("estimator state", r.lifecycle.to_string()),
         kv("in contact", r.in_contact.to_string()),
@@ -264,7 +280,18 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
         ),
     ];
     values.extend(tare_values(&s.last_tare));
-    let (level, message) = if r.initialised && !h.covariance_ok {
+    values
+}
+
+/// The estimator's level and message: the worst of its problems first.
+fn estimator_level(
+    s: &Snapshot,
+    last_skip: &str,
+    problems: &str,
+    geometry: Option<String>,
+) -> (u8, String) {
+    let (h, r) = (&s.health, s.report);
+    if r.initialised && !h.covariance_ok {
         (
             DiagnosticStatus::ERROR,
             "covariance not positive definite".to_string(),
@@ -295,13 +322,6 @@ fn estimator(s: &Snapshot) -> DiagnosticStatus {
             DiagnosticStatus::OK,
             "not initialised (no contact yet)".to_string(),
         )
-    };
-    DiagnosticStatus {
-        level,
-        name: format!("{}: estimator", s.fqn),
-        message,
-        hardware_id: s.cfg.frames.sensor.clone(),
-        values,
     }
 }
 
