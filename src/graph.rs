@@ -271,6 +271,18 @@ impl Watch {
 
     /// Take what arrived, decide; the number of pending node lists.
     fn look(&mut self) -> Result<usize, String> {
+        self.take_lists();
+        let listed = self.lists.values().flatten();
+        if taken(&self.ours, listed.map(|(ns, n)| (ns.as_str(), n.as_str()))) {
+            return Err(refusal(&self.ours, "listed in the ROS graph"));
+        }
+        let writers = self.writers()?;
+        self.pending(&writers)
+    }
+
+    /// The node lists that arrived, each participant's latest kept (ours
+    /// left out).
+    fn take_lists(&mut self) {
         let own = self.dp.guid().prefix;
         loop {
             match self.reader.take_next_sample() {
@@ -303,10 +315,12 @@ impl Watch {
                 }
             }
         }
-        let listed = self.lists.values().flatten();
-        if taken(&self.ours, listed.map(|(ns, n)| (ns.as_str(), n.as_str()))) {
-            return Err(refusal(&self.ours, "listed in the ROS graph"));
-        }
+    }
+
+    /// The other participants' writers and their topics; a refusal if one
+    /// of them is this name's parameter services or its start-up claim.
+    fn writers(&self) -> Result<Vec<(GUID, String)>, String> {
+        let own = self.dp.guid().prefix;
         let writers: Vec<(GUID, String)> = self
             .dp
             .discovered_writers()
@@ -331,6 +345,12 @@ impl Watch {
                 "or starting: a compliant_pivot of this name is starting at the same moment",
             ));
         }
+        Ok(writers)
+    }
+
+    /// The participants whose node list has not arrived: how many are still
+    /// pending; a new reader when they have waited too long.
+    fn pending(&mut self, writers: &[(GUID, String)]) -> Result<usize, String> {
         let now = Instant::now();
         let awaited: Vec<GUID> = writers
             .iter()
