@@ -11,6 +11,7 @@
 //! discovered is not enough, matching comes a moment later), for at most
 //! [`MAX_HOLD`].
 
+use log::{debug, warn};
 use ros2_client::RmwRequestId;
 use ros2_client::dds::rustdds::{
     DomainParticipant, DomainParticipantStatusEvent, DomainParticipantStatusListener, GUID,
@@ -110,13 +111,20 @@ impl<R> Pending<R> {
     }
 
     /// Send what can be sent (in order of arrival), and what waited too long.
+    /// Each held reply's release is logged: at DEBUG when its client's reader
+    /// matched (with the wait), as a WARN ("sent unmatched") after [`MAX_HOLD`].
     pub fn flush(&mut self, gate: &Gate, now: Instant, mut send: impl FnMut(RmwRequestId, R)) {
         if self.items.is_empty() {
             return;
         }
         let items = std::mem::take(&mut self.items);
         for (id, r, since) in items {
-            if gate.ready(&self.topic, &id) || now.saturating_duration_since(since) > MAX_HOLD {
+            let waited = now.saturating_duration_since(since);
+            if gate.ready(&self.topic, &id) {
+                debug!(target: "compliant_pivot", "reply on {} held {:.1} ms, until its client's reader matched", self.topic, waited.as_secs_f64() * 1e3);
+                send(id, r);
+            } else if waited > MAX_HOLD {
+                warn!(target: "compliant_pivot", "reply on {} sent unmatched after {} s: its client's reply reader was not matched, it may not hear it", self.topic, MAX_HOLD.as_secs());
                 send(id, r);
             } else {
                 self.items.push((id, r, since));

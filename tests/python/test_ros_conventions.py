@@ -8,6 +8,7 @@ half of "Simulated time"."""
 
 import os
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -329,3 +330,77 @@ def test_the_readme_run_commands_survive_the_shell():
     for name, line in remaps:
         for token in line.split():
             assert not token.startswith("~/"), f"unquoted ~/ in {name}: {line.strip()}"
+
+
+# A fresh rclpy client (every `ros2 param set` is one), in its own process so
+# that Fast DDS reads the XML profile: its writers' periodic heartbeat comes
+# only every 60 s. It waits for the node in its graph and for the service,
+# sends one set_parameters at once and prints the seconds from the service
+# being ready to the reply (or "timeout").
+FRESH_CLIENT = r"""
+import sys, time
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+rclpy.init()
+node = rclpy.create_node("fresh_client")
+while ("compliant_pivot", "/") not in node.get_node_names_and_namespaces():
+    time.sleep(0.001)
+cli = node.create_client(SetParameters, "/compliant_pivot/set_parameters")
+while not cli.service_is_ready():
+    time.sleep(0.001)
+ready = time.monotonic()
+req = SetParameters.Request(parameters=[Parameter(name="approach.speed", value=ParameterValue(
+    type=ParameterType.PARAMETER_DOUBLE, double_value=0.02))])
+fut = cli.call_async(req)
+rclpy.spin_until_future_complete(node, fut, timeout_sec=float(sys.argv[1]))
+print(f"{time.monotonic() - ready:.3f}" if fut.done() and fut.result().results[0].successful else "timeout")
+"""
+
+SLOW_HEARTBEAT = """<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com"><profiles>
+  <data_writer profile_name="slow_heartbeat" is_default_profile="true">
+    <times><heartbeat_period><sec>60</sec></heartbeat_period></times>
+  </data_writer>
+</profiles></dds>
+"""
+
+REQUEST_TOPIC = "rq/compliant_pivot/set_parametersRequest"
+
+
+def test_a_fresh_clients_first_request_is_answered_without_a_heartbeat_wait(node_binary, ros_domain):
+    """A fresh client's first request often reaches the node before the node
+    has matched the client's request writer, and RustDDS drops it; it is
+    repaired when the writer sends a HEARTBEAT. With the client's periodic
+    heartbeat at 60 s, the answer within 20 s can only come from the
+    heartbeat the node asks for on the match (its preemptive ACKNACK in Fast
+    DDS's form, vendor/rustdds/PATCHED.md): before that fix it waited for the
+    periodic one (3 s by default, the issue's "first set_parameters took 3 s").
+    The node's RustDDS debug log shows each dropped request, so the test
+    checks the case arose; the bound is 3x below the heartbeat period and
+    far above a normal answer (milliseconds), not a latency figure."""
+    profile = params_file(SLOW_HEARTBEAT).replace(".yaml", "")
+    os.rename(profile + ".yaml", profile + ".xml")
+    profile += ".xml"
+    env = dict(os.environ, FASTDDS_DEFAULT_PROFILES_FILE=profile, RMW_IMPLEMENTATION="rmw_fastrtps_cpp")
+    node = start_node(node_binary, env=dict(os.environ, RUST_LOG="info,rustdds::rtps::reader=debug"))
+
+    def dropped():
+        return sum(1 for line in node.output().splitlines() if "has no writer proxy" in line and REQUEST_TOPIC in line)
+
+    try:
+        answers = []
+        for _ in range(5):
+            p = subprocess.run([sys.executable, "-c", FRESH_CLIENT, "20"], env=env, capture_output=True,
+                               text=True, timeout=60)
+            assert p.returncode == 0, p.stdout + p.stderr
+            answers.append(p.stdout.strip().splitlines()[-1])
+            if dropped():
+                break
+        assert "timeout" not in answers, f"answers {answers}; node log:\n{node.output()[-3000:]}"
+        assert dropped(), (f"no client's first request was dropped in {len(answers)} tries (answers {answers}): "
+                           "the case under test did not arise")
+        assert "sent unmatched" not in node.output(), node.output()[-3000:]
+    finally:
+        node.stop()
+        os.unlink(profile)
