@@ -44,7 +44,55 @@ pub struct Endpoints {
     pub params: ParamServices,
 }
 
+// The endpoints' constructors, with the error naming the endpoint.
+macro_rules! topic {
+    ($node:expr, $name:expr, $pkg:literal, $ty:literal, $qos:expr) => {
+        $node
+            .create_topic(&name($name)?, MessageTypeName::new($pkg, $ty), &$qos)
+            .map_err(|e| format!("topic {}: {e:?}", $name))?
+    };
+}
+macro_rules! sub {
+    ($node:expr, $name:expr, $pkg:literal, $ty:literal, $qos:expr) => {{
+        let topic = topic!($node, $name, $pkg, $ty, $qos);
+        $node
+            .create_subscription(&topic, Some($qos))
+            .map_err(|e| format!("subscription {}: {e:?}", $name))?
+    }};
+}
+macro_rules! publ {
+    ($node:expr, $name:expr, $pkg:literal, $ty:literal) => {{
+        let topic = topic!($node, $name, $pkg, $ty, output_qos());
+        $node
+            .create_publisher(&topic, Some(output_qos()))
+            .map_err(|e| format!("publisher {}: {e:?}", $name))?
+    }};
+}
+macro_rules! trigger {
+    ($node:expr, $name:expr) => {
+        $node
+            .create_server(
+                ServiceMapping::Enhanced,
+                &name($name)?,
+                &ServiceTypeName::new("std_srvs", "Trigger"),
+                service_qos(),
+                service_qos(),
+            )
+            .map_err(|e| format!("service {}: {e:?}", $name))?
+    };
+}
+
+/// The pose subscriptions of `general.pose_source`: `~/ee_pose` and
+/// `~/surface_pose`, or `/tf` and `/tf_static`.
+type PoseSubscriptions = (
+    Option<Subscription<PoseStamped>>,
+    Option<Subscription<PoseStamped>>,
+    Option<Subscription<TFMessage>>,
+    Option<Subscription<TFMessage>>,
+);
+
 impl Endpoints {
+    /// Every endpoint, in the order they always were created.
     pub fn new(
         node: &mut Node,
         _context: &Context,
@@ -52,105 +100,35 @@ impl Endpoints {
         t: &Topics,
         cfg: &Config,
     ) -> Result<Endpoints, String> {
-        macro_rules! topic {
-            ($name:expr, $pkg:literal, $ty:literal, $qos:expr) => {
-                node.create_topic(&name($name)?, MessageTypeName::new($pkg, $ty), &$qos)
-                    .map_err(|e| format!("topic {}: {e:?}", $name))?
-            };
-        }
-        macro_rules! sub {
-            ($name:expr, $pkg:literal, $ty:literal, $qos:expr) => {{
-                let topic = topic!($name, $pkg, $ty, $qos);
-                node.create_subscription(&topic, Some($qos))
-                    .map_err(|e| format!("subscription {}: {e:?}", $name))?
-            }};
-        }
-        macro_rules! publ {
-            ($name:expr, $pkg:literal, $ty:literal) => {{
-                let topic = topic!($name, $pkg, $ty, output_qos());
-                node.create_publisher(&topic, Some(output_qos()))
-                    .map_err(|e| format!("publisher {}: {e:?}", $name))?
-            }};
-        }
-        macro_rules! trigger {
-            ($name:expr) => {
-                node.create_server(
-                    ServiceMapping::Enhanced,
-                    &name($name)?,
-                    &ServiceTypeName::new("std_srvs", "Trigger"),
-                    service_qos(),
-                    service_qos(),
-                )
-                .map_err(|e| format!("service {}: {e:?}", $name))?
-            };
-        }
-        let (ee_pose, surface_pose, tf, tf_static) = match cfg.general.pose_source {
-            PoseSource::Topics => (
-                Some(sub!(
-                    &t.ee_pose,
-                    "geometry_msgs",
-                    "PoseStamped",
-                    sensor_qos(10)
-                )),
-                Some(sub!(
-                    &t.surface_pose,
-                    "geometry_msgs",
-                    "PoseStamped",
-                    sensor_qos(10)
-                )),
-                None,
-                None,
-            ),
-            // tf2's listener QoS: /tf keep last 100; /tf_static reliable, transient local.
-            PoseSource::Tf => (
-                None,
-                None,
-                Some(sub!(&t.tf, "tf2_msgs", "TFMessage", sensor_qos(100))),
-                Some(sub!(
-                    &t.tf_static,
-                    "tf2_msgs",
-                    "TFMessage",
-                    latched_qos(100)
-                )),
-            ),
-        };
-        let action = node
-            .create_action_server::<ManipulateGoal, ManipulateResult, ManipulateFeedback>(
-                ServiceMapping::Enhanced,
-                &name(&t.manipulate)?,
-                &ActionTypeName::new("compliant_pivot_msgs", "Manipulate"),
-                // ROS 2 action defaults: services and feedback volatile; status transient local.
-                ActionServerQosPolicies {
-                    goal_service: service_qos(),
-                    result_service: service_qos(),
-                    cancel_service: service_qos(),
-                    feedback_publisher: output_qos(),
-                    status_publisher: latched_qos(1),
-                },
-            )
-            .map_err(|e| format!("action {}: {e:?}", t.manipulate))?;
-        // rclcpp's ClockQoS: best effort, keep last 1 (a best-effort reader
-        // also takes from a reliable /clock, as Gazebo's is).
-        let clock = if cfg.general.use_sim_time {
-            Some(sub!(&t.clock, "rosgraph_msgs", "Clock", sensor_qos(1)))
-        } else {
-            None
-        };
+        let (ee_pose, surface_pose, tf, tf_static) = pose_subscriptions(node, t, cfg)?;
+        let action = action_server(node, t)?;
+        let clock = clock(node, t, cfg)?;
         Ok(Endpoints {
             clock,
-            wrench: sub!(&t.wrench, "geometry_msgs", "WrenchStamped", sensor_qos(10)),
+            wrench: sub!(
+                node,
+                &t.wrench,
+                "geometry_msgs",
+                "WrenchStamped",
+                sensor_qos(10)
+            ),
             ee_pose,
             surface_pose,
             tf,
             tf_static,
-            twist: publ!(&t.cmd_twist, "geometry_msgs", "TwistStamped"),
-            state: publ!(&t.state, "compliant_pivot_msgs", "ContactState"),
-            object_pose: publ!(&t.object_pose, "geometry_msgs", "PoseWithCovarianceStamped"),
-            contact_wrench: publ!(&t.contact_wrench, "geometry_msgs", "WrenchStamped"),
-            markers: publ!(&t.markers, "visualization_msgs", "MarkerArray"),
-            diagnostics: publ!(&t.diagnostics, "diagnostic_msgs", "DiagnosticArray"),
-            tare: trigger!(&t.tare),
-            stop: trigger!(&t.stop),
+            twist: publ!(node, &t.cmd_twist, "geometry_msgs", "TwistStamped"),
+            state: publ!(node, &t.state, "compliant_pivot_msgs", "ContactState"),
+            object_pose: publ!(
+                node,
+                &t.object_pose,
+                "geometry_msgs",
+                "PoseWithCovarianceStamped"
+            ),
+            contact_wrench: publ!(node, &t.contact_wrench, "geometry_msgs", "WrenchStamped"),
+            markers: publ!(node, &t.markers, "visualization_msgs", "MarkerArray"),
+            diagnostics: publ!(node, &t.diagnostics, "diagnostic_msgs", "DiagnosticArray"),
+            tare: trigger!(node, &t.tare),
+            stop: trigger!(node, &t.stop),
             action,
             params: ParamServices::new(node, names)?,
         })
@@ -179,4 +157,79 @@ impl Endpoints {
         r.register(self.action.result_server(), T_ACTION, Interest::READABLE)?;
         Ok(())
     }
+}
+
+fn pose_subscriptions(
+    node: &mut Node,
+    t: &Topics,
+    cfg: &Config,
+) -> Result<PoseSubscriptions, String> {
+    Ok(match cfg.general.pose_source {
+        PoseSource::Topics => (
+            Some(sub!(
+                node,
+                &t.ee_pose,
+                "geometry_msgs",
+                "PoseStamped",
+                sensor_qos(10)
+            )),
+            Some(sub!(
+                node,
+                &t.surface_pose,
+                "geometry_msgs",
+                "PoseStamped",
+                sensor_qos(10)
+            )),
+            None,
+            None,
+        ),
+        // tf2's listener QoS: /tf keep last 100; /tf_static reliable, transient local.
+        PoseSource::Tf => (
+            None,
+            None,
+            Some(sub!(node, &t.tf, "tf2_msgs", "TFMessage", sensor_qos(100))),
+            Some(sub!(
+                node,
+                &t.tf_static,
+                "tf2_msgs",
+                "TFMessage",
+                latched_qos(100)
+            )),
+        ),
+    })
+}
+
+/// `~/manipulate`, with the ROS 2 action defaults: services and feedback
+/// volatile; status transient local.
+fn action_server(node: &mut Node, t: &Topics) -> Result<ManipulateServer, String> {
+    node.create_action_server::<ManipulateGoal, ManipulateResult, ManipulateFeedback>(
+        ServiceMapping::Enhanced,
+        &name(&t.manipulate)?,
+        &ActionTypeName::new("compliant_pivot_msgs", "Manipulate"),
+        ActionServerQosPolicies {
+            goal_service: service_qos(),
+            result_service: service_qos(),
+            cancel_service: service_qos(),
+            feedback_publisher: output_qos(),
+            status_publisher: latched_qos(1),
+        },
+    )
+    .map_err(|e| format!("action {}: {e:?}", t.manipulate))
+}
+
+/// `/clock` under `use_sim_time`, with rclcpp's ClockQoS: best effort, keep
+/// last 1 (a best-effort reader also takes from a reliable /clock, as
+/// Gazebo's is).
+fn clock(node: &mut Node, t: &Topics, cfg: &Config) -> Result<Option<Subscription<Clock>>, String> {
+    Ok(if cfg.general.use_sim_time {
+        Some(sub!(
+            node,
+            &t.clock,
+            "rosgraph_msgs",
+            "Clock",
+            sensor_qos(1)
+        ))
+    } else {
+        None
+    })
 }
