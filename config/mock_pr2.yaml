@@ -73,6 +73,8 @@ node:
   ee_pose_noise: 0.0        # m, std per axis (encoder-accurate: 0)
   ground_truth_every: 1     # publish ground truth with every N-th wrench sample
   cmd_timeout: 0.1          # s: a command older than this (by arrival) counts as zero
+  consumer_delay: 0.0       # s from a twist's arrival to the arm acting on it (the consumer's latency)
+  consumer_rate: 0.0        # Hz at which the arm takes a new twist, holding it between; 0 = every step
   publish_tf: true          # /tf with the poses, /tf_static ee -> sensor
   max_dt: 0.02              # s: physics step clamp when the loop stalls
   status_period: 0.0        # s between status lines on stderr (0: off)

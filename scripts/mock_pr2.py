@@ -47,7 +47,9 @@ depth 10): the twist of the ee origin (linear velocity of the
 ``l_gripper_tool_frame`` origin, angular velocity), expressed in
 ``header.frame_id`` = ``base_link`` (or empty) or ``l_gripper_tool_frame``
 (the ee frame).  Other frames and non-finite commands are ignored (treated
-as zero, warned once).  A command older than ``node.cmd_timeout`` (0.1 s, by
+as zero, warned once).  ``node.consumer_delay`` / ``node.consumer_rate``
+model the arm controller that consumes the twist (mock_pr2/consumer.py).
+A command older than ``node.cmd_timeout`` (0.1 s, by
 arrival time) counts as zero, like a real arm controller's watchdog.
 
 Stamps are the node clock (system time) at the physics step; the ground
@@ -116,6 +118,7 @@ from typing import Any, List, Mapping, Optional
 import numpy as np
 
 from mock_pr2.config import DEFAULT_CONFIG, ConfigError, load_config, physics_params
+from mock_pr2.consumer import Consumer
 from mock_pr2.physics import MockPR2Physics, quat_multiply, rotvec_to_quat
 
 # Lock-step: wall seconds of /clock at the start time after the peer is
@@ -134,6 +137,8 @@ class NodeParams:
     ee_pose_noise: float = 0.0
     ground_truth_every: int = 1
     cmd_timeout: float = 0.1
+    consumer_delay: float = 0.0        # s from a twist's arrival to the arm acting on it (mock_pr2/consumer.py)
+    consumer_rate: float = 0.0         # Hz at which the arm takes a new twist (held between); 0 = every step
     publish_tf: bool = True
     max_dt: float = 0.02
     status_period: float = 0.0
@@ -208,7 +213,7 @@ class NodeParams:
         if self.ground_truth_every < 1:
             bad("ground_truth_every", "must be >= 1")
         for key in ("tag_jitter_position", "tag_jitter_angle", "ee_pose_noise", "status_period",
-                    "delay_wrench", "delay_ee_pose", "delay_tag_pose"):
+                    "delay_wrench", "delay_ee_pose", "delay_tag_pose", "consumer_delay", "consumer_rate"):
             if getattr(self, key) < 0:
                 bad(key, "must be >= 0")
         for key in ("drop_wrench", "drop_ee_pose", "drop_tag_pose", "nan_probability"):
@@ -321,6 +326,7 @@ class MockPR2:
         self.M = dict(PoseStamped=PoseStamped, TransformStamped=TransformStamped,
                       WrenchStamped=WrenchStamped, TFMessage=TFMessage, GroundTruth=GroundTruth)
         self.sim = MockPR2Physics(phys_params)
+        self.consumer = Consumer(node_params.consumer_delay, node_params.consumer_rate)
         # Separate stream for the node's own draws (jitter, faults), so that
         # changing a fault does not change the physics noise.
         self.rng = np.random.default_rng(None if seed is None else seed + 1)
@@ -634,7 +640,7 @@ class MockPR2:
             prev_iter = now
             dt = min(now - last, P.max_dt)
             last = now
-            cmd, frame = self.command(now)
+            cmd, frame = self.consumer.take(now, self.command(now))
             self.sim.step(dt, cmd if cmd is not None else np.zeros(6), frame)
             tag_due = now >= next_tag
             if tag_due:
@@ -735,7 +741,7 @@ class MockPR2:
             t_run = (ns - t0) * 1e-9
             with self._cond:
                 self._sim_now = now
-            cmd, frame = self.command(now)
+            cmd, frame = self.consumer.take(now, self.command(now))
             self.sim.step(dt, cmd if cmd is not None else zero, frame)
             stamp = self._stamp_msg(ns)
             self.pub_clock.publish(self.M["Clock"](clock=stamp))

@@ -22,6 +22,8 @@ pub struct MockNode {
     pub tag_jitter_angle: f64,
     pub ground_truth_every: u64,
     pub cmd_timeout: f64,
+    pub consumer_delay: f64,
+    pub consumer_rate: f64,
     pub base_frame: String,
     pub ee_frame: String,
     pub sensor_frame: String,
@@ -38,6 +40,8 @@ impl Default for MockNode {
             tag_jitter_angle: 0.002,
             ground_truth_every: 10,
             cmd_timeout: 0.1,
+            consumer_delay: 0.0,
+            consumer_rate: 0.0,
             base_frame: "base_link".into(),
             ee_frame: "l_gripper_tool_frame".into(),
             sensor_frame: "l_force_torque_link".into(),
@@ -52,6 +56,60 @@ pub struct MockConfig {
     pub physics: PhysicsParams,
     #[serde(default)]
     pub node: MockNode,
+}
+
+/// The twist's consumer (scripts/mock_pr2/consumer.py, the same model):
+/// the arm acts on a command `delay` after it arrived and takes a new one
+/// only at its `rate` (holding the last between); 0 and 0: every step's.
+pub struct Consumer {
+    delay: f64,
+    period: f64,
+    queue: std::collections::VecDeque<(f64, Command)>,
+    current: Command,
+    held: Command,
+    next_tick: Option<f64>,
+}
+
+/// A command in force: the twist (`None`: none, zero) and its frame.
+pub type Command = (Option<[f64; 6]>, TwistFrame);
+
+impl Consumer {
+    pub fn new(delay: f64, rate: f64) -> Result<Consumer, String> {
+        if !(delay >= 0.0 && delay.is_finite() && rate >= 0.0 && rate.is_finite()) {
+            return Err(format!(
+                "node.consumer_delay {delay} and node.consumer_rate {rate}: must be >= 0"
+            ));
+        }
+        Ok(Consumer {
+            delay,
+            period: if rate > 0.0 { 1.0 / rate } else { 0.0 },
+            queue: Default::default(),
+            current: (None, TwistFrame::Base),
+            held: (None, TwistFrame::Base),
+            next_tick: None,
+        })
+    }
+
+    /// What the arm executes at `now` given the command in force now.
+    pub fn take(&mut self, now: f64, command: Command) -> Command {
+        self.queue.push_back((now, command));
+        // 1e-9: the step grid's rounding must not delay a command by a step.
+        while self
+            .queue
+            .front()
+            .is_some_and(|(t, _)| *t <= now - self.delay + 1e-9)
+        {
+            self.current = self.queue.pop_front().expect("not empty").1;
+        }
+        if self.period <= 0.0 {
+            return self.current;
+        }
+        if self.next_tick.is_none_or(|t| now >= t - 1e-9) {
+            self.held = self.current;
+            self.next_tick = Some(self.next_tick.unwrap_or(now) + self.period);
+        }
+        self.held
+    }
 }
 
 /// What one step publishes, in the mock's order (poses first).
@@ -74,6 +132,7 @@ pub struct Mock {
     cmd: [f64; 6],
     cmd_frame: TwistFrame,
     cmd_arrival: f64,
+    consumer: Consumer,
     /// The stamp whose twist drives the next step, until it came.
     awaiting: Option<i64>,
 }
@@ -94,6 +153,7 @@ impl Mock {
             cmd_frame: TwistFrame::Base,
             cmd_arrival: f64::NEG_INFINITY,
             awaiting: None,
+            consumer: Consumer::new(n.consumer_delay, n.consumer_rate)?,
             node: n,
         })
     }
@@ -112,13 +172,14 @@ impl Mock {
         self.k += 1;
         let ns = self.ns(self.k);
         let now = ns as f64 * 1e-9;
-        let cmd = if now - self.cmd_arrival > self.node.cmd_timeout {
-            [0.0; 6]
+        let in_force = if now - self.cmd_arrival > self.node.cmd_timeout {
+            (None, TwistFrame::Base)
         } else {
-            self.cmd
+            (Some(self.cmd), self.cmd_frame)
         };
+        let (cmd, frame) = self.consumer.take(now, in_force);
         self.sim
-            .step(self.step_ns as f64 * 1e-9, cmd, self.cmd_frame);
+            .step(self.step_ns as f64 * 1e-9, cmd.unwrap_or([0.0; 6]), frame);
         self.awaiting = Some(ns);
         let stamp = Time::from_nanos(ns);
         let header = |frame: &str| Header {
@@ -220,5 +281,43 @@ fn pose(p: [f64; 3], q: [f64; 4]) -> Pose {
             z: q[2],
             w: q[3],
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const A: Command = (Some([1.0; 6]), TwistFrame::Base);
+    const B: Command = (Some([2.0; 6]), TwistFrame::Ee);
+    const NONE: Command = (None, TwistFrame::Base);
+
+    fn steps(c: &mut Consumer, cmds: &[Command]) -> Vec<Command> {
+        cmds.iter()
+            .enumerate()
+            .map(|(k, cmd)| c.take(k as f64 * 1e-3, *cmd))
+            .collect()
+    }
+
+    /// The same cases as tests/python/test_consumer.py: the two mocks agree.
+    #[test]
+    fn the_consumer_delays_and_samples_as_the_python_one() {
+        assert_eq!(
+            steps(&mut Consumer::new(0.0, 0.0).unwrap(), &[A, B, A]),
+            [A, B, A]
+        );
+        assert_eq!(
+            steps(&mut Consumer::new(0.002, 0.0).unwrap(), &[A, B, B, A, A, A]),
+            [NONE, NONE, A, B, B, A]
+        );
+        assert_eq!(
+            steps(
+                &mut Consumer::new(0.0, 250.0).unwrap(),
+                &[A, B, B, B, B, A, A, A, A]
+            ),
+            [A, A, A, A, B, B, B, B, A]
+        );
+        assert!(Consumer::new(-0.1, 0.0).is_err());
+        assert!(Consumer::new(0.0, f64::NAN).is_err());
     }
 }

@@ -349,8 +349,11 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, t
 # Noise and tag jitter off: both paths then compute the same numbers (the
 # physics agree to rounding: test_sim_equivalence.py; the node's core is the
 # same code), so the traces agree to within rounding carried by the loop.
+# The twist's consumer is a Servo-like one (100 Hz, 20 ms: consumer.py),
+# so that both mocks' consumer models are compared too.
 QUIET = ["--mock-set", "physics.noise_force=0", "--mock-set", "physics.noise_torque=0",
-         "--mock-set", "node.tag_jitter_position=0", "--mock-set", "node.tag_jitter_angle=0"]
+         "--mock-set", "node.tag_jitter_position=0", "--mock-set", "node.tag_jitter_angle=0",
+         "--mock-set", "node.consumer_rate=100", "--mock-set", "node.consumer_delay=0.02"]
 
 
 def _trace(out, key="pivoting_default"):
