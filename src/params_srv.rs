@@ -92,6 +92,34 @@ fn check(
     Ok(value)
 }
 
+/// Why a change of `use_sim_time` is refused now, if it is: during a goal or
+/// a tare the node's clock would jump under them (input ages, timeouts,
+/// rates; docs/ros2.md, "Simulated time").
+fn clock_change_refusal(goal_active: bool, taring: bool) -> Option<String> {
+    let why = if goal_active {
+        "a goal is active (cancel it or call ~/stop first)"
+    } else if taring {
+        "a tare is measuring (set it after the tare's end)"
+    } else {
+        return None;
+    };
+    Some(format!(
+        "use_sim_time cannot change while {why}: the node's clock would jump under it"
+    ))
+}
+
+/// `name := value` is refused now (not by its declaration): a change of
+/// `use_sim_time` during a goal or a tare. Setting the value it has is no change.
+fn refused_now(engine: &Engine, name: &str, value: &ParamValue) -> Result<(), String> {
+    if name != "use_sim_time" || get_value(engine, name).as_ref() == Some(value) {
+        return Ok(());
+    }
+    match clock_change_refusal(engine.active_goal().is_some(), engine.taring()) {
+        Some(why) => Err(why),
+        None => Ok(()),
+    }
+}
+
 impl ParamServices {
     pub fn new(node: &mut Node, names: &Names) -> Result<ParamServices, String> {
         let qos = QosProfile::publisher_default()
@@ -253,6 +281,7 @@ impl ParamServices {
                 // Each parameter alone, as rclcpp's set_parameters does.
                 let mut next = engine.config().clone();
                 let result = check(&mut next, &p.name, p.value.clone())
+                    .and_then(|v| refused_now(engine, &p.name, &v).map(|()| v))
                     .and_then(|v| engine.set_parameter(&p.name, &v).map_err(|e| e.to_string()));
                 match &result {
                     Ok(()) => {
@@ -282,7 +311,9 @@ impl ParamServices {
             let mut checked = Vec::new();
             let mut result = Ok(());
             for p in &req.parameter {
-                match check(&mut next, &p.name, p.value.clone()) {
+                match check(&mut next, &p.name, p.value.clone())
+                    .and_then(|v| refused_now(engine, &p.name, &v).map(|()| v))
+                {
                     Ok(v) => checked.push((p.name.clone(), v, p.value.clone())),
                     Err(e) => {
                         result = Err(e);
@@ -461,8 +492,25 @@ mod tests {
         assert_eq!(d.floating_point_range[0].to_value, 60.0);
         assert!(d.integer_range.is_empty());
         let d = describe("use_sim_time");
-        assert!(d.read_only && d.r#type == raw::ParameterType::BOOL);
+        assert!(!d.read_only && d.r#type == raw::ParameterType::BOOL);
         assert_eq!(describe("nope").r#type, raw::ParameterType::NOT_SET);
+    }
+
+    #[test]
+    fn use_sim_time_changes_only_outside_goals_and_tares() {
+        assert_eq!(clock_change_refusal(false, false), None);
+        let goal = clock_change_refusal(true, false).unwrap();
+        assert!(
+            goal.contains("a goal is active") && goal.contains("clock would jump"),
+            "{goal}"
+        );
+        let tare = clock_change_refusal(false, true).unwrap();
+        assert!(tare.contains("a tare is measuring"), "{tare}");
+        // Idle: a change passes; the value it has passes always.
+        let engine = Engine::new(params::Config::default());
+        assert!(refused_now(&engine, "use_sim_time", &ParamValue::Bool(true)).is_ok());
+        assert!(refused_now(&engine, "use_sim_time", &ParamValue::Bool(false)).is_ok());
+        assert!(refused_now(&engine, "approach.speed", &ParamValue::Double(0.02)).is_ok());
     }
 
     #[test]
@@ -484,12 +532,9 @@ mod tests {
                 .unwrap_err()
                 .contains("type double_array, not integer_array")
         );
-        let sim = to_raw(&ParamValue::Bool(false));
-        assert!(
-            check(&mut cfg, "use_sim_time", sim)
-                .unwrap_err()
-                .contains("read-only")
-        );
+        let sim = to_raw(&ParamValue::Bool(true));
+        assert!(check(&mut cfg, "use_sim_time", sim).is_ok());
+        assert!(cfg.general.use_sim_time);
         let good = to_raw(&ParamValue::DoubleArray(vec![2.0, 2.0, 1.0]));
         assert!(check(&mut cfg, "controller.regulation_gains", good).is_ok());
         assert_eq!(

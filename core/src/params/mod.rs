@@ -52,8 +52,9 @@ declare_params! {
     general: General "" {
         /// Where poses come from: 'topics' (~/ee_pose, ~/surface_pose) or 'tf' (/tf, /tf_static).
         pose_source: PoseSource = PoseSource::Topics, fixed, Any;
-        /// Use the time of /clock instead of the system clock (every ROS 2 node has it).
-        use_sim_time: bool = false, fixed, Any;
+        /// Use the time of /clock instead of the system clock (every ROS 2 node
+        /// has it); settable at run time, except during a goal or a tare.
+        use_sim_time: bool = false, runtime, Any;
     }
     /// Frame names.
     frames: Frames "frames." {
