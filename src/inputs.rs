@@ -295,6 +295,20 @@ impl Inputs {
             })
     }
 
+    /// The node's clock was switched (`use_sim_time` set at run time): the
+    /// arrival times are of the other clock, so ages would be wrong (on a
+    /// later clock a stale input would look fresh). Forget the poses and
+    /// when each input last came (the counts stay); static transforms stay.
+    /// The node waits for new poses as at start.
+    pub fn clock_switched(&mut self) {
+        for i in [&mut self.wrench, &mut self.ee, &mut self.surface] {
+            i.last = None;
+        }
+        self.ee_history = History::new(false);
+        self.surface_pose = None;
+        self.tf.clear_dynamic();
+    }
+
     /// End a diagnostics window of `seconds` for all three inputs.
     pub fn close_window(&mut self, seconds: f64) {
         for i in [&mut self.wrench, &mut self.ee, &mut self.surface] {

@@ -168,6 +168,17 @@ impl NodeCore {
         &self.inputs
     }
 
+    /// The node's clock was switched (`use_sim_time` set at run time, never
+    /// during a goal or a tare): every time kept is of the other clock. The
+    /// inputs are forgotten ([`Inputs::clock_switched`]), the output
+    /// schedule starts again at `now` (zero under simulated time before the
+    /// first `/clock`, as at start), and so does the warning throttle.
+    pub fn clock_switched(&mut self, now: NodeTime) {
+        self.inputs.clock_switched();
+        self.schedule = Schedule::new(self.engine.config(), now);
+        self.inconsistent_warned = None;
+    }
+
     /// Diagnostics end a window of the inputs' statistics.
     pub fn close_input_window(&mut self, seconds: f64) {
         self.inputs.close_window(seconds);

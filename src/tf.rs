@@ -292,6 +292,12 @@ impl TfBuffer {
         TfBuffer::default()
     }
 
+    /// Forget every dynamic transform and keep the static ones, as tf2's
+    /// `BufferCore::clear` (tf2_ros calls it when the clock jumps back).
+    pub fn clear_dynamic(&mut self) {
+        self.links.retain(|_, link| link.history.is_static);
+    }
+
     /// Store the transform `child` in `parent` at `stamp` (a zero stamp is
     /// the arrival's, as for the wrench). Returns an error text for
     /// transforms that cannot be stored (empty or equal frames). A new

@@ -29,7 +29,7 @@ use crate::{logging, signal};
 use compliant_pivot_core::noise::MeasuredNoise;
 use compliant_pivot_core::params::Config;
 use goal_server::GoalServer;
-use log::{debug, info, warn};
+use log::{debug, error, info, warn};
 use replies::Replies;
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions};
@@ -41,6 +41,7 @@ mod intake;
 mod publish;
 mod replies;
 mod serve;
+mod sim_time;
 
 /// Longest poll sleep: bounds the latency of stale-input detection, of the
 /// idle heartbeat and of a signal that lands just before the poll.

@@ -18,6 +18,9 @@ impl Runtime {
         if !changed.is_empty() {
             debug!(target: "compliant_pivot", "parameters changed: {}", changed.join(", "));
         }
+        if changed.iter().any(|n| n == "use_sim_time") {
+            self.use_sim_time_set();
+        }
         self.publish(&mut outs);
         self.outs = outs;
     }
