@@ -411,3 +411,27 @@ def test_headless_results_do_not_depend_on_the_jobs(headless_binary, tmp_path):
         texts.append([(out / "regulation_default" / f"run_{k}.csv").read_text() for k in range(2)])
     assert texts[0] == texts[1]
     assert texts[0][0] != texts[0][1], "two seeds, two traces"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sets", [
+    ("node.consumer_rate=100", "node.consumer_delay=0.02", "physics.lag_tau=0.5"),
+    ("node.consumer_delay=1.0",),
+], ids=["servo_like_and_arm_lag_500ms", "consumer_delay_1s"])
+def test_the_stated_consumer_limits_hold(headless_binary, tmp_path, sets):
+    """docs/consumers.md: the default gains tolerate a Servo-like consumer
+    behind an arm lag of 0.5 s, and a consumer latency of 1 s: every goal
+    succeeds, keeps contact, ends within 2 mm and 0.01 rad of its targets."""
+    argv = [sys.executable, str(RUNNER), "--runs", "2", "--duration", "15", "--seed", str(SEED),
+            "--experiments", "regulation_default,pivoting_default", "--out", str(tmp_path),
+            "--headless-bin", str(headless_binary), "--jobs", "2"]
+    for s in sets:
+        argv += ["--mock-set", s]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout[-3000:]}\n{r.stderr[-2000:]}"
+    for key in ("regulation_default", "pivoting_default"):
+        recs = [json.loads(f.read_text()) for f in sorted((tmp_path / key).glob("run_*.json"))]
+        assert len(recs) == 2 and all(rec["ok"] for rec in recs), [rec.get("failure") for rec in recs]
+        for rec in recs:
+            m = rec["metrics"]
+            assert m["final_task_x_c"] <= 0.002 and m["final_task_theta_c"] <= 0.01, (key, m)
