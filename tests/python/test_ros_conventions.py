@@ -24,8 +24,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import Log, Parameter, ParameterEvent, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
-from rclpy.qos import DurabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -128,15 +129,16 @@ def test_descriptors_ranges_type_changes_and_use_sim_time(node_binary, peer):
                                                         "use_sim_time"])).descriptors
         assert d[0].floating_point_range and d[0].floating_point_range[0].to_value == 1.0
         assert d[1].floating_point_range and d[1].floating_point_range[0].from_value == 1e-3
-        assert d[2].read_only and d[2].type == ParameterType.PARAMETER_BOOL
+        assert not d[2].read_only and d[2].type == ParameterType.PARAMETER_BOOL
         # No implicit type change, as rcl: an integer for a double is refused.
         r = set_param(peer, "/compliant_pivot", "estimator.max_dt",
                       ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=1))
         assert not r.successful and "type double" in r.reason, r.reason
-        # use_sim_time: described read-only, and a set is refused the same way.
+        # use_sim_time: settable at run time (test_use_sim_time_switches_at_run_time);
+        # its own value is no change.
         r = set_param(peer, "/compliant_pivot", "use_sim_time",
                       ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False))
-        assert not r.successful and "read-only" in r.reason, r.reason
+        assert r.successful, r.reason
         assert get_param(peer, "/compliant_pivot", "use_sim_time") is False
     finally:
         node.stop()
@@ -230,6 +232,66 @@ def test_use_sim_time_waits_for_clock_then_runs_on_it(node_binary, peer):
         node.stop()
 
 
+def test_use_sim_time_switches_at_run_time(node_binary, peer):
+    """`use_sim_time` set at run time, as in rclcpp: true subscribes to /clock
+    (best effort), publishes nothing but the "waiting for /clock" diagnostics
+    until it comes, then runs on it; false drops the subscription and runs on
+    the system clock again. Each change is announced on /parameter_events.
+    (Refused during a goal or a tare: src/params_srv.rs's unit tests.)"""
+    twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos(200))
+    diags = peer.record(DiagnosticArray, "/diagnostics", reliable_qos())
+    events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
+    clock = peer.node.create_publisher(Clock, "/clock", 10)
+    node = started(node_binary)
+
+    def clock_subscribers():
+        return [s for s in peer.node.get_subscriptions_info_by_topic("/clock") if s.node_name == "compliant_pivot"]
+
+    def announced(value):
+        return [e for _, e in events if e.node == "/compliant_pivot" and any(
+            p.name == "use_sim_time" and p.value.bool_value is value for p in e.changed_parameters)] or None
+
+    def sim(value):
+        r = set_param(peer, "/compliant_pivot", "use_sim_time",
+                      ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value))
+        assert r.successful, r.reason
+        return time.monotonic()
+
+    try:
+        peer.wait_node("compliant_pivot")
+        # The idle heartbeat, stamped with the system clock.
+        wait_for(lambda: twists and twists[-1][1].header.stamp.sec > 1e9 or None, 10, "a heartbeat twist")
+        assert not clock_subscribers()
+        switched = sim(True)
+        assert get_param(peer, "/compliant_pivot", "use_sim_time") is True
+        wait_for(lambda: announced(True), 5, "the change on /parameter_events")
+        subs = wait_for(lambda: clock_subscribers() or None, 10, "the node's /clock subscription")
+        assert subs[0].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        wait_for(lambda: [d for t, d in diags if t > switched and d.status
+                          and "waiting for /clock" in d.status[0].message] or None,
+                 10, "diagnostics saying the node waits for /clock")
+        # Nothing else before the first /clock (the twists in flight at the switch aside).
+        late = [m for t, m in twists if t > switched + 0.5]
+        assert not late, f"a twist before the first /clock: {late[0].header.stamp}"
+        peer.wait_matched(clock)
+        deadline, t_sim = time.monotonic() + 10, 100.0
+        while time.monotonic() < deadline and not [m for t, m in twists if t > switched + 0.5]:
+            t_sim += 0.01
+            clock.publish(Clock(clock=Time(sec=int(t_sim), nanosec=int((t_sim % 1) * 1e9))))
+            time.sleep(0.01)
+        on_sim = [m for t, m in twists if t > switched + 0.5]
+        assert on_sim and 100 <= on_sim[-1].header.stamp.sec <= 120, on_sim[-1:]
+        # Back to the system clock: its stamps again, and no /clock subscription.
+        back = sim(False)
+        wait_for(lambda: announced(False), 5, "the change back on /parameter_events")
+        wait_for(lambda: [m for t, m in twists if t > back + 0.2 and m.header.stamp.sec > 1e9] or None, 10,
+                 "a heartbeat twist stamped with the system clock again")
+        wait_for(lambda: not clock_subscribers() or None, 10, "the /clock subscription gone")
+        assert "use_sim_time: true" in node.output() and "use_sim_time: false" in node.output()
+    finally:
+        node.stop()
+
+
 def _ns(k):
     """The stamp of step k: 100 s + k ms."""
     return Time(sec=100, nanosec=k * 1_000_000)
@@ -310,6 +372,58 @@ def test_sim_time_holds_a_wrench_for_the_pose_of_its_step(node_binary, peer):
         wait_for(lambda: counted() is not None and int(counted()) >= 3 or None, 10,
                  "diagnostics counting the sync timeouts")
         assert int(counted()) == 3, counted()
+    finally:
+        node.stop()
+
+
+def test_use_sim_time_is_not_changed_during_a_tare(node_binary, peer):
+    """A change of use_sim_time while a tare measures is refused with the
+    reason (the node's clock would jump under it; a goal likewise), and
+    accepted after the tare's end. In lock-step simulated time, so the
+    tare's end is a step, not a wall-clock guess."""
+    twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos(100))
+    clock = peer.node.create_publisher(Clock, "/clock", reliable_qos())
+    wrench = peer.node.create_publisher(WrenchStamped, "/compliant_pivot/wrench", reliable_qos())
+    ee = peer.node.create_publisher(PoseStamped, "/compliant_pivot/ee_pose", reliable_qos())
+    surface = peer.node.create_publisher(PoseStamped, "/compliant_pivot/surface_pose", reliable_qos())
+    node = started(node_binary, params=["use_sim_time:=true", "sensor.tare_time:=0.03"])
+
+    def step(k):
+        clock.publish(Clock(clock=_ns(k)))
+        for pub in (surface, ee):
+            m = PoseStamped()
+            m.header.frame_id, m.header.stamp = "base_link", _ns(k)
+            m.pose.position.x, m.pose.position.z, m.pose.orientation.w = 0.6, 0.2, 1.0
+            pub.publish(m)
+        w = WrenchStamped()
+        w.header.frame_id, w.header.stamp = "l_force_torque_link", _ns(k)
+        wrench.publish(w)
+        wait_for(lambda: [m for _, m in twists if m.header.stamp == _ns(k)] or None, 10, f"the twist of step {k}")
+
+    def set_sim(value):
+        return set_param(peer, "/compliant_pivot", "use_sim_time",
+                         ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value))
+
+    try:
+        peer.wait_node("compliant_pivot")
+        peer.wait_matched(clock, wrench, ee, surface)
+        for k in range(1, 11):
+            step(k)
+        tare = peer.service_client(Trigger, "/compliant_pivot/tare")
+        assert tare.wait_for_service(timeout_sec=10)
+        done = tare.call_async(Trigger.Request())
+        wait_for(lambda: "tare: measuring" in node.output() or None, 10, "the tare started")
+        r = set_sim(False)
+        assert not r.successful and "a tare is measuring" in r.reason and "clock would jump" in r.reason, r.reason
+        assert get_param(peer, "/compliant_pivot", "use_sim_time") is True
+        k = 11
+        while not done.done() and k < 200:
+            step(k)
+            k += 1
+        assert done.done() and done.result().success, done.result() if done.done() else "no tare reply"
+        r = set_sim(False)
+        assert r.successful, r.reason
+        assert get_param(peer, "/compliant_pivot", "use_sim_time") is False
     finally:
         node.stop()
 
