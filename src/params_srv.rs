@@ -231,6 +231,17 @@ impl ParamServices {
     /// Answer every pending request. Returns the names that changed.
     pub fn serve(&mut self, engine: &mut Engine, gate: &Gate) -> Vec<String> {
         let mut changed = Vec::new();
+        self.serve_get(engine, gate);
+        self.serve_get_types(gate);
+        self.serve_list(gate);
+        self.serve_describe(gate);
+        self.serve_set(engine, gate, &mut changed);
+        self.serve_set_atomically(engine, gate, &mut changed);
+        changed
+    }
+
+    /// ~/get_parameters: the values of the names asked (unset if unknown).
+    fn serve_get(&mut self, engine: &Engine, gate: &Gate) {
         while let Ok(Some((id, req))) = self.get.receive_request() {
             let values = req
                 .names
@@ -245,6 +256,10 @@ impl ParamServices {
             self.r_get
                 .reply(gate, id, resp, |id, r| drop(self.get.send_response(id, r)));
         }
+    }
+
+    /// ~/get_parameter_types: the types of the names asked.
+    fn serve_get_types(&mut self, gate: &Gate) {
         while let Ok(Some((id, req))) = self.get_types.receive_request() {
             let values = req
                 .names
@@ -260,6 +275,10 @@ impl ParamServices {
                 drop(self.get_types.send_response(id, r))
             });
         }
+    }
+
+    /// ~/list_parameters: the names under the prefixes asked.
+    fn serve_list(&mut self, gate: &Gate) {
         while let Ok(Some((id, req))) = self.list.receive_request() {
             let resp = ListParametersResponse {
                 result: list(&req.prefixes, req.depth),
@@ -267,6 +286,10 @@ impl ParamServices {
             self.r_list
                 .reply(gate, id, resp, |id, r| drop(self.list.send_response(id, r)));
         }
+    }
+
+    /// ~/describe_parameters: the descriptors of the names asked.
+    fn serve_describe(&mut self, gate: &Gate) {
         while let Ok(Some((id, req))) = self.describe.receive_request() {
             let values = req.names.iter().map(|n| describe(n)).collect();
             let resp = DescribeParametersResponse { values };
@@ -274,6 +297,11 @@ impl ParamServices {
                 drop(self.describe.send_response(id, r))
             });
         }
+    }
+
+    /// ~/set_parameters: each parameter set alone; those applied announced
+    /// and added to `changed`.
+    fn serve_set(&mut self, engine: &mut Engine, gate: &Gate, changed: &mut Vec<String>) {
         while let Ok(Some((id, req))) = self.set.receive_request() {
             let mut results = Vec::new();
             let mut applied = Vec::new();
@@ -305,6 +333,16 @@ impl ParamServices {
             self.r_set
                 .reply(gate, id, resp, |id, r| drop(self.set.send_response(id, r)));
         }
+    }
+
+    /// ~/set_parameters_atomically: all or nothing; those applied announced
+    /// and added to `changed`.
+    fn serve_set_atomically(
+        &mut self,
+        engine: &mut Engine,
+        gate: &Gate,
+        changed: &mut Vec<String>,
+    ) {
         while let Ok(Some((id, req))) = self.set_atomically.receive_request() {
             // All or nothing: check the whole batch on a copy first.
             let mut next = engine.config().clone();
@@ -346,7 +384,6 @@ impl ParamServices {
                 drop(self.set_atomically.send_response(id, r))
             });
         }
-        changed
     }
 }
 
