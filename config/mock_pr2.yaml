@@ -1,4 +1,4 @@
-# Mock PR2 (scripts/mock_pr2.py): physics and node parameters.
+# Mock PR2 (scripts/mock_pr2_node.py): physics and node parameters.
 #
 # The sections below are the "paper" profile (the default): the paper's
 # setup (Almeida & Karayiannidis, IROS 2017) with the effects the estimator
@@ -6,7 +6,7 @@
 # neglects it).  Other profiles (under `profiles:`) override single keys.
 # Choose one with `--profile NAME` (or `profile:` here); override any key
 # with `--set section.key=value` (value parsed as YAML), e.g.
-#     scripts/mock_pr2.py --profile hard --set physics.friction_mu=0.2
+#     scripts/mock_pr2_node.py --profile hard --set physics.friction_mu=0.2
 # Units: SI (m, rad, N, N m, s, Hz).  Conventions: docs/design.md §2 and
 # the docstring of scripts/mock_pr2/physics.py.
 

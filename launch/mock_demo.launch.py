@@ -30,7 +30,7 @@ def generate_launch_description():
         DeclareLaunchArgument("python", default_value="python3",
                               description="the Python with rclpy and the mock's packages (the project's .venv/bin/python)"),
         ExecuteProcess(
-            cmd=[LaunchConfiguration("python"), PathJoinSubstitution([share, "scripts", "mock_pr2.py"])],
+            cmd=[LaunchConfiguration("python"), PathJoinSubstitution([share, "scripts", "mock_pr2_node.py"])],
             name="mock_pr2",
             output="screen",
         ),

@@ -6,7 +6,7 @@ ground truth, driven by the quasi-static physics of
 
 Run (with the venv of scripts/setup_venv.sh)::
 
-    .venv/bin/python scripts/mock_pr2.py [--config config/mock_pr2.yaml]
+    .venv/bin/python scripts/mock_pr2_node.py [--config config/mock_pr2.yaml]
         [--profile paper|hard|ideal] [--set section.key=value ...]
         [--initial-planar xe,ye,theta_e | --initial-ee x,y,z[,qx,qy,qz,qw]]
         [--duration S] [--seed N] [--stop-wrench-after S] [--print-config]
@@ -246,7 +246,7 @@ def _floats(text: str, counts, what: str) -> List[float]:
 
 def build_arg_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
-        prog="mock_pr2.py", description=__doc__.split("\n\n")[0],
+        prog="mock_pr2_node.py", description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Everything after --ros-args goes to ROS (remaps, __ns, __node).")
     ap.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="YAML file (default: %(default)s)")
@@ -786,7 +786,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         args, ros_args, cfg, phys, node_params = parse_args(argv)
     except ConfigError as e:
-        print(f"mock_pr2.py: error: {e}", file=sys.stderr)
+        print(f"mock_pr2_node.py: error: {e}", file=sys.stderr)
         return 2
     if args.print_config:
         import yaml

@@ -3,7 +3,7 @@
 
     record_mcap.py OUT.mcap [--duration S] [--outputs [NODE]] [--topic NAME[:TYPE] ...]
 
-By default the mock PR2's topics (scripts/mock_pr2.py): the node's three
+By default the mock PR2's topics (scripts/mock_pr2_node.py): the node's three
 inputs ``/pr2/l_wrist_ft``, ``/pr2/l_gripper_tool_pose``,
 ``/pr2/table_tag_pose`` and the ground truth ``/pr2/ground_truth``.
 ``--outputs`` adds the node's outputs (``~/state``, ``~/cmd_twist``,

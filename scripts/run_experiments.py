@@ -94,7 +94,7 @@ def parse_args(argv: List[str]):
                     help="run in real time (the node on the system clock, the mock's 1 kHz wall-clock loop, "
                          "input timeouts loosened to " + " ".join(protocol.MACHINE_TIMEOUTS) + "); default: "
                          "lock-step in simulated time (node -p use_sim_time:=true with its default timeouts, "
-                         "mock_pr2.py --lockstep --gate): reproducible bit for bit from the seeds")
+                         "mock_pr2_node.py --lockstep --gate): reproducible bit for bit from the seeds")
     ap.add_argument("--node-default-timeouts", action="store_true",
                     help="with --realtime: the node's default input timeouts instead of the loosened ones "
                          "(lock-step always uses the defaults)")
@@ -278,7 +278,7 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
          f"src/headless; tare at +{protocol.SIM_SETTLE:g} s, goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s, "
          f"{args.jobs} job(s))  " if not args.dds else
          "Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
-         f"mock_pr2.py --lockstep --gate from sim time {protocol.SIM_START:g} s; tare at +{protocol.SIM_SETTLE:g} s, "
+         f"mock_pr2_node.py --lockstep --gate from sim time {protocol.SIM_START:g} s; tare at +{protocol.SIM_SETTLE:g} s, "
          f"goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s)  " if args.lockstep else
          "Time: real time (--realtime)  "),
         f"Node started once per {args.node_per}. Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "

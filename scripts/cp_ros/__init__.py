@@ -1,5 +1,5 @@
 """What compliant_pivot's Python ROS 2 peers share: the tests
-(tests/python), the mock PR2 (mock_pr2.py), the experiment runner
+(tests/python), the mock PR2 (mock_pr2_node.py), the experiment runner
 (experiments.protocol), the latency benchmark (bench_latency.py) and the
 self-test of the venv (check_interfaces.py).
 

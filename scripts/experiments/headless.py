@@ -7,7 +7,7 @@ SIM_TARE later, the states and ground truth from the goal to its result,
 then the twist watched). Its record has the same fields and metrics as the
 DDS run's; runs are independent, so ``run_many`` runs them in parallel.
 
-The mock's configuration is resolved here as mock_pr2.py resolves it (its
+The mock's configuration is resolved here as mock_pr2_node.py resolves it (its
 config file, the profile, the ``--set`` overrides, the start pose, the
 seed), and handed to the Rust physics field for field.
 """
@@ -34,7 +34,7 @@ HEADLESS_BIN = process.REPO / "target" / "release" / "compliant_pivot_headless"
 
 
 def mock_config(seed: int, cfg: RunConfig) -> Dict:
-    """The ``physics`` and ``node`` sections mock_pr2.py would run with
+    """The ``physics`` and ``node`` sections mock_pr2_node.py would run with
     (protocol.mock_argv's arguments, lock-step)."""
     from mock_pr2.config import load_config, physics_params
 

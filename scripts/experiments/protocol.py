@@ -37,7 +37,7 @@ from . import analysis
 
 REPO = process.REPO
 VENV_PY = REPO / ".venv" / "bin" / "python"
-MOCK = REPO / "scripts" / "mock_pr2.py"
+MOCK = REPO / "scripts" / "mock_pr2_node.py"
 NODE_BIN = process.RELEASE_BIN
 DEFAULT_PARAMS = REPO / "config" / "default.yaml"
 PAPER_PARAMS = REPO / "config" / "paper.yaml"
@@ -69,7 +69,7 @@ MACHINE_TIMEOUTS = ("timeouts.wrench:=0.15", "timeouts.ee_pose:=0.25", "timeouts
 
 # Lock-step (the default of run_experiments.py): the node on simulated time
 # (-p use_sim_time:=true) with its DEFAULT timeouts, the mock in lock-step
-# (mock_pr2.py --lockstep --gate) from sim time SIM_START; the runner holds
+# (mock_pr2_node.py --lockstep --gate) from sim time SIM_START; the runner holds
 # the mock at fixed sim times (the gate) to tare and to send the goal, so
 # every run sees the same samples at the same sim times on any machine.
 SIM_START = 100.0

@@ -1,5 +1,5 @@
 """Mock PR2 for compliant_pivot: honest quasi-static physics (physics.py) and
-its configuration loader (config.py).  The rclpy node is scripts/mock_pr2.py.
+its configuration loader (config.py).  The rclpy node is scripts/mock_pr2_node.py.
 
 Nothing here imports rclpy: the physics runs and is tested with plain numpy.
 """

@@ -4,7 +4,7 @@ File layout (see config/mock_pr2.yaml)::
 
     profile: paper            # profile applied on top of the sections below
     physics: {...}            # PhysicsParams fields
-    node: {...}               # the node's fields (scripts/mock_pr2.py)
+    node: {...}               # the node's fields (scripts/mock_pr2_node.py)
     profiles:
       paper: {}               # the defaults as written
       hard: {physics: {...}, node: {...}}

@@ -1,4 +1,4 @@
-"""Tests of the mock PR2 node (scripts/mock_pr2.py) over real DDS.
+"""Tests of the mock PR2 node (scripts/mock_pr2_node.py) over real DDS.
 
 Needs rclpy and the project's interfaces: run with the venv of
 scripts/setup_venv.sh (``.venv/bin/python -m pytest tests/python``; without
@@ -25,7 +25,7 @@ from cp_ros.peer import Peer, latched_qos, reliable_qos, sensor_qos
 from cp_ros.process import Child
 
 REPO = Path(__file__).resolve().parents[2]
-MOCK = REPO / "scripts" / "mock_pr2.py"
+MOCK = REPO / "scripts" / "mock_pr2_node.py"
 
 
 class Listener(Peer):
@@ -88,7 +88,7 @@ def test_rates_frames_and_static_tf(mock):
     n_gt = L.count(L.gt, t0) - L.count(L.gt, t1)
     dt = t1 - t0
     # Wall-clock rates depend on the machine's load: printed only (their
-    # check is `mock_pr2.py --check-rates`); the exact counts per sim second
+    # check is `mock_pr2_node.py --check-rates`); the exact counts per sim second
     # are test_lockstep_counts_in_sim_time's.
     print(f"received over {dt:.2f} s: wrench {n_w / dt:.0f} Hz, ee pose {n_p / dt:.0f} Hz, "
           f"tag {n_tag / dt:.1f} Hz, ground truth {n_gt / dt:.0f} Hz")

@@ -50,7 +50,7 @@ import pytest
 from cp_ros.process import Child, start_node
 
 REPO = Path(__file__).resolve().parents[2]
-MOCK = REPO / "scripts" / "mock_pr2.py"
+MOCK = REPO / "scripts" / "mock_pr2_node.py"
 RECORD = REPO / "scripts" / "record_mcap.py"
 WRENCH, EE, TAG, GT = "/pr2/l_wrist_ft", "/pr2/l_gripper_tool_pose", "/pr2/table_tag_pose", "/pr2/ground_truth"
 STATE = "/compliant_pivot/state"
