@@ -504,7 +504,9 @@ def test_a_fresh_clients_first_request_is_answered_without_a_heartbeat_wait(node
 
     try:
         answers = []
-        for _ in range(5):
+        # About half of the clients' first requests are dropped; 12 tries
+        # leave a run without one at about 1 in 4000.
+        for _ in range(12):
             p = subprocess.run([sys.executable, "-c", FRESH_CLIENT, "20"], env=env, capture_output=True,
                                text=True, timeout=60)
             assert p.returncode == 0, p.stdout + p.stderr
