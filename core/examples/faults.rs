@@ -24,6 +24,7 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
+use clap::Parser;
 use common::sensor::{Clock, Profile};
 use common::{Plant, Rng};
 use compliant_pivot_core::engine::{Engine, Sample};
@@ -663,42 +664,33 @@ fn table(specs: &[Spec], rs: &[CaseOut], md: &mut String) {
     }
 }
 
+/// After any fault, the next goal works: every fault case and its recovery
+/// goal, in simulated time (no ROS); docs/faults.md (scripts/fault_table.sh).
+#[derive(Parser)]
+struct Args {
+    /// Seeds per case.
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// Threads (default: the cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Also write the table here.
+    #[arg(long)]
+    out: Option<String>,
+    /// The long variants of every case too.
+    #[arg(long)]
+    long: bool,
+    /// Print every case.
+    #[arg(long)]
+    verbose: bool,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut seeds = 1u64;
-    let mut jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut out_file: Option<String> = None;
-    let (mut long, mut verbose) = (false, false);
-    let mut i = 0;
-    let val = |i: usize, what: &str| -> String {
-        args.get(i + 1)
-            .cloned()
-            .unwrap_or_else(|| panic!("{} needs {what}", args[i]))
-    };
-    while i < args.len() {
-        match args[i].as_str() {
-            "--seeds" => {
-                seeds = val(i, "N").parse().expect("--seeds N");
-                i += 1;
-            }
-            "--jobs" => {
-                jobs = val(i, "J").parse().expect("--jobs J");
-                i += 1;
-            }
-            "--out" => {
-                out_file = Some(val(i, "FILE"));
-                i += 1;
-            }
-            "--long" => long = true,
-            "--verbose" => verbose = true,
-            "-h" | "--help" => {
-                eprintln!("faults [--seeds N] [--jobs J] [--out FILE] [--long] [--verbose]");
-                return;
-            }
-            other => panic!("unknown argument {other}"),
-        }
-        i += 1;
-    }
+    let a = Args::parse();
+    let (seeds, long, verbose, out_file) = (a.seeds, a.long, a.verbose, a.out);
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let specs = specs(seeds, long);
     eprintln!("{} cases on {jobs} threads", specs.len());
     let t0 = Instant::now();

@@ -19,14 +19,12 @@
 //! tare. Detection: the goal aborted with a health reason (an estimator
 //! health fault or the first-contact check).
 //!
-//! cargo run --release -p compliant_pivot_core --example robustness -- \
-//!   [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] \
-//!   [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] \
-//!   [--out FILE] [--verbose]
+//! cargo run --release -p compliant_pivot_core --example robustness -- --help
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
+use clap::Parser;
 use common::sensor::{Clock, Profile, profiles};
 use common::{Plant, Rng};
 use compliant_pivot_core::engine::{Engine, Sample};
@@ -515,75 +513,61 @@ fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
     }
 }
 
+/// Robustness of the default estimator to real sensors, in simulated time
+/// (no ROS); the table of docs/robustness.md (scripts/robustness_table.sh).
+#[derive(Parser)]
+struct Args {
+    /// Seeds per profile and task.
+    #[arg(long, default_value_t = 5)]
+    seeds: u64,
+    /// Seeds per fault and task.
+    #[arg(long, default_value_t = 20)]
+    fault_seeds: u64,
+    /// Each goal's duration [s].
+    #[arg(long, default_value_t = 30.0)]
+    duration: f64,
+    /// Only these profiles (comma-separated).
+    #[arg(long, value_delimiter = ',')]
+    profiles: Option<Vec<String>>,
+    /// Only the faults.
+    #[arg(long)]
+    faults_only: bool,
+    /// No faults.
+    #[arg(long)]
+    no_faults: bool,
+    /// The profile the faults run on.
+    #[arg(long, default_value = "sensor_white")]
+    fault_profile: String,
+    /// Threads (default: the cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Also write the table here.
+    #[arg(long)]
+    out: Option<String>,
+    /// A parameter file (rcl's format, node /compliant_pivot) over the defaults.
+    #[arg(long)]
+    params_file: Option<std::path::PathBuf>,
+    /// Print every run.
+    #[arg(long)]
+    verbose: bool,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut seeds = 5u64;
-    let mut fault_seeds = 20u64;
-    let mut duration = 30.0;
-    let mut only: Option<Vec<String>> = None;
-    let (mut faults, mut main_runs) = (true, true);
-    let mut jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut out_file: Option<String> = None;
-    let mut fault_profile = "sensor_white".to_string();
-    let mut verbose = false;
-    let mut i = 0;
-    let val = |i: usize, what: &str| -> String {
-        args.get(i + 1)
-            .cloned()
-            .unwrap_or_else(|| panic!("{} needs {what}", args[i]))
-    };
-    while i < args.len() {
-        match args[i].as_str() {
-            "--seeds" => {
-                seeds = val(i, "N").parse().expect("--seeds N");
-                i += 1;
-            }
-            "--fault-seeds" => {
-                fault_seeds = val(i, "N").parse().expect("--fault-seeds N");
-                i += 1;
-            }
-            "--duration" => {
-                duration = val(i, "S").parse().expect("--duration S");
-                i += 1;
-            }
-            "--profiles" => {
-                only = Some(val(i, "a,b,c").split(',').map(str::to_string).collect());
-                i += 1;
-            }
-            "--faults-only" => main_runs = false,
-            "--no-faults" => faults = false,
-            "--fault-profile" => {
-                fault_profile = val(i, "NAME");
-                i += 1;
-            }
-            "--jobs" => {
-                jobs = val(i, "J").parse().expect("--jobs J");
-                i += 1;
-            }
-            "--out" => {
-                out_file = Some(val(i, "FILE"));
-                i += 1;
-            }
-            "--verbose" => verbose = true,
-            "--params-file" => {
-                let path = val(i, "FILE");
-                let mut cfg = Config::default();
-                if let Err(e) = cfg.apply_file(std::path::Path::new(&path), "/compliant_pivot") {
-                    eprintln!("--params-file {path}: {e}");
-                    std::process::exit(2);
-                }
-                BASE.set(cfg).expect("one --params-file");
-                i += 1;
-            }
-            "-h" | "--help" => {
-                eprintln!(
-                    "robustness [--seeds N] [--fault-seeds N] [--duration S] [--profiles a,b,c] [--faults-only] [--no-faults] [--fault-profile NAME] [--jobs J] [--out FILE] [--params-file FILE] [--verbose]"
-                );
-                return;
-            }
-            other => panic!("unknown argument {other}"),
+    let a = Args::parse();
+    let (seeds, fault_seeds, duration) = (a.seeds, a.fault_seeds, a.duration);
+    let (faults, main_runs) = (!a.no_faults, !a.faults_only);
+    let only = a.profiles;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let (out_file, fault_profile, verbose) = (a.out, a.fault_profile, a.verbose);
+    if let Some(path) = &a.params_file {
+        let mut cfg = Config::default();
+        if let Err(e) = cfg.apply_file(path, "/compliant_pivot") {
+            eprintln!("--params-file {}: {e}", path.display());
+            std::process::exit(2);
         }
-        i += 1;
+        BASE.set(cfg).expect("one --params-file");
     }
     let all = profiles();
     if let Some(names) = &only {
