@@ -117,53 +117,14 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
 
 /// The executable: exit 0 on success, 1 on an error (named), 2 on usage errors.
 pub fn main_with_args(argv: Vec<String>) -> ExitCode {
-    let (own, ros) = match args::split_args(argv.get(1..).unwrap_or(&[])) {
+    let (cli, ros) = match parse(&argv) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    let (cfg, inputs, resolved) = match configure(&cli, &ros) {
         Ok(x) => x,
         Err(e) => return fail(e),
     };
-    let program = argv
-        .first()
-        .cloned()
-        .unwrap_or_else(|| "compliant_pivot_replay".into());
-    let cli = match ReplayCli::command()
-        .try_get_matches_from(std::iter::once(program).chain(own))
-        .and_then(|m| ReplayCli::from_arg_matches(&m))
-    {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
-        }
-    };
-    let (node, ns) = ros.identity(DEFAULT_NODE_NAME, DEFAULT_NAMESPACE);
-    let names = match Names::new(&node, &ns, &ros) {
-        Ok(n) => n,
-        Err(e) => return fail(ReplayError::Params(e)),
-    };
-    let (cfg, warnings) = match build_config(&ros, &names) {
-        Ok(c) => c,
-        Err(e) => return fail(ReplayError::Params(e)),
-    };
-    if let Err(e) = cfg.validate() {
-        return fail(ReplayError::Params(e.to_string()));
-    }
-    for w in warnings {
-        eprintln!("compliant_pivot_replay: warning: {w}");
-    }
-    let resolved = match Topics::resolve(&names) {
-        Ok(t) => t,
-        Err(e) => return fail(ReplayError::Params(e)),
-    };
-    let mut inputs = InputTopics::of(&resolved);
-    for (over, slot) in [
-        (&cli.wrench_topic, &mut inputs.wrench),
-        (&cli.ee_pose_topic, &mut inputs.ee_pose),
-        (&cli.surface_pose_topic, &mut inputs.surface_pose),
-    ] {
-        if let Some(t) = over {
-            *slot = t.clone();
-        }
-    }
     let file = match std::fs::File::open(&cli.file) {
         Ok(f) => f,
         Err(e) => return fail(format!("{}: {e}", cli.file.display())),
@@ -187,35 +148,7 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
     let finished = result.and_then(|s| sinks.finish().map(|_| s));
     match finished {
         Ok(s) => {
-            let wall = started.elapsed().as_secs_f64();
-            let span = s.duration();
-            // Before the summary, which stays the last line (compare_replay.py reads it).
-            let qos: Vec<String> = s
-                .input_qos
-                .iter()
-                .map(|(t, q)| format!("{t} {q}"))
-                .collect();
-            eprintln!(
-                "compliant_pivot_replay: recorded QoS of the inputs: {}",
-                qos.join("; ")
-            );
-            eprintln!(
-                "compliant_pivot_replay: {}: {} messages, {} wrenches ({} samples, {} waiting, {} before /clock), {} poses ({} refused), {} faults, {} out of log order; {} states written; {:.3} s of recording in {:.3} s ({:.0}x real time)",
-                cli.file.display(),
-                s.messages,
-                s.wrenches,
-                s.samples,
-                s.waiting,
-                s.before_clock,
-                s.poses,
-                s.rejected_poses,
-                s.faults,
-                s.out_of_order,
-                states,
-                span,
-                wall,
-                if wall > 0.0 { span / wall } else { 0.0 }
-            );
+            print_summary(&cli, &s, states, started.elapsed().as_secs_f64());
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -226,4 +159,84 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
             fail(format!("{}: {e}", cli.file.display()))
         }
     }
+}
+
+/// The replay's own arguments and the `--ros-args`; `Err`: the exit code
+/// of a usage error (2), or of `--help` and `--version` (0).
+fn parse(argv: &[String]) -> Result<(ReplayCli, args::RosArgs), ExitCode> {
+    let (own, ros) = args::split_args(argv.get(1..).unwrap_or(&[])).map_err(fail)?;
+    let program = argv
+        .first()
+        .cloned()
+        .unwrap_or_else(|| "compliant_pivot_replay".into());
+    match ReplayCli::command()
+        .try_get_matches_from(std::iter::once(program).chain(own))
+        .and_then(|m| ReplayCli::from_arg_matches(&m))
+    {
+        Ok(c) => Ok((c, ros)),
+        Err(e) => {
+            let _ = e.print();
+            Err(ExitCode::from(if e.use_stderr() { 2 } else { 0 }))
+        }
+    }
+}
+
+/// The node's configuration and names from the `--ros-args` (its warnings
+/// printed), and the input topics with the command line's overrides.
+fn configure(
+    cli: &ReplayCli,
+    ros: &args::RosArgs,
+) -> Result<(Config, InputTopics, Topics), ReplayError> {
+    let (node, ns) = ros.identity(DEFAULT_NODE_NAME, DEFAULT_NAMESPACE);
+    let names = Names::new(&node, &ns, ros).map_err(ReplayError::Params)?;
+    let (cfg, warnings) = build_config(ros, &names).map_err(ReplayError::Params)?;
+    cfg.validate()
+        .map_err(|e| ReplayError::Params(e.to_string()))?;
+    for w in warnings {
+        eprintln!("compliant_pivot_replay: warning: {w}");
+    }
+    let resolved = Topics::resolve(&names).map_err(ReplayError::Params)?;
+    let mut inputs = InputTopics::of(&resolved);
+    for (over, slot) in [
+        (&cli.wrench_topic, &mut inputs.wrench),
+        (&cli.ee_pose_topic, &mut inputs.ee_pose),
+        (&cli.surface_pose_topic, &mut inputs.surface_pose),
+    ] {
+        if let Some(t) = over {
+            *slot = t.clone();
+        }
+    }
+    Ok((cfg, inputs, resolved))
+}
+
+/// The inputs' recorded QoS, then the summary, which stays the last line
+/// (compare_replay.py reads it).
+fn print_summary(cli: &ReplayCli, s: &Summary, states: u64, wall: f64) {
+    let span = s.duration();
+    let qos: Vec<String> = s
+        .input_qos
+        .iter()
+        .map(|(t, q)| format!("{t} {q}"))
+        .collect();
+    eprintln!(
+        "compliant_pivot_replay: recorded QoS of the inputs: {}",
+        qos.join("; ")
+    );
+    eprintln!(
+        "compliant_pivot_replay: {}: {} messages, {} wrenches ({} samples, {} waiting, {} before /clock), {} poses ({} refused), {} faults, {} out of log order; {} states written; {:.3} s of recording in {:.3} s ({:.0}x real time)",
+        cli.file.display(),
+        s.messages,
+        s.wrenches,
+        s.samples,
+        s.waiting,
+        s.before_clock,
+        s.poses,
+        s.rejected_poses,
+        s.faults,
+        s.out_of_order,
+        states,
+        span,
+        wall,
+        if wall > 0.0 { span / wall } else { 0.0 }
+    );
 }
