@@ -333,32 +333,7 @@ impl Replayer {
         if role == Role::Ignored {
             return Ok(());
         }
-        fn dec<T: DeserializeOwned>(
-            m: &reader::Message,
-            topic: &str,
-            role: Role,
-        ) -> Result<T, ReplayError> {
-            decode(&m.data).map_err(|why| ReplayError::Decode {
-                topic: topic.to_string(),
-                ty: schemas::schema_name(role.ros_type()),
-                log_time: m.log_time,
-                why,
-            })
-        }
-        // The node's timers: no wrench for longer than its timeout is a fault.
-        if let Some(now) = self.now(m.log_time)
-            && self.core.tick(now, &mut self.outs).is_some()
-        {
-            self.summary.faults += 1;
-            let stamp = now.msg();
-            let out = self.core.engine().idle_output(stamp.seconds());
-            emit(Cycle {
-                log_time: m.log_time,
-                stamp,
-                output: &out,
-                poses: self.core.engine().poses(),
-            })?;
-        }
+        self.tick(m.log_time, emit)?;
         // Published live; a replay writes every sample's outputs itself.
         self.outs.clear();
         match role {
@@ -387,24 +362,59 @@ impl Replayer {
             Role::Wrench => {
                 let w: WrenchStamped = dec(m, topic, role)?;
                 self.summary.wrenches += 1;
-                match self.now(m.log_time) {
-                    Some(now) => {
-                        self.on_wrench(&w, now);
-                        let core = &self.core;
-                        emit(Cycle {
-                            log_time: m.log_time,
-                            stamp: core.last_stamp(),
-                            output: core.last(),
-                            poses: core.engine().poses(),
-                        })?;
-                    }
-                    None => {
-                        self.summary.before_clock += 1;
-                        self.core.wrench_refused("before the first /clock".into());
-                    }
-                }
+                self.wrench_message(&w, m.log_time, emit)?;
             }
             Role::Ignored => {}
+        }
+        Ok(())
+    }
+
+    /// The node's timers at `log_time`: no wrench for longer than its
+    /// timeout is a fault, whose zero output `emit` gets.
+    fn tick(
+        &mut self,
+        log_time: u64,
+        emit: &mut dyn FnMut(Cycle) -> Result<(), ReplayError>,
+    ) -> Result<(), ReplayError> {
+        if let Some(now) = self.now(log_time)
+            && self.core.tick(now, &mut self.outs).is_some()
+        {
+            self.summary.faults += 1;
+            let stamp = now.msg();
+            let out = self.core.engine().idle_output(stamp.seconds());
+            emit(Cycle {
+                log_time,
+                stamp,
+                output: &out,
+                poses: self.core.engine().poses(),
+            })?;
+        }
+        Ok(())
+    }
+
+    /// A wrench message: one sample, whose output `emit` gets; under
+    /// `use_sim_time`, refused before the first `/clock`.
+    fn wrench_message(
+        &mut self,
+        w: &WrenchStamped,
+        log_time: u64,
+        emit: &mut dyn FnMut(Cycle) -> Result<(), ReplayError>,
+    ) -> Result<(), ReplayError> {
+        match self.now(log_time) {
+            Some(now) => {
+                self.on_wrench(w, now);
+                let core = &self.core;
+                emit(Cycle {
+                    log_time,
+                    stamp: core.last_stamp(),
+                    output: core.last(),
+                    poses: core.engine().poses(),
+                })?;
+            }
+            None => {
+                self.summary.before_clock += 1;
+                self.core.wrench_refused("before the first /clock".into());
+            }
         }
         Ok(())
     }
@@ -512,6 +522,20 @@ impl Reorder {
         self.heap.pop();
         self.held.remove(&seq)
     }
+}
+
+/// A message of `role` decoded, or the error naming its topic, type and time.
+fn dec<T: DeserializeOwned>(
+    m: &reader::Message,
+    topic: &str,
+    role: Role,
+) -> Result<T, ReplayError> {
+    decode(&m.data).map_err(|why| ReplayError::Decode {
+        topic: topic.to_string(),
+        ty: schemas::schema_name(role.ros_type()),
+        log_time: m.log_time,
+        why,
+    })
 }
 
 /// Replay a whole recording from `src` in log order (messages up to
