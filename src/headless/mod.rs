@@ -138,17 +138,10 @@ enum Phase {
 pub fn run(spec: &RunSpec, cfg: Config) -> Result<RunRecord, String> {
     let mut mock = Mock::new(spec.mock.clone())?;
     let t0 = mock.start_ns() as f64 * 1e-9;
-    let (t_tare, t_goal) = (t0 + spec.settle, t0 + spec.settle + spec.tare);
-    let t_limit = t_goal + spec.goal.duration + spec.margin;
     let topics = ("~/ee_pose".to_string(), "~/surface_pose".to_string());
     let mut core = NodeCore::new(cfg, topics, NodeTime::from_nanos(mock.start_ns()));
     let mut outs: Vec<Out> = Vec::new();
-    let mut rec = RunRecord {
-        goal: json!({}),
-        ..RunRecord::default()
-    };
-    let mut phase = Phase::Settle;
-    let (mut probed, mut probe_max) = (0u64, 0.0f64);
+    let mut run = Protocol::new(spec, t0);
     loop {
         let msgs = mock.step();
         let now = NodeTime::from_nanos(mock.ns(mock.k));
@@ -160,24 +153,76 @@ pub fn run(spec: &RunSpec, cfg: Config) -> Result<RunRecord, String> {
         }
         core.on_wrench(&msgs.wrench, now, &mut outs);
         core.tick(now, &mut outs);
-        let recording = matches!(phase, Phase::Goal);
+        // The phase before this step's outputs, which may end the goal.
+        let recording = matches!(run.phase, Phase::Goal);
+        run.take(&mut outs, &mut mock, t, recording);
+        if let (true, Some(truth)) = (recording, msgs.truth)
+            && t > run.t_goal
+        {
+            run.rec.gts.push(gt_row(t, &truth));
+        }
+        if !run.advance(&mut core, now, t) {
+            break;
+        }
+    }
+    Ok(run.finish(&mock))
+}
+
+/// The protocol of a run (settle, tare, goal, probe) and what it recorded.
+struct Protocol<'a> {
+    spec: &'a RunSpec,
+    /// When the tare and the goal are sent, and the goal's deadline [s].
+    t_tare: f64,
+    t_goal: f64,
+    t_limit: f64,
+    phase: Phase,
+    rec: RunRecord,
+    /// The twists after the result: how many, their largest component.
+    probed: u64,
+    probe_max: f64,
+}
+
+impl<'a> Protocol<'a> {
+    fn new(spec: &'a RunSpec, t0: f64) -> Protocol<'a> {
+        let (t_tare, t_goal) = (t0 + spec.settle, t0 + spec.settle + spec.tare);
+        Protocol {
+            spec,
+            t_tare,
+            t_goal,
+            t_limit: t_goal + spec.goal.duration + spec.margin,
+            phase: Phase::Settle,
+            rec: RunRecord {
+                goal: json!({}),
+                ..RunRecord::default()
+            },
+            probed: 0,
+            probe_max: 0.0,
+        }
+    }
+
+    /// The node's outputs of one step at `t`: the twist to the mock (and
+    /// watched after the result), the states of the goal while
+    /// `recording`, the tare's reply, the goal's result.
+    fn take(&mut self, outs: &mut Vec<Out>, mock: &mut Mock, t: f64, recording: bool) {
         for out in outs.drain(..) {
             match out {
                 Out::Twist { msg, .. } => {
                     mock.on_twist(&msg);
-                    if let Phase::Probe(_) = phase {
-                        probed += 1;
-                        probe_max = [msg.twist.linear, msg.twist.angular]
+                    if let Phase::Probe(_) = self.phase {
+                        self.probed += 1;
+                        self.probe_max = [msg.twist.linear, msg.twist.angular]
                             .iter()
                             .flat_map(|v| [v.x, v.y, v.z])
-                            .fold(probe_max, |m, c| m.max(c.abs()));
+                            .fold(self.probe_max, |m, c| m.max(c.abs()));
                     }
                 }
-                Out::State { state, .. } if recording && state.header.stamp.seconds() > t_goal => {
-                    rec.states.push(state_row(&state))
+                Out::State { state, .. }
+                    if recording && state.header.stamp.seconds() > self.t_goal =>
+                {
+                    self.rec.states.push(state_row(&state))
                 }
                 Out::TareDone { reply, .. } => {
-                    rec.tare = Some(Reply {
+                    self.rec.tare = Some(Reply {
                         success: reply.success,
                         message: reply.message,
                     })
@@ -187,68 +232,82 @@ pub fn run(spec: &RunSpec, cfg: Config) -> Result<RunRecord, String> {
                     final_state,
                     ..
                 } => {
-                    rec.goal = goal_result(&outcome, &final_state, t_goal);
-                    phase = Phase::Probe(t + spec.probe);
+                    self.rec.goal = goal_result(&outcome, &final_state, self.t_goal);
+                    self.phase = Phase::Probe(t + self.spec.probe);
                 }
                 _ => {}
             }
         }
-        if let (true, Some(truth)) = (recording, msgs.truth)
-            && t > t_goal
-        {
-            rec.gts.push(gt_row(t, &truth));
-        }
-        match phase {
-            Phase::Settle if t >= t_tare - 1e-9 => {
+    }
+
+    /// The protocol's step at `t`: the tare at its time, then the goal, the
+    /// deadline, the end of the probe. `false`: the run is over.
+    fn advance(&mut self, core: &mut NodeCore, now: NodeTime, t: f64) -> bool {
+        match self.phase {
+            Phase::Settle if t >= self.t_tare - 1e-9 => {
                 if let Err(why) = core.tare() {
-                    rec.tare = Some(Reply {
+                    self.rec.tare = Some(Reply {
                         success: false,
                         message: why.to_string(),
                     });
-                    break;
+                    return false;
                 }
-                phase = Phase::Tare;
+                self.phase = Phase::Tare;
             }
-            Phase::Tare if t >= t_goal - 1e-9 => {
-                if !rec.tare.as_ref().is_some_and(|r| r.success) {
-                    break;
+            Phase::Tare if t >= self.t_goal - 1e-9 => {
+                if !self.rec.tare.as_ref().is_some_and(|r| r.success) {
+                    return false;
                 }
-                let g = &spec.goal;
-                let goal = ManipulateGoal {
-                    mode: g.mode,
-                    approach: g.approach,
-                    x_d: g.x_d,
-                    theta_d: g.theta_d,
-                    f_d: g.f_d,
-                    duration: g.duration,
-                };
-                match core.request_goal(&goal, Some(now), "/clock") {
-                    Ok(_) => {
-                        rec.goal = json!({"accepted": true, "t_send_sim": t_goal});
-                        phase = Phase::Goal;
-                    }
-                    Err(why) => {
-                        rec.goal = json!({"accepted": false, "message": why.to_string()});
-                        break;
-                    }
-                }
+                return self.send_goal(core, now);
             }
-            Phase::Goal if t > t_limit => {
-                rec.goal["error"] = json!(format!(
+            Phase::Goal if t > self.t_limit => {
+                self.rec.goal["error"] = json!(format!(
                     "no result in {:.0} s of sim time",
-                    spec.goal.duration + spec.margin
+                    self.spec.goal.duration + self.spec.margin
                 ));
-                break;
+                return false;
             }
-            Phase::Probe(until) if t >= until => break,
+            Phase::Probe(until) if t >= until => return false,
             _ => {}
         }
+        true
     }
-    rec.twist_after =
-        json!({"n": probed, "zero": probed > 0 && probe_max == 0.0, "max_abs": probe_max});
-    rec.steps = mock.k;
-    rec.sim_time = mock.k as f64 * 1e-3;
-    Ok(rec)
+
+    /// The goal of the spec, sent to the node; `false`: refused (the run
+    /// is over).
+    fn send_goal(&mut self, core: &mut NodeCore, now: NodeTime) -> bool {
+        let g = &self.spec.goal;
+        let goal = ManipulateGoal {
+            mode: g.mode,
+            approach: g.approach,
+            x_d: g.x_d,
+            theta_d: g.theta_d,
+            f_d: g.f_d,
+            duration: g.duration,
+        };
+        match core.request_goal(&goal, Some(now), "/clock") {
+            Ok(_) => {
+                self.rec.goal = json!({"accepted": true, "t_send_sim": self.t_goal});
+                self.phase = Phase::Goal;
+                true
+            }
+            Err(why) => {
+                self.rec.goal = json!({"accepted": false, "message": why.to_string()});
+                false
+            }
+        }
+    }
+
+    /// The record, with the probe's twists and the run's length.
+    fn finish(self, mock: &Mock) -> RunRecord {
+        let (probed, probe_max) = (self.probed, self.probe_max);
+        let mut rec = self.rec;
+        rec.twist_after =
+            json!({"n": probed, "zero": probed > 0 && probe_max == 0.0, "max_abs": probe_max});
+        rec.steps = mock.k;
+        rec.sim_time = mock.k as f64 * 1e-3;
+        rec
+    }
 }
 
 /// The result as protocol.py's `run_goal` reports it.
