@@ -112,10 +112,14 @@ say "colcon build (interfaces against the wheels in $VENV; the node with cargo a
 t=$SECONDS
 # ament_cmake, rosidl and cmake are the wheels' (the venv is the underlay, as
 # /opt/ros/<distro> would be); cargo-ament-build is the wheel in colcon's venv.
+# Not --locked, as a plain `colcon build` is not: colcon-ros-cargo writes a
+# [patch.crates-io] for every Rust package of the underlay (here the
+# compliant_pivot that scripts/install_package.sh put in the venv; on a
+# user's machine, this workspace's own install/ once sourced), cargo records
+# the unused patch in Cargo.lock, and --locked refuses that write.
 if ! env AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" \
       PATH="$VENV/bin:$PATH" \
       "$COLCON" build --event-handlers console_cohesion+ \
-      --cargo-args " --locked" \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
       -DPython3_FIND_VIRTUALENV=ONLY > "$WS/build.log" 2>&1; then
   tail -n 60 "$WS/build.log" >&2
