@@ -41,6 +41,11 @@ from mock_pr2.physics import MockPR2Physics, PhysicsParams
 # The feeder is Python on a loaded 2-core machine: timeouts above its jitter
 # (as test_node.py); the safety.* parameters are the defaults.
 TIMEOUTS = {"wrench": 0.15, "ee_pose": 0.25, "surface_pose": 0.6}
+# With the wrench timeout above estimator.max_dt (0.1 s), a feeder stall
+# between the two (seen with both cores busy) re-initialised the estimate
+# mid-goal without a fault, and the recovery goal ended "contact lost": the
+# estimator tolerates what the timeout tolerates.
+LOOSE = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] + [f"estimator.max_dt:={TIMEOUTS['wrench']}"]
 MAX_V, MAX_W = 0.1, 0.2            # safety.max_linear_speed, safety.max_angular_speed
 SLACK = 0.5                        # transport + scheduling allowance on top of a declared time
 RATE = 500.0                       # Hz, every input
@@ -228,7 +233,7 @@ class Robot(Peer):
 def robot(node_binary, ros_domain):
     """(node, robot): a fresh node on this test's domain and the feeding robot."""
     peer = Robot(ros_domain)
-    node = start_node(node_binary, ("-r", f"__ns:={NS}"), [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()])
+    node = start_node(node_binary, ("-r", f"__ns:={NS}"), LOOSE)
     peer.start_feeding()
     try:
         wait_for(lambda: peer.twists, 20, "a first twist from the node")
@@ -428,7 +433,7 @@ def test_a_wrong_angle_axis_is_refused_at_first_contact(node_binary, ros_domain)
     fails (the object angle the contact implies is pi from the tool's), and every goal is
     refused with the reason naming end_effector.angle_axis; no twist but zero."""
     peer = Robot(ros_domain)
-    params = [f"timeouts.{k}:={v}" for k, v in TIMEOUTS.items()] + ["end_effector.angle_axis:=x"]
+    params = LOOSE + ["end_effector.angle_axis:=x"]
     node = start_node(node_binary, ("-r", f"__ns:={NS}"), params)
     peer.start_feeding()
     try:
