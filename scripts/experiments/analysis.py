@@ -31,7 +31,7 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
-from typing import Dict, Iterable, Mapping, Optional, Sequence
+from typing import Dict, Iterable, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -41,14 +41,62 @@ CONV_X = 0.002       # m
 
 MODE_REGULATE, MODE_PIVOT = 2, 3
 
-# The fields recorded from ContactState (tuple order of protocol.state_row)
-# and GroundTruth (protocol.gt_row).
-STATE_FIELDS = ["stamp", "mode", "x_c", "theta_c", "f_c", "k_s",
-                "var_x_c", "var_theta_c", "var_f_c", "var_k_s",
-                "x_e", "y_e", "theta_e", "f_e", "tau_e", "nis",
-                "x_d", "theta_d", "f_d", "cmd_x", "cmd_y", "cmd_theta",
-                "in_contact", "saturated", "force_guard", "initialised", "fault"]
-GT_FIELDS = ["stamp", "in_contact", "x_c", "theta_c", "f_c", "k_s", "x_e", "y_e", "theta_e", "deflection"]
+# The records of a run: one ContactState (protocol.state_row) and one
+# GroundTruth (protocol.gt_row) sample each, read by name.  The field order
+# is the order of the CSV's columns (CSV_FIELDS) and of the headless
+# runner's JSON arrays (src/headless: decoded with ``StateRow._make``).
+
+class StateRow(NamedTuple):
+    """One ``~/state`` sample (ContactState): the estimate (x_c, theta_c,
+    f_c, k_s) and the diagonal of its covariance, the measured end effector
+    (x_e, y_e, theta_e) and wrench (f_e, tau_e), the NIS, the targets (x_d,
+    theta_d, f_d), the commanded twist, the flags (1.0 / 0.0) and the fault."""
+    stamp: float
+    mode: int
+    x_c: float
+    theta_c: float
+    f_c: float
+    k_s: float
+    var_x_c: float
+    var_theta_c: float
+    var_f_c: float
+    var_k_s: float
+    x_e: float
+    y_e: float
+    theta_e: float
+    f_e: float
+    tau_e: float
+    nis: float
+    x_d: float
+    theta_d: float
+    f_d: float
+    cmd_x: float
+    cmd_y: float
+    cmd_theta: float
+    in_contact: float
+    saturated: float
+    force_guard: float
+    initialised: float
+    fault: str
+
+
+class GtRow(NamedTuple):
+    """One ``/pr2/ground_truth`` sample (GroundTruth): the true contact, the
+    mock's effective secant stiffness, the grasp point and the deflection."""
+    stamp: float
+    in_contact: float
+    x_c: float
+    theta_c: float
+    f_c: float
+    k_s: float
+    x_e: float
+    y_e: float
+    theta_e: float
+    deflection: float
+
+
+STATE_FIELDS = list(StateRow._fields)
+GT_FIELDS = list(GtRow._fields)
 STRING_FIELDS = {"fault"}
 
 CSV_FIELDS = (["t"] + STATE_FIELDS + ["gt_" + f for f in GT_FIELDS[1:]])
@@ -56,33 +104,35 @@ CSV_FIELDS = (["t"] + STATE_FIELDS + ["gt_" + f for f in GT_FIELDS[1:]])
 QUANTITIES = ("x_c", "theta_c", "f_c")
 
 
-def join(state_rows: Sequence[Sequence], gt_rows: Sequence[Sequence]) -> Dict[str, np.ndarray]:
+def join(state_rows: Sequence[StateRow], gt_rows: Sequence[GtRow]) -> Dict[str, np.ndarray]:
     """Columns of the run: the state fields, ``gt_*`` beside each state
     sample, and ``t`` [s] from the start of regulation / pivoting (the stamp
     of the first state in mode REGULATE or PIVOT; NaN-free: if there is none,
     ``t`` counts from the first sample and ``manip_start`` is None)."""
     cols: Dict[str, np.ndarray] = {}
     n = len(state_rows)
-    for i, f in enumerate(STATE_FIELDS):
+    for f in STATE_FIELDS:
         if f in STRING_FIELDS:
-            cols[f] = np.array([r[i] for r in state_rows], dtype=object)
+            cols[f] = np.array([getattr(r, f) for r in state_rows], dtype=object)
         else:
-            cols[f] = np.array([float(r[i]) for r in state_rows], dtype=float)
+            cols[f] = np.array([float(getattr(r, f)) for r in state_rows], dtype=float)
     st = cols["stamp"] if n else np.zeros(0)
-    g = np.array([[float(v) for v in r] for r in gt_rows], dtype=float).reshape(-1, len(GT_FIELDS))
-    if len(g):
-        order = np.argsort(g[:, 0], kind="stable")
-        g = g[order]
-    for j, f in enumerate(GT_FIELDS[1:], start=1):
-        if len(g) == 0 or n == 0:
+    # The ground truth by field, in stamp order.
+    g = {f: np.array([float(getattr(r, f)) for r in gt_rows], dtype=float) for f in GT_FIELDS}
+    if len(gt_rows):
+        order = np.argsort(g["stamp"], kind="stable")
+        g = {f: v[order] for f, v in g.items()}
+    g_st = g["stamp"]
+    for f in GT_FIELDS[1:]:
+        if len(g_st) == 0 or n == 0:
             cols["gt_" + f] = np.full(n, np.nan)
         elif f == "in_contact":
-            idx = np.clip(np.searchsorted(g[:, 0], st), 0, len(g) - 1)
-            prev = np.clip(idx - 1, 0, len(g) - 1)
-            nearest = np.where(np.abs(g[prev, 0] - st) <= np.abs(g[idx, 0] - st), prev, idx)
-            cols["gt_" + f] = g[nearest, j]
+            idx = np.clip(np.searchsorted(g_st, st), 0, len(g_st) - 1)
+            prev = np.clip(idx - 1, 0, len(g_st) - 1)
+            nearest = np.where(np.abs(g_st[prev] - st) <= np.abs(g_st[idx] - st), prev, idx)
+            cols["gt_" + f] = g[f][nearest]
         else:
-            cols["gt_" + f] = np.interp(st, g[:, 0], g[:, j])
+            cols["gt_" + f] = np.interp(st, g_st, g[f])
     start = manip_start(cols)
     t0 = start if start is not None else (st[0] if n else 0.0)
     cols["t"] = st - t0

@@ -28,6 +28,7 @@ import yaml
 from cp_ros import process
 
 from . import protocol
+from .analysis import GtRow, StateRow
 from .protocol import Experiment, RunConfig
 
 HEADLESS_BIN = process.REPO / "target" / "release" / "compliant_pivot_headless"
@@ -102,8 +103,9 @@ def run_once(exp: Experiment, k: int, seed: int, out_dir: Path, cfg: RunConfig,
     res = out["goal"]
     t_goal = protocol.SIM_START + protocol.SIM_SETTLE + protocol.SIM_TARE
     t_last = res.get("final_stamp", float("inf"))
-    states = [tuple(s) for s in out["states"] if t_goal < s[0] <= t_last]
-    gts = [tuple(g) for g in out["gts"] if t_goal < g[0] <= t_last]
+    # src/headless writes each sample as an array in the records' field order.
+    states = [r for r in map(StateRow._make, out["states"]) if t_goal < r.stamp <= t_last]
+    gts = [g for g in map(GtRow._make, out["gts"]) if t_goal < g.stamp <= t_last]
     rec["goal"] = res
     rec["twist_after"] = out["twist_after"]
     protocol._record_metrics(rec, exp, res, states, gts, out_dir, k, t_goal)

@@ -26,7 +26,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from cp_ros import process
 from cp_ros.messages import stamp_s, twist_values
 
 from . import analysis
+from .analysis import GtRow, StateRow
 
 REPO = process.REPO
 VENV_PY = REPO / ".venv" / "bin" / "python"
@@ -52,6 +53,15 @@ PRIV = f"/{NODE_NAME}"
 # x_e = 0.315 puts that contact at x = 0.20, the centre of the target range
 # 0.2 +- 0.05 m (the table tag is the surface origin).
 START_PLANAR = (0.315, 0.10, 0.75)
+
+
+class PlanarPose(NamedTuple):
+    """A start pose (planar, surface frame): the grasp point and the hand
+    angle, as mock_pr2_node.py --initial-planar takes them."""
+    x_e: float
+    y_e: float
+    theta_e: float
+
 
 # Table I ranges (uniform).
 TARGET_RANGES = {"x_d": (0.15, 0.25), "theta_d": (0.25, 0.35), "f_d": (-1.45, -1.05)}
@@ -220,17 +230,43 @@ def mock_stats(log_path: Path) -> Optional[Dict[str, float]]:
 # ---------------------------------------------------------------------------
 # The rclpy client
 
-def state_row(m) -> tuple:
-    c = m.covariance
-    return (stamp_s(m), m.mode, m.x_c, m.theta_c, m.f_c, m.k_s, c[0], c[5], c[10], c[15],
-            m.x_e, m.y_e, m.theta_e, m.f_e, m.tau_e, m.nis, m.x_d, m.theta_d, m.f_d,
-            m.command[0], m.command[1], m.command[2],
-            float(m.in_contact), float(m.saturated), float(m.force_guard), float(m.initialised), m.fault)
+def state_row(m) -> StateRow:
+    """The record of a ContactState: the covariance's diagonal (4 x 4, row
+    major: x_c, theta_c, f_c, k_s) and the command (x, y, theta) by name."""
+    var_x_c, var_theta_c, var_f_c, var_k_s = (m.covariance[i * 4 + i] for i in range(4))
+    cmd_x, cmd_y, cmd_theta = m.command
+    return StateRow(stamp=stamp_s(m), mode=m.mode, x_c=m.x_c, theta_c=m.theta_c, f_c=m.f_c, k_s=m.k_s,
+                    var_x_c=var_x_c, var_theta_c=var_theta_c, var_f_c=var_f_c, var_k_s=var_k_s,
+                    x_e=m.x_e, y_e=m.y_e, theta_e=m.theta_e, f_e=m.f_e, tau_e=m.tau_e, nis=m.nis,
+                    x_d=m.x_d, theta_d=m.theta_d, f_d=m.f_d, cmd_x=cmd_x, cmd_y=cmd_y, cmd_theta=cmd_theta,
+                    in_contact=float(m.in_contact), saturated=float(m.saturated),
+                    force_guard=float(m.force_guard), initialised=float(m.initialised), fault=m.fault)
 
 
-def gt_row(m) -> tuple:
-    return (stamp_s(m), float(m.in_contact), m.x_c, m.theta_c, m.f_c, m.k_s, m.x_e, m.y_e, m.theta_e,
-            m.deflection)
+def gt_row(m) -> GtRow:
+    return GtRow(stamp=stamp_s(m), in_contact=float(m.in_contact), x_c=m.x_c, theta_c=m.theta_c, f_c=m.f_c,
+                 k_s=m.k_s, x_e=m.x_e, y_e=m.y_e, theta_e=m.theta_e, deflection=m.deflection)
+
+
+class Received(NamedTuple):
+    """The last sample of a topic and this machine's clock when it came."""
+    wall_time: float
+    row: Union[StateRow, GtRow]
+
+
+class TwistSample(NamedTuple):
+    """One /pr2/l_arm_twist seen by the probe after a goal."""
+    stamp: float
+    max_abs: float       # max |component|
+    frame: str
+
+
+def _last_state(s: Optional[Received]) -> str:
+    return "none" if s is None else f"stamp {s.row.stamp:.3f}, x_e {s.row.x_e:.4f}, fault {s.row.fault!r}"
+
+
+def _last_gt(g: Optional[Received]) -> str:
+    return "none" if g is None else f"stamp {g.row.stamp:.3f}"
 
 
 class Client:
@@ -248,10 +284,10 @@ class Client:
         self.peer = Peer("experiment_runner", domain, spin_timeout=0.05)
         self.lock = self.peer.lock
         self.recording = False
-        self.states: List[tuple] = []
-        self.gts: List[tuple] = []
-        self.last_state = None          # (wall time, row)
-        self.last_gt = None
+        self.states: List[StateRow] = []
+        self.gts: List[GtRow] = []
+        self.last_state: Optional[Received] = None
+        self.last_gt: Optional[Received] = None
         # Lock-step flow control (FLOW_WINDOW): the gate follows the recording.
         self.follow_ns: Optional[int] = None
         self.gate_ns = 0
@@ -297,8 +333,8 @@ class Client:
         def ready():
             with self.lock:
                 s, g = self.last_state, self.last_gt
-            return (s is not None and s[1][0] >= until - 0.0105 and not s[1][-1]
-                    and abs(s[1][10] - x_e0) <= 0.005 and g is not None and g[1][0] >= until - 0.0105)
+            return (s is not None and s.row.stamp >= until - 0.0105 and not s.row.fault
+                    and abs(s.row.x_e - x_e0) <= 0.005 and g is not None and g.row.stamp >= until - 0.0105)
         try:
             wait_for(ready, timeout, "the node's inputs", step=0.01)
             return None
@@ -306,9 +342,8 @@ class Client:
             pass
         with self.lock:
             s, g = self.last_state, self.last_gt
-        return (f"node inputs not ready at sim time {until:.3f} (last state: "
-                f"{'none' if s is None else f'stamp {s[1][0]:.3f}, x_e {s[1][10]:.4f}, fault {s[1][-1]!r}'}; "
-                f"ground truth: {'none' if g is None else f'stamp {g[1][0]:.3f}'})")
+        return (f"node inputs not ready at sim time {until:.3f} (last state: {_last_state(s)}; "
+                f"ground truth: {_last_gt(g)})")
 
     def wait_stamps(self, stamp: float, timeout: float) -> bool:
         """Lock-step: a state and a ground truth stamped at or after ``stamp`` arrived."""
@@ -317,7 +352,7 @@ class Client:
         def ready():
             with self.lock:
                 s, g = self.last_state, self.last_gt
-            return s is not None and g is not None and s[1][0] >= stamp and g[1][0] >= stamp
+            return s is not None and g is not None and s.row.stamp >= stamp and g.row.stamp >= stamp
         try:
             wait_for(ready, timeout, "states up to the result", step=0.01)
             return True
@@ -327,7 +362,7 @@ class Client:
     def _on_state(self, msg):
         row = state_row(msg)
         with self.lock:
-            self.last_state = (time.time(), row)
+            self.last_state = Received(time.time(), row)
             if self.recording:
                 self.states.append(row)
         self._follow()
@@ -335,7 +370,7 @@ class Client:
     def _on_gt(self, msg):
         row = gt_row(msg)
         with self.lock:
-            self.last_gt = (time.time(), row)
+            self.last_gt = Received(time.time(), row)
             if self.recording:
                 self.gts.append(row)
         self._follow()
@@ -359,7 +394,7 @@ class Client:
         with self.lock:
             if self.follow_ns is None:
                 return
-            seen = [r[1][0] for r in (self.last_state, self.last_gt) if r is not None]
+            seen = [r.row.stamp for r in (self.last_state, self.last_gt) if r is not None]
             base = max(floor_ns, int(round(min(seen) * 1e9)) if len(seen) == 2 else 0)
             until = base + self.follow_ns
             if until < self.gate_ns + 10_000_000:
@@ -373,7 +408,7 @@ class Client:
             self.states, self.gts = [], []
             self.recording = True
 
-    def stop_recording(self) -> Tuple[List[tuple], List[tuple]]:
+    def stop_recording(self) -> Tuple[List[StateRow], List[GtRow]]:
         with self.lock:
             self.recording = False
             return self.states, self.gts
@@ -401,12 +436,11 @@ class Client:
             with self.lock:
                 s, g = self.last_state, self.last_gt
             now = time.time()
-            if s is None or s[1][0] < since_wall or now - s[0] > 0.5:
+            if s is None or s.row.stamp < since_wall or now - s.wall_time > 0.5:
                 return False
-            row = s[1]
-            if row[-1] or abs(row[10] - x_e0) > 0.005:
+            if s.row.fault or abs(s.row.x_e - x_e0) > 0.005:
                 return False
-            return g is not None and g[1][0] >= since_wall and now - g[0] < 0.5
+            return g is not None and g.row.stamp >= since_wall and now - g.wall_time < 0.5
         try:
             wait_for(ready, timeout, "the node's inputs", step=0.02)
             return None
@@ -414,9 +448,8 @@ class Client:
             pass
         with self.lock:
             s, g = self.last_state, self.last_gt
-        return (f"node inputs not ready after {timeout:.0f} s (last state: "
-                f"{'none' if s is None else f'stamp {s[1][0]:.3f}, x_e {s[1][10]:.4f}, fault {s[1][-1]!r}'}; "
-                f"ground truth: {'none' if g is None else f'stamp {g[1][0]:.3f}'}; since {since_wall:.3f})")
+        return (f"node inputs not ready after {timeout:.0f} s (last state: {_last_state(s)}; "
+                f"ground truth: {_last_gt(g)}; since {since_wall:.3f})")
 
     def _trigger(self, name: str, timeout: float):
         """Call ``~/<name>`` (std_srvs/Trigger): the response, or None."""
@@ -444,7 +477,7 @@ class Client:
 
     def current_mode(self) -> Optional[int]:
         with self.lock:
-            return None if self.last_state is None else int(self.last_state[1][1])
+            return None if self.last_state is None else int(self.last_state.row.mode)
 
     # -- goal --------------------------------------------------------------------------
     def run_goal(self, mode: int, targets: Dict[str, float], duration: float, timeout: float,
@@ -500,13 +533,13 @@ class Client:
         from cp_ros.peer import sensor_qos
         from geometry_msgs.msg import TwistStamped
 
-        rec: List[Tuple[float, float, str]] = []   # (stamp, max |component|, frame)
+        rec: List[TwistSample] = []
         first: List[float] = []                    # monotonic time of the first message
 
         def cb(m):
             mx = max(abs(c) for c in twist_values(m))
             with self.lock:
-                rec.append((stamp_s(m), mx, m.header.frame_id))
+                rec.append(TwistSample(stamp=stamp_s(m), max_abs=mx, frame=m.header.frame_id))
                 if not first:
                     first.append(time.monotonic())
         node = self.peer.node
@@ -526,8 +559,8 @@ class Client:
             node.destroy_subscription(sub)
         with self.lock:
             rec = list(rec)
-        return {"n": len(rec), "max_abs": max((r[1] for r in rec), default=None),
-                "zero": bool(rec) and all(r[1] == 0.0 for r in rec)}
+        return {"n": len(rec), "max_abs": max((r.max_abs for r in rec), default=None),
+                "zero": bool(rec) and all(r.max_abs == 0.0 for r in rec)}
 
     def close(self):
         self.peer.close()
@@ -540,7 +573,7 @@ class Client:
 class RunConfig:
     duration: float = 15.0
     profile: str = "paper"
-    start: Tuple[float, float, float] = START_PLANAR
+    start: PlanarPose = PlanarPose(*START_PLANAR)   # a plain (x_e, y_e, theta_e) is taken as one
     input_timeout: float = 20.0
     settle: float = 0.5          # s after the inputs are seen, before the tare
     tare_wait: float = 0.6       # s after the tare's answer, before the goal (200 samples at 1 kHz, + margin)
@@ -549,6 +582,9 @@ class RunConfig:
     force_scale: float = 1.0     # scales the force target drawn from Table I
     lockstep: bool = False       # simulated time (the node with use_sim_time, the mock in lock-step)
     wall_factor: float = 100.0   # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s); a hang detector, generous: a loaded 2-core machine was seen at 0.017x real time
+
+    def __post_init__(self):
+        self.start = PlanarPose(*self.start)
 
 
 def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: int,
@@ -582,7 +618,7 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
             rec["failure"] = (f"node did not come up in 30 s (exit status {node.poll()}): "
                               f"see {out_dir / f'node_run_{k}.log'}")
             return rec
-        err = client.wait_inputs(t_wall0, cfg.start[0], cfg.input_timeout)
+        err = client.wait_inputs(t_wall0, cfg.start.x_e, cfg.input_timeout)
         if err:
             rec["failure"] = err if mock.poll() is None else f"mock exited ({mock.returncode}): see {mock_log}"
             return rec
@@ -654,7 +690,7 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
     if not client.wait_paused(_sim_ns(t_settle), bound(SIM_SETTLE) + cfg.input_timeout):
         rec["failure"] = mock_gone() or f"the mock did not reach sim time {t_settle:.3f}: see {mock_log}"
         return rec
-    err = client.wait_inputs_sim(t_settle, cfg.start[0], 10.0)
+    err = client.wait_inputs_sim(t_settle, cfg.start.x_e, 10.0)
     if err:
         rec["failure"] = mock_gone() or err
         return rec
@@ -689,8 +725,8 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
     states, gts = client.stop_recording()
     client.unfollow(_sim_ns(SIM_START + 1e6))
     t_last = res.get("final_stamp", float("inf"))
-    states = [r for r in states if t_goal < r[0] <= t_last]
-    gts = [g for g in gts if t_goal < g[0] <= t_last]
+    states = [r for r in states if t_goal < r.stamp <= t_last]
+    gts = [g for g in gts if t_goal < g.stamp <= t_last]
     rec["goal"] = res
     rec["twist_after"] = client.probe_twist(timeout=LOCKSTEP_WALL_BOUND)
     _record_metrics(rec, exp, res, states, gts, out_dir, k, t_goal)
@@ -702,13 +738,14 @@ def _run_lockstep(client: Client, exp: Experiment, rec: Dict, targets: Dict[str,
     return rec
 
 
-def _gaps(rows: Sequence[tuple], period: float) -> int:
+def _gaps(rows: Sequence[StateRow], period: float) -> int:
     """Intervals between consecutive stamps longer than 1.5 periods."""
-    st = [r[0] for r in rows]
+    st = [r.stamp for r in rows]
     return sum(1 for a, b in zip(st, st[1:]) if b - a > 1.5 * period)
 
 
-def _record_metrics(rec: Dict, exp: Experiment, res: Dict, states, gts, out_dir: Path, k: int,
+def _record_metrics(rec: Dict, exp: Experiment, res: Dict, states: Sequence[StateRow],
+                    gts: Sequence[GtRow], out_dir: Path, k: int,
                     t_send: float) -> None:
     if states:
         cols = analysis.join(states, gts)

@@ -68,11 +68,15 @@ def _series(n=300, dt=0.01, mode=analysis.MODE_REGULATE, approach=50):
         tt = max(0.0, (i - approach) * dt)
         x_true, th_true, f_true = 0.2 + 0.01 * math.exp(-tt), 0.3 + 0.05 * math.exp(-tt), -1.2
         x_hat, th_hat, f_hat = x_true + 0.001, th_true + 0.01, f_true - 0.05
-        row = [stamp, m, x_hat, th_hat, f_hat, 0.2, 0, 0, 0, 0, 0.3, 0.04, 0.7, -1.2, -0.1, 1.0,
-               0.2, 0.3, -1.25, 0, 0, 0, 1.0, 0.0, 0.0, 1.0, ""]
-        states.append(tuple(row))
+        states.append(analysis.StateRow(
+            stamp=stamp, mode=m, x_c=x_hat, theta_c=th_hat, f_c=f_hat, k_s=0.2,
+            var_x_c=0, var_theta_c=0, var_f_c=0, var_k_s=0,
+            x_e=0.3, y_e=0.04, theta_e=0.7, f_e=-1.2, tau_e=-0.1, nis=1.0, x_d=0.2, theta_d=0.3, f_d=-1.25,
+            cmd_x=0, cmd_y=0, cmd_theta=0, in_contact=1.0, saturated=0.0, force_guard=0.0, initialised=1.0,
+            fault=""))
         if i % 2 == 0:   # ground truth at half the rate, offset stamps
-            gts.append((stamp + 0.002, 1.0, x_true, th_true, f_true, 0.25, 0.3, 0.04, 0.7, -0.4))
+            gts.append(analysis.GtRow(stamp=stamp + 0.002, in_contact=1.0, x_c=x_true, theta_c=th_true,
+                                      f_c=f_true, k_s=0.25, x_e=0.3, y_e=0.04, theta_e=0.7, deflection=-0.4))
     return states, gts
 
 
@@ -125,7 +129,7 @@ def test_consistency_of_an_honest_and_of_a_too_large_covariance():
 
 def test_contact_loss_and_no_convergence_are_reported():
     states, gts = _series()
-    gts = [g if not (1000.9 < g[0] < 1001.0) else (g[0], 0.0) + g[2:] for g in gts]
+    gts = [g if not (1000.9 < g.stamp < 1001.0) else g._replace(in_contact=0.0) for g in gts]
     cols = analysis.join(states, gts)
     m = analysis.run_metrics(cols, "pivoting")
     assert not m["contact_kept"] and m["contact_lost_samples"] > 0
