@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# One pass of the latency benchmark (README "Speed", issue "Latency you can
-# prove"), every run the README's table comes from, in one go: builds the
+# One pass of the latency benchmark (docs/speed.md, issue "Latency you can
+# prove"), every run docs/speed.md's tables come from, in one go: builds the
 # release binaries (the plain node and relay, the count-alloc node, the
 # sample-phases node and relay), then runs load_gen at 1, 2 and 4 kHz and
 # with two arms, the start-up, the allocations and the phases, the rclpy
@@ -13,6 +13,8 @@
 # places) give the benchmark's own resolution at 1 kHz and with two arms.
 #
 # Usage: scripts/speed_pass.sh OUT.md [ROUNDS]   (ROUNDS: pairs of slices, 24 by default)
+# Write OUT where git ignores it, e.g. results/speed-pass.md (results/ is
+# gitignored): the figures go into docs/speed.md's tables, not the output.
 # Run it on a quiet machine: it takes about 20 minutes on two cores, and
 # anything else running moves the tails. Not part of scripts/test.sh.
 set -euo pipefail
