@@ -61,7 +61,7 @@ def check_imports() -> None:
                 missing.append(f"{module_name}.{attribute}: missing")
     if missing:
         raise AssertionError("imports failed:\n  " + "\n  ".join(missing))
-    # Constants and field names of the contract (DESIGN.md section 8).
+    # Constants and field names of the contract (docs/design.md section 8).
     from compliant_pivot_msgs.action import Manipulate
     from compliant_pivot_msgs.msg import ContactState
 

@@ -61,7 +61,7 @@ The 1 kHz loop runs on the main thread, paced to absolute deadlines
 (``time.perf_counter`` + sleep), doing only physics and publishing; the
 physics step uses the measured wall-clock interval (clamped to
 ``node.max_dt``).  The twist subscription is served by its own executor in a
-second thread (DESIGN.md section 9: a subscriber competing with the 1 kHz
+second thread (docs/design.md section 9: a subscriber competing with the 1 kHz
 loop loses samples).  On exit the node prints the achieved loop and wrench
 rates and the loop's period jitter.
 
@@ -332,7 +332,7 @@ class MockPR2:
         self.rng = np.random.default_rng(None if seed is None else seed + 1)
 
         # The twist subscription is served by the Peer's executor thread
-        # (DESIGN.md section 9: a subscriber competing with the 1 kHz loop
+        # (docs/design.md section 9: a subscriber competing with the 1 kHz loop
         # loses samples); the loop publishes from the main thread.
         self.stop_event = threading.Event()
         self.peer = Peer("mock_pr2", args=["mock_pr2"] + ros_args, spin_timeout=0.05)

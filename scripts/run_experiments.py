@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Run the paper's experiments (Almeida & Karayiannidis, IROS 2017, section
-VI; DESIGN.md section 10) against the compliant_pivot node and the mock PR2
+VI; docs/design.md section 10) against the compliant_pivot node and the mock PR2
 through real DDS, and print the results table beside the paper's figures.
 
     .venv/bin/python scripts/run_experiments.py [--runs 20] [--duration 15]
@@ -66,7 +66,7 @@ until the end of the goal; "k/n" runs converged, then mean / worst time over tho
 *Failed run*: goal rejected or not successful (aborted), contact lost (ground truth out
 of contact at any sample after the approach), no twist or a non-zero twist on
 /pr2/l_arm_twist after the result; failed runs are counted and listed, not in the
-statistics. The paper's figures (DESIGN.md section 7) are estimate errors (the paper's
+statistics. The paper's figures (docs/design.md section 7) are estimate errors (the paper's
 ground truth is the geometric contact point and angle)."""
 
 

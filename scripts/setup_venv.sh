@@ -5,7 +5,7 @@
 # (compliant_pivot_msgs, and the tf2_msgs test shim) built with cmake against
 # those wheels and installed into the venv prefix, so that
 #     .venv/bin/python -c 'import rclpy, compliant_pivot_msgs.msg'
-# works with no environment variables (DESIGN.md section 9); and the Python
+# works with no environment variables (docs/design.md section 9); and the Python
 # project of scripts/ (scripts/pyproject.toml: the packages cp_ros, experiments,
 # mock_pr2 and the script modules) installed in editable mode, offline, so the
 # scripts and tests import them from any directory; and colcon, enough for
@@ -193,7 +193,7 @@ if [[ ${#TO_BUILD[@]} -gt 0 ]]; then
   command -v cc > /dev/null && command -v c++ > /dev/null ||
     die "a C and C++ compiler (cc, c++) is needed to build the interfaces: apt-get install g++"
   [[ -x "$VENV/bin/cmake" ]] || die "cmake missing from the venv (it is in ${REQ#"$REPO"/})"
-  # DESIGN.md section 9: the ament/rosidl CMake packages of the wheels are
+  # docs/design.md section 9: the ament/rosidl CMake packages of the wheels are
   # found through AMENT_PREFIX_PATH and CMAKE_PREFIX_PATH = the venv (only
   # while building: at run time nothing needs them).
   export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH"
