@@ -228,7 +228,7 @@ def mock_line(records: Dict[str, List[Dict]]) -> str:
             f"Load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
 
 
-# The project's own targets (issue 4: "beat the paper on the mock"), on the
+# The project's own targets ("beat the paper on the mock"), on the
 # mean final errors; checked and reported, not asserted.
 TARGETS = [("regulation", "final_est_x_c", 0.001, "mm", 1e3), ("regulation", "final_est_theta_c", 0.01, "rad", 1.0),
            ("regulation", "final_task_x_c", 0.001, "mm", 1e3), ("regulation", "final_task_theta_c", 0.01, "rad", 1.0),

@@ -37,7 +37,7 @@ from experiments.protocol import EXPERIMENTS, NODE_BIN, REPO
 
 EXPERIMENT_KEYS = ("regulation_default", "pivoting_default")
 
-# Targets (issue 11) on the mean final errors of every row.
+# Targets on the mean final errors of every row.
 TARGET_X = 0.002          # m
 TARGET_THETA = 0.01       # rad
 
