@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Fit the wrist F/T noise of the authors' real PR2 recording (a ROS 1 bag).
 
-Usage: fit_pr2_noise.py [BAG] [--output FILE] [--list]
+Usage: fit_pr2_noise.py BAG [--output FILE] [--list]
 
-  BAG       default ../shared/reference/pr2-recording/Manipulation_Experiment_1.bag
-            relative to the repository root (found from this script's location)
+  BAG       the authors' recording, Manipulation_Experiment_1.bag (it is not in
+            this repository; the fit it gave is tests/data/pr2_recording_noise.yaml)
   --output  default tests/data/pr2_recording_noise.yaml in the repository
   --list    only list the bag's topics, types and message counts
 
@@ -45,7 +45,6 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_BAG = (REPO / ".." / "shared" / "reference" / "pr2-recording" / "Manipulation_Experiment_1.bag").resolve()
 DEFAULT_OUTPUT = REPO / "tests" / "data" / "pr2_recording_noise.yaml"
 CHANNELS = ["fx", "fy", "fz", "tx", "ty", "tz"]
 WINDOW = 9
@@ -144,7 +143,7 @@ def write_yaml(path: Path, bag: Path, topic: str, rate: float, n: int, n_resid: 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("bag", nargs="?", type=Path, default=DEFAULT_BAG)
+    ap.add_argument("bag", type=Path)
     ap.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
     ap.add_argument("--list", action="store_true", help="list topics and types only")
     args = ap.parse_args(argv)

@@ -10,7 +10,7 @@
 #   3. pytest tests/python: interfaces, the mock's physics, the node through
 #      real DDS against rclpy peers, and short closed-loop experiments,
 #   4. the ROS 2 Jazzy venv (.venv-jazzy) and tests/python/test_distro_interop.py with it,
-#   5. the outside contract probe (../shared/tools/contract_probe.py), when present.
+#   5. the outside contract probe, when CONTRACT_PROBE names it (its path).
 # Usage: scripts/test.sh [--quick]   (--quick: skip clippy and the experiments)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -61,12 +61,12 @@ step "ROS 2 Jazzy: .venv-jazzy (Jazzy wheels, our interfaces) and the interop te
 VENV="$ROOT/.venv-jazzy" scripts/setup_venv.sh --distro jazzy
 "$ROOT/.venv-jazzy/bin/python" -m pytest "${PYTEST_ARGS[@]}" tests/python/test_distro_interop.py
 
-PROBE="$ROOT/../shared/tools/contract_probe.py"
-if [[ -f "$PROBE" ]]; then
+PROBE="${CONTRACT_PROBE:-}"
+if [[ -n "$PROBE" && -f "$PROBE" ]]; then
   step "Contract probe"
   "$PY" "$PROBE" target/debug/compliant_pivot config/default.yaml
 else
-  echo "(contract probe not found at $PROBE: skipped)"
+  echo "(the outside contract probe: skipped; CONTRACT_PROBE=path/to/contract_probe.py runs it)"
 fi
 
 step "All tests passed"

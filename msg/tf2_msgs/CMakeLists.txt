@@ -8,7 +8,7 @@ project(tf2_msgs C CXX)
 # Built against the ROS 2 (Kilted) wheels from PyPI by scripts/setup_venv.sh,
 # which configures with AMENT_PREFIX_PATH=<venv>, CMAKE_PREFIX_PATH=<venv>,
 # Python3_EXECUTABLE=<venv>/bin/python and installs into the venv prefix, so
-# rclpy imports the result with no environment variables (DESIGN.md section 9).
+# rclpy imports the result with no environment variables (docs/design.md section 9).
 
 if(NOT CMAKE_CXX_STANDARD)
   set(CMAKE_CXX_STANDARD 17)

@@ -1,4 +1,4 @@
-"""The paper's protocol (DESIGN.md section 10) against the real node and the
+"""The paper's protocol (docs/design.md section 10) against the real node and the
 mock PR2, through DDS.
 
 One run: a fresh mock PR2 process (fixed seed) at the start pose, bar in
@@ -115,7 +115,7 @@ class Experiment:
     mode: str            # "regulation" | "pivoting"
     adapt: bool
     papers_estimator: bool  # config/paper.yaml after default.yaml; else the defaults
-    paper: str           # the paper's figure (DESIGN.md section 7)
+    paper: str           # the paper's figure (docs/design.md section 7)
 
     def param_args(self) -> List[str]:
         args = ["--params-file", str(DEFAULT_PARAMS)]

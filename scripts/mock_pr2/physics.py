@@ -6,7 +6,7 @@ integrates the EKF's process model ``G(x) u`` nor evaluates its measurement
 model ``h(x)``.  Every step the state is recomputed from the end-effector pose
 (quasi-static: no inertia, the bar is massless, the spring settles at once).
 
-Conventions (DESIGN.md section 2)
+Conventions (docs/design.md section 2)
 ---------------------------------
 Surface frame: origin ``o``, tangent ``t``, normal ``n`` (out of the surface,
 towards the robot), ``k = t x n``; by default the tag frame's x and z axes,
@@ -74,14 +74,14 @@ iterations).  The reported ee pose is the actual one (encoder-accurate).
 Sensor: frame ``l_force_torque_link`` at ``sensor_translation`` /
 ``sensor_rpy`` in the ee frame.  It reads the wrench the environment applies
 to the robot at the sensor origin: ``F_s = F_env``, ``M_s = M_env + d x F``
-with ``d = pe - p_sensor`` (so ``M_env = M_s - d x F``, DESIGN.md), plus
+with ``d = pe - p_sensor`` (so ``M_env = M_s - d x F``, docs/design.md), plus
 optional tool gravity (``tool_mass`` at ``tool_com`` in the ee frame), both
 rotated into the sensor frame, times ``sensor_sign`` (-1: a sensor that
 reports the opposite convention), plus a constant bias and gaussian noise.
 
 Noise, from the real PR2 recording
 ----------------------------------
-``reference/pr2-recording/Manipulation_Experiment_1.bag`` (969 feedback
+the authors' recording ``Manipulation_Experiment_1.bag`` (969 feedback
 messages, 48.7 Hz, 19.9 s of one regulation run, read with ``rosbags``)
 holds ``f_e`` and ``tau_e`` (3-vectors) and the planar ``f_c`` ("computed from
 f_e") and ``torque_c`` (= ``tau_e.y``, the grasp-point torque about the grasp
@@ -95,7 +95,7 @@ standard deviation is the std of the first differences / sqrt(2):
     f_e x,y,z  0.19, 0.10, 0.13 N  -> 0.133, 0.070, 0.089 N
     tau_e x,y,z 0.0096, 0.0102, 0.0154 -> 0.0068, 0.0072, 0.0109 N m
 
-So DESIGN.md section 6's "sample-to-sample noise about 0.13 N / 0.007 N m"
+So docs/design.md section 6's "sample-to-sample noise about 0.13 N / 0.007 N m"
 matches the per-sample sigma (std of the differences is sqrt(2) larger:
 0.18 N / 0.010 N m).  Defaults: ``noise_force = 0.13`` N and
 ``noise_torque = 0.007`` N m per axis per sample, white, applied at 1 kHz

@@ -1,7 +1,7 @@
 """Tests of the mock PR2's physics (scripts/mock_pr2/physics.py), numpy only.
 
 The expected values are computed here from the geometry and statics of
-DESIGN.md section 2, with an independent rotation helper and an independent
+docs/design.md section 2, with an independent rotation helper and an independent
 inverse of the sensor transform, so a sign or frame error in the mock fails.
 """
 

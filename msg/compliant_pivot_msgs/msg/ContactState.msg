@@ -1,5 +1,5 @@
 # Everything the estimator and controller of compliant_pivot know, one sample.
-# Planar quantities are in the surface frame (DESIGN.md section 2), SI units.
+# Planar quantities are in the surface frame (docs/design.md section 2), SI units.
 std_msgs/Header header        # stamp of the wrench sample; frame_id: surface frame
 
 uint8 MODE_IDLE=0
