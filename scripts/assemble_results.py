@@ -81,7 +81,7 @@ def assemble(experiments: Sequence[Path], robustness: Sequence[Path] = (), notes
         out += [f"`{d}` (robustness):", ""] + [f"- {ln.rstrip(' ')}" for ln in header_lines(text)] + [""]
     out += ["## The paper's experiments (mean / worst final error over the successful runs)", ""]
     out += list(head) + rows + [""]
-    out += ["## Is the covariance honest? (issue 11)", "",
+    out += ["## Is the covariance honest?", "",
             "`scripts/consistency.py` over the same runs:", "",
             consistency.table(list(experiments)), ""]
     if robustness:

@@ -14,7 +14,7 @@ the row's mock settings (``--mock-set``), node parameters (``--node-param``),
 start pose and profile, into ``<out>/<row>/``; this script then reads each
 row's summary.json and writes ``<out>/robustness.md``: per row and
 experiment, runs ok, the mean (and worst) final estimate and task errors
-of x_c and theta_c, and whether the row meets the targets (issue 11: mean
+of x_c and theta_c, and whether the row meets the targets (mean
 final estimate and task error at most 2 mm and 0.01 rad, no run lost).
 A row that cannot run is reported as such, never dropped.  Exit status 0
 when every row met its targets, 1 otherwise, 2 for a bad argument.
@@ -267,7 +267,7 @@ def markdown(args, results, started: datetime.datetime, wall: float) -> str:
         f"(targets drawn from Table I with the seed, as in the experiment table), {args.duration:g} s after the "
         "approach, lock-step in simulated time; each row's full report (per-run rows, the node's and the "
         "mock's logs) under its directory.  ",
-        f"Targets (issue 11): mean final estimate and task error at most {TARGET_X * 1e3:g} mm on x_c and "
+        f"Targets: mean final estimate and task error at most {TARGET_X * 1e3:g} mm on x_c and "
         f"{TARGET_THETA:g} rad on theta_c, no run lost. Cells: mean / worst over the successful runs. "
         f"Met: {met} of {len(results)}.",
         "",

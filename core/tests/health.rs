@@ -152,7 +152,7 @@ fn the_real_gripper_geometry_correctly_configured_succeeds() {
 
 #[test]
 fn the_old_default_angle_axis_on_a_real_gripper_is_refused_at_first_contact() {
-    // Until 2026-12-17 the default was 'x': the bar's tip through the gripper.
+    // An earlier default was 'x': the bar's tip through the gripper.
     let mut cfg = Config::default();
     cfg.set("end_effector.angle_axis", &ParamValue::String("x".into()))
         .unwrap();

@@ -45,7 +45,7 @@ Not covered, and not working: a ROS 2 client on rmw_cyclonedds_cpp. That RMW
 does not use the Enhanced mapping but puts its own 16-byte header (client GUID
 half, sequence number) before the request in the payload, and expects it
 before the reply. The node reads such a request as goal_id = the header and
-the Goal from the real goal_id's bytes; tried by hand (2026-12-15) with that
+the Goal from the real goal_id's bytes; tried by hand with that
 layout from plain Cyclone: the request fails to deserialise (the "approach"
 bool is a random UUID byte), the node drops it without a log line, no reply.
 The node's topics are unaffected.

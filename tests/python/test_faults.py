@@ -1,4 +1,4 @@
-"""Fault injection against the node binary's safety envelope (issue 8), real DDS.
+"""Fault injection against the node binary's safety envelope, real DDS.
 
     COMPLIANT_PIVOT_BIN=$PWD/target/debug/compliant_pivot \\
         .venv/bin/python -m pytest -q tests/python/test_faults.py
