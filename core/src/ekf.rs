@@ -17,7 +17,7 @@
 //! row is zero) so "no adaptation" means exactly that.
 
 use crate::measurement::Planar;
-use crate::model::{self, Input, KS, Meas, MeasurementForm, State, THETA};
+use crate::model::{self, Input, KS, Meas, MeasJacobian, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
 use crate::types::finite;
 use nalgebra::{Matrix4, Vector4};
@@ -230,44 +230,17 @@ impl Ekf {
         if !finite(&vals) {
             return Err(EkfError::NonFinite("measurement"));
         }
-        let skip = |s| {
-            Ok(UpdateInfo {
+        if let Some(s) = self.skip(m) {
+            return Ok(UpdateInfo {
                 skipped: Some(s),
                 ..Default::default()
-            })
-        };
-        if !self.initialised {
-            return skip(Skip::NotInitialised);
-        }
-        if m.fey.abs() < self.cfg.contact_force_min {
-            return skip(Skip::NoContact);
-        }
-        let dx = m.xe - self.x[model::XC];
-        if dx.abs() < self.cfg.dx_min {
-            return skip(Skip::NearSingularity);
+            });
         }
         // After the skips: the ratio form's noise divides by f_ey.
         if !finite(q.iter()) {
             return Err(EkfError::NonFinite("measurement noise"));
         }
-        let form = self.cfg.measurement_form;
-        let y1 = match form {
-            MeasurementForm::Ratio => m.tau_e / m.fey,
-            MeasurementForm::Torque => m.tau_e,
-        };
-        let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
-        let (h, mut c) = model::measurement_linearised(&self.x, dx, form);
-        let mut nu = y - h;
-        let mut q = *q;
-        if !self.cfg.use_height {
-            // A missing row: zero Jacobian row and innovation, unit variance
-            // and no cross term; its gain column is then exactly zero.
-            c.row_mut(3).fill(0.0);
-            nu[3] = 0.0;
-            q.row_mut(3).fill(0.0);
-            q.column_mut(3).fill(0.0);
-            q[(3, 3)] = 1.0;
-        }
+        let (nu, c, q) = self.innovation(m, q);
         let cp = c * self.p;
         let predicted = sym(&(cp * c.transpose()));
         let s = sym(&(predicted + q));
@@ -288,7 +261,61 @@ impl Ekf {
                 ..info
             });
         }
-        let mut k = chol.solve(&cp).transpose();
+        self.correct(&chol.solve(&cp).transpose(), &c, &q, &nu)?;
+        Ok(info)
+    }
+
+    /// Why the update of `m` is skipped before any linearisation (§4), if it is.
+    fn skip(&self, m: &Planar) -> Option<Skip> {
+        if !self.initialised {
+            return Some(Skip::NotInitialised);
+        }
+        if m.fey.abs() < self.cfg.contact_force_min {
+            return Some(Skip::NoContact);
+        }
+        let dx = m.xe - self.x[model::XC];
+        if dx.abs() < self.cfg.dx_min {
+            return Some(Skip::NearSingularity);
+        }
+        None
+    }
+
+    /// The innovation `nu = y - h(x)` of §3's measurements at the
+    /// prediction, the Jacobian `C`, and the noise `q`, with the height row
+    /// made inert when it is not used.
+    fn innovation(&self, m: &Planar, q: &Matrix4<f64>) -> (Meas, MeasJacobian, Matrix4<f64>) {
+        let dx = m.xe - self.x[model::XC];
+        let form = self.cfg.measurement_form;
+        let y1 = match form {
+            MeasurementForm::Ratio => m.tau_e / m.fey,
+            MeasurementForm::Torque => m.tau_e,
+        };
+        let y = Meas::new(y1, m.theta_e - self.cfg.theta_0, m.fey, m.ye);
+        let (h, mut c) = model::measurement_linearised(&self.x, dx, form);
+        let mut nu = y - h;
+        let mut q = *q;
+        if !self.cfg.use_height {
+            // A missing row: zero Jacobian row and innovation, unit variance
+            // and no cross term; its gain column is then exactly zero.
+            c.row_mut(3).fill(0.0);
+            nu[3] = 0.0;
+            q.row_mut(3).fill(0.0);
+            q.column_mut(3).fill(0.0);
+            q[(3, 3)] = 1.0;
+        }
+        (nu, c, q)
+    }
+
+    /// The correction with the gain `k` (its `Ks` row held without
+    /// adaptation), the covariance in Joseph form (§4).
+    fn correct(
+        &mut self,
+        k: &Matrix4<f64>,
+        c: &MeasJacobian,
+        q: &Matrix4<f64>,
+        nu: &Meas,
+    ) -> Result<(), EkfError> {
+        let mut k = *k;
         if !self.cfg.adapt_stiffness {
             k.row_mut(KS).fill(0.0);
         }
@@ -297,8 +324,7 @@ impl Ekf {
         let i_kc = Matrix4::identity() - k * c;
         let p = sym(&(i_kc * self.p * i_kc.transpose() + k * q * k.transpose()));
         self.clamp(&mut x);
-        self.commit(x, p)?;
-        Ok(info)
+        self.commit(x, p)
     }
 
     fn clamp(&self, x: &mut State) {

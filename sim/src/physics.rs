@@ -242,6 +242,8 @@ impl Physics {
         self.update(dt);
     }
 
+    /// The contact of the bar held at `pe` with the rotation `r`: its angle,
+    /// the spring's deflection and torque, the normal and friction forces.
     fn contact(&self, pe: &Vector3<f64>, r: &Matrix3<f64>, dt: f64) -> Contact {
         let p = &self.p;
         let l = p.bar_length;
@@ -260,9 +262,37 @@ impl Physics {
         if !(ye_c < l && l * theta_free.sin() > ye_c) {
             return out;
         }
-        let th1 = (ye_c / l).asin();
+        let theta_c = self.contact_angle(ye_c, theta_free);
+        let d = theta_c - theta_e + p.theta_0;
+        let tau = spring_torque(d, p.spring_k0, p.spring_c3);
+        let dx = l * theta_c.cos();
+        let xc = xe - dx;
+        let v = match self.xc_prev {
+            Some(prev) if dt > 0.0 => (xc - prev) / dt,
+            _ => 0.0,
+        };
+        let (s, denom, wedged) = self.friction(v, dx, ye_c);
+        let n = -tau / denom;
+        if n > 0.0 {
+            out.in_contact = true;
+            out.theta_c = theta_c;
+            out.d = d;
+            out.tau = tau;
+            out.n = n;
+            out.ft = -p.friction_mu * n * s;
+            out.v = v;
+            out.wedged = wedged;
+        }
+        out
+    }
+
+    /// The bar's angle with its tip on the surface at the height `ye_c`:
+    /// the `asin` branch of `contact_branch` (the continuous one: the nearer
+    /// to the last angle), taken within a turn of `theta_free`.
+    fn contact_angle(&self, ye_c: f64, theta_free: f64) -> f64 {
+        let th1 = (ye_c / self.p.bar_length).asin();
         let th2 = std::f64::consts::PI - th1;
-        let mut theta_c = match p.contact_branch {
+        let theta_c = match self.p.contact_branch {
             Branch::Positive => th1,
             Branch::Negative => th2,
             Branch::Continuous => {
@@ -275,15 +305,14 @@ impl Physics {
                 }
             }
         };
-        theta_c = theta_free + remainder(theta_c - theta_free, std::f64::consts::TAU);
-        let d = theta_c - theta_e + p.theta_0;
-        let tau = spring_torque(d, p.spring_k0, p.spring_c3);
-        let dx = l * theta_c.cos();
-        let xc = xe - dx;
-        let v = match self.xc_prev {
-            Some(prev) if dt > 0.0 => (xc - prev) / dt,
-            _ => 0.0,
-        };
+        theta_free + remainder(theta_c - theta_free, std::f64::consts::TAU)
+    }
+
+    /// The friction's direction `s` at the tip velocity `v`, and the normal
+    /// force's denominator `dx + mu y_e s`, held at a tenth of `dx` at least
+    /// (wedged, if there is friction) where friction would flip or cancel it.
+    fn friction(&self, v: f64, dx: f64, ye_c: f64) -> (f64, f64, bool) {
+        let p = &self.p;
         let s = if p.friction_v_smooth > 0.0 {
             (v / p.friction_v_smooth).tanh()
         } else {
@@ -299,45 +328,44 @@ impl Physics {
             };
             wedged = p.friction_mu > 0.0;
         }
-        let n = -tau / denom;
-        if n > 0.0 {
-            out.in_contact = true;
-            out.theta_c = theta_c;
-            out.d = d;
-            out.tau = tau;
-            out.n = n;
-            out.ft = -p.friction_mu * n * s;
-            out.v = v;
-            out.wedged = wedged;
-        }
-        out
+        (s, denom, wedged)
     }
 
-    fn update(&mut self, dt: f64) {
-        let r = quat_to_matrix(&self.q);
-        let off = r * self.grasp_offset;
+    /// The arm's deflection under the force `f` (none for a rigid arm).
+    fn arm_deflection(&self, f: &Vector3<f64>) -> Vector3<f64> {
         let k_arm = self.p.arm_stiffness;
-        let deflect = |f: &Vector3<f64>| {
-            if k_arm > 0.0 {
-                f / k_arm
-            } else {
-                Vector3::zeros()
-            }
-        };
+        if k_arm > 0.0 {
+            f / k_arm
+        } else {
+            Vector3::zeros()
+        }
+    }
+
+    /// The fixed point of the arm's deflection under the contact force: the
+    /// force and the contact it gives.
+    fn settle(&self, r: &Matrix3<f64>, off: &Vector3<f64>, dt: f64) -> (Vector3<f64>, Contact) {
         let mut f = self.f;
         let mut c = Contact::default();
-        // Fixed point of the arm's deflection under the contact force.
         for _ in 0..8 {
-            let p_act = self.p_int + deflect(&f);
-            c = self.contact(&(p_act + off), &r, dt);
+            let p_act = self.p_int + self.arm_deflection(&f);
+            c = self.contact(&(p_act + off), r, dt);
             let f_new = c.n * self.n + c.ft * self.t;
-            let done = k_arm <= 0.0 || (f_new - f).abs().max() < 1e-10;
+            let done = self.p.arm_stiffness <= 0.0 || (f_new - f).abs().max() < 1e-10;
             f = f_new;
             if done {
                 break;
             }
         }
-        let p_act = self.p_int + deflect(&f);
+        (f, c)
+    }
+
+    /// What follows from the pose after a step of `dt`: the contact, the
+    /// forces, the truth and the sensor's reading.
+    fn update(&mut self, dt: f64) {
+        let r = quat_to_matrix(&self.q);
+        let off = r * self.grasp_offset;
+        let (f, c) = self.settle(&r, &off, dt);
+        let p_act = self.p_int + self.arm_deflection(&f);
         let pe = p_act + off;
         let rel = pe - self.o;
         let (xe, ye) = (rel.dot(&self.t), rel.dot(&self.n));

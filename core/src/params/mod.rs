@@ -466,74 +466,105 @@ impl Config {
     /// [`Config::validate`], naming in a conflict between two parameters the
     /// one of `set` (being set), with the other and its value.
     fn validate_setting(&self, set: &[&str]) -> Result<(), ParamError> {
-        let bad = |key: &str, reason: &str| {
-            let value = self.get(key).expect("a declared parameter");
-            Err(ParamError::invalid(key, &value, reason))
-        };
-        let value = |key: &str| self.get(key).expect("a declared parameter");
-        // `lower` must be below `upper`: blame the one being set.
-        let order = |lower: &str, upper: &str| {
-            if set.contains(&lower) && !set.contains(&upper) {
-                bad(lower, &format!("must be below {upper} ({})", value(upper)))
-            } else {
-                bad(
-                    upper,
-                    &format!("must be greater than {lower} ({})", value(lower)),
-                )
-            }
-        };
+        let blame = Blame { cfg: self, set };
+        self.validate_ranges(&blame)?;
+        self.validate_approach(&blame)
+    }
+
+    /// The estimator's, the controller's, the surface's and the safety's
+    /// bounds against each other.
+    fn validate_ranges(&self, blame: &Blame) -> Result<(), ParamError> {
         let e = &self.estimator;
         if e.ks_min >= e.ks_max {
-            return order("estimator.ks_min", "estimator.ks_max");
+            return blame.order("estimator.ks_min", "estimator.ks_max");
         }
         if !(e.ks_min..=e.ks_max).contains(&e.ks_initial) {
-            return bad(
+            return blame.bad(
                 "estimator.ks_initial",
                 "must lie within [estimator.ks_min, estimator.ks_max]",
             );
         }
         let g = self.controller.force_guard;
         if g[0] >= g[1] {
-            return bad("controller.force_guard", "f_lower must be below f_upper");
+            return blame.bad("controller.force_guard", "f_lower must be below f_upper");
         }
         if self.surface.tangent_axis.index == self.surface.normal_axis.index {
-            return bad(
+            return blame.bad(
                 "surface.normal_axis",
                 "must be a different axis from surface.tangent_axis",
             );
         }
         if e.init_force <= e.contact_force_min {
-            return order("estimator.contact_force_min", "estimator.init_force");
+            return blame.order("estimator.contact_force_min", "estimator.init_force");
         }
         let sf = &self.safety;
         if sf.x_range[0] >= sf.x_range[1] {
-            return bad("safety.x_range", "the lower bound must be below the upper");
+            return blame.bad("safety.x_range", "the lower bound must be below the upper");
         }
         if sf.height_range[0] >= sf.height_range[1] {
-            return bad(
+            return blame.bad(
                 "safety.height_range",
                 "the lower bound must be below the upper",
             );
         }
-        if self.approach.force_threshold >= sf.max_force {
-            return bad(
+        Ok(())
+    }
+
+    /// The approach's force threshold against the forces it must lie between.
+    fn validate_approach(&self, blame: &Blame) -> Result<(), ParamError> {
+        let e = &self.estimator;
+        if self.approach.force_threshold >= self.safety.max_force {
+            return blame.bad(
                 "approach.force_threshold",
                 "must be below safety.max_force, or contact stops the robot",
             );
         }
         if self.approach.force_threshold < e.init_force {
-            return bad(
+            return blame.bad(
                 "approach.force_threshold",
                 "must be at least estimator.init_force, or the approach ends at a force the estimator never initialises from (for a soft grasp lower both)",
             );
         }
         if self.approach.force_threshold <= e.contact_force_min {
-            return bad(
+            return blame.bad(
                 "approach.force_threshold",
                 "must exceed estimator.contact_force_min, or contact is declared before the estimator sees it",
             );
         }
         Ok(())
+    }
+}
+
+/// The error of a check across parameters, naming the one being set.
+struct Blame<'a> {
+    cfg: &'a Config,
+    /// The parameters being set.
+    set: &'a [&'a str],
+}
+
+impl Blame<'_> {
+    fn value(&self, key: &str) -> ParamValue {
+        self.cfg.get(key).expect("a declared parameter")
+    }
+
+    /// `key`'s value is wrong, for `reason`.
+    fn bad(&self, key: &str, reason: &str) -> Result<(), ParamError> {
+        Err(ParamError::invalid(key, &self.value(key), reason))
+    }
+
+    /// `lower` must be below `upper`: blame the one being set.
+    fn order(&self, lower: &str, upper: &str) -> Result<(), ParamError> {
+        if self.set.contains(&lower) && !self.set.contains(&upper) {
+            self.bad(
+                lower,
+                &format!("must be below {upper} ({})", self.value(upper)),
+            )
+        } else {
+            self.bad(
+                upper,
+                &format!("must be greater than {lower} ({})", self.value(lower)),
+            )
+        }
     }
 }
 
