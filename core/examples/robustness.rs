@@ -26,11 +26,12 @@ mod common;
 
 use clap::Parser;
 use common::sensor::{Clock, Profile, profiles};
-use common::{Plant, Rng};
+use common::{Plant, Rng, Truth};
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::health::Flags;
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::{Config, ParamValue};
+use compliant_pivot_core::report::{Output, Report};
 use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome};
 use compliant_pivot_core::types::Twist;
 use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
@@ -48,6 +49,8 @@ const CONVERGED: (f64, f64) = (1e-3, 0.01);
 const FREE: f64 = 0.1;
 /// After the goal's duration, how much longer the approach may take [s].
 const SLACK: f64 = 40.0;
+/// The tasks of every profile and fault.
+const TASKS: [GoalKind; 2] = [GoalKind::Regulate, GoalKind::Pivot];
 /// The health flags in bit order, with short names for the table.
 const FLAGS: [(u8, &str); 7] = [
     (Flags::NIS, "NIS"),
@@ -162,16 +165,11 @@ fn targets(seed: u64) -> (f64, f64, f64) {
     )
 }
 
-fn run(spec: &Spec) -> RunOut {
-    let (x_d, theta_d, f_d) = targets(spec.seed);
-    // The mock PR2's default start (simulate.rs): grasp at (0.25, 0.10),
-    // hand at 0.75 rad, the tip 2 cm above the surface; stiffening grasp.
-    let mut plant = Plant::new(Isometry3::identity(), 0.25, 0.10, 0.75);
-    plant.k0 = 0.17;
-    plant.c3 = 3.0;
-    plant.rng = Rng::new(spec.seed);
+/// The configuration of `spec`'s run, and its plant, with its fault (the
+/// plant's part of it) in place.
+fn configure(spec: &Spec, plant: &mut Plant) -> Config {
     let mut cfg = BASE.get().cloned().unwrap_or_default();
-    spec.p.apply(&mut cfg, &mut plant, spec.seed);
+    spec.p.apply(&mut cfg, plant, spec.seed);
     match spec.fault {
         Some(Fault::Roll90) => {
             plant.sensor_in_ee = Isometry3::from_parts(
@@ -187,127 +185,199 @@ fn run(spec: &Spec) -> RunOut {
         }
         _ => {}
     }
-    let bias = match spec.fault {
-        Some(Fault::Bias) => Vector3::new(0.0, 0.0, 0.5),
-        _ => Vector3::zeros(),
-    };
-    let mut engine = Engine::new(cfg);
-    let mut clock = Clock::new(spec.p.noise.rate);
-    let (mut cmd, mut held) = (Twist::default(), Twist::default());
-    let mut out = RunOut::default();
+    cfg
+}
 
+/// After a sample: go on, the goal is over, or the run was refused (its
+/// `RunOut` as it stands).
+enum Next {
+    Go,
+    Finish,
+    Refused,
+}
+
+/// One run in progress: the plant, the engine, its phase and what it gave.
+struct Run<'a> {
+    spec: &'a Spec,
+    targets: (f64, f64, f64),
+    plant: Plant,
+    engine: Engine,
+    /// Added to the force after the tare.
+    bias: Vector3<f64>,
+    out: RunOut,
     // Phases: free space, taring, the goal.
-    let mut tare_asked = false;
-    let mut tared = false;
-    let mut goal_start: Option<f64> = None;
-    let mut contact_start: Option<f64> = None;
-    // The contact phase's (t, errors), for the RMS window.
-    let mut errs: Vec<(f64, [f64; 3])> = Vec::new();
-    let mut last_out: Option<f64> = None;
-    let mut last_violates = true;
-    let mut ended = None;
-    loop {
-        let ev = clock.advance();
-        plant.apply(&held, ev.dt);
-        if let Some(t) = ev.sample {
-            let mut s: Sample = plant.sample(t);
-            if tared {
-                s.wrench.force += bias;
-            }
-            let o = engine.step(&s);
-            cmd = o.twist;
-            match goal_start {
-                None if !tare_asked && t >= FREE => {
-                    if let Err(e) = engine.tare() {
-                        out.message = format!("tare refused: {e}");
-                        out.abort = Some("tare refused".into());
-                        return out;
-                    }
-                    tare_asked = true;
-                }
-                None if tare_asked && !engine.taring() => {
-                    tared = true;
-                    let goal = Goal {
-                        kind: spec.kind,
-                        approach: true,
-                        x_d,
-                        theta_d,
-                        f_d,
-                        duration: spec.duration,
-                    };
-                    if let Err(e) = engine.start_goal(goal) {
-                        out.message = format!("goal refused: {e}");
-                        out.abort = Some("goal refused".into());
-                        return out;
-                    }
-                    goal_start = Some(t);
-                }
-                None => {}
-                Some(g0) => {
-                    let tr = plant.truth();
-                    if out.contact_after.is_none() && tr.in_contact {
-                        out.contact_after = Some(t - g0);
-                    }
-                    if let Some((_, outcome)) = o.events.ended {
-                        ended = Some((t, outcome));
-                    } else if matches!(engine.mode(), Mode::Regulate | Mode::Pivot) {
-                        let c0 = *contact_start.get_or_insert(t);
-                        out.contact_phase = t - c0;
-                        let r = &o.report;
-                        let e = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
-                        errs.push((t, e));
-                        let violates = e[0].abs() >= CONVERGED.0 || e[1].abs() >= CONVERGED.1;
-                        if violates {
-                            last_out = Some(t - c0);
-                        }
-                        last_violates = violates;
-                        let p = Matrix3::from_fn(|i, j| r.covariance[4 * i + j]);
-                        let ev3 = Vector3::from(e);
-                        let nees = p.try_inverse().map(|pi| (ev3.transpose() * pi * ev3)[0]);
-                        out.samples += 1;
-                        out.nees_in +=
-                            usize::from(nees.is_some_and(|v| (CHI2_3.0..=CHI2_3.1).contains(&v)));
-                        for (k, (bit, _)) in FLAGS.iter().enumerate() {
-                            out.flags[k] += usize::from(r.health.contains(*bit));
-                        }
-                    }
-                    if ended.is_some() || t - g0 > spec.duration + SLACK {
-                        break;
-                    }
-                }
-            }
-        }
-        if ev.tick {
-            held = cmd;
+    tare_asked: bool,
+    tared: bool,
+    goal_start: Option<f64>,
+    contact_start: Option<f64>,
+    /// The contact phase's (t, errors), for the RMS window.
+    errs: Vec<(f64, [f64; 3])>,
+    last_out: Option<f64>,
+    last_violates: bool,
+    ended: Option<(f64, GoalOutcome)>,
+}
+
+impl Run<'_> {
+    fn new(spec: &Spec) -> Run<'_> {
+        let targets = targets(spec.seed);
+        // The mock PR2's default start (simulate.rs): grasp at (0.25, 0.10),
+        // hand at 0.75 rad, the tip 2 cm above the surface; stiffening grasp.
+        let mut plant = Plant::new(Isometry3::identity(), 0.25, 0.10, 0.75);
+        plant.k0 = 0.17;
+        plant.c3 = 3.0;
+        plant.rng = Rng::new(spec.seed);
+        let cfg = configure(spec, &mut plant);
+        let bias = match spec.fault {
+            Some(Fault::Bias) => Vector3::new(0.0, 0.0, 0.5),
+            _ => Vector3::zeros(),
+        };
+        Run {
+            spec,
+            targets,
+            plant,
+            engine: Engine::new(cfg),
+            bias,
+            out: RunOut::default(),
+            tare_asked: false,
+            tared: false,
+            goal_start: None,
+            contact_start: None,
+            errs: Vec::new(),
+            last_out: None,
+            last_violates: true,
+            ended: None,
         }
     }
-    let g0 = goal_start.unwrap();
-    let t_end = clock.now();
-    let tr = plant.truth();
-    let r = engine.report();
-    out.had_contact_phase = contact_start.is_some();
-    out.final_err = match errs.last() {
-        Some((_, e)) => *e,
-        None => [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c],
-    };
+
+    /// The engine stepped on the sample at `t`, then the phase's step; the
+    /// engine's twist.
+    fn sample(&mut self, t: f64) -> (Twist, Next) {
+        let mut s: Sample = self.plant.sample(t);
+        if self.tared {
+            s.wrench.force += self.bias;
+        }
+        let o = self.engine.step(&s);
+        let next = match self.goal_start {
+            None if !self.tare_asked && t >= FREE => self.tare(),
+            None if self.tare_asked && !self.engine.taring() => self.start_goal(t),
+            None => Next::Go,
+            Some(g0) => self.observe(t, g0, &o),
+        };
+        (o.twist, next)
+    }
+
+    fn tare(&mut self) -> Next {
+        if let Err(e) = self.engine.tare() {
+            self.out.message = format!("tare refused: {e}");
+            self.out.abort = Some("tare refused".into());
+            return Next::Refused;
+        }
+        self.tare_asked = true;
+        Next::Go
+    }
+
+    fn start_goal(&mut self, t: f64) -> Next {
+        self.tared = true;
+        let (x_d, theta_d, f_d) = self.targets;
+        let goal = Goal {
+            kind: self.spec.kind,
+            approach: true,
+            x_d,
+            theta_d,
+            f_d,
+            duration: self.spec.duration,
+        };
+        if let Err(e) = self.engine.start_goal(goal) {
+            self.out.message = format!("goal refused: {e}");
+            self.out.abort = Some("goal refused".into());
+            return Next::Refused;
+        }
+        self.goal_start = Some(t);
+        Next::Go
+    }
+
+    /// The goal's sample `o` at `t`, the goal started at `g0`.
+    fn observe(&mut self, t: f64, g0: f64, o: &Output) -> Next {
+        let tr = self.plant.truth();
+        if self.out.contact_after.is_none() && tr.in_contact {
+            self.out.contact_after = Some(t - g0);
+        }
+        if let Some((_, outcome)) = o.events.ended {
+            self.ended = Some((t, outcome));
+        } else if matches!(self.engine.mode(), Mode::Regulate | Mode::Pivot) {
+            self.contact_sample(t, &o.report, &tr);
+        }
+        if self.ended.is_some() || t - g0 > self.spec.duration + SLACK {
+            Next::Finish
+        } else {
+            Next::Go
+        }
+    }
+
+    /// A sample of the contact phase: the estimate of `r` against the truth
+    /// `tr`, its convergence, NEES and health flags.
+    fn contact_sample(&mut self, t: f64, r: &Report, tr: &Truth) {
+        let out = &mut self.out;
+        let c0 = *self.contact_start.get_or_insert(t);
+        out.contact_phase = t - c0;
+        let e = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
+        self.errs.push((t, e));
+        let violates = e[0].abs() >= CONVERGED.0 || e[1].abs() >= CONVERGED.1;
+        if violates {
+            self.last_out = Some(t - c0);
+        }
+        self.last_violates = violates;
+        let p = Matrix3::from_fn(|i, j| r.covariance[4 * i + j]);
+        let ev3 = Vector3::from(e);
+        let nees = p.try_inverse().map(|pi| (ev3.transpose() * pi * ev3)[0]);
+        out.samples += 1;
+        out.nees_in += usize::from(nees.is_some_and(|v| (CHI2_3.0..=CHI2_3.1).contains(&v)));
+        for (k, (bit, _)) in FLAGS.iter().enumerate() {
+            out.flags[k] += usize::from(r.health.contains(*bit));
+        }
+    }
+
+    /// The run's figures at its end, `t_end`.
+    fn finish(self, t_end: f64) -> RunOut {
+        let mut out = self.out;
+        let (x_d, theta_d, f_d) = self.targets;
+        let g0 = self.goal_start.unwrap();
+        let tr = self.plant.truth();
+        let r = self.engine.report();
+        out.had_contact_phase = self.contact_start.is_some();
+        out.final_err = match self.errs.last() {
+            Some((_, e)) => *e,
+            None => [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c],
+        };
+        out.rms_err = rms(&self.errs, t_end);
+        out.task_err = [tr.x_c - x_d, tr.theta_c - theta_d, tr.f_c - f_d];
+        out.converge = match (self.contact_start, self.last_violates) {
+            (Some(_), false) => Some(self.last_out.unwrap_or(0.0)),
+            _ => None,
+        };
+        out.ended_after = Some(t_end - g0);
+        record_end(&mut out, self.ended.map(|(_, o)| o), tr.in_contact);
+        out
+    }
+}
+
+/// The RMS of the errors `errs` over the last `RMS_WINDOW` before `t_end`.
+fn rms(errs: &[(f64, [f64; 3])], t_end: f64) -> [f64; 3] {
     let window: Vec<&[f64; 3]> = errs
         .iter()
         .filter(|(t, _)| *t >= t_end - RMS_WINDOW)
         .map(|(_, e)| e)
         .collect();
     let n = window.len().max(1) as f64;
-    out.rms_err =
-        std::array::from_fn(|i| (window.iter().map(|e| e[i] * e[i]).sum::<f64>() / n).sqrt());
-    out.task_err = [tr.x_c - x_d, tr.theta_c - theta_d, tr.f_c - f_d];
-    out.converge = match (contact_start, last_violates) {
-        (Some(_), false) => Some(last_out.unwrap_or(0.0)),
-        _ => None,
-    };
-    out.ended_after = Some(t_end - g0);
+    std::array::from_fn(|i| (window.iter().map(|e| e[i] * e[i]).sum::<f64>() / n).sqrt())
+}
+
+/// How the goal ended (`None`: it did not), ending `in_contact` or not.
+fn record_end(out: &mut RunOut, ended: Option<GoalOutcome>, in_contact: bool) {
     match ended {
-        Some((_, o)) => {
+        Some(o) => {
             out.message = o.to_string();
-            out.completed = o.success() && tr.in_contact;
+            out.completed = o.success() && in_contact;
             if !out.completed {
                 let (why, health) = reason(&o);
                 out.abort = Some(if o.success() {
@@ -323,7 +393,31 @@ fn run(spec: &Spec) -> RunOut {
             out.abort = Some("did not end".into());
         }
     }
-    out
+}
+
+/// One run of `spec`: free space, the tare, the goal, with the robot
+/// latching the engine's twist at its physics ticks.
+fn run(spec: &Spec) -> RunOut {
+    let mut run = Run::new(spec);
+    let mut clock = Clock::new(spec.p.noise.rate);
+    let (mut cmd, mut held) = (Twist::default(), Twist::default());
+    loop {
+        let ev = clock.advance();
+        run.plant.apply(&held, ev.dt);
+        if let Some(t) = ev.sample {
+            let (twist, next) = run.sample(t);
+            cmd = twist;
+            match next {
+                Next::Go => {}
+                Next::Finish => break,
+                Next::Refused => return run.out,
+            }
+        }
+        if ev.tick {
+            held = cmd;
+        }
+    }
+    run.finish(clock.now())
 }
 
 /// Run every spec on `jobs` threads; the results in the specs' order.
@@ -370,6 +464,34 @@ fn counts(rs: &[&RunOut]) -> String {
         .join(", ")
 }
 
+/// The runs grouped by `key` (`None`: in no group), the groups in the order
+/// of their first runs.
+fn groups<'a, K: PartialEq + Copy>(
+    specs: &[Spec],
+    rs: &'a [RunOut],
+    key: impl Fn(&Spec) -> Option<K>,
+) -> Vec<(K, Vec<&'a RunOut>)> {
+    let mut keys: Vec<K> = Vec::new();
+    for s in specs {
+        if let Some(k) = key(s)
+            && !keys.contains(&k)
+        {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|k| {
+            let group = specs
+                .iter()
+                .zip(rs)
+                .filter(|(s, _)| key(s) == Some(k))
+                .map(|(_, r)| r)
+                .collect();
+            (k, group)
+        })
+        .collect()
+}
+
 fn main_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
     writeln!(
         md,
@@ -383,62 +505,55 @@ fn main_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
         "---|".repeat(FLAGS.len())
     )
     .unwrap();
-    let mut keys: Vec<(&str, GoalKind)> = Vec::new();
-    for s in specs {
-        if !keys.contains(&(s.profile, s.kind)) {
-            keys.push((s.profile, s.kind));
+    for ((profile, kind), group) in groups(specs, rs, |s| Some((s.profile, s.kind))) {
+        main_row(profile, kind, &group, md);
+    }
+}
+
+/// The row of a profile and task, over its runs `group`.
+fn main_row(profile: &str, kind: GoalKind, group: &[&RunOut], md: &mut String) {
+    let n = group.len();
+    let done = group.iter().filter(|r| r.completed).count();
+    let est: Vec<&&RunOut> = group.iter().filter(|r| r.had_contact_phase).collect();
+    let m = |f: &dyn Fn(&RunOut) -> f64| mean(est.iter().map(|r| f(r)));
+    let conv: Vec<f64> = group.iter().filter_map(|r| r.converge).collect();
+    let samples: usize = group.iter().map(|r| r.samples).sum();
+    let frac = |x: usize| {
+        if samples == 0 {
+            "—".to_string()
+        } else {
+            format!("{:.2}", x as f64 / samples as f64)
         }
-    }
-    for (profile, kind) in keys {
-        let group: Vec<&RunOut> = specs
-            .iter()
-            .zip(rs)
-            .filter(|(s, _)| s.profile == profile && s.kind == kind)
-            .map(|(_, r)| r)
-            .collect();
-        let n = group.len();
-        let done = group.iter().filter(|r| r.completed).count();
-        let est: Vec<&&RunOut> = group.iter().filter(|r| r.had_contact_phase).collect();
-        let m = |f: &dyn Fn(&RunOut) -> f64| mean(est.iter().map(|r| f(r)));
-        let conv: Vec<f64> = group.iter().filter_map(|r| r.converge).collect();
-        let samples: usize = group.iter().map(|r| r.samples).sum();
-        let frac = |x: usize| {
-            if samples == 0 {
-                "—".to_string()
-            } else {
-                format!("{:.2}", x as f64 / samples as f64)
-            }
-        };
-        let flags: Vec<String> = (0..FLAGS.len())
-            .map(|k| frac(group.iter().map(|r| r.flags[k]).sum()))
-            .collect();
-        writeln!(
-            md,
-            "| {profile} | {} | {done}/{n} | {} ({}) | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} / {:.3} | {:.2} mm / {:.4} / {:.3} | {:.1} | {} ({}/{n}) | {} | {} |",
-            task_name(kind),
-            n - done,
-            counts(&group),
-            1e3 * m(&|r| r.final_err[0].abs()),
-            1e3 * m(&|r| r.rms_err[0]),
-            m(&|r| r.final_err[1].abs()),
-            m(&|r| r.rms_err[1]),
-            m(&|r| r.final_err[2].abs()),
-            m(&|r| r.rms_err[2]),
-            1e3 * mean(group.iter().map(|r| r.task_err[0].abs())),
-            mean(group.iter().map(|r| r.task_err[1].abs())),
-            mean(group.iter().map(|r| r.task_err[2].abs())),
-            mean(group.iter().map(|r| r.contact_phase)),
-            if conv.is_empty() {
-                "—".to_string()
-            } else {
-                format!("{:.1}", mean(conv.iter().copied()))
-            },
-            conv.len(),
-            frac(group.iter().map(|r| r.nees_in).sum()),
-            flags.join(" | "),
-        )
-        .unwrap();
-    }
+    };
+    let flags: Vec<String> = (0..FLAGS.len())
+        .map(|k| frac(group.iter().map(|r| r.flags[k]).sum()))
+        .collect();
+    writeln!(
+        md,
+        "| {profile} | {} | {done}/{n} | {} ({}) | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} / {:.3} | {:.2} mm / {:.4} / {:.3} | {:.1} | {} ({}/{n}) | {} | {} |",
+        task_name(kind),
+        n - done,
+        counts(group),
+        1e3 * m(&|r| r.final_err[0].abs()),
+        1e3 * m(&|r| r.rms_err[0]),
+        m(&|r| r.final_err[1].abs()),
+        m(&|r| r.rms_err[1]),
+        m(&|r| r.final_err[2].abs()),
+        m(&|r| r.rms_err[2]),
+        1e3 * mean(group.iter().map(|r| r.task_err[0].abs())),
+        mean(group.iter().map(|r| r.task_err[1].abs())),
+        mean(group.iter().map(|r| r.task_err[2].abs())),
+        mean(group.iter().map(|r| r.contact_phase)),
+        if conv.is_empty() {
+            "—".to_string()
+        } else {
+            format!("{:.1}", mean(conv.iter().copied()))
+        },
+        conv.len(),
+        frac(group.iter().map(|r| r.nees_in).sum()),
+        flags.join(" | "),
+    )
+    .unwrap();
 }
 
 fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
@@ -448,69 +563,66 @@ fn fault_table(specs: &[Spec], rs: &[RunOut], md: &mut String) {
     )
     .unwrap();
     writeln!(md, "|---|---|---|---|---|---|---|---|---|").unwrap();
-    let mut keys: Vec<(Fault, GoalKind)> = Vec::new();
-    for s in specs {
-        if let Some(f) = s.fault
-            && !keys.contains(&(f, s.kind))
-        {
-            keys.push((f, s.kind));
-        }
+    for ((fault, kind), group) in groups(specs, rs, |s| s.fault.map(|f| (f, s.kind))) {
+        fault_row(fault, kind, &group, md);
     }
-    for (fault, kind) in keys {
-        let group: Vec<&RunOut> = specs
-            .iter()
-            .zip(rs)
-            .filter(|(s, _)| s.fault == Some(fault) && s.kind == kind)
-            .map(|(_, r)| r)
-            .collect();
-        let n = group.len();
-        let det: Vec<&&RunOut> = group.iter().filter(|r| r.health_abort).collect();
-        let done = group.iter().filter(|r| r.completed).count();
-        let other = n - det.len() - done;
-        let after_start: Vec<f64> = det.iter().filter_map(|r| r.ended_after).collect();
-        let after_contact: Vec<f64> = det
-            .iter()
-            .filter_map(|r| Some(r.ended_after? - r.contact_after?))
-            .collect();
-        let mm = |v: &[f64]| {
-            if v.is_empty() {
-                "—".to_string()
-            } else {
-                format!(
-                    "{:.2} / {:.2}",
-                    mean(v.iter().copied()),
-                    v.iter().copied().fold(f64::MIN, f64::max)
-                )
-            }
-        };
-        let ok: Vec<&&RunOut> = group.iter().filter(|r| r.completed).collect();
-        let harm = if ok.is_empty() {
-            "—".to_string()
-        } else {
-            let x: Vec<f64> = ok.iter().map(|r| 1e3 * r.task_err[0].abs()).collect();
-            let th: Vec<f64> = ok.iter().map(|r| r.task_err[1].abs()).collect();
-            let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
-            format!(
-                "{:.2} / {:.2} mm, {:.4} / {:.4} rad",
-                mean(x.iter().copied()),
-                max(&x),
-                mean(th.iter().copied()),
-                max(&th)
-            )
-        };
-        writeln!(
-            md,
-            "| {} | {} | {}/{n} ({:.0} %) | {other} | {done} | {} | {} | {harm} | {} |",
-            fault.name(),
-            task_name(kind),
-            det.len(),
-            100.0 * det.len() as f64 / n.max(1) as f64,
-            mm(&after_start),
-            mm(&after_contact),
-            counts(&group),
+}
+
+/// The row of a fault and task, over its runs `group`.
+fn fault_row(fault: Fault, kind: GoalKind, group: &[&RunOut], md: &mut String) {
+    let n = group.len();
+    let det: Vec<&&RunOut> = group.iter().filter(|r| r.health_abort).collect();
+    let done = group.iter().filter(|r| r.completed).count();
+    let other = n - det.len() - done;
+    let after_start: Vec<f64> = det.iter().filter_map(|r| r.ended_after).collect();
+    let after_contact: Vec<f64> = det
+        .iter()
+        .filter_map(|r| Some(r.ended_after? - r.contact_after?))
+        .collect();
+    let ok: Vec<&&RunOut> = group.iter().filter(|r| r.completed).collect();
+    writeln!(
+        md,
+        "| {} | {} | {}/{n} ({:.0} %) | {other} | {done} | {} | {} | {} | {} |",
+        fault.name(),
+        task_name(kind),
+        det.len(),
+        100.0 * det.len() as f64 / n.max(1) as f64,
+        mean_max(&after_start),
+        mean_max(&after_contact),
+        harm(&ok),
+        counts(group),
+    )
+    .unwrap();
+}
+
+/// "mean / max" of `v`, or a dash.
+fn mean_max(v: &[f64]) -> String {
+    if v.is_empty() {
+        "—".to_string()
+    } else {
+        format!(
+            "{:.2} / {:.2}",
+            mean(v.iter().copied()),
+            v.iter().copied().fold(f64::MIN, f64::max)
         )
-        .unwrap();
     }
+}
+
+/// The task errors of the completed runs `ok`: mean / max of |x_c| and |θ_c|.
+fn harm(ok: &[&&RunOut]) -> String {
+    if ok.is_empty() {
+        return "—".to_string();
+    }
+    let x: Vec<f64> = ok.iter().map(|r| 1e3 * r.task_err[0].abs()).collect();
+    let th: Vec<f64> = ok.iter().map(|r| r.task_err[1].abs()).collect();
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    format!(
+        "{:.2} / {:.2} mm, {:.4} / {:.4} rad",
+        mean(x.iter().copied()),
+        max(&x),
+        mean(th.iter().copied()),
+        max(&th)
+    )
 }
 
 /// Robustness of the default estimator to real sensors, in simulated time
@@ -570,59 +682,15 @@ fn main() {
         BASE.set(cfg).expect("one --params-file");
     }
     let all = profiles();
-    if let Some(names) = &only {
-        for n in names {
-            assert!(
-                all.iter().any(|(p, _)| p == n),
-                "unknown profile {n}; known: {}",
-                all.iter().map(|(p, _)| *p).collect::<Vec<_>>().join(", ")
-            );
-        }
-    }
-    let chosen: Vec<(&'static str, Profile)> = all
-        .iter()
-        .filter(|(n, _)| only.as_ref().is_none_or(|o| o.iter().any(|x| x == n)))
-        .cloned()
-        .collect();
-    let tasks = [GoalKind::Regulate, GoalKind::Pivot];
-    let mut specs = Vec::new();
-    if main_runs {
-        for (name, p) in &chosen {
-            for kind in tasks {
-                for seed in 0..seeds {
-                    specs.push(Spec {
-                        profile: name,
-                        p: p.clone(),
-                        kind,
-                        seed,
-                        fault: None,
-                        duration,
-                    });
-                }
-            }
-        }
-    }
+    let chosen = chosen_profiles(&all, only.as_ref());
+    let mut specs = if main_runs {
+        main_specs(&chosen, seeds, duration)
+    } else {
+        Vec::new()
+    };
     let main_count = specs.len();
     if faults {
-        let (name, base) = all
-            .iter()
-            .find(|(n, _)| *n == fault_profile)
-            .cloned()
-            .unwrap_or_else(|| panic!("unknown profile {fault_profile}"));
-        for fault in [Fault::Control, Fault::Roll90, Fault::MountOff, Fault::Bias] {
-            for kind in tasks {
-                for seed in 0..fault_seeds {
-                    specs.push(Spec {
-                        profile: name,
-                        p: base.clone(),
-                        kind,
-                        seed,
-                        fault: Some(fault),
-                        duration,
-                    });
-                }
-            }
-        }
+        specs.extend(fault_specs(&all, &fault_profile, fault_seeds, duration));
     }
     eprintln!("{} runs on {jobs} threads", specs.len());
     let t0 = Instant::now();
@@ -630,33 +698,15 @@ fn main() {
     let wall = t0.elapsed().as_secs_f64();
 
     let mut md = String::new();
-    writeln!(
-        md,
-        "# Robustness of the default estimator to sensor models\n"
-    )
-    .unwrap();
-    writeln!(
-        md,
-        "Simulated time, no ROS: the ideal plant (bar 0.12 m, grasp k0 0.17 N m/rad, c3 3) read through each sensor model, `Config::default()` (a profile's sensor mount told to it), tare in free space, then a goal with approach of {duration} s; targets x_d 0.2±0.05 m, theta_d 0.3±0.05 rad, f_d -1.25±0.2 N; {seeds} seeds per profile and task. Errors: the estimate against the plant's truth over the contact phase (regulation/pivoting), mean over runs of |final| and of the RMS over the last {RMS_WINDOW} s; task error: the truth against the target at the end. Converge: from the start of regulation/pivoting, the first time after which |x_c err| < 1 mm and |theta_c err| < 0.01 rad stay (runs that converged). NEES of [x_c, theta_c, f_c] with the 3x3 block of P, in [{}, {}]; flags: fraction of the contact phase's samples with each health flag set.\n",
-        CHI2_3.0, CHI2_3.1
-    )
-    .unwrap();
-    writeln!(md, "| profile | sensor model |\n|---|---|").unwrap();
-    for (name, p) in &chosen {
-        writeln!(md, "| {name} | {} |", p.describe()).unwrap();
-    }
-    writeln!(md).unwrap();
+    preamble(&mut md, &chosen, seeds, duration);
+    let (main_rs, fault_rs) = rs.split_at(main_count);
     if main_count > 0 {
-        main_table(&specs[..main_count], &rs[..main_count], &mut md);
+        main_table(&specs[..main_count], main_rs, &mut md);
         writeln!(md).unwrap();
     }
     if specs.len() > main_count {
-        writeln!(
-            md,
-            "## Faults ({fault_profile} profile, {fault_seeds} seeds per fault and task; the control row: no fault)\n"
-        )
-        .unwrap();
-        fault_table(&specs[main_count..], &rs[main_count..], &mut md);
+        faults_section(&mut md, &fault_profile, fault_seeds);
+        fault_table(&specs[main_count..], fault_rs, &mut md);
         writeln!(md).unwrap();
     }
     writeln!(
@@ -671,6 +721,107 @@ fn main() {
         eprintln!("wrote {f}");
     }
     eprintln!("done in {wall:.1} s");
+}
+
+/// The profiles of `--profiles` (`None`: all), in `all`'s order; an unknown
+/// name panics.
+fn chosen_profiles(
+    all: &[(&'static str, Profile)],
+    only: Option<&Vec<String>>,
+) -> Vec<(&'static str, Profile)> {
+    if let Some(names) = only {
+        for n in names {
+            assert!(
+                all.iter().any(|(p, _)| p == n),
+                "unknown profile {n}; known: {}",
+                all.iter().map(|(p, _)| *p).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    all.iter()
+        .filter(|(n, _)| only.is_none_or(|o| o.iter().any(|x| x == n)))
+        .cloned()
+        .collect()
+}
+
+/// The main table's runs: every chosen profile, task and seed.
+fn main_specs(chosen: &[(&'static str, Profile)], seeds: u64, duration: f64) -> Vec<Spec> {
+    let mut specs = Vec::new();
+    for (name, p) in chosen {
+        for kind in TASKS {
+            for seed in 0..seeds {
+                specs.push(Spec {
+                    profile: name,
+                    p: p.clone(),
+                    kind,
+                    seed,
+                    fault: None,
+                    duration,
+                });
+            }
+        }
+    }
+    specs
+}
+
+/// The faults' runs, on the profile `fault_profile`: every fault (and the
+/// control), task and seed.
+fn fault_specs(
+    all: &[(&'static str, Profile)],
+    fault_profile: &str,
+    fault_seeds: u64,
+    duration: f64,
+) -> Vec<Spec> {
+    let (name, base) = all
+        .iter()
+        .find(|(n, _)| *n == fault_profile)
+        .cloned()
+        .unwrap_or_else(|| panic!("unknown profile {fault_profile}"));
+    let mut specs = Vec::new();
+    for fault in [Fault::Control, Fault::Roll90, Fault::MountOff, Fault::Bias] {
+        for kind in TASKS {
+            for seed in 0..fault_seeds {
+                specs.push(Spec {
+                    profile: name,
+                    p: base.clone(),
+                    kind,
+                    seed,
+                    fault: Some(fault),
+                    duration,
+                });
+            }
+        }
+    }
+    specs
+}
+
+/// The faults' heading.
+fn faults_section(md: &mut String, fault_profile: &str, fault_seeds: u64) {
+    writeln!(
+        md,
+        "## Faults ({fault_profile} profile, {fault_seeds} seeds per fault and task; the control row: no fault)\n"
+    )
+    .unwrap();
+}
+
+/// The report's title, what the runs are, and the profiles' sensor models.
+fn preamble(md: &mut String, chosen: &[(&'static str, Profile)], seeds: u64, duration: f64) {
+    writeln!(
+        md,
+        "# Robustness of the default estimator to sensor models\n"
+    )
+    .unwrap();
+    writeln!(
+        md,
+        "Simulated time, no ROS: the ideal plant (bar 0.12 m, grasp k0 0.17 N m/rad, c3 3) read through each sensor model, `Config::default()` (a profile's sensor mount told to it), tare in free space, then a goal with approach of {duration} s; targets x_d 0.2±0.05 m, theta_d 0.3±0.05 rad, f_d -1.25±0.2 N; {seeds} seeds per profile and task. Errors: the estimate against the plant's truth over the contact phase (regulation/pivoting), mean over runs of |final| and of the RMS over the last {RMS_WINDOW} s; task error: the truth against the target at the end. Converge: from the start of regulation/pivoting, the first time after which |x_c err| < 1 mm and |theta_c err| < 0.01 rad stay (runs that converged). NEES of [x_c, theta_c, f_c] with the 3x3 block of P, in [{}, {}]; flags: fraction of the contact phase's samples with each health flag set.\n",
+        CHI2_3.0, CHI2_3.1
+    )
+    .unwrap();
+    writeln!(md, "| profile | sensor model |\n|---|---|").unwrap();
+    for (name, p) in chosen {
+        writeln!(md, "| {name} | {} |", p.describe()).unwrap();
+    }
+    writeln!(md).unwrap();
 }
 
 /// The table's claims as tests, one seed each (`cargo test --example

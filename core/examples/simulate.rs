@@ -11,10 +11,11 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::{Plant, Rng};
+use common::{Plant, Rng, Truth};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::{Config, ParamValue};
+use compliant_pivot_core::report::Report;
 use compliant_pivot_core::status::UpdateStatus;
 use nalgebra::Isometry3;
 
@@ -52,13 +53,25 @@ struct Grasp {
     force_scale: f64,
 }
 
-fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
-    let mut rng = Rng::new(1000 + seed);
-    let (x_d, theta_d, f_d) = (
-        rng.range(0.15, 0.25),
-        rng.range(0.25, 0.35),
-        rng.range(-1.45, -1.05) * grasp.force_scale,
-    );
+impl Consistency {
+    /// One sample's figures: the estimate of `r` against the truth `tr`.
+    fn see(&mut self, r: &Report, tr: &Truth) {
+        let err = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
+        let var = [r.covariance[0], r.covariance[5], r.covariance[10]];
+        self.nees
+            .push((0..3).map(|i| err[i] * err[i] / var[i]).sum());
+        for i in 0..3 {
+            self.covered[i] += usize::from(err[i].abs() <= var[i].sqrt());
+        }
+        if r.update == UpdateStatus::Applied {
+            self.nis.push(r.nis);
+        }
+    }
+}
+
+/// The plant of a run: the mock PR2's default start and noise, with the
+/// spring of `grasp`.
+fn plant(grasp: Grasp, seed: u64) -> Plant {
     // The mock PR2's default start: grasp at (0.25, 0.10), hand at 0.75 rad,
     // the bar hanging with its tip 2 cm above the surface.
     let mut plant = Plant::new(Isometry3::identity(), 0.25, 0.10, 0.75);
@@ -69,7 +82,11 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
     plant.noise_at_grasp = true;
     plant.k0 = grasp.k0;
     plant.c3 = grasp.c3;
-    let mut e = Engine::new(cfg.clone());
+    plant
+}
+
+/// Ten samples in free space, then the tare; the time at its end.
+fn tare(e: &mut Engine, plant: &mut Plant) -> f64 {
     let mut t = 0.0;
     for _ in 0..10 {
         e.step(&plant.sample(t));
@@ -85,6 +102,26 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
     if let Some(Err(err)) = e.last_tare() {
         panic!("tare failed: {err}");
     }
+    t
+}
+
+/// The goal's targets of `seed` (as robustness.rs and faults.rs draw them),
+/// the force scaled as the grasp's.
+fn targets(grasp: Grasp, seed: u64) -> (f64, f64, f64) {
+    let mut rng = Rng::new(1000 + seed);
+    (
+        rng.range(0.15, 0.25),
+        rng.range(0.25, 0.35),
+        rng.range(-1.45, -1.05) * grasp.force_scale,
+    )
+}
+
+/// One run of the experiment `kind`: the tare, then the goal, at most 60 s.
+fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> RunResult {
+    let (x_d, theta_d, f_d) = targets(grasp, seed);
+    let mut plant = plant(grasp, seed);
+    let mut e = Engine::new(cfg.clone());
+    let mut t = tare(&mut e, &mut plant);
     e.start_goal(Goal {
         kind,
         approach: true,
@@ -115,17 +152,7 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
         if let Some(t0) = start
             && t - t0 >= SETTLE
         {
-            let r = &out.report;
-            let err = [r.x_c - tr.x_c, r.theta_c - tr.theta_c, r.f_c - tr.f_c];
-            let var = [r.covariance[0], r.covariance[5], r.covariance[10]];
-            cons.nees
-                .push((0..3).map(|i| err[i] * err[i] / var[i]).sum());
-            for i in 0..3 {
-                cons.covered[i] += usize::from(err[i].abs() <= var[i].sqrt());
-            }
-            if r.update == UpdateStatus::Applied {
-                cons.nis.push(r.nis);
-            }
+            cons.see(&out.report, &tr);
         }
         t += DT;
         if let Some((_, o)) = out.events.ended {
@@ -146,56 +173,124 @@ fn run(cfg: &Config, grasp: Grasp, kind: GoalKind, seed: u64, duration: f64) -> 
     }
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut runs = 5;
-    let mut duration = 15.0;
-    let mut verbose = false;
-    let mut grasp = Grasp {
-        k0: 0.17,
-        c3: 3.0,
-        force_scale: 1.0,
+/// The command line.
+struct Options {
+    runs: i32,
+    duration: f64,
+    verbose: bool,
+    grasp: Grasp,
+    /// `-p key:=value`, in order.
+    overrides: Vec<(String, ParamValue)>,
+}
+
+fn parse_args(args: &[String]) -> Options {
+    let mut o = Options {
+        runs: 5,
+        duration: 15.0,
+        verbose: false,
+        grasp: Grasp {
+            k0: 0.17,
+            c3: 3.0,
+            force_scale: 1.0,
+        },
+        overrides: Vec::new(),
     };
-    let mut overrides = Vec::new();
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
             "--runs" => {
-                runs = args[i + 1].parse().expect("--runs N");
+                o.runs = args[i + 1].parse().expect("--runs N");
                 i += 1;
             }
             "--duration" => {
-                duration = args[i + 1].parse().expect("--duration S");
+                o.duration = args[i + 1].parse().expect("--duration S");
                 i += 1;
             }
-            "--verbose" => verbose = true,
+            "--verbose" => o.verbose = true,
             "--k0" => {
-                grasp.k0 = args[i + 1].parse().expect("--k0 N m/rad");
+                o.grasp.k0 = args[i + 1].parse().expect("--k0 N m/rad");
                 i += 1;
             }
             "--c3" => {
-                grasp.c3 = args[i + 1].parse().expect("--c3 1/rad^2");
+                o.grasp.c3 = args[i + 1].parse().expect("--c3 1/rad^2");
                 i += 1;
             }
             "--force-scale" => {
-                grasp.force_scale = args[i + 1].parse().expect("--force-scale F");
+                o.grasp.force_scale = args[i + 1].parse().expect("--force-scale F");
                 i += 1;
             }
             "-p" => {
                 let (k, v) = args[i + 1].split_once(":=").expect("-p key:=value");
-                overrides.push((k.to_string(), ParamValue::parse(v).expect("value")));
+                o.overrides
+                    .push((k.to_string(), ParamValue::parse(v).expect("value")));
                 i += 1;
             }
             other => panic!("unknown argument {other}"),
         }
         i += 1;
     }
+    o
+}
+
+/// The defaults with the force thresholds scaled as the force target, then
+/// the overrides.
+fn base_config(grasp: Grasp, overrides: &[(String, ParamValue)]) -> Config {
     let mut base = Config::default();
     // The force thresholds scale with the force target.
     base.approach.force_threshold *= grasp.force_scale;
     base.estimator.init_force *= grasp.force_scale;
     base.estimator.contact_force_min *= grasp.force_scale;
-    base.set_many(&overrides).unwrap_or_else(|e| panic!("{e}"));
+    base.set_many(overrides).unwrap_or_else(|e| panic!("{e}"));
+    base
+}
+
+/// One experiment's row of the table, over its runs `rs`.
+fn print_row(name: &str, cfg: &Config, rs: &[RunResult]) {
+    let n = rs.len() as f64;
+    let mean = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).sum::<f64>() / n;
+    let worst = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).fold(0.0, f64::max);
+    let nees: Vec<f64> = rs
+        .iter()
+        .flat_map(|r| r.cons.nees.iter().copied())
+        .collect();
+    let nis: Vec<f64> = rs.iter().flat_map(|r| r.cons.nis.iter().copied()).collect();
+    let cover = |i: usize| {
+        rs.iter().map(|r| r.cons.covered[i]).sum::<usize>() as f64 / nees.len().max(1) as f64
+    };
+    let nis_band = if cfg.estimator.use_height {
+        CHI2_4
+    } else {
+        CHI2_3
+    };
+    println!(
+        "| {name} | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} | {:.2} | {:.4} / {:.4} | {:.1} | {:.3} | {}/{} | {:.2} / {:.2} / {:.2} | {:.2} ({:.3}) | {:.2} ({:.3}) |",
+        1e3 * mean(&|r| r.est[0].abs()),
+        1e3 * worst(&|r| r.est[0].abs()),
+        mean(&|r| r.est[1].abs()),
+        worst(&|r| r.est[1].abs()),
+        mean(&|r| r.est[2].abs()),
+        1e3 * mean(&|r| r.task[0].abs()),
+        mean(&|r| r.task[1].abs()),
+        worst(&|r| r.task[1].abs()),
+        mean(&|r| r.converge),
+        mean(&|r| r.ks),
+        rs.iter().filter(|r| r.ok).count(),
+        rs.len(),
+        cover(0),
+        cover(1),
+        cover(2),
+        in_band(&nees, CHI2_3),
+        median(&nees),
+        in_band(&nis, nis_band),
+        median(&nis),
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let o = parse_args(&args);
+    let (runs, duration, grasp) = (o.runs, o.duration, o.grasp);
+    let base = base_config(grasp, &o.overrides);
     println!(
         "{runs} runs of {duration} s each, seeds 0..{runs}; ideal plant, grasp k0 {} N m/rad, c3 {}, forces x{}, PR2 noise\n",
         grasp.k0, grasp.c3, grasp.force_scale
@@ -215,49 +310,12 @@ fn main() {
         let rs: Vec<RunResult> = (0..runs)
             .map(|s| run(&cfg, grasp, kind, s as u64, duration))
             .collect();
-        if verbose {
+        if o.verbose {
             for (k, r) in rs.iter().enumerate() {
                 eprintln!("{name}, seed {k}: {}", r.outcome);
             }
         }
-        let n = rs.len() as f64;
-        let mean = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).sum::<f64>() / n;
-        let worst = |f: &dyn Fn(&RunResult) -> f64| rs.iter().map(f).fold(0.0, f64::max);
-        let nees: Vec<f64> = rs
-            .iter()
-            .flat_map(|r| r.cons.nees.iter().copied())
-            .collect();
-        let nis: Vec<f64> = rs.iter().flat_map(|r| r.cons.nis.iter().copied()).collect();
-        let cover = |i: usize| {
-            rs.iter().map(|r| r.cons.covered[i]).sum::<usize>() as f64 / nees.len().max(1) as f64
-        };
-        let nis_band = if cfg.estimator.use_height {
-            CHI2_4
-        } else {
-            CHI2_3
-        };
-        println!(
-            "| {name} | {:.2} / {:.2} | {:.4} / {:.4} | {:.3} | {:.2} | {:.4} / {:.4} | {:.1} | {:.3} | {}/{} | {:.2} / {:.2} / {:.2} | {:.2} ({:.3}) | {:.2} ({:.3}) |",
-            1e3 * mean(&|r| r.est[0].abs()),
-            1e3 * worst(&|r| r.est[0].abs()),
-            mean(&|r| r.est[1].abs()),
-            worst(&|r| r.est[1].abs()),
-            mean(&|r| r.est[2].abs()),
-            1e3 * mean(&|r| r.task[0].abs()),
-            mean(&|r| r.task[1].abs()),
-            worst(&|r| r.task[1].abs()),
-            mean(&|r| r.converge),
-            mean(&|r| r.ks),
-            rs.iter().filter(|r| r.ok).count(),
-            rs.len(),
-            cover(0),
-            cover(1),
-            cover(2),
-            in_band(&nees, CHI2_3),
-            median(&nees),
-            in_band(&nis, nis_band),
-            median(&nis),
-        );
+        print_row(name, &cfg, &rs);
     }
 }
 
