@@ -22,13 +22,13 @@
 //! `/diagnostics` report it, `src/sample_time.rs`) goes to stderr once a
 //! second: `relay sample time: N P50 P99 MAX` [us], which `load_gen` reads.
 //! Built with the `sample-phases` feature, it also splits that time as the
-//! node does (`src/sample_phases.rs`) and prints the summary at exit.
+//! node does (`src/instrument/sample_phases.rs`) and prints the summary at exit.
 
-use compliant_pivot::context::{self, output_qos, sensor_qos};
-use compliant_pivot::msg::{Header, PoseStamped, Twist, TwistStamped, WrenchStamped};
-use compliant_pivot::sample_phases::{self, Phases};
+use compliant_pivot::instrument::sample_phases::{self, Phases};
+use compliant_pivot::ros::context::{self, output_qos, sensor_qos};
+use compliant_pivot::ros::msg::{Header, PoseStamped, Twist, TwistStamped, WrenchStamped};
+use compliant_pivot::ros::signal;
 use compliant_pivot::sample_time::{self, SampleTimes};
-use compliant_pivot::signal;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile, Subscription};
 use std::time::{Duration, Instant};

@@ -1,9 +1,10 @@
 //! The executable's start-up: the command line (clap for our own flags,
-//! [`args`](crate::args) for `--ros-args`), the configuration (defaults,
+//! [`args`](crate::ros::args) for `--ros-args`), the configuration (defaults,
 //! parameter files, `-p`), logging, signals, then the event loop.
 
-use crate::args::{self, Names, RosArgs};
-use crate::{event_loop, logging, signal};
+use crate::event_loop;
+use crate::ros::args::{self, Names, RosArgs};
+use crate::ros::{logging, signal};
 use clap::{CommandFactory, FromArgMatches, Parser};
 use compliant_pivot_core::params::{self, Config};
 use std::path::PathBuf;

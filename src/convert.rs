@@ -1,7 +1,7 @@
 //! Conversions between the ROS messages and the engine's nalgebra types, and
 //! the sanitising that keeps non-finite numbers off every topic.
 
-use crate::msg::{self, ContactState, Header, ShortStr, Time};
+use crate::ros::msg::{self, ContactState, Header, ShortStr, Time};
 use compliant_pivot_core::report::Report;
 use compliant_pivot_core::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3};

@@ -4,11 +4,11 @@
 //! The event loop and the replay both run it, so a replay runs exactly the
 //! node's code on the recorded samples.
 
-use crate::clock::NodeTime;
 use crate::convert;
 use crate::inputs::{self, Block, Inputs};
-use crate::msg::{Time, WrenchStamped};
-use crate::tf::At;
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::{Time, WrenchStamped};
+use crate::ros::tf::At;
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::report::Output;
 use compliant_pivot_core::status::{FaultKind, StampProblem};

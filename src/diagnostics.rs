@@ -1,12 +1,12 @@
 //! `/diagnostics`: three statuses (inputs, estimator, controller) built from
 //! a [`Snapshot`] of the node. A pure function, tested without DDS.
 
-use crate::clock::NodeTime;
-use crate::context::Topics;
 use crate::convert::fin;
 use crate::inputs::{InputStats, Inputs};
-use crate::msg::*;
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
 use crate::sample_time::Summary;
+use crate::topics::Topics;
 use compliant_pivot_core::modes::Mode;
 use compliant_pivot_core::noise::{MeasuredNoise, NoiseError};
 use compliant_pivot_core::params::{Config, PoseSource};
@@ -383,7 +383,7 @@ fn controller(s: &Snapshot) -> DiagnosticStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::args::{Names, RosArgs};
+    use crate::ros::args::{Names, RosArgs};
     use compliant_pivot_core::status::Input;
 
     /// The value of `key` in status `status` (0 inputs, 1 estimator, 2 controller).

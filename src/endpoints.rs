@@ -1,11 +1,12 @@
 //! Every DDS endpoint of the node (the interface of docs/design.md §8),
-//! created once with the QoS of [`context`](crate::context), and registered
+//! created once with the QoS of [`context`](crate::ros::context), and registered
 //! on the event loop's poll.
 
-use crate::args::Names;
-use crate::context::{Topics, latched_qos, name, output_qos, sensor_qos, service_qos};
-use crate::msg::*;
 use crate::params_srv::ParamServices;
+use crate::ros::args::Names;
+use crate::ros::context::{latched_qos, name, output_qos, sensor_qos, service_qos};
+use crate::ros::msg::*;
+use crate::topics::Topics;
 use compliant_pivot_core::params::{Config, PoseSource};
 use ros2_client::action::{ActionServer, ActionServerQosPolicies};
 use ros2_client::dds::rustdds::mio1::{Interest, Registry, Token};

@@ -6,7 +6,7 @@
 //!
 //! [`Engine::active_goal`]: compliant_pivot_core::engine::Engine::active_goal
 
-use crate::msg::ManipulateResult;
+use crate::ros::msg::ManipulateResult;
 use compliant_pivot_core::modes::GoalTicket;
 use ros2_client::RmwRequestId;
 use ros2_client::action::{GoalId, GoalInfo, GoalStatusEnum};

@@ -5,14 +5,14 @@
 //!
 //! Time (docs/design.md §8, "Poses in time"): the end-effector pose is looked
 //! up at the wrench's stamp, from a short history of `~/ee_pose` or of the
-//! TF chain, with tf2's semantics ([`crate::tf`]); the surface pose is the
+//! TF chain, with tf2's semantics ([`crate::ros::tf`]); the surface pose is the
 //! latest (from TF: at the chain's latest common time), being slow and
 //! low-passed (`surface.filter_time`). Staleness is by arrival, as before.
 
-use crate::clock::NodeTime;
 use crate::convert;
-use crate::msg::{PoseStamped, TFMessage, Time};
-use crate::tf::{At, History, LookupError, TfBuffer, Window};
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::{PoseStamped, TFMessage, Time};
+use crate::ros::tf::{At, History, LookupError, TfBuffer, Window};
 use compliant_pivot_core::params::{Config, PoseSource};
 use compliant_pivot_core::status::{FaultKind, Input, StampProblem};
 use nalgebra::Isometry3;
@@ -320,7 +320,7 @@ impl Inputs {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::msg::{Header, Pose};
+    use crate::ros::msg::{Header, Pose};
     use std::time::Duration;
 
     fn pose(frame: &str, w: f64) -> PoseStamped {
@@ -467,7 +467,7 @@ mod tests {
     }
 
     fn tf_msg(parent: &str, child: &str, ms: i64, x: f64) -> TFMessage {
-        let mut t = crate::msg::TransformStamped::default();
+        let mut t = crate::ros::msg::TransformStamped::default();
         t.header.stamp = Time::from_nanos(T0 + ms * MS);
         t.header.frame_id = parent.into();
         t.child_frame_id = child.into();

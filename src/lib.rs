@@ -21,32 +21,24 @@
 //! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing;
 //! - [`alloc_count`]: allocations per sample (the `count-alloc` feature).
 
-pub mod alloc_count;
-pub mod args;
 pub mod cli;
-pub mod clock;
-pub mod context;
 pub mod convert;
 pub mod cycle;
 pub mod diagnostics;
 pub mod endpoints;
 pub mod event_loop;
 pub mod goals;
-pub mod graph;
 pub mod headless;
 pub mod inputs;
-pub mod logging;
+pub mod instrument;
 pub mod markers;
-pub mod msg;
 pub mod node_core;
 pub mod noise_file;
 pub mod outputs;
 pub mod params_srv;
 pub mod replay;
-pub mod replies;
-pub mod sample_phases;
+pub mod ros;
 pub mod sample_time;
 pub mod services;
-pub mod signal;
 pub mod sync;
-pub mod tf;
+pub mod topics;

@@ -3,7 +3,7 @@
 //! for RViz. A pure function of a cycle's output and the engine's poses.
 
 use crate::convert::{self, fin};
-use crate::msg::*;
+use crate::ros::msg::*;
 use compliant_pivot_core::report::{Output, Poses};
 
 /// The marker array of `out` with its `poses`, in the base frame `base`.

@@ -11,13 +11,13 @@
 //! driver publishes them. Every twist goes through [`NodeCore::push_twist`]
 //! after the engine's final limiter; nothing adds to it afterwards.
 
-use crate::clock::NodeTime;
 use crate::convert;
 use crate::cycle::{self, Formed};
 use crate::inputs::{Block, Inputs};
 use crate::markers;
-use crate::msg::*;
 use crate::outputs::{self, Schedule};
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
 use crate::services;
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::{Events, Goal, GoalKind, GoalTicket};

@@ -4,9 +4,9 @@
 //! messages built from a cycle's [`Output`]. No DDS here: the event loop
 //! publishes what [`Schedule::plan`] says is due.
 
-use crate::clock::NodeTime;
 use crate::convert;
-use crate::msg::*;
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
 use compliant_pivot_core::params::{Config, TwistFrame};
 use compliant_pivot_core::report::{Output, Poses};
 use std::time::Duration;

@@ -14,8 +14,8 @@
 //! malformed inline QoS, which Fast DDS drops, so the crate is patched in
 //! `vendor/rustdds` (see its PATCHED.md).
 
-use crate::args::Names;
-use crate::replies::{Gate, Pending};
+use crate::ros::args::Names;
+use crate::ros::replies::{Gate, Pending};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::params::{self, Check, ParamValue};
 use log::{info, warn};

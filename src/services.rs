@@ -2,7 +2,7 @@
 //! with what it removed and measured. The requests themselves are served
 //! by the event loop (`event_loop::serve`) through the node core.
 
-use crate::msg::TriggerResponse;
+use crate::ros::msg::TriggerResponse;
 use compliant_pivot_core::noise::{MeasuredNoise, NoiseError};
 
 /// Per-axis standard deviations of the measured noise: `[force, torque]`.

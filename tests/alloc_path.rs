@@ -9,11 +9,11 @@
 //! node by `examples/load_gen/ --count-alloc`. Counts, not times: the
 //! assertions hold on any machine.
 
-use compliant_pivot::alloc_count::{self, Counting};
-use compliant_pivot::clock::NodeTime;
 use compliant_pivot::cycle::Formed;
-use compliant_pivot::msg::*;
+use compliant_pivot::instrument::alloc_count::{self, Counting};
 use compliant_pivot::node_core::{NodeCore, Out};
+use compliant_pivot::ros::clock::NodeTime;
+use compliant_pivot::ros::msg::*;
 use compliant_pivot_core::params::{Config, PoseSource};
 use std::time::Duration;
 

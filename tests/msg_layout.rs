@@ -9,7 +9,7 @@
 //!   `$ROS_SHARE_DIR`). Without the venv those checks are skipped with a note,
 //!   except under CI (`CI` set), where that is a failure.
 
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use std::path::{Path, PathBuf};
 
 const PRIMITIVES: &[&str] = &[

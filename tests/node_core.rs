@@ -8,11 +8,11 @@
 mod common;
 
 use common::Plant;
-use compliant_pivot::clock::NodeTime;
 use compliant_pivot::convert;
 use compliant_pivot::cycle::Formed;
-use compliant_pivot::msg::*;
 use compliant_pivot::node_core::{NodeCore, Out, Refusal};
+use compliant_pivot::ros::clock::NodeTime;
+use compliant_pivot::ros::msg::*;
 use compliant_pivot_core::engine::Sample;
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::status::{AbortReason, FaultKind, GoalOutcome, Input};

@@ -1,6 +1,6 @@
 //! The node's `/diagnostics` counters, and where a window's lost samples went by them.
 
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use compliant_pivot::sample_time::Summary;
 use std::collections::HashSet;
 

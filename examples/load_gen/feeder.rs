@@ -3,7 +3,7 @@
 
 use crate::clock::{marked, now_ns};
 use crate::peer::ArmPubs;
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};

@@ -58,13 +58,13 @@
 //! `--count-alloc`: the node built with `--features count-alloc` (default
 //! binary `compliant_pivot-count-alloc` beside the node's): its allocations per
 //! sample over the measured window, from the cumulative counts it logs once a
-//! second (src/alloc_count.rs).
+//! second (src/instrument/alloc_count.rs).
 //!
 //! `--phases`: the node and the relay built with `--features sample-phases`
 //! (default binaries `compliant_pivot-phases` and `examples/relay-phases`):
 //! each prints, as it stops, each wrench's arrival (its send stamp to its
 //! take), its own time split into inputs, step and the twist's write, and
-//! how many writes lost the core (src/sample_phases.rs);
+//! how many writes lost the core (src/instrument/sample_phases.rs);
 //! the lines go to stdout as they come.
 //!
 //! ```text

@@ -1,8 +1,8 @@
 //! The generator's DDS participant: its publishers, twist and `/diagnostics` subscriptions, action client.
 
 use crate::target::Arm;
-use compliant_pivot::context::{self, latched_qos, output_qos, sensor_qos, service_qos};
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::context::{self, latched_qos, output_qos, sensor_qos, service_qos};
+use compliant_pivot::ros::msg::*;
 use ros2_client::action::{ActionClient, ActionClientQosPolicies};
 use ros2_client::qos::History;
 use ros2_client::{

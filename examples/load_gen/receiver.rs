@@ -2,7 +2,7 @@
 
 use crate::clock::{is_marked, now_ns};
 use crate::diagnostics::{DiagSnap, diag_snap};
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use ros2_client::Subscription;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use std::sync::Arc;

@@ -8,7 +8,7 @@ use crate::peer::{action_client, peer};
 use crate::receiver::{Firsts, receiver};
 use crate::run::alive;
 use crate::target::{Bins, Kind, arm, spawn, stop};
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 
 use crate::Args;
 use crate::clock::now_ns;
-use compliant_pivot::alloc_count;
+use compliant_pivot::instrument::alloc_count;
 use compliant_pivot::sample_time::{self, Summary};
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

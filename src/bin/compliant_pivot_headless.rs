@@ -3,9 +3,9 @@
 //! process (src/headless); its record as JSON on stdout. The `--ros-args`
 //! are the node's (parameter files, `-p`), applied as the node applies them.
 
-use compliant_pivot::args::{self, Names};
 use compliant_pivot::cli::build_config;
 use compliant_pivot::headless::{self, RunSpec};
+use compliant_pivot::ros::args::{self, Names};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -4,11 +4,11 @@
 //! protocol around it ([`Goals`] maps its tickets to the action's ids).
 
 use super::replies::Replies;
-use crate::clock::NodeTime;
 use crate::endpoints::ManipulateServer;
 use crate::goals::{self, Goals};
-use crate::msg::*;
 use crate::node_core::{NodeCore, Out};
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
 use compliant_pivot_core::modes::GoalTicket;
 use compliant_pivot_core::status::{AbortReason, GoalOutcome};
 use log::{info, warn};

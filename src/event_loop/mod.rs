@@ -10,22 +10,23 @@
 //! latency benchmark measures; and the order of events is the order the loop
 //! sees them, which keeps faults, goal ends and the zero twist deterministic.
 
-use crate::alloc_count::{self, PathCounts, Probe};
-use crate::args::Names;
-use crate::clock::{Clock, NodeTime};
-use crate::context::{Topics, make_context};
 use crate::cycle::Formed;
 use crate::diagnostics::{self, Counters, Snapshot};
 use crate::endpoints::{Endpoints, T_ACTION, T_CLOCK, T_POSES, T_SERVICES, T_WRENCH};
 use crate::inputs::Block;
-use crate::logging::Throttle;
-use crate::msg::*;
+use crate::instrument::alloc_count::{self, PathCounts, Probe};
+use crate::instrument::sample_phases::{self, Phases};
 use crate::node_core::{NodeCore, Out};
-use crate::replies::Gate;
-use crate::sample_phases::{self, Phases};
+use crate::ros::args::Names;
+use crate::ros::clock::{Clock, NodeTime};
+use crate::ros::context::make_context;
+use crate::ros::logging::Throttle;
+use crate::ros::msg::*;
+use crate::ros::replies::Gate;
+use crate::ros::{logging, signal};
 use crate::sample_time::SampleTimes;
 use crate::sync::StampSync;
-use crate::{logging, signal};
+use crate::topics::Topics;
 use compliant_pivot_core::noise::MeasuredNoise;
 use compliant_pivot_core::params::Config;
 use goal_server::GoalServer;
@@ -90,8 +91,8 @@ impl Runtime {
     pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
         let topics = Topics::resolve(&names)?;
         let context = make_context()?;
-        // One node per name (crate::graph): nobody has it, before the node exists.
-        let mut graph = crate::graph::Watch::open(context.domain_participant(), &names.fqn())?;
+        // One node per name (crate::ros::graph): nobody has it, before the node exists.
+        let mut graph = crate::ros::graph::Watch::open(context.domain_participant(), &names.fqn())?;
         let seen = graph.settle()?;
         debug!(target: "compliant_pivot", "graph: name free ({seen:?})");
         let node_name = NodeName::new(&names.namespace, &names.node)
@@ -163,7 +164,7 @@ impl Runtime {
     /// Run until SIGINT/SIGTERM; then stop, publish a final zero twist and leave.
     pub fn run(mut self) -> Result<(), String> {
         let mut events = PollEvents::with_capacity(64);
-        let text = crate::context::describe(&self.names, &self.topics, self.cfg());
+        let text = crate::topics::describe(&self.names, &self.topics, self.cfg());
         info!(target: "compliant_pivot", "{text}");
         loop {
             if let Some(sig) = signal::received() {

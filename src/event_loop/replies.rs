@@ -1,10 +1,10 @@
 //! The node's held service replies (tare, stop, the action's three
 //! services) and the parameter services' own queue, flushed through the
-//! [`Gate`] once their client can hear them (crate::replies).
+//! [`Gate`] once their client can hear them (crate::ros::replies).
 
 use crate::endpoints::Endpoints;
-use crate::msg::{ManipulateResult, TriggerResponse};
-use crate::replies::{Gate, Pending};
+use crate::ros::msg::{ManipulateResult, TriggerResponse};
+use crate::ros::replies::{Gate, Pending};
 use ros2_client::action::{CancelGoalResponse, GetResultResponse, SendGoalResponse};
 use std::time::{Duration, Instant};
 
@@ -22,7 +22,7 @@ pub struct Replies {
 }
 
 impl Replies {
-    pub fn new(gate: Gate, t: &crate::context::Topics) -> Replies {
+    pub fn new(gate: Gate, t: &crate::topics::Topics) -> Replies {
         let action = |s: &str| format!("{}/_action/{s}", t.manipulate);
         Replies {
             gate,

@@ -9,7 +9,7 @@
 //! /clock" diagnostics.
 
 use super::*;
-use crate::context::{name, sensor_qos};
+use crate::ros::context::{name, sensor_qos};
 use ros2_client::MessageTypeName;
 use ros2_client::dds::rustdds::mio1::Interest;
 
@@ -61,7 +61,7 @@ impl Runtime {
             )
             .map_err(|e| format!("topic {clock}: {e:?}"))?;
         let mut sub = node
-            .create_subscription::<crate::msg::Clock>(&topic, Some(qos))
+            .create_subscription::<crate::ros::msg::Clock>(&topic, Some(qos))
             .map_err(|e| format!("subscription {clock}: {e:?}"))?;
         self.poll
             .registry()

@@ -4,7 +4,7 @@
 //! how it takes the node's twist (the first one stamped with the step's
 //! wrench stamp drives the next step; older than `cmd_timeout`: zero).
 
-use crate::msg::*;
+use crate::ros::msg::*;
 use compliant_pivot_sim::rng::Rng;
 use compliant_pivot_sim::rot::{quat_multiply, rotvec_to_quat};
 use compliant_pivot_sim::{Physics, PhysicsParams, TrueState, TwistFrame};
@@ -266,7 +266,7 @@ impl Mock {
     }
 }
 
-type Vector3Msg = crate::msg::Vector3;
+type Vector3Msg = crate::ros::msg::Vector3;
 
 fn pose(p: [f64; 3], q: [f64; 4]) -> Pose {
     Pose {

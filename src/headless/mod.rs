@@ -11,9 +11,9 @@
 
 pub mod mock;
 
-use crate::clock::NodeTime;
-use crate::msg::*;
 use crate::node_core::{NodeCore, Out};
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::status::GoalOutcome;
 use mock::{Mock, MockConfig};

@@ -22,7 +22,7 @@ impl Sinks {
             Some(p) => {
                 let mut w = writer::McapOut::create(p, compression)?;
                 // The node publishes all four with output_qos() (endpoints.rs).
-                let qos = crate::context::output_qos();
+                let qos = crate::ros::context::output_qos();
                 let ids = [
                     w.channel(&topics.state, "compliant_pivot_msgs/ContactState", &qos)?,
                     w.channel(&topics.cmd_twist, "geometry_msgs/TwistStamped", &qos)?,

@@ -27,13 +27,13 @@ mod reader;
 pub mod schemas;
 pub mod writer;
 
-use crate::args::{self, Names};
 use crate::cli::{DEFAULT_NAMESPACE, DEFAULT_NODE_NAME, build_config};
-use crate::clock::NodeTime;
-use crate::context::Topics;
 use crate::cycle::Formed;
-use crate::msg::*;
 use crate::node_core::{NodeCore, Out};
+use crate::ros::args::{self, Names};
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::*;
+use crate::topics::Topics;
 use crate::{convert, outputs};
 use byteorder::{BigEndian, LittleEndian};
 use clap::{CommandFactory, FromArgMatches, Parser};

@@ -3,7 +3,7 @@
 //! after a line of 80 `=` and `MSG: pkg/Type`. ContactState is the `.msg` file
 //! of `msg/`; the standard definitions are those of the Kilted `.msg` files
 //! (fields and defaults, comments left out), their layout being the one of
-//! the structs in [`crate::msg`] (tests/msg_layout.rs checks those).
+//! the structs in [`crate::ros::msg`] (tests/msg_layout.rs checks those).
 
 const CONTACT_STATE: &str = include_str!("../../msg/compliant_pivot_msgs/msg/ContactState.msg");
 

@@ -2,7 +2,7 @@
 
 use super::writer::{INFINITE, McapOut, csv_header, csv_row, encode, offered_qos_profiles};
 use super::*;
-use crate::args::RosArgs;
+use crate::ros::args::RosArgs;
 use compliant_pivot_core::params::ParamValue;
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -267,7 +267,7 @@ fn the_output_file_reads_back_with_its_schemas_and_the_csv_has_every_column() {
                 // The node's output QoS (context::output_qos) on every channel.
                 assert_eq!(
                     c.offered_qos_profiles,
-                    offered_qos_profiles(&[crate::context::output_qos()]),
+                    offered_qos_profiles(&[crate::ros::context::output_qos()]),
                     "{}",
                     c.topic
                 );
@@ -467,7 +467,7 @@ fn offered_qos_profiles_is_rosbag2s_yaml_for_each_publisher() {
     nsec: 854775807
   avoid_ros_namespace_conventions: false";
     assert_eq!(
-        offered_qos_profiles(&[crate::context::output_qos()]),
+        offered_qos_profiles(&[crate::ros::context::output_qos()]),
         expected
     );
     // Two publishers, one best effort, transient local, keep last 5, with a deadline.
@@ -543,7 +543,7 @@ fn the_reader_takes_both_rosbag2_qos_forms_and_never_fails_on_them() {
     assert!(reader::describe_qos("- depth: 3").contains("without history"));
     let two = format!(
         "{SENSOR_OFFER}\n{}",
-        offered_qos_profiles(&[crate::context::output_qos()])
+        offered_qos_profiles(&[crate::ros::context::output_qos()])
     );
     assert_eq!(
         reader::describe_qos(&two),

@@ -6,7 +6,7 @@
 
 use super::ReplayError;
 use super::schemas;
-use crate::msg::ContactState;
+use crate::ros::msg::ContactState;
 use byteorder::LittleEndian;
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Liveliness, Reliability};

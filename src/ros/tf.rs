@@ -29,8 +29,8 @@
 //! more than 1 s older than the newest clears the history (a jump back in
 //! time, which tf2_ros's listener answers by clearing its buffer).
 
-use crate::clock::NodeTime;
-use crate::msg::Time;
+use crate::ros::clock::NodeTime;
+use crate::ros::msg::Time;
 use nalgebra::{Isometry3, Translation3};
 use std::collections::{HashMap, VecDeque};
 

@@ -19,7 +19,7 @@ mod console;
 
 pub use console::{Console, Fields, Format};
 
-use crate::args::LogLevel;
+use crate::ros::args::LogLevel;
 use log::{Level, LevelFilter, Log, Metadata, Record};
 use ros2_client::log::LogLevel as RosLevel;
 use ros2_client::rosout::{NodeLoggingHandle, RosoutRaw};

@@ -4,7 +4,7 @@
 //! waits on DDS itself (reply holding, log throttling, the poll tick) keeps
 //! the wall clock.
 
-use crate::msg::Time;
+use crate::ros::msg::Time;
 use std::ops::{Add, AddAssign};
 use std::time::Duration;
 

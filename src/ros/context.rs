@@ -1,9 +1,7 @@
-//! The DDS context and the QoS of every endpoint, in one place (the relay
-//! example and the benchmarks use them too), and the resolved names of the
-//! node's interface.
+//! The DDS context (domain, discovery range) and the QoS profiles of the
+//! endpoints, in one place (the relay example and the benchmarks use them
+//! too).
 
-use crate::args::Names;
-use compliant_pivot_core::params::{Config, PoseSource};
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{Context, Name, QosProfile};
 
@@ -37,49 +35,6 @@ pub fn latched_qos(depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth })
-}
-
-/// The resolved names of the node's interface, for endpoints, the log and diagnostics.
-#[derive(Debug, Clone)]
-pub struct Topics {
-    pub wrench: String,
-    pub ee_pose: String,
-    pub surface_pose: String,
-    pub tf: String,
-    pub tf_static: String,
-    pub clock: String,
-    pub cmd_twist: String,
-    pub object_pose: String,
-    pub contact_wrench: String,
-    pub state: String,
-    pub markers: String,
-    pub diagnostics: String,
-    pub manipulate: String,
-    pub tare: String,
-    pub stop: String,
-}
-
-impl Topics {
-    pub fn resolve(names: &Names) -> Result<Topics, String> {
-        let r = |n: &str| names.resolve(n);
-        Ok(Topics {
-            wrench: r("~/wrench")?,
-            ee_pose: r("~/ee_pose")?,
-            surface_pose: r("~/surface_pose")?,
-            tf: r("/tf")?,
-            tf_static: r("/tf_static")?,
-            clock: r("/clock")?,
-            cmd_twist: r("~/cmd_twist")?,
-            object_pose: r("~/object_pose")?,
-            contact_wrench: r("~/contact_wrench")?,
-            state: r("~/state")?,
-            markers: r("~/markers")?,
-            diagnostics: r("/diagnostics")?,
-            manipulate: r("~/manipulate")?,
-            tare: r("~/tare")?,
-            stop: r("~/stop")?,
-        })
-    }
 }
 
 /// A ros2-client name from a resolved full name.
@@ -127,39 +82,4 @@ pub fn make_context_on(domain: u16, localhost: bool) -> Result<Context, String> 
         .build()
         .map_err(|e| format!("DDS participant on domain {domain}: {e:?}"))?;
     Context::from_domain_participant(dp).map_err(|e| format!("ROS 2 context: {e:?}"))
-}
-
-/// One line for the start-up log: the node, its domain and its interface.
-pub fn describe(names: &Names, t: &Topics, c: &Config) -> String {
-    let poses = match c.general.pose_source {
-        PoseSource::Topics => format!(
-            "ee_pose <- {}, surface_pose <- {}",
-            t.ee_pose, t.surface_pose
-        ),
-        PoseSource::Tf => format!(
-            "poses from {} + {} ({} -> {}, {} -> {})",
-            t.tf,
-            t.tf_static,
-            c.frames.base,
-            c.frames.end_effector,
-            c.frames.base,
-            c.frames.surface
-        ),
-    };
-    format!(
-        "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, action {}, services {} {}",
-        names.fqn(),
-        domain_id().unwrap_or(0),
-        if localhost_only() {
-            " (loopback only)"
-        } else {
-            ""
-        },
-        t.wrench,
-        t.cmd_twist,
-        t.state,
-        t.manipulate,
-        t.tare,
-        t.stop
-    )
 }
