@@ -4,7 +4,7 @@
 
 use crate::event_loop;
 use crate::ros::args::{self, Names, RosArgs};
-use crate::ros::{logging, signal};
+use crate::ros::{logging, param_file, signal};
 use clap::{CommandFactory, FromArgMatches, Parser};
 use compliant_pivot_core::params::{self, Config};
 use std::path::PathBuf;
@@ -65,7 +65,8 @@ pub fn build_config(ros: &RosArgs, names: &Names) -> Result<(Config, Vec<String>
     let mut cfg = Config::default();
     let mut warnings = Vec::new();
     for f in &ros.params_files {
-        let applied = cfg.apply_file(f, &names.fqn()).map_err(|e| e.to_string())?;
+        let applied =
+            param_file::apply_file(&mut cfg, f, &names.fqn()).map_err(|e| e.to_string())?;
         warnings.extend(
             applied
                 .warnings
@@ -95,7 +96,7 @@ fn check_params(file: &std::path::Path, ros: &RosArgs, names: &Names) -> ExitCod
     for w in warnings {
         println!("warning: {w}");
     }
-    let applied = match cfg.apply_file(file, &names.fqn()) {
+    let applied = match param_file::apply_file(&mut cfg, file, &names.fqn()) {
         Ok(a) => a,
         Err(e) => return fail(e),
     };

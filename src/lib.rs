@@ -35,6 +35,7 @@ pub mod markers;
 pub mod node_core;
 pub mod noise_file;
 pub mod outputs;
+pub mod parameters;
 pub mod params_srv;
 pub mod replay;
 pub mod ros;

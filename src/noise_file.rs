@@ -126,6 +126,7 @@ pub fn write_atomically(path: &Path, text: &str) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ros::param_file;
     use compliant_pivot_core::params::Config;
     use compliant_pivot_core::types::Wrench;
     use nalgebra::Matrix6;
@@ -166,14 +167,19 @@ mod tests {
                 "{text}"
             );
             let mut cfg = Config::default();
-            let applied = cfg.apply_text(&text, fqn).expect("the file loads");
+            let applied = param_file::apply_text(&mut cfg, &text, fqn).expect("the file loads");
             assert_eq!(applied.set, 2, "{applied:?}");
             assert!(applied.warnings.is_empty(), "{applied:?}");
             assert_eq!(cfg.sensor.noise_covariance, n.covariance);
             assert_eq!(cfg.sensor.noise_correlation_time, n.correlation_time);
             // Another node's file does not apply.
             let mut other = Config::default();
-            assert_eq!(other.apply_text(&text, "/someone_else").unwrap().set, 0);
+            assert_eq!(
+                param_file::apply_text(&mut other, &text, "/someone_else")
+                    .unwrap()
+                    .set,
+                0
+            );
         }
     }
 
@@ -187,7 +193,7 @@ mod tests {
         write_atomically(&path, &render("/compliant_pivot", "ft", 0.0, &n)).unwrap();
         assert!(!temporary(&path).exists());
         let mut cfg = Config::default();
-        cfg.apply_file(&path, "/compliant_pivot").unwrap();
+        param_file::apply_file(&mut cfg, &path, "/compliant_pivot").unwrap();
         assert_eq!(cfg.sensor.noise_covariance, n.covariance);
         assert_eq!(cfg.sensor.noise_correlation_time, n.correlation_time);
         // A directory that does not exist: an error, no temporary left.

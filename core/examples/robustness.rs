@@ -83,8 +83,8 @@ impl Fault {
 }
 
 /// One run to do.
-/// The configuration every run starts from: the defaults, or `--params-file`
-/// applied to them (a ROS 2 parameter file, as the node reads it).
+/// The configuration every run starts from: the defaults, or `--params`
+/// applied to them (a plain nested map of our parameters).
 static BASE: std::sync::OnceLock<Config> = std::sync::OnceLock::new();
 
 #[derive(Clone)]
@@ -544,9 +544,10 @@ struct Args {
     /// Also write the table here.
     #[arg(long)]
     out: Option<String>,
-    /// A parameter file (rcl's format, node /compliant_pivot) over the defaults.
-    #[arg(long)]
-    params_file: Option<std::path::PathBuf>,
+    /// A YAML file over the defaults: a plain nested map of our parameters
+    /// (`estimator: {nis_gate: 9.0}`), without ROS 2 node sections.
+    #[arg(long, value_name = "FILE")]
+    params: Option<std::path::PathBuf>,
     /// Print every run.
     #[arg(long)]
     verbose: bool,
@@ -561,13 +562,14 @@ fn main() {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let (out_file, fault_profile, verbose) = (a.out, a.fault_profile, a.verbose);
-    if let Some(path) = &a.params_file {
+    if let Some(path) = &a.params {
         let mut cfg = Config::default();
-        if let Err(e) = cfg.apply_file(path, "/compliant_pivot") {
-            eprintln!("--params-file {}: {e}", path.display());
+        let text = std::fs::read_to_string(path).map_err(|e| e.to_string());
+        if let Err(e) = text.and_then(|t| cfg.set_yaml(&t).map_err(|e| e.to_string())) {
+            eprintln!("--params {}: {e}", path.display());
             std::process::exit(2);
         }
-        BASE.set(cfg).expect("one --params-file");
+        BASE.set(cfg).expect("one --params");
     }
     let all = profiles();
     if let Some(names) = &only {

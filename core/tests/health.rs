@@ -51,11 +51,15 @@ fn configured() -> Config {
     Config::default()
 }
 
-/// The paper's estimator: config/paper.yaml over the defaults.
+/// The paper's estimator: config/paper.yaml over the defaults. The file is
+/// the node's (a ROS 2 parameter file); its one section, `/**`, holds a plain
+/// nested map of our parameters.
 fn papers() -> Config {
     let mut c = Config::default();
     let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/paper.yaml");
-    c.apply_file(&file, "/compliant_pivot").unwrap();
+    let doc: serde_yaml::Value =
+        serde_yaml::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+    c.set_map(&doc["/**"]["ros__parameters"]).unwrap();
     assert!(!c.estimator.use_height && !c.estimator.adapt_stiffness);
     c
 }

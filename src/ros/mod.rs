@@ -9,6 +9,7 @@
 //! - [`graph`]: one node per name: the start-up look at the ROS graph (`ros_discovery_info`);
 //! - [`logging`]: rcutils' console lines, `RUST_LOG` / `--log-level` filtering, `/rosout`;
 //! - [`msg`]: the ROS 2 message types the node speaks;
+//! - [`param_file`]: ROS 2 parameter files, sections matched as rcl matches them;
 //! - [`replies`]: service replies held until the client can hear them;
 //! - [`signal`]: SIGINT/SIGTERM as a flag;
 //! - [`tf`]: a `/tf` + `/tf_static` buffer and lookups.
@@ -19,6 +20,7 @@ pub mod context;
 pub mod graph;
 pub mod logging;
 pub mod msg;
+pub mod param_file;
 pub mod replies;
 pub mod signal;
 pub mod tf;

@@ -1,9 +1,10 @@
 //! The node's configuration: every parameter declared once, below, with its
 //! type, default, documentation, run-time flag and check ([`declare_params!`]);
 //! the typed [`Config`] and the [`PARAMS`] table both come from that one
-//! declaration. Values arrive from ROS 2 parameter files ([`file`], rcl's
-//! matching rules), `-p key:=value` overrides and `ros2 param set`, always
-//! through [`Config::set`]: kind checked as rcl checks it (no implicit type
+//! declaration. Values arrive from ROS 2 parameter files (the node matches
+//! their sections as rcl does; the core reads a plain nested [`map`]),
+//! `-p key:=value` overrides and `ros2 param set`, always through
+//! [`Config::set`]: kind checked as rcl checks it (no implicit type
 //! change), then the declared check, then the checks across parameters
 //! ([`Config::validate`]).
 //!
@@ -13,7 +14,7 @@
 //! to and from `rcl_interfaces`.
 
 mod declare;
-pub mod file;
+pub mod map;
 mod value;
 mod vocab;
 

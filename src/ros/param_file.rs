@@ -14,8 +14,12 @@
 //! nodes share, an unknown key is ignored with a warning. `qos_overrides.*`
 //! (read by rcl when endpoints are created) is accepted and reported as not
 //! applied.
+//!
+//! What the entries are applied to is the node's business: a [`Parameters`]
+//! (the node implements it for its configuration).
 
-use super::{Config, ParamError, ParamValue, find};
+use compliant_pivot_core::params::ParamValue;
+use std::fmt;
 use std::path::Path;
 
 /// One `name: value` of a section that applies to the node.
@@ -159,49 +163,76 @@ pub struct Applied {
     pub warnings: Vec<String>,
 }
 
-impl Config {
-    /// Apply the ROS 2 parameter file at `path` for the node `fqn` (see the
-    /// module documentation); on error `self` is unchanged.
-    pub fn apply_file(&mut self, path: &Path, fqn: &str) -> Result<Applied, ParamError> {
-        let file = path.display().to_string();
-        let err = |reason: String| ParamError::File {
-            file: file.clone(),
-            reason,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        self.apply_text(&text, fqn).map_err(|e| match e {
-            ParamError::File { reason, .. } => err(reason),
-            other => err(other.to_string()),
-        })
-    }
+/// The parameters a file is applied to.
+pub trait Parameters {
+    type Error: fmt::Display;
+    /// `name` is a parameter of this node.
+    fn declares(&self, name: &str) -> bool;
+    /// Set every `(name, value)`, all or nothing.
+    fn set_many(&mut self, items: &[(String, ParamValue)]) -> Result<(), Self::Error>;
+    /// The error of the parameter file `file` (empty for a text) for `reason`.
+    fn file_error(file: &str, reason: String) -> Self::Error;
+}
 
-    /// [`Config::apply_file`] on a file's text.
-    pub fn apply_text(&mut self, text: &str, fqn: &str) -> Result<Applied, ParamError> {
-        let entries = entries(text, fqn).map_err(|reason| ParamError::File {
-            file: String::new(),
-            reason,
-        })?;
-        let mut applied = Applied::default();
-        let mut items = Vec::with_capacity(entries.len());
-        for e in entries {
-            if e.name.starts_with("qos_overrides.") {
-                applied.warnings.push(format!(
-                    "'{}' (section '{}'): QoS overrides are not applied by this node",
-                    e.name, e.section
-                ));
-            } else if find(&e.name).is_none() && e.wildcard {
-                applied.warnings.push(format!(
-                    "'{}' (section '{}'): not a parameter of this node, ignored",
-                    e.name, e.section
-                ));
-            } else {
-                items.push((e.name, e.value));
-            }
+/// Why applying a file's text failed: the file itself, or the values in it.
+enum Failed<E> {
+    File(String),
+    Set(E),
+}
+
+/// Apply the ROS 2 parameter file at `path` for the node `fqn` (see the
+/// module documentation) to `params`; on error `params` is unchanged.
+pub fn apply_file<P: Parameters>(
+    params: &mut P,
+    path: &Path,
+    fqn: &str,
+) -> Result<Applied, P::Error> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| P::file_error(&file, e.to_string()))?;
+    apply(params, &text, fqn).map_err(|e| match e {
+        Failed::File(reason) => P::file_error(&file, reason),
+        Failed::Set(e) => P::file_error(&file, e.to_string()),
+    })
+}
+
+/// [`apply_file`] on a file's text.
+pub fn apply_text<P: Parameters>(
+    params: &mut P,
+    text: &str,
+    fqn: &str,
+) -> Result<Applied, P::Error> {
+    apply(params, text, fqn).map_err(|e| match e {
+        Failed::File(reason) => P::file_error("", reason),
+        Failed::Set(e) => e,
+    })
+}
+
+fn apply<P: Parameters>(
+    params: &mut P,
+    text: &str,
+    fqn: &str,
+) -> Result<Applied, Failed<P::Error>> {
+    let entries = entries(text, fqn).map_err(Failed::File)?;
+    let mut applied = Applied::default();
+    let mut items = Vec::with_capacity(entries.len());
+    for e in entries {
+        if e.name.starts_with("qos_overrides.") {
+            applied.warnings.push(format!(
+                "'{}' (section '{}'): QoS overrides are not applied by this node",
+                e.name, e.section
+            ));
+        } else if !params.declares(&e.name) && e.wildcard {
+            applied.warnings.push(format!(
+                "'{}' (section '{}'): not a parameter of this node, ignored",
+                e.name, e.section
+            ));
+        } else {
+            items.push((e.name, e.value));
         }
-        self.set_many(&items)?;
-        applied.set = items.len();
-        Ok(applied)
     }
+    params.set_many(&items).map_err(Failed::Set)?;
+    applied.set = items.len();
+    Ok(applied)
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! keys, and a clear error naming the key, the value and the reason for each
 //! bad input.
 
-use compliant_pivot_core::params::file::{Applied, entries};
+use compliant_pivot::ros::param_file::{self, Applied, entries};
 use compliant_pivot_core::params::{Config, PARAMS, ParamError, ParamKind, ParamValue};
 use std::io::Write;
 
@@ -35,21 +35,19 @@ mod tempfile_lite {
 }
 
 fn repo_file(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(name)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(name)
 }
 
 /// The defaults with the file applied for the node `fqn`: what the node starts with.
 fn load(path: &std::path::Path, fqn: &str) -> Result<Config, ParamError> {
     let mut c = Config::default();
-    c.apply_file(path, fqn)?;
+    param_file::apply_file(&mut c, path, fqn)?;
     Ok(c)
 }
 
 fn load_text(text: &str, fqn: &str) -> Result<(Config, Applied), ParamError> {
     let mut c = Config::default();
-    let a = c.apply_text(text, fqn)?;
+    let a = param_file::apply_text(&mut c, text, fqn)?;
     Ok((c, a))
 }
 
