@@ -2,10 +2,10 @@
 //! created once with the QoS of [`context`](crate::ros::context), and registered
 //! on the event loop's poll.
 
-use crate::params_srv::ParamServices;
 use crate::ros::args::Names;
 use crate::ros::context::{latched_qos, name, output_qos, sensor_qos, service_qos};
 use crate::ros::msg::*;
+use crate::ros::param_service::ParamServices;
 use crate::topics::Topics;
 use compliant_pivot_core::params::{Config, PoseSource};
 use ros2_client::action::{ActionServer, ActionServerQosPolicies};

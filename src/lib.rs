@@ -14,7 +14,7 @@
 //! - [`endpoints`]: every publisher, subscription, service and the action;
 //! - [`inputs`], [`sync`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
 //! - [`goals`] (and `event_loop::goal_server`): the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
-//! - [`params_srv`]: the parameter services, backed by the engine's Config;
+//! - [`parameters`]: the node's side of the parameter files and services (the engine's Config);
 //! - [`replies`]: service replies held until the client can hear them (the node's own queues: `event_loop::replies`);
 //! - [`noise_file`]: the parameter file a tare writes (`--noise-file`);
 //! - [`event_loop`]: the poll loop, timers and shutdown;
@@ -36,7 +36,6 @@ pub mod node_core;
 pub mod noise_file;
 pub mod outputs;
 pub mod parameters;
-pub mod params_srv;
 pub mod replay;
 pub mod ros;
 pub mod sample_time;

@@ -102,7 +102,7 @@ impl Runtime {
                 node_name,
                 NodeOptions::new()
                     .enable_rosout(rosout)
-                    // Served by this node (params_srv): with descriptions and read-only flags.
+                    // Served by this node (ros::param_service): with descriptions and read-only flags.
                     .start_parameter_services(false),
             )
             .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;

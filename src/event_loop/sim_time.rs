@@ -1,7 +1,7 @@
 //! `use_sim_time` set at run time, as rclcpp's TimeSource takes it: the
 //! node's clock switches to `/clock` (subscribed with rclcpp's ClockQoS,
 //! best effort, keep last 1) or back to the system clock (the `/clock`
-//! subscription is dropped). Refused during a goal or a tare (params_srv):
+//! subscription is dropped). Refused during a goal or a tare (parameters.rs):
 //! a controller's clock must not jump under a goal. Every time the node
 //! kept is of the old clock, so the switch starts them again
 //! (`NodeCore::clock_switched`): until the first `/clock` the node behaves as

@@ -10,6 +10,7 @@
 //! - [`logging`]: rcutils' console lines, `RUST_LOG` / `--log-level` filtering, `/rosout`;
 //! - [`msg`]: the ROS 2 message types the node speaks;
 //! - [`param_file`]: ROS 2 parameter files, sections matched as rcl matches them;
+//! - [`param_service`]: the six `rcl_interfaces` parameter services and `/parameter_events`;
 //! - [`replies`]: service replies held until the client can hear them;
 //! - [`signal`]: SIGINT/SIGTERM as a flag;
 //! - [`tf`]: a `/tf` + `/tf_static` buffer and lookups.
@@ -21,6 +22,7 @@ pub mod graph;
 pub mod logging;
 pub mod msg;
 pub mod param_file;
+pub mod param_service;
 pub mod replies;
 pub mod signal;
 pub mod tf;

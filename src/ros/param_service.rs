@@ -2,12 +2,10 @@
 //! rather than by ros2-client's Spinner: ros2-client 0.12 answers
 //! `describe_parameters` with "(description missing, not implemented)" and
 //! `read_only: false` for everything, and keeps its own value store; here the
-//! engine's [`Config`](compliant_pivot_core::params::Config) is the store, every
-//! [`PARAMS`](compliant_pivot_core::params::PARAMS) entry is described with its
-//! documentation and run-time flag, and a set goes through
-//! [`Engine::set_parameter`] (validated; read-only and bad values refused with
-//! the reason; nothing changes on error). Changes are announced on
-//! `/parameter_events`.
+//! node's [`ParameterStore`] is the store (the node's configuration, every
+//! parameter described with its documentation and run-time flag), and a set goes through it (validated; read-only and bad
+//! values refused with the reason; nothing changes on error). Changes are
+//! announced on `/parameter_events`.
 //!
 //! Large replies (an unfiltered `list_parameters`, `ros2 param dump`) span
 //! several datagrams; RustDDS 0.15.1 wrote such fragmented samples with a
@@ -16,8 +14,7 @@
 
 use crate::ros::args::Names;
 use crate::ros::replies::{Gate, Pending};
-use compliant_pivot_core::engine::Engine;
-use compliant_pivot_core::params::{self, Check, ParamValue};
+use compliant_pivot_core::params::ParamValue;
 use log::{info, warn};
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::*;
@@ -25,6 +22,26 @@ use ros2_client::{Name, Node, Publisher, QosProfile, Server, ServiceMapping, Ser
 use std::io;
 
 type Srv<Q, P> = Server<Q, P>;
+
+/// The parameters the services serve: their values, declarations and rules.
+pub trait ParameterStore {
+    /// A copy of the values, to check a batch on before anything is set.
+    type Draft;
+    /// Every parameter's name, in declaration order.
+    fn names(&self) -> impl Iterator<Item = &str>;
+    /// The value of `name`, `None` if there is no such parameter.
+    fn get(&self, name: &str) -> Option<ParamValue>;
+    /// The `rcl_interfaces/ParameterType` of `name`, `None` if unknown.
+    fn type_of(&self, name: &str) -> Option<u8>;
+    /// The descriptor of `name` (an unknown one's says so).
+    fn describe(&self, name: &str) -> raw::ParameterDescriptor;
+    fn draft(&self) -> Self::Draft;
+    /// Check `name := value` as a set now would, applying it to `draft`:
+    /// refused with the reason.
+    fn check(&self, draft: &mut Self::Draft, name: &str, value: &ParamValue) -> Result<(), String>;
+    /// Set `name := value` (checked before).
+    fn set(&mut self, name: &str, value: &ParamValue) -> Result<(), String>;
+}
 
 pub struct ParamServices {
     pub get: Srv<GetParametersRequest, GetParametersResponse>,
@@ -72,52 +89,16 @@ fn from_raw(v: raw::ParameterValue) -> Result<ParamValue, String> {
     }
 }
 
-fn get_value(engine: &Engine, name: &str) -> Option<ParamValue> {
-    engine.config().get(name)
-}
-
-fn all_names() -> impl Iterator<Item = &'static str> {
-    params::PARAMS.iter().map(|p| p.name)
-}
-
-/// Check one `(name, value)` against a configuration, applying it there.
-fn check(
-    cfg: &mut params::Config,
+/// Check one `(name, value)` against `draft`, applying it there.
+fn check<S: ParameterStore>(
+    store: &S,
+    draft: &mut S::Draft,
     name: &str,
     value: raw::ParameterValue,
 ) -> Result<ParamValue, String> {
     let value = from_raw(value).map_err(|e| format!("parameter '{name}': {e}"))?;
-    cfg.set_at_runtime(name, &value)
-        .map_err(|e| e.to_string())?;
+    store.check(draft, name, &value)?;
     Ok(value)
-}
-
-/// Why a change of `use_sim_time` is refused now, if it is: during a goal or
-/// a tare the node's clock would jump under them (input ages, timeouts,
-/// rates; docs/ros2.md, "Simulated time").
-fn clock_change_refusal(goal_active: bool, taring: bool) -> Option<String> {
-    let why = if goal_active {
-        "a goal is active (cancel it or call ~/stop first)"
-    } else if taring {
-        "a tare is measuring (set it after the tare's end)"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "use_sim_time cannot change while {why}: the node's clock would jump under it"
-    ))
-}
-
-/// `name := value` is refused now (not by its declaration): a change of
-/// `use_sim_time` during a goal or a tare. Setting the value it has is no change.
-fn refused_now(engine: &Engine, name: &str, value: &ParamValue) -> Result<(), String> {
-    if name != "use_sim_time" || get_value(engine, name).as_ref() == Some(value) {
-        return Ok(());
-    }
-    match clock_change_refusal(engine.active_goal().is_some(), engine.taring()) {
-        Some(why) => Err(why),
-        None => Ok(()),
-    }
 }
 
 impl ParamServices {
@@ -181,10 +162,11 @@ impl ParamServices {
     }
 
     /// Announce every parameter (as rclcpp does when parameters are declared).
-    pub fn announce(&self, engine: &Engine) {
-        let new_parameters = all_names()
+    pub fn announce(&self, store: &impl ParameterStore) {
+        let new_parameters = store
+            .names()
             .filter_map(|n| {
-                get_value(engine, n).map(|v| raw::Parameter {
+                store.get(n).map(|v| raw::Parameter {
                     name: n.into(),
                     value: to_raw(&v),
                 })
@@ -194,13 +176,13 @@ impl ParamServices {
     }
 
     /// Announce on `/parameter_events` the parameters `names` as changed,
-    /// with the engine's values (what a tare set, as a `ros2 param set`'s
+    /// with the store's values (what a tare set, as a `ros2 param set`'s
     /// change is announced).
-    pub fn announce_changed(&self, engine: &Engine, names: &[&str]) {
+    pub fn announce_changed(&self, store: &impl ParameterStore, names: &[&str]) {
         let changed: Vec<raw::Parameter> = names
             .iter()
             .filter_map(|n| {
-                get_value(engine, n).map(|v| raw::Parameter {
+                store.get(n).map(|v| raw::Parameter {
                     name: (*n).into(),
                     value: to_raw(&v),
                 })
@@ -229,25 +211,26 @@ impl ParamServices {
     }
 
     /// Answer every pending request. Returns the names that changed.
-    pub fn serve(&mut self, engine: &mut Engine, gate: &Gate) -> Vec<String> {
+    pub fn serve(&mut self, store: &mut impl ParameterStore, gate: &Gate) -> Vec<String> {
         let mut changed = Vec::new();
-        self.serve_get(engine, gate);
-        self.serve_get_types(gate);
-        self.serve_list(gate);
-        self.serve_describe(gate);
-        self.serve_set(engine, gate, &mut changed);
-        self.serve_set_atomically(engine, gate, &mut changed);
+        self.serve_get(store, gate);
+        self.serve_get_types(store, gate);
+        self.serve_list(store, gate);
+        self.serve_describe(store, gate);
+        self.serve_set(store, gate, &mut changed);
+        self.serve_set_atomically(store, gate, &mut changed);
         changed
     }
 
     /// ~/get_parameters: the values of the names asked (unset if unknown).
-    fn serve_get(&mut self, engine: &Engine, gate: &Gate) {
+    fn serve_get(&mut self, store: &impl ParameterStore, gate: &Gate) {
         while let Ok(Some((id, req))) = self.get.receive_request() {
             let values = req
                 .names
                 .iter()
                 .map(|n| {
-                    get_value(engine, n)
+                    store
+                        .get(n)
                         .map(|v| to_raw(&v))
                         .unwrap_or_else(|| ros2_client::ParameterValue::NotSet.into())
                 })
@@ -259,16 +242,12 @@ impl ParamServices {
     }
 
     /// ~/get_parameter_types: the types of the names asked.
-    fn serve_get_types(&mut self, gate: &Gate) {
+    fn serve_get_types(&mut self, store: &impl ParameterStore, gate: &Gate) {
         while let Ok(Some((id, req))) = self.get_types.receive_request() {
             let values = req
                 .names
                 .iter()
-                .map(|n| {
-                    params::find(n)
-                        .map(|p| p.kind as u8)
-                        .unwrap_or(raw::ParameterType::NOT_SET)
-                })
+                .map(|n| store.type_of(n).unwrap_or(raw::ParameterType::NOT_SET))
                 .collect();
             let resp = GetParameterTypesResponse { values };
             self.r_get_types.reply(gate, id, resp, |id, r| {
@@ -278,10 +257,10 @@ impl ParamServices {
     }
 
     /// ~/list_parameters: the names under the prefixes asked.
-    fn serve_list(&mut self, gate: &Gate) {
+    fn serve_list(&mut self, store: &impl ParameterStore, gate: &Gate) {
         while let Ok(Some((id, req))) = self.list.receive_request() {
             let resp = ListParametersResponse {
-                result: list(&req.prefixes, req.depth),
+                result: list(store.names(), &req.prefixes, req.depth),
             };
             self.r_list
                 .reply(gate, id, resp, |id, r| drop(self.list.send_response(id, r)));
@@ -289,9 +268,9 @@ impl ParamServices {
     }
 
     /// ~/describe_parameters: the descriptors of the names asked.
-    fn serve_describe(&mut self, gate: &Gate) {
+    fn serve_describe(&mut self, store: &impl ParameterStore, gate: &Gate) {
         while let Ok(Some((id, req))) = self.describe.receive_request() {
-            let values = req.names.iter().map(|n| describe(n)).collect();
+            let values = req.names.iter().map(|n| store.describe(n)).collect();
             let resp = DescribeParametersResponse { values };
             self.r_describe.reply(gate, id, resp, |id, r| {
                 drop(self.describe.send_response(id, r))
@@ -301,19 +280,23 @@ impl ParamServices {
 
     /// ~/set_parameters: each parameter set alone; those applied announced
     /// and added to `changed`.
-    fn serve_set(&mut self, engine: &mut Engine, gate: &Gate, changed: &mut Vec<String>) {
+    fn serve_set(
+        &mut self,
+        store: &mut impl ParameterStore,
+        gate: &Gate,
+        changed: &mut Vec<String>,
+    ) {
         while let Ok(Some((id, req))) = self.set.receive_request() {
             let mut results = Vec::new();
             let mut applied = Vec::new();
             for p in req.parameter {
                 // Each parameter alone, as rclcpp's set_parameters does.
-                let mut next = engine.config().clone();
-                let result = check(&mut next, &p.name, p.value.clone())
-                    .and_then(|v| refused_now(engine, &p.name, &v).map(|()| v))
-                    .and_then(|v| engine.set_parameter(&p.name, &v).map_err(|e| e.to_string()));
+                let mut next = store.draft();
+                let result = check(store, &mut next, &p.name, p.value.clone())
+                    .and_then(|v| store.set(&p.name, &v));
                 match &result {
                     Ok(()) => {
-                        info!(target: "compliant_pivot", "parameter {} set to {}", p.name, get_value(engine, &p.name).map(|v| v.to_string()).unwrap_or_default());
+                        info!(target: "compliant_pivot", "parameter {} set to {}", p.name, store.get(&p.name).map(|v| v.to_string()).unwrap_or_default());
                         applied.push(raw::Parameter {
                             name: p.name.clone(),
                             value: p.value.clone(),
@@ -339,19 +322,17 @@ impl ParamServices {
     /// and added to `changed`.
     fn serve_set_atomically(
         &mut self,
-        engine: &mut Engine,
+        store: &mut impl ParameterStore,
         gate: &Gate,
         changed: &mut Vec<String>,
     ) {
         while let Ok(Some((id, req))) = self.set_atomically.receive_request() {
             // All or nothing: check the whole batch on a copy first.
-            let mut next = engine.config().clone();
+            let mut next = store.draft();
             let mut checked = Vec::new();
             let mut result = Ok(());
             for p in &req.parameter {
-                match check(&mut next, &p.name, p.value.clone())
-                    .and_then(|v| refused_now(engine, &p.name, &v).map(|()| v))
-                {
+                match check(store, &mut next, &p.name, p.value.clone()) {
                     Ok(v) => checked.push((p.name.clone(), v, p.value.clone())),
                     Err(e) => {
                         result = Err(e);
@@ -362,9 +343,9 @@ impl ParamServices {
             if result.is_ok() {
                 let mut applied = Vec::new();
                 for (name, v, rawv) in checked {
-                    if let Err(e) = engine.set_parameter(&name, &v) {
+                    if let Err(e) = store.set(&name, &v) {
                         // Cannot happen after the check above; report it anyway.
-                        result = Err(e.to_string());
+                        result = Err(e);
                         break;
                     }
                     changed.push(name.clone());
@@ -415,66 +396,19 @@ impl ParamServices {
     }
 }
 
-fn describe(name: &str) -> raw::ParameterDescriptor {
-    let Some(p) = params::find(name) else {
-        return raw::ParameterDescriptor {
-            name: name.into(),
-            r#type: raw::ParameterType::NOT_SET,
-            description: "unknown parameter".into(),
-            additional_constraints: String::new(),
-            read_only: true,
-            dynamic_typing: false,
-            floating_point_range: vec![],
-            integer_range: vec![],
-        };
-    };
-    let range = p.check.range();
-    let integer = p.kind == params::ParamKind::Integer;
-    let mut constraints = p.domain();
-    if let Check::OneOf(set) = p.check {
-        constraints = format!("one of {set:?}");
-    }
-    raw::ParameterDescriptor {
-        name: name.into(),
-        r#type: p.kind as u8,
-        description: p.doc(),
-        additional_constraints: if p.runtime {
-            format!("{constraints}; validated on set, a bad value is refused with the reason")
-        } else {
-            format!(
-                "{constraints}; read-only at run time: set it in the parameter file or with -p and restart"
-            )
-        },
-        read_only: !p.runtime,
-        dynamic_typing: false,
-        floating_point_range: match range {
-            Some((lo, hi)) if !integer => vec![raw::FloatingPointRange {
-                from_value: lo,
-                to_value: hi,
-                step: 0.0,
-            }],
-            _ => vec![],
-        },
-        integer_range: match range {
-            Some((lo, hi)) if integer => vec![raw::IntegerRange {
-                from_value: lo as i64,
-                to_value: hi as i64,
-                step: 1,
-            }],
-            _ => vec![],
-        },
-    }
-}
-
 /// `ListParameters` with rclcpp's semantics: without prefixes, the names with
 /// fewer than `depth` dots (0: all); with prefixes, names equal to or under one.
-fn list(prefixes: &[String], depth: u64) -> ListParametersResult {
+fn list<'a>(
+    names: impl IntoIterator<Item = &'a str>,
+    prefixes: &[String],
+    depth: u64,
+) -> ListParametersResult {
     let within = |rest: &str| depth == 0 || (rest.matches('.').count() as u64) < depth;
     let mut result = ListParametersResult {
         names: vec![],
         prefixes: vec![],
     };
-    for name in all_names() {
+    for name in names {
         let take = if prefixes.is_empty() {
             within(name)
         } else {
@@ -504,79 +438,41 @@ mod tests {
 
     #[test]
     fn list_depth_and_prefixes() {
-        let all = list(&[], 0);
-        assert!(all.names.iter().any(|n| n == "controller.regulation_gains"));
-        assert!(all.names.iter().any(|n| n == "use_sim_time"));
-        let top = list(&[], 1);
-        assert!(top.names.iter().all(|n| !n.contains('.')));
-        let ctl = list(&["controller".into()], 0);
-        assert!(!ctl.names.is_empty() && ctl.names.iter().all(|n| n.starts_with("controller.")));
+        let names = [
+            "use_sim_time",
+            "controller.gains",
+            "controller.deadband",
+            "a.b.c",
+        ];
+        let all = list(names, &[], 0);
+        assert_eq!(all.names, names);
+        let top = list(names, &[], 1);
+        assert_eq!(top.names, ["use_sim_time"]);
+        let ctl = list(names, &["controller".into()], 0);
+        assert_eq!(ctl.names, ["controller.gains", "controller.deadband"]);
         assert_eq!(ctl.prefixes, vec!["controller".to_string()]);
+        let a = list(names, &["a".into()], 2);
+        assert!(a.names.is_empty(), "{:?}", a.names);
+        assert_eq!(list(names, &["a".into()], 3).names, ["a.b.c"]);
     }
 
     #[test]
-    fn describe_marks_read_only_and_carries_the_declared_ranges() {
-        let d = describe("frames.base");
-        assert!(d.read_only && d.r#type == raw::ParameterType::STRING && !d.description.is_empty());
-        let d = describe("controller.regulation_gains");
-        assert!(!d.read_only && d.r#type == raw::ParameterType::DOUBLE_ARRAY);
-        assert_eq!(d.floating_point_range.len(), 1);
-        assert_eq!(d.floating_point_range[0].to_value, 100.0);
-        let d = describe("sensor.tare_time");
-        assert!(!d.read_only && d.r#type == raw::ParameterType::DOUBLE);
-        assert_eq!(d.floating_point_range.len(), 1);
-        assert_eq!(d.floating_point_range[0].from_value, 1e-3);
-        assert_eq!(d.floating_point_range[0].to_value, 60.0);
-        assert!(d.integer_range.is_empty());
-        let d = describe("use_sim_time");
-        assert!(!d.read_only && d.r#type == raw::ParameterType::BOOL);
-        assert_eq!(describe("nope").r#type, raw::ParameterType::NOT_SET);
-    }
-
-    #[test]
-    fn use_sim_time_changes_only_outside_goals_and_tares() {
-        assert_eq!(clock_change_refusal(false, false), None);
-        let goal = clock_change_refusal(true, false).unwrap();
+    fn values_map_to_rcl_interfaces_and_back() {
+        for v in [
+            ParamValue::Bool(true),
+            ParamValue::Integer(-3),
+            ParamValue::Double(0.5),
+            ParamValue::String("odom".into()),
+            ParamValue::IntegerArray(vec![2, 2, 1]),
+            ParamValue::DoubleArray(vec![2.0, 2.0, 1.0]),
+        ] {
+            assert_eq!(from_raw(to_raw(&v)), Ok(v));
+        }
+        let unset = raw::ParameterValue::from(ros2_client::ParameterValue::NotSet);
         assert!(
-            goal.contains("a goal is active") && goal.contains("clock would jump"),
-            "{goal}"
-        );
-        let tare = clock_change_refusal(false, true).unwrap();
-        assert!(tare.contains("a tare is measuring"), "{tare}");
-        // Idle: a change passes; the value it has passes always.
-        let engine = Engine::new(params::Config::default());
-        assert!(refused_now(&engine, "use_sim_time", &ParamValue::Bool(true)).is_ok());
-        assert!(refused_now(&engine, "use_sim_time", &ParamValue::Bool(false)).is_ok());
-        assert!(refused_now(&engine, "approach.speed", &ParamValue::Double(0.02)).is_ok());
-    }
-
-    #[test]
-    fn check_refuses_with_reasons() {
-        let mut cfg = params::Config::default();
-        let bad = to_raw(&ParamValue::DoubleArray(vec![-1.0, 1.0, 0.7]));
-        assert!(check(&mut cfg, "controller.regulation_gains", bad).is_err());
-        let ro = to_raw(&ParamValue::String("odom".into()));
-        assert!(
-            check(&mut cfg, "frames.base", ro)
+            from_raw(unset)
                 .unwrap_err()
-                .contains("read-only")
-        );
-        // A type change is refused, as rcl refuses it.
-        let ints =
-            raw::ParameterValue::from(ros2_client::ParameterValue::IntegerArray(vec![2, 2, 1]));
-        assert!(
-            check(&mut cfg, "controller.regulation_gains", ints)
-                .unwrap_err()
-                .contains("type double_array, not integer_array")
-        );
-        let sim = to_raw(&ParamValue::Bool(true));
-        assert!(check(&mut cfg, "use_sim_time", sim).is_ok());
-        assert!(cfg.general.use_sim_time);
-        let good = to_raw(&ParamValue::DoubleArray(vec![2.0, 2.0, 1.0]));
-        assert!(check(&mut cfg, "controller.regulation_gains", good).is_ok());
-        assert_eq!(
-            cfg.controller.regulation_gains,
-            nalgebra::Vector3::new(2.0, 2.0, 1.0)
+                .contains("cannot be undeclared")
         );
     }
 }
