@@ -1,7 +1,15 @@
-//! No import circle among the top-level modules of the node (`src/`) or of
-//! the library (`core/src/`): a module `m` (`m.rs`, or `m/` with its
-//! submodules) uses `n` when its code (comments left out) names `crate::n`. A circle means two
-//! files that cannot be read, tested or moved apart.
+//! No import circle among the top-level modules of the node (`src/`), of its
+//! ROS 2 plumbing (`src/ros/`) or of the library (`core/src/`): a module `m`
+//! (`m.rs`, or `m/` with its submodules) uses `n` when its code (comments
+//! left out) names `crate::n`. A circle means two files that cannot be read,
+//! tested or moved apart.
+//!
+//! And the layers (docs/architecture.md), each importing only from below:
+//! the math (`core/`, no ROS), the ROS 2 plumbing (`src/ros/`: neither the
+//! node's modules nor the estimator), the node core (every other module of
+//! `src/`), and on top the drivers ([`DRIVERS`]) and the benchmark
+//! instrumentation (`src/instrument/`). `cargo test --test module_graph --
+//! --nocapture` prints the arrows.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
@@ -26,13 +34,35 @@ fn rust_files(p: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The top-level modules of `src` and the others each one names as `crate::x`.
-fn graph(src: &Path) -> Graph {
+/// The modules that run the node (live, replayed, headless) and its start-up:
+/// no other module imports them.
+const DRIVERS: &[&str] = &["cli", "event_loop", "headless", "replay"];
+
+/// All that the ROS 2 plumbing may name of the library: the typed value a
+/// parameter holds (rcl_interfaces' ParameterValue, as the engine types it).
+const ROS_MAY_USE_OF_CORE: &[&str] = &["compliant_pivot_core::params::ParamValue"];
+
+/// The code of `files`, comments left out (a doc link is not an import).
+fn code(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .flat_map(|f| {
+            let t = fs::read_to_string(f).unwrap();
+            t.lines()
+                .filter(|l| !l.trim_start().starts_with("//"))
+                .map(|l| format!("{l}\n"))
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The modules directly under `dir` (`x.rs` or `x/`), each with its files.
+fn modules(dir: &Path) -> BTreeMap<String, Vec<PathBuf>> {
     let mut modules = BTreeMap::new();
-    for e in fs::read_dir(src).unwrap().flatten() {
+    for e in fs::read_dir(dir).unwrap().flatten() {
         let path = e.path();
         let stem = path.file_stem().unwrap().to_string_lossy().to_string();
-        if ["lib", "main", "bin"].contains(&stem.as_str()) {
+        if ["lib", "main", "bin", "mod"].contains(&stem.as_str()) {
             continue;
         }
         if path.is_dir() || path.extension().is_some_and(|x| x == "rs") {
@@ -42,24 +72,21 @@ fn graph(src: &Path) -> Graph {
                 .extend(rust_files(&path));
         }
     }
+    modules
+}
+
+/// The modules directly under `dir` and the others each one names as
+/// `{prefix}x` (`crate::` at a crate's root, `crate::ros::` in `src/ros/`).
+fn graph_in(dir: &Path, prefix: &str) -> Graph {
+    let modules = modules(dir);
     let names: BTreeSet<String> = modules.keys().cloned().collect();
     modules
         .iter()
         .map(|(m, files)| {
-            // Code only: a doc link to another module is not an import.
-            let text: String = files
-                .iter()
-                .flat_map(|f| {
-                    let t = fs::read_to_string(f).unwrap();
-                    t.lines()
-                        .filter(|l| !l.trim_start().starts_with("//"))
-                        .map(|l| format!("{l}\n"))
-                        .collect::<Vec<_>>()
-                })
-                .collect();
+            let text = code(files);
             let uses = names
                 .iter()
-                .filter(|n| *n != m && names_module(&text, n))
+                .filter(|n| *n != m && names_path(&text, &format!("{prefix}{n}")))
                 .cloned()
                 .collect();
             (m.clone(), uses)
@@ -67,15 +94,75 @@ fn graph(src: &Path) -> Graph {
         .collect()
 }
 
+/// The top-level modules of `src` and the others each one names as `crate::x`.
+fn graph(src: &Path) -> Graph {
+    graph_in(src, "crate::")
+}
+
 /// `text` holds `crate::n` followed by a non-identifier character.
 fn names_module(text: &str, n: &str) -> bool {
-    let pat = format!("crate::{n}");
-    text.match_indices(&pat).any(|(i, _)| {
+    names_path(text, &format!("crate::{n}"))
+}
+
+/// `text` holds the path `pat` followed by a non-identifier character.
+fn names_path(text: &str, pat: &str) -> bool {
+    text.match_indices(pat).any(|(i, _)| {
         text[i + pat.len()..]
             .chars()
             .next()
             .is_none_or(|c| !(c.is_alphanumeric() || c == '_'))
     })
+}
+
+/// What of the library `text` names beyond `allowed` (each `compliant_pivot_core::...` path, as written).
+fn core_paths_beyond(text: &str, allowed: &[&str]) -> Vec<String> {
+    let pat = "compliant_pivot_core";
+    text.match_indices(pat)
+        .map(|(i, _)| {
+            let path: String = text[i..]
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':')
+                .collect();
+            path.trim_end_matches(':').to_string()
+        })
+        .filter(|p| !allowed.contains(&p.as_str()))
+        .collect()
+}
+
+/// The arrows of `g`, one line a module.
+fn arrows(g: &Graph) -> String {
+    g.iter()
+        .map(|(m, uses)| {
+            let uses: Vec<&str> = uses.iter().map(String::as_str).collect();
+            format!("  {m} -> {}\n", uses.join(", "))
+        })
+        .collect()
+}
+
+/// Every way the node's modules break the layers: plumbing that names the
+/// node or the library beyond [`ROS_MAY_USE_OF_CORE`], node-core modules
+/// that name a driver or the instrumentation.
+fn layer_breaks(src: &Path) -> Vec<String> {
+    let g = graph(src);
+    let mut breaks = Vec::new();
+    for n in &g["ros"] {
+        breaks.push(format!("ros -> {n}: the plumbing names a node module"));
+    }
+    for p in core_paths_beyond(&code(&rust_files(&src.join("ros"))), ROS_MAY_USE_OF_CORE) {
+        breaks.push(format!("ros -> {p}: the plumbing names the library"));
+    }
+    let above: Vec<&str> = DRIVERS.iter().copied().chain(["instrument"]).collect();
+    for (m, uses) in &g {
+        if above.contains(&m.as_str()) {
+            continue;
+        }
+        for n in uses.iter().filter(|n| above.contains(&n.as_str())) {
+            breaks.push(format!(
+                "{m} -> {n}: the node core names a driver or the instrumentation"
+            ));
+        }
+    }
+    breaks
 }
 
 /// One circle of `g`, if it has any (depth-first search).
@@ -127,6 +214,25 @@ fn the_circle_search_finds_a_circle() {
 }
 
 #[test]
+fn the_layer_check_sees_the_library_named_beyond_what_is_allowed() {
+    let allowed = ["compliant_pivot_core::params::ParamValue"];
+    assert!(
+        core_paths_beyond("use compliant_pivot_core::params::ParamValue;", &allowed).is_empty()
+    );
+    assert_eq!(
+        core_paths_beyond("use compliant_pivot_core::engine::Engine;", &allowed),
+        ["compliant_pivot_core::engine::Engine"]
+    );
+    assert_eq!(
+        core_paths_beyond(
+            "use compliant_pivot_core::params::{ParamValue, Config};",
+            &allowed
+        ),
+        ["compliant_pivot_core::params"]
+    );
+}
+
+#[test]
 fn no_module_of_the_node_or_the_library_imports_itself_in_a_circle() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for src in [root.join("src"), root.join("core/src")] {
@@ -138,5 +244,59 @@ fn no_module_of_the_node_or_the_library_imports_itself_in_a_circle() {
             src.display()
         );
         assert_eq!(circle(&g), None, "{}", src.display());
+    }
+}
+
+#[test]
+fn no_module_of_the_ros_plumbing_imports_itself_in_a_circle() {
+    let ros = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/ros");
+    let g = graph_in(&ros, "crate::ros::");
+    assert!(g.len() > 5, "{}: {} modules", ros.display(), g.len());
+    assert!(
+        g.values().any(|u| !u.is_empty()),
+        "src/ros: no imports seen"
+    );
+    println!("src/ros/ (crate::ros::x):\n{}", arrows(&g));
+    assert_eq!(circle(&g), None, "src/ros");
+}
+
+#[test]
+fn each_layer_imports_only_from_below() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("src");
+    let g = graph(&src);
+    for m in DRIVERS.iter().chain(&["ros", "instrument"]) {
+        assert!(
+            g.contains_key(*m),
+            "src/{m} is gone: update the layers here"
+        );
+    }
+    println!("src/ (crate::x):\n{}", arrows(&g));
+    let breaks = layer_breaks(&src);
+    assert!(breaks.is_empty(), "layers broken:\n{}", breaks.join("\n"));
+}
+
+#[test]
+fn the_library_imports_no_ros() {
+    let core = Path::new(env!("CARGO_MANIFEST_DIR")).join("core");
+    let manifest = fs::read_to_string(core.join("Cargo.toml")).unwrap();
+    for dep in [
+        "ros2-client",
+        "ros2_client",
+        "rustdds",
+        "compliant_pivot ",
+        "compliant_pivot=",
+    ] {
+        assert!(!manifest.contains(dep), "core/Cargo.toml names {dep}");
+    }
+    for dir in ["src", "tests", "examples", "benches"] {
+        let dir = core.join(dir);
+        if !dir.exists() {
+            continue;
+        }
+        let text = code(&rust_files(&dir));
+        for ros in ["ros2_client", "rustdds", "compliant_pivot::"] {
+            assert!(!text.contains(ros), "{} names {ros}", dir.display());
+        }
     }
 }
