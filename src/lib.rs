@@ -8,18 +8,28 @@
 //!        --> goal_server (feedback, results, statuses) and services
 //! ```
 //!
-//! - [`cli`]: command line, configuration, start-up;
-//! - [`args`]: `--ros-args` parsing and name resolution (ros2-client has none);
-//! - [`context`]: the DDS context, QoS profiles, resolved names;
-//! - [`endpoints`]: every publisher, subscription, service and the action;
-//! - [`inputs`], [`sync`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
-//! - [`goals`] (and `event_loop::goal_server`): the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
-//! - [`parameters`]: the node's side of the parameter files and services (the engine's Config);
-//! - [`replies`]: service replies held until the client can hear them (the node's own queues: `event_loop::replies`);
-//! - [`noise_file`]: the parameter file a tare writes (`--noise-file`);
-//! - [`event_loop`]: the poll loop, timers and shutdown;
-//! - [`msg`], [`convert`], [`tf`], [`logging`], [`signal`]: message types and plumbing;
-//! - [`alloc_count`]: allocations per sample (the `count-alloc` feature).
+//! Three layers, each importing only from below (`tests/module_graph.rs`
+//! checks it; docs/architecture.md has the map):
+//!
+//! - the math: [`compliant_pivot_core`] (and `compliant_pivot_sim`, the mock
+//!   PR2's physics), no ROS;
+//! - the ROS 2 plumbing, [`ros`]: `--ros-args`, the DDS context and QoS, the
+//!   clock, TF, messages, logging, parameter files and services, held
+//!   replies, the graph check, signals; it knows nothing of the estimator
+//!   and takes what it needs from the node through traits;
+//! - the node core, the sans-IO [`node_core`] and its stages:
+//!   - [`inputs`], [`sync`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
+//!   - [`goals`] (and `event_loop::goal_server`): the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
+//!   - [`parameters`]: the node's side of the parameter files and services (the engine's Config);
+//!   - [`topics`]: the resolved names of the interface; [`endpoints`]: every publisher, subscription, service and the action;
+//!   - [`noise_file`]: the parameter file a tare writes (`--noise-file`);
+//!   - [`convert`]: messages to and from the engine's types; [`sample_time`]: the own time per sample, for `/diagnostics`;
+//!
+//! and on top the drivers: [`cli`] (command line, configuration, start-up),
+//! [`event_loop`] (the live node: the poll loop, timers and shutdown, the
+//! node's own reply queues), [`replay`] (MCAP), [`headless`] (no DDS), and
+//! [`instrument`]: the benchmark's probes (features `count-alloc`,
+//! `sample-phases`).
 
 pub mod cli;
 pub mod convert;

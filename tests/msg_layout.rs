@@ -1,4 +1,4 @@
-//! The hand-written Rust message structs of `src/node/msg.rs` against the
+//! The hand-written Rust message structs of `src/ros/msg.rs` against the
 //! interface files they mirror: same fields, same order, same types (CDR
 //! serialises in declaration order, so this is the wire format).
 //!

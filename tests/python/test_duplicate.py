@@ -1,5 +1,5 @@
 """One node per name: the node refuses to start next to another node of the
-same fully qualified name (src/graph.rs), and starts next to one of the same
+same fully qualified name (src/ros/graph.rs), and starts next to one of the same
 name in another namespace.
 
 Run with the venv of scripts/setup_venv.sh:

@@ -237,7 +237,7 @@ def test_use_sim_time_switches_at_run_time(node_binary, peer):
     (best effort), publishes nothing but the "waiting for /clock" diagnostics
     until it comes, then runs on it; false drops the subscription and runs on
     the system clock again. Each change is announced on /parameter_events.
-    (Refused during a goal or a tare: src/params_srv.rs's unit tests.)"""
+    (Refused during a goal or a tare: src/parameters.rs's unit tests.)"""
     twists = peer.record(TwistStamped, "/compliant_pivot/cmd_twist", reliable_qos(200))
     diags = peer.record(DiagnosticArray, "/diagnostics", reliable_qos())
     events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
