@@ -1,4 +1,4 @@
-//! The hand-written Rust message structs of `src/node/msg.rs` against the
+//! The hand-written Rust message structs of `src/ros/msg.rs` against the
 //! interface files they mirror: same fields, same order, same types (CDR
 //! serialises in declaration order, so this is the wire format).
 //!
@@ -9,7 +9,7 @@
 //!   `$ROS_SHARE_DIR`). Without the venv those checks are skipped with a note,
 //!   except under CI (`CI` set), where that is a failure.
 
-use compliant_pivot::msg::*;
+use compliant_pivot::ros::msg::*;
 use std::path::{Path, PathBuf};
 
 const PRIMITIVES: &[&str] = &[
