@@ -57,7 +57,9 @@ compliant_pivot:
       height_variance: 5.0e-5          # runtime; its variance [m^2] (the tag's 1 mm at 20 Hz, per 1 kHz sample)
       noise_scale_max: 20.0            # runtime; ceiling of the online noise adaptation (1: off)
       noise_adapt_time: 2.0            # runtime; its time constant [s]
-      process_noise_density: [1.0e-4, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
+      bias_window_time: 2.0            # runtime; innovation-bias test over this long: beyond its bound P fades [s]; 0 = off
+      fade_time: 0.1                   # runtime; ... P growing e-fold in this long, never past initial_covariance [s]
+      process_noise_density: [1.0e-5, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
       adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
       stiffness_noise_density: 3.0e-5  # runtime; Ks when adapting [(N m/rad)^2/s]
       initial_covariance: [1.0e-4, 0.09, 0.01, 0.01]  # runtime; [xc m^2, theta_c rad^2, fcy N^2, Ks (N m/rad)^2]

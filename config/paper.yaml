@@ -29,5 +29,6 @@
       stiffness_noise_density: 1.014e-7                    # Table I: 3e-5 per step (times 1000 c)
       initial_covariance: [3.38e-7, 3.38e-7, 3.38e-7, 3.38e-11]  # the authors': 0.1, 0.1, 0.1, 1e-5 (times c)
       noise_scale_max: 1.0           # no adaptation: the paper's fixed noise
+      bias_window_time: 0.0          # no fading memory: the paper's plain EKF
     health:
       nis_window_time: 0.0

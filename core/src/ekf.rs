@@ -16,6 +16,7 @@
 //! error and never reaches the state; without adaptation `Ks` is held (its gain
 //! row is zero) so "no adaptation" means exactly that.
 
+use crate::fading::{self, Fading};
 use crate::measurement::Planar;
 use crate::model::{self, Input, KS, Meas, MeasJacobian, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
@@ -72,6 +73,8 @@ pub struct UpdateInfo {
     /// for the covariance matching of [`crate::adapt`].
     pub predicted: Matrix4<f64>,
     pub nis: f64,
+    /// The innovation-bias statistic of [`crate::fading`] (0: off).
+    pub bias: f64,
 }
 
 /// `(M + M^T) / 2`: every covariance exactly symmetric.
@@ -88,6 +91,9 @@ pub struct Ekf {
     initialised: bool,
     /// Initialised at least once: `x[KS]` holds a learnt value.
     initialised_once: bool,
+    /// Time predicted over since the last update [s].
+    since_update: f64,
+    fading: Fading,
 }
 
 fn finite4(v: &Vector4<f64>) -> bool {
@@ -104,6 +110,8 @@ impl Ekf {
             p,
             initialised: false,
             initialised_once: false,
+            since_update: 0.0,
+            fading: Fading::default(),
         }
     }
 
@@ -162,6 +170,8 @@ impl Ekf {
         }
         self.x = x;
         self.p = p;
+        self.since_update = 0.0;
+        self.fading.reset();
         self.initialised = true;
         self.initialised_once = true;
         Ok(())
@@ -218,6 +228,7 @@ impl Ekf {
         let q = &self.cfg.process_noise_density;
         let r = Vector4::new(q[0], q[1], q[2], ks_noise) * dt;
         let p = sym(&(f * self.p * f.transpose() + Matrix4::from_diagonal(&r)));
+        self.since_update += dt;
         self.clamp(&mut x);
         self.commit(x, p)
     }
@@ -248,12 +259,16 @@ impl Ekf {
         // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
         let nis = nu.dot(&chol.solve(&nu));
+        let dt = std::mem::take(&mut self.since_update);
+        let w = chol.l().solve_lower_triangular(&nu).unwrap_or_default();
+        let bias = self.fading.observe(&w, dt, self.cfg.bias_window_time);
         let info = UpdateInfo {
             skipped: None,
             innovation: [nu[0], nu[1], nu[2]],
             nu,
             predicted,
             nis,
+            bias,
         };
         if self.cfg.nis_gate > 0.0 && nis > self.cfg.nis_gate {
             return Ok(UpdateInfo {
@@ -262,6 +277,10 @@ impl Ekf {
             });
         }
         self.correct(&chol.solve(&cp).transpose(), &c, &q, &nu)?;
+        let prior = &self.cfg.initial_covariance;
+        if let Some(p) = fading::faded(&self.p, bias, dt, self.cfg.fade_time, prior) {
+            self.p = p;
+        }
         Ok(info)
     }
 

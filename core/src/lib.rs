@@ -16,6 +16,7 @@ pub mod controller;
 pub mod ekf;
 pub mod engine;
 pub mod estimator;
+pub mod fading;
 pub mod filter;
 pub mod health;
 pub mod lifecycle;

@@ -458,3 +458,55 @@ fn the_initialiser_averages_consecutive_in_contact_samples() {
         InitStatus::Ready(_)
     ));
 }
+
+/// A filter made sure by 20 s of a still contact, without process noise,
+/// when the contact point moves 5 mm: every innovation stays within its
+/// noise but their mean does not. With the bias test on (§4 "Fading
+/// memory") `P` fades and the estimate follows the data in 3 s; with it off
+/// (`bias_window_time` 0) it has moved a seventh of the way (a running
+/// mean), and the fading never takes `P` past the prior.
+#[test]
+fn a_biased_innovation_mean_fades_an_overconfident_covariance() {
+    let run = |window: f64| {
+        let mut c = cfg();
+        c.bias_window_time = window;
+        c.process_noise_density = nalgebra::Vector3::zeros();
+        c.stiffness_noise_density = 0.0;
+        let q = diagonal_noise(&c);
+        let mut e = Ekf::new(c.clone());
+        let m = meas();
+        let mut before = m;
+        before.tau_e = m.tau_e + 0.005 * m.fey; // dx 5 mm longer: x_c 5 mm less
+        e.initialise(&before, &q).unwrap();
+        let mut step = |e: &mut Ekf, y: &Planar| {
+            e.predict(&Input::zeros(), m.xe, 0.001).unwrap();
+            let info = e.update(y, &q).unwrap();
+            assert!(info.skipped.is_none());
+            info.bias
+        };
+        for _ in 0..20_000 {
+            step(&mut e, &before);
+        }
+        let x0 = e.state()[0];
+        let (mut largest, mut bias) = (0.0f64, 0.0f64);
+        for _ in 0..3000 {
+            bias = bias.max(step(&mut e, &m));
+            largest = largest.max(e.covariance()[(0, 0)]);
+        }
+        ((e.state()[0] - x0).abs(), largest, bias)
+    };
+    let (moved_off, p_off, bias_off) = run(0.0);
+    let (moved_on, p_on, bias_on) = run(2.0);
+    assert!(moved_off < 1.5e-3, "without the test: moved {moved_off}");
+    assert!(moved_on > 4e-3, "with the test: moved {moved_on}");
+    assert!(p_on > 10.0 * p_off, "P {p_on} against {p_off}");
+    assert!(
+        p_on <= cfg().initial_covariance[0],
+        "P {p_on} passed the prior"
+    );
+    assert_eq!(bias_off, 0.0);
+    assert!(
+        bias_on > compliant_pivot_core::fading::BIAS_BOUND,
+        "{bias_on}"
+    );
+}

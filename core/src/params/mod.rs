@@ -164,9 +164,16 @@ declare_params! {
         noise_scale_max: f64 = 20.0, runtime, Range(1.0, 1e6);
         /// Time constant of that adaptation [s].
         noise_adapt_time: f64 = 2.0, runtime, Range(0.01, 600.0);
+        /// Window of the innovation-bias test [s] (design.md §4 "Fading
+        /// memory"): a running mean of the whitened innovations beyond its
+        /// chi-square bound fades the filter's memory; 0: off (the paper's).
+        bias_window_time: f64 = 2.0, runtime, Range(0.0, 600.0);
+        /// While the bias test fails, P grows e-fold in this long [s] (never
+        /// past initial_covariance).
+        fade_time: f64 = 0.1, runtime, Range(1e-3, 600.0);
         /// Process noise spectral densities of [xc, theta_c, fcy] [m^2/s, rad^2/s, N^2/s]:
         /// what the model leaves out (the paper's Table I: 1e-2, 1e-2, 1e-3 per 1 ms step).
-        process_noise_density: Vector3<f64> = Vector3::new(1e-4, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
+        process_noise_density: Vector3<f64> = Vector3::new(1e-5, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
         /// Adapt Ks online (a random walk with stiffness_noise_density): the default,
         /// so that a grasp stiffer or softer than ks_initial is learnt.
         adapt_stiffness: bool = true, runtime, Any;
