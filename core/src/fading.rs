@@ -39,7 +39,7 @@ impl Fading {
     /// sample `dt` after the last, over a window of `window` seconds; 0
     /// when off (`window` 0) or `dt` is not positive.
     pub fn observe(&mut self, w: &Vector4<f64>, dt: f64, window: f64) -> f64 {
-        if !(window > 0.0 && dt > 0.0) || !w.iter().all(|v| v.is_finite()) {
+        if !(window > 0.0 && dt > 0.0 && w.iter().all(|v| v.is_finite())) {
             return 0.0;
         }
         let a = (dt / window).min(1.0);
