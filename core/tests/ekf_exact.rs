@@ -478,7 +478,7 @@ fn a_biased_innovation_mean_fades_an_overconfident_covariance() {
         let mut before = m;
         before.tau_e = m.tau_e + 0.005 * m.fey; // dx 5 mm longer: x_c 5 mm less
         e.initialise(&before, &q).unwrap();
-        let mut step = |e: &mut Ekf, y: &Planar| {
+        let step = |e: &mut Ekf, y: &Planar| {
             e.predict(&Input::zeros(), m.xe, 0.001).unwrap();
             let info = e.update(y, &q).unwrap();
             assert!(info.skipped.is_none());
