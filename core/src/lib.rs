@@ -12,6 +12,7 @@
 //! [`types`] and [`filter`] are small leaves.
 
 pub mod adapt;
+pub mod calibrate;
 pub mod controller;
 pub mod ekf;
 pub mod engine;

@@ -1,0 +1,566 @@
+//! The calibration's state machine (docs/design.md §11): free space (the
+//! noise, then still averages at four orientations), back to the start,
+//! a guarded approach, then pressing to each force level and holding it.
+//! One call per sample; the output is the grasp point's twist in the base
+//! frame, which the engine passes through the envelope and the final limiter.
+
+use super::grasp::{self, Plateau};
+use super::gravity::{self, StaticMean};
+use super::{
+    CalibrationFeedback, CalibrationRequest, CalibrationResult, CheckFailure, Estimate, Frame,
+    LeverCheck, Phase,
+};
+use crate::measurement::{SurfaceFrame, ToolGeometry};
+use crate::noise::{self, MeasuredNoise, NoiseMeter};
+use crate::types::{Twist, Wrench};
+use nalgebra::{Isometry3, Matrix2, Matrix6, Unit, UnitQuaternion, Vector3};
+
+/// Gains of the calibration's own servos: orientation [1/s], position [1/s],
+/// and the largest linear speed of the position hold [m/s].
+const ORIENTATION_GAIN: f64 = 3.0;
+const POSITION_GAIN: f64 = 3.0;
+const HOLD_SPEED: f64 = 0.02;
+/// An orientation is reached within this [rad].
+const ORIENTATION_TOLERANCE: f64 = 0.01;
+/// Time constant of the push's low-pass [s], and how long a contact must
+/// stand before the excitation starts [s].
+const PUSH_FILTER: f64 = 0.05;
+const CONTACT_DWELL: f64 = 0.05;
+/// `chi2/dof` of the free-space forces above which something touched the tool.
+const NOT_FREE: f64 = 25.0;
+
+/// One sample as the calibration needs it.
+#[derive(Debug, Clone, Copy)]
+pub struct CalibrationInput<'a> {
+    pub stamp: f64,
+    /// The raw reading, sensor frame.
+    pub raw: Wrench,
+    pub ee: Isometry3<f64>,
+    pub surface: SurfaceFrame,
+    /// The configured geometry (mount, axes, sign, gravity); its tool mass
+    /// and centre of mass are not used.
+    pub geom: &'a ToolGeometry,
+    /// `estimator.ks_initial`, for the free-space pivot bound.
+    pub ks_prior: f64,
+    /// The expected sample period [s] (for the noise meter's allocation).
+    pub period: f64,
+}
+
+/// What one step commands and reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationStep {
+    /// The grasp point's twist, base frame.
+    pub twist: Twist,
+    pub feedback: CalibrationFeedback,
+    /// At the end: the result, or the check that failed.
+    pub end: Option<Result<CalibrationResult, CheckFailure>>,
+}
+
+/// Sums of a still average.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    n: f64,
+    first: Option<f64>,
+    force: Vector3<f64>,
+    torque: Vector3<f64>,
+    gravity: Vector3<f64>,
+    tau: f64,
+    fey: f64,
+    ye: f64,
+    theta_e: f64,
+    /// Sum of each sample's `[tau_e, f_ey]` covariance (J Sigma J^T).
+    q: Matrix2<f64>,
+}
+
+/// The free-space results the contact phase needs.
+#[derive(Debug, Clone, Copy)]
+struct FreeSpace {
+    fit: gravity::GravityFit,
+    noise: MeasuredNoise,
+    /// The long-run covariance of one sample.
+    sigma: Matrix6<f64>,
+    /// The configured geometry with the tool's weight just measured.
+    geom: ToolGeometry,
+    bias: Wrench,
+}
+
+/// The state machine. Create with [`Calibration::new`], then [`Calibration::step`]
+/// once per sample until its `end` is `Some`.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    req: CalibrationRequest,
+    phase: Phase,
+    start: Option<f64>,
+    last: Option<f64>,
+    home: Option<(UnitQuaternion<f64>, Vector3<f64>)>,
+    targets: Vec<UnitQuaternion<f64>>,
+    /// Where the current servo holds the grasp point.
+    anchor: Vector3<f64>,
+    since: f64,
+    sums: Sums,
+    meter: Option<NoiseMeter>,
+    noise: Option<(MeasuredNoise, Matrix6<f64>)>,
+    means: Vec<StaticMean>,
+    free: Option<FreeSpace>,
+    push: f64,
+    approach_from: f64,
+    contact_since: Option<f64>,
+    plateaus: Vec<Plateau>,
+    /// The end was reported.
+    ended: bool,
+}
+
+fn saturate(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let n = v.norm();
+    if n > max { v * (max / n) } else { v }
+}
+
+impl Calibration {
+    pub fn new(req: CalibrationRequest) -> Calibration {
+        Calibration {
+            req,
+            phase: Phase::FreeSpace {
+                index: 0,
+                of: 4,
+                holding: false,
+            },
+            start: None,
+            last: None,
+            home: None,
+            targets: Vec::new(),
+            anchor: Vector3::zeros(),
+            since: 0.0,
+            sums: Sums::default(),
+            meter: None,
+            noise: None,
+            means: Vec::new(),
+            free: None,
+            push: 0.0,
+            approach_from: 0.0,
+            contact_since: None,
+            plateaus: Vec::new(),
+            ended: false,
+        }
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    pub fn request(&self) -> &CalibrationRequest {
+        &self.req
+    }
+
+    /// The free-space orientations: the start; turned both ways about the
+    /// tool's angle axis; turned about `k` the way that lifts the tip.
+    fn orientations(
+        &self,
+        i: &CalibrationInput,
+        q0: UnitQuaternion<f64>,
+    ) -> Vec<UnitQuaternion<f64>> {
+        let beta = self.req.rotation_angle;
+        let a = Unit::new_normalize(q0 * i.geom.angle_axis.unit());
+        let theta_e = i.surface.angle_of(&a);
+        // The tip is at p_e - L a: turning theta_e towards 0 lifts it (for cos theta_e > 0).
+        let towards = if theta_e.cos() >= 0.0 {
+            -theta_e.signum()
+        } else {
+            theta_e.signum()
+        };
+        let k = Unit::new_normalize(i.surface.k);
+        vec![
+            q0,
+            UnitQuaternion::from_axis_angle(&a, beta) * q0,
+            UnitQuaternion::from_axis_angle(&a, -beta) * q0,
+            UnitQuaternion::from_axis_angle(&k, towards * beta) * q0,
+        ]
+    }
+
+    /// The twist that turns the hand to `target` and holds the grasp point at `anchor`.
+    fn servo(
+        &self,
+        ee: &Isometry3<f64>,
+        grasp: &Vector3<f64>,
+        target: &UnitQuaternion<f64>,
+    ) -> Twist {
+        let e = (target * ee.rotation.inverse()).scaled_axis();
+        Twist::new(
+            saturate(POSITION_GAIN * (self.anchor - grasp), HOLD_SPEED),
+            saturate(ORIENTATION_GAIN * e, self.req.rotation_speed),
+        )
+    }
+
+    fn feedback(&self, now: f64) -> CalibrationFeedback {
+        CalibrationFeedback {
+            phase: self.phase,
+            elapsed: now - self.start.unwrap_or(now),
+            push: self.push,
+        }
+    }
+
+    fn out(
+        &mut self,
+        now: f64,
+        twist: Twist,
+        end: Option<Result<CalibrationResult, CheckFailure>>,
+    ) -> CalibrationStep {
+        if end.is_some() {
+            self.phase = Phase::Done;
+            self.ended = true;
+        }
+        CalibrationStep {
+            twist: if end.is_some() {
+                Twist::default()
+            } else {
+                twist
+            },
+            feedback: self.feedback(now),
+            end,
+        }
+    }
+
+    /// One sample; after the end, a zero twist and the end again.
+    pub fn step(&mut self, i: &CalibrationInput) -> CalibrationStep {
+        let now = i.stamp;
+        if self.ended {
+            return self.out(now, Twist::default(), None);
+        }
+        let t0 = *self.start.get_or_insert(now);
+        let dt = self.last.map_or(0.0, |l| (now - l).max(0.0));
+        self.last = Some(now);
+        let grasp = i.geom.grasp_point(&i.ee);
+        let (q0, p0) = *self.home.get_or_insert_with(|| (i.ee.rotation, grasp));
+        if self.targets.is_empty() {
+            self.targets = self.orientations(i, q0);
+            self.anchor = p0;
+        }
+        // The push with the weight and bias just measured.
+        let planar = self.free.map(|fs| {
+            let w = fs.geom.compensate(&i.raw, &fs.bias, &i.ee);
+            fs.geom.planar_at(&w, &i.ee, &i.surface, &grasp)
+        });
+        if let Some(m) = planar {
+            let a = if dt > 0.0 {
+                1.0 - (-dt / PUSH_FILTER).exp()
+            } else {
+                1.0
+            };
+            self.push += a * (-m.fey - self.push);
+        }
+        if now - t0 > self.req.timeout {
+            return self.out(
+                now,
+                Twist::default(),
+                Some(Err(CheckFailure::Timeout(self.req.timeout))),
+            );
+        }
+        let still = Twist::default();
+        match self.phase {
+            Phase::FreeSpace { index, of, holding } => {
+                let target = self.targets[index];
+                if !holding {
+                    let tw = self.servo(&i.ee, &grasp, &target);
+                    if (target * i.ee.rotation.inverse()).angle() < ORIENTATION_TOLERANCE {
+                        self.phase = Phase::FreeSpace {
+                            index,
+                            of,
+                            holding: true,
+                        };
+                        self.since = now;
+                        self.sums = Sums::default();
+                        if index == 0 {
+                            self.meter = Some(NoiseMeter::start(self.req.noise_time, i.period));
+                        }
+                        return self.out(now, still, None);
+                    }
+                    return self.out(now, tw, None);
+                }
+                if now - self.since < self.req.settle_time {
+                    return self.out(now, still, None);
+                }
+                let length = if index == 0 {
+                    self.req.noise_time
+                } else {
+                    self.req.dwell_time
+                };
+                let s = &mut self.sums;
+                let r_s = (i.ee * i.geom.sensor_in_ee).rotation;
+                let first = *s.first.get_or_insert(now);
+                s.n += 1.0;
+                s.force += i.geom.sign * i.raw.force;
+                s.torque += i.geom.sign * i.raw.torque;
+                s.gravity += r_s.inverse() * i.geom.gravity;
+                if let Some(m) = self.meter.as_mut() {
+                    m.add(now, &i.raw);
+                }
+                if now - first < length {
+                    return self.out(now, still, None);
+                }
+                if index == 0 {
+                    let meter = self.meter.take().unwrap_or_default();
+                    match meter.finish() {
+                        Ok(n) => {
+                            let sigma =
+                                noise::long_run(&n.covariance, &n.correlation_time, n.period);
+                            self.noise = Some((n, sigma));
+                        }
+                        Err(e) => return self.out(now, still, Some(Err(CheckFailure::Noise(e)))),
+                    }
+                }
+                let sigma = self.noise.map_or(Matrix6::identity(), |n| n.1);
+                let s = self.sums;
+                self.means.push(StaticMean {
+                    gravity: s.gravity / s.n,
+                    force: s.force / s.n,
+                    torque: s.torque / s.n,
+                    var_force: (sigma[(0, 0)] + sigma[(1, 1)] + sigma[(2, 2)]) / 3.0 / s.n,
+                    var_torque: (sigma[(3, 3)] + sigma[(4, 4)] + sigma[(5, 5)]) / 3.0 / s.n,
+                });
+                self.phase = if index + 1 < of {
+                    Phase::FreeSpace {
+                        index: index + 1,
+                        of,
+                        holding: false,
+                    }
+                } else {
+                    Phase::Return
+                };
+                self.out(now, still, None)
+            }
+            Phase::Return => {
+                let tw = self.servo(&i.ee, &grasp, &q0);
+                if (q0 * i.ee.rotation.inverse()).angle() >= ORIENTATION_TOLERANCE {
+                    return self.out(now, tw, None);
+                }
+                match self.free_space(i) {
+                    Ok(fs) => {
+                        self.free = Some(fs);
+                        self.phase = Phase::Approach;
+                        self.anchor = grasp;
+                        self.approach_from = i.surface.planar(&grasp).1;
+                        self.out(now, still, None)
+                    }
+                    Err(e) => self.out(now, still, Some(Err(e))),
+                }
+            }
+            Phase::Approach => {
+                let (_, ye) = i.surface.planar(&grasp);
+                if self.push > self.req.contact_force {
+                    let since = *self.contact_since.get_or_insert(now);
+                    if now - since >= CONTACT_DWELL {
+                        let of = self.req.force_levels.len();
+                        self.phase = Phase::Excite {
+                            index: 0,
+                            of,
+                            holding: false,
+                        };
+                        self.since = now;
+                        return self.out(now, still, None);
+                    }
+                } else {
+                    self.contact_since = None;
+                }
+                if self.approach_from - ye > self.req.max_descent {
+                    return self.out(
+                        now,
+                        still,
+                        Some(Err(CheckFailure::NoContact(self.req.max_descent))),
+                    );
+                }
+                // Down along -n; the grasp held along t and k, the hand still.
+                self.anchor -= self.req.approach_speed * dt * i.surface.n;
+                let mut tw = self.servo(&i.ee, &grasp, &q0);
+                tw.linear = tw.linear
+                    - tw.linear.dot(&i.surface.n) * i.surface.n
+                    - self.req.approach_speed * i.surface.n;
+                self.out(now, tw, None)
+            }
+            Phase::Excite { index, of, holding } => {
+                self.excite(i, now, &grasp, q0, index, of, holding)
+            }
+            Phase::Done => self.out(now, still, None),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn excite(
+        &mut self,
+        i: &CalibrationInput,
+        now: f64,
+        grasp: &Vector3<f64>,
+        q0: UnitQuaternion<f64>,
+        index: usize,
+        of: usize,
+        holding: bool,
+    ) -> CalibrationStep {
+        let still = Twist::default();
+        if self.push < 0.5 * self.req.contact_force {
+            return self.out(now, still, Some(Err(CheckFailure::ContactLost)));
+        }
+        let level = self.req.force_levels[index];
+        let n = i.surface.n;
+        if !holding {
+            let e = level - self.push;
+            if e.abs() < self.req.force_tolerance {
+                self.phase = Phase::Excite {
+                    index,
+                    of,
+                    holding: true,
+                };
+                self.since = now;
+                self.sums = Sums::default();
+                return self.out(now, still, None);
+            }
+            if now - self.since > self.req.press_timeout {
+                let push = self.push;
+                return self.out(
+                    now,
+                    still,
+                    Some(Err(CheckFailure::LevelNotReached { index, push })),
+                );
+            }
+            let ye_dot =
+                -(self.req.press_gain * e).clamp(-self.req.press_speed, self.req.press_speed);
+            // The grasp held along t and k (the anchor follows along n), the hand still.
+            self.anchor += (grasp - self.anchor).dot(&n) * n;
+            let mut tw = self.servo(&i.ee, grasp, &q0);
+            tw.linear = tw.linear - tw.linear.dot(&n) * n + ye_dot * n;
+            return self.out(now, tw, None);
+        }
+        if now - self.since < self.req.settle_time {
+            return self.out(now, still, None);
+        }
+        let Some(fs) = self.free else {
+            return self.out(now, still, None);
+        };
+        let w = fs.geom.compensate(&i.raw, &fs.bias, &i.ee);
+        let m = fs.geom.planar_at(&w, &i.ee, &i.surface, grasp);
+        let j = fs.geom.wrench_rows(&i.ee, &i.surface, grasp);
+        let s = &mut self.sums;
+        let first = *s.first.get_or_insert(now);
+        s.n += 1.0;
+        s.tau += m.tau_e;
+        s.fey += m.fey;
+        s.ye += m.ye;
+        s.theta_e += m.theta_e;
+        s.q += crate::measurement::wrench_covariance(&j, &fs.sigma);
+        if now - first < self.req.dwell_time {
+            return self.out(now, still, None);
+        }
+        let s = self.sums;
+        self.plateaus.push(Plateau {
+            tau_e: s.tau / s.n,
+            f_ey: s.fey / s.n,
+            y_e: s.ye / s.n,
+            theta_e: s.theta_e / s.n,
+            cov: s.q / (s.n * s.n),
+        });
+        if index + 1 < of {
+            self.phase = Phase::Excite {
+                index: index + 1,
+                of,
+                holding: false,
+            };
+            self.since = now;
+            return self.out(now, still, None);
+        }
+        let end = self.finish(i, q0, now);
+        self.out(now, still, Some(end))
+    }
+
+    /// The gravity fit and its checks.
+    fn free_space(&self, i: &CalibrationInput) -> Result<FreeSpace, CheckFailure> {
+        let fit = gravity::fit_gravity(&self.means, self.req.min_spread)
+            .map_err(CheckFailure::Gravity)?;
+        if fit.force_fit > NOT_FREE {
+            return Err(CheckFailure::NotFree(fit.force_fit));
+        }
+        if fit.mass < -3.0 * fit.mass_std {
+            return Err(CheckFailure::NegativeMass(fit.mass));
+        }
+        let (mut noise, sigma) = self
+            .noise
+            .ok_or(CheckFailure::Noise(crate::noise::NoiseError::NoPeriod))?;
+        let sign = i.geom.sign;
+        // sign * raw = sign * b + weight: the bias in the reading's own sign.
+        let bias = Wrench::new(sign * fit.bias_force, sign * fit.bias_torque);
+        noise.bias = bias;
+        let mut geom = *i.geom;
+        if fit.com_identified() {
+            geom.tool_mass = fit.mass;
+            geom.tool_com = fit.com;
+        } else {
+            geom.tool_mass = 0.0;
+            geom.tool_com = Vector3::zeros();
+        }
+        Ok(FreeSpace {
+            fit,
+            noise,
+            sigma,
+            geom,
+            bias,
+        })
+    }
+
+    /// The grasp fits, the lever check and the result.
+    fn finish(
+        &self,
+        i: &CalibrationInput,
+        q0: UnitQuaternion<f64>,
+        now: f64,
+    ) -> Result<CalibrationResult, CheckFailure> {
+        let fs = self
+            .free
+            .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
+        let lever = grasp::check_lever(&self.plateaus).map(|l| {
+            let a_ee = i.geom.angle_axis.unit();
+            let a = q0 * a_ee;
+            let cos = a.dot(&i.surface.t);
+            let significant =
+                l.delta.abs() > self.req.lever_sigmas * l.delta_std && cos.abs() > 0.1;
+            // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the angle axis
+            // further than told (design §11, "Lever").
+            let corrected = significant
+                .then(|| i.geom.sensor_in_ee.translation.vector + (l.delta / cos) * a_ee);
+            LeverCheck {
+                delta: Estimate::new(l.delta, l.delta_std, Frame::Grasp),
+                length: l.length,
+                corrected_translation: corrected,
+            }
+        });
+        let correction = lever
+            .filter(|l| l.corrected_translation.is_some())
+            .map_or(0.0, |l| -l.delta.value);
+        let spring = grasp::fit_spring(&self.plateaus, correction, self.req.working_force)
+            .map_err(CheckFailure::Grasp)?;
+        let fit = &fs.fit;
+        let com = fit.com_identified().then(|| {
+            std::array::from_fn(|k| {
+                Estimate::new(fit.com[k], fit.com_cov[(k, k)].sqrt(), Frame::Sensor)
+            })
+        });
+        let b = [fit.bias_force, fit.bias_torque];
+        let bias = std::array::from_fn(|k| {
+            Estimate::new(
+                i.geom.sign * b[k / 3][k % 3],
+                fit.bias_std[k],
+                Frame::Sensor,
+            )
+        });
+        Ok(CalibrationResult {
+            tool_mass: Estimate::new(fit.mass, fit.mass_std, Frame::None),
+            tool_com: com,
+            bias,
+            noise: fs.noise,
+            free_space_residual: fit.max_torque_residual,
+            free_space_pivot_bound: fit.max_torque_residual / i.ks_prior.max(1e-9),
+            theta_0: Estimate::new(spring.theta_0, spring.theta_0_std, Frame::Grasp),
+            ks_secant: Estimate::new(spring.secant, spring.secant_std, Frame::Grasp),
+            ks_tangent: Estimate::new(spring.tangent, spring.tangent_std, Frame::Grasp),
+            stiffening: spring.stiffening,
+            working_deflection: spring.working_deflection,
+            lever,
+            duration: now - self.start.unwrap_or(now),
+        })
+    }
+}
