@@ -346,6 +346,7 @@ fn task_name(k: GoalKind) -> &'static str {
     match k {
         GoalKind::Regulate => "regulation",
         GoalKind::Pivot => "pivoting",
+        GoalKind::Calibrate => "calibration",
     }
 }
 

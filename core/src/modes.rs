@@ -24,6 +24,8 @@ pub enum Mode {
     Pivot = 3,
     Hold = 4,
     Fault = 5,
+    /// A calibration (crate::calibrate) is running.
+    Calibrate = 6,
 }
 
 /// What a goal asks for.
@@ -31,6 +33,8 @@ pub enum Mode {
 pub enum GoalKind {
     Regulate,
     Pivot,
+    /// A calibration: [`crate::engine::Engine::start_calibration`].
+    Calibrate,
 }
 
 /// A `~/manipulate` goal.
@@ -203,6 +207,7 @@ fn working_mode(kind: GoalKind) -> Mode {
     match kind {
         GoalKind::Regulate => Mode::Regulate,
         GoalKind::Pivot => Mode::Pivot,
+        GoalKind::Calibrate => Mode::Calibrate,
     }
 }
 

@@ -237,6 +237,8 @@ pub enum AbortReason {
     Stopped,
     Cancelled,
     ShuttingDown,
+    /// A calibration failed one of its own checks (nothing changed).
+    Calibration(crate::calibrate::CheckFailure),
 }
 
 /// How a goal ended.
@@ -274,6 +276,9 @@ impl fmt::Display for GoalOutcome {
             GoalOutcome::Aborted(AbortReason::Stopped) => write!(f, "stopped by ~/stop"),
             GoalOutcome::Aborted(AbortReason::Cancelled) => write!(f, "cancelled"),
             GoalOutcome::Aborted(AbortReason::ShuttingDown) => write!(f, "node shutting down"),
+            GoalOutcome::Aborted(AbortReason::Calibration(c)) => {
+                write!(f, "calibration failed: {c}; nothing changed")
+            }
         }
     }
 }

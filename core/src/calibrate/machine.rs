@@ -28,6 +28,8 @@ const PUSH_FILTER: f64 = 0.05;
 const CONTACT_DWELL: f64 = 0.05;
 /// `chi2/dof` of the free-space forces above which something touched the tool.
 const NOT_FREE: f64 = 25.0;
+/// Levels held that make a fit when the floor stops the pressing (the cubic needs four).
+const MIN_LEVELS: usize = 4;
 
 /// One sample as the calibration needs it.
 #[derive(Debug, Clone, Copy)]
@@ -44,6 +46,9 @@ pub struct CalibrationInput<'a> {
     pub ks_prior: f64,
     /// The expected sample period [s] (for the noise meter's allocation).
     pub period: f64,
+    /// The lowest grasp height the approach and the pressing go to [m]
+    /// (the envelope's floor, `safety.height_range[0]`, and a margin).
+    pub floor: f64,
 }
 
 /// What one step commands and reports.
@@ -151,8 +156,9 @@ impl Calibration {
         &self.req
     }
 
-    /// The free-space orientations: the start; turned both ways about the
-    /// tool's angle axis; turned about `k` the way that lifts the tip.
+    /// The free-space orientations: the start; turned about the tool's
+    /// angle axis, about `k` the way that lifts the tip, and about the axis
+    /// the other way (the order of the shortest path).
     fn orientations(
         &self,
         i: &CalibrationInput,
@@ -171,8 +177,8 @@ impl Calibration {
         vec![
             q0,
             UnitQuaternion::from_axis_angle(&a, beta) * q0,
-            UnitQuaternion::from_axis_angle(&a, -beta) * q0,
             UnitQuaternion::from_axis_angle(&k, towards * beta) * q0,
+            UnitQuaternion::from_axis_angle(&a, -beta) * q0,
         ]
     }
 
@@ -360,7 +366,7 @@ impl Calibration {
                 } else {
                     self.contact_since = None;
                 }
-                if self.approach_from - ye > self.req.max_descent {
+                if self.approach_from - ye > self.req.max_descent || ye <= i.floor {
                     return self.out(
                         now,
                         still,
@@ -421,6 +427,20 @@ impl Calibration {
             }
             let ye_dot =
                 -(self.req.press_gain * e).clamp(-self.req.press_speed, self.req.press_speed);
+            // At the floor: a soft grasp has given all the push its height
+            // allows; enough levels held already make a fit.
+            if ye_dot < 0.0 && i.surface.planar(grasp).1 <= i.floor {
+                if self.plateaus.len() >= MIN_LEVELS {
+                    let end = self.finish(i, q0, now);
+                    return self.out(now, still, Some(end));
+                }
+                let push = self.push;
+                return self.out(
+                    now,
+                    still,
+                    Some(Err(CheckFailure::LevelNotReached { index, push })),
+                );
+            }
             // The grasp held along t and k (the anchor follows along n), the hand still.
             self.anchor += (grasp - self.anchor).dot(&n) * n;
             let mut tw = self.servo(&i.ee, grasp, &q0);

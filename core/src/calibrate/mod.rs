@@ -74,18 +74,18 @@ pub struct CalibrationRequest {
 impl Default for CalibrationRequest {
     fn default() -> CalibrationRequest {
         CalibrationRequest {
-            rotation_angle: 0.35,
-            rotation_speed: 0.15,
+            rotation_angle: 0.3,
+            rotation_speed: 0.19,
             settle_time: 0.3,
             dwell_time: 1.0,
             noise_time: 2.0,
             approach_speed: 0.01,
             max_descent: 0.15,
             contact_force: 0.3,
-            force_levels: vec![0.4, 0.65, 0.9, 1.15, 1.4, 1.65],
+            force_levels: vec![0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
             working_force: 1.25,
-            press_gain: 0.02,
-            press_speed: 0.005,
+            press_gain: 0.03,
+            press_speed: 0.01,
             force_tolerance: 0.08,
             press_timeout: 10.0,
             min_spread: 0.05,

@@ -44,8 +44,10 @@ impl Engine {
                 let theta_0 = self.cfg.estimator.theta_0;
                 health::check_first_contact(m0, theta_0, tau_sd, &self.cfg.health).err()
             });
+            // A calibration measures what this check assumes known.
             if let Some(p) = self.geometry
                 && self.sup.goal_active()
+                && self.sup.mode() != Mode::Calibrate
             {
                 events = events.and(self.end_goal(GoalOutcome::Aborted(AbortReason::Geometry(p))));
             }
@@ -80,7 +82,8 @@ impl Engine {
     /// the plane, `var_fey` one sample's variance of `f_ey`); a problem ends
     /// the goal.
     pub(super) fn check_force(&mut self, now: f64, m: &Planar, f_ek: f64, var_fey: f64) -> Events {
-        if !self.sup.goal_active() || self.tare.is_some() {
+        // A calibration's readings are not compensated yet: it checks its own.
+        if !self.sup.goal_active() || self.tare.is_some() || self.sup.mode() == Mode::Calibrate {
             return Events::default();
         }
         let h = &self.cfg.health;

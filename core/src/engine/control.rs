@@ -1,8 +1,7 @@
 //! The mode machine's step and the planar command of one sample (§5).
 
-use super::Engine;
+use super::{Engine, Formed, Sample};
 use crate::controller::{ApproachStatus, Command, Targets};
-use crate::measurement::Planar;
 use crate::modes::{Events, Mode};
 use crate::status::{AbortReason, GoalOutcome};
 use nalgebra::Vector3;
@@ -11,10 +10,11 @@ impl Engine {
     /// The mode machine's step and the planar command (§5).
     pub(super) fn control(
         &mut self,
-        now: f64,
+        s: &Sample,
         dt: Option<f64>,
-        m: &Planar,
+        f: &Formed,
     ) -> (Vector3<f64>, Option<Command>, Events) {
+        let (now, m) = (s.stamp, &f.m);
         let none = Events::default();
         let Some(active) = self.sup.goal().copied() else {
             return (Vector3::zeros(), None, none);
@@ -69,6 +69,10 @@ impl Engine {
                     return (Vector3::zeros(), Some(cmd), ev);
                 }
                 (cmd.u, Some(cmd), none)
+            }
+            Mode::Calibrate => {
+                let (u, ev) = self.calibrate(s, f);
+                (u, None, ev)
             }
             _ => (Vector3::zeros(), None, none),
         }

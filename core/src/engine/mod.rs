@@ -24,6 +24,7 @@ use crate::status::{AbortReason, FaultKind, GoalOutcome, GoalRefusal, TareRefusa
 use crate::types::{Twist, Wrench};
 use nalgebra::{Isometry3, Matrix4, Vector3};
 
+mod calibration;
 mod checks;
 mod control;
 
@@ -100,6 +101,8 @@ pub struct Engine {
     /// Whether the estimate can be trusted (docs/design.md §4, "Lifecycle").
     lifecycle: Tracker,
     report: Report,
+    /// The calibration being run, and how the last one ended (calibration.rs).
+    calibration: calibration::Slot,
 }
 
 fn finite_iso(p: &Isometry3<f64>) -> bool {
@@ -141,6 +144,7 @@ impl Engine {
             direction: Direction::default(),
             lifecycle: Tracker::default(),
             report,
+            calibration: calibration::Slot::default(),
         }
     }
 
@@ -241,7 +245,9 @@ impl Engine {
         self.ctrl.reset();
         self.approach = Approach::default();
         self.last_twist = Twist::default();
-        self.sup.end(outcome)
+        let ev = self.sup.end(outcome);
+        self.calibration_ended(&ev);
+        ev
     }
 
     /// Cancel the active goal (zero twist from the next cycle).
@@ -293,6 +299,7 @@ impl Engine {
     /// A fault seen by the node (stale input...): abort the goal, zero twist, [`Mode::Fault`].
     pub fn raise_fault(&mut self, kind: FaultKind) -> Events {
         let ev = self.sup.raise(kind);
+        self.calibration_ended(&ev);
         if ev.raised.is_some() {
             self.ctrl.reset();
             self.approach = Approach::default();
@@ -543,7 +550,7 @@ impl Engine {
         {
             *events = events.and(self.raise_fault(fault));
         }
-        let (planar, cmd, ev) = self.control(s.stamp, dt, &f.m);
+        let (planar, cmd, ev) = self.control(s, dt, f);
         *events = events.and(ev);
         let (planar, clamped) = safety::clamp_to_envelope(&planar, &f.m, &self.cfg.safety);
         let (twist, limited, ev) = if self.sup.goal_active() {
@@ -625,7 +632,11 @@ impl Engine {
             c.out_of_plane_position_gain,
             c.out_of_plane_orientation_gain,
         );
+        // A calibration turns the hand out of the plane itself.
         let oop = match self.sup.goal_mut() {
+            _ if self.calibration.out_of_plane().is_some() => {
+                self.calibration.out_of_plane().unwrap_or_default()
+            }
             Some(g) => {
                 let reference = g.reference.get_or_insert_with(|| {
                     out_of_plane_reference(&s.ee_pose, surface, grasp, theta_e)

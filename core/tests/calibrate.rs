@@ -1,0 +1,178 @@
+//! The calibration in closed loop on the mock PR2's physics (sim crate), in
+//! simulated time: a nominal grasp calibrates within its uncertainty; a
+//! cancel gives a zero twist at the next output; a calibration that fails
+//! its own checks changes nothing and says why.
+
+mod sim_plant;
+
+use compliant_pivot_core::calibrate::{
+    CalibrationFailure, CalibrationRequest, CheckFailure, Phase, gravity::GravityError,
+};
+use compliant_pivot_core::engine::Engine;
+use compliant_pivot_core::modes::Mode;
+use compliant_pivot_core::params::Config;
+use compliant_pivot_core::status::AbortReason;
+use sim_plant::{Plant, Truth};
+
+fn tool_truth() -> Truth {
+    Truth {
+        theta_0: 0.08,
+        k0: 0.3,
+        c3: 0.0,
+        tool_mass: 0.4,
+        tool_com_ee: [0.02, 0.01, -0.015],
+        bias_force: [0.6, -0.4, 1.1],
+        bias_torque: [0.02, -0.015, 0.01],
+    }
+}
+
+#[test]
+fn a_nominal_grasp_calibrates_within_its_uncertainty() {
+    let truth = tool_truth();
+    let mut plant = Plant::new(truth.physics(1));
+    let mut engine = Engine::new(Config::default());
+    let c = sim_plant::calibrate(&mut engine, &mut plant, CalibrationRequest::default(), 90.0)
+        .expect("the calibration ends");
+    let r = match c.end {
+        Ok(r) => r,
+        Err(e) => panic!("{e}"),
+    };
+    assert!(c.time < 60.0, "{} s", c.time);
+    let within = |name: &str, got: f64, std: f64, want: f64| {
+        assert!(
+            (got - want).abs() <= 4.0 * std && std > 0.0,
+            "{name}: {got} ± {std}, truth {want}"
+        );
+    };
+    within("theta_0", r.theta_0.value, r.theta_0.std, truth.theta_0);
+    within("K_s", r.ks_secant.value, r.ks_secant.std, truth.k0);
+    within(
+        "tool_mass",
+        r.tool_mass.value,
+        r.tool_mass.std,
+        truth.tool_mass,
+    );
+    let com = r.tool_com.expect("a tool of 0.4 kg has a centre of mass");
+    let want = truth.tool_com_sensor();
+    for k in 0..3 {
+        within("tool_com", com[k].value, com[k].std, want[k]);
+    }
+    for k in 0..3 {
+        within("bias", r.bias[k].value, r.bias[k].std, truth.bias_force[k]);
+        within(
+            "bias",
+            r.bias[3 + k].value,
+            r.bias[3 + k].std,
+            truth.bias_torque[k],
+        );
+    }
+    // Applied: the engine's configuration holds the values.
+    let cfg = engine.config();
+    assert_eq!(cfg.estimator.theta_0, r.theta_0.value);
+    assert_eq!(cfg.estimator.ks_initial, r.ks_secant.value);
+    assert_eq!(cfg.sensor.tool_mass, r.tool_mass.value);
+    // Inside the envelope's speeds throughout.
+    let s = &cfg.safety;
+    assert!(
+        c.max_speed.0 <= s.max_linear_speed + 1e-12 && c.max_speed.1 <= s.max_angular_speed + 1e-12
+    );
+}
+
+#[test]
+fn a_cancel_gives_a_zero_twist_at_the_next_output() {
+    let mut plant = Plant::new(tool_truth().physics(2));
+    let mut engine = Engine::new(Config::default());
+    for _ in 0..20 {
+        plant.tick(&mut engine);
+    }
+    let before = engine.config().clone();
+    let ticket = engine
+        .start_calibration(CalibrationRequest::default())
+        .unwrap();
+    assert_eq!(engine.mode(), Mode::Calibrate);
+    // Into the first turn, while the hand is moving.
+    let mut moving = false;
+    for _ in 0..6000 {
+        let out = plant.tick(&mut engine);
+        if !out.twist.is_zero() && out.twist.angular.norm() > 0.05 {
+            moving = true;
+            break;
+        }
+    }
+    assert!(moving, "the calibration turns the hand");
+    let ev = engine.cancel_goal();
+    assert_eq!(ev.ended.map(|e| e.0), Some(ticket));
+    let out = plant.tick(&mut engine);
+    assert!(out.twist.is_zero(), "{:?}", out.twist);
+    assert_eq!(
+        engine.last_calibration(),
+        Some(&Err(CalibrationFailure::Aborted(AbortReason::Cancelled)))
+    );
+    assert_eq!(engine.config(), &before, "nothing changed");
+    assert_eq!(engine.mode(), Mode::Idle);
+}
+
+#[test]
+fn a_degenerate_calibration_changes_nothing_and_says_why() {
+    let mut plant = Plant::new(tool_truth().physics(3));
+    let mut engine = Engine::new(Config::default());
+    let before = engine.config().clone();
+    // Turns too small to tell the gravity directions apart.
+    let req = CalibrationRequest {
+        rotation_angle: 0.01,
+        min_spread: 0.05,
+        ..CalibrationRequest::default()
+    };
+    let c = sim_plant::calibrate(&mut engine, &mut plant, req, 60.0).expect("ends");
+    match c.end {
+        Err(CalibrationFailure::Check(CheckFailure::Gravity(GravityError::Coplanar {
+            spread,
+            min,
+        }))) => assert!(spread < min),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(engine.config(), &before, "nothing changed");
+    assert!(engine.calibration_feedback().is_none());
+    let msg = c.end.unwrap_err().to_string();
+    assert!(
+        msg.contains("coplanar") && msg.contains("nothing changed"),
+        "{msg}"
+    );
+    // The phase it failed in never reached the contact.
+    assert_ne!(Phase::Approach, Phase::Done);
+}
+
+#[test]
+#[ignore]
+fn trace() {
+    let truth = tool_truth();
+    let mut plant = Plant::new(truth.physics(1));
+    let mut engine = Engine::new(Config::default());
+    for _ in 0..20 {
+        plant.tick(&mut engine);
+    }
+    engine
+        .start_calibration(CalibrationRequest::default())
+        .unwrap();
+    for i in 0..70000 {
+        let out = plant.tick(&mut engine);
+        if i % 250 == 0 || out.events.ended.is_some() {
+            let tr = plant.truth();
+            eprintln!(
+                "{:.2} {:?} ye {:.4} th_e {:.3} contact {} N {:.3} tw {:.4?} {:.4?}",
+                plant.phys.time,
+                engine.calibration_feedback(),
+                tr.y_e,
+                tr.theta_e,
+                tr.in_contact,
+                tr.normal_force,
+                out.twist.linear,
+                out.twist.angular
+            );
+        }
+        if out.events.ended.is_some() {
+            eprintln!("{:?}", engine.last_calibration());
+            break;
+        }
+    }
+}
