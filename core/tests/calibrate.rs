@@ -141,38 +141,3 @@ fn a_degenerate_calibration_changes_nothing_and_says_why() {
     // The phase it failed in never reached the contact.
     assert_ne!(Phase::Approach, Phase::Done);
 }
-
-#[test]
-#[ignore]
-fn trace() {
-    let truth = tool_truth();
-    let mut plant = Plant::new(truth.physics(1));
-    let mut engine = Engine::new(Config::default());
-    for _ in 0..20 {
-        plant.tick(&mut engine);
-    }
-    engine
-        .start_calibration(CalibrationRequest::default())
-        .unwrap();
-    for i in 0..70000 {
-        let out = plant.tick(&mut engine);
-        if i % 250 == 0 || out.events.ended.is_some() {
-            let tr = plant.truth();
-            eprintln!(
-                "{:.2} {:?} ye {:.4} th_e {:.3} contact {} N {:.3} tw {:.4?} {:.4?}",
-                plant.phys.time,
-                engine.calibration_feedback(),
-                tr.y_e,
-                tr.theta_e,
-                tr.in_contact,
-                tr.normal_force,
-                out.twist.linear,
-                out.twist.angular
-            );
-        }
-        if out.events.ended.is_some() {
-            eprintln!("{:?}", engine.last_calibration());
-            break;
-        }
-    }
-}

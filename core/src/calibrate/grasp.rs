@@ -1,21 +1,31 @@
 //! The grasp from held contacts (docs/design.md §11, "Grasp"): its rest
 //! offset `theta_0`, its stiffness `K_s` (secant and tangent at the working
 //! point when it stiffens) and a check of the sensor-to-grasp lever, from
-//! the means of `P` plateaus held at different contact forces.
+//! the means of `P` plateaus held at different contact forces and heights.
 //!
-//! At each plateau (§2, §3; friction neglected, the tip on the surface):
+//! The model of a plateau (§2, §3; friction neglected, the tip on the
+//! surface, the object of constant length `L`), with `y_e` and `theta_e`
+//! from the kinematics (exact by comparison) and `tau_e`, `f_ey` measured:
 //!
 //! ```text
-//!   dx      = tau_e / f_ey                     (moment balance, tau_e = dx f_cy)
-//!   theta_c = atan2(y_e, dx)                   (geometry: y_e = dx tan theta_c)
-//!   phi     = theta_c - theta_e                (so the deflection is d = phi + theta_0)
-//!   tau_e   = s(phi + theta_0),   s(d) = k1 d + k3 d^3      (the spring)
+//!   theta_c = asin(y_e / L)                    (geometry: the tip on the surface)
+//!   dx      = sqrt(L^2 - y_e^2)                (= L cos theta_c)
+//!   d       = theta_c - theta_e + theta_0      (the deflection)
+//!   f_ey    = s(d) / dx,   s(d) = k1 d + k3 d^3            (spring and statics)
+//!   tau_e   = f_ey (dx + delta)                (moment balance; delta: a lever error)
 //! ```
 //!
-//! `theta_c` comes from the height and the lever, never from the spring or
-//! from `K_s`: the spring is what is being measured.
+//! fitted by weighted least squares to the means of `tau_e` and `f_ey`
+//! with their 2x2 covariance: unknowns `(k1, theta_0, k3, L, delta)`,
+//! `k3 = 0` for a linear spring and `delta = 0` unless the lever is
+//! checked. `theta_c` thus comes from the height, with `L` learnt from the
+//! moment balance (`tan theta_c = y_e / dx`, `dx = tau_e / f_ey`), never
+//! from the spring or from a `K_s`: the spring is what is being measured.
+//! Fitting the forces, not `tau_e` against a `theta_c` computed from each
+//! plateau's noisy `dx`, leaves no error in the regressor to bias the
+//! cubic. [`Plateau::geometry`] (that per-plateau `theta_c`) is the first guess.
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 /// The means of one plateau held still in contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,7 +54,7 @@ pub struct Geometry {
 impl Plateau {
     /// The module documentation's first three lines, with first-order
     /// propagation of the means' noise; `lever` is added to `dx` (a
-    /// correction from [`check_lever`], 0 otherwise).
+    /// correction, 0 otherwise). The first guess of [`fit_grasp`].
     pub fn geometry(&self, lever: f64) -> Geometry {
         let (tau, f) = (self.tau_e, self.f_ey);
         // d(dx) = (d tau - dx d f) / f
@@ -66,21 +76,27 @@ impl Plateau {
     }
 }
 
-/// The spring and the rest offset.
+/// The fit of the module documentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpringFit {
+pub struct GraspFit {
     pub theta_0: f64,
     pub theta_0_std: f64,
     /// `k1` [N m/rad] and `k3` [N m/rad^3] (0 for a linear fit).
     pub k1: f64,
     pub k3: f64,
-    /// Covariance of `(k1, theta_0, k3)`.
-    pub cov: Matrix3<f64>,
+    /// The object's length `L` [m].
+    pub length: f64,
+    pub length_std: f64,
+    /// The lever error `delta` [m] (`dx` as measured minus true) and its
+    /// std, when fitted.
+    pub delta: Option<(f64, f64)>,
     /// The cubic term was significant (beyond three standard deviations).
     pub stiffening: bool,
-    /// The working point's deflection [rad]: the plateau whose force is
-    /// nearest the working force.
+    /// The working point's deflection [rad]: at the plateau whose push
+    /// `-f_ey` is nearest the working force.
     pub working_deflection: f64,
+    /// That plateau's `(y_e, theta_e, -f_ey)`.
+    pub working_point: (f64, f64, f64),
     /// `s(d_w) / d_w` and `s'(d_w)` with their stds [N m/rad].
     pub secant: f64,
     pub secant_std: f64,
@@ -124,210 +140,246 @@ impl std::fmt::Display for GraspError {
     }
 }
 
-/// `s(d)` and its derivatives in `(k1, theta_0, k3)` at `phi`.
-fn model(p: &Vector3<f64>, phi: f64) -> (f64, Vector3<f64>) {
-    let d = phi + p[1];
-    let s = p[0] * d + p[2] * d * d * d;
-    (s, Vector3::new(d, p[0] + 3.0 * p[2] * d * d, d * d * d))
+/// The parameters `[k1, theta_0, k3, L, delta]`.
+type Params = [f64; 5];
+/// Their typical sizes, for the finite differences.
+const SCALE: Params = [0.1, 0.01, 0.1, 0.01, 0.001];
+
+/// The module documentation's model: `(tau_e, f_ey)` at a plateau, `None`
+/// where `L <= |y_e|`.
+fn predict(p: &Params, pl: &Plateau) -> Option<(f64, f64)> {
+    let [k1, theta_0, k3, l, delta] = *p;
+    if l.is_nan() || l <= pl.y_e.abs() {
+        return None;
+    }
+    let theta_c = (pl.y_e / l).asin();
+    let dx = (l * l - pl.y_e * pl.y_e).sqrt();
+    let d = theta_c - pl.theta_e + theta_0;
+    let f = (k1 * d + k3 * d * d * d) / dx;
+    Some((f * (dx + delta), f))
 }
 
-/// Weighted Gauss-Newton on `tau_j = s(phi_j + theta_0)` with the effective
-/// variance `var tau + s'^2 var phi - 2 s' cov(tau, phi)` (errors in both);
-/// `cubic` false holds `k3 = 0`. The parameters, their covariance (inflated
-/// by `max(1, chi2/dof)`), `chi2/dof`.
-fn gauss_newton(
-    g: &[(f64, Geometry, f64)],
-    p0: Vector3<f64>,
-    cubic: bool,
-) -> Option<(Vector3<f64>, Matrix3<f64>, f64)> {
-    let np = if cubic { 3 } else { 2 };
+/// The whitened residuals `W (y - h(p))`, `y` the plateaus' `(tau_e, f_ey)`
+/// stacked, `W = L^-1` for their covariance `C = L L^T`.
+fn residuals(p: &Params, pls: &[Plateau], w: &DMatrix<f64>) -> Option<DVector<f64>> {
+    let mut r = DVector::zeros(2 * pls.len());
+    for (j, pl) in pls.iter().enumerate() {
+        let (tau, f) = predict(p, pl)?;
+        r[2 * j] = pl.tau_e - tau;
+        r[2 * j + 1] = pl.f_ey - f;
+    }
+    Some(w * r)
+}
+
+/// The free parameters' estimate, covariance (inflated by `max(1, chi2/dof)`)
+/// and `chi2/dof`, by Levenberg-Marquardt with central differences.
+fn levenberg_marquardt(
+    pls: &[Plateau],
+    w: &DMatrix<f64>,
+    p0: Params,
+    free: &[usize],
+) -> Option<(Params, DMatrix<f64>, f64)> {
+    let jac = |p: &Params| -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(2 * pls.len(), free.len());
+        for (c, &k) in free.iter().enumerate() {
+            let h = 1e-6 * p[k].abs().max(SCALE[k]);
+            let (mut a, mut b) = (*p, *p);
+            a[k] += h;
+            b[k] -= h;
+            // The residual is y - h(p): its derivative is -dh/dp.
+            let col = (residuals(&b, pls, w)? - residuals(&a, pls, w)?) / (2.0 * h);
+            j.set_column(c, &col);
+        }
+        Some(j)
+    };
     let mut p = p0;
-    let mut out = None;
-    for _ in 0..50 {
-        let mut a = DMatrix::zeros(g.len(), np);
-        let mut r = DVector::zeros(g.len());
-        for (i, (tau, geo, var_tau)) in g.iter().enumerate() {
-            let (s, j) = model(&p, geo.phi);
-            let slope = j[1];
-            let var =
-                (var_tau + slope * slope * geo.var_phi - 2.0 * slope * geo.cov_tau_phi).max(1e-30);
-            let w = 1.0 / var.sqrt();
-            for k in 0..np {
-                a[(i, k)] = j[k] * w;
+    let mut r = residuals(&p, pls, w)?;
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let j = jac(&p)?;
+        let a = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        let mut damped = a.clone();
+        for i in 0..free.len() {
+            damped[(i, i)] += lambda * a[(i, i)].max(1e-30);
+        }
+        let Some(step) = damped.cholesky().map(|c| c.solve(&g)) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let mut q = p;
+        for (c, &k) in free.iter().enumerate() {
+            q[k] += step[c];
+        }
+        match residuals(&q, pls, w) {
+            Some(rq) if rq.norm_squared() <= cost => {
+                let done = cost - rq.norm_squared() <= 1e-14 * (1.0 + cost);
+                p = q;
+                r = rq;
+                cost = r.norm_squared();
+                lambda = (lambda / 3.0).max(1e-12);
+                if done {
+                    break;
+                }
             }
-            r[i] = (tau - s) * w;
-        }
-        let ata = a.transpose() * &a;
-        let chol = ata.cholesky()?;
-        let step = chol.solve(&(a.transpose() * &r));
-        for k in 0..np {
-            p[k] += step[k];
-        }
-        let dof = g.len().saturating_sub(np);
-        let chi2 = r.norm_squared();
-        let fit = if dof > 0 { chi2 / dof as f64 } else { 1.0 };
-        let inv = chol.inverse() * fit.max(1.0);
-        let mut cov = Matrix3::zeros();
-        for i in 0..np {
-            for j in 0..np {
-                cov[(i, j)] = inv[(i, j)];
+            _ => {
+                lambda *= 4.0;
+                if lambda > 1e12 {
+                    break;
+                }
             }
-        }
-        out = Some((p, cov, fit));
-        if step.amax() < 1e-12 * (1.0 + p.amax()) {
-            break;
         }
     }
-    out.filter(|(p, c, f)| p.iter().chain(c.iter()).all(|x| x.is_finite()) && f.is_finite())
+    let j = jac(&p)?;
+    let inv = (j.transpose() * &j).cholesky()?.inverse();
+    let dof = (2 * pls.len()).saturating_sub(free.len());
+    let fit = if dof > 0 { cost / dof as f64 } else { 1.0 };
+    let cov = inv * fit.max(1.0);
+    (p.iter().all(|x| x.is_finite()) && cov.iter().all(|x| x.is_finite()) && fit.is_finite())
+        .then_some((p, cov, fit))
 }
 
-/// The fit of the module documentation over `plateaus` (each with `lever`
-/// added to its `dx`); the working point is the plateau whose push
-/// `-f_ey` is nearest `working_force`. Cubic when the cubic term is
-/// significant and there are at least four plateaus; linear otherwise.
-pub fn fit_spring(
+/// The fit of the module documentation over `plateaus`; `common` the
+/// covariance of an error of `(tau_e, f_ey)` shared by all of them (the
+/// compensation's: bias and tool weight measured once, in free space); the
+/// working point at the plateau whose push `-f_ey` is nearest
+/// `working_force`; the lever error `delta` fitted when `lever`. Cubic when
+/// the cubic term is significant and there are at least four plateaus;
+/// linear otherwise.
+pub fn fit_grasp(
     plateaus: &[Plateau],
-    lever: f64,
+    common: &Matrix2<f64>,
     working_force: f64,
-) -> Result<SpringFit, GraspError> {
+    lever: bool,
+) -> Result<GraspFit, GraspError> {
     let n = plateaus.len();
     if n < 3 {
         return Err(GraspError::TooFew(n));
     }
-    let g: Vec<(f64, Geometry, f64)> = plateaus
-        .iter()
-        .map(|p| (p.tau_e, p.geometry(lever), p.cov[(0, 0)]))
-        .collect();
-    if plateaus.iter().zip(&g).any(|(p, (_, geo, _))| {
-        !(p.f_ey < 0.0 && geo.dx > 0.0) || !(p.tau_e.is_finite() && p.y_e.is_finite())
-    }) {
+    let geo: Vec<Geometry> = plateaus.iter().map(|p| p.geometry(0.0)).collect();
+    let finite = plateaus.iter().all(|p| {
+        [p.tau_e, p.f_ey, p.y_e, p.theta_e]
+            .iter()
+            .all(|x| x.is_finite())
+    });
+    if !finite
+        || plateaus
+            .iter()
+            .zip(&geo)
+            .any(|(p, g)| !(p.f_ey < 0.0 && g.dx > 0.0))
+    {
         return Err(GraspError::NotInContact);
     }
-    // A first guess from the straight line tau = a + b phi (k1 = b, theta_0 = a / b).
-    let (mp, mt) = g
+    // The covariance of the stacked (tau_e, f_ey): each plateau's own,
+    // and the common one in every pair of plateaus; whitened by its factor.
+    let mut c = DMatrix::zeros(2 * n, 2 * n);
+    for (j, pl) in plateaus.iter().enumerate() {
+        for k in 0..n {
+            let block = if j == k { pl.cov + common } else { *common };
+            c.view_mut((2 * j, 2 * k), (2, 2)).copy_from(&block);
+        }
+    }
+    let w = c
+        .cholesky()
+        .and_then(|l| l.l().try_inverse())
+        .ok_or(GraspError::Singular)?;
+    // A first guess from the straight line tau = a + b phi (k1 = b, theta_0 = a / b)
+    // and the mean length.
+    let nf = n as f64;
+    let mp = geo.iter().map(|g| g.phi).sum::<f64>() / nf;
+    let mt = plateaus.iter().map(|p| p.tau_e).sum::<f64>() / nf;
+    let sxx: f64 = geo.iter().map(|g| (g.phi - mp).powi(2)).sum();
+    let sxy: f64 = geo
         .iter()
-        .fold((0.0, 0.0), |(a, b), (t, geo, _)| (a + geo.phi, b + t));
-    let (mp, mt) = (mp / n as f64, mt / n as f64);
-    let sxx: f64 = g.iter().map(|(_, geo, _)| (geo.phi - mp).powi(2)).sum();
-    let sxy: f64 = g.iter().map(|(t, geo, _)| (geo.phi - mp) * (t - mt)).sum();
-    let spread_min = g
-        .iter()
-        .map(|(_, geo, _)| geo.var_phi.sqrt())
-        .fold(1e-6, f64::max);
-    if sxx.sqrt() < 3.0 * spread_min {
+        .zip(plateaus)
+        .map(|(g, p)| (g.phi - mp) * (p.tau_e - mt))
+        .sum();
+    let noise = geo.iter().map(|g| g.var_phi.sqrt()).fold(1e-6, f64::max);
+    if sxx.sqrt() < 3.0 * noise {
         return Err(GraspError::NoSpread);
     }
     let b = sxy / sxx;
-    let a = mt - b * mp;
     if b <= 0.0 {
         return Err(GraspError::NotASpring(b));
     }
-    let p0 = Vector3::new(b, a / b, 0.0);
-    let linear = gauss_newton(&g, p0, false).ok_or(GraspError::Singular)?;
+    let (lw, l) = geo
+        .iter()
+        .zip(plateaus)
+        .fold((0.0, 0.0), |(sw, sl), (g, p)| {
+            let wt = 1.0 / g.var_dx.max(1e-12);
+            (sw + wt, sl + wt * g.dx.hypot(p.y_e))
+        });
+    let p0: Params = [b, (mt - b * mp) / b, 0.0, l / lw, 0.0];
+    // The spring's form is chosen without the lever, whose error is then
+    // fitted with that form (with both, the cubic and the lever trade off).
+    let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
     let cubic = (n >= 4)
-        .then(|| gauss_newton(&g, linear.0, true))
+        .then(|| levenberg_marquardt(plateaus, &w, linear.0, &[0, 1, 2, 3]))
         .flatten()
         .filter(|(p, c, _)| p[2].abs() > 3.0 * c[(2, 2)].sqrt());
     let stiffening = cubic.is_some();
-    let (p, cov, fit) = cubic.unwrap_or(linear);
-    // The working point.
-    let w = plateaus
-        .iter()
-        .zip(&g)
-        .min_by(|x, y| {
-            let dx = (-x.0.f_ey - working_force).abs();
-            let dy = (-y.0.f_ey - working_force).abs();
-            dx.total_cmp(&dy)
-        })
-        .map(|(_, (_, geo, _))| *geo)
-        .ok_or(GraspError::TooFew(0))?;
-    let d = w.phi + p[1];
-    let secant = p[0] + p[2] * d * d;
-    let tangent = p[0] + 3.0 * p[2] * d * d;
-    if !(secant > 0.0 && p[0] > 0.0) {
-        return Err(GraspError::NotASpring(secant.min(p[0])));
-    }
-    // Gradients in (k1, theta_0, k3) and in phi_w (its own noise).
-    let var_of = |grad: Vector3<f64>, dphi: f64| {
-        (grad.transpose() * cov * grad)[0] + dphi * dphi * w.var_phi
+    let mut free = if stiffening {
+        vec![0, 1, 2, 3]
+    } else {
+        vec![0, 1, 3]
     };
-    let secant_var = var_of(Vector3::new(1.0, 2.0 * p[2] * d, d * d), 2.0 * p[2] * d);
-    let tangent_var = var_of(
-        Vector3::new(1.0, 6.0 * p[2] * d, 3.0 * d * d),
-        6.0 * p[2] * d,
-    );
-    Ok(SpringFit {
+    let (mut p, mut cov, mut fit) = cubic.unwrap_or(linear);
+    if lever {
+        free.push(4);
+        (p, cov, fit) = levenberg_marquardt(plateaus, &w, p, &free).ok_or(GraspError::Singular)?;
+    }
+    let var = |k: usize| {
+        free.iter()
+            .position(|&f| f == k)
+            .map_or(0.0, |c| cov[(c, c)])
+    };
+    // The working point, and the stiffness there as functions of the parameters.
+    let wp = plateaus
+        .iter()
+        .min_by(|x, y| {
+            let ex = (-x.f_ey - working_force).abs();
+            let ey = (-y.f_ey - working_force).abs();
+            ex.total_cmp(&ey)
+        })
+        .copied()
+        .ok_or(GraspError::TooFew(0))?;
+    let deflection = |p: &Params| (wp.y_e / p[3]).clamp(-1.0, 1.0).asin() - wp.theta_e + p[1];
+    let secant = |p: &Params| p[0] + p[2] * deflection(p).powi(2);
+    let tangent = |p: &Params| p[0] + 3.0 * p[2] * deflection(p).powi(2);
+    let std_of = |f: &dyn Fn(&Params) -> f64| {
+        let g = DVector::from_iterator(
+            free.len(),
+            free.iter().map(|&k| {
+                let h = 1e-6 * p[k].abs().max(SCALE[k]);
+                let (mut a, mut b) = (p, p);
+                a[k] += h;
+                b[k] -= h;
+                (f(&a) - f(&b)) / (2.0 * h)
+            }),
+        );
+        (g.transpose() * &cov * g)[0].max(0.0).sqrt()
+    };
+    let ks = secant(&p);
+    if !(ks > 0.0 && p[0] > 0.0) {
+        return Err(GraspError::NotASpring(ks.min(p[0])));
+    }
+    Ok(GraspFit {
         theta_0: p[1],
-        theta_0_std: cov[(1, 1)].sqrt(),
+        theta_0_std: var(1).sqrt(),
         k1: p[0],
         k3: p[2],
-        cov,
+        length: p[3],
+        length_std: var(3).sqrt(),
+        delta: lever.then(|| (p[4], var(4).sqrt())),
         stiffening,
-        working_deflection: d,
-        secant,
-        secant_std: secant_var.sqrt(),
-        tangent,
-        tangent_std: tangent_var.sqrt(),
+        working_deflection: deflection(&p),
+        working_point: (wp.y_e, wp.theta_e, -wp.f_ey),
+        secant: ks,
+        secant_std: std_of(&secant),
+        tangent: tangent(&p),
+        tangent_std: std_of(&tangent),
         fit,
-    })
-}
-
-/// The lever check: the object's length `L` is constant, so at every
-/// plateau `(dx_true)^2 + y_e^2 = L^2`. A lever error moves the measured
-/// `dx` by a constant `delta` (the torque error `delta x F` of a frictionless
-/// contact, `F` along `n`, is `-f_ey delta`), and
-///
-/// ```text
-///   dx^2 + y_e^2 = (L^2 - delta^2) + 2 delta dx
-/// ```
-///
-/// is a straight line in `dx`: `delta` is half its slope. It is seen only
-/// when the plateaus' `theta_c` differ (different heights), and only along
-/// `t`: the lever along `n` never turns the torque in a contact pushing along `n`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LeverFit {
-    /// Error of the measured `dx` [m] (`dx_measured = dx_true + delta`) and its std.
-    pub delta: f64,
-    pub delta_std: f64,
-    /// The object's length `L` [m].
-    pub length: f64,
-}
-
-/// The fit of [`LeverFit`]'s documentation, weighted by `var(dx^2) = 4 dx^2 var(dx)`;
-/// `None` with fewer than three plateaus or no spread in `dx`.
-pub fn check_lever(plateaus: &[Plateau]) -> Option<LeverFit> {
-    if plateaus.len() < 3 {
-        return None;
-    }
-    let rows: Vec<(f64, f64, f64)> = plateaus
-        .iter()
-        .map(|p| {
-            let g = p.geometry(0.0);
-            let r = g.dx * g.dx + p.y_e * p.y_e;
-            (g.dx, r, (4.0 * g.dx * g.dx * g.var_dx).max(1e-30))
-        })
-        .collect();
-    let mut a = DMatrix::zeros(rows.len(), 2);
-    let mut y = DVector::zeros(rows.len());
-    for (i, (dx, r, var)) in rows.iter().enumerate() {
-        let w = 1.0 / var.sqrt();
-        a[(i, 0)] = w;
-        a[(i, 1)] = 2.0 * dx * w;
-        y[i] = r * w;
-    }
-    let chol = (a.transpose() * &a).cholesky()?;
-    let p = chol.solve(&(a.transpose() * &y));
-    let res = &y - &a * &p;
-    let dof = rows.len() - 2;
-    let fit = res.norm_squared() / dof as f64;
-    let cov = chol.inverse() * fit.max(1.0);
-    let delta = p[1];
-    let length = (p[0] + delta * delta).max(0.0).sqrt();
-    let std = cov[(1, 1)].sqrt();
-    (delta.is_finite() && std.is_finite()).then_some(LeverFit {
-        delta,
-        delta_std: std,
-        length,
     })
 }
 
@@ -385,21 +437,55 @@ mod tests {
     }
 
     const YS: [f64; 6] = [0.080, 0.076, 0.072, 0.068, 0.064, 0.060];
+    const Z: Matrix2<f64> = Matrix2::new(0.0, 0.0, 0.0, 0.0);
+
+    /// An offset common to every plateau, told as such, keeps the reported
+    /// uncertainty the error; untold, the fit is overconfident.
+    #[test]
+    fn a_common_offset_is_in_the_uncertainty_when_told() {
+        let common = Matrix2::new(1.5e-3f64.powi(2), 0.0, 0.0, 8e-3f64.powi(2));
+        let (mut told, mut untold, mut n) = (0.0, 0.0, 0.0);
+        for seed in 0..200 {
+            let mut p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (3e-4, 2e-3), seed);
+            let mut x = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+            let mut u = || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            // Uniform on [-a sqrt 3, a sqrt 3]: std a.
+            let (ot, of) = (1.5e-3 * 3f64.sqrt() * u(), 8e-3 * 3f64.sqrt() * u());
+            for pl in &mut p {
+                pl.tau_e += ot;
+                pl.f_ey += of;
+            }
+            let a = fit_grasp(&p, &common, 1.25, false).unwrap();
+            let b = fit_grasp(&p, &Z, 1.25, false).unwrap();
+            told += ((a.theta_0 - 0.1) / a.theta_0_std).powi(2);
+            untold += ((b.theta_0 - 0.1) / b.theta_0_std).powi(2);
+            n += 1.0;
+        }
+        let (told, untold) = ((told / n).sqrt(), (untold / n).sqrt());
+        assert!((0.7..1.3).contains(&told), "told: z rms {told}");
+        assert!(untold > 1.5, "untold: z rms {untold}");
+    }
 
     #[test]
     fn a_linear_spring_is_found_exactly_without_noise() {
-        let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (0.0, 0.0), 1);
-        let f = fit_spring(&p, 0.0, 1.25).unwrap();
-        assert!((f.theta_0 - 0.08).abs() < 1e-9, "{f:?}");
-        assert!((f.k1 - 0.3).abs() < 1e-9 && !f.stiffening, "{f:?}");
-        assert!((f.secant - 0.3).abs() < 1e-9 && (f.tangent - 0.3).abs() < 1e-9);
+        let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-9, 1e-8), 1);
+        let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        assert!((f.theta_0 - 0.08).abs() < 1e-6, "{f:?}");
+        assert!((f.k1 - 0.3).abs() < 1e-6 && !f.stiffening, "{f:?}");
+        assert!((f.length - 0.12).abs() < 1e-7, "{f:?}");
+        assert!((f.secant - 0.3).abs() < 1e-6 && (f.tangent - 0.3).abs() < 1e-6);
     }
 
     #[test]
     fn a_stiffening_spring_gives_secant_and_tangent_at_the_working_point() {
         let (k1, k3) = (0.17, 0.51);
         let p = plateaus(0.12, &YS, 1.0, 0.05, k1, k3, 0.0, (1e-5, 1e-4), 2);
-        let f = fit_spring(&p, 0.0, 1.25).unwrap();
+        let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
         assert!(f.stiffening, "{f:?}");
         assert!((f.theta_0 - 0.05).abs() < 4.0 * f.theta_0_std, "{f:?}");
         let d = f.working_deflection;
@@ -407,6 +493,10 @@ mod tests {
         assert!((f.secant - sec).abs() < 4.0 * f.secant_std, "{f:?} {sec}");
         assert!((f.tangent - tan).abs() < 4.0 * f.tangent_std, "{f:?} {tan}");
         assert!(f.tangent > f.secant * 1.2, "stiffening: {f:?}");
+        // A linear fit of the same data is refused by the significance test only
+        // when the cubic is not significant: here it is.
+        let lin = plateaus(0.12, &YS, 1.0, 0.05, k1, 0.0, 0.0, (1e-5, 1e-4), 2);
+        assert!(!fit_grasp(&lin, &Z, 1.25, false).unwrap().stiffening);
     }
 
     /// Over many draws, |err| / std has an RMS near 1 for theta_0 and K_s.
@@ -415,52 +505,63 @@ mod tests {
         let (mut z0, mut zk, mut n) = (0.0, 0.0, 0.0);
         for seed in 0..300 {
             let p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (5e-4, 4e-3), seed);
-            let f = fit_spring(&p, 0.0, 1.25).unwrap();
+            let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
             z0 += ((f.theta_0 - 0.1) / f.theta_0_std).powi(2);
             zk += ((f.secant - 0.3) / f.secant_std).powi(2);
             n += 1.0;
         }
         let (r0, rk) = ((z0 / n).sqrt(), (zk / n).sqrt());
-        assert!((0.6..1.3).contains(&r0), "theta_0 z rms {r0}");
-        assert!((0.6..1.3).contains(&rk), "K_s z rms {rk}");
+        assert!((0.7..1.3).contains(&r0), "theta_0 z rms {r0}");
+        assert!((0.7..1.3).contains(&rk), "K_s z rms {rk}");
     }
 
     #[test]
-    fn a_wrong_lever_is_found_and_its_correction_restores_theta_0() {
+    fn a_wrong_lever_is_found_and_fitting_it_restores_theta_0() {
         let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.02, (1e-5, 1e-4), 3);
-        let lf = check_lever(&p).unwrap();
+        let with = fit_grasp(&p, &Z, 1.25, true).unwrap();
+        let (delta, sd) = with.delta.unwrap();
+        assert!((delta - 0.02).abs() < 3.0 * sd && sd < 0.005, "{with:?}");
         assert!(
-            (lf.delta - 0.02).abs() < 3.0 * lf.delta_std + 1e-6,
-            "{lf:?}"
+            (with.theta_0 - 0.05).abs() < 3.0 * with.theta_0_std,
+            "{with:?}"
         );
-        assert!((lf.length - 0.12).abs() < 2e-3, "{lf:?}");
-        let wrong = fit_spring(&p, 0.0, 1.25).unwrap();
-        let right = fit_spring(&p, -lf.delta, 1.25).unwrap();
+        let without = fit_grasp(&p, &Z, 1.25, false).unwrap();
         assert!(
-            (wrong.theta_0 - 0.05).abs() > 0.05,
-            "the lever error biases: {wrong:?}"
+            (without.theta_0 - 0.05).abs() > 3.0 * without.theta_0_std || without.fit > 10.0,
+            "an untold lever error shows: {without:?}"
         );
-        assert!((right.theta_0 - 0.05).abs() < 0.01, "{right:?}");
         // The right lever: delta within its noise.
         let ok = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-5, 1e-4), 3);
-        let lf = check_lever(&ok).unwrap();
-        assert!(lf.delta.abs() < 3.0 * lf.delta_std + 1e-6, "{lf:?}");
+        let (delta, sd) = fit_grasp(&ok, &Z, 1.25, true).unwrap().delta.unwrap();
+        assert!(delta.abs() < 3.0 * sd, "{delta} ± {sd}");
     }
 
     #[test]
     fn no_spread_no_contact_and_too_few_are_refused() {
         let p = plateaus(0.12, &[0.07; 5], 1.0, 0.05, 0.3, 0.0, 0.0, (1e-4, 1e-3), 4);
-        assert_eq!(fit_spring(&p, 0.0, 1.25), Err(GraspError::NoSpread));
-        let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (0.0, 0.0), 5);
-        assert_eq!(fit_spring(&p[..2], 0.0, 1.25), Err(GraspError::TooFew(2)));
+        assert_eq!(fit_grasp(&p, &Z, 1.25, false), Err(GraspError::NoSpread));
+        let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-6, 1e-5), 5);
+        assert_eq!(
+            fit_grasp(&p[..2], &Z, 1.25, false),
+            Err(GraspError::TooFew(2))
+        );
         let mut q = p.clone();
         q[1].f_ey = 0.1;
-        assert_eq!(fit_spring(&q, 0.0, 1.25), Err(GraspError::NotInContact));
-        // A torque against the deflection is not a spring.
-        let mut r = p;
-        for x in &mut r {
-            x.tau_e = -x.tau_e * 0.0 + 0.01 * x.y_e;
+        assert_eq!(
+            fit_grasp(&q, &Z, 1.25, false),
+            Err(GraspError::NotInContact)
+        );
+        // The wrenches in the reverse order of the heights: the torque falls
+        // as the deflection grows, which no spring does.
+        let mut r = p.clone();
+        for (x, y) in r.iter_mut().zip(p.iter().rev()) {
+            x.tau_e = y.tau_e;
+            x.f_ey = y.f_ey;
         }
-        assert!(fit_spring(&r, 0.0, 1.25).is_err());
+        assert!(
+            matches!(fit_grasp(&r, &Z, 1.25, false), Err(GraspError::NotASpring(k)) if k < 0.0),
+            "{:?}",
+            fit_grasp(&r, &Z, 1.25, false)
+        );
     }
 }

@@ -11,7 +11,7 @@
 //! linear in their unknowns: `(m, b_f)` from the forces, `(q, b_tau)` from
 //! the torques (`q x g = -[g]x q`), then `c = q / m`.
 
-use nalgebra::{DMatrix, DVector, Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Matrix6, SymmetricEigen, Vector3};
 
 /// The mean reading held still at one orientation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +36,8 @@ pub struct GravityFit {
     /// not significant: [`GravityFit::com_identified`]).
     pub com: Vector3<f64>,
     pub com_cov: Matrix3<f64>,
+    /// `q = m c` [kg m], determined whatever the mass.
+    pub moment: Vector3<f64>,
     /// The bias of the reading (what a tare removes), and its std per channel.
     pub bias_force: Vector3<f64>,
     pub bias_torque: Vector3<f64>,
@@ -49,9 +51,47 @@ pub struct GravityFit {
     pub max_torque_residual: f64,
     /// The directions' spread: see [`spread`].
     pub spread: f64,
+    /// Covariances of the force unknowns `(m, b_f)` and of the torque
+    /// unknowns `(q, b_tau)`, `q = m c`.
+    pub force_cov: Matrix4<f64>,
+    pub torque_cov: Matrix6<f64>,
 }
 
 impl GravityFit {
+    /// What this fit says `sign * raw` reads in free space where gravity in
+    /// the sensor frame is `g`: `(m g + b_f, q x g + b_tau)` (the bias in
+    /// the sign of the compensated wrench; with `q = m c`, so it holds
+    /// whether or not the mass is significant).
+    pub fn free_reading(&self, g: &Vector3<f64>) -> crate::types::Wrench {
+        crate::types::Wrench::new(
+            self.mass * g + self.bias_force,
+            self.moment.cross(g) + self.bias_torque,
+        )
+    }
+
+    /// The covariance of the weight and bias this fit subtracts from a
+    /// reading where gravity in the sensor frame is `g`: `(m g + b_f,
+    /// q x g + b_tau)`, `[fx fy fz tx ty tz]` (force and torque taken
+    /// as independent). At the orientations of the fit it is much smaller
+    /// than the bias's own: `m` and `b_f` are anti-correlated along the
+    /// mean gravity direction.
+    pub fn compensation_covariance(&self, g: &Vector3<f64>) -> Matrix6<f64> {
+        let mut af = nalgebra::Matrix3x4::zeros();
+        af.set_column(0, g);
+        af.fixed_view_mut::<3, 3>(0, 1)
+            .copy_from(&Matrix3::identity());
+        let mut at = nalgebra::Matrix3x6::zeros();
+        at.fixed_view_mut::<3, 3>(0, 0).copy_from(&cross_matrix(g));
+        at.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&Matrix3::identity());
+        let mut c = Matrix6::zeros();
+        c.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(af * self.force_cov * af.transpose()));
+        c.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(at * self.torque_cov * at.transpose()));
+        c
+    }
+
     /// The mass is above three standard deviations: the centre of mass means something.
     pub fn com_identified(&self) -> bool {
         self.mass > 3.0 * self.mass_std
@@ -152,7 +192,7 @@ pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, 
         return Err(GravityError::Singular);
     }
     let sp = spread(means.iter().map(|s| s.gravity));
-    if !(sp >= min_spread) {
+    if sp.is_nan() || sp < min_spread {
         return Err(GravityError::Coplanar {
             spread: sp,
             min: min_spread,
@@ -209,6 +249,7 @@ pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, 
         mass_std: var_m.sqrt(),
         com,
         com_cov,
+        moment: q,
         bias_force: Vector3::new(pf[1], pf[2], pf[3]),
         bias_torque: Vector3::new(pt[3], pt[4], pt[5]),
         bias_std: [
@@ -223,6 +264,8 @@ pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, 
         torque_fit,
         max_torque_residual,
         spread: sp,
+        force_cov: Matrix4::from_fn(|i, j| cf[(i, j)]),
+        torque_cov: Matrix6::from_fn(|i, j| ct[(i, j)]),
     })
 }
 
@@ -318,6 +361,29 @@ mod tests {
         let (rm, rc) = ((z_m / n).sqrt(), (z_c / n).sqrt());
         assert!((0.6..1.1).contains(&rm), "mass z rms {rm}");
         assert!((0.6..1.1).contains(&rc), "com z rms {rc}");
+    }
+
+    /// The compensation's spread over draws is what it reports, at the
+    /// start orientation: far below the bias's own.
+    #[test]
+    fn the_compensation_covariance_is_its_spread() {
+        let (m, c) = (0.5, Vector3::new(0.08, 0.0, -0.01));
+        let z = Vector3::zeros();
+        let rs = orientations(0.3);
+        let g0 = rs[0].inverse() * G;
+        let mut rng = Lcg(5);
+        let (mut e2, mut var, mut b2) = (0.0, 0.0, 0.0);
+        for _ in 0..400 {
+            let s = means(&rs, m, c, z, z, (4e-3, 2e-4), &mut rng);
+            let f = fit_gravity(&s, 0.05).unwrap();
+            let e = f.mass * g0 + f.bias_force - m * g0;
+            e2 += e.z * e.z;
+            var += f.compensation_covariance(&g0)[(2, 2)];
+            b2 += f.bias_std[2].powi(2);
+        }
+        let ratio = (e2 / var).sqrt();
+        assert!((0.7..1.3).contains(&ratio), "{ratio}");
+        assert!(var < 0.5 * b2, "{var} {b2}");
     }
 
     #[test]

@@ -84,9 +84,8 @@ struct FreeSpace {
     noise: MeasuredNoise,
     /// The long-run covariance of one sample.
     sigma: Matrix6<f64>,
-    /// The configured geometry with the tool's weight just measured.
+    /// The configured geometry (its tool terms unused: [`contact_wrench`]).
     geom: ToolGeometry,
-    bias: Wrench,
 }
 
 /// The state machine. Create with [`Calibration::new`], then [`Calibration::step`]
@@ -111,8 +110,19 @@ pub struct Calibration {
     approach_from: f64,
     contact_since: Option<f64>,
     plateaus: Vec<Plateau>,
+    /// The covariance of the plateaus' `(tau_e, f_ey)` error they share: the
+    /// compensation's, measured once in free space.
+    common: Matrix2<f64>,
     /// The end was reported.
     ended: bool,
+}
+
+/// The reading less what the free-space fit says it reads without contact
+/// (bias and weight, `q x g` for the weight's moment, so a mass too small to
+/// give a centre of mass still counts): the wrench on the robot, sensor frame.
+fn contact_wrench(fs: &FreeSpace, i: &CalibrationInput) -> Wrench {
+    let g = (i.ee * i.geom.sensor_in_ee).rotation.inverse() * i.geom.gravity;
+    i.geom.sign * i.raw - fs.fit.free_reading(&g)
 }
 
 fn saturate(v: Vector3<f64>, max: f64) -> Vector3<f64> {
@@ -144,6 +154,7 @@ impl Calibration {
             approach_from: 0.0,
             contact_since: None,
             plateaus: Vec::new(),
+            common: Matrix2::zeros(),
             ended: false,
         }
     }
@@ -235,14 +246,14 @@ impl Calibration {
         let dt = self.last.map_or(0.0, |l| (now - l).max(0.0));
         self.last = Some(now);
         let grasp = i.geom.grasp_point(&i.ee);
-        let (q0, p0) = *self.home.get_or_insert_with(|| (i.ee.rotation, grasp));
+        let (q0, p0) = *self.home.get_or_insert((i.ee.rotation, grasp));
         if self.targets.is_empty() {
             self.targets = self.orientations(i, q0);
             self.anchor = p0;
         }
         // The push with the weight and bias just measured.
         let planar = self.free.map(|fs| {
-            let w = fs.geom.compensate(&i.raw, &fs.bias, &i.ee);
+            let w = contact_wrench(&fs, i);
             fs.geom.planar_at(&w, &i.ee, &i.surface, &grasp)
         });
         if let Some(m) = planar {
@@ -453,7 +464,7 @@ impl Calibration {
         let Some(fs) = self.free else {
             return self.out(now, still, None);
         };
-        let w = fs.geom.compensate(&i.raw, &fs.bias, &i.ee);
+        let w = contact_wrench(&fs, i);
         let m = fs.geom.planar_at(&w, &i.ee, &i.surface, grasp);
         let j = fs.geom.wrench_rows(&i.ee, &i.surface, grasp);
         let s = &mut self.sums;
@@ -464,6 +475,9 @@ impl Calibration {
         s.ye += m.ye;
         s.theta_e += m.theta_e;
         s.q += crate::measurement::wrench_covariance(&j, &fs.sigma);
+        let g = (i.ee * i.geom.sensor_in_ee).rotation.inverse() * i.geom.gravity;
+        self.common =
+            crate::measurement::wrench_covariance(&j, &fs.fit.compensation_covariance(&g));
         if now - first < self.req.dwell_time {
             return self.out(now, still, None);
         }
@@ -501,24 +515,15 @@ impl Calibration {
         let (mut noise, sigma) = self
             .noise
             .ok_or(CheckFailure::Noise(crate::noise::NoiseError::NoPeriod))?;
-        let sign = i.geom.sign;
         // sign * raw = sign * b + weight: the bias in the reading's own sign.
-        let bias = Wrench::new(sign * fit.bias_force, sign * fit.bias_torque);
-        noise.bias = bias;
-        let mut geom = *i.geom;
-        if fit.com_identified() {
-            geom.tool_mass = fit.mass;
-            geom.tool_com = fit.com;
-        } else {
-            geom.tool_mass = 0.0;
-            geom.tool_com = Vector3::zeros();
-        }
+        let sign = i.geom.sign;
+        noise.bias = Wrench::new(sign * fit.bias_force, sign * fit.bias_torque);
+        let geom = *i.geom;
         Ok(FreeSpace {
             fit,
             noise,
             sigma,
             geom,
-            bias,
         })
     }
 
@@ -532,27 +537,30 @@ impl Calibration {
         let fs = self
             .free
             .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
-        let lever = grasp::check_lever(&self.plateaus).map(|l| {
-            let a_ee = i.geom.angle_axis.unit();
-            let a = q0 * a_ee;
-            let cos = a.dot(&i.surface.t);
-            let significant =
-                l.delta.abs() > self.req.lever_sigmas * l.delta_std && cos.abs() > 0.1;
-            // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the angle axis
-            // further than told (design §11, "Lever").
-            let corrected = significant
-                .then(|| i.geom.sensor_in_ee.translation.vector + (l.delta / cos) * a_ee);
-            LeverCheck {
-                delta: Estimate::new(l.delta, l.delta_std, Frame::Grasp),
-                length: l.length,
-                corrected_translation: corrected,
-            }
-        });
-        let correction = lever
-            .filter(|l| l.corrected_translation.is_some())
-            .map_or(0.0, |l| -l.delta.value);
-        let spring = grasp::fit_spring(&self.plateaus, correction, self.req.working_force)
-            .map_err(CheckFailure::Grasp)?;
+        // The lever fitted; kept only when its error is significant.
+        let wf = self.req.working_force;
+        let with = grasp::fit_grasp(&self.plateaus, &self.common, wf, true).ok();
+        let a_ee = i.geom.angle_axis.unit();
+        let cos = (q0 * a_ee).dot(&i.surface.t);
+        let lever = with
+            .and_then(|g| g.delta.map(|d| (g, d)))
+            .map(|(g, (delta, sd))| {
+                let significant = delta.abs() > self.req.lever_sigmas * sd && cos.abs() > 0.1;
+                // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the
+                // angle axis further than told (design §11, "Lever").
+                let corrected = significant
+                    .then(|| i.geom.sensor_in_ee.translation.vector + (delta / cos) * a_ee);
+                LeverCheck {
+                    delta: Estimate::new(delta, sd, Frame::Grasp),
+                    length: g.length,
+                    corrected_translation: corrected,
+                }
+            });
+        let spring = match (with, lever) {
+            (Some(g), Some(l)) if l.corrected_translation.is_some() => g,
+            _ => grasp::fit_grasp(&self.plateaus, &self.common, wf, false)
+                .map_err(CheckFailure::Grasp)?,
+        };
         let fit = &fs.fit;
         let com = fit.com_identified().then(|| {
             std::array::from_fn(|k| {
@@ -579,6 +587,7 @@ impl Calibration {
             ks_tangent: Estimate::new(spring.tangent, spring.tangent_std, Frame::Grasp),
             stiffening: spring.stiffening,
             working_deflection: spring.working_deflection,
+            working_point: spring.working_point,
             lever,
             duration: now - self.start.unwrap_or(now),
         })

@@ -124,7 +124,7 @@ impl CalibrationRequest {
         }
         let l = &self.force_levels;
         let increasing = l.windows(2).all(|w| w[1] > w[0] + self.force_tolerance);
-        if l.len() < 3 || !increasing || !(l[0] > self.contact_force) {
+        if l.len() < 3 || !increasing || l[0].is_nan() || l[0] <= self.contact_force {
             return Err(CalibrationRefusal::BadRequest("force_levels"));
         }
         Ok(())
@@ -257,8 +257,10 @@ pub struct CalibrationResult {
     pub ks_tangent: Estimate,
     /// The spring's cubic term was significant.
     pub stiffening: bool,
-    /// The working point's deflection `d_w` [rad].
+    /// The working point's deflection `d_w` [rad], and where it was held:
+    /// `(y_e [m], theta_e [rad], push -f_ey [N])`.
     pub working_deflection: f64,
+    pub working_point: (f64, f64, f64),
     pub lever: Option<LeverCheck>,
     /// Simulated (stamp) time from the first sample to the end [s].
     pub duration: f64,
