@@ -263,7 +263,7 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
          (grasp 0.10 m above the surface, hand at 0.75 rad). `CalibrationRequest::default()`; \
          {seeds} seeds per profile. Values in the frame design §11 gives each: the centre of mass \
          in the sensor frame, `theta_0` and `K_s` about `k` at the grasp. `K_s` truth: the spring's \
-         secant (tangent) at the calibrated working deflection. z = (calibrated - truth) / reported std.\n"
+         secant (tangent) at the true deflection of the plateau nearest 1.25 N (the working point). z = (calibrated - truth) / reported std.\n"
     );
     let _ = writeln!(
         md,

@@ -28,6 +28,8 @@ const PUSH_FILTER: f64 = 0.05;
 const CONTACT_DWELL: f64 = 0.05;
 /// `chi2/dof` of the free-space forces above which something touched the tool.
 const NOT_FREE: f64 = 25.0;
+/// How far above the height where the contact was left the release ends [m].
+const RELEASE_CLEARANCE: f64 = 0.01;
 /// Levels held that make a fit when the floor stops the pressing (the cubic needs four).
 const MIN_LEVELS: usize = 4;
 
@@ -115,6 +117,10 @@ pub struct Calibration {
     common: Matrix2<f64>,
     /// The end was reported.
     ended: bool,
+    /// The result, while the release runs, and the height the contact was left at.
+    pending: Option<CalibrationResult>,
+    released_at: Option<f64>,
+    final_since: Option<f64>,
 }
 
 /// The reading less what the free-space fit says it reads without contact
@@ -156,6 +162,9 @@ impl Calibration {
             plateaus: Vec::new(),
             common: Matrix2::zeros(),
             ended: false,
+            pending: None,
+            released_at: None,
+            final_since: None,
         }
     }
 
@@ -395,8 +404,83 @@ impl Calibration {
             Phase::Excite { index, of, holding } => {
                 self.excite(i, now, &grasp, q0, index, of, holding)
             }
+            Phase::Release => {
+                // Up along n until the contact is gone, then a clearance: the
+                // goals to come approach a fresh contact, as after a tare.
+                let (_, ye) = i.surface.planar(&grasp);
+                if self.push < 0.5 * self.req.contact_force {
+                    let from = *self.released_at.get_or_insert(ye);
+                    if ye - from >= RELEASE_CLEARANCE {
+                        return self.final_bias(i, now, t0);
+                    }
+                }
+                if now - self.since > self.req.press_timeout {
+                    let end = self.pending.take().map(|mut r| {
+                        r.duration = now - t0;
+                        r
+                    });
+                    return self.out(now, still, end.map(Ok));
+                }
+                let n = i.surface.n;
+                self.anchor += (grasp - self.anchor).dot(&n) * n;
+                let mut tw = self.servo(&i.ee, &grasp, &q0);
+                tw.linear = tw.linear - tw.linear.dot(&n) * n + self.req.press_speed * n;
+                self.out(now, tw, None)
+            }
             Phase::Done => self.out(now, still, None),
         }
+    }
+
+    /// Clear of the surface after the excitation: still, then the bias
+    /// measured again as a tare would, the last thing before the goals (the
+    /// sensor's offset drifts; here its error is the mean's noise alone), and
+    /// the end.
+    fn final_bias(&mut self, i: &CalibrationInput, now: f64, t0: f64) -> CalibrationStep {
+        let still = Twist::default();
+        let since = *self.final_since.get_or_insert(now);
+        if now - since < self.req.settle_time {
+            self.sums = Sums::default();
+            return self.out(now, still, None);
+        }
+        let r_s = (i.ee * i.geom.sensor_in_ee).rotation;
+        let s = &mut self.sums;
+        let first = *s.first.get_or_insert(now);
+        s.n += 1.0;
+        s.force += i.geom.sign * i.raw.force;
+        s.torque += i.geom.sign * i.raw.torque;
+        s.gravity += r_s.inverse() * i.geom.gravity;
+        if now - first < self.req.dwell_time {
+            return self.out(now, still, None);
+        }
+        let (Some(mut r), Some(fs)) = (self.pending.take(), self.free) else {
+            return self.out(now, still, None);
+        };
+        let s = self.sums;
+        let g = s.gravity / s.n;
+        let fit = &fs.fit;
+        // Less the weight that will be compensated (none without a significant mass).
+        let (m, q) = if fit.com_identified() {
+            (fit.mass, fit.moment)
+        } else {
+            (0.0, Vector3::zeros())
+        };
+        let b = [s.force / s.n - m * g, s.torque / s.n - q.cross(&g)];
+        let comp = fit.compensation_covariance(&g);
+        let sigma = fs.sigma;
+        r.bias = std::array::from_fn(|k| {
+            let extra = if fit.com_identified() {
+                comp[(k, k)]
+            } else {
+                0.0
+            };
+            Estimate::new(
+                i.geom.sign * b[k / 3][k % 3],
+                (sigma[(k, k)] / s.n + extra).sqrt(),
+                Frame::Sensor,
+            )
+        });
+        r.duration = now - t0;
+        self.out(now, still, Some(Ok(r)))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -442,8 +526,7 @@ impl Calibration {
             // allows; enough levels held already make a fit.
             if ye_dot < 0.0 && i.surface.planar(grasp).1 <= i.floor {
                 if self.plateaus.len() >= MIN_LEVELS {
-                    let end = self.finish(i, q0, now);
-                    return self.out(now, still, Some(end));
+                    return self.release(i, q0, now);
                 }
                 let push = self.push;
                 return self.out(
@@ -498,8 +581,26 @@ impl Calibration {
             self.since = now;
             return self.out(now, still, None);
         }
-        let end = self.finish(i, q0, now);
-        self.out(now, still, Some(end))
+        self.release(i, q0, now)
+    }
+
+    /// The plateaus are in: the fits, then (when they pass) up and off the
+    /// surface, so that the goals to come approach a fresh contact.
+    fn release(
+        &mut self,
+        i: &CalibrationInput,
+        q0: UnitQuaternion<f64>,
+        now: f64,
+    ) -> CalibrationStep {
+        match self.finish(i, q0, now) {
+            Ok(r) => {
+                self.pending = Some(r);
+                self.phase = Phase::Release;
+                self.since = now;
+                self.out(now, Twist::default(), None)
+            }
+            Err(e) => self.out(now, Twist::default(), Some(Err(e))),
+        }
     }
 
     /// The gravity fit and its checks.
@@ -567,6 +668,7 @@ impl Calibration {
                 Estimate::new(fit.com[k], fit.com_cov[(k, k)].sqrt(), Frame::Sensor)
             })
         });
+        // The fit's bias; replaced by the one measured at the end (final_bias).
         let b = [fit.bias_force, fit.bias_torque];
         let bias = std::array::from_fn(|k| {
             Estimate::new(

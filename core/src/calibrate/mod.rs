@@ -178,6 +178,8 @@ pub enum Phase {
         of: usize,
         holding: bool,
     },
+    /// The fits passed: up and off the surface (the result is out at its end).
+    Release,
     /// Ended.
     Done,
 }
@@ -271,10 +273,15 @@ impl CalibrationResult {
     /// node publishes them as parameter events). `sensor.translation` is
     /// read-only: it is in [`CalibrationResult::file_parameters`] only.
     pub fn runtime_parameters(&self) -> Vec<(&'static str, ParamValue)> {
-        let mut v = vec![("sensor.tool_mass", self.tool_mass.value.max(0.0).to_value())];
-        let com = self.tool_com.map_or(Vector3::zeros(), |c| {
-            Vector3::new(c[0].value, c[1].value, c[2].value)
-        });
+        // No significant mass: no tool compensated (the bias was measured so).
+        let (mass, com) = match self.tool_com {
+            Some(c) => (
+                self.tool_mass.value,
+                Vector3::new(c[0].value, c[1].value, c[2].value),
+            ),
+            None => (0.0, Vector3::zeros()),
+        };
+        let mut v = vec![("sensor.tool_mass", mass.to_value())];
         v.push(("sensor.tool_com", com.to_value()));
         v.extend(self.noise.parameters());
         v.push(("estimator.theta_0", self.theta_0.value.to_value()));
