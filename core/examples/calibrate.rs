@@ -44,6 +44,9 @@ struct Args {
     /// Only these profiles.
     #[arg(long, value_delimiter = ',')]
     profiles: Option<Vec<String>>,
+    /// Print each run's main values to stderr.
+    #[arg(long)]
+    verbose: bool,
     /// Write the markdown here instead of stdout.
     #[arg(long)]
     out: Option<std::path::PathBuf>,
@@ -52,6 +55,20 @@ struct Args {
 /// A fresh sensor's offset (what a tare would remove).
 const BIAS_FORCE: [f64; 3] = [0.8, -0.5, 1.2];
 const BIAS_TORQUE: [f64; 3] = [0.03, -0.02, 0.01];
+
+/// The profile's lever error told.
+fn spec_lever(specs: &[Spec], name: &str) -> f64 {
+    specs
+        .iter()
+        .find(|s| s.profile.name == name)
+        .map_or(0.0, |s| s.profile.lever_error)
+}
+
+/// The true error of `dx` a told lever error makes, `delta = e cos theta_e`
+/// (design §11, "Lever"), at the result's working point.
+fn lever_truth(lever_error: f64, r: &CalibrationResult) -> f64 {
+    lever_error * r.working_point.1.cos()
+}
 
 /// The true deflection at a result's working point.
 fn true_deflection(t: &Truth, r: &CalibrationResult) -> f64 {
@@ -66,6 +83,8 @@ struct Profile {
     name: &'static str,
     truth: Truth,
     ks_prior: f64,
+    /// The sensor's mount told this much further along the tool's x than it is [m].
+    lever_error: f64,
 }
 
 fn profiles() -> Vec<Profile> {
@@ -78,6 +97,7 @@ fn profiles() -> Vec<Profile> {
         name,
         truth,
         ks_prior,
+        lever_error: 0.0,
     };
     // Linear grasps of 0.3 N m/rad: on the mock's geometry (bar 0.12 m, hand
     // at 0.75 rad) a linear 0.17 cannot push 1 N before the envelope's floor.
@@ -138,6 +158,20 @@ fn profiles() -> Vec<Profile> {
             },
             0.17,
         ),
+        // The mount told 5 cm wrong along the tool axis (docs/robustness.md:
+        // no health check sees it); read-only at run time, so its goal is
+        // the next start's: the file parameters, a tare, the goal.
+        Profile {
+            lever_error: 0.05,
+            ..p(
+                "lever 5 cm",
+                Truth {
+                    theta_0: 0.05,
+                    ..lin
+                },
+                0.17,
+            )
+        },
     ]
 }
 
@@ -167,21 +201,31 @@ fn targets(seed: u64) -> (f64, f64, f64) {
     )
 }
 
-fn config(ks_prior: f64) -> Config {
+fn config(ks_prior: f64, lever_error: f64) -> Config {
     let mut cfg = Config::default();
     cfg.set("estimator.ks_initial", &ParamValue::Double(ks_prior))
         .expect("ks_initial");
+    let mut t = cfg.sensor.translation;
+    t.x += lever_error;
+    cfg.set(
+        "sensor.translation",
+        &ParamValue::DoubleArray(vec![t.x, t.y, t.z]),
+    )
+    .expect("translation");
     cfg
 }
 
 fn run(spec: &Spec, duration: f64) -> RunOut {
     let Profile {
-        truth, ks_prior, ..
+        truth,
+        ks_prior,
+        lever_error,
+        ..
     } = spec.profile;
     let mut out = RunOut::default();
     let goal = targets(spec.seed);
     // Calibrated.
-    let mut engine = Engine::new(config(ks_prior));
+    let mut engine = Engine::new(config(ks_prior, lever_error));
     let mut plant = Plant::new(truth.physics(spec.seed));
     match sim_plant::calibrate(
         &mut engine,
@@ -196,6 +240,17 @@ fn run(spec: &Spec, duration: f64) -> RunOut {
             match c.end {
                 Ok(r) => {
                     out.result = Some(r);
+                    if lever_error != 0.0 {
+                        // The next start: the file's parameters, a tare.
+                        let mut cfg = config(ks_prior, lever_error);
+                        for (k, v) in r.file_parameters() {
+                            cfg.set(k, &v).expect(k);
+                        }
+                        engine = Engine::new(cfg);
+                        if !sim_plant::tare(&mut engine, &mut plant) {
+                            out.failure = Some("tare after the restart".into());
+                        }
+                    }
                     out.calibrated = sim_plant::goal(&mut engine, &mut plant, goal, duration);
                 }
                 Err(e) => out.failure = Some(e.to_string()),
@@ -203,7 +258,7 @@ fn run(spec: &Spec, duration: f64) -> RunOut {
         }
     }
     // Told the truth.
-    let mut cfg = config(ks_prior);
+    let mut cfg = config(ks_prior, 0.0);
     truth.tell(&mut cfg);
     let mut engine = Engine::new(cfg);
     let mut plant = Plant::new(truth.physics(spec.seed));
@@ -345,8 +400,27 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
             &mut md,
             "lever delta",
             "m",
-            &pick(&|_, r| r.lever.map(|l| (0.0, l.delta))),
+            &pick(&|_, r| {
+                r.lever
+                    .map(|l| (lever_truth(spec_lever(specs, name), r), l.delta))
+            }),
         );
+        let corrected: Vec<f64> = ok
+            .iter()
+            .filter_map(|(_, r)| r.lever.and_then(|l| l.corrected_translation))
+            .map(|t| t.x)
+            .collect();
+        if !corrected.is_empty() {
+            let _ = writeln!(
+                md,
+                "| | sensor.translation x corrected [m] | {:.4} | {:.4} ± {:.4} | | | | {}/{} corrected |",
+                compliant_pivot_sim::PhysicsParams::default().sensor_translation[0],
+                mean(&corrected),
+                std(&corrected),
+                corrected.len(),
+                ok.len()
+            );
+        }
     }
     let _ = writeln!(
         md,
@@ -356,6 +430,9 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
          space; targets x_d 0.2±0.05 m, theta_d 0.3±0.05 rad, f_d -1.25±0.2 N per seed. Errors at \
          the goal's end, mean ± seed-to-seed std: the estimate's `theta_c` and `x_c` against the \
          truth, and the task's `theta_c` against the target.\n\n\
+         For `lever 5 cm` (the mount told 5 cm wrong, read-only at run time) the goal is the \
+         next start's: the file parameters (`CalibrationResult::file_parameters`, the corrected \
+         `sensor.translation` in them), a tare, the goal.\n\n\
          | profile | calibrated | time [s] mean (max) | max speed [m/s, rad/s] | goals done (cal. / told) | \\|θc est err\\| cal. | told | \\|x_c est err\\| [mm] cal. | told | \\|θc task err\\| cal. | told |\n\
          |---|---|---|---|---|---|---|---|---|---|---|"
     );
@@ -430,7 +507,7 @@ fn main() {
         .iter()
         .flat_map(|p| (0..a.seeds).map(|seed| Spec { profile: *p, seed }))
         .collect();
-    let duration = a.duration;
+    let (duration, verbose) = (a.duration, a.verbose);
     let rs = par_map(
         &specs,
         jobs,
@@ -444,6 +521,24 @@ fn main() {
                 s.seed,
                 r.failure.as_deref().unwrap_or("ok")
             );
+            if let (true, Some(c)) = (verbose, &r.result) {
+                eprintln!(
+                    "  theta_0 {:.4}±{:.4} K_s {:.4}±{:.4} stiffening {} lever {:?} time {:.1} s; goal θc err cal {:.4} told {:.4}",
+                    c.theta_0.value,
+                    c.theta_0.std,
+                    c.ks_secant.value,
+                    c.ks_secant.std,
+                    c.stiffening,
+                    c.lever.map(|l| (
+                        l.delta.value,
+                        l.delta.std,
+                        l.corrected_translation.is_some()
+                    )),
+                    r.time,
+                    r.calibrated.estimate[1],
+                    r.told.estimate[1]
+                );
+            }
         },
     );
     let md = tables(&specs, &rs, a.seeds, duration);

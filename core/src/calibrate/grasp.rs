@@ -104,6 +104,8 @@ pub struct GraspFit {
     pub tangent_std: f64,
     /// `chi2 / dof` of the fit (the covariance is inflated by it above 1).
     pub fit: f64,
+    /// What the form was chosen on: `chi2 + EXTRA_PARAMETER * parameters`.
+    pub score: f64,
 }
 
 /// Why the grasp fit refused.
@@ -139,6 +141,10 @@ impl std::fmt::Display for GraspError {
         }
     }
 }
+
+/// The drop of `chi2` an extra parameter must bring to be kept: 9, the
+/// square of three standard deviations (a significance test at 3 sigma).
+pub const EXTRA_PARAMETER: f64 = 9.0;
 
 /// The parameters `[k1, theta_0, k3, L, delta]`.
 type Params = [f64; 5];
@@ -244,14 +250,27 @@ fn levenberg_marquardt(
 /// covariance of an error of `(tau_e, f_ey)` shared by all of them (the
 /// compensation's: bias and tool weight measured once, in free space); the
 /// working point at the plateau whose push `-f_ey` is nearest
-/// `working_force`; the lever error `delta` fitted when `lever`. Cubic when
-/// the cubic term is significant and there are at least four plateaus;
-/// linear otherwise.
+/// `working_force`. The form is chosen: linear or cubic (at least four
+/// plateaus), and with `lever` the lever error `delta` may be fitted too;
+/// an extra parameter is kept when it lowers `chi2` by more than
+/// [`EXTRA_PARAMETER`] (a stiffening spring and a lever error both bend the
+/// torque against the height, so they are chosen between by the fit).
 pub fn fit_grasp(
     plateaus: &[Plateau],
     common: &Matrix2<f64>,
     working_force: f64,
     lever: bool,
+) -> Result<GraspFit, GraspError> {
+    fit_form(plateaus, common, working_force, lever, None)
+}
+
+/// [`fit_grasp`] in the form `force = (cubic, lever)` when given, else the form it chooses.
+pub fn fit_form(
+    plateaus: &[Plateau],
+    common: &Matrix2<f64>,
+    working_force: f64,
+    lever: bool,
+    force: Option<(bool, bool)>,
 ) -> Result<GraspFit, GraspError> {
     let n = plateaus.len();
     if n < 3 {
@@ -311,24 +330,38 @@ pub fn fit_grasp(
             (sw + wt, sl + wt * g.dx.hypot(p.y_e))
         });
     let p0: Params = [b, (mt - b * mp) / b, 0.0, l / lw, 0.0];
-    // The spring's form is chosen without the lever, whose error is then
-    // fitted with that form (with both, the cubic and the lever trade off).
-    let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
-    let cubic = (n >= 4)
-        .then(|| levenberg_marquardt(plateaus, &w, linear.0, &[0, 1, 2, 3]))
-        .flatten()
-        .filter(|(p, c, _)| p[2].abs() > 3.0 * c[(2, 2)].sqrt());
-    let stiffening = cubic.is_some();
-    let mut free = if stiffening {
-        vec![0, 1, 2, 3]
-    } else {
-        vec![0, 1, 3]
-    };
-    let (mut p, mut cov, mut fit) = cubic.unwrap_or(linear);
-    if lever {
-        free.push(4);
-        (p, cov, fit) = levenberg_marquardt(plateaus, &w, p, &free).ok_or(GraspError::Singular)?;
+    // The forms, simplest first: linear, cubic, and with `lever` the same
+    // with the lever's error. An extra parameter must lower chi2 by more than
+    // EXTRA_PARAMETER; of forms with as many, the lower chi2 (the earlier on
+    // a tie: the configured lever, the linear spring).
+    let mut forms: Vec<Vec<usize>> = vec![vec![0, 1, 3]];
+    if n >= 4 {
+        forms.push(vec![0, 1, 2, 3]);
     }
+    if lever {
+        forms.push(vec![0, 1, 3, 4]);
+        if n >= 4 {
+            forms.push(vec![0, 1, 2, 3, 4]);
+        }
+    }
+    if let Some(f) = force {
+        forms.retain(|free| f == (free.contains(&2), free.contains(&4)));
+    }
+    let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
+    let mut best: Option<(f64, Vec<usize>, (Params, DMatrix<f64>, f64))> = None;
+    for free in forms {
+        let Some(sol) = levenberg_marquardt(plateaus, &w, linear.0, &free) else {
+            continue;
+        };
+        let dof = (2 * n).saturating_sub(free.len()).max(1);
+        let score = sol.2 * dof as f64 + EXTRA_PARAMETER * free.len() as f64;
+        if best.as_ref().is_none_or(|b| score < b.0 - 1e-9) {
+            best = Some((score, free, sol));
+        }
+    }
+    let (score, free, (p, cov, fit)) = best.ok_or(GraspError::Singular)?;
+    let stiffening = free.contains(&2);
+    let lever = free.contains(&4);
     let var = |k: usize| {
         free.iter()
             .position(|&f| f == k)
@@ -380,6 +413,7 @@ pub fn fit_grasp(
         tangent: tangent(&p),
         tangent_std: std_of(&tangent),
         fit,
+        score,
     })
 }
 
@@ -532,7 +566,13 @@ mod tests {
         );
         // The right lever: delta within its noise.
         let ok = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-5, 1e-4), 3);
-        let (delta, sd) = fit_grasp(&ok, &Z, 1.25, true).unwrap().delta.unwrap();
+        let chosen = fit_grasp(&ok, &Z, 1.25, true).unwrap();
+        assert!(
+            chosen.delta.is_none(),
+            "the configured lever kept: {chosen:?}"
+        );
+        let forced = fit_form(&ok, &Z, 1.25, true, Some((false, true))).unwrap();
+        let (delta, sd) = forced.delta.unwrap();
         assert!(delta.abs() < 3.0 * sd, "{delta} ± {sd}");
     }
 

@@ -638,15 +638,54 @@ impl Calibration {
         let fs = self
             .free
             .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
-        // The lever fitted; kept only when its error is significant.
+        // The form chosen, the lever's error fitted when it explains the
+        // plateaus better than the configured lever (design §11, "Lever").
         let wf = self.req.working_force;
-        let with = grasp::fit_grasp(&self.plateaus, &self.common, wf, true).ok();
+        let spring = grasp::fit_grasp(&self.plateaus, &self.common, wf, true)
+            .map_err(CheckFailure::Grasp)?;
+        let with = match spring.delta {
+            Some(_) => Some(spring),
+            None => grasp::fit_form(
+                &self.plateaus,
+                &self.common,
+                wf,
+                true,
+                Some((spring.stiffening, true)),
+            )
+            .ok(),
+        };
+        // The best form of the other family (with the lever's error if the
+        // chosen has none, and the other way): a stiffening spring and a lever
+        // error bend the plateaus alike. Fitting as well and disagreeing on
+        // theta_0, the plateaus cannot tell them apart.
+        let other = if spring.delta.is_some() {
+            grasp::fit_grasp(&self.plateaus, &self.common, wf, false).ok()
+        } else {
+            [false, true]
+                .iter()
+                .filter_map(|&c| {
+                    grasp::fit_form(&self.plateaus, &self.common, wf, true, Some((c, true))).ok()
+                })
+                .min_by(|a, b| a.score.total_cmp(&b.score))
+        };
+        if let Some(o) = other {
+            let apart = (o.theta_0 - spring.theta_0).abs();
+            let sd = (o.theta_0_std.powi(2) + spring.theta_0_std.powi(2)).sqrt();
+            if o.score - spring.score < grasp::EXTRA_PARAMETER && apart > 3.0 * sd {
+                return Err(CheckFailure::Ambiguous {
+                    theta_0: spring.theta_0,
+                    other: o.theta_0,
+                });
+            }
+        }
         let a_ee = i.geom.angle_axis.unit();
         let cos = (q0 * a_ee).dot(&i.surface.t);
         let lever = with
             .and_then(|g| g.delta.map(|d| (g, d)))
             .map(|(g, (delta, sd))| {
-                let significant = delta.abs() > self.req.lever_sigmas * sd && cos.abs() > 0.1;
+                let significant = spring.delta.is_some()
+                    && delta.abs() > self.req.lever_sigmas * sd
+                    && cos.abs() > 0.1;
                 // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the
                 // angle axis further than told (design §11, "Lever").
                 let corrected = significant
@@ -657,11 +696,6 @@ impl Calibration {
                     corrected_translation: corrected,
                 }
             });
-        let spring = match (with, lever) {
-            (Some(g), Some(l)) if l.corrected_translation.is_some() => g,
-            _ => grasp::fit_grasp(&self.plateaus, &self.common, wf, false)
-                .map_err(CheckFailure::Grasp)?,
-        };
         let fit = &fs.fit;
         let com = fit.com_identified().then(|| {
             std::array::from_fn(|k| {

@@ -321,6 +321,9 @@ pub enum CheckFailure {
     ContactLost,
     /// The grasp fit refused.
     Grasp(GraspError),
+    /// A stiffening spring and a lever error explain the plateaus equally
+    /// well and give different rest offsets (the chosen form's, the other's).
+    Ambiguous { theta_0: f64, other: f64 },
     /// A calibrated value outside its parameter's range.
     OutOfRange(&'static str),
     /// Longer than the request's timeout [s].
@@ -352,6 +355,12 @@ impl fmt::Display for CheckFailure {
             }
             CheckFailure::ContactLost => write!(f, "excitation: contact lost"),
             CheckFailure::Grasp(e) => write!(f, "grasp: {e}"),
+            CheckFailure::Ambiguous { theta_0, other } => write!(
+                f,
+                "grasp: a stiffening spring or a sensor lever error (sensor.translation) \
+                 explain the plateaus alike (theta_0 {theta_0:.3} or {other:.3} rad): check the \
+                 mount, or excite more"
+            ),
             CheckFailure::OutOfRange(n) => write!(f, "{n}: calibrated value out of range"),
             CheckFailure::Timeout(t) => write!(f, "not done within {t} s"),
         }
