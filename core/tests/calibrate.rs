@@ -6,7 +6,7 @@
 mod sim_plant;
 
 use compliant_pivot_core::calibrate::{
-    CalibrationFailure, CalibrationRequest, CheckFailure, Phase, gravity::GravityError,
+    CalibrationFailure, CalibrationRequest, CheckFailure, gravity::GravityError,
 };
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::Mode;
@@ -138,6 +138,68 @@ fn a_degenerate_calibration_changes_nothing_and_says_why() {
         msg.contains("coplanar") && msg.contains("nothing changed"),
         "{msg}"
     );
-    // The phase it failed in never reached the contact.
-    assert_ne!(Phase::Approach, Phase::Done);
+}
+
+/// A fault during a calibration ends it as it ends any goal: zero twist at
+/// once, nothing changed, the fault named; and a calibration is refused
+/// while a goal runs.
+#[test]
+fn a_fault_aborts_the_calibration_and_a_busy_engine_refuses_one() {
+    use compliant_pivot_core::calibrate::CalibrationRefusal;
+    use compliant_pivot_core::status::FaultKind;
+    let mut plant = Plant::new(tool_truth().physics(4));
+    let mut engine = Engine::new(Config::default());
+    for _ in 0..20 {
+        plant.tick(&mut engine);
+    }
+    let before = engine.config().clone();
+    let ticket = engine
+        .start_calibration(CalibrationRequest::default())
+        .unwrap();
+    assert_eq!(
+        engine.start_calibration(CalibrationRequest::default()),
+        Err(CalibrationRefusal::Busy)
+    );
+    for _ in 0..3000 {
+        plant.tick(&mut engine);
+    }
+    assert!(!plant.held.is_zero(), "turning the hand");
+    let mut s = plant.sample();
+    s.stamp += 0.001;
+    s.wrench.force.x = f64::NAN;
+    let out = engine.step(&s);
+    assert!(out.twist.is_zero());
+    assert_eq!(
+        out.events.ended,
+        Some((
+            ticket,
+            compliant_pivot_core::status::GoalOutcome::Aborted(AbortReason::Fault(
+                FaultKind::NonFiniteInput
+            ))
+        ))
+    );
+    assert_eq!(
+        engine.last_calibration(),
+        Some(&Err(CalibrationFailure::Aborted(AbortReason::Fault(
+            FaultKind::NonFiniteInput
+        ))))
+    );
+    assert_eq!(engine.config(), &before);
+    // `~/stop` on a new one: zero at once.
+    plant.held = Default::default();
+    for _ in 0..5 {
+        plant.tick(&mut engine);
+    }
+    let t2 = engine
+        .start_calibration(CalibrationRequest::default())
+        .unwrap();
+    for _ in 0..3000 {
+        plant.tick(&mut engine);
+    }
+    assert_eq!(engine.stop().ended.map(|e| e.0), Some(t2));
+    assert!(plant.tick(&mut engine).twist.is_zero());
+    assert_eq!(
+        engine.last_calibration(),
+        Some(&Err(CalibrationFailure::Aborted(AbortReason::Stopped)))
+    );
 }

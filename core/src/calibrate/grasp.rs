@@ -148,6 +148,8 @@ pub const EXTRA_PARAMETER: f64 = 9.0;
 
 /// The parameters `[k1, theta_0, k3, L, delta]`.
 type Params = [f64; 5];
+/// A fit: the parameters, the free ones' covariance, `chi2/dof`.
+type Solution = (Params, DMatrix<f64>, f64);
 /// Their typical sizes, for the finite differences.
 const SCALE: Params = [0.1, 0.01, 0.1, 0.01, 0.001];
 
@@ -184,7 +186,7 @@ fn levenberg_marquardt(
     w: &DMatrix<f64>,
     p0: Params,
     free: &[usize],
-) -> Option<(Params, DMatrix<f64>, f64)> {
+) -> Option<Solution> {
     let jac = |p: &Params| -> Option<DMatrix<f64>> {
         let mut j = DMatrix::zeros(2 * pls.len(), free.len());
         for (c, &k) in free.iter().enumerate() {
@@ -348,7 +350,7 @@ pub fn fit_form(
         forms.retain(|free| f == (free.contains(&2), free.contains(&4)));
     }
     let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
-    let mut best: Option<(f64, Vec<usize>, (Params, DMatrix<f64>, f64))> = None;
+    let mut best: Option<(f64, Vec<usize>, Solution)> = None;
     for free in forms {
         let Some(sol) = levenberg_marquardt(plateaus, &w, linear.0, &free) else {
             continue;

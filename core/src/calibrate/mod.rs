@@ -388,3 +388,114 @@ impl fmt::Display for CalibrationFailure {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Config;
+    use crate::types::Wrench;
+    use nalgebra::Matrix6;
+
+    fn result(com: bool, lever: bool) -> CalibrationResult {
+        let e = |v| Estimate::new(v, 0.001, Frame::Grasp);
+        let s = |v| Estimate::new(v, 0.001, Frame::Sensor);
+        CalibrationResult {
+            tool_mass: Estimate::new(if com { 0.5 } else { 0.0004 }, 0.001, Frame::None),
+            tool_com: com.then(|| [s(0.2), s(0.01), s(-0.02)]),
+            bias: [s(0.1); 6],
+            noise: MeasuredNoise {
+                bias: Wrench::default(),
+                covariance: Matrix6::identity() * 0.017,
+                correlation_time: [0.001; 6],
+                period: 0.001,
+                samples: 2000,
+                rejected: 0,
+            },
+            free_space_residual: 1e-4,
+            free_space_pivot_bound: 6e-4,
+            theta_0: e(0.08),
+            ks_secant: e(0.3),
+            ks_tangent: e(0.3),
+            stiffening: false,
+            working_deflection: -0.4,
+            working_point: (0.02, 0.75, 1.2),
+            lever: Some(LeverCheck {
+                delta: e(0.03),
+                length: 0.12,
+                corrected_translation: lever.then(|| Vector3::new(-0.22, 0.0, 0.0)),
+            }),
+            duration: 40.0,
+        }
+    }
+
+    /// What a node applies and writes are parameters the configuration takes.
+    #[test]
+    fn the_parameter_lists_are_the_configurations_own() {
+        let r = result(true, true);
+        let run = r.runtime_parameters();
+        let file = r.file_parameters();
+        let names: Vec<&str> = run.iter().map(|p| p.0).collect();
+        for n in [
+            "sensor.tool_mass",
+            "sensor.tool_com",
+            "sensor.noise_covariance",
+            "sensor.noise_correlation_time",
+            "estimator.theta_0",
+            "estimator.ks_initial",
+        ] {
+            assert!(names.contains(&n), "{n} in {names:?}");
+        }
+        assert!(
+            !names.contains(&"sensor.translation"),
+            "read-only at run time"
+        );
+        assert_eq!(file.len(), run.len() + 1);
+        assert_eq!(file.last().unwrap().0, "sensor.translation");
+        let mut cfg = Config::default();
+        for (k, v) in &run {
+            cfg.set_at_runtime(k, v)
+                .unwrap_or_else(|e| panic!("{k}: {e}"));
+        }
+        let mut cfg = Config::default();
+        for (k, v) in &file {
+            cfg.set(k, v).unwrap_or_else(|e| panic!("{k}: {e}"));
+        }
+        assert_eq!(cfg.sensor.translation, Vector3::new(-0.22, 0.0, 0.0));
+        assert_eq!(cfg.estimator.ks_initial, 0.3);
+        // No significant mass: no tool at all, whatever the fit's mass.
+        let r = result(false, false);
+        let run = r.runtime_parameters();
+        assert_eq!(run[0], ("sensor.tool_mass", ParamValue::Double(0.0)));
+        assert_eq!(r.file_parameters().len(), run.len());
+    }
+
+    #[test]
+    fn a_request_out_of_range_is_refused_by_name() {
+        assert_eq!(CalibrationRequest::default().check(), Ok(()));
+        let bad = |f: fn(&mut CalibrationRequest)| {
+            let mut r = CalibrationRequest::default();
+            f(&mut r);
+            r.check()
+        };
+        assert_eq!(
+            bad(|r| r.rotation_angle = 0.0),
+            Err(CalibrationRefusal::BadRequest("rotation_angle"))
+        );
+        assert_eq!(
+            bad(|r| r.timeout = f64::NAN),
+            Err(CalibrationRefusal::BadRequest("timeout"))
+        );
+        assert_eq!(
+            bad(|r| r.force_levels = vec![0.4, 0.6]),
+            Err(CalibrationRefusal::BadRequest("force_levels"))
+        );
+        assert_eq!(
+            bad(|r| r.force_levels = vec![0.8, 0.6, 1.0]),
+            Err(CalibrationRefusal::BadRequest("force_levels"))
+        );
+        assert_eq!(
+            bad(|r| r.force_levels = vec![0.2, 0.6, 1.0]),
+            Err(CalibrationRefusal::BadRequest("force_levels"))
+        );
+    }
+}
