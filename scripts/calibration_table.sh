@@ -3,11 +3,12 @@
 # closed loop on the mock PR2's physics, in simulated time, over grasps and
 # tools the node is not told, against a node told the truth
 # (core/examples/calibrate.rs).
-# Usage: scripts/calibration_table.sh [runner options, e.g. --seeds 20 --jobs 2]
+# Usage: scripts/calibration_table.sh [runner options, e.g. --jobs 2; --seeds
+# and --duration are given once, here] (all cores by default)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=docs/calibration.md
-ARGS=("--seeds" "10" "--duration" "15" "--jobs" "$(nproc)" "$@")
+ARGS=("--seeds" "10" "--duration" "15" "$@")
 cargo build --release --locked -p compliant_pivot_core --example calibrate
 TMP=$(mktemp)
 ./target/release/examples/calibrate "${ARGS[@]}" --out "$TMP"
