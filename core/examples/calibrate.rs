@@ -425,8 +425,8 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
     let _ = writeln!(
         md,
         "\n## Time, and the goals after it\n\n\
-         A pivoting goal with approach of {duration} s right after the calibration (in contact, \
-         the values applied), against the same goal by a node told the truth after a tare in free \
+         A pivoting goal with approach of {duration} s right after the calibration (which ends 1 cm \
+         above the contact it released, the values applied), against the same goal by a node told the truth after a tare in free \
          space; targets x_d 0.2±0.05 m, theta_d 0.3±0.05 rad, f_d -1.25±0.2 N per seed. Errors at \
          the goal's end, mean ± seed-to-seed std: the estimate's `theta_c` and `x_c` against the \
          truth, and the task's `theta_c` against the target.\n\n\

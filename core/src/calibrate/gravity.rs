@@ -58,6 +58,20 @@ pub struct GravityFit {
 }
 
 impl GravityFit {
+    /// The covariance of the weight alone, `(m g, q x g)`, at gravity `g` in
+    /// the sensor frame (force and torque taken as independent): what a
+    /// bias measured there less this weight is off by, beyond its own noise.
+    pub fn weight_covariance(&self, g: &Vector3<f64>) -> Matrix6<f64> {
+        let mut c = Matrix6::zeros();
+        c.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(g * g.transpose() * self.force_cov[(0, 0)]));
+        let m = cross_matrix(g);
+        let cov_q = self.torque_cov.fixed_view::<3, 3>(0, 0).into_owned();
+        c.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(m * cov_q * m.transpose()));
+        c
+    }
+
     /// What this fit says `sign * raw` reads in free space where gravity in
     /// the sensor frame is `g`: `(m g + b_f, q x g + b_tau)` (the bias in
     /// the sign of the compensated wrench; with `q = m c`, so it holds

@@ -465,11 +465,12 @@ impl Calibration {
             (0.0, Vector3::zeros())
         };
         let b = [s.force / s.n - m * g, s.torque / s.n - q.cross(&g)];
-        let comp = fit.compensation_covariance(&g);
+        // Its error: the mean's noise, and the weight's where one is compensated.
+        let weight = fit.weight_covariance(&g);
         let sigma = fs.sigma;
         r.bias = std::array::from_fn(|k| {
             let extra = if fit.com_identified() {
-                comp[(k, k)]
+                weight[(k, k)]
             } else {
                 0.0
             };
