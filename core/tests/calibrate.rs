@@ -203,3 +203,37 @@ fn a_fault_aborts_the_calibration_and_a_busy_engine_refuses_one() {
         Some(&Err(CalibrationFailure::Aborted(AbortReason::Stopped)))
     );
 }
+
+/// The calibration's twist goes through the same final limiter as any
+/// goal's: with the envelope's speeds a quarter of the calibration's own,
+/// every twist stays inside them, and the calibration still ends well.
+#[test]
+fn the_final_limiter_bounds_the_calibration() {
+    use compliant_pivot_core::params::ParamValue;
+    let truth = tool_truth();
+    let mut plant = Plant::new(truth.physics(5));
+    let mut cfg = Config::default();
+    cfg.set("safety.max_angular_speed", &ParamValue::Double(0.05))
+        .unwrap();
+    cfg.set("safety.max_linear_speed", &ParamValue::Double(0.003))
+        .unwrap();
+    let mut engine = Engine::new(cfg);
+    let c = sim_plant::calibrate(
+        &mut engine,
+        &mut plant,
+        CalibrationRequest {
+            timeout: 200.0,
+            press_timeout: 40.0,
+            ..CalibrationRequest::default()
+        },
+        250.0,
+    )
+    .expect("ends");
+    assert!(c.max_speed.0 <= 0.003 + 1e-12, "{:?}", c.max_speed);
+    assert!(c.max_speed.1 <= 0.05 + 1e-12, "{:?}", c.max_speed);
+    let r = c.end.unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        (r.theta_0.value - truth.theta_0).abs() <= 4.0 * r.theta_0.std,
+        "{r:?}"
+    );
+}
