@@ -1,6 +1,6 @@
 //! The mode machine's step and the planar command of one sample (§5).
 
-use super::Engine;
+use super::{Engine, Formed, Sample};
 use crate::controller::{ApproachStatus, Command, Targets};
 use crate::measurement::Planar;
 use crate::modes::{ActiveGoal, Events, Mode};
@@ -13,7 +13,8 @@ type Step = (Vector3<f64>, Option<Command>, Events);
 
 impl Engine {
     /// The mode machine's step and the planar command (§5).
-    pub(super) fn control(&mut self, now: f64, dt: Option<f64>, m: &Planar) -> Step {
+    pub(super) fn control(&mut self, s: &Sample, dt: Option<f64>, f: &Formed) -> Step {
+        let (now, m) = (s.stamp, &f.m);
         let none = Events::default();
         let Some(active) = self.sup.goal().copied() else {
             return (Vector3::zeros(), None, none);
@@ -25,6 +26,10 @@ impl Engine {
         match self.sup.mode() {
             Mode::Approach => self.control_approach(now, m),
             Mode::Regulate | Mode::Pivot => self.control_contact(&active, dt, m),
+            Mode::Calibrate => {
+                let (u, ev) = self.calibrate(s, f);
+                (u, None, ev)
+            }
             _ => (Vector3::zeros(), None, none),
         }
     }

@@ -1,0 +1,609 @@
+//! The grasp from held contacts (docs/design.md §11, "Grasp"): its rest
+//! offset `theta_0`, its stiffness `K_s` (secant and tangent at the working
+//! point when it stiffens) and a check of the sensor-to-grasp lever, from
+//! the means of `P` plateaus held at different contact forces and heights.
+//!
+//! The model of a plateau (§2, §3; friction neglected, the tip on the
+//! surface, the object of constant length `L`), with `y_e` and `theta_e`
+//! from the kinematics (exact by comparison) and `tau_e`, `f_ey` measured:
+//!
+//! ```text
+//!   theta_c = asin(y_e / L)                    (geometry: the tip on the surface)
+//!   dx      = sqrt(L^2 - y_e^2)                (= L cos theta_c)
+//!   d       = theta_c - theta_e + theta_0      (the deflection)
+//!   f_ey    = s(d) / dx,   s(d) = k1 d + k3 d^3            (spring and statics)
+//!   tau_e   = f_ey (dx + delta)                (moment balance; delta: a lever error)
+//! ```
+//!
+//! fitted by weighted least squares to the means of `tau_e` and `f_ey`
+//! with their 2x2 covariance: unknowns `(k1, theta_0, k3, L, delta)`,
+//! `k3 = 0` for a linear spring and `delta = 0` unless the lever is
+//! checked. `theta_c` thus comes from the height, with `L` learnt from the
+//! moment balance (`tan theta_c = y_e / dx`, `dx = tau_e / f_ey`), never
+//! from the spring or from a `K_s`: the spring is what is being measured.
+//! Fitting the forces, not `tau_e` against a `theta_c` computed from each
+//! plateau's noisy `dx`, leaves no error in the regressor to bias the
+//! cubic. [`Plateau::geometry`] (that per-plateau `theta_c`) is the first guess.
+
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
+
+/// The means of one plateau held still in contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plateau {
+    /// Means of `tau_e` [N m], `f_ey` [N], `y_e` [m], `theta_e` [rad].
+    pub tau_e: f64,
+    pub f_ey: f64,
+    pub y_e: f64,
+    pub theta_e: f64,
+    /// Covariance of the means of `[tau_e, f_ey]` (the kinematics' is neglected).
+    pub cov: Matrix2<f64>,
+}
+
+/// `dx`, `theta_c`, `phi` of a plateau with their variances.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    pub dx: f64,
+    pub var_dx: f64,
+    pub theta_c: f64,
+    pub phi: f64,
+    pub var_phi: f64,
+    /// Covariance of `tau_e` and `phi`.
+    pub cov_tau_phi: f64,
+}
+
+impl Plateau {
+    /// The module documentation's first three lines, with first-order
+    /// propagation of the means' noise; `lever` is added to `dx` (a
+    /// correction, 0 otherwise). The first guess of [`fit_grasp`].
+    pub fn geometry(&self, lever: f64) -> Geometry {
+        let (tau, f) = (self.tau_e, self.f_ey);
+        // d(dx) = (d tau - dx d f) / f
+        let j = Vector2::new(1.0 / f, -tau / (f * f));
+        let dx = tau / f + lever;
+        let var_dx = (j.transpose() * self.cov * j)[0];
+        let r2 = dx * dx + self.y_e * self.y_e;
+        // d theta_c / d dx = -y_e / (dx^2 + y_e^2)
+        let g = -self.y_e / r2;
+        let cov_tau_dx = (self.cov * j)[0];
+        Geometry {
+            dx,
+            var_dx,
+            theta_c: self.y_e.atan2(dx),
+            phi: self.y_e.atan2(dx) - self.theta_e,
+            var_phi: g * g * var_dx,
+            cov_tau_phi: g * cov_tau_dx,
+        }
+    }
+}
+
+/// The fit of the module documentation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspFit {
+    pub theta_0: f64,
+    pub theta_0_std: f64,
+    /// `k1` [N m/rad] and `k3` [N m/rad^3] (0 for a linear fit).
+    pub k1: f64,
+    pub k3: f64,
+    /// The object's length `L` [m].
+    pub length: f64,
+    pub length_std: f64,
+    /// The lever error `delta` [m] (`dx` as measured minus true) and its
+    /// std, when fitted.
+    pub delta: Option<(f64, f64)>,
+    /// The cubic term was significant (beyond three standard deviations).
+    pub stiffening: bool,
+    /// The working point's deflection [rad]: at the plateau whose push
+    /// `-f_ey` is nearest the working force.
+    pub working_deflection: f64,
+    /// That plateau's `(y_e, theta_e, -f_ey)`.
+    pub working_point: (f64, f64, f64),
+    /// `s(d_w) / d_w` and `s'(d_w)` with their stds [N m/rad].
+    pub secant: f64,
+    pub secant_std: f64,
+    pub tangent: f64,
+    pub tangent_std: f64,
+    /// `chi2 / dof` of the fit (the covariance is inflated by it above 1).
+    pub fit: f64,
+    /// What the form was chosen on: `chi2 + EXTRA_PARAMETER * parameters`.
+    pub score: f64,
+}
+
+/// Why the grasp fit refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GraspError {
+    /// Fewer plateaus than the fit needs (3).
+    TooFew(usize),
+    /// The plateaus' deflections do not differ enough to fit a slope.
+    NoSpread,
+    /// A plateau with no push (`f_ey >= 0`) or the tip ahead of the grasp
+    /// point (`dx <= 0`): not the contact of design §2.
+    NotInContact,
+    /// The fitted stiffness is not positive: the torque does not follow the deflection.
+    NotASpring(f64),
+    Singular,
+}
+
+impl std::fmt::Display for GraspError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GraspError::TooFew(n) => write!(f, "{n} contact plateaus, at least 3 needed"),
+            GraspError::NoSpread => write!(f, "the plateaus' deflections do not differ"),
+            GraspError::NotInContact => {
+                write!(
+                    f,
+                    "a plateau without the contact of design §2 (f_ey < 0, dx > 0)"
+                )
+            }
+            GraspError::NotASpring(k) => {
+                write!(f, "the torque does not follow the deflection (K_s {k:.4})")
+            }
+            GraspError::Singular => write!(f, "the grasp least squares is singular"),
+        }
+    }
+}
+
+/// The drop of `chi2` an extra parameter must bring to be kept: 9, the
+/// square of three standard deviations (a significance test at 3 sigma).
+pub const EXTRA_PARAMETER: f64 = 9.0;
+
+/// The parameters `[k1, theta_0, k3, L, delta]`.
+type Params = [f64; 5];
+/// A fit: the parameters, the free ones' covariance, `chi2/dof`.
+type Solution = (Params, DMatrix<f64>, f64);
+/// Their typical sizes, for the finite differences.
+const SCALE: Params = [0.1, 0.01, 0.1, 0.01, 0.001];
+
+/// The module documentation's model: `(tau_e, f_ey)` at a plateau, `None`
+/// where `L <= |y_e|`.
+fn predict(p: &Params, pl: &Plateau) -> Option<(f64, f64)> {
+    let [k1, theta_0, k3, l, delta] = *p;
+    if l.is_nan() || l <= pl.y_e.abs() {
+        return None;
+    }
+    let theta_c = (pl.y_e / l).asin();
+    let dx = (l * l - pl.y_e * pl.y_e).sqrt();
+    let d = theta_c - pl.theta_e + theta_0;
+    let f = (k1 * d + k3 * d * d * d) / dx;
+    Some((f * (dx + delta), f))
+}
+
+/// The whitened residuals `W (y - h(p))`, `y` the plateaus' `(tau_e, f_ey)`
+/// stacked, `W = L^-1` for their covariance `C = L L^T`.
+fn residuals(p: &Params, pls: &[Plateau], w: &DMatrix<f64>) -> Option<DVector<f64>> {
+    let mut r = DVector::zeros(2 * pls.len());
+    for (j, pl) in pls.iter().enumerate() {
+        let (tau, f) = predict(p, pl)?;
+        r[2 * j] = pl.tau_e - tau;
+        r[2 * j + 1] = pl.f_ey - f;
+    }
+    Some(w * r)
+}
+
+/// The free parameters' estimate, covariance (inflated by `max(1, chi2/dof)`)
+/// and `chi2/dof`, by Levenberg-Marquardt with central differences.
+fn levenberg_marquardt(
+    pls: &[Plateau],
+    w: &DMatrix<f64>,
+    p0: Params,
+    free: &[usize],
+) -> Option<Solution> {
+    let jac = |p: &Params| -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(2 * pls.len(), free.len());
+        for (c, &k) in free.iter().enumerate() {
+            let h = 1e-6 * p[k].abs().max(SCALE[k]);
+            let (mut a, mut b) = (*p, *p);
+            a[k] += h;
+            b[k] -= h;
+            // The residual is y - h(p): its derivative is -dh/dp.
+            let col = (residuals(&b, pls, w)? - residuals(&a, pls, w)?) / (2.0 * h);
+            j.set_column(c, &col);
+        }
+        Some(j)
+    };
+    let mut p = p0;
+    let mut r = residuals(&p, pls, w)?;
+    let mut cost = r.norm_squared();
+    let mut lambda = 1e-3;
+    for _ in 0..200 {
+        let j = jac(&p)?;
+        let a = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        let mut damped = a.clone();
+        for i in 0..free.len() {
+            damped[(i, i)] += lambda * a[(i, i)].max(1e-30);
+        }
+        let Some(step) = damped.cholesky().map(|c| c.solve(&g)) else {
+            lambda *= 10.0;
+            continue;
+        };
+        let mut q = p;
+        for (c, &k) in free.iter().enumerate() {
+            q[k] += step[c];
+        }
+        match residuals(&q, pls, w) {
+            Some(rq) if rq.norm_squared() <= cost => {
+                let done = cost - rq.norm_squared() <= 1e-14 * (1.0 + cost);
+                p = q;
+                r = rq;
+                cost = r.norm_squared();
+                lambda = (lambda / 3.0).max(1e-12);
+                if done {
+                    break;
+                }
+            }
+            _ => {
+                lambda *= 4.0;
+                if lambda > 1e12 {
+                    break;
+                }
+            }
+        }
+    }
+    let j = jac(&p)?;
+    let inv = (j.transpose() * &j).cholesky()?.inverse();
+    let dof = (2 * pls.len()).saturating_sub(free.len());
+    let fit = if dof > 0 { cost / dof as f64 } else { 1.0 };
+    let cov = inv * fit.max(1.0);
+    (p.iter().all(|x| x.is_finite()) && cov.iter().all(|x| x.is_finite()) && fit.is_finite())
+        .then_some((p, cov, fit))
+}
+
+/// The fit of the module documentation over `plateaus`; `common` the
+/// covariance of an error of `(tau_e, f_ey)` shared by all of them (the
+/// compensation's: bias and tool weight measured once, in free space); the
+/// working point at the plateau whose push `-f_ey` is nearest
+/// `working_force`. The form is chosen: linear or cubic (at least four
+/// plateaus), and with `lever` the lever error `delta` may be fitted too;
+/// an extra parameter is kept when it lowers `chi2` by more than
+/// [`EXTRA_PARAMETER`] (a stiffening spring and a lever error both bend the
+/// torque against the height, so they are chosen between by the fit).
+pub fn fit_grasp(
+    plateaus: &[Plateau],
+    common: &Matrix2<f64>,
+    working_force: f64,
+    lever: bool,
+) -> Result<GraspFit, GraspError> {
+    fit_form(plateaus, common, working_force, lever, None)
+}
+
+/// [`fit_grasp`] in the form `force = (cubic, lever)` when given, else the form it chooses.
+pub fn fit_form(
+    plateaus: &[Plateau],
+    common: &Matrix2<f64>,
+    working_force: f64,
+    lever: bool,
+    force: Option<(bool, bool)>,
+) -> Result<GraspFit, GraspError> {
+    let n = plateaus.len();
+    if n < 3 {
+        return Err(GraspError::TooFew(n));
+    }
+    let geo: Vec<Geometry> = plateaus.iter().map(|p| p.geometry(0.0)).collect();
+    let finite = plateaus.iter().all(|p| {
+        [p.tau_e, p.f_ey, p.y_e, p.theta_e]
+            .iter()
+            .all(|x| x.is_finite())
+    });
+    if !finite
+        || plateaus
+            .iter()
+            .zip(&geo)
+            .any(|(p, g)| !(p.f_ey < 0.0 && g.dx > 0.0))
+    {
+        return Err(GraspError::NotInContact);
+    }
+    // The covariance of the stacked (tau_e, f_ey): each plateau's own,
+    // and the common one in every pair of plateaus; whitened by its factor.
+    let mut c = DMatrix::zeros(2 * n, 2 * n);
+    for (j, pl) in plateaus.iter().enumerate() {
+        for k in 0..n {
+            let block = if j == k { pl.cov + common } else { *common };
+            c.view_mut((2 * j, 2 * k), (2, 2)).copy_from(&block);
+        }
+    }
+    let w = c
+        .cholesky()
+        .and_then(|l| l.l().try_inverse())
+        .ok_or(GraspError::Singular)?;
+    // A first guess from the straight line tau = a + b phi (k1 = b, theta_0 = a / b)
+    // and the mean length.
+    let nf = n as f64;
+    let mp = geo.iter().map(|g| g.phi).sum::<f64>() / nf;
+    let mt = plateaus.iter().map(|p| p.tau_e).sum::<f64>() / nf;
+    let sxx: f64 = geo.iter().map(|g| (g.phi - mp).powi(2)).sum();
+    let sxy: f64 = geo
+        .iter()
+        .zip(plateaus)
+        .map(|(g, p)| (g.phi - mp) * (p.tau_e - mt))
+        .sum();
+    let noise = geo.iter().map(|g| g.var_phi.sqrt()).fold(1e-6, f64::max);
+    if sxx.sqrt() < 3.0 * noise {
+        return Err(GraspError::NoSpread);
+    }
+    let b = sxy / sxx;
+    if b <= 0.0 {
+        return Err(GraspError::NotASpring(b));
+    }
+    let (lw, l) = geo
+        .iter()
+        .zip(plateaus)
+        .fold((0.0, 0.0), |(sw, sl), (g, p)| {
+            let wt = 1.0 / g.var_dx.max(1e-12);
+            (sw + wt, sl + wt * g.dx.hypot(p.y_e))
+        });
+    let p0: Params = [b, (mt - b * mp) / b, 0.0, l / lw, 0.0];
+    // The forms, simplest first: linear, cubic, and with `lever` the same
+    // with the lever's error. An extra parameter must lower chi2 by more than
+    // EXTRA_PARAMETER; of forms with as many, the lower chi2 (the earlier on
+    // a tie: the configured lever, the linear spring).
+    let mut forms: Vec<Vec<usize>> = vec![vec![0, 1, 3]];
+    if n >= 4 {
+        forms.push(vec![0, 1, 2, 3]);
+    }
+    if lever {
+        forms.push(vec![0, 1, 3, 4]);
+        if n >= 4 {
+            forms.push(vec![0, 1, 2, 3, 4]);
+        }
+    }
+    if let Some(f) = force {
+        forms.retain(|free| f == (free.contains(&2), free.contains(&4)));
+    }
+    let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
+    let mut best: Option<(f64, Vec<usize>, Solution)> = None;
+    for free in forms {
+        let Some(sol) = levenberg_marquardt(plateaus, &w, linear.0, &free) else {
+            continue;
+        };
+        let dof = (2 * n).saturating_sub(free.len()).max(1);
+        let score = sol.2 * dof as f64 + EXTRA_PARAMETER * free.len() as f64;
+        if best.as_ref().is_none_or(|b| score < b.0 - 1e-9) {
+            best = Some((score, free, sol));
+        }
+    }
+    let (score, free, (p, cov, fit)) = best.ok_or(GraspError::Singular)?;
+    let stiffening = free.contains(&2);
+    let lever = free.contains(&4);
+    let var = |k: usize| {
+        free.iter()
+            .position(|&f| f == k)
+            .map_or(0.0, |c| cov[(c, c)])
+    };
+    // The working point, and the stiffness there as functions of the parameters.
+    let wp = plateaus
+        .iter()
+        .min_by(|x, y| {
+            let ex = (-x.f_ey - working_force).abs();
+            let ey = (-y.f_ey - working_force).abs();
+            ex.total_cmp(&ey)
+        })
+        .copied()
+        .ok_or(GraspError::TooFew(0))?;
+    let deflection = |p: &Params| (wp.y_e / p[3]).clamp(-1.0, 1.0).asin() - wp.theta_e + p[1];
+    let secant = |p: &Params| p[0] + p[2] * deflection(p).powi(2);
+    let tangent = |p: &Params| p[0] + 3.0 * p[2] * deflection(p).powi(2);
+    let std_of = |f: &dyn Fn(&Params) -> f64| {
+        let g = DVector::from_iterator(
+            free.len(),
+            free.iter().map(|&k| {
+                let h = 1e-6 * p[k].abs().max(SCALE[k]);
+                let (mut a, mut b) = (p, p);
+                a[k] += h;
+                b[k] -= h;
+                (f(&a) - f(&b)) / (2.0 * h)
+            }),
+        );
+        (g.transpose() * &cov * g)[0].max(0.0).sqrt()
+    };
+    let ks = secant(&p);
+    if !(ks > 0.0 && p[0] > 0.0) {
+        return Err(GraspError::NotASpring(ks.min(p[0])));
+    }
+    Ok(GraspFit {
+        theta_0: p[1],
+        theta_0_std: var(1).sqrt(),
+        k1: p[0],
+        k3: p[2],
+        length: p[3],
+        length_std: var(3).sqrt(),
+        delta: lever.then(|| (p[4], var(4).sqrt())),
+        stiffening,
+        working_deflection: deflection(&p),
+        working_point: (wp.y_e, wp.theta_e, -wp.f_ey),
+        secant: ks,
+        secant_std: std_of(&secant),
+        tangent: tangent(&p),
+        tangent_std: std_of(&tangent),
+        fit,
+        score,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Plateaus of a bar of length `l` on the surface at heights `ys`, hand at
+    /// `theta_e`, spring `k1 d + k3 d^3`, rest offset `theta_0`, the lever off
+    /// by `delta` (measured `dx` = true + delta), noise `sd` on the means of
+    /// `tau_e` and `f_ey` (the `j`-th draw of a fixed sequence).
+    #[allow(clippy::too_many_arguments)]
+    fn plateaus(
+        l: f64,
+        ys: &[f64],
+        theta_e: f64,
+        theta_0: f64,
+        k1: f64,
+        k3: f64,
+        delta: f64,
+        sd: (f64, f64),
+        seed: u64,
+    ) -> Vec<Plateau> {
+        let mut x = seed
+            .wrapping_mul(2862933555777941757)
+            .wrapping_add(3037000493);
+        let mut normal = || {
+            let mut u = || {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            let (a, b) = (u(), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        ys.iter()
+            .map(|&y| {
+                let th = (y / l).asin();
+                let dx = l * th.cos();
+                let d = th - theta_e + theta_0;
+                let tau = k1 * d + k3 * d * d * d;
+                let f = tau / dx;
+                // The torque the wrong lever reports: dx_meas f = (dx + delta) f.
+                let tau_m = tau + delta * f;
+                Plateau {
+                    tau_e: tau_m + sd.0 * normal(),
+                    f_ey: f + sd.1 * normal(),
+                    y_e: y,
+                    theta_e,
+                    cov: Matrix2::new(sd.0 * sd.0, 0.0, 0.0, sd.1 * sd.1),
+                }
+            })
+            .collect()
+    }
+
+    const YS: [f64; 6] = [0.080, 0.076, 0.072, 0.068, 0.064, 0.060];
+    const Z: Matrix2<f64> = Matrix2::new(0.0, 0.0, 0.0, 0.0);
+
+    /// An offset common to every plateau, told as such, keeps the reported
+    /// uncertainty the error; untold, the fit is overconfident.
+    #[test]
+    fn a_common_offset_is_in_the_uncertainty_when_told() {
+        let common = Matrix2::new(1.5e-3f64.powi(2), 0.0, 0.0, 8e-3f64.powi(2));
+        let (mut told, mut untold, mut n) = (0.0, 0.0, 0.0);
+        for seed in 0..200 {
+            let mut p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (3e-4, 2e-3), seed);
+            let mut x = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+            let mut u = || {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            // Uniform on [-a sqrt 3, a sqrt 3]: std a.
+            let (ot, of) = (1.5e-3 * 3f64.sqrt() * u(), 8e-3 * 3f64.sqrt() * u());
+            for pl in &mut p {
+                pl.tau_e += ot;
+                pl.f_ey += of;
+            }
+            let a = fit_grasp(&p, &common, 1.25, false).unwrap();
+            let b = fit_grasp(&p, &Z, 1.25, false).unwrap();
+            told += ((a.theta_0 - 0.1) / a.theta_0_std).powi(2);
+            untold += ((b.theta_0 - 0.1) / b.theta_0_std).powi(2);
+            n += 1.0;
+        }
+        let (told, untold) = ((told / n).sqrt(), (untold / n).sqrt());
+        assert!((0.7..1.3).contains(&told), "told: z rms {told}");
+        assert!(untold > 1.5, "untold: z rms {untold}");
+    }
+
+    #[test]
+    fn a_linear_spring_is_found_exactly_without_noise() {
+        let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-9, 1e-8), 1);
+        let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        assert!((f.theta_0 - 0.08).abs() < 1e-6, "{f:?}");
+        assert!((f.k1 - 0.3).abs() < 1e-6 && !f.stiffening, "{f:?}");
+        assert!((f.length - 0.12).abs() < 1e-7, "{f:?}");
+        assert!((f.secant - 0.3).abs() < 1e-6 && (f.tangent - 0.3).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_stiffening_spring_gives_secant_and_tangent_at_the_working_point() {
+        let (k1, k3) = (0.17, 0.51);
+        let p = plateaus(0.12, &YS, 1.0, 0.05, k1, k3, 0.0, (1e-5, 1e-4), 2);
+        let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        assert!(f.stiffening, "{f:?}");
+        assert!((f.theta_0 - 0.05).abs() < 4.0 * f.theta_0_std, "{f:?}");
+        let d = f.working_deflection;
+        let (sec, tan) = (k1 + k3 * d * d, k1 + 3.0 * k3 * d * d);
+        assert!((f.secant - sec).abs() < 4.0 * f.secant_std, "{f:?} {sec}");
+        assert!((f.tangent - tan).abs() < 4.0 * f.tangent_std, "{f:?} {tan}");
+        assert!(f.tangent > f.secant * 1.2, "stiffening: {f:?}");
+        // A linear fit of the same data is refused by the significance test only
+        // when the cubic is not significant: here it is.
+        let lin = plateaus(0.12, &YS, 1.0, 0.05, k1, 0.0, 0.0, (1e-5, 1e-4), 2);
+        assert!(!fit_grasp(&lin, &Z, 1.25, false).unwrap().stiffening);
+    }
+
+    /// Over many draws, |err| / std has an RMS near 1 for theta_0 and K_s.
+    #[test]
+    fn the_reported_uncertainty_is_the_error() {
+        let (mut z0, mut zk, mut n) = (0.0, 0.0, 0.0);
+        for seed in 0..300 {
+            let p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (5e-4, 4e-3), seed);
+            let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+            z0 += ((f.theta_0 - 0.1) / f.theta_0_std).powi(2);
+            zk += ((f.secant - 0.3) / f.secant_std).powi(2);
+            n += 1.0;
+        }
+        let (r0, rk) = ((z0 / n).sqrt(), (zk / n).sqrt());
+        assert!((0.7..1.3).contains(&r0), "theta_0 z rms {r0}");
+        assert!((0.7..1.3).contains(&rk), "K_s z rms {rk}");
+    }
+
+    #[test]
+    fn a_wrong_lever_is_found_and_fitting_it_restores_theta_0() {
+        let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.02, (1e-5, 1e-4), 3);
+        let with = fit_grasp(&p, &Z, 1.25, true).unwrap();
+        let (delta, sd) = with.delta.unwrap();
+        assert!((delta - 0.02).abs() < 3.0 * sd && sd < 0.005, "{with:?}");
+        assert!(
+            (with.theta_0 - 0.05).abs() < 3.0 * with.theta_0_std,
+            "{with:?}"
+        );
+        let without = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        assert!(
+            (without.theta_0 - 0.05).abs() > 3.0 * without.theta_0_std || without.fit > 10.0,
+            "an untold lever error shows: {without:?}"
+        );
+        // The right lever: delta within its noise.
+        let ok = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-5, 1e-4), 3);
+        let chosen = fit_grasp(&ok, &Z, 1.25, true).unwrap();
+        assert!(
+            chosen.delta.is_none(),
+            "the configured lever kept: {chosen:?}"
+        );
+        let forced = fit_form(&ok, &Z, 1.25, true, Some((false, true))).unwrap();
+        let (delta, sd) = forced.delta.unwrap();
+        assert!(delta.abs() < 3.0 * sd, "{delta} ± {sd}");
+    }
+
+    #[test]
+    fn no_spread_no_contact_and_too_few_are_refused() {
+        let p = plateaus(0.12, &[0.07; 5], 1.0, 0.05, 0.3, 0.0, 0.0, (1e-4, 1e-3), 4);
+        assert_eq!(fit_grasp(&p, &Z, 1.25, false), Err(GraspError::NoSpread));
+        let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-6, 1e-5), 5);
+        assert_eq!(
+            fit_grasp(&p[..2], &Z, 1.25, false),
+            Err(GraspError::TooFew(2))
+        );
+        let mut q = p.clone();
+        q[1].f_ey = 0.1;
+        assert_eq!(
+            fit_grasp(&q, &Z, 1.25, false),
+            Err(GraspError::NotInContact)
+        );
+        // The wrenches in the reverse order of the heights: the torque falls
+        // as the deflection grows, which no spring does.
+        let mut r = p.clone();
+        for (x, y) in r.iter_mut().zip(p.iter().rev()) {
+            x.tau_e = y.tau_e;
+            x.f_ey = y.f_ey;
+        }
+        assert!(
+            matches!(fit_grasp(&r, &Z, 1.25, false), Err(GraspError::NotASpring(k)) if k < 0.0),
+            "{:?}",
+            fit_grasp(&r, &Z, 1.25, false)
+        );
+    }
+}
