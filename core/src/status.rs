@@ -237,8 +237,10 @@ pub enum AbortReason {
     Stopped,
     Cancelled,
     ShuttingDown,
-    /// A calibration failed one of its own checks (nothing changed).
-    Calibration(crate::calibrate::CheckFailure),
+    /// A calibration failed one of its own checks (nothing changed); which
+    /// one is `Engine::last_calibration`'s (a payload here would make
+    /// `status` and `calibrate` import each other).
+    Calibration,
 }
 
 /// How a goal ended.
@@ -276,8 +278,8 @@ impl fmt::Display for GoalOutcome {
             GoalOutcome::Aborted(AbortReason::Stopped) => write!(f, "stopped by ~/stop"),
             GoalOutcome::Aborted(AbortReason::Cancelled) => write!(f, "cancelled"),
             GoalOutcome::Aborted(AbortReason::ShuttingDown) => write!(f, "node shutting down"),
-            GoalOutcome::Aborted(AbortReason::Calibration(c)) => {
-                write!(f, "calibration failed: {c}; nothing changed")
+            GoalOutcome::Aborted(AbortReason::Calibration) => {
+                write!(f, "calibration failed its own checks; nothing changed")
             }
         }
     }

@@ -131,7 +131,7 @@ impl Engine {
 
     fn fail_calibration(&mut self, c: CheckFailure) -> Events {
         self.calibration.last = Some(Err(CalibrationFailure::Check(c)));
-        self.end_goal(GoalOutcome::Aborted(AbortReason::Calibration(c)))
+        self.end_goal(GoalOutcome::Aborted(AbortReason::Calibration))
     }
 
     /// A result into the configuration, all or nothing: the run-time
@@ -170,7 +170,7 @@ impl Engine {
         self.calibration.running = None;
         self.calibration.oop = None;
         if let GoalOutcome::Aborted(r) = outcome
-            && !matches!(r, AbortReason::Calibration(_))
+            && !matches!(r, AbortReason::Calibration)
         {
             self.calibration.last = Some(Err(CalibrationFailure::Aborted(r)));
         }
