@@ -39,8 +39,12 @@ fn rust_files(p: &Path) -> Vec<PathBuf> {
 const DRIVERS: &[&str] = &["cli", "event_loop", "headless", "replay"];
 
 /// All that the ROS 2 plumbing may name of the library: the typed value a
-/// parameter holds (rcl_interfaces' ParameterValue, as the engine types it).
-const ROS_MAY_USE_OF_CORE: &[&str] = &["compliant_pivot_core::params::ParamValue"];
+/// parameter holds (rcl_interfaces' ParameterValue, as the engine types it)
+/// and the nesting of our parameter names (`a: {b: 1}` is `a.b`).
+const ROS_MAY_USE_OF_CORE: &[&str] = &[
+    "compliant_pivot_core::params::ParamValue",
+    "compliant_pivot_core::params::map::flatten",
+];
 
 /// The code of `files`, comments left out (a doc link is not an import).
 fn code(files: &[PathBuf]) -> String {

@@ -19,6 +19,8 @@
 //! (the node implements it for its configuration).
 
 use compliant_pivot_core::params::ParamValue;
+// Our parameters' nested names (`a: {b: 1}` is `a.b`) are the core's rule; rcl's are the sections.
+use compliant_pivot_core::params::map::flatten;
 use std::fmt;
 use std::path::Path;
 
@@ -98,8 +100,7 @@ fn sections(
                 format!("/{path}")
             };
             if section_matches(&section, fqn) {
-                let mut items = Vec::new();
-                flatten("", child, &mut items)?;
+                let items = flatten(child)?;
                 let wildcard = section.contains('*');
                 out.extend(items.into_iter().map(|(name, value)| Entry {
                     name,
@@ -122,36 +123,6 @@ fn sections(
         }
     }
     Ok(())
-}
-
-fn flatten(
-    prefix: &str,
-    v: &serde_yaml::Value,
-    out: &mut Vec<(String, ParamValue)>,
-) -> Result<(), String> {
-    match v {
-        serde_yaml::Value::Mapping(m) => {
-            for (k, child) in m {
-                let k = k
-                    .as_str()
-                    .ok_or_else(|| format!("key {k:?} under '{prefix}' is not a string"))?;
-                let name = if prefix.is_empty() {
-                    k.to_string()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                flatten(&name, child, out)?;
-            }
-            Ok(())
-        }
-        serde_yaml::Value::Null if prefix.is_empty() => Ok(()),
-        other => {
-            let value =
-                ParamValue::from_yaml(other).map_err(|e| format!("parameter '{prefix}': {e}"))?;
-            out.push((prefix.to_string(), value));
-            Ok(())
-        }
-    }
 }
 
 /// What applying a file said beyond errors.
