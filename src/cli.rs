@@ -125,27 +125,16 @@ fn fail(msg: impl std::fmt::Display) -> ExitCode {
 
 /// The executable: parse, configure, run. Exit status 0 on a clean stop
 /// (SIGINT/SIGTERM), 1 on a configuration or start-up error, 2 on usage errors.
+/// The node's own flags by `parse_own`, then `--print-params`,
+/// `--check-params` or the node (`run_node`).
 pub fn main_with_args(argv: Vec<String>) -> ExitCode {
     let (own, ros) = match args::split_args(argv.get(1..).unwrap_or(&[])) {
         Ok(x) => x,
         Err(e) => return fail(e),
     };
-    let cmd = Cli::command()
-        .after_long_help(params_help())
-        .after_help("Use --help for the list of parameters.");
-    let matches = match cmd.try_get_matches_from(std::iter::once(argv[0].clone()).chain(own)) {
-        Ok(m) => m,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
-        }
-    };
-    let cli = match Cli::from_arg_matches(&matches) {
+    let cli = match parse_own(argv[0].clone(), own) {
         Ok(c) => c,
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     if cli.print_params {
         print!("{}", params::reference_table());
@@ -159,7 +148,34 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
     if let Some(file) = &cli.check_params {
         return check_params(file, &ros, &names);
     }
-    let (cfg, mut warnings) = match build_config(&ros, &names) {
+    run_node(&ros, names, cli.noise_file)
+}
+
+/// The node's own flags (clap), `program` its name: the exit status
+/// instead when clap has printed help or the version (0) or a usage
+/// error (2).
+fn parse_own(program: String, own: Vec<String>) -> Result<Cli, ExitCode> {
+    let cmd = Cli::command()
+        .after_long_help(params_help())
+        .after_help("Use --help for the list of parameters.");
+    let matches = match cmd.try_get_matches_from(std::iter::once(program).chain(own)) {
+        Ok(m) => m,
+        Err(e) => {
+            let _ = e.print();
+            return Err(ExitCode::from(if e.use_stderr() { 2 } else { 0 }));
+        }
+    };
+    Cli::from_arg_matches(&matches).map_err(|e| {
+        let _ = e.print();
+        ExitCode::from(2)
+    })
+}
+
+/// The node itself: its configuration ([`build_config`]), rcl's security
+/// check ([`args::security`]), logging, signal handlers, then the event
+/// loop until a clean stop (0) or an error (1).
+fn run_node(ros: &RosArgs, names: Names, noise_file: Option<PathBuf>) -> ExitCode {
+    let (cfg, mut warnings) = match build_config(ros, &names) {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
@@ -180,7 +196,7 @@ pub fn main_with_args(argv: Vec<String>) -> ExitCode {
         return fail(format!("installing signal handlers: {e}"));
     }
     let rt = match event_loop::Runtime::new(cfg, names, ros.rosout_logs.unwrap_or(true)) {
-        Ok(rt) => rt.with_noise_file(cli.noise_file),
+        Ok(rt) => rt.with_noise_file(noise_file),
         Err(e) => return fail(e),
     };
     match rt.run() {

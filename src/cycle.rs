@@ -12,6 +12,7 @@ use crate::ros::tf::At;
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::report::Output;
 use compliant_pivot_core::status::{FaultKind, StampProblem};
+use nalgebra::Isometry3;
 
 /// How the sample was formed.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,6 +26,8 @@ pub enum Formed {
 }
 
 /// The wrench `w` received at `now` (the node's clock): its stamp and output.
+/// The stamp is the receive time when `w` carries none; the poses are
+/// `sample_poses`'s, and `step_or_idle` makes the output.
 pub fn on_wrench(
     engine: &mut Engine,
     inputs: &mut Inputs,
@@ -38,8 +41,23 @@ pub fn on_wrench(
     } else {
         w.header.stamp
     };
+    let poses = sample_poses(engine, inputs, pose_topics, stamp, now);
+    let (out, formed) = step_or_idle(engine, w, stamp, poses);
+    (stamp, out, formed)
+}
+
+/// The end-effector and surface poses of the sample stamped `stamp`
+/// ([`Inputs::poses_at`]), after the stamp's own checks
+/// ([`inputs::check_stamp`], `safety.max_stamp_lead`), or why there are none.
+fn sample_poses(
+    engine: &Engine,
+    inputs: &Inputs,
+    pose_topics: (&str, &str),
+    stamp: Time,
+    now: NodeTime,
+) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
     let cfg = engine.config();
-    let poses = inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead)
+    inputs::check_stamp(stamp, now.msg(), cfg.safety.max_stamp_lead)
         .map_err(Block::Fault)
         .and_then(|_| {
             inputs
@@ -58,7 +76,18 @@ pub fn on_wrench(
                         other => other,
                     }
                 })
-        });
+        })
+}
+
+/// The engine's output for the wrench `w` at `stamp` with `poses`: its step
+/// (the inputs' freshness events first), its idle output while an input
+/// waits, or the fault raised and the idle output.
+fn step_or_idle(
+    engine: &mut Engine,
+    w: &WrenchStamped,
+    stamp: Time,
+    poses: Result<(Isometry3<f64>, Isometry3<f64>), Block>,
+) -> (Output, Formed) {
     match poses {
         Ok((ee_pose, surface_pose)) => {
             let fresh = engine.inputs_fresh();
@@ -73,20 +102,16 @@ pub fn on_wrench(
                 events: fresh.and(out.events),
                 ..out
             };
-            (stamp, out, Formed::Stepped)
+            (out, Formed::Stepped)
         }
-        Err(Block::Waiting(why)) => (
-            stamp,
-            engine.idle_output(stamp.seconds()),
-            Formed::Waiting(why),
-        ),
+        Err(Block::Waiting(why)) => (engine.idle_output(stamp.seconds()), Formed::Waiting(why)),
         Err(Block::Fault(kind)) => {
             let events = engine.raise_fault(kind);
             let out = Output {
                 events,
                 ..engine.idle_output(stamp.seconds())
             };
-            (stamp, out, Formed::Refused)
+            (out, Formed::Refused)
         }
     }
 }

@@ -107,6 +107,15 @@ impl Default for Inputs {
     }
 }
 
+/// The fault of `input` come last `age` [s] ago, beyond its `timeout` [s].
+fn stale(input: Input, age: f64, timeout: f64) -> Block {
+    Block::Fault(FaultKind::Stale {
+        input,
+        age,
+        timeout,
+    })
+}
+
 /// The lookup window of the configuration.
 fn window(cfg: &Config) -> Window {
     Window {
@@ -203,8 +212,38 @@ impl Inputs {
     /// its history, else [`Block::Waiting`]), the surface pose the latest.
     /// A stale input (by arrival, `timeouts.*`) is a fault first, so a pose
     /// stream that stops faults as it always did. Allocates nothing unless
-    /// it blocks.
+    /// it blocks. From the pose topics (`Inputs::topic_poses`) or from TF
+    /// (`Inputs::tf_pose`), as `general.pose_source` says.
     pub fn poses_at(
+        &self,
+        cfg: &Config,
+        topics: (&str, &str),
+        at: At,
+        now: NodeTime,
+    ) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
+        match cfg.general.pose_source {
+            PoseSource::Topics => self.topic_poses(cfg, topics, at, now),
+            PoseSource::Tf => {
+                let (f, to) = (&cfg.frames, &cfg.timeouts);
+                let ee =
+                    self.tf_pose(cfg, &f.end_effector, at, (Input::EePose, to.ee_pose), now)?;
+                let surface = self.tf_pose(
+                    cfg,
+                    &f.surface,
+                    At::Latest,
+                    (Input::SurfacePose, to.surface_pose),
+                    now,
+                )?;
+                Ok((ee, surface))
+            }
+        }
+    }
+
+    /// [`Inputs::poses_at`] from `~/ee_pose` and `~/surface_pose` (their
+    /// resolved names in `topics`): waiting until both have come, stale
+    /// (`timeouts.ee_pose`, `timeouts.surface_pose`) before the end-effector
+    /// pose is looked up in its history at the stamp (design.md §8).
+    fn topic_poses(
         &self,
         cfg: &Config,
         topics: (&str, &str),
@@ -213,71 +252,67 @@ impl Inputs {
     ) -> Result<(Isometry3<f64>, Isometry3<f64>), Block> {
         let to = &cfg.timeouts;
         let window = window(cfg);
-        let stale = |input, age, timeout| {
-            Block::Fault(FaultKind::Stale {
-                input,
-                age,
-                timeout,
-            })
-        };
+        if self.ee_history.is_empty() {
+            return Err(Block::Waiting(format!(
+                "no end-effector pose yet on {}",
+                topics.0
+            )));
+        }
+        let surface = self
+            .surface_pose
+            .ok_or_else(|| Block::Waiting(format!("no surface pose yet on {}", topics.1)))?;
+        if let Some(age) = self.ee.age(now).filter(|a| *a > to.ee_pose) {
+            return Err(stale(Input::EePose, age, to.ee_pose));
+        }
+        if let Some(age) = self.surface.age(now).filter(|a| *a > to.surface_pose) {
+            return Err(stale(Input::SurfacePose, age, to.surface_pose));
+        }
         let stamp = match at {
             At::Latest => None,
             At::Stamp(t) => Some(t.nanos()),
         };
-        match cfg.general.pose_source {
-            PoseSource::Topics => {
-                if self.ee_history.is_empty() {
-                    return Err(Block::Waiting(format!(
-                        "no end-effector pose yet on {}",
-                        topics.0
-                    )));
-                }
-                let surface = self.surface_pose.ok_or_else(|| {
-                    Block::Waiting(format!("no surface pose yet on {}", topics.1))
-                })?;
-                if let Some(age) = self.ee.age(now).filter(|a| *a > to.ee_pose) {
-                    return Err(stale(Input::EePose, age, to.ee_pose));
-                }
-                if let Some(age) = self.surface.age(now).filter(|a| *a > to.surface_pose) {
-                    return Err(stale(Input::SurfacePose, age, to.surface_pose));
-                }
-                let ee = self.ee_history.at(stamp, window).map_err(|miss| {
-                    Block::Waiting(format!(
-                        "end-effector pose on {} at the wrench's stamp: {}",
-                        topics.0,
-                        miss.describe(stamp.unwrap_or(0), window.tolerance)
-                    ))
-                })?;
-                Ok((ee, surface))
-            }
-            PoseSource::Tf => {
-                let f = &cfg.frames;
-                let lookup = |target: &str, at: At, timeout: f64, input| {
-                    let age = |oldest: Option<NodeTime>| {
-                        oldest
-                            .map(|t| now.saturating_duration_since(t).as_secs_f64())
-                            .filter(|age| *age > timeout)
-                    };
-                    match self.tf.lookup(&f.base, target, at, window) {
-                        Ok(l) => match age(l.oldest) {
-                            Some(age) => Err(stale(input, age, timeout)),
-                            None => Ok(l.pose),
-                        },
-                        Err(LookupError::Extrapolation { why, oldest }) => match age(oldest) {
-                            Some(age) => Err(stale(input, age, timeout)),
-                            None => Err(Block::Waiting(format!(
-                                "TF {} -> {target} at the wrench's stamp: {why}",
-                                f.base
-                            ))),
-                        },
-                        Err(LookupError::Chain(e)) => {
-                            Err(Block::Waiting(format!("TF {} -> {target}: {e}", f.base)))
-                        }
-                    }
-                };
-                let ee = lookup(&f.end_effector, at, to.ee_pose, Input::EePose)?;
-                let surface = lookup(&f.surface, At::Latest, to.surface_pose, Input::SurfacePose)?;
-                Ok((ee, surface))
+        let ee = self.ee_history.at(stamp, window).map_err(|miss| {
+            Block::Waiting(format!(
+                "end-effector pose on {} at the wrench's stamp: {}",
+                topics.0,
+                miss.describe(stamp.unwrap_or(0), window.tolerance)
+            ))
+        })?;
+        Ok((ee, surface))
+    }
+
+    /// One pose of [`Inputs::poses_at`] from TF: `target` in `frames.base`
+    /// at `at` ([`TfBuffer::lookup`]), stale (`input`, its `timeout` [s])
+    /// when the chain's oldest link last came longer ago than the timeout,
+    /// whether the lookup succeeded or would extrapolate; a missing chain
+    /// or an extrapolation within the timeout waits.
+    fn tf_pose(
+        &self,
+        cfg: &Config,
+        target: &str,
+        at: At,
+        (input, timeout): (Input, f64),
+        now: NodeTime,
+    ) -> Result<Isometry3<f64>, Block> {
+        let base = &cfg.frames.base;
+        let age = |oldest: Option<NodeTime>| {
+            oldest
+                .map(|t| now.saturating_duration_since(t).as_secs_f64())
+                .filter(|age| *age > timeout)
+        };
+        match self.tf.lookup(base, target, at, window(cfg)) {
+            Ok(l) => match age(l.oldest) {
+                Some(age) => Err(stale(input, age, timeout)),
+                None => Ok(l.pose),
+            },
+            Err(LookupError::Extrapolation { why, oldest }) => match age(oldest) {
+                Some(age) => Err(stale(input, age, timeout)),
+                None => Err(Block::Waiting(format!(
+                    "TF {base} -> {target} at the wrench's stamp: {why}"
+                ))),
+            },
+            Err(LookupError::Chain(e)) => {
+                Err(Block::Waiting(format!("TF {base} -> {target}: {e}")))
             }
         }
     }

@@ -128,9 +128,16 @@ pub enum Event {
 pub struct Reader<R: Read> {
     src: R,
     lr: LinearReader,
+    known: Known,
+    offset: u64,
+}
+
+/// The schemas (name, encoding) and channels seen so far, by id: apart from
+/// the [`LinearReader`] whose buffer a record borrows.
+#[derive(Default)]
+struct Known {
     schemas: HashMap<u16, (String, String)>,
     channels: HashMap<u16, Channel>,
-    offset: u64,
 }
 
 fn mcap_error(e: McapError, offset: u64) -> ReplayError {
@@ -149,94 +156,119 @@ impl<R: Read> Reader<R> {
         Reader {
             src,
             lr: LinearReader::new(),
-            schemas: HashMap::new(),
-            channels: HashMap::new(),
+            known: Known::default(),
             offset: 0,
         }
     }
 
     pub fn channel(&self, id: u16) -> Option<&Channel> {
-        self.channels.get(&id)
+        self.known.channels.get(&id)
     }
 
     /// Every channel seen so far.
     pub fn channels(&self) -> impl Iterator<Item = &Channel> {
-        self.channels.values()
+        self.known.channels.values()
     }
 
     /// The next channel or message; `None` at the clean end of the file.
+    /// The [`LinearReader`]'s loop: read what it asks for, hand each record
+    /// to `Known::record` until one is an event.
     pub fn next_event(&mut self) -> Result<Option<Event>, ReplayError> {
         loop {
             let ev = match self.lr.next_event() {
                 None => return Ok(None),
                 Some(ev) => ev.map_err(|e| mcap_error(e, self.offset))?,
             };
-            let (opcode, data) = match ev {
-                LinearReadEvent::ReadRequest(need) => {
-                    let buf = self.lr.insert(need);
-                    let n = loop {
-                        match self.src.read(buf) {
-                            Ok(n) => break n,
-                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                            Err(e) => return Err(ReplayError::Io(e.to_string())),
-                        }
-                    };
-                    self.offset += n as u64;
-                    self.lr.notify_read(n);
-                    continue;
-                }
-                LinearReadEvent::Record { opcode, data } => (opcode, data),
-            };
-            let offset = self.offset;
-            match mcap::parse_record(opcode, data).map_err(|e| mcap_error(e, offset))? {
-                Record::Schema { header, .. } => {
-                    self.schemas
-                        .insert(header.id, (header.name, header.encoding));
-                }
-                Record::Channel(c) => {
-                    if self.channels.contains_key(&c.id) {
-                        continue;
+            match ev {
+                LinearReadEvent::ReadRequest(need) => self.read(need)?,
+                LinearReadEvent::Record { opcode, data } => {
+                    let offset = self.offset;
+                    let record =
+                        mcap::parse_record(opcode, data).map_err(|e| mcap_error(e, offset))?;
+                    if let Some(event) = self.known.record(record)? {
+                        return Ok(Some(event));
                     }
-                    let (schema_name, schema_encoding) = if c.schema_id == 0 {
-                        Default::default()
-                    } else {
-                        self.schemas.get(&c.schema_id).cloned().ok_or_else(|| {
-                            ReplayError::Mcap(format!(
-                                "channel {} ({}) refers to schema {} before it is defined",
-                                c.id, c.topic, c.schema_id
-                            ))
-                        })?
-                    };
-                    let ch = Channel {
-                        id: c.id,
-                        topic: c.topic,
-                        message_encoding: c.message_encoding,
-                        schema_name,
-                        schema_encoding,
-                        offered_qos_profiles: c
-                            .metadata
-                            .get("offered_qos_profiles")
-                            .cloned()
-                            .unwrap_or_default(),
-                    };
-                    self.channels.insert(ch.id, ch.clone());
-                    return Ok(Some(Event::Channel(ch)));
                 }
-                Record::Message { header, data } => {
-                    if !self.channels.contains_key(&header.channel_id) {
-                        return Err(ReplayError::Mcap(format!(
-                            "message {} refers to channel {} before it is defined",
-                            header.sequence, header.channel_id
-                        )));
-                    }
-                    return Ok(Some(Event::Message(Message {
-                        channel_id: header.channel_id,
-                        log_time: header.log_time,
-                        data: data.into_owned(),
-                    })));
-                }
-                _ => {}
             }
         }
+    }
+
+    /// Up to `need` bytes of the source into the [`LinearReader`]'s buffer
+    /// (a read interrupted by a signal is retried; 0 bytes is the end).
+    fn read(&mut self, need: usize) -> Result<(), ReplayError> {
+        let buf = self.lr.insert(need);
+        let n = loop {
+            match self.src.read(buf) {
+                Ok(n) => break n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(ReplayError::Io(e.to_string())),
+            }
+        };
+        self.offset += n as u64;
+        self.lr.notify_read(n);
+        Ok(())
+    }
+}
+
+impl Known {
+    /// One record in file order: a schema is kept, a new channel kept and
+    /// handed out, a message handed out; a channel seen before and every
+    /// other record are passed over (`None`). A channel before its schema,
+    /// or a message before its channel, is an error.
+    fn record(&mut self, record: Record<'_>) -> Result<Option<Event>, ReplayError> {
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas
+                    .insert(header.id, (header.name, header.encoding));
+                Ok(None)
+            }
+            Record::Channel(c) if self.channels.contains_key(&c.id) => Ok(None),
+            Record::Channel(c) => {
+                let ch = self.channel(c)?;
+                self.channels.insert(ch.id, ch.clone());
+                Ok(Some(Event::Channel(ch)))
+            }
+            Record::Message { header, data } => {
+                if !self.channels.contains_key(&header.channel_id) {
+                    return Err(ReplayError::Mcap(format!(
+                        "message {} refers to channel {} before it is defined",
+                        header.sequence, header.channel_id
+                    )));
+                }
+                Ok(Some(Event::Message(Message {
+                    channel_id: header.channel_id,
+                    log_time: header.log_time,
+                    data: data.into_owned(),
+                })))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// A new channel record with its schema's name and encoding (empty for
+    /// schema id 0, MCAP's "no schema") and its `offered_qos_profiles`.
+    fn channel(&self, c: mcap::records::Channel) -> Result<Channel, ReplayError> {
+        let (schema_name, schema_encoding) = if c.schema_id == 0 {
+            Default::default()
+        } else {
+            self.schemas.get(&c.schema_id).cloned().ok_or_else(|| {
+                ReplayError::Mcap(format!(
+                    "channel {} ({}) refers to schema {} before it is defined",
+                    c.id, c.topic, c.schema_id
+                ))
+            })?
+        };
+        Ok(Channel {
+            id: c.id,
+            topic: c.topic,
+            message_encoding: c.message_encoding,
+            schema_name,
+            schema_encoding,
+            offered_qos_profiles: c
+                .metadata
+                .get("offered_qos_profiles")
+                .cloned()
+                .unwrap_or_default(),
+        })
     }
 }

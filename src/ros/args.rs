@@ -66,79 +66,27 @@ pub struct Remap {
     pub to: String,
 }
 
-/// Split `argv[1..]` into the node's own arguments and the parsed ROS arguments.
+/// Split `argv[1..]` into the node's own arguments and the parsed ROS
+/// arguments (rcl's `rcl_parse_arguments`): everything between a
+/// `--ros-args` and the next `--` (or the end) is a ROS argument, taken by
+/// `RosArgs::take_arg`; the rest is the node's, in order.
 pub fn split_args(args: &[String]) -> Result<(Vec<String>, RosArgs), String> {
     let mut own = Vec::new();
     let mut ros = RosArgs::default();
-    let mut i = 0;
+    let mut rest = args.iter();
     let mut in_ros = false;
-    while i < args.len() {
-        let a = args[i].as_str();
+    while let Some(a) = rest.next() {
         if !in_ros {
             if a == "--ros-args" {
                 in_ros = true;
             } else {
-                own.push(args[i].clone());
+                own.push(a.clone());
             }
-            i += 1;
-            continue;
+        } else if a == "--" {
+            in_ros = false;
+        } else {
+            ros.take_arg(a, &mut rest)?;
         }
-        let value = |i: &mut usize, flag: &str| -> Result<String, String> {
-            *i += 1;
-            args.get(*i)
-                .cloned()
-                .ok_or_else(|| format!("--ros-args: {flag} needs a value"))
-        };
-        match a {
-            "--" => in_ros = false,
-            "--ros-args" => {}
-            "-r" | "--remap" => {
-                let rule = value(&mut i, a)?;
-                ros.add_remap(&rule)?;
-            }
-            "-p" | "--param" => {
-                let rule = value(&mut i, a)?;
-                let (node, name, text) = split_rule(&rule)
-                    .ok_or_else(|| format!("-p '{rule}': expected name:=value"))?;
-                let value = ParamValue::parse(&text)
-                    .map_err(|e| format!("-p '{rule}': parameter '{name}': {e}"))?;
-                ros.params.push((with_node(node, name), value));
-            }
-            "--params-file" => ros.params_files.push(PathBuf::from(value(&mut i, a)?)),
-            "--log-level" => {
-                let v = value(&mut i, a)?;
-                let (name, level) = match v.split_once(":=") {
-                    Some((n, l)) => (Some(n.to_string()), l),
-                    None => (None, v.as_str()),
-                };
-                let level = LogLevel::parse(level).ok_or_else(|| {
-                    format!(
-                        "--log-level '{v}': '{level}' is not a level (accepted: debug, info, warn, error, fatal, unset)"
-                    )
-                })?;
-                ros.log_levels.push((name, level));
-            }
-            "--enable-rosout-logs" => ros.rosout_logs = Some(true),
-            "--disable-rosout-logs" => ros.rosout_logs = Some(false),
-            "--enable-stdout-logs" => ros.stdout_logs = Some(true),
-            "--disable-stdout-logs" => ros.stdout_logs = Some(false),
-            // rcl's file logging (its "external library", spdlog, writing
-            // ~/.ros/log): this node writes no log file, so disabling it is
-            // what already happens and asking for it is refused.
-            "--disable-external-lib-logs" => {}
-            "--enable-external-lib-logs" | "--log-file-name" | "--log-config-file" => {
-                return Err(format!(
-                    "--ros-args {a}: this node writes no log file (rcl's file logging); its lines go to stdout and /rosout (record /rosout, or redirect stdout)"
-                ));
-            }
-            "-e" | "--enclave" => {
-                let v = value(&mut i, a)?;
-                validate_enclave(&v).map_err(|e| format!("--enclave '{v}': {e}"))?;
-                ros.enclave = Some(v);
-            }
-            other => return Err(format!("--ros-args: unknown argument '{other}'")),
-        }
-        i += 1;
     }
     Ok((own, ros))
 }
@@ -167,6 +115,72 @@ fn with_node(node: Option<String>, name: String) -> String {
 }
 
 impl RosArgs {
+    /// One argument `flag` of a `--ros-args` section (not its closing `--`),
+    /// its value the next of `rest` when it takes one: rcl's options
+    /// (`-r`, `-p`, `--params-file`, `--log-level`, the rosout and stdout
+    /// log switches, `-e`); rcl's file logging is refused, as this node
+    /// writes no log file.
+    fn take_arg(&mut self, flag: &str, rest: &mut std::slice::Iter<String>) -> Result<(), String> {
+        let mut value = || {
+            rest.next()
+                .cloned()
+                .ok_or_else(|| format!("--ros-args: {flag} needs a value"))
+        };
+        match flag {
+            "--ros-args" => {}
+            "-r" | "--remap" => self.add_remap(&value()?)?,
+            "-p" | "--param" => self.add_param(&value()?)?,
+            "--params-file" => self.params_files.push(PathBuf::from(value()?)),
+            "--log-level" => self.add_log_level(&value()?)?,
+            "--enable-rosout-logs" => self.rosout_logs = Some(true),
+            "--disable-rosout-logs" => self.rosout_logs = Some(false),
+            "--enable-stdout-logs" => self.stdout_logs = Some(true),
+            "--disable-stdout-logs" => self.stdout_logs = Some(false),
+            // rcl's file logging (its "external library", spdlog, writing
+            // ~/.ros/log): this node writes no log file, so disabling it is
+            // what already happens and asking for it is refused.
+            "--disable-external-lib-logs" => {}
+            "--enable-external-lib-logs" | "--log-file-name" | "--log-config-file" => {
+                return Err(format!(
+                    "--ros-args {flag}: this node writes no log file (rcl's file logging); its lines go to stdout and /rosout (record /rosout, or redirect stdout)"
+                ));
+            }
+            "-e" | "--enclave" => {
+                let v = value()?;
+                validate_enclave(&v).map_err(|e| format!("--enclave '{v}': {e}"))?;
+                self.enclave = Some(v);
+            }
+            other => return Err(format!("--ros-args: unknown argument '{other}'")),
+        }
+        Ok(())
+    }
+
+    /// `-p [node:]name:=value`, the value YAML ([`ParamValue::parse`]).
+    fn add_param(&mut self, rule: &str) -> Result<(), String> {
+        let (node, name, text) =
+            split_rule(rule).ok_or_else(|| format!("-p '{rule}': expected name:=value"))?;
+        let value = ParamValue::parse(&text)
+            .map_err(|e| format!("-p '{rule}': parameter '{name}': {e}"))?;
+        self.params.push((with_node(node, name), value));
+        Ok(())
+    }
+
+    /// `--log-level [name:=]LEVEL`, the level validated ([`LogLevel::parse`]).
+    fn add_log_level(&mut self, v: &str) -> Result<(), String> {
+        let (name, level) = match v.split_once(":=") {
+            Some((n, l)) => (Some(n.to_string()), l),
+            None => (None, v),
+        };
+        let level = LogLevel::parse(level).ok_or_else(|| {
+            format!(
+                "--log-level '{v}': '{level}' is not a level (accepted: debug, info, warn, error, fatal, unset)"
+            )
+        })?;
+        self.log_levels.push((name, level));
+        Ok(())
+    }
+
+    /// `-r [node:]from:=to`, `__ns` and `__node` (`__name`) included.
     fn add_remap(&mut self, rule: &str) -> Result<(), String> {
         let (node, from, to) =
             split_rule(rule).ok_or_else(|| format!("-r '{rule}': expected from:=to"))?;
