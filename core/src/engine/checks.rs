@@ -1,7 +1,6 @@
 //! The checks of one sample around the estimate (docs/design.md §4
-//! "Health", §5 safety): the health of the estimate, the samples that cannot
-//! be used (a stamp not after the last, a pose that jumped), and a tare in
-//! progress.
+//! "Health", §5 safety): the health of the estimate and the samples that
+//! cannot be used (a stamp not after the last, a pose that jumped).
 
 use super::{Engine, Sample};
 use crate::health::{self, Observation};
@@ -9,7 +8,6 @@ use crate::measurement::Planar;
 use crate::modes::{Events, Mode};
 use crate::safety;
 use crate::status::{AbortReason, FaultKind, GoalOutcome, Input, StampProblem, UpdateStatus};
-use crate::types::Wrench;
 
 impl Engine {
     /// docs/design.md §4, "Health": the first-contact check when the filter
@@ -153,45 +151,6 @@ impl Engine {
                 Some(fault)
             }
             Ok(()) => None,
-        }
-    }
-
-    /// A tare in progress takes the raw sample, less the tool's weight; at
-    /// its end the bias and the measured noise replace the old ones (the
-    /// noise as parameters, `sensor.noise_covariance` and
-    /// `sensor.noise_correlation_time`), and the contact estimate, formed
-    /// with the old bias, starts again. A tare that measures nothing
-    /// changes nothing.
-    pub(super) fn add_to_tare(&mut self, s: &Sample) -> Events {
-        let Some(t) = self.tare.as_mut() else {
-            return Events::default();
-        };
-        let g = if self.geom.tool_mass > 0.0 {
-            self.geom.gravity_wrench(&s.ee_pose)
-        } else {
-            Wrench::default()
-        };
-        if !t.add(s.stamp, &(s.wrench - self.geom.sign * g)) {
-            return Events::default();
-        }
-        let result = t.finish();
-        self.tare = None;
-        if let Ok(n) = &result {
-            let mut next = self.cfg.clone();
-            let applied = n.parameters().iter().try_for_each(|(k, v)| next.set(k, v));
-            if applied.is_ok() {
-                self.cfg = next;
-                self.bias = n.bias;
-                self.tared = true;
-                self.est.reset_noise_scale();
-                self.est.reset();
-                self.health.reset();
-            }
-        }
-        self.last_tare = Some(result);
-        Events {
-            tare_done: true,
-            ..Events::default()
         }
     }
 }
