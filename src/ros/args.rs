@@ -248,8 +248,6 @@ impl RosArgs {
         (name, ns)
     }
 
-    /// The `-p` overrides that apply to the node `name` (unprefixed, or
-    /// prefixed with its name).
     /// The level of the logger `logger` (dotted, e.g. `left_arm.compliant_pivot`)
     /// as rcl resolves it: the last `name:=LEVEL` whose name is the logger or
     /// one of its ancestors (the most specific wins), else the last plain
@@ -271,6 +269,8 @@ impl RosArgs {
         named.map(|(_, l)| l).or(plain).unwrap_or(LogLevel::Info)
     }
 
+    /// The `-p` overrides that apply to the node `name` (unprefixed, or
+    /// prefixed with its name).
     pub fn params_for(&self, name: &str) -> Vec<(String, ParamValue)> {
         self.params
             .iter()
