@@ -16,9 +16,9 @@ use crate::Args;
 use crate::clock::now_ns;
 use crate::diagnostics::split;
 use crate::domain::{Domain, reserve_domain};
-use crate::feeder::{ORDER, Turns, sender};
+use crate::feeder::{ORDER, Sent, Turns, sender};
 use crate::own_time::over_slice;
-use crate::peer::{Peer, peer};
+use crate::peer::{ArmPubs, Peer, peer};
 use crate::proc_stat::{cpu_ns, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
 use crate::run::{Run, alive, own_times};
@@ -61,28 +61,9 @@ pub(crate) fn interleaved(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<Run>
     let mut sides = Vec::new();
     let mut sets = Vec::new();
     for kind in KINDS {
-        let domain = reserve_domain()?;
-        let arms: Vec<Arm> = ns.iter().map(|n| arm(kind, n, b)).collect();
-        let (peer, pubs, subs, diag) = peer(domain.id, &arms)?;
-        let firsts = Arc::new(Firsts {
-            any: arms.iter().map(|_| AtomicI64::new(0)).collect(),
-            echo: arms.iter().map(|_| AtomicI64::new(0)).collect(),
-        });
-        let stop_recv = Arc::new(AtomicBool::new(false));
-        let (f, s) = (firsts.clone(), stop_recv.clone());
-        let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
-        let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
+        let (side, pubs) = side(kind, ns, b)?;
         sets.push(pubs);
-        sides.push(Side {
-            kind,
-            domain,
-            arms,
-            _peer: peer,
-            firsts,
-            stop_recv,
-            recv: Some(recv),
-            targets: Vec::new(),
-        });
+        sides.push(side);
     }
     let t0_ns = now_ns();
     let turns = Turns::Slices { t0_ns, slice_ns };
@@ -90,22 +71,60 @@ pub(crate) fn interleaved(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<Run>
     let (rate, s) = (args.rate, stop_send.clone());
     let send = std::thread::spawn(move || sender(sets, rate, turns, s));
     std::thread::sleep(Duration::from_millis(200));
-    let mut result = Ok(Vec::new());
-    'spawn: for side in &mut sides {
+    let result = spawn_targets(&mut sides, args)
+        .and_then(|()| measure(&mut sides, t0_ns, slice_ns, settle_ns, args));
+    let rss = peak_rss(&sides);
+    let (sent, received) = wind_down(&mut sides, send, &stop_send)?;
+    let slices = result?;
+    Ok(slices
+        .iter()
+        .map(|sl| {
+            let i = sl.side;
+            slice_run(sl, &sides[i], &sent[i], &received[i], &rss[i])
+        })
+        .collect())
+}
+
+/// One side of `kind` with an arm per namespace: its domain, its peer and
+/// receiver thread (no targets yet), and its peer's publishers for the sender.
+fn side(kind: Kind, ns: &[&str], b: &Bins) -> Result<(Side, Vec<ArmPubs>), String> {
+    let domain = reserve_domain()?;
+    let arms: Vec<Arm> = ns.iter().map(|n| arm(kind, n, b)).collect();
+    let (peer, pubs, subs, diag) = peer(domain.id, &arms)?;
+    let firsts = Arc::new(Firsts {
+        any: arms.iter().map(|_| AtomicI64::new(0)).collect(),
+        echo: arms.iter().map(|_| AtomicI64::new(0)).collect(),
+    });
+    let stop_recv = Arc::new(AtomicBool::new(false));
+    let (f, s) = (firsts.clone(), stop_recv.clone());
+    let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
+    let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
+    let side = Side {
+        kind,
+        domain,
+        arms,
+        _peer: peer,
+        firsts,
+        stop_recv,
+        recv: Some(recv),
+        targets: Vec::new(),
+    };
+    Ok((side, pubs))
+}
+
+/// Start every side's targets, side by side, until one fails to start.
+fn spawn_targets(sides: &mut [Side], args: &Args) -> Result<(), String> {
+    for side in sides.iter_mut() {
         for a in &side.arms {
-            match spawn(a, side.domain.id, args) {
-                Ok(t) => side.targets.push(t),
-                Err(e) => {
-                    result = Err(e);
-                    break 'spawn;
-                }
-            }
+            side.targets.push(spawn(a, side.domain.id, args)?);
         }
     }
-    if result.is_ok() {
-        result = measure(&mut sides, t0_ns, slice_ns, settle_ns, args);
-    }
-    let rss: Vec<Vec<f64>> = sides
+    Ok(())
+}
+
+/// The peak RSS [MB] of each side's targets (NaN when unknown).
+fn peak_rss(sides: &[Side]) -> Vec<Vec<f64>> {
+    sides
         .iter()
         .map(|s| {
             s.targets
@@ -113,8 +132,17 @@ pub(crate) fn interleaved(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<Run>
                 .map(|t| peak_rss_mb(t.child.id()).unwrap_or(f64::NAN))
                 .collect()
         })
-        .collect();
-    for side in &mut sides {
+        .collect()
+}
+
+/// Stop the targets, then the sender, then (after the last echoes) the
+/// receivers: the stamps sent and what was received, per side.
+fn wind_down(
+    sides: &mut [Side],
+    send: JoinHandle<Sent>,
+    stop_send: &AtomicBool,
+) -> Result<(Sent, Vec<Received>), String> {
+    for side in sides.iter_mut() {
         for t in &mut side.targets {
             stop(t);
         }
@@ -123,52 +151,51 @@ pub(crate) fn interleaved(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<Run>
     let sent = send.join().map_err(|_| "sender panicked")?;
     std::thread::sleep(Duration::from_millis(100));
     let mut received = Vec::new();
-    for side in &mut sides {
+    for side in sides.iter_mut() {
         side.stop_recv.store(true, Ordering::Relaxed);
         let r = side.recv.take().expect("joined once");
         received.push(r.join().map_err(|_| "receiver panicked")?);
     }
-    let slices = result?;
-    Ok(slices
-        .iter()
-        .map(|sl| {
-            let (side, s, r) = (&sides[sl.side], &sent[sl.side], &received[sl.side]);
-            let own = own_times(side.kind, &r.diag, &side.targets, |s| {
-                over_slice(s, sl.t0, sl.t1)
-            });
-            let secs = (sl.t1 - sl.t0) as f64 / 1e9;
-            Run {
-                kind: side.kind,
-                round: sl.round,
-                domain: side.domain.id,
-                arms: s
-                    .iter()
-                    .zip(&r.twists)
-                    .map(|(s, g)| latency(s, g, sl.t0, sl.t1))
-                    .collect(),
-                pooled: latency(&s.concat(), &r.twists.concat(), sl.t0, sl.t1),
-                cpu: sl
-                    .cpu_ns
-                    .iter()
-                    .map(|c| c.map_or(f64::NAN, |(a, b)| 100.0 * (b - a) as f64 / 1e9 / secs))
-                    .collect(),
-                rss_mb: rss[sl.side].clone(),
-                // A side's first wrench waits for its first slice: the
-                // start-up is `--startup`'s, or a sequential run's.
-                first_twist_ms: vec![f64::NAN; s.len()],
-                first_echo_ms: vec![f64::NAN; s.len()],
-                alloc: side.targets.iter().map(|_| None).collect(),
-                splits: s
-                    .iter()
-                    .zip(&r.twists)
-                    .zip(&r.diag)
-                    .map(|((s, g), d)| split(s, g, d, sl.t0, sl.t1))
-                    .collect(),
-                own,
-                load: sl.load.clone(),
-            }
-        })
-        .collect())
+    Ok((sent, received))
+}
+
+/// A measured slice's `Run`: `s` the stamps its side sent per arm, `r` what
+/// its side received, `rss` its side's peak RSS per process.
+fn slice_run(sl: &Slice, side: &Side, s: &[Vec<i64>], r: &Received, rss: &[f64]) -> Run {
+    let own = own_times(side.kind, &r.diag, &side.targets, |s| {
+        over_slice(s, sl.t0, sl.t1)
+    });
+    let secs = (sl.t1 - sl.t0) as f64 / 1e9;
+    Run {
+        kind: side.kind,
+        round: sl.round,
+        domain: side.domain.id,
+        arms: s
+            .iter()
+            .zip(&r.twists)
+            .map(|(s, g)| latency(s, g, sl.t0, sl.t1))
+            .collect(),
+        pooled: latency(&s.concat(), &r.twists.concat(), sl.t0, sl.t1),
+        cpu: sl
+            .cpu_ns
+            .iter()
+            .map(|c| c.map_or(f64::NAN, |(a, b)| 100.0 * (b - a) as f64 / 1e9 / secs))
+            .collect(),
+        rss_mb: rss.to_vec(),
+        // A side's first wrench waits for its first slice: the
+        // start-up is `--startup`'s, or a sequential run's.
+        first_twist_ms: vec![f64::NAN; s.len()],
+        first_echo_ms: vec![f64::NAN; s.len()],
+        alloc: side.targets.iter().map(|_| None).collect(),
+        splits: s
+            .iter()
+            .zip(&r.twists)
+            .zip(&r.diag)
+            .map(|((s, g), d)| split(s, g, d, sl.t0, sl.t1))
+            .collect(),
+        own,
+        load: sl.load.clone(),
+    }
 }
 
 /// The first slice to measure at `now` [ns]: the next one that starts an

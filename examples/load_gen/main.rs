@@ -100,7 +100,7 @@ use run::run;
 use startup::{Startup, startup};
 use stats::median;
 use std::path::PathBuf;
-use target::{Kind, bins, label};
+use target::{Bins, Kind, bins, label};
 
 #[derive(Parser, Debug, Clone)]
 #[command(
@@ -203,7 +203,31 @@ fn progress(r: &run::Run, args: &Args) {
     );
 }
 
+/// The invocation: the arguments checked, then `--startup`'s starts, or the
+/// runs (side by side or sequential) and their report.
 fn real_main(args: &Args) -> Result<(), String> {
+    check(args)?;
+    let b = bins(args)?;
+    let machine = machine();
+    let load_start = loadavg();
+    let ns: Vec<&str> = if args.two_arms {
+        vec!["/left_arm", "/right_arm"]
+    } else {
+        vec!["/bench"]
+    };
+    if args.startup > 0 {
+        return startups(args, &b, &machine, &load_start);
+    }
+    let runs = runs(&ns, args, &b)?;
+    report(&runs, args, &ns, &machine, &load_start);
+    if args.count_alloc {
+        alloc_table(&runs, &ns, &b);
+    }
+    Ok(())
+}
+
+/// The rate, slice and settle in their ranges.
+fn check(args: &Args) -> Result<(), String> {
     if !(args.rate > 0.0 && args.rate <= 20000.0) {
         return Err(format!("--rate {} out of (0, 20000]", args.rate));
     }
@@ -217,100 +241,102 @@ fn real_main(args: &Args) -> Result<(), String> {
             args.slice, args.settle
         ));
     }
-    let b = bins(args)?;
-    let machine = machine();
-    let load_start = loadavg();
-    let ns: Vec<&str> = if args.two_arms {
-        vec!["/left_arm", "/right_arm"]
-    } else {
-        vec!["/bench"]
-    };
-    if args.startup > 0 {
-        let mut rows = Vec::new();
-        for i in 0..args.startup {
-            let s = startup(args, &b)?;
-            eprintln!(
-                "start {}: first twist {:.0} ms, first echo {:.0} ms, goal accepted {:.0} ms ({} refused before)",
-                i + 1,
-                s.first_twist_ms,
-                s.first_echo_ms,
-                s.goal_accepted_ms,
-                s.refused
-            );
-            rows.push(s);
-        }
-        let col = |f: &dyn Fn(&Startup) -> f64| {
-            let v: Vec<f64> = rows.iter().map(f).collect();
-            let lo = v.iter().copied().fold(f64::NAN, f64::min);
-            let hi = v.iter().copied().fold(f64::NAN, f64::max);
-            format!("{:.0} ({:.0}-{:.0})", median(&v), lo, hi)
-        };
-        println!(
-            "\nStart-up of the node with the peer running (wrench at {:.0} Hz, poses at 100 Hz), {} starts; {machine}; load average at start {load_start}, at end {}: median (min-max) [ms] from spawn\n",
-            args.rate,
-            rows.len(),
-            loadavg()
+    Ok(())
+}
+
+/// `--startup`: the starts, a line each on stderr, and their table.
+fn startups(args: &Args, b: &Bins, machine: &str, load_start: &str) -> Result<(), String> {
+    let mut rows = Vec::new();
+    for i in 0..args.startup {
+        let s = startup(args, b)?;
+        eprintln!(
+            "start {}: first twist {:.0} ms, first echo {:.0} ms, goal accepted {:.0} ms ({} refused before)",
+            i + 1,
+            s.first_twist_ms,
+            s.first_echo_ms,
+            s.goal_accepted_ms,
+            s.refused
         );
-        println!("| first twist (idle heartbeat) | first echo of a wrench | first goal accepted |");
-        println!("|---|---|---|");
-        println!(
-            "| {} | {} | {} |",
-            col(&|s| s.first_twist_ms),
-            col(&|s| s.first_echo_ms),
-            col(&|s| s.goal_accepted_ms)
-        );
-        return Ok(());
+        rows.push(s);
     }
-    let kinds_of = |k: usize| -> Vec<Kind> {
-        if args.count_alloc {
-            vec![Kind::Node]
-        } else if k.is_multiple_of(2) {
-            vec![Kind::Node, Kind::Relay]
-        } else {
-            vec![Kind::Relay, Kind::Node]
-        }
+    let col = |f: &dyn Fn(&Startup) -> f64| {
+        let v: Vec<f64> = rows.iter().map(f).collect();
+        let lo = v.iter().copied().fold(f64::NAN, f64::min);
+        let hi = v.iter().copied().fold(f64::NAN, f64::max);
+        format!("{:.0} ({:.0}-{:.0})", median(&v), lo, hi)
     };
-    let runs = if args.interleaved() {
-        let runs = interleaved(&ns, args, &b)?;
+    println!(
+        "\nStart-up of the node with the peer running (wrench at {:.0} Hz, poses at 100 Hz), {} starts; {machine}; load average at start {load_start}, at end {}: median (min-max) [ms] from spawn\n",
+        args.rate,
+        rows.len(),
+        loadavg()
+    );
+    println!("| first twist (idle heartbeat) | first echo of a wrench | first goal accepted |");
+    println!("|---|---|---|");
+    println!(
+        "| {} | {} | {} |",
+        col(&|s| s.first_twist_ms),
+        col(&|s| s.first_echo_ms),
+        col(&|s| s.goal_accepted_ms)
+    );
+    Ok(())
+}
+
+/// The targets of round `k`, in their order (ABBA; the node alone with
+/// `--count-alloc`).
+fn kinds_of(args: &Args, k: usize) -> Vec<Kind> {
+    if args.count_alloc {
+        vec![Kind::Node]
+    } else if k.is_multiple_of(2) {
+        vec![Kind::Node, Kind::Relay]
+    } else {
+        vec![Kind::Relay, Kind::Node]
+    }
+}
+
+/// Every run (or slice), each with its progress line on stderr.
+fn runs(ns: &[&str], args: &Args, b: &Bins) -> Result<Vec<run::Run>, String> {
+    if args.interleaved() {
+        let runs = interleaved(ns, args, b)?;
         runs.iter().for_each(|r| progress(r, args));
-        runs
+        Ok(runs)
     } else {
         let mut runs = Vec::new();
         for k in 0..args.rounds() {
-            for kind in kinds_of(k) {
-                let r = run(kind, k, &ns, args, &b)?;
+            for kind in kinds_of(args, k) {
+                let r = run(kind, k, ns, args, b)?;
                 progress(&r, args);
                 runs.push(r);
             }
         }
-        runs
-    };
-    report(&runs, args, &ns, &machine, &load_start);
-    if args.count_alloc {
-        println!(
-            "\nAllocations per wrench sample, node built with --features count-alloc, over each measured window:\n"
-        );
-        println!(
-            "| round | arm | per-sample path (loop thread) | of which DDS writes | process-wide (all threads) |"
-        );
-        println!("|---|---|---|---|---|");
-        for r in &runs {
-            for (i, a) in r.alloc.iter().enumerate() {
-                match a {
-                    Some([p, d, all]) => println!(
-                        "| {} | {} | {p:.2} | {d:.2} | {all:.2} |",
-                        r.round + 1,
-                        ns[i]
-                    ),
-                    None => println!(
-                        "| {} | {} | no count-alloc lines: is {} built with --features count-alloc? | | |",
-                        r.round + 1,
-                        ns[i],
-                        b.node.display()
-                    ),
-                }
+        Ok(runs)
+    }
+}
+
+/// `--count-alloc`: the allocations per sample, per run and arm.
+fn alloc_table(runs: &[run::Run], ns: &[&str], b: &Bins) {
+    println!(
+        "\nAllocations per wrench sample, node built with --features count-alloc, over each measured window:\n"
+    );
+    println!(
+        "| round | arm | per-sample path (loop thread) | of which DDS writes | process-wide (all threads) |"
+    );
+    println!("|---|---|---|---|---|");
+    for r in runs {
+        for (i, a) in r.alloc.iter().enumerate() {
+            match a {
+                Some([p, d, all]) => println!(
+                    "| {} | {} | {p:.2} | {d:.2} | {all:.2} |",
+                    r.round + 1,
+                    ns[i]
+                ),
+                None => println!(
+                    "| {} | {} | no count-alloc lines: is {} built with --features count-alloc? | | |",
+                    r.round + 1,
+                    ns[i],
+                    b.node.display()
+                ),
             }
         }
     }
-    Ok(())
 }

@@ -40,11 +40,29 @@ fn summary_row(label: &str, runs: &[&Run]) -> String {
     )
 }
 
+/// The whole report on stdout: the summary, the per-run tables, the loss
+/// split and the own times when there are any, node minus relay.
 pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load_start: &str) {
-    let arms = ns.len();
+    title(args, ns.len(), machine, load_start);
+    summary_table(runs, args, ns.len());
+    per_run_table(runs, args, ns);
+    if runs.iter().any(|r| r.splits.iter().any(Option::is_some)) {
+        loss_table(runs, ns);
+    }
+    if runs.iter().any(|r| r.own.iter().any(Option::is_some)) {
+        own_time_table(runs, args, ns);
+    }
+    node_minus_relay(runs, args);
+}
+
+fn plural(n: usize) -> &'static str {
+    if n > 1 { "s" } else { "" }
+}
+
+/// How the targets were driven: side by side in slices, or sequentially.
+fn how(args: &Args) -> String {
     let rounds = args.rounds();
-    let plural = |n: usize| if n > 1 { "s" } else { "" };
-    let how = if args.interleaved() {
+    if args.interleaved() {
         format!(
             "node and relay side by side, driven in turn in slices of {:.1} s (node, relay, relay, node, ...), the first {:.2} s of each left out; {rounds} round{} (pairs of slices) after {:.0} s warm-up",
             args.slice,
@@ -59,7 +77,12 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             args.seconds,
             args.warmup
         )
-    };
+    }
+}
+
+/// The report's first line: what was measured, how, on what machine.
+fn title(args: &Args, arms: usize, machine: &str, load_start: &str) {
+    let how = how(args);
     println!(
         "\nRound trip wrench -> twist, native peer (examples/load_gen/), {} arm{} at {:.0} Hz each; \
          {how}; medians over runs of each run's percentiles, sums of sent/lost; {machine}; load average at start {load_start}, at end {}.\n",
@@ -68,6 +91,10 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         args.rate,
         loadavg(),
     );
+}
+
+/// One row per target over all its runs.
+fn summary_table(runs: &[Run], args: &Args, arms: usize) {
     println!(
         "| target | sent | lost | other twists | p50 [us] | p99 [us] | p99.9 [us] | max [us] | CPU [% of a core, per process] | peak RSS [MB] | start-up to first twist / first echo [ms] |"
     );
@@ -83,6 +110,10 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             println!("{}", summary_row(&label, &rs));
         }
     }
+}
+
+/// One row per run and arm.
+fn per_run_table(runs: &[Run], args: &Args, ns: &[&str]) {
     println!("\nPer run:\n");
     println!(
         "| round | target | domain | arm | sent | lost | p50 [us] | p99 [us] | p99.9 [us] | max [us] | CPU [%] | peak RSS [MB] | load average |"
@@ -108,58 +139,65 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
             );
         }
     }
-    if runs.iter().any(|r| r.splits.iter().any(Option::is_some)) {
-        println!(
-            "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
-        );
-        println!(
-            "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
-        );
-        println!("|---|---|---|---|---|---|");
-        for r in runs {
-            for (i, sp) in r.splits.iter().enumerate() {
-                if let Some(sp) = sp {
-                    println!(
-                        "| {} | {} | {:.1} | {} | {} | {} |",
-                        r.round + 1,
-                        ns[i],
-                        sp.seconds,
-                        sp.lost_in,
-                        sp.dropped_writes,
-                        sp.lost_out
-                    );
-                }
+}
+
+/// Where the node's lost samples went, per run and arm (the nodes' runs).
+fn loss_table(runs: &[Run], ns: &[&str]) {
+    println!(
+        "\nWhere the node's lost samples went (its /diagnostics counters between the first and last diagnostics inside each window):\n"
+    );
+    println!(
+        "| round | arm | interval [s] | lost before the node took them | twist writes dropped | published, not received |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for r in runs {
+        for (i, sp) in r.splits.iter().enumerate() {
+            if let Some(sp) = sp {
+                println!(
+                    "| {} | {} | {:.1} | {} | {} | {} |",
+                    r.round + 1,
+                    ns[i],
+                    sp.seconds,
+                    sp.lost_in,
+                    sp.dropped_writes,
+                    sp.lost_out
+                );
             }
         }
     }
-    if runs.iter().any(|r| r.own.iter().any(Option::is_some)) {
-        println!(
-            "\nOwn time per sample (wrench taken to twist written; the node's from its /diagnostics, the relay's from its stderr; medians over the window's 1 s intervals of each interval's p50 and p99, the worst interval's p99, the longest sample):\n"
-        );
-        println!(
-            "| round | target | arm | intervals | p50 [us] | p99 [us] | worst p99 [us] | max [us] |"
-        );
-        println!("|---|---|---|---|---|---|---|---|");
-        for r in runs {
-            for (i, t) in r.own.iter().enumerate() {
-                if let Some(t) = t {
-                    println!(
-                        "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.0} |",
-                        r.round + 1,
-                        label(r.kind, args.calibrate),
-                        ns[i],
-                        t.intervals,
-                        t.p50,
-                        t.p99,
-                        t.p99_worst,
-                        t.max
-                    );
-                }
+}
+
+/// The targets' own time per sample, per run and arm.
+fn own_time_table(runs: &[Run], args: &Args, ns: &[&str]) {
+    println!(
+        "\nOwn time per sample (wrench taken to twist written; the node's from its /diagnostics, the relay's from its stderr; medians over the window's 1 s intervals of each interval's p50 and p99, the worst interval's p99, the longest sample):\n"
+    );
+    println!(
+        "| round | target | arm | intervals | p50 [us] | p99 [us] | worst p99 [us] | max [us] |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for r in runs {
+        for (i, t) in r.own.iter().enumerate() {
+            if let Some(t) = t {
+                println!(
+                    "| {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {:.0} |",
+                    r.round + 1,
+                    label(r.kind, args.calibrate),
+                    ns[i],
+                    t.intervals,
+                    t.p50,
+                    t.p99,
+                    t.p99_worst,
+                    t.max
+                );
             }
         }
     }
-    // Node minus relay, paired by round.
-    let pairs: Vec<(&Run, &Run)> = (0..args.rounds())
+}
+
+/// The node's and the relay's run of each round that has both.
+fn pairs(runs: &[Run], rounds: usize) -> Vec<(&Run, &Run)> {
+    (0..rounds)
         .filter_map(|k| {
             let n = runs.iter().find(|r| r.round == k && r.kind == Kind::Node)?;
             let r = runs
@@ -167,7 +205,13 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
                 .find(|r| r.round == k && r.kind == Kind::Relay)?;
             Some((n, r))
         })
-        .collect();
+        .collect()
+}
+
+/// Node minus relay, paired by round: the latency percentiles and the own
+/// times with their bootstrap intervals, and the CPU ratio.
+fn node_minus_relay(runs: &[Run], args: &Args) {
+    let pairs = pairs(runs, args.rounds());
     if pairs.is_empty() {
         return;
     }
@@ -177,6 +221,25 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         pairs.len(),
         args.bootstrap
     );
+    for (name, v) in difference_rows(&pairs) {
+        let (m, lo, hi) = bootstrap(&v, args.bootstrap, seed);
+        let each: Vec<String> = v.iter().map(|x| format!("{x:+.0}")).collect();
+        let of = if v.len() < pairs.len() {
+            format!(" ({} of the {} rounds)", v.len(), pairs.len())
+        } else {
+            String::new()
+        };
+        println!(
+            "- {name}: {m:+.1} (95 % CI {lo:+.1} .. {hi:+.1}){of}; per round {}",
+            each.join(", ")
+        );
+    }
+    cpu_ratio(&pairs, args, seed);
+}
+
+/// The per-round differences, node minus relay, by row name: the pooled
+/// percentiles, and the own times of the rounds that have them.
+fn difference_rows(pairs: &[(&Run, &Run)]) -> Vec<(&'static str, Vec<f64>)> {
     let d =
         |f: &dyn Fn(&Run) -> f64| -> Vec<f64> { pairs.iter().map(|(n, r)| f(n) - f(r)).collect() };
     // The own times, averaged over the arms (every arm must have one).
@@ -203,19 +266,11 @@ pub(crate) fn report(runs: &[Run], args: &Args, ns: &[&str], machine: &str, load
         rows.push(("own time per sample, p50 [us]", own50));
         rows.push(("own time per sample, p99 [us]", own99));
     }
-    for (name, v) in rows {
-        let (m, lo, hi) = bootstrap(&v, args.bootstrap, seed);
-        let each: Vec<String> = v.iter().map(|x| format!("{x:+.0}")).collect();
-        let of = if v.len() < pairs.len() {
-            format!(" ({} of the {} rounds)", v.len(), pairs.len())
-        } else {
-            String::new()
-        };
-        println!(
-            "- {name}: {m:+.1} (95 % CI {lo:+.1} .. {hi:+.1}){of}; per round {}",
-            each.join(", ")
-        );
-    }
+    rows
+}
+
+/// The node's CPU over the relay's, per round, with its bootstrap interval.
+fn cpu_ratio(pairs: &[(&Run, &Run)], args: &Args, seed: u64) {
     let ratio: Vec<f64> = pairs
         .iter()
         .map(|(n, r)| {

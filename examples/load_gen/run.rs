@@ -4,17 +4,20 @@ use crate::Args;
 use crate::clock::now_ns;
 use crate::diagnostics::{DiagSnap, Split, split};
 use crate::domain::reserve_domain;
-use crate::feeder::{Turns, sender};
+use crate::feeder::{Sent, Turns, sender};
 use crate::own_time::{WindowTimes, over_window};
-use crate::peer::peer;
+use crate::peer::{ArmPubs, peer};
 use crate::proc_stat::{clk_tck, cpu_ticks, loadavg, peak_rss_mb};
 use crate::receiver::{Firsts, Received, receiver};
 use crate::stats::{Latency, latency};
 use crate::target::{Arm, Bins, Kind, Target, arm, spawn, stop};
+use compliant_pivot::ros::msg::{DiagnosticArray, TwistStamped};
 use compliant_pivot::sample_time::Summary;
+use ros2_client::Subscription;
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
@@ -40,6 +43,9 @@ pub(crate) struct Run {
     pub(crate) load: String,
 }
 
+/// One measured run of `kind` in round `round`, an arm per namespace: the
+/// peer and its threads first, then the targets, the window, and the run's
+/// numbers over it.
 pub(crate) fn run(
     kind: Kind,
     round: usize,
@@ -50,64 +56,115 @@ pub(crate) fn run(
     let domain = reserve_domain()?;
     let arms: Vec<Arm> = ns.iter().map(|n| arm(kind, n, b)).collect();
     let (peer, pubs, subs, diag) = peer(domain.id, &arms)?;
-    let stop_send = Arc::new(AtomicBool::new(false));
-    let stop_recv = Arc::new(AtomicBool::new(false));
-    let firsts = Arc::new(Firsts {
-        any: arms.iter().map(|_| AtomicI64::new(0)).collect(),
-        echo: arms.iter().map(|_| AtomicI64::new(0)).collect(),
-    });
-    let rate = args.rate;
-    let s = stop_send.clone();
-    let send = std::thread::spawn(move || sender(vec![pubs], rate, Turns::One, s));
-    let (f, s) = (firsts.clone(), stop_recv.clone());
-    let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
-    let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
+    let th = Threads::start(&arms, pubs, subs, diag, args.rate);
     // The peer is up: the targets start now.
     std::thread::sleep(Duration::from_millis(200));
-    let mut targets = Vec::new();
-    let mut result = Err(String::new());
-    for a in &arms {
-        match spawn(a, domain.id, args) {
-            Ok(t) => targets.push(t),
-            Err(e) => {
-                result = Err(e);
-                break;
-            }
-        }
-    }
-    if targets.len() == arms.len() {
-        result = measure(&mut targets, &firsts, args);
-    }
+    let (mut targets, spawned) = spawn_targets(&arms, domain.id, args);
+    let result = spawned.and_then(|()| measure(&mut targets, &th.firsts, args));
     for t in &mut targets {
         stop(t);
     }
-    stop_send.store(true, Ordering::Relaxed);
-    let sent = send.join().map_err(|_| "sender panicked")?.swap_remove(0);
+    th.stop_send.store(true, Ordering::Relaxed);
+    let sent = th
+        .send
+        .join()
+        .map_err(|_| "sender panicked")?
+        .swap_remove(0);
     std::thread::sleep(Duration::from_millis(100));
-    stop_recv.store(true, Ordering::Relaxed);
-    let Received { twists: got, diag } = recv.join().map_err(|_| "receiver panicked")?;
+    th.stop_recv.store(true, Ordering::Relaxed);
+    let received = th.recv.join().map_err(|_| "receiver panicked")?;
     drop(peer);
     let m = result?;
+    Ok(window_run(
+        kind, round, domain.id, &sent, &received, &targets, m,
+    ))
+}
+
+/// The sender (one target, all arms) and receiver threads of a run, with
+/// their stop flags and the receiver's first twist and echo per arm.
+pub(crate) struct Threads {
+    pub(crate) stop_send: Arc<AtomicBool>,
+    pub(crate) stop_recv: Arc<AtomicBool>,
+    pub(crate) firsts: Arc<Firsts>,
+    pub(crate) send: JoinHandle<Sent>,
+    pub(crate) recv: JoinHandle<Received>,
+}
+
+impl Threads {
+    /// The sender at `rate` on `pubs`, then the receiver on `subs` and `diag`.
+    pub(crate) fn start(
+        arms: &[Arm],
+        pubs: Vec<ArmPubs>,
+        subs: Vec<Subscription<TwistStamped>>,
+        diag: Option<Subscription<DiagnosticArray>>,
+        rate: f64,
+    ) -> Threads {
+        let stop_send = Arc::new(AtomicBool::new(false));
+        let stop_recv = Arc::new(AtomicBool::new(false));
+        let firsts = Arc::new(Firsts {
+            any: arms.iter().map(|_| AtomicI64::new(0)).collect(),
+            echo: arms.iter().map(|_| AtomicI64::new(0)).collect(),
+        });
+        let s = stop_send.clone();
+        let send = std::thread::spawn(move || sender(vec![pubs], rate, Turns::One, s));
+        let (f, s) = (firsts.clone(), stop_recv.clone());
+        let wrenches: Vec<String> = arms.iter().map(|a| a.wrench.clone()).collect();
+        let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
+        Threads {
+            stop_send,
+            stop_recv,
+            firsts,
+            send,
+            recv,
+        }
+    }
+}
+
+/// A target per arm on `domain`: those that started, and the error of the
+/// first that did not.
+fn spawn_targets(arms: &[Arm], domain: u16, args: &Args) -> (Vec<Target>, Result<(), String>) {
+    let mut targets = Vec::new();
+    for a in arms {
+        match spawn(a, domain, args) {
+            Ok(t) => targets.push(t),
+            Err(e) => return (targets, Err(e)),
+        }
+    }
+    (targets, Ok(()))
+}
+
+/// The run's numbers over the window `m`: `sent` the stamps per arm,
+/// `received` the twists and diagnostics per arm.
+fn window_run(
+    kind: Kind,
+    round: usize,
+    domain: u16,
+    sent: &[Vec<i64>],
+    received: &Received,
+    targets: &[Target],
+    m: Measured,
+) -> Run {
+    let Received { twists: got, diag } = received;
     let splits = sent
         .iter()
-        .zip(&got)
-        .zip(&diag)
+        .zip(got)
+        .zip(diag)
         .map(|((s, g), d)| split(s, g, d, m.t0, m.t1))
         .collect();
-    let own = own_times(kind, &diag, &targets, |s| over_window(s, m.t0, m.t1));
+    let own = own_times(kind, diag, targets, |s| over_window(s, m.t0, m.t1));
     let arms_lat: Vec<Latency> = sent
         .iter()
-        .zip(&got)
+        .zip(got)
         .map(|(s, g)| latency(s, g, m.t0, m.t1))
         .collect();
     let all_sent: Vec<i64> = sent.concat();
     let all_got: Vec<(i64, i64)> = got.concat();
     let pooled = latency(&all_sent, &all_got, m.t0, m.t1);
-    let (first_twist_ms, first_echo_ms) = first_ms(&sent, &got, &targets);
-    Ok(Run {
+    let (first_twist_ms, first_echo_ms) = first_ms(sent, got, targets);
+    Run {
         kind,
         round,
-        domain: domain.id,
+        domain,
         arms: arms_lat,
         pooled,
         cpu: m.cpu,
@@ -118,7 +175,7 @@ pub(crate) fn run(
         splits,
         own,
         load: m.load,
-    })
+    }
 }
 
 /// The own time per arm over a window (`over`): the node's from its

@@ -3,14 +3,11 @@
 use crate::Args;
 use crate::clock::now_ns;
 use crate::domain::reserve_domain;
-use crate::feeder::{Turns, sender};
-use crate::peer::{action_client, peer};
-use crate::receiver::{Firsts, receiver};
-use crate::run::alive;
-use crate::target::{Bins, Kind, arm, spawn, stop};
+use crate::peer::{Manipulate, action_client, peer};
+use crate::run::{Threads, alive};
+use crate::target::{Bins, Kind, Target, arm, spawn, stop};
 use compliant_pivot::ros::msg::*;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 pub(crate) struct Startup {
@@ -20,48 +17,67 @@ pub(crate) struct Startup {
     pub(crate) refused: usize,
 }
 
+/// One start of the node with the peer already running: spawn to the first
+/// twist, the first echo and the first goal accepted.
 pub(crate) fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
     let domain = reserve_domain()?;
     let a = arm(Kind::Node, "/bench", b);
     let (mut peer, pubs, subs, diag) = peer(domain.id, std::slice::from_ref(&a))?;
     let client = action_client(&mut peer, a.action.as_deref().expect("node"))?;
-    let stop_send = Arc::new(AtomicBool::new(false));
-    let stop_recv = Arc::new(AtomicBool::new(false));
-    let firsts = Arc::new(Firsts {
-        any: vec![AtomicI64::new(0)],
-        echo: vec![AtomicI64::new(0)],
-    });
-    let rate = args.rate;
-    let s = stop_send.clone();
-    let send = std::thread::spawn(move || sender(vec![pubs], rate, Turns::One, s));
-    let (f, s) = (firsts.clone(), stop_recv.clone());
-    let wrenches = vec![a.wrench.clone()];
-    let recv = std::thread::spawn(move || receiver(subs, diag, wrenches, f, s));
+    let th = Threads::start(std::slice::from_ref(&a), pubs, subs, diag, args.rate);
     std::thread::sleep(Duration::from_millis(200));
     let mut t = spawn(&a, domain.id, args)?;
-    let goal = ManipulateGoal {
+    let outcome = first_goal(&client, &mut t);
+    stop(&mut t);
+    th.stop_send.store(true, Ordering::Relaxed);
+    th.stop_recv.store(true, Ordering::Relaxed);
+    let _ = th.send.join();
+    let _ = th.recv.join();
+    drop(client);
+    drop(peer);
+    let (accepted, refused) = outcome?;
+    let ms = |ns: i64| {
+        if ns == 0 {
+            f64::NAN
+        } else {
+            (ns - t.spawned_ns) as f64 / 1e6
+        }
+    };
+    Ok(Startup {
+        first_twist_ms: ms(th.firsts.any[0].load(Ordering::Relaxed)),
+        first_echo_ms: ms(th.firsts.echo[0].load(Ordering::Relaxed)),
+        goal_accepted_ms: ms(accepted.unwrap_or(0)),
+        refused,
+    })
+}
+
+/// The goal sent until one is accepted: regulate, with an approach.
+fn regulate_goal() -> ManipulateGoal {
+    ManipulateGoal {
         mode: ManipulateGoal::MODE_REGULATE,
         approach: true,
         x_d: 0.0,
         theta_d: 0.0,
         f_d: -1.0,
         duration: 10.0,
-    };
+    }
+}
+
+/// Send the goal every 50 ms until one is accepted, for at most 60 s, while
+/// the target `t` lives: when it was accepted [ns, wall clock], and how many
+/// were refused before.
+fn first_goal(client: &Manipulate, t: &mut Target) -> Result<(Option<i64>, usize), String> {
+    let goal = regulate_goal();
     let mut pending = Vec::new();
     let mut refused = 0;
     let mut accepted = None;
     let mut last_send: Option<Instant> = None;
     let until = Instant::now() + Duration::from_secs(60);
-    let mut outcome = Ok(());
     while accepted.is_none() {
         if Instant::now() > until {
-            outcome = Err("no goal accepted within 60 s".to_string());
-            break;
+            return Err("no goal accepted within 60 s".to_string());
         }
-        if let Err(e) = alive(std::slice::from_mut(&mut t)) {
-            outcome = Err(e);
-            break;
-        }
+        alive(std::slice::from_mut(t))?;
         if last_send.is_none_or(|l| l.elapsed() > Duration::from_millis(50)) {
             if let Ok((req, _)) = client.send_goal(goal.clone()) {
                 pending.push(req);
@@ -80,25 +96,5 @@ pub(crate) fn startup(args: &Args, b: &Bins) -> Result<Startup, String> {
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    stop(&mut t);
-    stop_send.store(true, Ordering::Relaxed);
-    stop_recv.store(true, Ordering::Relaxed);
-    let _ = send.join();
-    let _ = recv.join();
-    drop(client);
-    drop(peer);
-    outcome?;
-    let ms = |ns: i64| {
-        if ns == 0 {
-            f64::NAN
-        } else {
-            (ns - t.spawned_ns) as f64 / 1e6
-        }
-    };
-    Ok(Startup {
-        first_twist_ms: ms(firsts.any[0].load(Ordering::Relaxed)),
-        first_echo_ms: ms(firsts.echo[0].load(Ordering::Relaxed)),
-        goal_accepted_ms: ms(accepted.unwrap_or(0)),
-        refused,
-    })
+    Ok((accepted, refused))
 }
