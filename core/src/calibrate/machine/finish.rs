@@ -1,0 +1,110 @@
+//! The result (docs/design.md §11): the grasp fits on the plateaus, the
+//! check that they tell the forms apart, the lever check.
+
+use super::CalibrationInput;
+use crate::calibrate::grasp;
+use crate::calibrate::{CalibrationResult, CheckFailure, Estimate, Frame, LeverCheck};
+use nalgebra::UnitQuaternion;
+
+impl super::Calibration {
+    /// The grasp fits, the lever check and the result.
+    pub(super) fn finish(
+        &self,
+        i: &CalibrationInput,
+        q0: UnitQuaternion<f64>,
+        now: f64,
+    ) -> Result<CalibrationResult, CheckFailure> {
+        let fs = self
+            .free
+            .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
+        // The form chosen, the lever's error fitted when it explains the
+        // plateaus better than the configured lever (design §11, "Lever").
+        let wf = self.req.working_force;
+        let spring = grasp::fit_grasp(&self.plateaus, &self.common, wf, true)
+            .map_err(CheckFailure::Grasp)?;
+        let with = match spring.delta {
+            Some(_) => Some(spring),
+            None => grasp::fit_form(
+                &self.plateaus,
+                &self.common,
+                wf,
+                true,
+                Some((spring.stiffening, true)),
+            )
+            .ok(),
+        };
+        // The best form of the other family (with the lever's error if the
+        // chosen has none, and the other way): a stiffening spring and a lever
+        // error bend the plateaus alike. Fitting as well and disagreeing on
+        // theta_0, the plateaus cannot tell them apart.
+        let other = if spring.delta.is_some() {
+            grasp::fit_grasp(&self.plateaus, &self.common, wf, false).ok()
+        } else {
+            [false, true]
+                .iter()
+                .filter_map(|&c| {
+                    grasp::fit_form(&self.plateaus, &self.common, wf, true, Some((c, true))).ok()
+                })
+                .min_by(|a, b| a.score.total_cmp(&b.score))
+        };
+        if let Some(o) = other {
+            let apart = (o.theta_0 - spring.theta_0).abs();
+            let sd = (o.theta_0_std.powi(2) + spring.theta_0_std.powi(2)).sqrt();
+            if o.score - spring.score < grasp::EXTRA_PARAMETER && apart > 3.0 * sd {
+                return Err(CheckFailure::Ambiguous {
+                    theta_0: spring.theta_0,
+                    other: o.theta_0,
+                });
+            }
+        }
+        let a_ee = i.geom.angle_axis.unit();
+        let cos = (q0 * a_ee).dot(&i.surface.t);
+        let lever = with
+            .and_then(|g| g.delta.map(|d| (g, d)))
+            .map(|(g, (delta, sd))| {
+                let significant = spring.delta.is_some()
+                    && delta.abs() > self.req.lever_sigmas * sd
+                    && cos.abs() > 0.1;
+                // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the
+                // angle axis further than told (design §11, "Lever").
+                let corrected = significant
+                    .then(|| i.geom.sensor_in_ee.translation.vector + (delta / cos) * a_ee);
+                LeverCheck {
+                    delta: Estimate::new(delta, sd, Frame::Grasp),
+                    length: g.length,
+                    corrected_translation: corrected,
+                }
+            });
+        let fit = &fs.fit;
+        let com = fit.com_identified().then(|| {
+            std::array::from_fn(|k| {
+                Estimate::new(fit.com[k], fit.com_cov[(k, k)].sqrt(), Frame::Sensor)
+            })
+        });
+        // The fit's bias; replaced by the one measured at the end (final_bias).
+        let b = [fit.bias_force, fit.bias_torque];
+        let bias = std::array::from_fn(|k| {
+            Estimate::new(
+                i.geom.sign * b[k / 3][k % 3],
+                fit.bias_std[k],
+                Frame::Sensor,
+            )
+        });
+        Ok(CalibrationResult {
+            tool_mass: Estimate::new(fit.mass, fit.mass_std, Frame::None),
+            tool_com: com,
+            bias,
+            noise: fs.noise,
+            free_space_residual: fit.max_torque_residual,
+            free_space_pivot_bound: fit.max_torque_residual / i.ks_prior.max(1e-9),
+            theta_0: Estimate::new(spring.theta_0, spring.theta_0_std, Frame::Grasp),
+            ks_secant: Estimate::new(spring.secant, spring.secant_std, Frame::Grasp),
+            ks_tangent: Estimate::new(spring.tangent, spring.tangent_std, Frame::Grasp),
+            stiffening: spring.stiffening,
+            working_deflection: spring.working_deflection,
+            working_point: spring.working_point,
+            lever,
+            duration: now - self.start.unwrap_or(now),
+        })
+    }
+}
