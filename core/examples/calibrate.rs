@@ -87,23 +87,35 @@ struct Profile {
     lever_error: f64,
 }
 
+/// The profiles, every one with the untared bias: the grasps, then the loads.
 fn profiles() -> Vec<Profile> {
     let base = Truth {
         bias_force: BIAS_FORCE,
         bias_torque: BIAS_TORQUE,
         ..Truth::default()
     };
-    let p = |name, truth, ks_prior| Profile {
+    // Linear grasps of 0.3 N m/rad: on the mock's geometry (bar 0.12 m, hand
+    // at 0.75 rad) a linear 0.17 cannot push 1 N before the envelope's floor.
+    let lin = Truth { k0: 0.3, ..base };
+    let mut v = grasp_profiles(base, lin);
+    v.extend(load_profiles(base, lin));
+    v
+}
+
+/// A profile with the sensor's mount told right.
+fn profile(name: &'static str, truth: Truth, ks_prior: f64) -> Profile {
+    Profile {
         name,
         truth,
         ks_prior,
         lever_error: 0.0,
-    };
-    // Linear grasps of 0.3 N m/rad: on the mock's geometry (bar 0.12 m, hand
-    // at 0.75 rad) a linear 0.17 cannot push 1 N before the envelope's floor.
-    let lin = Truth { k0: 0.3, ..base };
+    }
+}
+
+/// The grasps: two rest offsets, a grasp 0.3x and one 3x the prior.
+fn grasp_profiles(base: Truth, lin: Truth) -> Vec<Profile> {
     vec![
-        p(
+        profile(
             "rest 0.02",
             Truth {
                 theta_0: 0.02,
@@ -111,7 +123,7 @@ fn profiles() -> Vec<Profile> {
             },
             0.17,
         ),
-        p(
+        profile(
             "rest 0.15",
             Truth {
                 theta_0: 0.15,
@@ -120,7 +132,7 @@ fn profiles() -> Vec<Profile> {
             0.17,
         ),
         // The grasp 0.3x the prior.
-        p(
+        profile(
             "soft 0.3x",
             Truth {
                 theta_0: 0.08,
@@ -128,7 +140,7 @@ fn profiles() -> Vec<Profile> {
             },
             1.0,
         ),
-        p(
+        profile(
             "stiff 3x",
             Truth {
                 theta_0: 0.08,
@@ -137,7 +149,13 @@ fn profiles() -> Vec<Profile> {
             },
             0.17,
         ),
-        p(
+    ]
+}
+
+/// The loads: a tool, a stiffening spring with a tool, the mount told wrong.
+fn load_profiles(base: Truth, lin: Truth) -> Vec<Profile> {
+    vec![
+        profile(
             "tool 0.6 kg",
             Truth {
                 theta_0: 0.05,
@@ -147,7 +165,7 @@ fn profiles() -> Vec<Profile> {
             },
             0.17,
         ),
-        p(
+        profile(
             "stiffening c3 3",
             Truth {
                 theta_0: 0.05,
@@ -163,7 +181,7 @@ fn profiles() -> Vec<Profile> {
         // the next start's: the file parameters, a tare, the goal.
         Profile {
             lever_error: 0.05,
-            ..p(
+            ..profile(
                 "lever 5 cm",
                 Truth {
                     theta_0: 0.05,
@@ -192,7 +210,7 @@ struct RunOut {
 }
 
 fn targets(seed: u64) -> (f64, f64, f64) {
-    // As examples/simulate.rs and robustness.rs draw them.
+    // As examples/simulate.rs and robustness/ draw them.
     let mut rng = Rng::new(1000 + seed);
     (
         rng.range(0.15, 0.25),
@@ -307,8 +325,29 @@ fn row(md: &mut String, name: &str, unit: &str, pairs: &[(f64, Estimate)]) {
     );
 }
 
+/// The markdown: the calibrated values against the truth, then the time
+/// and the goals after it, per profile; then the failed calibrations.
 fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
     let mut md = String::new();
+    accuracy_header(&mut md, seeds);
+    let names: Vec<&str> = {
+        let mut v: Vec<&str> = specs.iter().map(|s| s.profile.name).collect();
+        v.dedup();
+        v
+    };
+    for name in &names {
+        accuracy_rows(&mut md, specs, rs, name);
+    }
+    time_header(&mut md, duration);
+    for name in &names {
+        time_row(&mut md, specs, rs, name);
+    }
+    failures(&mut md, specs, rs);
+    md
+}
+
+/// The title, the set-up, and the head of the table against the truth.
+fn accuracy_header(md: &mut String, seeds: u64) {
     let _ = writeln!(
         md,
         "# Calibration on the mock PR2's physics\n\n\
@@ -326,102 +365,131 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
          | profile | quantity | truth | calibrated (mean ± std) | reported std | RMS z | max \\|z\\| | \\|z\\| ≤ 2 |\n\
          |---|---|---|---|---|---|---|---|"
     );
-    let names: Vec<&str> = {
-        let mut v: Vec<&str> = specs.iter().map(|s| s.profile.name).collect();
-        v.dedup();
-        v
-    };
-    for name in &names {
-        let runs: Vec<(&Spec, &RunOut)> = specs
-            .iter()
-            .zip(rs)
-            .filter(|(s, _)| s.profile.name == *name)
-            .collect();
-        let ok: Vec<(&Truth, &CalibrationResult)> = runs
-            .iter()
-            .filter_map(|(s, r)| r.result.as_ref().map(|c| (&s.profile.truth, c)))
-            .collect();
-        let _ = writeln!(
+}
+
+/// A calibrated run's truth and result.
+type Calibrated<'a> = (&'a Truth, &'a CalibrationResult);
+
+/// The truth and estimate `f` picks from each calibrated run that has one.
+fn pick(ok: &[Calibrated], f: Pick) -> Vec<(f64, Estimate)> {
+    ok.iter().filter_map(|(t, r)| f(t, r)).collect()
+}
+
+/// One profile's rows against the truth: how many calibrated, then the
+/// grasp, the free space and the lever.
+fn accuracy_rows(md: &mut String, specs: &[Spec], rs: &[RunOut], name: &str) {
+    let runs: Vec<(&Spec, &RunOut)> = specs
+        .iter()
+        .zip(rs)
+        .filter(|(s, _)| s.profile.name == name)
+        .collect();
+    let ok: Vec<Calibrated> = runs
+        .iter()
+        .filter_map(|(s, r)| r.result.as_ref().map(|c| (&s.profile.truth, c)))
+        .collect();
+    let _ = writeln!(
+        md,
+        "| **{name}** | {} of {} calibrated | | | | | | |",
+        ok.len(),
+        runs.len()
+    );
+    grasp_rows(md, &ok);
+    free_space_rows(md, &ok);
+    lever_rows(md, &ok, spec_lever(specs, name));
+}
+
+/// `theta_0`, the secant and (for a stiffening spring) the tangent.
+fn grasp_rows(md: &mut String, ok: &[Calibrated]) {
+    row(
+        md,
+        "theta_0",
+        "rad",
+        &pick(ok, &|t, r| Some((t.theta_0, r.theta_0))),
+    );
+    row(
+        md,
+        "K_s secant",
+        "N m/rad",
+        &pick(ok, &|t, r| {
+            Some((t.secant(true_deflection(t, r)), r.ks_secant))
+        }),
+    );
+    if ok.iter().any(|(t, _)| t.c3 != 0.0) {
+        row(
             md,
-            "| **{name}** | {} of {} calibrated | | | | | | |",
-            ok.len(),
-            runs.len()
-        );
-        let pick =
-            |f: Pick| -> Vec<(f64, Estimate)> { ok.iter().filter_map(|(t, r)| f(t, r)).collect() };
-        row(
-            &mut md,
-            "theta_0",
-            "rad",
-            &pick(&|t, r| Some((t.theta_0, r.theta_0))),
-        );
-        row(
-            &mut md,
-            "K_s secant",
+            "K_s tangent",
             "N m/rad",
-            &pick(&|t, r| Some((t.secant(true_deflection(t, r)), r.ks_secant))),
-        );
-        if ok.iter().any(|(t, _)| t.c3 != 0.0) {
-            row(
-                &mut md,
-                "K_s tangent",
-                "N m/rad",
-                &pick(&|t, r| Some((t.tangent(true_deflection(t, r)), r.ks_tangent))),
-            );
-        }
-        row(
-            &mut md,
-            "tool mass",
-            "kg",
-            &pick(&|t, r| Some((t.tool_mass, r.tool_mass))),
-        );
-        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-            let label = format!("tool CoM {axis}");
-            row(
-                &mut md,
-                &label,
-                "m",
-                &pick(&|t, r| r.tool_com.map(|c| (t.tool_com_sensor()[k], c[k]))),
-            );
-        }
-        row(
-            &mut md,
-            "bias f_z",
-            "N",
-            &pick(&|t, r| Some((t.bias_force[2], r.bias[2]))),
-        );
-        row(
-            &mut md,
-            "bias tau_y",
-            "N m",
-            &pick(&|t, r| Some((t.bias_torque[1], r.bias[4]))),
-        );
-        row(
-            &mut md,
-            "lever delta",
-            "m",
-            &pick(&|_, r| {
-                r.lever
-                    .map(|l| (lever_truth(spec_lever(specs, name), r), l.delta))
+            &pick(ok, &|t, r| {
+                Some((t.tangent(true_deflection(t, r)), r.ks_tangent))
             }),
         );
-        let corrected: Vec<f64> = ok
-            .iter()
-            .filter_map(|(_, r)| r.lever.and_then(|l| l.corrected_translation))
-            .map(|t| t.x)
-            .collect();
-        if !corrected.is_empty() {
-            let _ = writeln!(
-                md,
-                "| | sensor.translation x corrected [m] | {:.4} | {:.4} ± {:.4} | | | | {}/{} corrected |",
-                compliant_pivot_sim::PhysicsParams::default().sensor_translation[0],
-                mean(&corrected),
-                std(&corrected),
-                corrected.len(),
-                ok.len()
-            );
-        }
     }
+}
+
+/// The tool's mass and centre of mass, and the bias's `f_z` and `tau_y`.
+fn free_space_rows(md: &mut String, ok: &[Calibrated]) {
+    row(
+        md,
+        "tool mass",
+        "kg",
+        &pick(ok, &|t, r| Some((t.tool_mass, r.tool_mass))),
+    );
+    for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+        let label = format!("tool CoM {axis}");
+        row(
+            md,
+            &label,
+            "m",
+            &pick(ok, &|t, r| {
+                r.tool_com.map(|c| (t.tool_com_sensor()[k], c[k]))
+            }),
+        );
+    }
+    row(
+        md,
+        "bias f_z",
+        "N",
+        &pick(ok, &|t, r| Some((t.bias_force[2], r.bias[2]))),
+    );
+    row(
+        md,
+        "bias tau_y",
+        "N m",
+        &pick(ok, &|t, r| Some((t.bias_torque[1], r.bias[4]))),
+    );
+}
+
+/// The lever's `delta` against the `lever_error` told, and the corrected
+/// `sensor.translation` x when any run corrected it.
+fn lever_rows(md: &mut String, ok: &[Calibrated], lever_error: f64) {
+    row(
+        md,
+        "lever delta",
+        "m",
+        &pick(ok, &|_, r| {
+            r.lever.map(|l| (lever_truth(lever_error, r), l.delta))
+        }),
+    );
+    let corrected: Vec<f64> = ok
+        .iter()
+        .filter_map(|(_, r)| r.lever.and_then(|l| l.corrected_translation))
+        .map(|t| t.x)
+        .collect();
+    if !corrected.is_empty() {
+        let _ = writeln!(
+            md,
+            "| | sensor.translation x corrected [m] | {:.4} | {:.4} ± {:.4} | | | | {}/{} corrected |",
+            compliant_pivot_sim::PhysicsParams::default().sensor_translation[0],
+            mean(&corrected),
+            std(&corrected),
+            corrected.len(),
+            ok.len()
+        );
+    }
+}
+
+/// The second table's title, what its goals are, and its head.
+fn time_header(md: &mut String, duration: f64) {
     let _ = writeln!(
         md,
         "\n## Time, and the goals after it\n\n\
@@ -436,44 +504,52 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
          | profile | calibrated | time [s] mean (max) | max speed [m/s, rad/s] | goals done (cal. / told) | \\|θc est err\\| cal. | told | \\|x_c est err\\| [mm] cal. | told | \\|θc task err\\| cal. | told |\n\
          |---|---|---|---|---|---|---|---|---|---|---|"
     );
-    for name in &names {
-        let runs: Vec<&RunOut> = specs
-            .iter()
-            .zip(rs)
-            .filter(|(s, _)| s.profile.name == *name)
-            .map(|(_, r)| r)
-            .collect();
-        let ok: Vec<&&RunOut> = runs.iter().filter(|r| r.result.is_some()).collect();
-        let times: Vec<f64> = ok.iter().map(|r| r.time).collect();
-        let tmax = times.iter().fold(0.0f64, |a, b| a.max(*b));
-        let (vmax, wmax) = ok.iter().fold((0.0f64, 0.0f64), |a, r| {
-            (a.0.max(r.max_speed.0), a.1.max(r.max_speed.1))
-        });
-        let cal: Vec<&GoalErrors> = ok.iter().map(|r| &r.calibrated).filter(|g| g.ok).collect();
-        let told: Vec<&GoalErrors> = runs.iter().map(|r| &r.told).filter(|g| g.ok).collect();
-        let stat = |g: &[&GoalErrors], f: &dyn Fn(&GoalErrors) -> f64, scale: f64| {
-            let v: Vec<f64> = g.iter().map(|e| f(e).abs() * scale).collect();
-            format!("{:.4} ± {:.4}", mean(&v), std(&v))
-        };
-        let _ = writeln!(
-            md,
-            "| {name} | {}/{} | {:.1} ({:.1}) | {:.3}, {:.3} | {}/{} | {} | {} | {} | {} | {} | {} |",
-            ok.len(),
-            runs.len(),
-            mean(&times),
-            tmax,
-            vmax,
-            wmax,
-            cal.len(),
-            told.len(),
-            stat(&cal, &|e| e.estimate[1], 1.0),
-            stat(&told, &|e| e.estimate[1], 1.0),
-            stat(&cal, &|e| e.estimate[0], 1e3),
-            stat(&told, &|e| e.estimate[0], 1e3),
-            stat(&cal, &|e| e.task[1], 1.0),
-            stat(&told, &|e| e.task[1], 1.0),
-        );
-    }
+}
+
+/// The mean ± seed-to-seed std of `|f| * scale` over the goals `g`.
+fn stat(g: &[&GoalErrors], f: &dyn Fn(&GoalErrors) -> f64, scale: f64) -> String {
+    let v: Vec<f64> = g.iter().map(|e| f(e).abs() * scale).collect();
+    format!("{:.4} ± {:.4}", mean(&v), std(&v))
+}
+
+/// One profile's time, speed and goals' errors (calibrated against told).
+fn time_row(md: &mut String, specs: &[Spec], rs: &[RunOut], name: &str) {
+    let runs: Vec<&RunOut> = specs
+        .iter()
+        .zip(rs)
+        .filter(|(s, _)| s.profile.name == name)
+        .map(|(_, r)| r)
+        .collect();
+    let ok: Vec<&&RunOut> = runs.iter().filter(|r| r.result.is_some()).collect();
+    let times: Vec<f64> = ok.iter().map(|r| r.time).collect();
+    let tmax = times.iter().fold(0.0f64, |a, b| a.max(*b));
+    let (vmax, wmax) = ok.iter().fold((0.0f64, 0.0f64), |a, r| {
+        (a.0.max(r.max_speed.0), a.1.max(r.max_speed.1))
+    });
+    let cal: Vec<&GoalErrors> = ok.iter().map(|r| &r.calibrated).filter(|g| g.ok).collect();
+    let told: Vec<&GoalErrors> = runs.iter().map(|r| &r.told).filter(|g| g.ok).collect();
+    let _ = writeln!(
+        md,
+        "| {name} | {}/{} | {:.1} ({:.1}) | {:.3}, {:.3} | {}/{} | {} | {} | {} | {} | {} | {} |",
+        ok.len(),
+        runs.len(),
+        mean(&times),
+        tmax,
+        vmax,
+        wmax,
+        cal.len(),
+        told.len(),
+        stat(&cal, &|e| e.estimate[1], 1.0),
+        stat(&told, &|e| e.estimate[1], 1.0),
+        stat(&cal, &|e| e.estimate[0], 1e3),
+        stat(&told, &|e| e.estimate[0], 1e3),
+        stat(&cal, &|e| e.task[1], 1.0),
+        stat(&told, &|e| e.task[1], 1.0),
+    );
+}
+
+/// The failed calibrations' list, if any failed.
+fn failures(md: &mut String, specs: &[Spec], rs: &[RunOut]) {
     let failures: Vec<String> = specs
         .iter()
         .zip(rs)
@@ -486,7 +562,6 @@ fn tables(specs: &[Spec], rs: &[RunOut], seeds: u64, duration: f64) -> String {
     if !failures.is_empty() {
         let _ = writeln!(md, "\nFailed calibrations:\n\n{}", failures.join("\n"));
     }
-    md
 }
 
 fn main() {

@@ -179,6 +179,52 @@ fn residuals(p: &Params, pls: &[Plateau], w: &DMatrix<f64>) -> Option<DVector<f6
     Some(w * r)
 }
 
+/// The Jacobian of [`residuals`] in the `free` parameters at `p`, by central
+/// differences (steps of `1e-6` times the parameter or its [`SCALE`]).
+fn jacobian(p: &Params, pls: &[Plateau], w: &DMatrix<f64>, free: &[usize]) -> Option<DMatrix<f64>> {
+    let mut j = DMatrix::zeros(2 * pls.len(), free.len());
+    for (c, &k) in free.iter().enumerate() {
+        let h = 1e-6 * p[k].abs().max(SCALE[k]);
+        let (mut a, mut b) = (*p, *p);
+        a[k] += h;
+        b[k] -= h;
+        // The residual is y - h(p): its derivative is -dh/dp.
+        let col = (residuals(&b, pls, w)? - residuals(&a, pls, w)?) / (2.0 * h);
+        j.set_column(c, &col);
+    }
+    Some(j)
+}
+
+/// The step of Levenberg-Marquardt with Marquardt's scaling: the solution
+/// of `(A + lambda diag(A)) step = J^T r`, `A = J^T J`; `None` when singular.
+fn damped_step(j: &DMatrix<f64>, r: &DVector<f64>, lambda: f64) -> Option<DVector<f64>> {
+    let a = j.transpose() * j;
+    let g = j.transpose() * r;
+    let mut damped = a.clone();
+    for i in 0..j.ncols() {
+        damped[(i, i)] += lambda * a[(i, i)].max(1e-30);
+    }
+    damped.cholesky().map(|c| c.solve(&g))
+}
+
+/// The fit at `p` of cost `chi2`: `p`, the covariance `(J^T J)^-1` inflated
+/// by `max(1, chi2/dof)`, and `chi2/dof`; `None` unless all are finite.
+fn solution(
+    p: Params,
+    cost: f64,
+    pls: &[Plateau],
+    w: &DMatrix<f64>,
+    free: &[usize],
+) -> Option<Solution> {
+    let j = jacobian(&p, pls, w, free)?;
+    let inv = (j.transpose() * &j).cholesky()?.inverse();
+    let dof = (2 * pls.len()).saturating_sub(free.len());
+    let fit = if dof > 0 { cost / dof as f64 } else { 1.0 };
+    let cov = inv * fit.max(1.0);
+    (p.iter().all(|x| x.is_finite()) && cov.iter().all(|x| x.is_finite()) && fit.is_finite())
+        .then_some((p, cov, fit))
+}
+
 /// The free parameters' estimate, covariance (inflated by `max(1, chi2/dof)`)
 /// and `chi2/dof`, by Levenberg-Marquardt with central differences.
 fn levenberg_marquardt(
@@ -187,32 +233,13 @@ fn levenberg_marquardt(
     p0: Params,
     free: &[usize],
 ) -> Option<Solution> {
-    let jac = |p: &Params| -> Option<DMatrix<f64>> {
-        let mut j = DMatrix::zeros(2 * pls.len(), free.len());
-        for (c, &k) in free.iter().enumerate() {
-            let h = 1e-6 * p[k].abs().max(SCALE[k]);
-            let (mut a, mut b) = (*p, *p);
-            a[k] += h;
-            b[k] -= h;
-            // The residual is y - h(p): its derivative is -dh/dp.
-            let col = (residuals(&b, pls, w)? - residuals(&a, pls, w)?) / (2.0 * h);
-            j.set_column(c, &col);
-        }
-        Some(j)
-    };
     let mut p = p0;
     let mut r = residuals(&p, pls, w)?;
     let mut cost = r.norm_squared();
     let mut lambda = 1e-3;
     for _ in 0..200 {
-        let j = jac(&p)?;
-        let a = j.transpose() * &j;
-        let g = j.transpose() * &r;
-        let mut damped = a.clone();
-        for i in 0..free.len() {
-            damped[(i, i)] += lambda * a[(i, i)].max(1e-30);
-        }
-        let Some(step) = damped.cholesky().map(|c| c.solve(&g)) else {
+        let j = jacobian(&p, pls, w, free)?;
+        let Some(step) = damped_step(&j, &r, lambda) else {
             lambda *= 10.0;
             continue;
         };
@@ -239,13 +266,7 @@ fn levenberg_marquardt(
             }
         }
     }
-    let j = jac(&p)?;
-    let inv = (j.transpose() * &j).cholesky()?.inverse();
-    let dof = (2 * pls.len()).saturating_sub(free.len());
-    let fit = if dof > 0 { cost / dof as f64 } else { 1.0 };
-    let cov = inv * fit.max(1.0);
-    (p.iter().all(|x| x.is_finite()) && cov.iter().all(|x| x.is_finite()) && fit.is_finite())
-        .then_some((p, cov, fit))
+    solution(p, cost, pls, w, free)
 }
 
 /// The fit of the module documentation over `plateaus`; `common` the
@@ -274,6 +295,49 @@ pub fn fit_form(
     lever: bool,
     force: Option<(bool, bool)>,
 ) -> Result<GraspFit, GraspError> {
+    let geo = in_contact(plateaus)?;
+    let w = whitening(plateaus, common)?;
+    let p0 = first_guess(plateaus, &geo)?;
+    let forms = forms(plateaus.len(), lever, force);
+    let (score, free, (p, cov, fit)) = best_form(plateaus, &w, p0, forms)?;
+    let stiffening = free.contains(&2);
+    let lever = free.contains(&4);
+    let var = |k: usize| {
+        free.iter()
+            .position(|&f| f == k)
+            .map_or(0.0, |c| cov[(c, c)])
+    };
+    // The working point, and the stiffness there as functions of the parameters.
+    let wp = working_plateau(plateaus, working_force)?;
+    let std_of = |f: &dyn Fn(&Params) -> f64| propagated_std(&p, &free, &cov, f);
+    let ks = secant(&wp, &p);
+    if !(ks > 0.0 && p[0] > 0.0) {
+        return Err(GraspError::NotASpring(ks.min(p[0])));
+    }
+    Ok(GraspFit {
+        theta_0: p[1],
+        theta_0_std: var(1).sqrt(),
+        k1: p[0],
+        k3: p[2],
+        length: p[3],
+        length_std: var(3).sqrt(),
+        delta: lever.then(|| (p[4], var(4).sqrt())),
+        stiffening,
+        working_deflection: deflection(&wp, &p),
+        working_point: (wp.y_e, wp.theta_e, -wp.f_ey),
+        secant: ks,
+        secant_std: std_of(&|q| secant(&wp, q)),
+        tangent: tangent(&wp, &p),
+        tangent_std: std_of(&|q| tangent(&wp, q)),
+        fit,
+        score,
+    })
+}
+
+/// The plateaus' [`Plateau::geometry`], refused unless there are at least
+/// three, all finite and all in the contact of design §2 (`f_ey < 0`,
+/// `dx > 0`).
+fn in_contact(plateaus: &[Plateau]) -> Result<Vec<Geometry>, GraspError> {
     let n = plateaus.len();
     if n < 3 {
         return Err(GraspError::TooFew(n));
@@ -292,8 +356,14 @@ pub fn fit_form(
     {
         return Err(GraspError::NotInContact);
     }
-    // The covariance of the stacked (tau_e, f_ey): each plateau's own,
-    // and the common one in every pair of plateaus; whitened by its factor.
+    Ok(geo)
+}
+
+/// The whitening `W = L^-1` of [`residuals`]: `C = L L^T` the covariance of
+/// the stacked `(tau_e, f_ey)`, each plateau's own and the `common` one in
+/// every pair of plateaus.
+fn whitening(plateaus: &[Plateau], common: &Matrix2<f64>) -> Result<DMatrix<f64>, GraspError> {
+    let n = plateaus.len();
     let mut c = DMatrix::zeros(2 * n, 2 * n);
     for (j, pl) in plateaus.iter().enumerate() {
         for k in 0..n {
@@ -301,13 +371,17 @@ pub fn fit_form(
             c.view_mut((2 * j, 2 * k), (2, 2)).copy_from(&block);
         }
     }
-    let w = c
-        .cholesky()
+    c.cholesky()
         .and_then(|l| l.l().try_inverse())
-        .ok_or(GraspError::Singular)?;
-    // A first guess from the straight line tau = a + b phi (k1 = b, theta_0 = a / b)
-    // and the mean length.
-    let nf = n as f64;
+        .ok_or(GraspError::Singular)
+}
+
+/// A first guess from the straight line `tau = a + b phi` (`k1 = b`,
+/// `theta_0 = a / b`) and the mean length (weighted by `1 / var(dx)`);
+/// refused when the deflections `phi` do not spread beyond their noise or
+/// the slope is not positive.
+fn first_guess(plateaus: &[Plateau], geo: &[Geometry]) -> Result<Params, GraspError> {
+    let nf = plateaus.len() as f64;
     let mp = geo.iter().map(|g| g.phi).sum::<f64>() / nf;
     let mt = plateaus.iter().map(|p| p.tau_e).sum::<f64>() / nf;
     let sxx: f64 = geo.iter().map(|g| (g.phi - mp).powi(2)).sum();
@@ -331,11 +405,13 @@ pub fn fit_form(
             let wt = 1.0 / g.var_dx.max(1e-12);
             (sw + wt, sl + wt * g.dx.hypot(p.y_e))
         });
-    let p0: Params = [b, (mt - b * mp) / b, 0.0, l / lw, 0.0];
-    // The forms, simplest first: linear, cubic, and with `lever` the same
-    // with the lever's error. An extra parameter must lower chi2 by more than
-    // EXTRA_PARAMETER; of forms with as many, the lower chi2 (the earlier on
-    // a tie: the configured lever, the linear spring).
+    Ok([b, (mt - b * mp) / b, 0.0, l / lw, 0.0])
+}
+
+/// The forms (their free parameters), simplest first: linear, cubic (at
+/// least four plateaus), and with `lever` the same with the lever's error
+/// `delta`; only the one `force = (cubic, lever)` names when given.
+fn forms(n: usize, lever: bool, force: Option<(bool, bool)>) -> Vec<Vec<usize>> {
     let mut forms: Vec<Vec<usize>> = vec![vec![0, 1, 3]];
     if n >= 4 {
         forms.push(vec![0, 1, 2, 3]);
@@ -349,10 +425,25 @@ pub fn fit_form(
     if let Some(f) = force {
         forms.retain(|free| f == (free.contains(&2), free.contains(&4)));
     }
-    let linear = levenberg_marquardt(plateaus, &w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
+    forms
+}
+
+/// The chosen form's score (`chi2 + EXTRA_PARAMETER * parameters`), free
+/// parameters and fit, each form started from the linear fit. An extra
+/// parameter must lower chi2 by more than [`EXTRA_PARAMETER`]; of forms
+/// with as many, the lower chi2 (the earlier on a tie: the configured
+/// lever, the linear spring).
+fn best_form(
+    plateaus: &[Plateau],
+    w: &DMatrix<f64>,
+    p0: Params,
+    forms: Vec<Vec<usize>>,
+) -> Result<(f64, Vec<usize>, Solution), GraspError> {
+    let n = plateaus.len();
+    let linear = levenberg_marquardt(plateaus, w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
     let mut best: Option<(f64, Vec<usize>, Solution)> = None;
     for free in forms {
-        let Some(sol) = levenberg_marquardt(plateaus, &w, linear.0, &free) else {
+        let Some(sol) = levenberg_marquardt(plateaus, w, linear.0, &free) else {
             continue;
         };
         let dof = (2 * n).saturating_sub(free.len()).max(1);
@@ -361,16 +452,12 @@ pub fn fit_form(
             best = Some((score, free, sol));
         }
     }
-    let (score, free, (p, cov, fit)) = best.ok_or(GraspError::Singular)?;
-    let stiffening = free.contains(&2);
-    let lever = free.contains(&4);
-    let var = |k: usize| {
-        free.iter()
-            .position(|&f| f == k)
-            .map_or(0.0, |c| cov[(c, c)])
-    };
-    // The working point, and the stiffness there as functions of the parameters.
-    let wp = plateaus
+    best.ok_or(GraspError::Singular)
+}
+
+/// The working point: the plateau whose push `-f_ey` is nearest `working_force`.
+fn working_plateau(plateaus: &[Plateau], working_force: f64) -> Result<Plateau, GraspError> {
+    plateaus
         .iter()
         .min_by(|x, y| {
             let ex = (-x.f_ey - working_force).abs();
@@ -378,45 +465,44 @@ pub fn fit_form(
             ex.total_cmp(&ey)
         })
         .copied()
-        .ok_or(GraspError::TooFew(0))?;
-    let deflection = |p: &Params| (wp.y_e / p[3]).clamp(-1.0, 1.0).asin() - wp.theta_e + p[1];
-    let secant = |p: &Params| p[0] + p[2] * deflection(p).powi(2);
-    let tangent = |p: &Params| p[0] + 3.0 * p[2] * deflection(p).powi(2);
-    let std_of = |f: &dyn Fn(&Params) -> f64| {
-        let g = DVector::from_iterator(
-            free.len(),
-            free.iter().map(|&k| {
-                let h = 1e-6 * p[k].abs().max(SCALE[k]);
-                let (mut a, mut b) = (p, p);
-                a[k] += h;
-                b[k] -= h;
-                (f(&a) - f(&b)) / (2.0 * h)
-            }),
-        );
-        (g.transpose() * &cov * g)[0].max(0.0).sqrt()
-    };
-    let ks = secant(&p);
-    if !(ks > 0.0 && p[0] > 0.0) {
-        return Err(GraspError::NotASpring(ks.min(p[0])));
-    }
-    Ok(GraspFit {
-        theta_0: p[1],
-        theta_0_std: var(1).sqrt(),
-        k1: p[0],
-        k3: p[2],
-        length: p[3],
-        length_std: var(3).sqrt(),
-        delta: lever.then(|| (p[4], var(4).sqrt())),
-        stiffening,
-        working_deflection: deflection(&p),
-        working_point: (wp.y_e, wp.theta_e, -wp.f_ey),
-        secant: ks,
-        secant_std: std_of(&secant),
-        tangent: tangent(&p),
-        tangent_std: std_of(&tangent),
-        fit,
-        score,
-    })
+        .ok_or(GraspError::TooFew(0))
+}
+
+/// The deflection `d = asin(y_e / L) - theta_e + theta_0` at the working
+/// plateau `wp` for the parameters `p`.
+fn deflection(wp: &Plateau, p: &Params) -> f64 {
+    (wp.y_e / p[3]).clamp(-1.0, 1.0).asin() - wp.theta_e + p[1]
+}
+
+/// The secant `s(d) / d = k1 + k3 d^2` at the working plateau.
+fn secant(wp: &Plateau, p: &Params) -> f64 {
+    p[0] + p[2] * deflection(wp, p).powi(2)
+}
+
+/// The tangent `s'(d) = k1 + 3 k3 d^2` at the working plateau.
+fn tangent(wp: &Plateau, p: &Params) -> f64 {
+    p[0] + 3.0 * p[2] * deflection(wp, p).powi(2)
+}
+
+/// The std of `f(p)` by first-order propagation of the `free` parameters'
+/// covariance `cov`, the gradient by central differences.
+fn propagated_std(
+    p: &Params,
+    free: &[usize],
+    cov: &DMatrix<f64>,
+    f: &dyn Fn(&Params) -> f64,
+) -> f64 {
+    let g = DVector::from_iterator(
+        free.len(),
+        free.iter().map(|&k| {
+            let h = 1e-6 * p[k].abs().max(SCALE[k]);
+            let (mut a, mut b) = (*p, *p);
+            a[k] += h;
+            b[k] -= h;
+            (f(&a) - f(&b)) / (2.0 * h)
+        }),
+    );
+    (g.transpose() * cov * g)[0].max(0.0).sqrt()
 }
 
 #[cfg(test)]

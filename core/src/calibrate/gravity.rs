@@ -190,54 +190,13 @@ fn ols(a: &DMatrix<f64>, y: &DVector<f64>, var: f64) -> Option<(DVector<f64>, DM
 /// The fit of the module documentation; refused with fewer than three
 /// orientations or a [`spread`] below `min_spread`.
 pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, GravityError> {
+    let sp = check_means(means, min_spread)?;
     let n = means.len();
-    if n < 3 {
-        return Err(GravityError::TooFew(n));
-    }
-    let finite = means.iter().all(|s| {
-        s.gravity
-            .iter()
-            .chain(&s.force)
-            .chain(&s.torque)
-            .all(|x| x.is_finite())
-            && s.gravity.norm() > 0.0
-    });
-    if !finite {
-        return Err(GravityError::Singular);
-    }
-    let sp = spread(means.iter().map(|s| s.gravity));
-    if sp.is_nan() || sp < min_spread {
-        return Err(GravityError::Coplanar {
-            spread: sp,
-            min: min_spread,
-        });
-    }
     let var_f = means.iter().map(|s| s.var_force).sum::<f64>() / n as f64;
     let var_t = means.iter().map(|s| s.var_torque).sum::<f64>() / n as f64;
-    // Forces: [m, b_f].
-    let mut a = DMatrix::zeros(3 * n, 4);
-    let mut y = DVector::zeros(3 * n);
-    for (i, s) in means.iter().enumerate() {
-        for j in 0..3 {
-            a[(3 * i + j, 0)] = s.gravity[j];
-            a[(3 * i + j, 1 + j)] = 1.0;
-            y[3 * i + j] = s.force[j];
-        }
-    }
+    let (a, y) = force_system(means);
     let (pf, cf, force_fit) = ols(&a, &y, var_f).ok_or(GravityError::Singular)?;
-    // Torques: [q, b_tau].
-    let mut a = DMatrix::zeros(3 * n, 6);
-    let mut y = DVector::zeros(3 * n);
-    for (i, s) in means.iter().enumerate() {
-        let m = cross_matrix(&s.gravity);
-        for j in 0..3 {
-            for k in 0..3 {
-                a[(3 * i + j, k)] = m[(j, k)];
-            }
-            a[(3 * i + j, 3 + j)] = 1.0;
-            y[3 * i + j] = s.torque[j];
-        }
-    }
+    let (a, y) = torque_system(means);
     let (pt, ct, torque_fit) = ols(&a, &y, var_t).ok_or(GravityError::Singular)?;
     let r = &y - &a * &pt;
     let max_torque_residual = r.amax();
@@ -245,19 +204,7 @@ pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, 
     let var_m = cf[(0, 0)];
     let q = Vector3::new(pt[0], pt[1], pt[2]);
     let cov_q = ct.fixed_view::<3, 3>(0, 0).into_owned();
-    // c = q / m: dc = dq / m - q dm / m^2 (q and m from different channels,
-    // taken as independent).
-    let (com, com_cov) = if mass != 0.0 {
-        (
-            q / mass,
-            cov_q / (mass * mass) + q * q.transpose() * (var_m / mass.powi(4)),
-        )
-    } else {
-        (
-            Vector3::zeros(),
-            Matrix3::from_diagonal_element(f64::INFINITY),
-        )
-    };
+    let (com, com_cov) = centre_of_mass(&q, &cov_q, mass, var_m);
     Ok(GravityFit {
         mass,
         mass_std: var_m.sqrt(),
@@ -281,6 +228,88 @@ pub fn fit_gravity(means: &[StaticMean], min_spread: f64) -> Result<GravityFit, 
         force_cov: Matrix4::from_fn(|i, j| cf[(i, j)]),
         torque_cov: Matrix6::from_fn(|i, j| ct[(i, j)]),
     })
+}
+
+/// The means' [`spread`], refused with fewer than three, a non-finite or
+/// zero gravity or reading, or a spread below `min_spread`.
+fn check_means(means: &[StaticMean], min_spread: f64) -> Result<f64, GravityError> {
+    let n = means.len();
+    if n < 3 {
+        return Err(GravityError::TooFew(n));
+    }
+    let finite = means.iter().all(|s| {
+        s.gravity
+            .iter()
+            .chain(&s.force)
+            .chain(&s.torque)
+            .all(|x| x.is_finite())
+            && s.gravity.norm() > 0.0
+    });
+    if !finite {
+        return Err(GravityError::Singular);
+    }
+    let sp = spread(means.iter().map(|s| s.gravity));
+    if sp.is_nan() || sp < min_spread {
+        return Err(GravityError::Coplanar {
+            spread: sp,
+            min: min_spread,
+        });
+    }
+    Ok(sp)
+}
+
+/// The forces' system `F_i = m g_i + b_f` as `y = A [m, b_f]`.
+fn force_system(means: &[StaticMean]) -> (DMatrix<f64>, DVector<f64>) {
+    let n = means.len();
+    let mut a = DMatrix::zeros(3 * n, 4);
+    let mut y = DVector::zeros(3 * n);
+    for (i, s) in means.iter().enumerate() {
+        for j in 0..3 {
+            a[(3 * i + j, 0)] = s.gravity[j];
+            a[(3 * i + j, 1 + j)] = 1.0;
+            y[3 * i + j] = s.force[j];
+        }
+    }
+    (a, y)
+}
+
+/// The torques' system `tau_i = q x g_i + b_tau` as `y = A [q, b_tau]`.
+fn torque_system(means: &[StaticMean]) -> (DMatrix<f64>, DVector<f64>) {
+    let n = means.len();
+    let mut a = DMatrix::zeros(3 * n, 6);
+    let mut y = DVector::zeros(3 * n);
+    for (i, s) in means.iter().enumerate() {
+        let m = cross_matrix(&s.gravity);
+        for j in 0..3 {
+            for k in 0..3 {
+                a[(3 * i + j, k)] = m[(j, k)];
+            }
+            a[(3 * i + j, 3 + j)] = 1.0;
+            y[3 * i + j] = s.torque[j];
+        }
+    }
+    (a, y)
+}
+
+/// `c = q / m` and its covariance: `dc = dq / m - q dm / m^2` (q and m from
+/// different channels, taken as independent); zero and infinite at `m = 0`.
+fn centre_of_mass(
+    q: &Vector3<f64>,
+    cov_q: &Matrix3<f64>,
+    mass: f64,
+    var_m: f64,
+) -> (Vector3<f64>, Matrix3<f64>) {
+    if mass != 0.0 {
+        (
+            q / mass,
+            cov_q / (mass * mass) + q * q.transpose() * (var_m / mass.powi(4)),
+        )
+    } else {
+        (
+            Vector3::zeros(),
+            Matrix3::from_diagonal_element(f64::INFINITY),
+        )
+    }
 }
 
 #[cfg(test)]

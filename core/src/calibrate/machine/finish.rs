@@ -1,8 +1,8 @@
 //! The result (docs/design.md §11): the grasp fits on the plateaus, the
 //! check that they tell the forms apart, the lever check.
 
-use super::CalibrationInput;
-use crate::calibrate::grasp;
+use super::{CalibrationInput, FreeSpace};
+use crate::calibrate::grasp::{self, GraspFit};
 use crate::calibrate::{CalibrationResult, CheckFailure, Estimate, Frame, LeverCheck};
 use nalgebra::UnitQuaternion;
 
@@ -17,8 +17,34 @@ impl super::Calibration {
         let fs = self
             .free
             .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
-        // The form chosen, the lever's error fitted when it explains the
-        // plateaus better than the configured lever (design §11, "Lever").
+        let (spring, with) = self.grasp_fits()?;
+        self.check_apart(&spring)?;
+        let lever = self.lever_check(i, q0, &spring, with);
+        let (com, bias) = free_space_estimates(&fs, i);
+        let fit = &fs.fit;
+        Ok(CalibrationResult {
+            tool_mass: Estimate::new(fit.mass, fit.mass_std, Frame::None),
+            tool_com: com,
+            bias,
+            noise: fs.noise,
+            free_space_residual: fit.max_torque_residual,
+            free_space_pivot_bound: fit.max_torque_residual / i.ks_prior.max(1e-9),
+            theta_0: Estimate::new(spring.theta_0, spring.theta_0_std, Frame::Grasp),
+            ks_secant: Estimate::new(spring.secant, spring.secant_std, Frame::Grasp),
+            ks_tangent: Estimate::new(spring.tangent, spring.tangent_std, Frame::Grasp),
+            stiffening: spring.stiffening,
+            working_deflection: spring.working_deflection,
+            working_point: spring.working_point,
+            lever,
+            duration: now - self.start.unwrap_or(now),
+        })
+    }
+
+    /// The form chosen, and the same spring with the lever's error fitted:
+    /// the chosen itself when it has it (design §11, "Lever").
+    fn grasp_fits(&self) -> Result<(GraspFit, Option<GraspFit>), CheckFailure> {
+        // The lever's error fitted when it explains the plateaus better than
+        // the configured lever.
         let wf = self.req.working_force;
         let spring = grasp::fit_grasp(&self.plateaus, &self.common, wf, true)
             .map_err(CheckFailure::Grasp)?;
@@ -33,10 +59,15 @@ impl super::Calibration {
             )
             .ok(),
         };
-        // The best form of the other family (with the lever's error if the
-        // chosen has none, and the other way): a stiffening spring and a lever
-        // error bend the plateaus alike. Fitting as well and disagreeing on
-        // theta_0, the plateaus cannot tell them apart.
+        Ok((spring, with))
+    }
+
+    /// The best form of the other family (with the lever's error if the
+    /// chosen has none, and the other way): a stiffening spring and a lever
+    /// error bend the plateaus alike. Fitting as well and disagreeing on
+    /// theta_0, the plateaus cannot tell them apart: ambiguous.
+    fn check_apart(&self, spring: &GraspFit) -> Result<(), CheckFailure> {
+        let wf = self.req.working_force;
         let other = if spring.delta.is_some() {
             grasp::fit_grasp(&self.plateaus, &self.common, wf, false).ok()
         } else {
@@ -57,10 +88,22 @@ impl super::Calibration {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// The lever check from the fit `with` the lever's error: the
+    /// translation corrected when the chosen form has the error, it is
+    /// beyond `lever_sigmas` and the angle axis is not across the surface.
+    fn lever_check(
+        &self,
+        i: &CalibrationInput,
+        q0: UnitQuaternion<f64>,
+        spring: &GraspFit,
+        with: Option<GraspFit>,
+    ) -> Option<LeverCheck> {
         let a_ee = i.geom.angle_axis.unit();
         let cos = (q0 * a_ee).dot(&i.surface.t);
-        let lever = with
-            .and_then(|g| g.delta.map(|d| (g, d)))
+        with.and_then(|g| g.delta.map(|d| (g, d)))
             .map(|(g, (delta, sd))| {
                 let significant = spring.delta.is_some()
                     && delta.abs() > self.req.lever_sigmas * sd
@@ -74,37 +117,30 @@ impl super::Calibration {
                     length: g.length,
                     corrected_translation: corrected,
                 }
-            });
-        let fit = &fs.fit;
-        let com = fit.com_identified().then(|| {
-            std::array::from_fn(|k| {
-                Estimate::new(fit.com[k], fit.com_cov[(k, k)].sqrt(), Frame::Sensor)
             })
-        });
-        // The fit's bias; replaced by the one measured at the end (final_bias).
-        let b = [fit.bias_force, fit.bias_torque];
-        let bias = std::array::from_fn(|k| {
-            Estimate::new(
-                i.geom.sign * b[k / 3][k % 3],
-                fit.bias_std[k],
-                Frame::Sensor,
-            )
-        });
-        Ok(CalibrationResult {
-            tool_mass: Estimate::new(fit.mass, fit.mass_std, Frame::None),
-            tool_com: com,
-            bias,
-            noise: fs.noise,
-            free_space_residual: fit.max_torque_residual,
-            free_space_pivot_bound: fit.max_torque_residual / i.ks_prior.max(1e-9),
-            theta_0: Estimate::new(spring.theta_0, spring.theta_0_std, Frame::Grasp),
-            ks_secant: Estimate::new(spring.secant, spring.secant_std, Frame::Grasp),
-            ks_tangent: Estimate::new(spring.tangent, spring.tangent_std, Frame::Grasp),
-            stiffening: spring.stiffening,
-            working_deflection: spring.working_deflection,
-            working_point: spring.working_point,
-            lever,
-            duration: now - self.start.unwrap_or(now),
-        })
     }
+}
+
+/// The free-space fit's centre of mass (when its mass is significant) and
+/// bias in the sign of the raw reading, sensor frame.
+fn free_space_estimates(
+    fs: &FreeSpace,
+    i: &CalibrationInput,
+) -> (Option<[Estimate; 3]>, [Estimate; 6]) {
+    let fit = &fs.fit;
+    let com = fit.com_identified().then(|| {
+        std::array::from_fn(|k| {
+            Estimate::new(fit.com[k], fit.com_cov[(k, k)].sqrt(), Frame::Sensor)
+        })
+    });
+    // The fit's bias; replaced by the one measured at the end (final_bias).
+    let b = [fit.bias_force, fit.bias_torque];
+    let bias = std::array::from_fn(|k| {
+        Estimate::new(
+            i.geom.sign * b[k / 3][k % 3],
+            fit.bias_std[k],
+            Frame::Sensor,
+        )
+    });
+    (com, bias)
 }
