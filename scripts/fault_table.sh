@@ -2,7 +2,7 @@
 # docs/faults.md: after any fault, the next goal works. Every fault injected
 # into the engine's samples (or calls made to it) x duration x phase, then a
 # recovery goal in the same engine, with the untouched defaults, on the
-# library alone in simulated time (core/examples/faults.rs).
+# library alone in simulated time (core/examples/faults/).
 # Usage: scripts/fault_table.sh [runner options, e.g. --seeds 3 --long]
 # (FAULTS_OUT=FILE writes FILE instead of docs/faults.md.)
 set -euo pipefail

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # docs/robustness.md: every sensor model x regulation / pivoting x seeds, and
 # the faults that must still be caught, with the untouched defaults, on the
-# library alone in simulated time (core/examples/robustness.rs).
+# library alone in simulated time (core/examples/robustness/).
 # Usage: scripts/robustness_table.sh [runner options, e.g. --seeds 7 --jobs 2]
 set -euo pipefail
 cd "$(dirname "$0")/.."
