@@ -7,7 +7,7 @@ Run with the venv's interpreter (no other environment needed):
 
 Checks, in one process:
   1. imports: rclpy, the custom interfaces (compliant_pivot_msgs ContactState,
-     GroundTruth, Manipulate; the tf2_msgs TFMessage shim) and the message
+     GroundTruth, CalibratedValue, Manipulate, Calibrate; the tf2_msgs TFMessage shim) and the message
      packages of the wheels the project uses;
   2. a publish/subscribe round trip of ContactState (and TFMessage);
   3. an action round trip of Manipulate (ActionServer and ActionClient),
@@ -33,8 +33,8 @@ from cp_ros.env import DOMAIN_RANGE, configure_environment, reserved_domain
 REQUIRED_IMPORTS = [
     ("rclpy", ["init", "create_node"]),
     ("rclpy.action", ["ActionServer", "ActionClient"]),
-    ("compliant_pivot_msgs.msg", ["ContactState", "GroundTruth"]),
-    ("compliant_pivot_msgs.action", ["Manipulate"]),
+    ("compliant_pivot_msgs.msg", ["ContactState", "GroundTruth", "CalibratedValue"]),
+    ("compliant_pivot_msgs.action", ["Manipulate", "Calibrate"]),
     ("tf2_msgs.msg", ["TFMessage"]),
     ("std_msgs.msg", ["Header"]),
     ("builtin_interfaces.msg", ["Time"]),
@@ -62,15 +62,23 @@ def check_imports() -> None:
     if missing:
         raise AssertionError("imports failed:\n  " + "\n  ".join(missing))
     # Constants and field names of the contract (docs/design.md section 8).
-    from compliant_pivot_msgs.action import Manipulate
-    from compliant_pivot_msgs.msg import ContactState
+    from compliant_pivot_msgs.action import Calibrate, Manipulate
+    from compliant_pivot_msgs.msg import CalibratedValue, ContactState
 
     assert ContactState.MODE_FAULT == 5 and ContactState.MODE_PIVOT == 3
+    assert ContactState.MODE_CALIBRATE == 6
     assert Manipulate.Goal.MODE_PIVOT == 1
     state = ContactState()
     assert len(state.covariance) == 16 and len(state.innovation) == 3
     assert isinstance(Manipulate.Result().final_state, ContactState)
     assert isinstance(Manipulate.Feedback().state, ContactState)
+    goal = Calibrate.Goal(parameter_file="/tmp/grasp.yaml", force_levels=[0.4, 0.8, 1.2])
+    assert goal.timeout == 0.0 and list(goal.force_levels) == [0.4, 0.8, 1.2]
+    value = CalibratedValue(name="estimator.theta_0", value=[0.08], std=[0.001], frame="grasp")
+    result = Calibrate.Result(success=True, values=[value], parameters="x")
+    assert result.values[0].frame == "grasp"
+    feedback = Calibrate.Feedback(phase="excite", index=2, of=6, holding=True)
+    assert (feedback.elapsed, feedback.push) == (0.0, 0.0)
 
 
 def _sample_contact_state(stamp_sec: int):

@@ -90,19 +90,37 @@ fn check_msg<T: RosMsg>(root: &Path) {
 fn custom_messages_match_msg_dir() {
     let root = repo().join("msg");
     check_msg::<ContactState>(&root);
+    check_msg::<CalibratedValue>(&root);
     check_msg::<TFMessage>(&root);
 }
 
-#[test]
-fn manipulate_action_matches() {
-    let file = repo().join("msg/compliant_pivot_msgs/action/Manipulate.action");
+/// An action file's three parts against the goal, result and feedback structs.
+fn check_action<G: RosMsg, R: RosMsg, F: RosMsg>(name: &str) {
+    let file = repo().join(format!("msg/compliant_pivot_msgs/action/{name}.action"));
     let text = read(&file);
     let parts: Vec<&str> = text.split("\n---").collect();
     assert_eq!(parts.len(), 3, "{}: goal, result, feedback", file.display());
     let pkg = "compliant_pivot_msgs";
-    assert_same::<ManipulateGoal>(&file, parse_fields(parts[0], pkg));
-    assert_same::<ManipulateResult>(&file, parse_fields(parts[1], pkg));
-    assert_same::<ManipulateFeedback>(&file, parse_fields(parts[2], pkg));
+    for (n, t) in [
+        (G::NAME, "_Goal"),
+        (R::NAME, "_Result"),
+        (F::NAME, "_Feedback"),
+    ] {
+        assert_eq!(n, format!("{name}{t}"), "the ROS type names of {name}");
+    }
+    assert_same::<G>(&file, parse_fields(parts[0], pkg));
+    assert_same::<R>(&file, parse_fields(parts[1], pkg));
+    assert_same::<F>(&file, parse_fields(parts[2], pkg));
+}
+
+#[test]
+fn manipulate_action_matches() {
+    check_action::<ManipulateGoal, ManipulateResult, ManipulateFeedback>("Manipulate");
+}
+
+#[test]
+fn calibrate_action_matches() {
+    check_action::<CalibrateGoal, CalibrateResult, CalibrateFeedback>("Calibrate");
 }
 
 #[test]
@@ -115,6 +133,7 @@ fn constants_match() {
         ("MODE_PIVOT", ContactState::MODE_PIVOT),
         ("MODE_HOLD", ContactState::MODE_HOLD),
         ("MODE_FAULT", ContactState::MODE_FAULT),
+        ("MODE_CALIBRATE", ContactState::MODE_CALIBRATE),
         ("HEALTH_NIS", ContactState::HEALTH_NIS),
         ("HEALTH_THETA_PINNED", ContactState::HEALTH_THETA_PINNED),
         ("HEALTH_KS_PINNED", ContactState::HEALTH_KS_PINNED),
@@ -132,6 +151,7 @@ fn constants_match() {
     use compliant_pivot_core::modes::Mode;
     assert_eq!(Mode::Fault as u8, ContactState::MODE_FAULT);
     assert_eq!(Mode::Pivot as u8, ContactState::MODE_PIVOT);
+    assert_eq!(Mode::Calibrate as u8, ContactState::MODE_CALIBRATE);
     // The health bits are the monitor's.
     use compliant_pivot_core::health::Flags;
     assert_eq!(Flags::NIS, ContactState::HEALTH_NIS);

@@ -18,7 +18,9 @@ find_package(action_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactState.msg"
   "msg/GroundTruth.msg"
+  "msg/CalibratedValue.msg"
   "action/Manipulate.action"
+  "action/Calibrate.action"
   DEPENDENCIES std_msgs action_msgs
 )
 

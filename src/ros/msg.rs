@@ -367,6 +367,7 @@ impl ContactState {
     pub const MODE_PIVOT: u8 = 3;
     pub const MODE_HOLD: u8 = 4;
     pub const MODE_FAULT: u8 = 5;
+    pub const MODE_CALIBRATE: u8 = 6;
     pub const HEALTH_NIS: u8 = 1;
     pub const HEALTH_THETA_PINNED: u8 = 2;
     pub const HEALTH_KS_PINNED: u8 = 4;
@@ -402,6 +403,55 @@ ros_msg!(
 ros_msg!(
     /// compliant_pivot_msgs/action/Manipulate feedback.
     ManipulateFeedback = "compliant_pivot_msgs" / "Manipulate_Feedback" { state: ContactState }
+);
+
+ros_msg!(
+    /// compliant_pivot_msgs/CalibratedValue (msg/compliant_pivot_msgs/msg/CalibratedValue.msg).
+    CalibratedValue = "compliant_pivot_msgs" / "CalibratedValue" {
+        name: String,
+        value: Vec<f64>,
+        std: Vec<f64>,
+        frame: String,
+    }
+);
+ros_msg!(
+    /// compliant_pivot_msgs/action/Calibrate goal: zero (or empty) is the default.
+    CalibrateGoal = "compliant_pivot_msgs" / "Calibrate_Goal" {
+        parameter_file: String,
+        rotation_angle: f64,
+        rotation_speed: f64,
+        settle_time: f64,
+        dwell_time: f64,
+        noise_time: f64,
+        approach_speed: f64,
+        max_descent: f64,
+        contact_force: f64,
+        force_levels: Vec<f64>,
+        working_force: f64,
+        press_speed: f64,
+        press_timeout: f64,
+        timeout: f64,
+    }
+);
+ros_msg!(
+    /// compliant_pivot_msgs/action/Calibrate result.
+    CalibrateResult = "compliant_pivot_msgs" / "Calibrate_Result" {
+        success: bool,
+        message: String,
+        values: Vec<CalibratedValue>,
+        parameters: String,
+    }
+);
+ros_msg!(
+    /// compliant_pivot_msgs/action/Calibrate feedback.
+    CalibrateFeedback = "compliant_pivot_msgs" / "Calibrate_Feedback" {
+        phase: String,
+        index: u32,
+        of: u32,
+        holding: bool,
+        elapsed: f64,
+        push: f64,
+    }
 );
 
 /// The identity quaternion.

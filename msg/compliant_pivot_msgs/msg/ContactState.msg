@@ -8,6 +8,7 @@ uint8 MODE_REGULATE=2
 uint8 MODE_PIVOT=3
 uint8 MODE_HOLD=4
 uint8 MODE_FAULT=5
+uint8 MODE_CALIBRATE=6           # a ~/calibrate goal runs
 uint8 mode
 
 # EKF estimates
