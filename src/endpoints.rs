@@ -16,6 +16,7 @@ use ros2_client::{
 };
 
 pub type ManipulateServer = ActionServer<ManipulateGoal, ManipulateResult, ManipulateFeedback>;
+pub type CalibrateServer = ActionServer<CalibrateGoal, CalibrateResult, CalibrateFeedback>;
 pub type Trigger = Server<TriggerRequest, TriggerResponse>;
 
 /// Poll tokens: what woke the loop.
@@ -42,6 +43,8 @@ pub struct Endpoints {
     pub tare: Trigger,
     pub stop: Trigger,
     pub action: ManipulateServer,
+    /// `~/calibrate`, beside `~/manipulate` (one goal at a time across both).
+    pub calibrate: CalibrateServer,
     pub params: ParamServices,
 }
 
@@ -102,7 +105,8 @@ impl Endpoints {
         cfg: &Config,
     ) -> Result<Endpoints, String> {
         let (ee_pose, surface_pose, tf, tf_static) = pose_subscriptions(node, t, cfg)?;
-        let action = action_server(node, t)?;
+        let action = action_server(node, &t.manipulate, "Manipulate")?;
+        let calibrate = action_server(node, &t.calibrate, "Calibrate")?;
         let clock = clock(node, t, cfg)?;
         Ok(Endpoints {
             clock,
@@ -131,6 +135,7 @@ impl Endpoints {
             tare: trigger!(node, &t.tare),
             stop: trigger!(node, &t.stop),
             action,
+            calibrate,
             params: ParamServices::new(node, names)?,
         })
     }
@@ -156,6 +161,9 @@ impl Endpoints {
         r.register(self.action.goal_server(), T_ACTION, Interest::READABLE)?;
         r.register(self.action.cancel_server(), T_ACTION, Interest::READABLE)?;
         r.register(self.action.result_server(), T_ACTION, Interest::READABLE)?;
+        r.register(self.calibrate.goal_server(), T_ACTION, Interest::READABLE)?;
+        r.register(self.calibrate.cancel_server(), T_ACTION, Interest::READABLE)?;
+        r.register(self.calibrate.result_server(), T_ACTION, Interest::READABLE)?;
         Ok(())
     }
 }
@@ -200,13 +208,23 @@ fn pose_subscriptions(
     })
 }
 
-/// `~/manipulate`, with the ROS 2 action defaults: services and feedback
-/// volatile; status transient local.
-fn action_server(node: &mut Node, t: &Topics) -> Result<ManipulateServer, String> {
-    node.create_action_server::<ManipulateGoal, ManipulateResult, ManipulateFeedback>(
+/// An action (`~/manipulate`, `~/calibrate`: `ty` of compliant_pivot_msgs),
+/// with the ROS 2 action defaults: services and feedback volatile; status
+/// transient local.
+fn action_server<G, R, F>(
+    node: &mut Node,
+    action: &str,
+    ty: &str,
+) -> Result<ActionServer<G, R, F>, String>
+where
+    G: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + Clone + 'static,
+    F: ros2_client::Message + 'static,
+{
+    node.create_action_server::<G, R, F>(
         ServiceMapping::Enhanced,
-        &name(&t.manipulate)?,
-        &ActionTypeName::new("compliant_pivot_msgs", "Manipulate"),
+        &name(action)?,
+        &ActionTypeName::new("compliant_pivot_msgs", ty),
         ActionServerQosPolicies {
             goal_service: service_qos(),
             result_service: service_qos(),
@@ -215,7 +233,7 @@ fn action_server(node: &mut Node, t: &Topics) -> Result<ManipulateServer, String
             status_publisher: latched_qos(1),
         },
     )
-    .map_err(|e| format!("action {}: {e:?}", t.manipulate))
+    .map_err(|e| format!("action {action}: {e:?}"))
 }
 
 /// `/clock` under `use_sim_time`, with rclcpp's ClockQoS: best effort, keep

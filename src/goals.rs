@@ -1,12 +1,14 @@
-//! Book-keeping of `~/manipulate` goals for ros2-client's synchronous
-//! ActionServer: each accepted goal's id, stamp and engine ticket, finished
-//! goals kept for late `get_result` requests, and the status array. Which
-//! goal is active is the engine's to say ([`Engine::active_goal`]); the book
-//! only maps its ticket to the action's goal id.
+//! Book-keeping of an action's goals (`~/manipulate`, `~/calibrate`) for
+//! ros2-client's synchronous ActionServer: each accepted goal's id, stamp,
+//! request and engine ticket, finished goals kept for late `get_result`
+//! requests, and the status array. Generic over the goal `G` and result `R`
+//! messages. Which goal is active is the engine's to say
+//! ([`Engine::active_goal`]); the book only maps its ticket to the action's
+//! goal id. The engine numbers its tickets across both actions, so a book
+//! ignores a ticket it does not know (the other action's).
 //!
 //! [`Engine::active_goal`]: compliant_pivot_core::engine::Engine::active_goal
 
-use crate::ros::msg::ManipulateResult;
 use compliant_pivot_core::modes::GoalTicket;
 use ros2_client::RmwRequestId;
 use ros2_client::action::{GoalId, GoalInfo, GoalStatusEnum};
@@ -21,16 +23,18 @@ use std::collections::VecDeque;
 const KEEP_FINISHED: usize = 32;
 
 #[derive(Debug, Clone)]
-pub struct GoalRecord {
+pub struct GoalRecord<G, R> {
     pub ticket: GoalTicket,
     pub info: GoalInfo,
+    /// The goal as requested.
+    pub goal: G,
     pub status: GoalStatusEnum,
-    pub result: Option<ManipulateResult>,
+    pub result: Option<R>,
 }
 
-#[derive(Debug, Default)]
-pub struct Goals {
-    records: VecDeque<GoalRecord>,
+#[derive(Debug)]
+pub struct Goals<G, R> {
+    records: VecDeque<GoalRecord<G, R>>,
     /// `get_result` requests waiting for the active goal to end.
     pending: Vec<(RmwRequestId, GoalId)>,
 }
@@ -57,12 +61,21 @@ fn is_terminal(s: GoalStatusEnum) -> bool {
     )
 }
 
-impl Goals {
-    pub fn new() -> Goals {
+impl<G, R> Default for Goals<G, R> {
+    fn default() -> Self {
+        Goals {
+            records: VecDeque::new(),
+            pending: Vec::new(),
+        }
+    }
+}
+
+impl<G, R: Clone + Default> Goals<G, R> {
+    pub fn new() -> Goals<G, R> {
         Goals::default()
     }
 
-    pub fn find(&self, id: &GoalId) -> Option<&GoalRecord> {
+    pub fn find(&self, id: &GoalId) -> Option<&GoalRecord<G, R>> {
         self.records.iter().find(|r| r.info.goal_id == *id)
     }
 
@@ -74,11 +87,20 @@ impl Goals {
             .map(|r| r.info.goal_id)
     }
 
+    /// The request of the engine's goal `ticket`.
+    pub fn goal_of(&self, ticket: GoalTicket) -> Option<&G> {
+        self.records
+            .iter()
+            .find(|r| r.ticket == ticket)
+            .map(|r| &r.goal)
+    }
+
     /// A goal was accepted (the engine's `ticket`) and starts executing now.
-    pub fn start(&mut self, ticket: GoalTicket, id: GoalId, stamp: RosTime) {
+    pub fn start(&mut self, ticket: GoalTicket, id: GoalId, stamp: RosTime, goal: G) {
         self.records.push_back(GoalRecord {
             ticket,
             info: GoalInfo { goal_id: id, stamp },
+            goal,
             status: GoalStatusEnum::Executing,
             result: None,
         });
@@ -101,7 +123,7 @@ impl Goals {
         &mut self,
         ticket: GoalTicket,
         status: GoalStatusEnum,
-        result: ManipulateResult,
+        result: R,
     ) -> Option<(GoalId, Vec<RmwRequestId>)> {
         let r = self
             .records
@@ -116,11 +138,7 @@ impl Goals {
     }
 
     /// A `get_result` request: the answer now, or `None` when it must wait.
-    pub fn result_request(
-        &mut self,
-        req: RmwRequestId,
-        id: GoalId,
-    ) -> Option<(GoalStatusEnum, ManipulateResult)> {
+    pub fn result_request(&mut self, req: RmwRequestId, id: GoalId) -> Option<(GoalStatusEnum, R)> {
         match self.find(&id) {
             Some(r) if is_terminal(r.status) => {
                 Some((r.status, r.result.clone().unwrap_or_default()))
@@ -129,7 +147,7 @@ impl Goals {
                 self.pending.push((req, id));
                 None
             }
-            None => Some((GoalStatusEnum::Unknown, ManipulateResult::default())),
+            None => Some((GoalStatusEnum::Unknown, R::default())),
         }
     }
 
@@ -182,13 +200,14 @@ impl Goals {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ros::msg::{CalibrateGoal, CalibrateResult, ManipulateGoal, ManipulateResult};
 
     #[test]
     fn goal_life_cycle() {
-        let mut g = Goals::new();
+        let mut g = Goals::<ManipulateGoal, ManipulateResult>::new();
         let id = GoalId::new_random();
         let ticket = GoalTicket(7);
-        g.start(ticket, id, RosTime::new(10, 0));
+        g.start(ticket, id, RosTime::new(10, 0), ManipulateGoal::default());
         assert_eq!(g.id_of(ticket), Some(id));
         let rq = RmwRequestId::default();
         assert!(g.result_request(rq, id).is_none());
@@ -232,6 +251,60 @@ mod tests {
         assert_eq!(
             g.result_request(rq, GoalId::new_random()).unwrap().0,
             GoalStatusEnum::Unknown
+        );
+    }
+
+    /// Each action's book knows its own tickets only: the other action's
+    /// end and cancel pass it by.
+    #[test]
+    fn a_book_ignores_the_other_actions_tickets() {
+        let mut manipulate = Goals::<ManipulateGoal, ManipulateResult>::new();
+        let mut calibrate = Goals::<CalibrateGoal, CalibrateResult>::new();
+        let (m, c) = (GoalId::new_random(), GoalId::new_random());
+        manipulate.start(
+            GoalTicket(1),
+            m,
+            RosTime::new(1, 0),
+            ManipulateGoal::default(),
+        );
+        let goal = CalibrateGoal {
+            parameter_file: "/tmp/grasp.yaml".into(),
+            ..Default::default()
+        };
+        calibrate.start(GoalTicket(2), c, RosTime::new(2, 0), goal);
+        assert_eq!(
+            calibrate.goal_of(GoalTicket(2)).unwrap().parameter_file,
+            "/tmp/grasp.yaml"
+        );
+        assert!(
+            manipulate
+                .finish(
+                    GoalTicket(2),
+                    GoalStatusEnum::Succeeded,
+                    ManipulateResult::default()
+                )
+                .is_none()
+        );
+        assert_eq!(
+            manipulate.find(&m).unwrap().status,
+            GoalStatusEnum::Executing
+        );
+        // A cancel of everything on ~/manipulate while the calibration runs cancels nothing.
+        let all = GoalInfo {
+            goal_id: GoalId::ZERO,
+            stamp: RosTime::ZERO,
+        };
+        assert!(
+            manipulate
+                .cancel_request(Some(GoalTicket(2)), &all)
+                .is_err()
+        );
+        assert_eq!(
+            calibrate
+                .cancel_request(Some(GoalTicket(2)), &all)
+                .unwrap()
+                .goal_id,
+            c
         );
     }
 }

@@ -19,10 +19,11 @@
 //!   and takes what it needs from the node through traits;
 //! - the node core, the sans-IO [`node_core`] and its stages:
 //!   - [`inputs`], [`sync`], [`cycle`], [`outputs`], [`markers`], [`diagnostics`]: pure stages, unit-tested without DDS;
-//!   - [`goals`] (and `event_loop::goal_server`): the `~/manipulate` action; [`services`]: `~/tare`, `~/stop`;
+//!   - [`goals`] (and `event_loop::goal_server`): the `~/manipulate` and `~/calibrate` actions; [`services`]: `~/tare`, `~/stop`;
+//!   - [`calibration`]: the `~/calibrate` goal, feedback, result and parameter file;
 //!   - [`parameters`]: the node's side of the parameter files and services (the engine's Config);
 //!   - [`topics`]: the resolved names of the interface; [`endpoints`]: every publisher, subscription, service and the action;
-//!   - [`noise_file`]: the parameter file a tare writes (`--noise-file`);
+//!   - [`noise_file`]: the parameter files the node writes (`--noise-file`, a calibration's);
 //!   - [`convert`]: messages to and from the engine's types; [`sample_time`]: the own time per sample, for `/diagnostics`;
 //!
 //! and on top the drivers: [`cli`] (command line, configuration, start-up),
@@ -31,6 +32,7 @@
 //! [`instrument`]: the benchmark's probes (features `count-alloc`,
 //! `sample-phases`).
 
+pub mod calibration;
 pub mod cli;
 pub mod convert;
 pub mod cycle;

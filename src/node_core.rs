@@ -19,6 +19,9 @@ use crate::outputs::{self, Schedule};
 use crate::ros::clock::NodeTime;
 use crate::ros::msg::*;
 use crate::services;
+use compliant_pivot_core::calibrate::{
+    CalibrationFailure, CalibrationFeedback, CalibrationRefusal, CalibrationResult,
+};
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::{Events, Goal, GoalKind, GoalTicket};
 use compliant_pivot_core::noise::MeasuredNoise;
@@ -41,6 +44,8 @@ pub enum Refusal {
     UnknownMode(u8),
     /// An input has not arrived yet.
     Waiting(String),
+    /// The engine's reason to refuse a calibration.
+    Calibration(CalibrationRefusal),
 }
 
 impl fmt::Display for Refusal {
@@ -54,6 +59,7 @@ impl fmt::Display for Refusal {
                 )
             }
             Refusal::Waiting(why) => write!(f, "{why}"),
+            Refusal::Calibration(r) => write!(f, "{r}"),
         }
     }
 }
@@ -94,9 +100,22 @@ pub enum Out {
         goal: GoalTicket,
         state: ContactState,
     },
+    /// The running calibration's feedback, at `output.feedback_rate`.
+    CalibrationFeedback {
+        goal: GoalTicket,
+        feedback: CalibrationFeedback,
+    },
     /// `~/markers`, at `output.markers_rate`.
     Markers(MarkerArray),
-    /// The engine ended a goal: its result.
+    /// The engine ended a calibration (instead of [`Out::GoalEnded`]): its
+    /// result, already applied (the run-time parameters it set), or why
+    /// nothing changed; `outcome` is the goal's end, for its status.
+    CalibrationEnded {
+        goal: GoalTicket,
+        outcome: GoalOutcome,
+        result: Result<CalibrationResult, CalibrationFailure>,
+    },
+    /// The engine ended a goal (a `~/manipulate` one): its result.
     GoalEnded {
         goal: GoalTicket,
         outcome: GoalOutcome,
@@ -128,6 +147,8 @@ pub struct NodeCore {
     /// The estimator was inconsistent at the last output (its NIS flag).
     inconsistent: bool,
     inconsistent_warned: Option<NodeTime>,
+    /// The engine's ticket of the running calibration.
+    calibrating: Option<GoalTicket>,
 }
 
 impl NodeCore {
@@ -148,6 +169,7 @@ impl NodeCore {
             warned_zero_stamp: false,
             inconsistent: false,
             inconsistent_warned: None,
+            calibrating: None,
         }
     }
 
@@ -388,6 +410,34 @@ impl NodeCore {
         Ok(t)
     }
 
+    /// A `~/calibrate` goal at `now` (as [`NodeCore::request_goal`]): the
+    /// engine's ticket (its end comes as [`Out::CalibrationEnded`]), or why
+    /// it is refused: one goal at a time across both actions.
+    pub fn request_calibration(
+        &mut self,
+        g: &CalibrateGoal,
+        now: Option<NodeTime>,
+        clock_topic: &str,
+    ) -> Result<GoalTicket, Refusal> {
+        let req = crate::calibration::request_of(g);
+        if let Some(why) = self.waiting(now, clock_topic) {
+            return Err(Refusal::Waiting(why));
+        }
+        let t = self
+            .engine
+            .start_calibration(req)
+            .map_err(Refusal::Calibration)?;
+        self.calibrating = Some(t);
+        self.schedule.feedback.restart(now.unwrap_or_default());
+        Ok(t)
+    }
+
+    /// The running calibration's ticket.
+    pub fn calibrating(&self) -> Option<GoalTicket> {
+        self.calibrating
+            .filter(|t| self.engine.active_goal() == Some(*t))
+    }
+
     /// The engine's active goal.
     pub fn active_goal(&self) -> Option<GoalTicket> {
         self.engine.active_goal()
@@ -423,17 +473,42 @@ impl NodeCore {
             self.last_fault = Some(kind);
         }
         if let Some((goal, outcome)) = events.ended {
-            let surface = &self.engine.config().frames.surface;
-            let final_state = convert::contact_state(self.engine.report(), stamp, surface);
-            outs.push(Out::GoalEnded {
-                goal,
-                outcome,
-                final_state,
-            });
+            if self.calibrating == Some(goal) {
+                self.calibrating = None;
+                self.calibration_ended(goal, outcome, outs);
+            } else {
+                let surface = &self.engine.config().frames.surface;
+                let final_state = convert::contact_state(self.engine.report(), stamp, surface);
+                outs.push(Out::GoalEnded {
+                    goal,
+                    outcome,
+                    final_state,
+                });
+            }
             if !outcome.success() {
                 self.push_twist(Twist::default(), stamp, outs);
             }
         }
+    }
+
+    /// The engine ended the calibration `goal`: its result (the engine's
+    /// last), logged in one line.
+    fn calibration_ended(&mut self, goal: GoalTicket, outcome: GoalOutcome, outs: &mut Vec<Out>) {
+        let result = match self.engine.last_calibration() {
+            Some(r) => *r,
+            None => Err(CalibrationFailure::Aborted(
+                compliant_pivot_core::status::AbortReason::Cancelled,
+            )),
+        };
+        match &result {
+            Ok(r) => info!(target: "compliant_pivot", "{}", crate::calibration::summary(r)),
+            Err(why) => warn!(target: "compliant_pivot", "{why}"),
+        }
+        outs.push(Out::CalibrationEnded {
+            goal,
+            outcome,
+            result,
+        });
     }
 
     /// A tare ended: its reply, and the noise it measured if the engine
@@ -522,6 +597,14 @@ impl NodeCore {
         }
         self.last = *out;
         self.last_stamp = stamp;
+        // A calibration's feedback is its own; a goal's is the state.
+        let calibrating = goal.is_some() && goal == self.calibrating;
+        if let (true, true, Some(goal)) = (calibrating, due.feedback, goal)
+            && let Some(feedback) = self.engine.calibration_feedback()
+        {
+            outs.push(Out::CalibrationFeedback { goal, feedback });
+        }
+        let goal = goal.filter(|_| !calibrating);
         let cfg = self.engine.config();
         // Computed by the engine only when an output that shows them is due.
         let poses = (due.state || due.markers).then(|| self.engine.poses());

@@ -1,9 +1,11 @@
-//! `--noise-file PATH`: after every tare that measured the noise, the two
-//! parameters it set (`sensor.noise_covariance`, `sensor.noise_correlation_time`)
-//! written as a ROS 2 parameter file in `ros2 param dump`'s layout (the
+//! The parameter files the node writes, in `ros2 param dump`'s layout (the
 //! node's fully qualified name, `ros__parameters:`, nested keys, block
-//! sequences), so that `--ros-args --params-file PATH` starts the node with
-//! them. Written atomically: `PATH.tmp`, then renamed over `PATH`.
+//! sequences: [`render_parameters`]), so that `--ros-args --params-file PATH`
+//! starts the node with them: `--noise-file PATH`, after every tare that
+//! measured the noise, the two parameters it set (`sensor.noise_covariance`,
+//! `sensor.noise_correlation_time`, [`render`]); and a `~/calibrate` goal's
+//! `parameter_file` (`crate::calibration`). Written atomically: `PATH.tmp`,
+//! then renamed over `PATH`.
 
 use compliant_pivot_core::noise::MeasuredNoise;
 use compliant_pivot_core::params::ParamValue;
@@ -47,6 +49,108 @@ fn yaml_double(x: f64) -> String {
 
 const AXES: [&str; 6] = ["fx", "fy", "fz", "tx", "ty", "tz"];
 
+/// One parameter of a file: its dotted name, value, the comment lines above
+/// it, and for a double array the comment of each row of `row` values.
+pub struct Entry<'a> {
+    pub name: &'a str,
+    pub value: &'a ParamValue,
+    pub comment: Vec<String>,
+    pub rows: Option<(usize, &'a [&'a str])>,
+}
+
+impl<'a> Entry<'a> {
+    pub fn new(name: &'a str, value: &'a ParamValue, comment: &[&str]) -> Entry<'a> {
+        Entry {
+            name,
+            value,
+            comment: comment.iter().map(|c| c.to_string()).collect(),
+            rows: None,
+        }
+    }
+}
+
+/// A string as a YAML single-quoted scalar.
+fn yaml_string(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "''"))
+}
+
+/// A ROS 2 parameter file in `ros2 param dump`'s layout for the node `fqn`
+/// (`/ns/name`): `header` (comment lines, each written with `# `), the
+/// node's name, `ros__parameters:`, the entries' dotted names as nested keys
+/// (each group once, YAML allows no key twice: the entries of a group
+/// together, groups in the order they first appear), doubles as doubles for
+/// every reader, arrays as block sequences.
+pub fn render_parameters(fqn: &str, header: &[String], entries: &[Entry]) -> String {
+    let fqn = if fqn.starts_with('/') {
+        fqn.to_string()
+    } else {
+        format!("/{fqn}")
+    };
+    let mut out = String::new();
+    for line in header {
+        out.push_str(&format!("# {line}\n"));
+    }
+    out.push_str(&format!("{fqn}:\n  ros__parameters:\n"));
+    // Each entry keyed by where each of its groups first appears.
+    let groups = |name: &str| -> Vec<String> {
+        let parts: Vec<&str> = name.split('.').collect();
+        (1..parts.len()).map(|n| parts[..n].join(".")).collect()
+    };
+    let first = |group: &str| {
+        entries
+            .iter()
+            .position(|e| groups(e.name).iter().any(|g| g == group))
+            .unwrap_or(0)
+    };
+    let mut order: Vec<&Entry> = entries.iter().collect();
+    order.sort_by_cached_key(|e| groups(e.name).iter().map(|g| first(g)).collect::<Vec<_>>());
+    let mut open: Vec<&str> = Vec::new();
+    for e in order {
+        let path: Vec<&str> = e.name.split('.').collect();
+        let (groups, key) = path.split_at(path.len() - 1);
+        let shared = open.iter().zip(groups).take_while(|(a, b)| a == b).count();
+        open.truncate(shared);
+        for g in &groups[shared..] {
+            out.push_str(&format!("{}{g}:\n", "  ".repeat(2 + open.len())));
+            open.push(g);
+        }
+        let pad = "  ".repeat(2 + open.len());
+        for c in &e.comment {
+            out.push_str(&format!("{pad}# {c}\n"));
+        }
+        let key = key[0];
+        let scalar = |v: String| format!("{pad}{key}: {v}\n");
+        match e.value {
+            ParamValue::Bool(b) => out.push_str(&scalar(b.to_string())),
+            ParamValue::Integer(i) => out.push_str(&scalar(i.to_string())),
+            ParamValue::Double(x) => out.push_str(&scalar(yaml_double(*x))),
+            ParamValue::String(t) => out.push_str(&scalar(yaml_string(t))),
+            ParamValue::IntegerArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
+            ParamValue::DoubleArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
+            ParamValue::IntegerArray(a) => {
+                out.push_str(&format!("{pad}{key}:\n"));
+                for v in a {
+                    out.push_str(&format!("{pad}- {v}\n"));
+                }
+            }
+            ParamValue::DoubleArray(a) => {
+                out.push_str(&format!("{pad}{key}:\n"));
+                for (i, v) in a.iter().enumerate() {
+                    if let Some((n, names)) = e.rows
+                        && n > 0
+                        && i % n == 0
+                    {
+                        let row = names.get(i / n).copied().unwrap_or("?");
+                        out.push_str(&format!("{pad}# row {row}\n"));
+                    }
+                    out.push_str(&format!("{pad}- {}\n", yaml_double(*v)));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// The file's text for the node `fqn` (`/ns/name`), after a tare in the
 /// sensor frame `sensor_frame` measured `n` at `stamp` [s, the node's clock].
 pub fn render(fqn: &str, sensor_frame: &str, stamp: f64, n: &MeasuredNoise) -> String {
@@ -55,48 +159,49 @@ pub fn render(fqn: &str, sensor_frame: &str, stamp: f64, n: &MeasuredNoise) -> S
     } else {
         format!("/{fqn}")
     };
+    let header = [
+        format!("The wrench sensor's noise, measured by {fqn}'s ~/tare at t = {stamp:.3} s"),
+        format!(
+            "({} samples, {} outliers rejected, sample period {:.3} ms).",
+            n.samples,
+            n.rejected,
+            n.period * 1e3
+        ),
+        "Pass it back with: --ros-args --params-file <this file>".to_string(),
+    ];
     let values = n.parameters();
-    let array = |name: &str| -> Vec<f64> {
-        match values.iter().find(|(k, _)| *k == name).map(|(_, v)| v) {
-            Some(ParamValue::DoubleArray(a)) => a.clone(),
-            _ => Vec::new(),
-        }
-    };
-    let cov = array("sensor.noise_covariance");
-    let tau = array("sensor.noise_correlation_time");
-    let mut out = String::new();
-    out.push_str(&format!(
-        "# The wrench sensor's noise, measured by {fqn}'s ~/tare at t = {stamp:.3} s\n\
-         # ({} samples, {} outliers rejected, sample period {:.3} ms).\n\
-         # Pass it back with: --ros-args --params-file <this file>\n",
-        n.samples,
-        n.rejected,
-        n.period * 1e3
-    ));
-    out.push_str(&format!("{fqn}:\n  ros__parameters:\n    sensor:\n"));
-    out.push_str(&format!(
-        "      # sensor.noise_covariance: covariance of one wrench sample in the sensor frame\n\
-         \x20     # '{sensor_frame}', 6x6 row-major over [fx, fy, fz, tx, ty, tz] [N^2, N^2 m, (N m)^2].\n\
-         \x20     noise_covariance:\n"
-    ));
-    for (r, row) in cov.chunks(6).enumerate() {
-        out.push_str(&format!(
-            "      # row {}\n",
-            AXES.get(r).copied().unwrap_or("?")
-        ));
-        for v in row {
-            out.push_str(&format!("      - {}\n", yaml_double(*v)));
-        }
+    let entries: Vec<Entry> = values
+        .iter()
+        .map(|(name, value)| noise_entry(name, value, sensor_frame))
+        .collect();
+    render_parameters(&fqn, &header, &entries)
+}
+
+/// A noise parameter with its comment (`sensor.noise_covariance` by rows).
+pub fn noise_entry<'a>(name: &'a str, value: &'a ParamValue, sensor_frame: &str) -> Entry<'a> {
+    match name {
+        "sensor.noise_covariance" => Entry {
+            name,
+            value,
+            comment: vec![
+                "sensor.noise_covariance: covariance of one wrench sample in the sensor frame"
+                    .into(),
+                format!(
+                    "'{sensor_frame}', 6x6 row-major over [fx, fy, fz, tx, ty, tz] [N^2, N^2 m, (N m)^2]."
+                ),
+            ],
+            rows: Some((6, &AXES)),
+        },
+        "sensor.noise_correlation_time" => Entry::new(
+            name,
+            value,
+            &[
+                "sensor.noise_correlation_time: integrated autocorrelation time of each channel",
+                "[fx, fy, fz, tx, ty, tz] [s] (one sample period: white noise).",
+            ],
+        ),
+        _ => Entry::new(name, value, &[]),
     }
-    out.push_str(
-        "      # sensor.noise_correlation_time: integrated autocorrelation time of each channel\n\
-         \x20     # [fx, fy, fz, tx, ty, tz] [s] (one sample period: white noise).\n\
-         \x20     noise_correlation_time:\n",
-    );
-    for v in &tau {
-        out.push_str(&format!("      - {}\n", yaml_double(*v)));
-    }
-    out
 }
 
 /// `path` with `.tmp` appended to its file name.
@@ -145,6 +250,42 @@ mod tests {
             samples: 2001,
             rejected: 2,
         }
+    }
+
+    #[test]
+    fn any_parameters_nest_by_their_groups_and_read_back() {
+        let values = [
+            ("sensor.tool_mass", ParamValue::Double(0.6)),
+            (
+                "sensor.tool_com",
+                ParamValue::DoubleArray(vec![0.0, 0.01, 0.05]),
+            ),
+            ("estimator.theta_0", ParamValue::Double(-0.08)),
+            (
+                "sensor.translation",
+                ParamValue::DoubleArray(vec![-0.2, 0.0, 0.0]),
+            ),
+        ];
+        let entries: Vec<Entry> = values
+            .iter()
+            .map(|(k, v)| Entry::new(k, v, &["a comment"]))
+            .collect();
+        let text = render_parameters("/cp", &["head".into()], &entries);
+        assert!(
+            text.starts_with("# head\n/cp:\n  ros__parameters:\n    sensor:\n"),
+            "{text}"
+        );
+        assert_eq!(text.matches("    sensor:\n").count(), 1, "{text}");
+        assert!(
+            text.find("translation").unwrap() < text.find("estimator:").unwrap(),
+            "{text}"
+        );
+        let mut cfg = Config::default();
+        let applied = param_file::apply_text(&mut cfg, &text, "/cp").expect("loads");
+        assert_eq!(applied.set, 4, "{applied:?}");
+        assert_eq!(cfg.sensor.tool_mass, 0.6);
+        assert_eq!(cfg.estimator.theta_0, -0.08);
+        assert_eq!(cfg.sensor.translation.x, -0.2);
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub struct Topics {
     pub markers: String,
     pub diagnostics: String,
     pub manipulate: String,
+    pub calibrate: String,
     pub tare: String,
     pub stop: String,
 }
@@ -43,6 +44,7 @@ impl Topics {
             markers: r("~/markers")?,
             diagnostics: r("/diagnostics")?,
             manipulate: r("~/manipulate")?,
+            calibrate: r("~/calibrate")?,
             tare: r("~/tare")?,
             stop: r("~/stop")?,
         })
@@ -67,7 +69,7 @@ pub fn describe(names: &Names, t: &Topics, c: &Config) -> String {
         ),
     };
     format!(
-        "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, action {}, services {} {}",
+        "node {} on domain {}{}: wrench <- {}, {poses}; cmd_twist -> {}, state -> {}, actions {} {}, services {} {}",
         names.fqn(),
         domain_id().unwrap_or(0),
         if localhost_only() {
@@ -79,6 +81,7 @@ pub fn describe(names: &Names, t: &Topics, c: &Config) -> String {
         t.cmd_twist,
         t.state,
         t.manipulate,
+        t.calibrate,
         t.tare,
         t.stop
     )

@@ -29,7 +29,7 @@ use crate::sync::StampSync;
 use crate::topics::Topics;
 use compliant_pivot_core::noise::MeasuredNoise;
 use compliant_pivot_core::params::Config;
-use goal_server::GoalServer;
+use goal_server::{Calibrate, GoalServer, Manipulate};
 use log::{debug, error, info, warn};
 use replies::Replies;
 use ros2_client::dds::rustdds::mio1::{Events as PollEvents, Poll};
@@ -64,7 +64,8 @@ pub struct Runtime {
     ep: Option<Endpoints>,
     node: Option<Node>,
     context: Option<Context>,
-    goals: GoalServer,
+    goals: GoalServer<Manipulate>,
+    calibrations: GoalServer<Calibrate>,
     counters: Counters,
     diag_window_start: NodeTime,
     clock: Clock,
@@ -119,6 +120,8 @@ impl Runtime {
         let clock = Clock::new(cfg.general.use_sim_time);
         let now = clock.now().unwrap_or_default();
         let pose_topics = (topics.ee_pose.clone(), topics.surface_pose.clone());
+        let goals = GoalServer::new(&topics.manipulate);
+        let calibrations = GoalServer::new(&topics.calibrate);
         let rt = Runtime {
             replies: Replies::new(Gate::new(context.domain_participant()), &topics),
             core: NodeCore::new(cfg, pose_topics, now),
@@ -129,7 +132,8 @@ impl Runtime {
             ep: Some(ep),
             node: Some(node),
             context: Some(context),
-            goals: GoalServer::default(),
+            goals,
+            calibrations,
             counters: Counters::default(),
             diag_window_start: now,
             clock,
@@ -214,8 +218,7 @@ impl Runtime {
             if action {
                 self.serve_action();
             }
-            let ep = self.ep.as_mut().expect("endpoints");
-            self.replies.flush(ep, Instant::now());
+            self.flush_replies(Instant::now());
             match self.clock.now() {
                 Some(now) => self.timers(now),
                 None => self.waiting_for_clock(),
@@ -223,6 +226,18 @@ impl Runtime {
         }
         self.shutdown();
         Ok(())
+    }
+
+    /// Every held reply that can be sent now: the services', the actions'.
+    fn flush_replies(&mut self, now: Instant) {
+        let ep = self.ep.as_mut().expect("endpoints");
+        let actions = self.goals.pending() || self.calibrations.pending();
+        self.replies.flush(ep, actions, now);
+        if actions {
+            let gate = &self.replies.gate;
+            self.goals.flush(gate, &ep.action, now);
+            self.calibrations.flush(gate, &ep.calibrate, now);
+        }
     }
 
     // --- shutdown ------------------------------------------------------------------------

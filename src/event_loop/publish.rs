@@ -40,18 +40,80 @@ impl Runtime {
                     self.counters.dropped_writes +=
                         alloc_count::write(|| ep.markers.publish(m).is_err() as u64);
                 }
+                Out::CalibrationFeedback { goal, feedback } => {
+                    let ep = self.ep.as_ref().expect("endpoints");
+                    if let Some(id) = self.calibrations.id_of(goal) {
+                        let msg = crate::calibration::feedback_msg(&feedback);
+                        self.counters.dropped_writes += alloc_count::write(|| {
+                            ep.calibrate.send_feedback(id, msg).is_err() as u64
+                        });
+                    }
+                }
                 Out::GoalEnded {
                     goal,
                     outcome,
                     final_state,
                 } => {
                     let ep = self.ep.as_ref().expect("endpoints");
+                    let status = goal_server::status_of(&outcome);
+                    let result = goal_server::manipulate_result(&outcome, final_state);
                     self.goals
-                        .finish(&ep.action, &mut self.replies, goal, &outcome, final_state);
+                        .finish(&ep.action, &self.replies.gate, goal, status, result);
                 }
+                Out::CalibrationEnded {
+                    goal,
+                    outcome,
+                    result,
+                } => self.calibration_ended(goal, &outcome, &result),
                 Out::TareDone { reply, applied } => self.tare_done(reply, applied),
             }
         }
+    }
+
+    /// A calibration ended: the run-time parameters it applied announced on
+    /// `/parameter_events` (as a tare's), its parameter file written if the
+    /// goal asked for one, and its result answered.
+    fn calibration_ended(
+        &mut self,
+        goal: compliant_pivot_core::modes::GoalTicket,
+        outcome: &compliant_pivot_core::status::GoalOutcome,
+        end: &Result<
+            compliant_pivot_core::calibrate::CalibrationResult,
+            compliant_pivot_core::calibrate::CalibrationFailure,
+        >,
+    ) {
+        let stamp = self.stamp_now().seconds();
+        let mut result =
+            crate::calibration::result_msg(end, self.core.config(), &self.names.fqn(), stamp);
+        if let Ok(r) = end {
+            let names: Vec<&str> = r.runtime_parameters().iter().map(|(k, _)| *k).collect();
+            let ep = self.ep.as_ref().expect("endpoints");
+            ep.params.announce_changed(self.core.engine(), &names);
+            let file = self
+                .calibrations
+                .goal_of(goal)
+                .map(|g| g.parameter_file.clone())
+                .unwrap_or_default();
+            if !file.is_empty() {
+                let path = std::path::Path::new(&file);
+                match crate::noise_file::write_atomically(path, &result.parameters) {
+                    Ok(()) => {
+                        info!(target: "compliant_pivot", "calibration: the parameters written to {file} (pass it with --params-file)");
+                        result.message.push_str(&format!("; written to {file}"));
+                    }
+                    Err(e) => {
+                        warn!(target: "compliant_pivot", "calibration: writing the parameter file {file}: {e}");
+                        result
+                            .message
+                            .push_str(&format!("; NOT written to {file}: {e}"));
+                    }
+                }
+            }
+        }
+        let status = goal_server::status_of(outcome);
+        let ep = self.ep.as_ref().expect("endpoints");
+        self.calibrations
+            .finish(&ep.calibrate, &self.replies.gate, goal, status, result);
     }
 
     /// The twist's write, timed from the wrench's take when it answers one.

@@ -4,7 +4,7 @@
 use super::*;
 
 impl Runtime {
-    // --- services and the action ---------------------------------------------------------
+    // --- services and the actions --------------------------------------------------------
 
     pub(super) fn serve_services(&mut self) {
         let mut outs = std::mem::take(&mut self.outs);
@@ -79,13 +79,19 @@ impl Runtime {
             core,
             replies,
             goals,
+            calibrations,
             topics,
             ..
         } = self;
-        let action = &ep.as_ref().expect("endpoints").action;
-        goals.serve_goals(action, replies, core, now, &topics.clock);
-        goals.serve_cancels(action, replies, core, now.unwrap_or_default(), &mut outs);
-        goals.serve_results(action, replies);
+        let ep = ep.as_ref().expect("endpoints");
+        let gate = &replies.gate;
+        let (clock, at) = (&topics.clock, now.unwrap_or_default());
+        goals.serve_goals(&ep.action, gate, core, now, clock);
+        calibrations.serve_goals(&ep.calibrate, gate, core, now, clock);
+        goals.serve_cancels(&ep.action, gate, core, at, &mut outs);
+        calibrations.serve_cancels(&ep.calibrate, gate, core, at, &mut outs);
+        goals.serve_results(&ep.action, gate);
+        calibrations.serve_results(&ep.calibrate, gate);
         self.publish(&mut outs);
         self.outs = outs;
     }
