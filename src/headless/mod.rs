@@ -8,23 +8,38 @@
 //! recorded from the goal to its result, then the twist watched for
 //! `probe` seconds. `scripts/run_experiments.py` runs it by default
 //! (`--dds` for the real node over DDS).
+//!
+//! With a `calibrate` step (docs/headless.md), a `~/calibrate` goal is sent
+//! at the goal's time instead, and the goal (if the spec has one) follows
+//! the calibration's end by [`AFTER_CALIBRATION`]: the record's
+//! `calibration` holds its result, the parameters the engine then holds,
+//! and, when the step cancels it, the twists that followed the cancel.
 
 pub mod mock;
 
 use crate::node_core::{NodeCore, Out};
 use crate::ros::clock::NodeTime;
 use crate::ros::msg::*;
-use compliant_pivot_core::params::Config;
+use compliant_pivot_core::calibrate::{CalibrationFailure, CalibrationResult};
+use compliant_pivot_core::params::{Config, ParamValue};
 use compliant_pivot_core::status::GoalOutcome;
 use mock::{Mock, MockConfig};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
+/// From a calibration's end to the goal that follows it [s].
+pub const AFTER_CALIBRATION: f64 = 0.5;
+
 /// The run: the mock, the goal and the protocol's times [s of sim time].
 #[derive(Debug, Clone, Deserialize)]
 pub struct RunSpec {
     pub mock: MockConfig,
-    pub goal: GoalSpec,
+    /// The goal; none: the run ends after the calibration (and the probe).
+    #[serde(default)]
+    pub goal: Option<GoalSpec>,
+    /// A `~/calibrate` goal at the goal's time, before the goal.
+    #[serde(default)]
+    pub calibrate: Option<CalibrateSpec>,
     /// From the mock's start to the tare (protocol.SIM_SETTLE).
     pub settle: f64,
     /// From the tare to the goal (protocol.SIM_TARE).
@@ -50,10 +65,69 @@ pub struct GoalSpec {
     pub duration: f64,
 }
 
+/// The calibrate step: the action's goal (every zero or missing field the
+/// default of `CalibrationRequest`), and a cancel `cancel_after` s after it
+/// was sent.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct CalibrateSpec {
+    pub parameter_file: String,
+    pub force_levels: Vec<f64>,
+    pub working_force: f64,
+    pub timeout: f64,
+    pub cancel_after: Option<f64>,
+}
+
+impl CalibrateSpec {
+    fn goal(&self) -> CalibrateGoal {
+        CalibrateGoal {
+            parameter_file: self.parameter_file.clone(),
+            force_levels: self.force_levels.clone(),
+            working_force: self.working_force,
+            timeout: self.timeout,
+            ..CalibrateGoal::default()
+        }
+    }
+}
+
+/// What the calibrate step recorded.
+#[derive(Debug, Default, Serialize)]
+pub struct CalibrationRecord {
+    pub accepted: bool,
+    /// action_msgs/GoalStatus: SUCCEEDED 4, CANCELED 5, ABORTED 6 (0: no end).
+    pub status: u8,
+    /// The action's result (`parameters`: the file's text, written to
+    /// `parameter_file` if given).
+    pub result: CalibrateResult,
+    /// Sim time from the goal to its end [s].
+    pub duration: f64,
+    /// The run-time parameters of a result that ended well, each with the
+    /// value the engine holds after the end (doubles as one-element lists).
+    pub applied: Vec<(String, Vec<f64>)>,
+    /// Every parameter whose value differs from before the calibration.
+    pub changed: Vec<String>,
+    /// After a cancel: the largest twist component the cancel itself
+    /// published, and the first sample's after it (`None`: none came).
+    pub twist_at_cancel: Option<f64>,
+    pub twist_after_cancel: Option<f64>,
+}
+
+fn numbers(v: &ParamValue) -> Vec<f64> {
+    match v {
+        ParamValue::Double(x) => vec![*x],
+        ParamValue::DoubleArray(a) => a.clone(),
+        ParamValue::Integer(i) => vec![*i as f64],
+        ParamValue::Bool(b) => vec![if *b { 1.0 } else { 0.0 }],
+        _ => vec![],
+    }
+}
+
 /// What the runner records, as protocol.py's lock-step run records it.
 #[derive(Debug, Default, Serialize)]
 pub struct RunRecord {
     pub tare: Option<Reply>,
+    /// The calibrate step, when the spec has one.
+    pub calibration: Option<CalibrationRecord>,
     pub goal: Value,
     /// `protocol.state_row` of each `~/state` from the goal to its result.
     pub states: Vec<Value>,
@@ -126,8 +200,11 @@ fn gt_row(stamp: f64, t: &compliant_pivot_sim::TrueState) -> Value {
 enum Phase {
     /// Up to the tare.
     Settle,
-    /// The tare runs; the goal is sent at its time.
+    /// The tare runs (or the calibration ended); the goal (or the
+    /// calibration) is sent at its time.
     Tare,
+    /// The calibration runs.
+    Calibrate,
     /// The goal runs; the states are recorded.
     Goal,
     /// The result came; the twist is watched until the time given.
@@ -155,7 +232,7 @@ pub fn run(spec: &RunSpec, cfg: Config) -> Result<RunRecord, String> {
         core.tick(now, &mut outs);
         // The phase before this step's outputs, which may end the goal.
         let recording = matches!(run.phase, Phase::Goal);
-        run.take(&mut outs, &mut mock, t, recording);
+        run.take(&mut outs, &mut mock, &core, t, recording);
         if let (true, Some(truth)) = (recording, msgs.truth)
             && t > run.t_goal
         {
@@ -180,6 +257,14 @@ struct Protocol<'a> {
     /// The twists after the result: how many, their largest component.
     probed: u64,
     probe_max: f64,
+    /// When the calibration was sent and is cancelled; the calibration is done.
+    t_calibrate: f64,
+    t_cancel: Option<f64>,
+    calibrated: bool,
+    /// The cancel was sent: the next sample's twist is recorded.
+    cancelled: bool,
+    /// The configuration when the calibration was sent.
+    before: Option<Config>,
 }
 
 impl<'a> Protocol<'a> {
@@ -189,7 +274,7 @@ impl<'a> Protocol<'a> {
             spec,
             t_tare,
             t_goal,
-            t_limit: t_goal + spec.goal.duration + spec.margin,
+            t_limit: t_goal + spec.goal.map_or(0.0, |g| g.duration) + spec.margin,
             phase: Phase::Settle,
             rec: RunRecord {
                 goal: json!({}),
@@ -197,17 +282,35 @@ impl<'a> Protocol<'a> {
             },
             probed: 0,
             probe_max: 0.0,
+            t_calibrate: 0.0,
+            t_cancel: None,
+            calibrated: spec.calibrate.is_none(),
+            cancelled: false,
+            before: None,
         }
     }
 
     /// The node's outputs of one step at `t`: the twist to the mock (and
     /// watched after the result), the states of the goal while
     /// `recording`, the tare's reply, the goal's result.
-    fn take(&mut self, outs: &mut Vec<Out>, mock: &mut Mock, t: f64, recording: bool) {
+    fn take(
+        &mut self,
+        outs: &mut Vec<Out>,
+        mock: &mut Mock,
+        core: &NodeCore,
+        t: f64,
+        recording: bool,
+    ) {
         for out in outs.drain(..) {
             match out {
                 Out::Twist { msg, .. } => {
                     mock.on_twist(&msg);
+                    if self.cancelled {
+                        self.cancelled = false;
+                        if let Some(c) = self.rec.calibration.as_mut() {
+                            c.twist_after_cancel = Some(largest(&msg));
+                        }
+                    }
                     if let Phase::Probe(_) = self.phase {
                         self.probed += 1;
                         self.probe_max = [msg.twist.linear, msg.twist.angular]
@@ -227,6 +330,9 @@ impl<'a> Protocol<'a> {
                         message: reply.message,
                     })
                 }
+                Out::CalibrationEnded {
+                    outcome, result, ..
+                } => self.calibration_ended(core, &outcome, &result, t),
                 Out::GoalEnded {
                     outcome,
                     final_state,
@@ -258,12 +364,43 @@ impl<'a> Protocol<'a> {
                 if !self.rec.tare.as_ref().is_some_and(|r| r.success) {
                     return false;
                 }
+                if !self.calibrated {
+                    return self.send_calibration(core, now, t);
+                }
                 return self.send_goal(core, now);
+            }
+            Phase::Calibrate if self.t_cancel.is_some_and(|c| t >= c - 1e-9) => {
+                self.t_cancel = None;
+                let mut outs = Vec::new();
+                core.cancel_goal(now, &mut outs);
+                let mut at_cancel: Option<f64> = None;
+                for out in &outs {
+                    match out {
+                        Out::Twist { msg, .. } => {
+                            at_cancel = Some(at_cancel.unwrap_or(0.0).max(largest(msg)))
+                        }
+                        Out::CalibrationEnded {
+                            outcome, result, ..
+                        } => self.calibration_ended(core, outcome, result, t),
+                        _ => {}
+                    }
+                }
+                if let Some(c) = self.rec.calibration.as_mut() {
+                    c.twist_at_cancel = at_cancel;
+                }
+                self.cancelled = true;
+            }
+            Phase::Calibrate if t > self.t_limit => {
+                if let Some(c) = self.rec.calibration.as_mut() {
+                    c.result.message =
+                        format!("no result in {:.0} s of sim time", t - self.t_calibrate);
+                }
+                return false;
             }
             Phase::Goal if t > self.t_limit => {
                 self.rec.goal["error"] = json!(format!(
                     "no result in {:.0} s of sim time",
-                    self.spec.goal.duration + self.spec.margin
+                    self.spec.goal.map_or(0.0, |g| g.duration) + self.spec.margin
                 ));
                 return false;
             }
@@ -273,10 +410,96 @@ impl<'a> Protocol<'a> {
         true
     }
 
-    /// The goal of the spec, sent to the node; `false`: refused (the run
-    /// is over).
+    /// The calibrate step's goal, sent to the node; `false`: refused (the
+    /// run is over).
+    fn send_calibration(&mut self, core: &mut NodeCore, now: NodeTime, t: f64) -> bool {
+        let spec = self.spec.calibrate.as_ref().expect("a calibrate step");
+        let goal = spec.goal();
+        let timeout = crate::calibration::request_of(&goal).timeout;
+        self.calibrated = true;
+        self.t_calibrate = t;
+        self.t_limit = t + timeout + self.spec.margin;
+        self.t_cancel = spec.cancel_after.map(|c| t + c);
+        self.before = Some(core.config().clone());
+        match core.request_calibration(&goal, Some(now), "/clock") {
+            Ok(_) => {
+                self.rec.calibration = Some(CalibrationRecord {
+                    accepted: true,
+                    ..Default::default()
+                });
+                self.phase = Phase::Calibrate;
+                true
+            }
+            Err(why) => {
+                self.rec.calibration = Some(CalibrationRecord {
+                    result: CalibrateResult {
+                        message: why.to_string(),
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                });
+                false
+            }
+        }
+    }
+
+    /// The calibration ended at `t`: its record; the goal next, if any, or the probe.
+    fn calibration_ended(
+        &mut self,
+        core: &NodeCore,
+        outcome: &GoalOutcome,
+        end: &Result<CalibrationResult, CalibrationFailure>,
+        t: f64,
+    ) {
+        let cfg = core.config();
+        let result = crate::calibration::result_msg(end, cfg, "/compliant_pivot", t);
+        let spec = self.spec.calibrate.as_ref().expect("a calibrate step");
+        if end.is_ok() && !spec.parameter_file.is_empty() {
+            let path = std::path::Path::new(&spec.parameter_file);
+            if let Err(e) = crate::noise_file::write_atomically(path, &result.parameters) {
+                log::warn!(target: "compliant_pivot", "calibration: writing {}: {e}", path.display());
+            }
+        }
+        let applied = match end {
+            Ok(r) => r
+                .runtime_parameters()
+                .iter()
+                .map(|(k, _)| {
+                    let held = cfg.get(k).map(|v| numbers(&v)).unwrap_or_default();
+                    (k.to_string(), held)
+                })
+                .collect(),
+            Err(_) => vec![],
+        };
+        let before = self.before.take().unwrap_or_else(|| cfg.clone());
+        let changed = compliant_pivot_core::params::PARAMS
+            .iter()
+            .filter(|p| cfg.get(p.name) != before.get(p.name))
+            .map(|p| p.name.to_string())
+            .collect();
+        if let Some(c) = self.rec.calibration.as_mut() {
+            c.status = status_code(outcome);
+            c.result = result;
+            c.duration = t - self.t_calibrate;
+            c.applied = applied;
+            c.changed = changed;
+        }
+        match self.spec.goal {
+            Some(g) if end.is_ok() => {
+                self.t_goal = t + AFTER_CALIBRATION;
+                self.t_limit = self.t_goal + g.duration + self.spec.margin;
+                self.phase = Phase::Tare;
+            }
+            _ => self.phase = Phase::Probe(t + self.spec.probe),
+        }
+    }
+
+    /// The goal of the spec, sent to the node; `false`: refused (or none:
+    /// the run is over).
     fn send_goal(&mut self, core: &mut NodeCore, now: NodeTime) -> bool {
-        let g = &self.spec.goal;
+        let Some(g) = &self.spec.goal else {
+            return false;
+        };
         let goal = ManipulateGoal {
             mode: g.mode,
             approach: g.approach,
@@ -310,14 +533,26 @@ impl<'a> Protocol<'a> {
     }
 }
 
-/// The result as protocol.py's `run_goal` reports it.
-fn goal_result(outcome: &GoalOutcome, fs: &ContactState, t_goal: f64) -> Value {
-    // action_msgs/GoalStatus: SUCCEEDED 4, CANCELED 5, ABORTED 6.
-    let status = match outcome {
+/// The largest component of a twist.
+fn largest(t: &TwistStamped) -> f64 {
+    let (v, w) = (&t.twist.linear, &t.twist.angular);
+    [v.x, v.y, v.z, w.x, w.y, w.z]
+        .iter()
+        .fold(0.0, |m: f64, c| m.max(c.abs()))
+}
+
+/// action_msgs/GoalStatus of an outcome: SUCCEEDED 4, CANCELED 5, ABORTED 6.
+fn status_code(outcome: &GoalOutcome) -> u8 {
+    match outcome {
         GoalOutcome::Succeeded { .. } => 4,
         GoalOutcome::Aborted(compliant_pivot_core::status::AbortReason::Cancelled) => 5,
         GoalOutcome::Aborted(_) => 6,
-    };
+    }
+}
+
+/// The result as protocol.py's `run_goal` reports it.
+fn goal_result(outcome: &GoalOutcome, fs: &ContactState, t_goal: f64) -> Value {
+    let status = status_code(outcome);
     json!({
         "accepted": true,
         "t_send_sim": t_goal,
