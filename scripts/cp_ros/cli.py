@@ -5,12 +5,13 @@ the environment's ROS_DOMAIN_ID:
     .venv/bin/python -m cp_ros.cli echo /compliant_pivot/state -n 1
     .venv/bin/python -m cp_ros.cli goal /compliant_pivot/manipulate --mode pivot \\
         --x-d 0.2 --theta-d 0.3 --f-d -1.25 --duration 10
+    .venv/bin/python -m cp_ros.cli calibrate --file /tmp/grasp.yaml
     .venv/bin/python -m cp_ros.cli param set /compliant_pivot estimator.noise_scale_max 10.0
     .venv/bin/python -m cp_ros.cli param get /compliant_pivot estimator.noise_scale_max
     .venv/bin/python -m cp_ros.cli call /compliant_pivot/tare
 
 each the equivalent of `ros2 topic echo`, `ros2 action send_goal
---feedback`, `ros2 param set|get` and `ros2 service call ...
+--feedback` (of ~/manipulate and ~/calibrate), `ros2 param set|get` and `ros2 service call ...
 std_srvs/srv/Trigger`. Exit status 0 on success, 1 when the node answers
 with a failure (goal rejected or not succeeded, a parameter refused, a
 Trigger failed), 2 on a usage error or when nothing answers in time.
@@ -19,6 +20,7 @@ Trigger failed), 2 on a usage error or when nothing answers in time.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from typing import List, Optional, Sequence
@@ -95,6 +97,45 @@ def goal(peer, args) -> int:
     print(f"Feedback: {len(run.feedback)} messages", flush=True)
     print(f"Result: status {res.status}, success {res.result.success}: {res.result.message}", flush=True)
     return 0 if res.result.success else 1
+
+
+def calibrate(peer, args) -> int:
+    """A Calibrate goal (``--file``: the parameter file to write): each new
+    phase of the feedback as it comes, then the result and its values."""
+    from compliant_pivot_msgs.action import Calibrate
+
+    from .peer import send_goal
+
+    # The node writes the file: an absolute path, whatever its working directory.
+    g = Calibrate.Goal(parameter_file=os.path.abspath(args.file) if args.file else "",
+                       timeout=args.calibration_timeout)
+    run = send_goal(peer.action_client(Calibrate, args.action), g, timeout=args.timeout)
+    print("Goal accepted" if run.accepted else "Goal rejected", flush=True)
+    if not run.accepted:
+        return 1
+    future = run.handle.get_result_async()
+    deadline = time.monotonic() + (args.calibration_timeout or 60.0) + args.timeout + 60.0
+    shown, last = 0, ""
+    while True:
+        for _, fb in run.feedback[shown:]:
+            f = fb.feedback
+            line = (f"{f.phase} {f.index + 1}/{f.of}" if f.of else f.phase) + (" (holding)" if f.holding else "")
+            if line != last:
+                print(f"Feedback: {line} at {f.elapsed:.1f} s, push {f.push:.2f} N", flush=True)
+                last = line
+        shown = len(run.feedback)
+        if future.done():
+            break
+        if time.monotonic() > deadline:
+            raise WaitTimeout("no calibration result in time")
+        time.sleep(0.05)
+    res = future.result()
+    r = res.result
+    print(f"Result: status {res.status}, success {r.success}: {r.message}", flush=True)
+    for v in r.values:
+        numbers = [f"{x:.6g} +- {e:.2g}" for x, e in zip(v.value, v.std)] if v.std else [f"{x:.6g}" for x in v.value]
+        print(f"  {v.name} [{v.frame or '-'}]: {', '.join(numbers)}", flush=True)
+    return 0 if r.success else 1
 
 
 def _param_value(text: str):
@@ -179,6 +220,11 @@ def parse(argv: Sequence[str]):
     g.add_argument("--theta-d", type=float, default=0.3)
     g.add_argument("--f-d", type=float, default=-1.25)
     g.add_argument("--duration", type=float, default=10.0)
+    k = sub.add_parser("calibrate", help="send a Calibrate goal, show its phases, values and the file written")
+    k.add_argument("action", nargs="?", default="/compliant_pivot/calibrate")
+    k.add_argument("--file", help="write the calibrated parameters there (the node writes it)")
+    k.add_argument("--calibration-timeout", type=float, default=0.0,
+                   help="the calibration's own timeout [s] (default: the node's, 60)")
     p = sub.add_parser("param", help="set or get a parameter (ros2 param set|get)")
     p.add_argument("op", choices=("set", "get"))
     p.add_argument("node")
@@ -195,7 +241,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     with Peer("cp_ros_cli") as peer:
         try:
-            return {"echo": echo, "goal": goal, "param": param, "call": call}[args.cmd](peer, args)
+            commands = {"echo": echo, "goal": goal, "calibrate": calibrate, "param": param, "call": call}
+            return commands[args.cmd](peer, args)
         except WaitTimeout as e:
             print(f"cp_ros.cli: {e}", file=sys.stderr)
             return 2

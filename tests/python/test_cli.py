@@ -51,6 +51,9 @@ def test_trigger_services_goal_and_echo(node):
     assert rc == 1 and "success=False" in out, out
     rc, out = cli("goal", f"{NODE}/manipulate", "--mode", "pivot", "--duration", "2")
     assert rc == 1 and "Goal rejected" in out, out
+    rc, out = cli("calibrate", "--file", "/tmp/cp_cli_never_written.yaml")
+    assert rc == 1 and "Goal rejected" in out, out
+    assert "calibration" in node.output() and "rejected: no end-effector pose yet" in node.output()
     rc, out = cli("echo", "/diagnostics", "-n", "1")
     assert rc == 0 and "status:" in out and "compliant_pivot" in out, out
     wait_for(lambda: node.poll() is None, 1.0, "the node still running")
