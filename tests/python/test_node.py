@@ -234,6 +234,8 @@ EXPECTED_TOPICS = {
     "surface_pose": "geometry_msgs/msg/PoseStamped",
     "manipulate/_action/feedback": "compliant_pivot_msgs/action/Manipulate_FeedbackMessage",
     "manipulate/_action/status": "action_msgs/msg/GoalStatusArray",
+    "calibrate/_action/feedback": "compliant_pivot_msgs/action/Calibrate_FeedbackMessage",
+    "calibrate/_action/status": "action_msgs/msg/GoalStatusArray",
 }
 EXPECTED_SERVICES = {
     "tare": "std_srvs/srv/Trigger",
@@ -241,6 +243,9 @@ EXPECTED_SERVICES = {
     "manipulate/_action/send_goal": "compliant_pivot_msgs/action/Manipulate_SendGoal",
     "manipulate/_action/cancel_goal": "action_msgs/srv/CancelGoal",
     "manipulate/_action/get_result": "compliant_pivot_msgs/action/Manipulate_GetResult",
+    "calibrate/_action/send_goal": "compliant_pivot_msgs/action/Calibrate_SendGoal",
+    "calibrate/_action/cancel_goal": "action_msgs/srv/CancelGoal",
+    "calibrate/_action/get_result": "compliant_pivot_msgs/action/Calibrate_GetResult",
     "get_parameters": "rcl_interfaces/srv/GetParameters",
     "get_parameter_types": "rcl_interfaces/srv/GetParameterTypes",
     "set_parameters": "rcl_interfaces/srv/SetParameters",
@@ -309,6 +314,11 @@ def test_goal_feedback_and_cancel(system):
     # the machine's load, so only its count is asserted here (the rates are
     # a benchmark's, not a test's).
     assert len(feedback) >= 10, len(feedback)
+    # One goal at a time across both actions: a calibration is refused now.
+    from compliant_pivot_msgs.action import Calibrate
+    cal = send_goal(peer.action_client(Calibrate, f"{peer.priv}/calibrate"), Calibrate.Goal(), 10)
+    assert not cal.accepted
+    wait_for(lambda: "rejected: a goal is active" in node.output(), 5, "the calibration's rejection in the log")
     # Cancel: zero twist at once, result CANCELED.
     t_cancel = time.monotonic()
     assert len(run.cancel(timeout=5).goals_canceling) == 1
