@@ -432,12 +432,6 @@ impl NodeCore {
         Ok(t)
     }
 
-    /// The running calibration's ticket.
-    pub fn calibrating(&self) -> Option<GoalTicket> {
-        self.calibrating
-            .filter(|t| self.engine.active_goal() == Some(*t))
-    }
-
     /// The engine's active goal.
     pub fn active_goal(&self) -> Option<GoalTicket> {
         self.engine.active_goal()

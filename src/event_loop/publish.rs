@@ -212,7 +212,7 @@ impl Runtime {
         let engine = core.engine();
         let active_goal = core
             .active_goal()
-            .and_then(|t| self.goals.id_of(t))
+            .and_then(|t| self.goals.id_of(t).or_else(|| self.calibrations.id_of(t)))
             .map(|g| format!("{g:?}"));
         let msg = diagnostics::diagnostics(&Snapshot {
             fqn: &fqn,
