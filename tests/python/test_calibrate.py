@@ -7,7 +7,8 @@ Checks: the goal succeeds with feedback through its phases and ~/state in
 MODE_CALIBRATE; each value is within 4 reported std of the truth; the
 run-time parameters it applied come on /parameter_events and from
 get_parameters; the parameter file is the result's text, and a node started
-with ``--params-file`` of it holds the values.
+with ``--params-file`` of it holds the values.  And a cancel: CANCELED,
+zero twists from then on, no parameter changed.
 
 Run with the venv of scripts/setup_venv.sh (the Calibrate action built in it).
 """
@@ -169,3 +170,38 @@ def _try(f):
         return f()
     except Exception:
         return None
+
+
+def test_a_cancelled_calibration_gives_a_zero_twist_and_changes_nothing(system):
+    from action_msgs.msg import GoalStatus
+    from compliant_pivot_msgs.action import Calibrate
+    from compliant_pivot_msgs.msg import ContactState
+    from geometry_msgs.msg import TwistStamped
+
+    from cp_ros.messages import is_zero_twist
+
+    node, mock = system()
+    with Peer("calibrate_cancel_client", spin_timeout=0.02) as peer:
+        states = peer.record(ContactState, f"{NODE}/state", reliable_qos(100))
+        twists = peer.record(TwistStamped, "/pr2/l_arm_twist", reliable_qos(100))
+        wait_for(lambda: any(abs(m.y_e - 0.1) < 0.01 for _, m in list(states)) or None, 60,
+                 "~/state of samples from the mock in lock-step")
+        names = ["estimator.theta_0", "estimator.ks_initial", "sensor.tool_mass", "sensor.tool_com"]
+        before = get_params(peer, names)
+        run = send_goal(peer.action_client(Calibrate, f"{NODE}/calibrate"), Calibrate.Goal(), timeout=30)
+        assert run.accepted
+        # Turning the hand in free space: the twist is not zero.
+        wait_for(lambda: any(not is_zero_twist(m) for _, m in list(twists)) or None, 120,
+                 "the calibration's first non-zero twist")
+        cancel = run.cancel(timeout=30)
+        assert len(cancel.goals_canceling) == 1
+        res = run.result(timeout=60)
+        assert res.status == GoalStatus.STATUS_CANCELED, res.result.message
+        assert not res.result.success and "nothing changed" in res.result.message
+        # Every twist stamped after the cancel's: zero (the cancel commands zero at once).
+        t_end = max(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in list(states))
+        later = wait_for(lambda: [m for _, m in list(twists)
+                                  if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > t_end + 0.01] or None,
+                         60, "twists after the cancel")
+        assert all(is_zero_twist(m) for m in later), later[:3]
+        assert get_params(peer, names) == before
