@@ -31,14 +31,10 @@ fn spec(physics: PhysicsParams, calibrate: CalibrateSpec) -> RunSpec {
     RunSpec {
         mock: MockConfig {
             physics,
-            // No tag jitter: with the mock's default (1 mm, 2 mrad at 20 Hz)
-            // the grasp fit's theta_0 came out -0.30 +- 0.08 rad for 0.08
-            // (seed 3): the jitter biases it beyond its reported std.
-            node: MockNode {
-                tag_jitter_position: 0.0,
-                tag_jitter_angle: 0.0,
-                ..MockNode::default()
-            },
+            // The mock's tag jitter (1 mm, 2 mrad at 20 Hz): the grasp fit
+            // weighs each plateau's height and angle by it (neglected, it
+            // gave theta_0 -0.30 +- 0.08 rad for 0.08 on this seed).
+            node: MockNode::default(),
         },
         goal: None,
         calibrate: Some(calibrate),

@@ -38,15 +38,14 @@ THETA_0, KS, MASS = 0.08, 0.3, 0.6
 TOOL_COM_EE = [0.03, 0.01, -0.02]
 SENSOR_TRANSLATION = [-0.18, 0.0, 0.0]
 BIAS = [0.6, -0.4, 1.1, 0.02, -0.015, 0.01]
-# No tag jitter: with the mock's default (1 mm, 2 mrad) the grasp fit's
-# theta_0 is biased beyond its std (tests/headless_calibrate.rs).
+# The mock's default tag jitter (1 mm, 2 mrad at 20 Hz) stays on: the grasp
+# fit weighs each plateau's height and angle by the tag's noise.
 MOCK_ARGS = ["--lockstep", "--step-timeout", "10", "--seed", "3",
              "--set", f"physics.theta_0={THETA_0}", "--set", f"physics.spring_k0={KS}",
              "--set", "physics.spring_c3=0.0", "--set", f"physics.tool_mass={MASS}",
              "--set", "physics.tool_com=[{}]".format(",".join(map(str, TOOL_COM_EE))),
              "--set", "physics.sensor_bias_force=[{}]".format(",".join(map(str, BIAS[:3]))),
-             "--set", "physics.sensor_bias_torque=[{}]".format(",".join(map(str, BIAS[3:]))),
-             "--set", "node.tag_jitter_position=0.0", "--set", "node.tag_jitter_angle=0.0"]
+             "--set", "physics.sensor_bias_torque=[{}]".format(",".join(map(str, BIAS[3:])))]
 RUNTIME = ["sensor.tool_mass", "sensor.tool_com", "sensor.noise_covariance", "sensor.noise_correlation_time",
            "estimator.theta_0", "estimator.ks_initial"]
 # Wall-clock bound of the calibration (about 40 s of sim time; lock-step

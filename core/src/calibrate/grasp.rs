@@ -35,8 +35,14 @@ pub struct Plateau {
     pub f_ey: f64,
     pub y_e: f64,
     pub theta_e: f64,
-    /// Covariance of the means of `[tau_e, f_ey]` (the kinematics' is neglected).
+    /// Covariance of the means of `[tau_e, f_ey]`.
     pub cov: Matrix2<f64>,
+    /// Variances of the means of `y_e` [m^2] and `theta_e` [rad^2]: the
+    /// tag's jitter (the arm's kinematics are far better). Neglected, a
+    /// 1 mm / 2 mrad tag at 20 Hz made `chi2` pick a stiffening spring and
+    /// a lever error that were not there (`theta_0` 0.38 rad off).
+    pub var_ye: f64,
+    pub var_theta_e: f64,
 }
 
 /// `dx`, `theta_c`, `phi` of a plateau with their variances.
@@ -296,8 +302,8 @@ pub fn fit_form(
     force: Option<(bool, bool)>,
 ) -> Result<GraspFit, GraspError> {
     let geo = in_contact(plateaus)?;
-    let w = whitening(plateaus, common)?;
     let p0 = first_guess(plateaus, &geo)?;
+    let w = whitening(plateaus, common, &p0)?;
     let forms = forms(plateaus.len(), lever, force);
     let (score, free, (p, cov, fit)) = best_form(plateaus, &w, p0, forms)?;
     let stiffening = free.contains(&2);
@@ -362,18 +368,44 @@ fn in_contact(plateaus: &[Plateau]) -> Result<Vec<Geometry>, GraspError> {
 /// The whitening `W = L^-1` of [`residuals`]: `C = L L^T` the covariance of
 /// the stacked `(tau_e, f_ey)`, each plateau's own and the `common` one in
 /// every pair of plateaus.
-fn whitening(plateaus: &[Plateau], common: &Matrix2<f64>) -> Result<DMatrix<f64>, GraspError> {
+fn whitening(
+    plateaus: &[Plateau],
+    common: &Matrix2<f64>,
+    p0: &Params,
+) -> Result<DMatrix<f64>, GraspError> {
     let n = plateaus.len();
     let mut c = DMatrix::zeros(2 * n, 2 * n);
     for (j, pl) in plateaus.iter().enumerate() {
+        let own = pl.cov + geometry_noise(p0, pl).ok_or(GraspError::Singular)?;
         for k in 0..n {
-            let block = if j == k { pl.cov + common } else { *common };
+            let block = if j == k { own + common } else { *common };
             c.view_mut((2 * j, 2 * k), (2, 2)).copy_from(&block);
         }
     }
     c.cholesky()
         .and_then(|l| l.l().try_inverse())
         .ok_or(GraspError::Singular)
+}
+
+/// The noise of a plateau's `y_e` and `theta_e` mapped into its predicted
+/// `(tau_e, f_ey)` at `p`: `J diag(var_ye, var_theta_e) J^T`, `J` by central
+/// differences; `None` where [`predict`] is not defined.
+fn geometry_noise(p: &Params, pl: &Plateau) -> Option<Matrix2<f64>> {
+    let column = |dy: f64, dt: f64| -> Option<Vector2<f64>> {
+        let at = |s: f64| {
+            let q = Plateau {
+                y_e: pl.y_e + s * dy,
+                theta_e: pl.theta_e + s * dt,
+                ..*pl
+            };
+            predict(p, &q).map(|(t, f)| Vector2::new(t, f))
+        };
+        Some((at(1.0)? - at(-1.0)?) / 2.0)
+    };
+    let (hy, ht) = (1e-6, 1e-6);
+    let jy = column(hy, 0.0)? / hy;
+    let jt = column(0.0, ht)? / ht;
+    Some(jy * jy.transpose() * pl.var_ye + jt * jt.transpose() * pl.var_theta_e)
 }
 
 /// A first guess from the straight line `tau = a + b phi` (`k1 = b`,
@@ -553,6 +585,8 @@ mod tests {
                     y_e: y,
                     theta_e,
                     cov: Matrix2::new(sd.0 * sd.0, 0.0, 0.0, sd.1 * sd.1),
+                    var_ye: 0.0,
+                    var_theta_e: 0.0,
                 }
             })
             .collect()

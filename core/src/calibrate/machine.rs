@@ -59,6 +59,11 @@ pub struct CalibrationInput<'a> {
     /// The lowest grasp height the approach and the pressing go to [m]
     /// (the envelope's floor, `safety.height_range[0]`, and a margin).
     pub floor: f64,
+    /// The tag's noise of `y_e` and `theta_e` as densities [m^2 s, rad^2 s]:
+    /// a mean over `T` seconds has the variance `density / T`
+    /// (`estimator.height_variance` and `measurement_variance[1]` over
+    /// `estimator.nominal_rate`: their per-sample values at that rate).
+    pub tag_noise: [f64; 2],
 }
 
 /// What one step commands and reports.

@@ -105,6 +105,10 @@ impl Engine {
             ks_prior,
             period,
             floor: self.cfg.safety.height_range[0] + FLOOR_MARGIN,
+            tag_noise: {
+                let e = &self.cfg.estimator;
+                [e.height_variance, e.measurement_variance[1]].map(|v| v / e.nominal_rate)
+            },
         });
         self.calibration.feedback = Some(step.feedback);
         // The grasp twist split as design §5 "To 3D" composes it.

@@ -109,12 +109,15 @@ impl super::Calibration {
             return self.out(now, still, None);
         }
         let s = self.sums;
+        let held = (now - first).max(i.period);
         self.plateaus.push(Plateau {
             tau_e: s.tau / s.n,
             f_ey: s.fey / s.n,
             y_e: s.ye / s.n,
             theta_e: s.theta_e / s.n,
             cov: s.q / (s.n * s.n),
+            var_ye: i.tag_noise[0] / held,
+            var_theta_e: i.tag_noise[1] / held,
         });
         if index + 1 < of {
             self.phase = Phase::Excite {
