@@ -671,6 +671,56 @@ mod tests {
         assert!((0.7..1.3).contains(&rk), "K_s z rms {rk}");
     }
 
+    /// `n` unit normal draws of the sequence `seed` (as [`plateaus`] draws them).
+    fn normals(seed: u64, n: usize) -> Vec<f64> {
+        plateaus(
+            0.12,
+            &vec![0.07; n],
+            1.0,
+            0.0,
+            0.3,
+            0.0,
+            0.0,
+            (1.0, 0.0),
+            seed,
+        )
+        .iter()
+        .map(|p| p.tau_e - plateaus(0.12, &[0.07], 1.0, 0.0, 0.3, 0.0, 0.0, (0.0, 0.0), 0)[0].tau_e)
+        .collect()
+    }
+
+    /// The tag's jitter on the plateaus' heights and angles (0.3 mm, 0.6
+    /// mrad on a mean), told to the fit: its reported uncertainty is the
+    /// error; untold (taken as exact), it is overconfident.
+    #[test]
+    fn the_tags_noise_on_height_and_angle_is_in_the_uncertainty_when_told() {
+        let (sy, st) = (3e-4, 6e-4);
+        let rms_z = |told: bool| {
+            let (mut z, mut n) = (0.0, 0.0);
+            for seed in 0..200u64 {
+                let mut p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (1e-4, 1e-3), seed);
+                let e = normals(seed + 1000, 2 * p.len());
+                for (k, pl) in p.iter_mut().enumerate() {
+                    pl.y_e += sy * e[2 * k];
+                    pl.theta_e += st * e[2 * k + 1];
+                    if told {
+                        (pl.var_ye, pl.var_theta_e) = (sy * sy, st * st);
+                    }
+                }
+                let Ok(f) = fit_grasp(&p, &Z, 1.25, false) else {
+                    continue;
+                };
+                z += ((f.theta_0 - 0.1) / f.theta_0_std).powi(2);
+                n += 1.0;
+            }
+            assert!(n > 150.0, "{n} fits");
+            (z / n).sqrt()
+        };
+        let (told, untold) = (rms_z(true), rms_z(false));
+        assert!((0.6..1.4).contains(&told), "told: theta_0 z rms {told}");
+        assert!(untold > 1.8, "untold: theta_0 z rms {untold}");
+    }
+
     #[test]
     fn a_wrong_lever_is_found_and_fitting_it_restores_theta_0() {
         let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.02, (1e-5, 1e-4), 3);
