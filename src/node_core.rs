@@ -599,6 +599,20 @@ impl NodeCore {
             outs.push(Out::CalibrationFeedback { goal, feedback });
         }
         let goal = goal.filter(|_| !calibrating);
+        self.emit_estimate(out, stamp, &due, goal, outs);
+    }
+
+    /// The estimate's outputs of a cycle that are `due`: the state (and its
+    /// object pose and contact wrench), a goal's feedback (the state, to
+    /// `goal` if any), the markers.
+    fn emit_estimate(
+        &self,
+        out: &Output,
+        stamp: Time,
+        due: &outputs::Due,
+        goal: Option<GoalTicket>,
+        outs: &mut Vec<Out>,
+    ) {
         let cfg = self.engine.config();
         // Computed by the engine only when an output that shows them is due.
         let poses = (due.state || due.markers).then(|| self.engine.poses());

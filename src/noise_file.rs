@@ -91,21 +91,8 @@ pub fn render_parameters(fqn: &str, header: &[String], entries: &[Entry]) -> Str
         out.push_str(&format!("# {line}\n"));
     }
     out.push_str(&format!("{fqn}:\n  ros__parameters:\n"));
-    // Each entry keyed by where each of its groups first appears.
-    let groups = |name: &str| -> Vec<String> {
-        let parts: Vec<&str> = name.split('.').collect();
-        (1..parts.len()).map(|n| parts[..n].join(".")).collect()
-    };
-    let first = |group: &str| {
-        entries
-            .iter()
-            .position(|e| groups(e.name).iter().any(|g| g == group))
-            .unwrap_or(0)
-    };
-    let mut order: Vec<&Entry> = entries.iter().collect();
-    order.sort_by_cached_key(|e| groups(e.name).iter().map(|g| first(g)).collect::<Vec<_>>());
     let mut open: Vec<&str> = Vec::new();
-    for e in order {
+    for e in group_order(entries) {
         let path: Vec<&str> = e.name.split('.').collect();
         let (groups, key) = path.split_at(path.len() - 1);
         let shared = open.iter().zip(groups).take_while(|(a, b)| a == b).count();
@@ -118,37 +105,62 @@ pub fn render_parameters(fqn: &str, header: &[String], entries: &[Entry]) -> Str
         for c in &e.comment {
             out.push_str(&format!("{pad}# {c}\n"));
         }
-        let key = key[0];
-        let scalar = |v: String| format!("{pad}{key}: {v}\n");
-        match e.value {
-            ParamValue::Bool(b) => out.push_str(&scalar(b.to_string())),
-            ParamValue::Integer(i) => out.push_str(&scalar(i.to_string())),
-            ParamValue::Double(x) => out.push_str(&scalar(yaml_double(*x))),
-            ParamValue::String(t) => out.push_str(&scalar(yaml_string(t))),
-            ParamValue::IntegerArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
-            ParamValue::DoubleArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
-            ParamValue::IntegerArray(a) => {
-                out.push_str(&format!("{pad}{key}:\n"));
-                for v in a {
-                    out.push_str(&format!("{pad}- {v}\n"));
-                }
+        render_value(&mut out, &pad, key[0], e);
+    }
+    out
+}
+
+/// `entries` with the entries of each group together, groups in the order
+/// they first appear: each entry keyed by where each of its groups first
+/// appears.
+fn group_order<'e, 'a>(entries: &'e [Entry<'a>]) -> Vec<&'e Entry<'a>> {
+    let groups = |name: &str| -> Vec<String> {
+        let parts: Vec<&str> = name.split('.').collect();
+        (1..parts.len()).map(|n| parts[..n].join(".")).collect()
+    };
+    let first = |group: &str| {
+        entries
+            .iter()
+            .position(|e| groups(e.name).iter().any(|g| g == group))
+            .unwrap_or(0)
+    };
+    let mut order: Vec<&Entry> = entries.iter().collect();
+    order.sort_by_cached_key(|e| groups(e.name).iter().map(|g| first(g)).collect::<Vec<_>>());
+    order
+}
+
+/// Appends `key: value` of the entry `e` at the indent `pad`: a scalar on
+/// its line, an empty array as `[]`, an array as a block sequence (a double
+/// array with a `# row NAME` comment above each of its rows, if any).
+fn render_value(out: &mut String, pad: &str, key: &str, e: &Entry) {
+    let scalar = |v: String| format!("{pad}{key}: {v}\n");
+    match e.value {
+        ParamValue::Bool(b) => out.push_str(&scalar(b.to_string())),
+        ParamValue::Integer(i) => out.push_str(&scalar(i.to_string())),
+        ParamValue::Double(x) => out.push_str(&scalar(yaml_double(*x))),
+        ParamValue::String(t) => out.push_str(&scalar(yaml_string(t))),
+        ParamValue::IntegerArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
+        ParamValue::DoubleArray(a) if a.is_empty() => out.push_str(&scalar("[]".into())),
+        ParamValue::IntegerArray(a) => {
+            out.push_str(&format!("{pad}{key}:\n"));
+            for v in a {
+                out.push_str(&format!("{pad}- {v}\n"));
             }
-            ParamValue::DoubleArray(a) => {
-                out.push_str(&format!("{pad}{key}:\n"));
-                for (i, v) in a.iter().enumerate() {
-                    if let Some((n, names)) = e.rows
-                        && n > 0
-                        && i % n == 0
-                    {
-                        let row = names.get(i / n).copied().unwrap_or("?");
-                        out.push_str(&format!("{pad}# row {row}\n"));
-                    }
-                    out.push_str(&format!("{pad}- {}\n", yaml_double(*v)));
+        }
+        ParamValue::DoubleArray(a) => {
+            out.push_str(&format!("{pad}{key}:\n"));
+            for (i, v) in a.iter().enumerate() {
+                if let Some((n, names)) = e.rows
+                    && n > 0
+                    && i % n == 0
+                {
+                    let row = names.get(i / n).copied().unwrap_or("?");
+                    out.push_str(&format!("{pad}# row {row}\n"));
                 }
+                out.push_str(&format!("{pad}- {}\n", yaml_double(*v)));
             }
         }
     }
-    out
 }
 
 /// The file's text for the node `fqn` (`/ns/name`), after a tare in the

@@ -97,25 +97,7 @@ impl Runtime {
                 }
             }
         }
-        for (is_static, sub) in [(false, &ep.tf), (true, &ep.tf_static)] {
-            let Some(sub) = sub else { continue };
-            for _ in 0..MAX_TAKE {
-                match sub.take() {
-                    Ok(Some((m, _))) => {
-                        if let Err(why) = core.on_tf(m, is_static, now, &mut outs)
-                            && throttle.ready("tf_reject", wall)
-                        {
-                            warn!(target: "compliant_pivot", "ignoring a {why}");
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        debug!(target: "compliant_pivot", "tf read error: {e:?}");
-                        break;
-                    }
-                }
-            }
-        }
+        drain_tf(ep, core, throttle, now, wall, &mut outs);
         self.publish(&mut outs);
         self.outs = outs;
     }
@@ -214,5 +196,36 @@ impl Runtime {
         }
         self.publish(&mut outs);
         self.outs = outs;
+    }
+}
+
+/// The TF messages (`/tf`, then `/tf_static`) into the core, at `now`
+/// (`wall`: the throttle's time), its outputs into `outs`.
+fn drain_tf(
+    ep: &Endpoints,
+    core: &mut NodeCore,
+    throttle: &mut Throttle,
+    now: NodeTime,
+    wall: Instant,
+    outs: &mut Vec<Out>,
+) {
+    for (is_static, sub) in [(false, &ep.tf), (true, &ep.tf_static)] {
+        let Some(sub) = sub else { continue };
+        for _ in 0..MAX_TAKE {
+            match sub.take() {
+                Ok(Some((m, _))) => {
+                    if let Err(why) = core.on_tf(m, is_static, now, outs)
+                        && throttle.ready("tf_reject", wall)
+                    {
+                        warn!(target: "compliant_pivot", "ignoring a {why}");
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    debug!(target: "compliant_pivot", "tf read error: {e:?}");
+                    break;
+                }
+            }
+        }
     }
 }

@@ -88,6 +88,63 @@ pub struct Runtime {
     noise_file: Option<PathBuf>,
 }
 
+/// The node, with rosout if `rosout`; its parameter services are this
+/// node's own (ros::param_service).
+fn make_node(context: &Context, names: &Names, rosout: bool) -> Result<Node, String> {
+    let node_name = NodeName::new(&names.namespace, &names.node)
+        .map_err(|e| format!("node name {}: {e}", names.fqn()))?;
+    let node = context
+        .new_node(
+            node_name,
+            NodeOptions::new()
+                .enable_rosout(rosout)
+                // Served by this node (ros::param_service): with descriptions and read-only flags.
+                .start_parameter_services(false),
+        )
+        .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;
+    if rosout {
+        let logger = logging::logger_name(&names.namespace, &names.node);
+        logging::attach_rosout(node.logging_handle(), &logger);
+    }
+    Ok(node)
+}
+
+/// What a wake-up has to look at.
+struct Woken {
+    clock: bool,
+    wrench: bool,
+    poses: bool,
+    services: bool,
+    action: bool,
+}
+
+/// What the poll's `events` woke the loop for; a tick (no event): everything.
+fn woken(events: &PollEvents) -> Woken {
+    let (mut wrench, mut poses, mut services, mut action) = (false, false, false, false);
+    let mut clock = false;
+    for ev in events.iter() {
+        match ev.token() {
+            T_CLOCK => clock = true,
+            T_WRENCH => wrench = true,
+            T_POSES => poses = true,
+            T_SERVICES => services = true,
+            T_ACTION => action = true,
+            _ => {}
+        }
+    }
+    if events.is_empty() {
+        // A tick: sweep everything, in case a notification was coalesced.
+        (wrench, poses, services, action, clock) = (true, true, true, true, true);
+    }
+    Woken {
+        clock,
+        wrench,
+        poses,
+        services,
+        action,
+    }
+}
+
 impl Runtime {
     pub fn new(cfg: Config, names: Names, rosout: bool) -> Result<Runtime, String> {
         let topics = Topics::resolve(&names)?;
@@ -96,21 +153,7 @@ impl Runtime {
         let mut graph = crate::ros::graph::Watch::open(context.domain_participant(), &names.fqn())?;
         let seen = graph.settle()?;
         debug!(target: "compliant_pivot", "graph: name free ({seen:?})");
-        let node_name = NodeName::new(&names.namespace, &names.node)
-            .map_err(|e| format!("node name {}: {e}", names.fqn()))?;
-        let mut node = context
-            .new_node(
-                node_name,
-                NodeOptions::new()
-                    .enable_rosout(rosout)
-                    // Served by this node (ros::param_service): with descriptions and read-only flags.
-                    .start_parameter_services(false),
-            )
-            .map_err(|e| format!("creating node {}: {e}", names.fqn()))?;
-        if rosout {
-            let logger = logging::logger_name(&names.namespace, &names.node);
-            logging::attach_rosout(node.logging_handle(), &logger);
-        }
+        let mut node = make_node(&context, &names, rosout)?;
         let mut ep = Endpoints::new(&mut node, &context, &names, &topics, &cfg)?;
         let poll = Poll::new().map_err(|e| format!("mio poll: {e}"))?;
         ep.register(poll.registry())
@@ -180,22 +223,13 @@ impl Runtime {
                 Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
                 Err(e) => return Err(format!("poll: {e}")),
             }
-            let (mut wrench, mut poses, mut services, mut action) = (false, false, false, false);
-            let mut clock = false;
-            for ev in events.iter() {
-                match ev.token() {
-                    T_CLOCK => clock = true,
-                    T_WRENCH => wrench = true,
-                    T_POSES => poses = true,
-                    T_SERVICES => services = true,
-                    T_ACTION => action = true,
-                    _ => {}
-                }
-            }
-            if events.is_empty() {
-                // A tick: sweep everything, in case a notification was coalesced.
-                (wrench, poses, services, action, clock) = (true, true, true, true, true);
-            }
+            let Woken {
+                clock,
+                wrench,
+                poses,
+                services,
+                action,
+            } = woken(&events);
             // The per-sample path: inputs in, outputs out (allocations counted
             // under the count-alloc feature).
             let probe = Probe::start();

@@ -15,51 +15,21 @@ impl Runtime {
                     state,
                     object_pose,
                     contact_wrench,
-                } => {
-                    let ep = self.ep.as_ref().expect("endpoints");
-                    let mut dropped = 0;
-                    dropped += alloc_count::write(|| ep.state.publish(state).is_err() as u64);
-                    dropped +=
-                        alloc_count::write(|| ep.object_pose.publish(object_pose).is_err() as u64);
-                    dropped += alloc_count::write(|| {
-                        ep.contact_wrench.publish(contact_wrench).is_err() as u64
-                    });
-                    self.counters.dropped_writes += dropped;
-                }
-                Out::Feedback { goal, state } => {
-                    let ep = self.ep.as_ref().expect("endpoints");
-                    if let Some(id) = self.goals.id_of(goal) {
-                        let feedback = ManipulateFeedback { state };
-                        self.counters.dropped_writes += alloc_count::write(|| {
-                            ep.action.send_feedback(id, feedback).is_err() as u64
-                        });
-                    }
-                }
+                } => self.write_state(state, object_pose, contact_wrench),
+                Out::Feedback { goal, state } => self.write_feedback(goal, state),
                 Out::Markers(m) => {
                     let ep = self.ep.as_ref().expect("endpoints");
                     self.counters.dropped_writes +=
                         alloc_count::write(|| ep.markers.publish(m).is_err() as u64);
                 }
                 Out::CalibrationFeedback { goal, feedback } => {
-                    let ep = self.ep.as_ref().expect("endpoints");
-                    if let Some(id) = self.calibrations.id_of(goal) {
-                        let msg = crate::calibration::feedback_msg(&feedback);
-                        self.counters.dropped_writes += alloc_count::write(|| {
-                            ep.calibrate.send_feedback(id, msg).is_err() as u64
-                        });
-                    }
+                    self.write_calibration_feedback(goal, feedback)
                 }
                 Out::GoalEnded {
                     goal,
                     outcome,
                     final_state,
-                } => {
-                    let ep = self.ep.as_ref().expect("endpoints");
-                    let status = goal_server::status_of(&outcome);
-                    let result = goal_server::manipulate_result(&outcome, final_state);
-                    self.goals
-                        .finish(&ep.action, &self.replies.gate, goal, status, result);
-                }
+                } => self.goal_ended(goal, &outcome, final_state),
                 Out::CalibrationEnded {
                     goal,
                     outcome,
@@ -68,6 +38,63 @@ impl Runtime {
                 Out::TareDone { reply, applied } => self.tare_done(reply, applied),
             }
         }
+    }
+
+    /// Write the state, the object's pose and the contact wrench.
+    fn write_state(
+        &mut self,
+        state: ContactState,
+        object_pose: PoseWithCovarianceStamped,
+        contact_wrench: WrenchStamped,
+    ) {
+        let ep = self.ep.as_ref().expect("endpoints");
+        let mut dropped = 0;
+        dropped += alloc_count::write(|| ep.state.publish(state).is_err() as u64);
+        dropped += alloc_count::write(|| ep.object_pose.publish(object_pose).is_err() as u64);
+        dropped += alloc_count::write(|| ep.contact_wrench.publish(contact_wrench).is_err() as u64);
+        self.counters.dropped_writes += dropped;
+    }
+
+    /// Send a manipulate goal's feedback (the state), if the goal is known.
+    fn write_feedback(
+        &mut self,
+        goal: compliant_pivot_core::modes::GoalTicket,
+        state: ContactState,
+    ) {
+        let ep = self.ep.as_ref().expect("endpoints");
+        if let Some(id) = self.goals.id_of(goal) {
+            let feedback = ManipulateFeedback { state };
+            self.counters.dropped_writes +=
+                alloc_count::write(|| ep.action.send_feedback(id, feedback).is_err() as u64);
+        }
+    }
+
+    /// Send a calibration's feedback, if the goal is known.
+    fn write_calibration_feedback(
+        &mut self,
+        goal: compliant_pivot_core::modes::GoalTicket,
+        feedback: compliant_pivot_core::calibrate::CalibrationFeedback,
+    ) {
+        let ep = self.ep.as_ref().expect("endpoints");
+        if let Some(id) = self.calibrations.id_of(goal) {
+            let msg = crate::calibration::feedback_msg(&feedback);
+            self.counters.dropped_writes +=
+                alloc_count::write(|| ep.calibrate.send_feedback(id, msg).is_err() as u64);
+        }
+    }
+
+    /// A manipulate goal ended: its status and result answered.
+    fn goal_ended(
+        &mut self,
+        goal: compliant_pivot_core::modes::GoalTicket,
+        outcome: &compliant_pivot_core::status::GoalOutcome,
+        final_state: ContactState,
+    ) {
+        let ep = self.ep.as_ref().expect("endpoints");
+        let status = goal_server::status_of(outcome);
+        let result = goal_server::manipulate_result(outcome, final_state);
+        self.goals
+            .finish(&ep.action, &self.replies.gate, goal, status, result);
     }
 
     /// A calibration ended: the run-time parameters it applied announced on

@@ -193,26 +193,53 @@ impl Mock {
                 pose: pose(p, q),
             }
         });
-        let tag_pose = (self.k - 1).is_multiple_of(self.tag_div).then(|| {
-            let (mut o, mut q) = self.sim.surface_pose();
-            let n = &self.node;
-            if n.tag_jitter_position > 0.0 {
-                for c in &mut o {
-                    *c += n.tag_jitter_position * self.rng.normal();
-                }
+        let tag_pose = (self.k - 1)
+            .is_multiple_of(self.tag_div)
+            .then(|| self.tag_pose_msg(stamp));
+        let wrench = self.wrench_msg(stamp);
+        let truth = self
+            .k
+            .is_multiple_of(self.node.ground_truth_every.max(1))
+            .then(|| *self.sim.true_state());
+        StepMessages {
+            ee_pose,
+            tag_pose,
+            wrench,
+            truth,
+        }
+    }
+
+    /// The tag's pose at `stamp`: the surface's, with the node's tag jitter
+    /// (position, then angle) drawn from the mock's generator.
+    fn tag_pose_msg(&mut self, stamp: Time) -> PoseStamped {
+        let (mut o, mut q) = self.sim.surface_pose();
+        let n = &self.node;
+        if n.tag_jitter_position > 0.0 {
+            for c in &mut o {
+                *c += n.tag_jitter_position * self.rng.normal();
             }
-            if n.tag_jitter_angle > 0.0 {
-                let v = Vector3::from_fn(|_, _| n.tag_jitter_angle * self.rng.normal());
-                q = quat_multiply(&rotvec_to_quat(&v), &q);
-            }
-            PoseStamped {
-                header: header(&self.node.base_frame),
-                pose: pose(o, q),
-            }
-        });
+        }
+        if n.tag_jitter_angle > 0.0 {
+            let v = Vector3::from_fn(|_, _| n.tag_jitter_angle * self.rng.normal());
+            q = quat_multiply(&rotvec_to_quat(&v), &q);
+        }
+        PoseStamped {
+            header: Header {
+                stamp,
+                frame_id: self.node.base_frame.to_string().into(),
+            },
+            pose: pose(o, q),
+        }
+    }
+
+    /// The sensor's wrench at `stamp`, in the sensor frame.
+    fn wrench_msg(&self, stamp: Time) -> WrenchStamped {
         let w = self.sim.sensor_wrench(true);
-        let wrench = WrenchStamped {
-            header: header(&self.node.sensor_frame),
+        WrenchStamped {
+            header: Header {
+                stamp,
+                frame_id: self.node.sensor_frame.to_string().into(),
+            },
             wrench: Wrench {
                 force: Vector3Msg {
                     x: w[0],
@@ -225,16 +252,6 @@ impl Mock {
                     z: w[5],
                 },
             },
-        };
-        let truth = self
-            .k
-            .is_multiple_of(self.node.ground_truth_every.max(1))
-            .then(|| *self.sim.true_state());
-        StepMessages {
-            ee_pose,
-            tag_pose,
-            wrench,
-            truth,
         }
     }
 

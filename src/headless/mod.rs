@@ -371,24 +371,7 @@ impl<'a> Protocol<'a> {
             }
             Phase::Calibrate if self.t_cancel.is_some_and(|c| t >= c - 1e-9) => {
                 self.t_cancel = None;
-                let mut outs = Vec::new();
-                core.cancel_goal(now, &mut outs);
-                let mut at_cancel: Option<f64> = None;
-                for out in &outs {
-                    match out {
-                        Out::Twist { msg, .. } => {
-                            at_cancel = Some(at_cancel.unwrap_or(0.0).max(largest(msg)))
-                        }
-                        Out::CalibrationEnded {
-                            outcome, result, ..
-                        } => self.calibration_ended(core, outcome, result, t),
-                        _ => {}
-                    }
-                }
-                if let Some(c) = self.rec.calibration.as_mut() {
-                    c.twist_at_cancel = at_cancel;
-                }
-                self.cancelled = true;
+                self.cancel_calibration(core, now, t);
             }
             Phase::Calibrate if t > self.t_limit => {
                 if let Some(c) = self.rec.calibration.as_mut() {
@@ -408,6 +391,29 @@ impl<'a> Protocol<'a> {
             _ => {}
         }
         true
+    }
+
+    /// The calibrate step's cancel at `t`: the goal cancelled, its end
+    /// recorded, with the largest twist the node sent at the cancel.
+    fn cancel_calibration(&mut self, core: &mut NodeCore, now: NodeTime, t: f64) {
+        let mut outs = Vec::new();
+        core.cancel_goal(now, &mut outs);
+        let mut at_cancel: Option<f64> = None;
+        for out in &outs {
+            match out {
+                Out::Twist { msg, .. } => {
+                    at_cancel = Some(at_cancel.unwrap_or(0.0).max(largest(msg)))
+                }
+                Out::CalibrationEnded {
+                    outcome, result, ..
+                } => self.calibration_ended(core, outcome, result, t),
+                _ => {}
+            }
+        }
+        if let Some(c) = self.rec.calibration.as_mut() {
+            c.twist_at_cancel = at_cancel;
+        }
+        self.cancelled = true;
     }
 
     /// The calibrate step's goal, sent to the node; `false`: refused (the

@@ -30,25 +30,7 @@ impl Engine {
         // `matches!`, not `==`: the derived `PartialEq` is a call that
         // compares the variants' payloads (twice a cycle).
         if matches!(update, UpdateStatus::Initialised) {
-            self.health.reset();
-            // The noise of the mean tau_e: one sample's (colour included,
-            // so each counts as independent) over the samples averaged.
-            let tau_sd = (q[(0, 0)] / self.est.init_samples() as f64).sqrt();
-            let tau_sd = match self.cfg.estimator.measurement_form {
-                crate::model::MeasurementForm::Torque => tau_sd,
-                crate::model::MeasurementForm::Ratio => tau_sd * m.fey.abs(),
-            };
-            self.geometry = self.est.initialised_from().and_then(|m0| {
-                let theta_0 = self.cfg.estimator.theta_0;
-                health::check_first_contact(m0, theta_0, tau_sd, &self.cfg.health).err()
-            });
-            // A calibration measures what this check assumes known.
-            if let Some(p) = self.geometry
-                && self.sup.goal_active()
-                && self.sup.mode() != Mode::Calibrate
-            {
-                events = events.and(self.end_goal(GoalOutcome::Aborted(AbortReason::Geometry(p))));
-            }
+            events = self.first_contact(m, q);
         }
         let o = Observation {
             now,
@@ -73,6 +55,33 @@ impl Engine {
             events = events.and(self.raise_fault(FaultKind::Estimator(p)));
         }
         (events, standing)
+    }
+
+    /// The filter was just initialised: the health's checks restarted and
+    /// the first-contact check of the geometry it was initialised from (a
+    /// failure ends a goal other than a calibration).
+    fn first_contact(&mut self, m: &Planar, q: &nalgebra::Matrix4<f64>) -> Events {
+        let mut events = Events::default();
+        self.health.reset();
+        // The noise of the mean tau_e: one sample's (colour included,
+        // so each counts as independent) over the samples averaged.
+        let tau_sd = (q[(0, 0)] / self.est.init_samples() as f64).sqrt();
+        let tau_sd = match self.cfg.estimator.measurement_form {
+            crate::model::MeasurementForm::Torque => tau_sd,
+            crate::model::MeasurementForm::Ratio => tau_sd * m.fey.abs(),
+        };
+        self.geometry = self.est.initialised_from().and_then(|m0| {
+            let theta_0 = self.cfg.estimator.theta_0;
+            health::check_first_contact(m0, theta_0, tau_sd, &self.cfg.health).err()
+        });
+        // A calibration measures what this check assumes known.
+        if let Some(p) = self.geometry
+            && self.sup.goal_active()
+            && self.sup.mode() != Mode::Calibrate
+        {
+            events = events.and(self.end_goal(GoalOutcome::Aborted(AbortReason::Geometry(p))));
+        }
+        events
     }
 
     /// health::force, during a goal: the free-air reading at the start of
