@@ -1,0 +1,238 @@
+//! The grasp fit on synthetic plateaus of known truth.
+use super::*;
+
+/// Plateaus of a bar of length `l` on the surface at heights `ys`, hand at
+/// `theta_e`, spring `k1 d + k3 d^3`, rest offset `theta_0`, the lever off
+/// by `delta` (measured `dx` = true + delta), noise `sd` on the means of
+/// `tau_e` and `f_ey` (the `j`-th draw of a fixed sequence).
+#[allow(clippy::too_many_arguments)]
+fn plateaus(
+    l: f64,
+    ys: &[f64],
+    theta_e: f64,
+    theta_0: f64,
+    k1: f64,
+    k3: f64,
+    delta: f64,
+    sd: (f64, f64),
+    seed: u64,
+) -> Vec<Plateau> {
+    let mut x = seed
+        .wrapping_mul(2862933555777941757)
+        .wrapping_add(3037000493);
+    let mut normal = || {
+        let mut u = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (a, b) = (u(), u());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    ys.iter()
+        .map(|&y| {
+            let th = (y / l).asin();
+            let dx = l * th.cos();
+            let d = th - theta_e + theta_0;
+            let tau = k1 * d + k3 * d * d * d;
+            let f = tau / dx;
+            // The torque the wrong lever reports: dx_meas f = (dx + delta) f.
+            let tau_m = tau + delta * f;
+            Plateau {
+                tau_e: tau_m + sd.0 * normal(),
+                f_ey: f + sd.1 * normal(),
+                y_e: y,
+                theta_e,
+                cov: Matrix2::new(sd.0 * sd.0, 0.0, 0.0, sd.1 * sd.1),
+                var_ye: 0.0,
+                var_theta_e: 0.0,
+            }
+        })
+        .collect()
+}
+
+const YS: [f64; 6] = [0.080, 0.076, 0.072, 0.068, 0.064, 0.060];
+const Z: Matrix2<f64> = Matrix2::new(0.0, 0.0, 0.0, 0.0);
+
+/// An offset common to every plateau, told as such, keeps the reported
+/// uncertainty the error; untold, the fit is overconfident.
+#[test]
+fn a_common_offset_is_in_the_uncertainty_when_told() {
+    let common = Matrix2::new(1.5e-3f64.powi(2), 0.0, 0.0, 8e-3f64.powi(2));
+    let (mut told, mut untold, mut n) = (0.0, 0.0, 0.0);
+    for seed in 0..200 {
+        let mut p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (3e-4, 2e-3), seed);
+        let mut x = seed.wrapping_mul(0x9E3779B97F4A7C15) | 1;
+        let mut u = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        // Uniform on [-a sqrt 3, a sqrt 3]: std a.
+        let (ot, of) = (1.5e-3 * 3f64.sqrt() * u(), 8e-3 * 3f64.sqrt() * u());
+        for pl in &mut p {
+            pl.tau_e += ot;
+            pl.f_ey += of;
+        }
+        let a = fit_grasp(&p, &common, 1.25, false).unwrap();
+        let b = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        told += ((a.theta_0 - 0.1) / a.theta_0_std).powi(2);
+        untold += ((b.theta_0 - 0.1) / b.theta_0_std).powi(2);
+        n += 1.0;
+    }
+    let (told, untold) = ((told / n).sqrt(), (untold / n).sqrt());
+    assert!((0.7..1.3).contains(&told), "told: z rms {told}");
+    assert!(untold > 1.5, "untold: z rms {untold}");
+}
+
+#[test]
+fn a_linear_spring_is_found_exactly_without_noise() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-9, 1e-8), 1);
+    let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+    assert!((f.theta_0 - 0.08).abs() < 1e-6, "{f:?}");
+    assert!((f.k1 - 0.3).abs() < 1e-6 && !f.stiffening, "{f:?}");
+    assert!((f.length - 0.12).abs() < 1e-7, "{f:?}");
+    assert!((f.secant - 0.3).abs() < 1e-6 && (f.tangent - 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn a_stiffening_spring_gives_secant_and_tangent_at_the_working_point() {
+    let (k1, k3) = (0.17, 0.51);
+    let p = plateaus(0.12, &YS, 1.0, 0.05, k1, k3, 0.0, (1e-5, 1e-4), 2);
+    let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+    assert!(f.stiffening, "{f:?}");
+    assert!((f.theta_0 - 0.05).abs() < 4.0 * f.theta_0_std, "{f:?}");
+    let d = f.working_deflection;
+    let (sec, tan) = (k1 + k3 * d * d, k1 + 3.0 * k3 * d * d);
+    assert!((f.secant - sec).abs() < 4.0 * f.secant_std, "{f:?} {sec}");
+    assert!((f.tangent - tan).abs() < 4.0 * f.tangent_std, "{f:?} {tan}");
+    assert!(f.tangent > f.secant * 1.2, "stiffening: {f:?}");
+    // A linear fit of the same data is refused by the significance test only
+    // when the cubic is not significant: here it is.
+    let lin = plateaus(0.12, &YS, 1.0, 0.05, k1, 0.0, 0.0, (1e-5, 1e-4), 2);
+    assert!(!fit_grasp(&lin, &Z, 1.25, false).unwrap().stiffening);
+}
+
+/// Over many draws, |err| / std has an RMS near 1 for theta_0 and K_s.
+#[test]
+fn the_reported_uncertainty_is_the_error() {
+    let (mut z0, mut zk, mut n) = (0.0, 0.0, 0.0);
+    for seed in 0..300 {
+        let p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (5e-4, 4e-3), seed);
+        let f = fit_grasp(&p, &Z, 1.25, false).unwrap();
+        z0 += ((f.theta_0 - 0.1) / f.theta_0_std).powi(2);
+        zk += ((f.secant - 0.3) / f.secant_std).powi(2);
+        n += 1.0;
+    }
+    let (r0, rk) = ((z0 / n).sqrt(), (zk / n).sqrt());
+    assert!((0.7..1.3).contains(&r0), "theta_0 z rms {r0}");
+    assert!((0.7..1.3).contains(&rk), "K_s z rms {rk}");
+}
+
+/// `n` unit normal draws of the sequence `seed` (as [`plateaus`] draws them).
+fn normals(seed: u64, n: usize) -> Vec<f64> {
+    plateaus(
+        0.12,
+        &vec![0.07; n],
+        1.0,
+        0.0,
+        0.3,
+        0.0,
+        0.0,
+        (1.0, 0.0),
+        seed,
+    )
+    .iter()
+    .map(|p| p.tau_e - plateaus(0.12, &[0.07], 1.0, 0.0, 0.3, 0.0, 0.0, (0.0, 0.0), 0)[0].tau_e)
+    .collect()
+}
+
+/// The tag's jitter on the plateaus' heights and angles (0.3 mm, 0.6
+/// mrad on a mean), told to the fit: its reported uncertainty is the
+/// error; untold (taken as exact), it is overconfident.
+#[test]
+fn the_tags_noise_on_height_and_angle_is_in_the_uncertainty_when_told() {
+    let (sy, st) = (3e-4, 6e-4);
+    let rms_z = |told: bool| {
+        let (mut z, mut n) = (0.0, 0.0);
+        for seed in 0..200u64 {
+            let mut p = plateaus(0.12, &YS, 1.0, 0.1, 0.3, 0.0, 0.0, (1e-4, 1e-3), seed);
+            let e = normals(seed + 1000, 2 * p.len());
+            for (k, pl) in p.iter_mut().enumerate() {
+                pl.y_e += sy * e[2 * k];
+                pl.theta_e += st * e[2 * k + 1];
+                if told {
+                    (pl.var_ye, pl.var_theta_e) = (sy * sy, st * st);
+                }
+            }
+            let Ok(f) = fit_grasp(&p, &Z, 1.25, false) else {
+                continue;
+            };
+            z += ((f.theta_0 - 0.1) / f.theta_0_std).powi(2);
+            n += 1.0;
+        }
+        assert!(n > 150.0, "{n} fits");
+        (z / n).sqrt()
+    };
+    let (told, untold) = (rms_z(true), rms_z(false));
+    assert!((0.6..1.4).contains(&told), "told: theta_0 z rms {told}");
+    assert!(untold > 1.8, "untold: theta_0 z rms {untold}");
+}
+
+#[test]
+fn a_wrong_lever_is_found_and_fitting_it_restores_theta_0() {
+    let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.02, (1e-5, 1e-4), 3);
+    let with = fit_grasp(&p, &Z, 1.25, true).unwrap();
+    let (delta, sd) = with.delta.unwrap();
+    assert!((delta - 0.02).abs() < 3.0 * sd && sd < 0.005, "{with:?}");
+    assert!(
+        (with.theta_0 - 0.05).abs() < 3.0 * with.theta_0_std,
+        "{with:?}"
+    );
+    let without = fit_grasp(&p, &Z, 1.25, false).unwrap();
+    assert!(
+        (without.theta_0 - 0.05).abs() > 3.0 * without.theta_0_std || without.fit > 10.0,
+        "an untold lever error shows: {without:?}"
+    );
+    // The right lever: delta within its noise.
+    let ok = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-5, 1e-4), 3);
+    let chosen = fit_grasp(&ok, &Z, 1.25, true).unwrap();
+    assert!(
+        chosen.delta.is_none(),
+        "the configured lever kept: {chosen:?}"
+    );
+    let forced = fit_form(&ok, &Z, 1.25, true, Some((false, true))).unwrap();
+    let (delta, sd) = forced.delta.unwrap();
+    assert!(delta.abs() < 3.0 * sd, "{delta} ± {sd}");
+}
+
+#[test]
+fn no_spread_no_contact_and_too_few_are_refused() {
+    let p = plateaus(0.12, &[0.07; 5], 1.0, 0.05, 0.3, 0.0, 0.0, (1e-4, 1e-3), 4);
+    assert_eq!(fit_grasp(&p, &Z, 1.25, false), Err(GraspError::NoSpread));
+    let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-6, 1e-5), 5);
+    assert_eq!(
+        fit_grasp(&p[..2], &Z, 1.25, false),
+        Err(GraspError::TooFew(2))
+    );
+    let mut q = p.clone();
+    q[1].f_ey = 0.1;
+    assert_eq!(
+        fit_grasp(&q, &Z, 1.25, false),
+        Err(GraspError::NotInContact)
+    );
+    // The wrenches in the reverse order of the heights: the torque falls
+    // as the deflection grows, which no spring does.
+    let mut r = p.clone();
+    for (x, y) in r.iter_mut().zip(p.iter().rev()) {
+        x.tau_e = y.tau_e;
+        x.f_ey = y.f_ey;
+    }
+    assert!(
+        matches!(fit_grasp(&r, &Z, 1.25, false), Err(GraspError::NotASpring(k)) if k < 0.0),
+        "{:?}",
+        fit_grasp(&r, &Z, 1.25, false)
+    );
+}
