@@ -2,7 +2,7 @@
 # docs/calibration.md: the calibration (~/calibrate, docs/design.md §11) in
 # closed loop on the mock PR2's physics, in simulated time, over grasps and
 # tools the node is not told, against a node told the truth
-# (core/examples/calibrate.rs).
+# (core/examples/calibrate/).
 # Usage: scripts/calibration_table.sh [runner options, e.g. --jobs 2; --seeds
 # and --duration are given once, here] (all cores by default)
 set -euo pipefail
