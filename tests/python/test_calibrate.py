@@ -10,6 +10,10 @@ get_parameters; the parameter file is the result's text, and a node started
 with ``--params-file`` of it holds the values.  And a cancel: CANCELED,
 zero twists from then on, no parameter changed.
 
+The mock steps at 250 Hz: lock-step costs a DDS round trip per step, and a
+wrist sensor's rate is the calibration's to cope with (its times are
+seconds, not samples).
+
 Run with the venv of scripts/setup_venv.sh (the Calibrate action built in it).
 """
 
@@ -41,6 +45,7 @@ BIAS = [0.6, -0.4, 1.1, 0.02, -0.015, 0.01]
 # The mock's default tag jitter (1 mm, 2 mrad at 20 Hz) stays on: the grasp
 # fit weighs each plateau's height and angle by the tag's noise.
 MOCK_ARGS = ["--lockstep", "--step-timeout", "10", "--seed", "3",
+             "--set", "node.loop_rate=250", "--set", "node.pose_rate=250",
              "--set", f"physics.theta_0={THETA_0}", "--set", f"physics.spring_k0={KS}",
              "--set", "physics.spring_c3=0.0", "--set", f"physics.tool_mass={MASS}",
              "--set", "physics.tool_com=[{}]".format(",".join(map(str, TOOL_COM_EE))),
@@ -48,8 +53,8 @@ MOCK_ARGS = ["--lockstep", "--step-timeout", "10", "--seed", "3",
              "--set", "physics.sensor_bias_torque=[{}]".format(",".join(map(str, BIAS[3:])))]
 RUNTIME = ["sensor.tool_mass", "sensor.tool_com", "sensor.noise_covariance", "sensor.noise_correlation_time",
            "estimator.theta_0", "estimator.ks_initial"]
-# Wall-clock bound of the calibration (about 40 s of sim time; lock-step
-# runs near real time, slower on a loaded machine).
+# Wall-clock bound of the calibration (about 40 s of sim time; lock-step at
+# 250 Hz runs near real time, slower on a loaded machine).
 WALL_BOUND = 300.0
 
 

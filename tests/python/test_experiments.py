@@ -325,6 +325,12 @@ def test_pivoting_without_adaptation_measurably_worse(experiments):
         + _why(experiments, "pivoting") + _why(experiments, "pivoting_default"))
 
 
+# Lock-step's cost is per step (a DDS round trip, about 4 ms on a loaded
+# 2-core machine), so the closed loops over DDS step at 250 Hz, a rate wrist
+# sensors publish at (the node's windows are times, not sample counts).
+RATE = ["--mock-set", "node.loop_rate=250", "--mock-set", "node.pose_rate=250"]
+
+
 @pytest.mark.slow
 def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, tmp_path):
     """Lock-step (the runner's default): two runs of one experiment with one
@@ -335,7 +341,7 @@ def test_lockstep_runs_of_one_seed_are_identical(ros_environment, node_binary, t
     for i in range(2):
         out = tmp_path / f"r{i}"
         argv = [sys.executable, str(RUNNER), "--dds", "--runs", "1", "--duration", "2", "--seed", str(SEED),
-                "--experiments", "pivoting_default", "--out", str(out),
+                "--experiments", "pivoting_default", "--out", str(out), *RATE,
                 "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, f"runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
@@ -384,7 +390,7 @@ def test_headless_equals_the_lockstep_run_over_dds(ros_environment, node_binary,
     for mode in ("dds", "headless"):
         out = tmp_path / mode
         argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
-                "--experiments", "pivoting_default", "--out", str(out), *QUIET]
+                "--experiments", "pivoting_default", "--out", str(out), *QUIET, *RATE]
         argv += (["--dds", "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
                  if mode == "dds" else ["--headless-bin", str(headless_binary)])
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)

@@ -62,6 +62,9 @@ MOCK_ARGS = ["--seed", "7", "--initial-planar", "0.315,0.03,0.75",
              "--set", "node.delay_wrench=0.0005",
              "--set", "node.tag_jitter_position=0.0", "--set", "node.tag_jitter_angle=0.0"]
 SECONDS = 5.0
+# Enough samples to compare, whatever rate a loaded machine lets the real-time
+# mock keep (512 Hz of its 1 kHz has been seen): a count, not a rate.
+MIN_SAMPLES = 300
 
 NUMERIC = ["x_c", "theta_c", "f_c", "k_s", "x_e", "y_e", "theta_e", "f_e", "tau_e", "nis",
            "x_d", "theta_d", "f_d"]
@@ -175,7 +178,7 @@ def test_replay_reproduces_the_live_states(node_binary, replay_binary, tmp_path)
 
     got = read(rec, [WRENCH, STATE, GT])
     wrench_stamps = {stamp(m) for _, m in got[WRENCH]}
-    assert len(wrench_stamps) > 0.5 * SECONDS * 1000 * 0.5, f"only {len(wrench_stamps)} wrenches recorded"
+    assert len(wrench_stamps) >= MIN_SAMPLES, f"only {len(wrench_stamps)} wrenches recorded"
     # Live states of wrench samples (not the idle heartbeat), by stamp.
     live = {stamp(m): m for _, m in got[STATE] if stamp(m) in wrench_stamps}
     stepped = sorted(stamp(m) for _, m in got[STATE] if m.update != "no sample yet")
@@ -203,7 +206,7 @@ def test_replay_reproduces_the_live_states(node_binary, replay_binary, tmp_path)
           f"replay only {len(extra)} (live states the recorder lost, or wrenches the node lost)")
     assert len(extra) <= 0.01 * len(compared) + 2, f"{len(extra)} replayed samples have no live state"
     assert len(missing) <= 0.01 * len(compared) + 2, f"{len(missing)} live samples have no replayed state"
-    assert len(common) > 0.5 * SECONDS * 1000 * 0.5
+    assert len(common) >= MIN_SAMPLES, f"{len(common)} samples compared"
 
     # A stall of the mock longer than timeouts.wrench: both sides fault on
     # their own clocks (the node's 10 ms timer, the replay's message times)
