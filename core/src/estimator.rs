@@ -174,6 +174,14 @@ impl Estimator {
         self.stuck = None;
     }
 
+    /// A sample not estimated from (a calibration runs): its interval still
+    /// counts towards the sample period the calibration's times use.
+    pub fn wait(&mut self, dt: Option<f64>) {
+        if let Some(dt) = dt {
+            self.learn_period(dt);
+        }
+    }
+
     fn learn_period(&mut self, dt: f64) {
         self.period = Some(match self.period {
             None => dt,

@@ -311,6 +311,9 @@ pub enum UpdateStatus {
     /// `health.max_skips` updates skipped in a row: the filter was
     /// initialised again from this sample's measurement.
     Reinitialised(u64),
+    /// A calibration runs: it measures the compensation the measurements are
+    /// formed with, so the estimator waits (docs/design.md §11).
+    Calibrating,
 }
 
 impl UpdateStatus {
@@ -322,6 +325,7 @@ impl UpdateStatus {
                 | UpdateStatus::Initialised
                 | UpdateStatus::NoSample
                 | UpdateStatus::Reinitialised(_)
+                | UpdateStatus::Calibrating
         )
     }
 }
@@ -349,6 +353,7 @@ impl fmt::Display for UpdateStatus {
                     "re-initialised from the measurement after {n} skipped updates"
                 )
             }
+            UpdateStatus::Calibrating => write!(f, "idle: a calibration runs"),
         }
     }
 }
@@ -395,6 +400,7 @@ mod tests {
             UpdateStatus::Applied,
             UpdateStatus::Initialised,
             UpdateStatus::NoSample,
+            UpdateStatus::Calibrating,
         ] {
             assert!(!s.is_skip(), "{s:?}");
         }

@@ -38,6 +38,10 @@ fn a_nominal_grasp_calibrates_within_its_uncertainty() {
         Err(e) => panic!("{e}"),
     };
     assert!(c.time < 60.0, "{} s", c.time);
+    // The estimator waits while the compensation it uses is measured: no
+    // estimate from the old one, no lifecycle line at each touch.
+    assert_eq!(c.estimated, 0, "samples estimated during the calibration");
+    assert_eq!(c.lifecycle_changes, 0, "lifecycle transitions");
     let within = |name: &str, got: f64, std: f64, want: f64| {
         assert!(
             (got - want).abs() <= 4.0 * std && std > 0.0,

@@ -7,6 +7,7 @@ use crate::ros::msg::{DiagnosticStatus, KeyValue};
 use compliant_pivot_core::noise::{MeasuredNoise, NoiseError};
 use compliant_pivot_core::params::Config;
 use compliant_pivot_core::report::Health;
+use compliant_pivot_core::status::UpdateStatus;
 
 /// What an inconsistent estimator means, for the diagnostics' key-value.
 pub const INCONSISTENT_MEANING: &str =
@@ -169,6 +170,11 @@ fn estimator_level(
         (
             DiagnosticStatus::WARN,
             format!("update skipped: {last_skip}"),
+        )
+    } else if r.update == UpdateStatus::Calibrating {
+        (
+            DiagnosticStatus::OK,
+            "idle while a calibration runs".to_string(),
         )
     } else if r.initialised {
         (DiagnosticStatus::OK, "estimating".to_string())

@@ -7,7 +7,7 @@ use crate::adapt;
 use crate::controller::{Command, out_of_plane, out_of_plane_reference};
 use crate::measurement::{SurfaceFrame, angle_diff};
 use crate::model::MeasurementForm;
-use crate::modes::Events;
+use crate::modes::{Events, Mode};
 use crate::report::{Output, Report};
 use crate::safety;
 use crate::status::{FaultKind, UpdateStatus};
@@ -150,6 +150,17 @@ impl Engine {
         f: &Formed,
         events: &mut Events,
     ) -> (UpdateStatus, [f64; 3]) {
+        if self.sup.mode() == Mode::Calibrate {
+            // The calibration measures the compensation the measurements are
+            // formed with: an estimate from the old one would flip the
+            // lifecycle at each touch; a fresh one starts after it (§11).
+            if self.est.is_initialised() {
+                self.drop_estimate();
+            }
+            self.est.wait(dt);
+            *events = events.and(self.track_lifecycle(now, None));
+            return (UpdateStatus::Calibrating, [0.0; 3]);
+        }
         let u = self.measured_input(dt, f);
         let (update, info) = self.est.step(now, &u, &f.m, dt, &f.q);
         let (ev, standing) = self.check_health(now, &f.m, update, &info, &f.q);

@@ -9,6 +9,7 @@ use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::{Goal, GoalKind, Mode};
 use compliant_pivot_core::params::{Config, ParamValue};
 use compliant_pivot_core::report::Output;
+use compliant_pivot_core::status::UpdateStatus;
 use compliant_pivot_core::types::{Twist, Wrench};
 use compliant_pivot_sim::{Physics, PhysicsParams, TrueState, TwistFrame};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
@@ -161,6 +162,10 @@ pub struct Calibrated {
     pub truth_at_end: TrueState,
     /// The largest |twist| commanded (linear, angular).
     pub max_speed: (f64, f64),
+    /// The estimator's lifecycle transitions during it, and the samples
+    /// whose update was not [`UpdateStatus::Calibrating`].
+    pub lifecycle_changes: usize,
+    pub estimated: usize,
 }
 
 /// Start the engine (`warmup` s of samples), calibrate, return how it ended
@@ -177,10 +182,12 @@ pub fn calibrate(
     let t0 = plant.phys.time;
     let ticket = engine.start_calibration(req).ok()?;
     let mut max_speed: (f64, f64) = (0.0, 0.0);
+    let (mut lifecycle_changes, mut estimated) = (0, 0);
     while plant.phys.time - t0 < limit {
         let out = plant.tick(engine);
         max_speed.0 = max_speed.0.max(out.twist.linear.norm());
         max_speed.1 = max_speed.1.max(out.twist.angular.norm());
+        lifecycle_changes += usize::from(out.events.lifecycle.is_some());
         if let Some((t, _)) = out.events.ended
             && t == ticket
         {
@@ -189,8 +196,11 @@ pub fn calibrate(
                 time: plant.phys.time - t0,
                 truth_at_end: plant.truth(),
                 max_speed,
+                lifecycle_changes,
+                estimated,
             });
         }
+        estimated += usize::from(out.report.update != UpdateStatus::Calibrating);
     }
     None
 }
