@@ -13,12 +13,15 @@
 //!   d       = theta_c - theta_e + theta_0      (the deflection)
 //!   f_ey    = s(d) / dx,   s(d) = k1 d + k3 d^3            (spring and statics)
 //!   tau_e   = f_ey (dx + delta)                (moment balance; delta: a lever error)
+//!   delta   = eps cos theta_e                  (the sensor eps further along the angle axis)
 //! ```
 //!
 //! fitted by weighted least squares to the means of `tau_e` and `f_ey`
-//! with their 2x2 covariance: unknowns `(k1, theta_0, k3, L, delta)`,
-//! `k3 = 0` for a linear spring and `delta = 0` unless the lever is
-//! checked. `theta_c` thus comes from the height, with `L` learnt from the
+//! with their 2x2 covariance: unknowns `(k1, theta_0, k3, L, eps)`,
+//! `k3 = 0` for a linear spring and `eps = 0` unless the lever is
+//! checked. Each plateau has its own `theta_e`: with the hand turned
+//! between plateaus, the deflection varies apart from the height, and a
+//! wrong `L` (which a lever error otherwise hides in) no longer fits. `theta_c` thus comes from the height, with `L` learnt from the
 //! moment balance (`tan theta_c = y_e / dx`, `dx = tau_e / f_ey`), never
 //! from the spring or from a `K_s`: the spring is what is being measured.
 //! Fitting the forces, not `tau_e` against a `theta_c` computed from each
@@ -93,9 +96,12 @@ pub struct GraspFit {
     /// The object's length `L` [m].
     pub length: f64,
     pub length_std: f64,
-    /// The lever error `delta` [m] (`dx` as measured minus true) and its
-    /// std, when fitted.
+    /// The lever error `delta` [m] (`dx` as measured minus true) at the
+    /// working point and its std, when fitted.
     pub delta: Option<(f64, f64)>,
+    /// The lever error `eps` along the angle axis [m] and its std, when
+    /// fitted: the sensor is `eps` further along it than configured.
+    pub lever: Option<(f64, f64)>,
     /// The cubic term was significant (beyond three standard deviations).
     pub stiffening: bool,
     /// The working point's deflection [rad]: at the plateau whose push
@@ -152,7 +158,7 @@ impl std::fmt::Display for GraspError {
 /// square of three standard deviations (a significance test at 3 sigma).
 pub const EXTRA_PARAMETER: f64 = 9.0;
 
-/// The parameters `[k1, theta_0, k3, L, delta]`.
+/// The parameters `[k1, theta_0, k3, L, eps]`.
 type Params = [f64; 5];
 /// A fit: the parameters, the free ones' covariance, `chi2/dof`.
 type Solution = (Params, DMatrix<f64>, f64);
@@ -162,10 +168,11 @@ const SCALE: Params = [0.1, 0.01, 0.1, 0.01, 0.001];
 /// The module documentation's model: `(tau_e, f_ey)` at a plateau, `None`
 /// where `L <= |y_e|`.
 fn predict(p: &Params, pl: &Plateau) -> Option<(f64, f64)> {
-    let [k1, theta_0, k3, l, delta] = *p;
+    let [k1, theta_0, k3, l, eps] = *p;
     if l.is_nan() || l <= pl.y_e.abs() {
         return None;
     }
+    let delta = eps * pl.theta_e.cos();
     let theta_c = (pl.y_e / l).asin();
     let dx = (l * l - pl.y_e * pl.y_e).sqrt();
     let d = theta_c - pl.theta_e + theta_0;
@@ -327,7 +334,11 @@ pub fn fit_form(
         k3: p[2],
         length: p[3],
         length_std: var(3).sqrt(),
-        delta: lever.then(|| (p[4], var(4).sqrt())),
+        delta: lever.then(|| {
+            let c = wp.theta_e.cos();
+            (p[4] * c, var(4).sqrt() * c.abs())
+        }),
+        lever: lever.then(|| (p[4], var(4).sqrt())),
         stiffening,
         working_deflection: deflection(&wp, &p),
         working_point: (wp.y_e, wp.theta_e, -wp.f_ey),
@@ -475,7 +486,7 @@ fn best_form(
     let linear = levenberg_marquardt(plateaus, w, p0, &[0, 1, 3]).ok_or(GraspError::Singular)?;
     let mut best: Option<(f64, Vec<usize>, Solution)> = None;
     for free in forms {
-        let Some(sol) = levenberg_marquardt(plateaus, w, linear.0, &free) else {
+        let Some(sol) = fit_from(plateaus, w, &linear.0, &free) else {
             continue;
         };
         let dof = (2 * n).saturating_sub(free.len()).max(1);
@@ -485,6 +496,40 @@ fn best_form(
         }
     }
     best.ok_or(GraspError::Singular)
+}
+
+/// Lever errors a form with `eps` free is also started from, in lengths of
+/// the object: a lever error and the length trade against each other along
+/// a valley of `chi2` with more than one minimum on some plateaus.
+const LEVER_STARTS: [f64; 4] = [-0.5, -0.25, 0.25, 0.5];
+
+/// The form `free` fitted from the linear fit `linear`; with the lever's
+/// error free, also from the linear fits with that error held at each of
+/// [`LEVER_STARTS`], the lowest `chi2` kept.
+fn fit_from(
+    plateaus: &[Plateau],
+    w: &DMatrix<f64>,
+    linear: &Params,
+    free: &[usize],
+) -> Option<Solution> {
+    let mut best = levenberg_marquardt(plateaus, w, *linear, free);
+    if !free.contains(&4) {
+        return best;
+    }
+    for s in LEVER_STARTS {
+        let mut p = *linear;
+        p[4] = s * linear[3];
+        let Some(held) = levenberg_marquardt(plateaus, w, p, &[0, 1, 3]) else {
+            continue;
+        };
+        let Some(sol) = levenberg_marquardt(plateaus, w, held.0, free) else {
+            continue;
+        };
+        if best.as_ref().is_none_or(|b| sol.2 < b.2 - 1e-12) {
+            best = Some(sol);
+        }
+    }
+    best
 }
 
 /// The working point: the plateau whose push `-f_ey` is nearest `working_force`.

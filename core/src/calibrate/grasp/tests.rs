@@ -236,3 +236,100 @@ fn no_spread_no_contact_and_too_few_are_refused() {
         fit_grasp(&r, &Z, 1.25, false)
     );
 }
+
+/// Four pushes held at the hand angle 0.75 rad, then at 0.85 rad (the
+/// motion's turn), with the sensor `eps` further along the angle axis than
+/// told (`delta = eps cos theta_e` at each angle); the heights those pushes
+/// take on a bar of 0.12 m, a linear spring 0.3 (`k3` added) and a rest
+/// offset 0.05. The means' noise is the mock's over 1 s at 1 kHz.
+fn two_angles(eps: f64, k3: f64, seed: u64) -> Vec<Plateau> {
+    let (l, theta_0, k1, sd) = (0.12, 0.05, 0.3, (2.2e-4, 4e-3));
+    let set = |theta_e: f64, s: u64| {
+        // The heights of pushes about 0.4 ... 1.3 N: the deflections |d| 0.13 ... 0.43.
+        let ys: Vec<f64> = [0.13, 0.23, 0.33, 0.43]
+            .iter()
+            .map(|d| l * (theta_e - theta_0 - d).sin())
+            .collect();
+        let delta = eps * f64::cos(theta_e);
+        plateaus(l, &ys, theta_e, theta_0, k1, k3, delta, sd, s)
+    };
+    let mut p = set(0.75, seed);
+    p.extend(set(0.85, seed + 7919));
+    p
+}
+
+/// A lever error with a linear spring: at two hand angles it is found and
+/// not taken for a stiffening spring, theta_0 within its std; at one angle
+/// (as many plateaus) the same data leave the lever several times less
+/// certain: the deflection there moves with the height alone.
+#[test]
+fn a_lever_error_at_two_hand_angles_is_not_taken_for_a_stiffening_spring() {
+    for seed in 0..20 {
+        let p = two_angles(0.05, 0.0, seed);
+        let f = fit_grasp(&p, &Z, 1.25, true).unwrap();
+        let (eps, sd) = f.lever.expect("the lever's error chosen");
+        assert!(!f.stiffening, "seed {seed}: {f:?}");
+        assert!(
+            (eps - 0.05).abs() < 3.0 * sd && sd < 0.005,
+            "seed {seed}: {f:?}"
+        );
+        assert!(
+            (f.theta_0 - 0.05).abs() < 3.0 * f.theta_0_std,
+            "seed {seed}: {f:?}"
+        );
+        assert!(
+            (f.secant - 0.3).abs() < 3.0 * f.secant_std,
+            "seed {seed}: {f:?}"
+        );
+        // delta is reported at the working point's angle.
+        let (delta, _) = f.delta.unwrap();
+        assert!((delta - eps * f.working_point.1.cos()).abs() < 1e-12);
+    }
+    let one_angle = |seed: u64| {
+        let (l, ys): (f64, Vec<f64>) = (0.12, (0..8).map(|k| 0.0335 + 0.0045 * k as f64).collect());
+        let p = plateaus(
+            l,
+            &ys,
+            0.75,
+            0.05,
+            0.3,
+            0.0,
+            0.05 * 0.75f64.cos(),
+            (2.2e-4, 4e-3),
+            seed,
+        );
+        fit_form(&p, &Z, 1.25, true, Some((true, true)))
+            .unwrap()
+            .lever
+            .unwrap()
+            .1
+    };
+    let two = |seed: u64| {
+        let p = two_angles(0.05, 0.0, seed);
+        fit_form(&p, &Z, 1.25, true, Some((true, true)))
+            .unwrap()
+            .lever
+            .unwrap()
+            .1
+    };
+    let (sd1, sd2) = (one_angle(1), two(1));
+    assert!(
+        sd2 < sd1 / 3.0,
+        "eps std with k3 free: one angle {sd1}, two {sd2}"
+    );
+}
+
+/// A stiffening spring with the lever right, at two hand angles: the cubic
+/// is chosen, the configured lever kept.
+#[test]
+fn a_stiffening_spring_at_two_hand_angles_is_not_taken_for_a_lever_error() {
+    for seed in 0..20 {
+        let p = two_angles(0.0, 0.9, seed);
+        let f = fit_grasp(&p, &Z, 1.25, true).unwrap();
+        assert!(f.stiffening && f.lever.is_none(), "seed {seed}: {f:?}");
+        assert!(
+            (f.theta_0 - 0.05).abs() < 3.0 * f.theta_0_std,
+            "seed {seed}: {f:?}"
+        );
+    }
+}
