@@ -1,6 +1,8 @@
 //! The calibration's state machine (docs/design.md §11): free space (the
 //! noise, then still averages at four orientations), back to the start,
-//! a guarded approach, then pressing to each force level and holding it.
+//! a guarded approach, then pressing to each force level and holding it,
+//! the levels rising at the start orientation, then falling with the hand
+//! turned in contact.
 //! One call per sample; the output is the grasp point's twist in the base
 //! frame, which the engine passes through the envelope and the final limiter.
 //!
@@ -92,6 +94,15 @@ struct Sums {
     q: Matrix2<f64>,
 }
 
+/// One level of the excitation: the push to hold [N], the hand's
+/// orientation meanwhile, and its set (0 at the start orientation, 1 turned).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Level {
+    force: f64,
+    target: UnitQuaternion<f64>,
+    set: usize,
+}
+
 /// The free-space results the contact phase needs.
 #[derive(Debug, Clone, Copy)]
 struct FreeSpace {
@@ -124,6 +135,8 @@ pub struct Calibration {
     push: f64,
     approach_from: f64,
     contact_since: Option<f64>,
+    /// The excitation's levels in order (made at the contact).
+    schedule: Vec<Level>,
     plateaus: Vec<Plateau>,
     /// The covariance of the plateaus' `(tau_e, f_ey)` error they share: the
     /// compensation's, measured once in free space.
@@ -172,6 +185,7 @@ impl Calibration {
             push: 0.0,
             approach_from: 0.0,
             contact_since: None,
+            schedule: Vec::new(),
             plateaus: Vec::new(),
             common: Matrix2::zeros(),
             ended: false,
@@ -274,9 +288,7 @@ impl Calibration {
             }
             Phase::Return => self.return_phase(i, now, grasp, q0),
             Phase::Approach => self.approach_phase(i, now, dt, grasp, q0),
-            Phase::Excite { index, of, holding } => {
-                self.excite(i, now, &grasp, q0, index, of, holding)
-            }
+            Phase::Excite { index, of, holding } => self.excite(i, now, &grasp, index, of, holding),
             Phase::Release => self.release_phase(i, now, t0, grasp, q0),
             Phase::Done => self.out(now, still, None),
         }

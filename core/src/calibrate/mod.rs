@@ -53,8 +53,15 @@ pub struct CalibrationRequest {
     /// Contact: the push `-f_ey` (with the tool's weight and the bias just
     /// measured removed) above this for `settle_time` / 4 [N].
     pub contact_force: f64,
-    /// The pushes the excitation holds, in order [N]; at least three.
+    /// The pushes the excitation holds, in order [N]; at least three. Held
+    /// twice: rising at the start orientation, then falling with the hand
+    /// turned by `contact_turn`.
     pub force_levels: Vec<f64>,
+    /// The turn of the hand about `k` between the two sets of levels, the
+    /// way that lowers the tip [rad]; 0 holds one set. With the hand's
+    /// angle changed, the deflection varies apart from the height: what
+    /// tells a lever error from the spring (design §11, "Lever").
+    pub contact_turn: f64,
     /// The push of the goals to come: the working point of `K_s` [N].
     pub working_force: f64,
     /// Pressing: `ye_dot = -gain (level - push)`, at most `press_speed`.
@@ -82,7 +89,8 @@ impl Default for CalibrationRequest {
             approach_speed: 0.01,
             max_descent: 0.15,
             contact_force: 0.3,
-            force_levels: vec![0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
+            force_levels: vec![0.4, 0.7, 1.0, 1.3],
+            contact_turn: 0.1,
             working_force: 1.25,
             press_gain: 0.03,
             press_speed: 0.01,
@@ -94,6 +102,10 @@ impl Default for CalibrationRequest {
         }
     }
 }
+
+/// The largest [`CalibrationRequest::contact_turn`] [rad]: a turn in
+/// contact, well inside a grasp's angles.
+pub const MAX_CONTACT_TURN: f64 = 0.3;
 
 impl CalibrationRequest {
     /// The request's own sense: positive lengths, speeds and times, at
@@ -121,6 +133,9 @@ impl CalibrationRequest {
         }
         if !(self.settle_time >= 0.0 && self.min_spread >= 0.0 && self.lever_sigmas > 0.0) {
             return Err(CalibrationRefusal::BadRequest("settle_time"));
+        }
+        if !(0.0..=MAX_CONTACT_TURN).contains(&self.contact_turn) {
+            return Err(CalibrationRefusal::BadRequest("contact_turn"));
         }
         let l = &self.force_levels;
         let increasing = l.windows(2).all(|w| w[1] > w[0] + self.force_tolerance);
@@ -497,5 +512,20 @@ mod tests {
             bad(|r| r.force_levels = vec![0.2, 0.6, 1.0]),
             Err(CalibrationRefusal::BadRequest("force_levels"))
         );
+        for turn in [-0.1, 0.5, f64::NAN] {
+            assert_eq!(
+                bad_turn(turn),
+                Err(CalibrationRefusal::BadRequest("contact_turn"))
+            );
+        }
+        assert_eq!(bad_turn(0.0), Ok(()));
+    }
+
+    fn bad_turn(turn: f64) -> Result<(), CalibrationRefusal> {
+        CalibrationRequest {
+            contact_turn: turn,
+            ..CalibrationRequest::default()
+        }
+        .check()
     }
 }

@@ -21,7 +21,8 @@ impl super::Calibration {
         if self.push > self.req.contact_force {
             let since = *self.contact_since.get_or_insert(now);
             if now - since >= CONTACT_DWELL {
-                let of = self.req.force_levels.len();
+                self.schedule = self.schedule(i, q0);
+                let of = self.schedule.len();
                 self.phase = Phase::Excite {
                     index: 0,
                     of,

@@ -1,13 +1,65 @@
 //! The excitation (docs/design.md §11): pressing to each force level and
-//! holding it, a plateau averaged at each; then the fits and the release.
+//! holding it, a plateau averaged at each, the levels rising at the start
+//! orientation, then falling with the hand turned about `k` (the turn made
+//! in contact, on the way to the first of them); then the fits and the
+//! release.
 
-use super::{CalibrationInput, CalibrationStep, FreeSpace, MIN_LEVELS, Sums, contact_wrench};
+use super::{
+    CalibrationInput, CalibrationStep, FreeSpace, Level, MIN_LEVELS, ORIENTATION_TOLERANCE, Sums,
+    contact_wrench,
+};
 use crate::calibrate::grasp::Plateau;
 use crate::calibrate::{CheckFailure, Phase};
 use crate::types::Twist;
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Unit, UnitQuaternion, Vector3};
 
 impl super::Calibration {
+    /// The levels: `force_levels` rising at `q0`, then (with a
+    /// `contact_turn`) falling with the hand turned about `k` the way that
+    /// lowers the tip. That turn raises the push at a height, so the turned
+    /// set holds each push higher, away from the floor; and its deflection
+    /// differs from the first set's at a height by the turn: the spring is
+    /// seen apart from the geometry (design §11, "Lever").
+    pub(super) fn schedule(&self, i: &CalibrationInput, q0: UnitQuaternion<f64>) -> Vec<Level> {
+        let levels = &self.req.force_levels;
+        let mut v: Vec<Level> = levels
+            .iter()
+            .map(|&force| Level {
+                force,
+                target: q0,
+                set: 0,
+            })
+            .collect();
+        if self.req.contact_turn > 0.0 {
+            let a = q0 * i.geom.angle_axis.unit();
+            let theta_e = i.surface.angle_of(&a);
+            // As the free space's turn that lifts the tip, the other way.
+            let lowers = if theta_e.cos() >= 0.0 {
+                theta_e.signum()
+            } else {
+                -theta_e.signum()
+            };
+            let k = Unit::new_normalize(i.surface.k);
+            let target = UnitQuaternion::from_axis_angle(&k, lowers * self.req.contact_turn) * q0;
+            v.extend(levels.iter().rev().map(|&force| Level {
+                force,
+                target,
+                set: 1,
+            }));
+        }
+        v
+    }
+
+    /// The next level after `index` when the floor stops the pressing to
+    /// it: the next set's first, or a lower push in the same set.
+    fn after_floor(&self, index: usize) -> Option<usize> {
+        let here = self.schedule[index];
+        (index + 1..self.schedule.len()).find(|&j| {
+            let l = self.schedule[j];
+            l.set != here.set || l.force < here.force
+        })
+    }
+
     /// [`Phase::Excite`], one sample: the contact must hold; pressing to
     /// level `index` of `of`, or (`holding`) its plateau.
     #[allow(clippy::too_many_arguments)]
@@ -16,7 +68,6 @@ impl super::Calibration {
         i: &CalibrationInput,
         now: f64,
         grasp: &Vector3<f64>,
-        q0: UnitQuaternion<f64>,
         index: usize,
         of: usize,
         holding: bool,
@@ -25,29 +76,30 @@ impl super::Calibration {
             return self.out(now, Twist::default(), Some(Err(CheckFailure::ContactLost)));
         }
         if holding {
-            self.hold(i, now, grasp, q0, index, of)
+            self.hold(i, now, grasp, index, of)
         } else {
-            self.press(i, now, grasp, q0, index, of)
+            self.press(i, now, grasp, index, of)
         }
     }
 
     /// Towards level `index` along `n` at a speed proportional to the push's
-    /// error; holding once within tolerance, the release at the floor when
-    /// enough levels are held, a failure at the floor or the timeout otherwise.
+    /// error, the hand turning to the level's orientation; holding once both
+    /// are within tolerance; at the floor, [`Self::at_floor`]; a failure at
+    /// the timeout.
     fn press(
         &mut self,
         i: &CalibrationInput,
         now: f64,
         grasp: &Vector3<f64>,
-        q0: UnitQuaternion<f64>,
         index: usize,
         of: usize,
     ) -> CalibrationStep {
         let still = Twist::default();
-        let level = self.req.force_levels[index];
+        let Level { force, target, .. } = self.schedule[index];
         let n = i.surface.n;
-        let e = level - self.push;
-        if e.abs() < self.req.force_tolerance {
+        let e = force - self.push;
+        let turned = (target * i.ee.rotation.inverse()).angle() < ORIENTATION_TOLERANCE;
+        if e.abs() < self.req.force_tolerance && turned {
             self.phase = Phase::Excite {
                 index,
                 of,
@@ -69,21 +121,45 @@ impl super::Calibration {
         // At the floor: a soft grasp has given all the push its height
         // allows; enough levels held already make a fit.
         if ye_dot < 0.0 && i.surface.planar(grasp).1 <= i.floor {
-            if self.plateaus.len() >= MIN_LEVELS {
-                return self.release(i, q0, now);
-            }
-            let push = self.push;
-            return self.out(
-                now,
-                still,
-                Some(Err(CheckFailure::LevelNotReached { index, push })),
-            );
+            return self.at_floor(i, now, index, of);
         }
-        // The grasp held along t and k (the anchor follows along n), the hand still.
+        // The grasp held along t and k (the anchor follows along n), the
+        // hand at the level's orientation.
         self.anchor += (grasp - self.anchor).dot(&n) * n;
-        let mut tw = self.servo(&i.ee, grasp, &q0);
+        let mut tw = self.servo(&i.ee, grasp, &target);
         tw.linear = tw.linear - tw.linear.dot(&n) * n + ye_dot * n;
         self.out(now, tw, None)
+    }
+
+    /// The floor stops the pressing to level `index`: a soft grasp has given
+    /// all the push its height allows. The next level it allows, else the
+    /// release when enough levels are held (they make a fit), else a failure.
+    fn at_floor(
+        &mut self,
+        i: &CalibrationInput,
+        now: f64,
+        index: usize,
+        of: usize,
+    ) -> CalibrationStep {
+        let still = Twist::default();
+        if let Some(next) = self.after_floor(index) {
+            self.phase = Phase::Excite {
+                index: next,
+                of,
+                holding: false,
+            };
+            self.since = now;
+            return self.out(now, still, None);
+        }
+        if self.plateaus.len() >= MIN_LEVELS {
+            return self.release(i, now);
+        }
+        let push = self.push;
+        self.out(
+            now,
+            still,
+            Some(Err(CheckFailure::LevelNotReached { index, push })),
+        )
     }
 
     /// Level `index` held still: after the settling time, its plateau
@@ -93,7 +169,6 @@ impl super::Calibration {
         i: &CalibrationInput,
         now: f64,
         grasp: &Vector3<f64>,
-        q0: UnitQuaternion<f64>,
         index: usize,
         of: usize,
     ) -> CalibrationStep {
@@ -128,7 +203,7 @@ impl super::Calibration {
             self.since = now;
             return self.out(now, still, None);
         }
-        self.release(i, q0, now)
+        self.release(i, now)
     }
 
     /// One sample into the plateau's sums: the contact's `(tau_e, f_ey)` and
@@ -160,13 +235,8 @@ impl super::Calibration {
 
     /// The plateaus are in: the fits, then (when they pass) up and off the
     /// surface, so that the goals to come approach a fresh contact.
-    fn release(
-        &mut self,
-        i: &CalibrationInput,
-        q0: UnitQuaternion<f64>,
-        now: f64,
-    ) -> CalibrationStep {
-        match self.finish(i, q0, now) {
+    fn release(&mut self, i: &CalibrationInput, now: f64) -> CalibrationStep {
+        match self.finish(i, now) {
             Ok(r) => {
                 self.pending = Some(r);
                 self.phase = Phase::Release;

@@ -4,14 +4,12 @@
 use super::{CalibrationInput, FreeSpace};
 use crate::calibrate::grasp::{self, GraspFit};
 use crate::calibrate::{CalibrationResult, CheckFailure, Estimate, Frame, LeverCheck};
-use nalgebra::UnitQuaternion;
 
 impl super::Calibration {
     /// The grasp fits, the lever check and the result.
     pub(super) fn finish(
         &self,
         i: &CalibrationInput,
-        q0: UnitQuaternion<f64>,
         now: f64,
     ) -> Result<CalibrationResult, CheckFailure> {
         let fs = self
@@ -19,7 +17,7 @@ impl super::Calibration {
             .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
         let (spring, with) = self.grasp_fits()?;
         self.check_apart(&spring)?;
-        let lever = self.lever_check(i, q0, &spring, with);
+        let lever = self.lever_check(i, &spring, with);
         let (com, bias) = free_space_estimates(&fs, i);
         let fit = &fs.fit;
         Ok(CalibrationResult {
@@ -93,31 +91,32 @@ impl super::Calibration {
 
     /// The lever check from the fit `with` the lever's error: the
     /// translation corrected when the chosen form has the error, it is
-    /// beyond `lever_sigmas` and the angle axis is not across the surface.
+    /// beyond `lever_sigmas` and the angle axis is not across the surface
+    /// at the working point.
     fn lever_check(
         &self,
         i: &CalibrationInput,
-        q0: UnitQuaternion<f64>,
         spring: &GraspFit,
         with: Option<GraspFit>,
     ) -> Option<LeverCheck> {
         let a_ee = i.geom.angle_axis.unit();
-        let cos = (q0 * a_ee).dot(&i.surface.t);
-        with.and_then(|g| g.delta.map(|d| (g, d)))
-            .map(|(g, (delta, sd))| {
+        with.and_then(|g| g.delta.zip(g.lever).map(|d| (g, d))).map(
+            |(g, ((delta, sd), (eps, eps_sd)))| {
+                let cos = g.working_point.1.cos();
                 let significant = spring.delta.is_some()
-                    && delta.abs() > self.req.lever_sigmas * sd
+                    && eps.abs() > self.req.lever_sigmas * eps_sd
                     && cos.abs() > 0.1;
                 // dx_measured = dx_true + eps cos(theta_e) for a sensor eps along the
                 // angle axis further than told (design §11, "Lever").
-                let corrected = significant
-                    .then(|| i.geom.sensor_in_ee.translation.vector + (delta / cos) * a_ee);
+                let corrected =
+                    significant.then(|| i.geom.sensor_in_ee.translation.vector + eps * a_ee);
                 LeverCheck {
                     delta: Estimate::new(delta, sd, Frame::Grasp),
                     length: g.length,
                     corrected_translation: corrected,
                 }
-            })
+            },
+        )
     }
 }
 

@@ -33,9 +33,11 @@ impl super::Calibration {
             });
             return self.out(now, still, end.map(Ok));
         }
+        // The hand kept as the last level held it.
+        let q = self.schedule.last().map_or(q0, |l| l.target);
         let n = i.surface.n;
         self.anchor += (grasp - self.anchor).dot(&n) * n;
-        let mut tw = self.servo(&i.ee, &grasp, &q0);
+        let mut tw = self.servo(&i.ee, &grasp, &q);
         tw.linear = tw.linear - tw.linear.dot(&n) * n + self.req.press_speed * n;
         self.out(now, tw, None)
     }
