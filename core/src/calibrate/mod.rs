@@ -339,6 +339,12 @@ pub enum CheckFailure {
     /// A stiffening spring and a lever error explain the plateaus equally
     /// well and give different rest offsets (the chosen form's, the other's).
     Ambiguous { theta_0: f64, other: f64 },
+    /// The chosen form keeps the configured lever, yet the same spring with
+    /// the lever's error fitted finds it beyond `lever_sigmas` standard
+    /// deviations (`delta` [m] at the working point, `sigmas` its z): the
+    /// two tests disagree, and the chosen form's stds would not cover the
+    /// lever it leaves out.
+    LeverUnresolved { delta: f64, sigmas: f64 },
     /// A calibrated value outside its parameter's range.
     OutOfRange(&'static str),
     /// Longer than the request's timeout [s].
@@ -375,6 +381,12 @@ impl fmt::Display for CheckFailure {
                 "grasp: a stiffening spring or a sensor lever error (sensor.translation) \
                  explain the plateaus alike (theta_0 {theta_0:.3} or {other:.3} rad): check the \
                  mount, or excite more"
+            ),
+            CheckFailure::LeverUnresolved { delta, sigmas } => write!(
+                f,
+                "grasp: with a lever error fitted it is {delta:.4} m ({sigmas:.1} sigma), yet \
+                 that fit is not better by the margin: the lever is not resolved; check \
+                 sensor.translation, or excite more (contact_turn)"
             ),
             CheckFailure::OutOfRange(n) => write!(f, "{n}: calibrated value out of range"),
             CheckFailure::Timeout(t) => write!(f, "not done within {t} s"),

@@ -17,6 +17,7 @@ impl super::Calibration {
             .ok_or(CheckFailure::Grasp(grasp::GraspError::TooFew(0)))?;
         let (spring, with) = self.grasp_fits()?;
         self.check_apart(&spring)?;
+        self.check_lever(&spring, with.as_ref())?;
         let lever = self.lever_check(i, &spring, with);
         let (com, bias) = free_space_estimates(&fs, i);
         let fit = &fs.fit;
@@ -85,6 +86,23 @@ impl super::Calibration {
                     other: o.theta_0,
                 });
             }
+        }
+        Ok(())
+    }
+
+    /// A form chosen without the lever's error while the fit `with` it finds
+    /// the error beyond `lever_sigmas`: the chi2 margin and the error's own
+    /// z disagree, and the chosen form's stds do not cover the lever it
+    /// leaves out (on one hand angle, a lever error hid in the length and
+    /// the spring so: theta_0 0.16 rad off, |z| 50).
+    fn check_lever(&self, spring: &GraspFit, with: Option<&GraspFit>) -> Result<(), CheckFailure> {
+        let Some((g, (eps, sd))) = with.and_then(|g| g.lever.map(|l| (g, l))) else {
+            return Ok(());
+        };
+        let sigmas = eps.abs() / sd.max(f64::MIN_POSITIVE);
+        if spring.delta.is_none() && sigmas > self.req.lever_sigmas {
+            let delta = g.delta.map_or(0.0, |d| d.0);
+            return Err(CheckFailure::LeverUnresolved { delta, sigmas });
         }
         Ok(())
     }
