@@ -6,11 +6,11 @@
 mod sim_plant;
 
 use compliant_pivot_core::calibrate::{
-    CalibrationFailure, CalibrationRequest, CheckFailure, gravity::GravityError,
+    CalibrationFailure, CalibrationRequest, CheckFailure, Phase, gravity::GravityError,
 };
 use compliant_pivot_core::engine::Engine;
 use compliant_pivot_core::modes::Mode;
-use compliant_pivot_core::params::Config;
+use compliant_pivot_core::params::{Config, ParamValue};
 use compliant_pivot_core::status::AbortReason;
 use sim_plant::{Plant, Truth};
 
@@ -235,5 +235,121 @@ fn the_final_limiter_bounds_the_calibration() {
     assert!(
         (r.theta_0.value - truth.theta_0).abs() <= 4.0 * r.theta_0.std,
         "{r:?}"
+    );
+}
+
+/// The excitation holds every level twice: rising at the start's hand
+/// angle, then falling with the hand turned by `contact_turn` the way that
+/// lowers the tip; the levels' pushes as asked.
+#[test]
+fn the_excitation_holds_a_second_set_with_the_hand_turned() {
+    let mut plant = Plant::new(tool_truth().physics(3));
+    let mut engine = Engine::new(Config::default());
+    for _ in 0..20 {
+        plant.tick(&mut engine);
+    }
+    let req = CalibrationRequest::default();
+    let n = req.force_levels.len();
+    let ticket = engine.start_calibration(req.clone()).unwrap();
+    // Each level's hand angle and push at its first held sample.
+    let mut held: Vec<Option<(f64, f64)>> = vec![None; 2 * n];
+    let mut ended = false;
+    for _ in 0..90_000 {
+        let out = plant.tick(&mut engine);
+        if let Some(f) = engine.calibration_feedback()
+            && let Phase::Excite {
+                index,
+                of,
+                holding: true,
+            } = f.phase
+        {
+            assert_eq!(of, 2 * n);
+            let t = plant.truth();
+            held[index].get_or_insert((t.theta_e, -t.f_c));
+        }
+        if out.events.ended.map(|e| e.0) == Some(ticket) {
+            ended = true;
+            break;
+        }
+    }
+    assert!(ended);
+    assert!(engine.last_calibration().unwrap().is_ok());
+    let held: Vec<(f64, f64)> = held.into_iter().map(|h| h.expect("held")).collect();
+    let a0 = held[0].0;
+    for (k, &(angle, push)) in held.iter().enumerate() {
+        let (want_angle, want_push) = if k < n {
+            (a0, req.force_levels[k])
+        } else {
+            (a0 + req.contact_turn, req.force_levels[2 * n - 1 - k])
+        };
+        assert!(
+            (angle - want_angle).abs() < 0.015,
+            "level {k}: hand at {angle}"
+        );
+        assert!((push - want_push).abs() < 0.2, "level {k}: push {push}");
+    }
+}
+
+/// The mount told 5 cm wrong along the tool's x.
+fn lever_config() -> Config {
+    let mut cfg = Config::default();
+    let t = cfg.sensor.translation;
+    cfg.set(
+        "sensor.translation",
+        &ParamValue::DoubleArray(vec![t.x + 0.05, t.y, t.z]),
+    )
+    .unwrap();
+    cfg
+}
+
+fn lever_truth() -> Truth {
+    Truth {
+        theta_0: 0.05,
+        tool_mass: 0.0,
+        ..tool_truth()
+    }
+}
+
+/// A lever error 5 cm: with the hand turned between the sets it is
+/// corrected, theta_0 within its std; on one hand angle (the motion before
+/// the turn) a run is refused rather than calibrated wrong: no run ends
+/// with theta_0 beyond 4 std of the truth.
+#[test]
+fn a_lever_error_is_corrected_or_refused_never_calibrated_wrong() {
+    let one_angle = CalibrationRequest {
+        contact_turn: 0.0,
+        force_levels: vec![0.4, 0.6, 0.8, 1.0, 1.2, 1.4],
+        ..CalibrationRequest::default()
+    };
+    let mut refused = 0;
+    for (seed, req) in (0..3)
+        .map(|s| (s, CalibrationRequest::default()))
+        .chain((0..8).map(|s| (s, one_angle.clone())))
+    {
+        let mut plant = Plant::new(lever_truth().physics(seed));
+        let mut engine = Engine::new(lever_config());
+        let c = sim_plant::calibrate(&mut engine, &mut plant, req.clone(), 90.0).unwrap();
+        let turned = req.contact_turn > 0.0;
+        match c.end {
+            Ok(r) => {
+                let z = (r.theta_0.value - 0.05) / r.theta_0.std;
+                assert!(z.abs() < 4.0, "seed {seed} turned {turned}: z {z}");
+                let lever = r.lever.unwrap();
+                let t = lever.corrected_translation;
+                assert!(t.is_some() || !turned, "seed {seed}: {lever:?}");
+                if let Some(t) = t {
+                    let sd = lever.delta.std / r.working_point.1.cos();
+                    assert!((t.x + 0.18).abs() < 4.0 * sd, "seed {seed}: {t:?} ± {sd}");
+                }
+            }
+            Err(e) => {
+                assert!(!turned, "seed {seed}: {e}");
+                refused += 1;
+            }
+        }
+    }
+    assert!(
+        refused > 0,
+        "one hand angle cannot tell a lever error apart"
     );
 }

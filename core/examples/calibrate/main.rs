@@ -47,6 +47,12 @@ struct Args {
     /// Only these profiles.
     #[arg(long, value_delimiter = ',')]
     profiles: Option<Vec<String>>,
+    /// The request's `contact_turn` instead of the default [rad] (0: one set).
+    #[arg(long)]
+    contact_turn: Option<f64>,
+    /// The request's `force_levels` instead of the default [N].
+    #[arg(long, value_delimiter = ',')]
+    force_levels: Option<Vec<f64>>,
     /// Print each run's main values to stderr.
     #[arg(long)]
     verbose: bool,
@@ -236,7 +242,7 @@ fn config(ks_prior: f64, lever_error: f64) -> Config {
     cfg
 }
 
-fn run(spec: &Spec, duration: f64) -> RunOut {
+fn run(spec: &Spec, duration: f64, req: &CalibrationRequest) -> RunOut {
     let Profile {
         truth,
         ks_prior,
@@ -248,12 +254,7 @@ fn run(spec: &Spec, duration: f64) -> RunOut {
     // Calibrated.
     let mut engine = Engine::new(config(ks_prior, lever_error));
     let mut plant = Plant::new(truth.physics(spec.seed));
-    match sim_plant::calibrate(
-        &mut engine,
-        &mut plant,
-        CalibrationRequest::default(),
-        120.0,
-    ) {
+    match sim_plant::calibrate(&mut engine, &mut plant, req.clone(), 120.0) {
         None => out.failure = Some("did not end".into()),
         Some(c) => {
             out.time = c.time;
@@ -289,6 +290,18 @@ fn run(spec: &Spec, duration: f64) -> RunOut {
     out
 }
 
+/// The default request, with the motion's options of the command line.
+fn request(a: &Args) -> CalibrationRequest {
+    let mut req = CalibrationRequest::default();
+    if let Some(t) = a.contact_turn {
+        req.contact_turn = t;
+    }
+    if let Some(l) = &a.force_levels {
+        req.force_levels = l.clone();
+    }
+    req
+}
+
 fn main() {
     let a = Args::parse();
     let jobs = a
@@ -308,10 +321,11 @@ fn main() {
         .flat_map(|p| (0..a.seeds).map(|seed| Spec { profile: *p, seed }))
         .collect();
     let (duration, verbose) = (a.duration, a.verbose);
+    let req = request(&a);
     let rs = par_map(
         &specs,
         jobs,
-        |s| run(s, duration),
+        |s| run(s, duration, &req),
         |k, t, s, r: &RunOut| {
             eprintln!(
                 "[{k}/{}] {:.0} s {} seed {}: {}",
