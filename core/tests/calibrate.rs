@@ -353,3 +353,54 @@ fn a_lever_error_is_corrected_or_refused_never_calibrated_wrong() {
         "one hand angle cannot tell a lever error apart"
     );
 }
+
+/// A grasp too soft to push the top levels above the envelope's floor
+/// (0.17 N m/rad): the pressing goes on at the floor to the turned set,
+/// which holds each push higher, and the fit has the levels it got (on
+/// this seed 0.4 and 0.7 N in each set, 39.7 s).
+#[test]
+fn a_soft_grasp_at_the_floor_goes_on_to_the_turned_set() {
+    let truth = Truth {
+        k0: 0.17,
+        tool_mass: 0.0,
+        ..tool_truth()
+    };
+    let mut plant = Plant::new(truth.physics(4));
+    let mut engine = Engine::new(Config::default());
+    for _ in 0..20 {
+        plant.tick(&mut engine);
+    }
+    let n = CalibrationRequest::default().force_levels.len();
+    let ticket = engine
+        .start_calibration(CalibrationRequest::default())
+        .unwrap();
+    let mut held = vec![false; 2 * n];
+    let (t0, mut time) = (plant.phys.time, f64::INFINITY);
+    for _ in 0..90_000 {
+        let out = plant.tick(&mut engine);
+        if let Some(f) = engine.calibration_feedback()
+            && let Phase::Excite { index, holding, .. } = f.phase
+        {
+            held[index] |= holding;
+        }
+        if out.events.ended.map(|e| e.0) == Some(ticket) {
+            time = plant.phys.time - t0;
+            break;
+        }
+    }
+    let r = match engine.last_calibration() {
+        Some(Ok(r)) => r,
+        other => panic!("{other:?}"),
+    };
+    assert!(time < 60.0, "{time} s");
+    assert!(
+        !held[..n].iter().all(|&h| h),
+        "the floor stops the first set: {held:?}"
+    );
+    assert!(
+        held[n..].iter().any(|&h| h),
+        "the turned set is held: {held:?}"
+    );
+    let z = (r.theta_0.value - truth.theta_0) / r.theta_0.std;
+    assert!(z.abs() < 4.0, "theta_0 {:?}", r.theta_0);
+}
