@@ -35,6 +35,7 @@ pub fn request_of(g: &CalibrateGoal) -> CalibrationRequest {
         } else {
             g.force_levels.clone()
         },
+        contact_turn: or(g.contact_turn, d.contact_turn),
         working_force: or(g.working_force, d.working_force),
         press_speed: or(g.press_speed, d.press_speed),
         press_timeout: or(g.press_timeout, d.press_timeout),
@@ -289,10 +290,12 @@ mod tests {
         let g = CalibrateGoal {
             timeout: 90.0,
             force_levels: vec![0.5, 0.9, 1.3],
+            contact_turn: 0.2,
             ..Default::default()
         };
         let r = request_of(&g);
         assert_eq!((r.timeout, r.force_levels.len()), (90.0, 3));
+        assert_eq!(r.contact_turn, 0.2);
         assert_eq!(r.rotation_angle, d.rotation_angle);
     }
 

@@ -427,6 +427,7 @@ ros_msg!(
         max_descent: f64,
         contact_force: f64,
         force_levels: Vec<f64>,
+        contact_turn: f64,
         working_force: f64,
         press_speed: f64,
         press_timeout: f64,
