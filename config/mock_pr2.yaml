@@ -53,7 +53,7 @@ physics:
   # scripts/mock_pr2/physics.py.
   noise_force: 0.13
   noise_torque: 0.007
-  noise_reference: sensor   # white at the sensor origin (a datasheet's); "grasp" or "covariance", or noise_profile (scripts/mock_pr2/physics.py)
+  noise_reference: sensor   # white at the sensor origin (a datasheet's); "grasp" or "covariance", or noise_profile (scripts/mock_pr2/params.py)
 
   # Start: grasp point (x_e, y_e) in the surface frame and theta_e; the bar
   # hangs at rest at theta_e - theta_0 = 0.73 rad, tip 2 cm above the surface

@@ -110,7 +110,7 @@ def _rows() -> List[Row]:
     # Twice the PR2's noise, not told: the tare measures it (docs/design.md §4, "Noise").
     rows.append(Row("noise_x2", "twice the PR2's noise, not told",
                     ("physics.noise_force=0.26", "physics.noise_torque=0.014")))
-    # The mock's sensor noise profiles (physics.py's noise_profiles()), not told.
+    # The mock's sensor noise profiles (params.py's noise_profiles()), not told.
     for name in ("grasp", "lowpass_10hz", "lowpass_100hz", "lowpass_500hz", "ar1_0.9", "quantised", "drift",
                  "pr2_recording"):
         rows.append(Row(f"noise_{name}", f"sensor noise profile {name}, not told",

@@ -21,7 +21,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Dict, Iterable, Optional, Sequence
 
-from .physics import PhysicsParams
+from .params import PhysicsParams
 
 SECTIONS = ("physics", "node")
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "mock_pr2.yaml"
