@@ -41,8 +41,8 @@ CONV_X = 0.002       # m
 
 MODE_REGULATE, MODE_PIVOT = 2, 3
 
-# The records of a run: one ContactState (protocol.state_row) and one
-# GroundTruth (protocol.gt_row) sample each, read by name.  The field order
+# The records of a run: one ContactState (client.state_row) and one
+# GroundTruth (client.gt_row) sample each, read by name.  The field order
 # is the order of the CSV's columns (CSV_FIELDS) and of the headless
 # runner's JSON arrays (src/headless: decoded with ``StateRow._make``).
 
