@@ -148,13 +148,22 @@ def test_downward_twist_makes_contact_and_watchdog_stops(mock):
     fmag = sum(math.sqrt(m.wrench.force.x ** 2 + m.wrench.force.y ** 2 + m.wrench.force.z ** 2)
                for m in recent) / len(recent)
     assert fmag > 0.4, fmag
-    # Stop commanding: after the 0.1 s watchdog and the lag the ee stands still.
-    time.sleep(0.4)
-    z1 = L.last(L.pose).pose.position.z
-    time.sleep(0.3)
-    z2 = L.last(L.pose).pose.position.z
+    # Stop commanding: after the 0.1 s watchdog and the lag the ee stands
+    # still. The mock steps its physics by wall-clock intervals (clamped to
+    # node.max_dt), so on a loaded machine the lag takes longer in wall time:
+    # the test waits for stillness over 0.3 s, up to 5 s (a watchdog that did
+    # not stop the 3 cm/s command moves the ee 9 mm in every window).
+    deadline = time.monotonic() + 5.0
+    moves = []
+    while time.monotonic() < deadline:
+        z1 = L.last(L.pose).pose.position.z
+        time.sleep(0.3)
+        z2 = L.last(L.pose).pose.position.z
+        moves.append(abs(z2 - z1))
+        if moves[-1] < 2e-5:
+            break
     assert z1 < start - 0.02
-    assert abs(z2 - z1) < 2e-5, (z1, z2)
+    assert moves[-1] < 2e-5, f"the ee still moves after the watchdog: {moves}"
     # A twist in the ee frame is accepted too: lift along the ee's -z (the
     # tool frame is turned by pi about its y from the planar frame, so that
     # its x points at the bar's tip and its z points down, away from n).
