@@ -14,7 +14,8 @@
 #                 into a missed one): results under DIR/<group>/mutants.out;
 #                 the args after -- are then cargo-mutants options only (--in-place)
 #   --group NAME  as --groups, only the named group (repeatable): model, ekf,
-#                 estimator, controller, forming, health, engine, params
+#                 estimator, controller, forming, health, engine, params,
+#                 calibrate
 # Results: mutants.out/ (cargo-mutants' own), and the summary on stdout, which
 # tells the missed mutants documented as equivalent (scripts/mutants_equivalents.txt)
 # from the others; exit status 0 when there are no others.
@@ -49,6 +50,7 @@ GROUP_TABLE=(
   "health|core/src/health/mod.rs|--lib --test health --test engine_api --test closed_loop"
   "engine|core/src/engine/mod.rs core/src/engine/checks.rs core/src/engine/control.rs core/src/engine/goals.rs core/src/engine/step.rs core/src/engine/tare.rs core/src/engine/view.rs core/src/report.rs core/src/status.rs core/src/types.rs|--lib --test alloc --test bad_input --test closed_loop --test engine_api --test gaps --test health --test properties --test safety"
   "params|core/src/params/mod.rs core/src/params/declare.rs core/src/params/map.rs core/src/params/setting.rs core/src/params/validate.rs core/src/params/value.rs core/src/params/vocab.rs|--lib --test bad_input --test health"
+  "calibrate|core/src/calibrate/mod.rs core/src/calibrate/gravity.rs core/src/calibrate/machine.rs core/src/calibrate/machine/approach.rs core/src/calibrate/machine/excite.rs core/src/calibrate/machine/finish.rs core/src/calibrate/machine/free_space.rs core/src/calibrate/machine/release.rs core/src/calibrate/grasp/mod.rs core/src/calibrate/grasp/tests.rs core/src/engine/calibration.rs|--lib --test calibrate"
 )
 while [[ $# -gt 0 ]]; do
   case "$1" in
