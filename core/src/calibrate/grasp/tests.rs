@@ -333,3 +333,108 @@ fn a_stiffening_spring_at_two_hand_angles_is_not_taken_for_a_lever_error() {
         );
     }
 }
+
+/// A plateau's geometry: `dx = tau_e / f_ey + lever`, `theta_c` the angle
+/// of the height over it, `phi = theta_c - theta_e`; their variances and
+/// `cov(tau_e, phi)` the means' covariance carried through the gradients,
+/// which finite differences of the same geometry give.
+#[test]
+fn a_plateaus_geometry_carries_the_means_covariance_to_first_order() {
+    let p = Plateau {
+        tau_e: -0.06,
+        f_ey: -0.5,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Matrix2::new(4e-6, 1e-6, 1e-6, 9e-6),
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let lever = 0.01;
+    let g = p.geometry(lever);
+    let dx = 0.12 + lever;
+    assert!((g.dx - dx).abs() < 1e-15, "{}", g.dx);
+    assert!(
+        (g.theta_c - (0.07f64 / dx).atan()).abs() < 1e-15,
+        "{}",
+        g.theta_c
+    );
+    assert!((g.phi - (g.theta_c - 0.3)).abs() < 1e-15, "{}", g.phi);
+    let h = 1e-7;
+    let grad = |f: &dyn Fn(&Geometry) -> f64| {
+        let at = |dt: f64, df: f64| {
+            let q = Plateau {
+                tau_e: p.tau_e + dt,
+                f_ey: p.f_ey + df,
+                ..p
+            };
+            f(&q.geometry(lever))
+        };
+        Vector2::new(
+            (at(h, 0.0) - at(-h, 0.0)) / (2.0 * h),
+            (at(0.0, h) - at(0.0, -h)) / (2.0 * h),
+        )
+    };
+    let jdx = grad(&|g| g.dx);
+    let jphi = grad(&|g| g.phi);
+    let near = |name: &str, got: f64, want: f64| {
+        assert!(
+            (got - want).abs() <= 1e-6 * want.abs() && want != 0.0,
+            "{name}: {got} vs {want}"
+        );
+    };
+    near("var_dx", g.var_dx, (jdx.transpose() * p.cov * jdx)[0]);
+    near("var_phi", g.var_phi, (jphi.transpose() * p.cov * jphi)[0]);
+    near("cov_tau_phi", g.cov_tau_phi, (p.cov * jphi)[0]);
+}
+
+/// The model of a plateau, the module documentation's lines, and no
+/// prediction where the object is not longer than the height (or its
+/// length is not a number): the tip cannot be on the surface.
+#[test]
+fn the_plateau_model_is_the_documented_one_and_needs_a_length_beyond_the_height() {
+    let pl = Plateau {
+        tau_e: 0.0,
+        f_ey: 0.0,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Z,
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let (k1, theta_0, k3, l, eps) = (0.3, 0.05, 2.0, 0.12, 0.01);
+    let theta_c = (0.07f64 / l).asin();
+    let dx = (l * l - 0.07 * 0.07f64).sqrt();
+    let d = theta_c - 0.3 + theta_0;
+    let f = (k1 * d + k3 * d * d * d) / dx;
+    let tau = f * (dx + eps * 0.3f64.cos());
+    let (t, g) = predict(&[k1, theta_0, k3, l, eps], &pl).expect("a length beyond the height");
+    assert!(
+        (t - tau).abs() < 1e-15 && (g - f).abs() < 1e-15,
+        "{t} {g}: {tau} {f}"
+    );
+    for l in [0.07, 0.05, f64::NAN] {
+        assert_eq!(predict(&[k1, theta_0, k3, l, eps], &pl), None, "L {l}");
+    }
+    let below = Plateau { y_e: -0.07, ..pl };
+    assert_eq!(
+        predict(&[k1, theta_0, k3, 0.07, eps], &below),
+        None,
+        "L = |y_e|"
+    );
+    assert!(predict(&[k1, theta_0, k3, 0.0701, eps], &below).is_some());
+}
+
+/// A fit is only told when every part of it is finite: its parameters,
+/// their covariance and `chi2/dof` (a cost that is not a number gives none).
+#[test]
+fn a_solution_is_finite_in_every_part_or_none() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-4, 1e-3), 1);
+    let w = DMatrix::identity(2 * p.len(), 2 * p.len()) * 1e3;
+    let at = [0.3, 0.08, 0.0, 0.12, 0.0];
+    let (q, cov, fit) = solution(at, 12.0, &p, &w, &[0, 1, 3]).expect("a finite fit");
+    assert_eq!(q, at);
+    assert_eq!(fit, 12.0 / 9.0);
+    assert!(cov.iter().all(|x| x.is_finite()) && cov[(0, 0)] > 0.0);
+    assert_eq!(solution(at, f64::NAN, &p, &w, &[0, 1, 3]), None);
+    assert_eq!(solution(at, f64::INFINITY, &p, &w, &[0, 1, 3]), None);
+}
