@@ -438,3 +438,99 @@ fn a_solution_is_finite_in_every_part_or_none() {
     assert_eq!(solution(at, f64::NAN, &p, &w, &[0, 1, 3]), None);
     assert_eq!(solution(at, f64::INFINITY, &p, &w, &[0, 1, 3]), None);
 }
+
+/// Three plateaus are enough for the linear spring; the working point is
+/// the plateau of the push nearest the working force (its push positive);
+/// the lever's `delta` there is `eps cos theta_e`, its std so scaled.
+#[test]
+fn three_plateaus_fit_and_the_working_point_is_the_push_nearest_the_working_force() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.02, (1e-5, 1e-4), 7);
+    let right = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-6, 1e-5), 7);
+    let three = fit_grasp(&right[..3], &Z, 1.25, false).expect("three plateaus");
+    assert!((three.k1 - 0.3).abs() < 1e-3, "{three:?}");
+    let f = fit_form(&p, &Z, 1.25, true, Some((false, true))).unwrap();
+    let nearest = p
+        .iter()
+        .min_by(|a, b| (-a.f_ey - 1.25).abs().total_cmp(&(-b.f_ey - 1.25).abs()))
+        .unwrap();
+    assert_eq!(
+        f.working_point,
+        (nearest.y_e, nearest.theta_e, -nearest.f_ey)
+    );
+    assert!(f.working_point.2 > 0.0);
+    let (eps, eps_sd) = f.lever.unwrap();
+    let (delta, delta_sd) = f.delta.unwrap();
+    let c = nearest.theta_e.cos();
+    assert!((delta - eps * c).abs() < 1e-15 && (delta_sd - eps_sd * c.abs()).abs() < 1e-15);
+    assert!(
+        eps_sd > 0.0 && (c.abs() - 1.0).abs() > 0.1,
+        "not a test: {c}"
+    );
+}
+
+/// The contact of design §2 needs both a push (`f_ey < 0`) and the tip
+/// beyond the grasp point (`dx > 0`): either alone, or at zero, is refused.
+#[test]
+fn a_plateau_needs_both_a_push_and_the_tip_beyond_the_grasp() {
+    let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-6, 1e-5), 5);
+    assert!(fit_grasp(&p, &Z, 1.25, false).is_ok());
+    assert!(p[1].f_ey < 0.0 && p[1].tau_e < 0.0);
+    for (tau_e, f_ey) in [
+        (-p[1].tau_e, p[1].f_ey),  // a push, the tip behind: dx < 0
+        (-p[1].tau_e, -p[1].f_ey), // dx > 0, no push
+        (0.0, p[1].f_ey),          // dx = 0
+        (0.01, 0.0),               // no push at all (dx infinite)
+    ] {
+        let mut q = p.clone();
+        q[1].tau_e = tau_e;
+        q[1].f_ey = f_ey;
+        assert_eq!(
+            fit_grasp(&q, &Z, 1.25, false),
+            Err(GraspError::NotInContact),
+            "tau_e {tau_e}, f_ey {f_ey}"
+        );
+    }
+}
+
+/// The tag's noise on `y_e` and on `theta_e` reaches the predicted
+/// `(tau_e, f_ey)` each through its own gradient: `J diag(var) J^T`.
+#[test]
+fn the_tags_noise_is_mapped_through_the_models_gradients() {
+    let pl = Plateau {
+        tau_e: 0.0,
+        f_ey: 0.0,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Z,
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let p = [0.3, 0.05, 2.0, 0.12, 0.01];
+    let h = 1e-7;
+    let grad = |dy: f64, dt: f64| {
+        let at = |s: f64| {
+            let q = Plateau {
+                y_e: pl.y_e + s * dy,
+                theta_e: pl.theta_e + s * dt,
+                ..pl
+            };
+            let (t, f) = predict(&p, &q).unwrap();
+            Vector2::new(t, f)
+        };
+        (at(h) - at(-h)) / (2.0 * h)
+    };
+    for (var_ye, var_theta_e) in [(1e-6, 0.0), (0.0, 4e-6), (1e-6, 4e-6)] {
+        let q = Plateau {
+            var_ye,
+            var_theta_e,
+            ..pl
+        };
+        let (jy, jt) = (grad(1.0, 0.0), grad(0.0, 1.0));
+        let want = jy * jy.transpose() * var_ye + jt * jt.transpose() * var_theta_e;
+        let got = geometry_noise(&p, &q).unwrap();
+        assert!(
+            (got - want).norm() <= 1e-6 * want.norm() && want.norm() > 0.0,
+            "{var_ye} {var_theta_e}: {got} vs {want}"
+        );
+    }
+}
