@@ -534,3 +534,39 @@ fn the_tags_noise_is_mapped_through_the_models_gradients() {
         );
     }
 }
+
+/// Without noise and with a linear spring, `tau_e = k1 (phi + theta_0)`
+/// holds at every plateau: the first guess's line is the truth itself,
+/// and the mean length the bar's.
+#[test]
+fn the_first_guess_is_the_line_through_exact_plateaus() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (0.0, 0.0), 1);
+    let geo = in_contact(&p).unwrap();
+    let g = first_guess(&p, &geo).unwrap();
+    for (k, want) in [0.3, 0.08, 0.0, 0.12, 0.0].into_iter().enumerate() {
+        assert!((g[k] - want).abs() < 1e-9, "{k}: {g:?}");
+    }
+    // Lengths that differ, known to different precision: their mean
+    // weighted by 1 / var(dx).
+    let mut q = p.clone();
+    for (j, pl) in q.iter_mut().enumerate() {
+        pl.tau_e *= 1.0 + 0.01 * j as f64;
+        pl.cov = Matrix2::new(1e-8 * (1 + j) as f64, 0.0, 0.0, 1e-6);
+    }
+    let geo = in_contact(&q).unwrap();
+    let (sw, sl) = geo.iter().zip(&q).fold((0.0, 0.0), |(sw, sl), (g, pl)| {
+        (sw + 1.0 / g.var_dx, sl + g.dx.hypot(pl.y_e) / g.var_dx)
+    });
+    let l = first_guess(&q, &geo).unwrap()[3];
+    let plain = geo
+        .iter()
+        .zip(&q)
+        .map(|(g, pl)| g.dx.hypot(pl.y_e))
+        .sum::<f64>()
+        / 6.0;
+    assert!(
+        (l - sl / sw).abs() < 1e-12 && (l - plain).abs() > 1e-5,
+        "{l} {} {plain}",
+        sl / sw
+    );
+}
