@@ -458,6 +458,11 @@ fn three_plateaus_fit_and_the_working_point_is_the_push_nearest_the_working_forc
         (nearest.y_e, nearest.theta_e, -nearest.f_ey)
     );
     assert!(f.working_point.2 > 0.0);
+    // Its score: chi2 (chi2/dof over 12 - 4 degrees of freedom) and 9 a
+    // parameter.
+    let chi2 = f.fit * 8.0;
+    assert!((f.score - (chi2 + 36.0)).abs() < 1e-9 * f.score, "{f:?}");
+    assert!(chi2 > 1.0, "not a test: {chi2}");
     let (eps, eps_sd) = f.lever.unwrap();
     let (delta, delta_sd) = f.delta.unwrap();
     let c = nearest.theta_e.cos();
