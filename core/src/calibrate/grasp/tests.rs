@@ -448,16 +448,18 @@ fn three_plateaus_fit_and_the_working_point_is_the_push_nearest_the_working_forc
     let right = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-6, 1e-5), 7);
     let three = fit_grasp(&right[..3], &Z, 1.25, false).expect("three plateaus");
     assert!((three.k1 - 0.3).abs() < 1e-3, "{three:?}");
-    let f = fit_form(&p, &Z, 1.25, true, Some((false, true))).unwrap();
-    let nearest = p
-        .iter()
-        .min_by(|a, b| (-a.f_ey - 1.25).abs().total_cmp(&(-b.f_ey - 1.25).abs()))
-        .unwrap();
+    // A working force among the pushes, nearest the third's.
+    let wf = -p[2].f_ey + 1e-3;
+    let f = fit_form(&p, &Z, wf, true, Some((false, true))).unwrap();
+    let nearest = &p[2];
+    assert!(p.iter().any(|q| -q.f_ey > wf) && p.iter().any(|q| -q.f_ey < wf));
     assert_eq!(
         f.working_point,
         (nearest.y_e, nearest.theta_e, -nearest.f_ey)
     );
     assert!(f.working_point.2 > 0.0);
+    let d = (nearest.y_e / f.length).asin() - nearest.theta_e + f.theta_0;
+    assert!((f.working_deflection - d).abs() < 1e-12, "{f:?}");
     // Its score: chi2 (chi2/dof over 12 - 4 degrees of freedom) and 9 a
     // parameter.
     let chi2 = f.fit * 8.0;
