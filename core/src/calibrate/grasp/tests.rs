@@ -577,3 +577,17 @@ fn the_first_guess_is_the_line_through_exact_plateaus() {
         sl / sw
     );
 }
+
+/// The propagated std is `sqrt(g^T C g)`, `g` the gradient in the free
+/// parameters by central differences of steps small beside each
+/// parameter's size: exact for a linear term, near for a curved one.
+#[test]
+fn a_propagated_std_takes_the_gradient_over_small_steps() {
+    let p = [0.3, 0.05, 0.0, 0.12, 0.0];
+    let cov = DMatrix::from_diagonal(&DVector::from_vec(vec![1e-4, 1e-8]));
+    // d/dk1 = 1, d/deps = 1000 at eps = 0.
+    let f = |q: &Params| q[0] + (q[4] * 1e3).exp();
+    let got = propagated_std(&p, &[0, 4], &cov, &f);
+    let want = (1e-4f64 + 1e-8 * 1e6).sqrt();
+    assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+}
