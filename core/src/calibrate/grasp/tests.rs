@@ -333,3 +333,261 @@ fn a_stiffening_spring_at_two_hand_angles_is_not_taken_for_a_lever_error() {
         );
     }
 }
+
+/// A plateau's geometry: `dx = tau_e / f_ey + lever`, `theta_c` the angle
+/// of the height over it, `phi = theta_c - theta_e`; their variances and
+/// `cov(tau_e, phi)` the means' covariance carried through the gradients,
+/// which finite differences of the same geometry give.
+#[test]
+fn a_plateaus_geometry_carries_the_means_covariance_to_first_order() {
+    let p = Plateau {
+        tau_e: -0.06,
+        f_ey: -0.5,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Matrix2::new(4e-6, 1e-6, 1e-6, 9e-6),
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let lever = 0.01;
+    let g = p.geometry(lever);
+    let dx = 0.12 + lever;
+    assert!((g.dx - dx).abs() < 1e-15, "{}", g.dx);
+    assert!(
+        (g.theta_c - (0.07f64 / dx).atan()).abs() < 1e-15,
+        "{}",
+        g.theta_c
+    );
+    assert!((g.phi - (g.theta_c - 0.3)).abs() < 1e-15, "{}", g.phi);
+    let h = 1e-7;
+    let grad = |f: &dyn Fn(&Geometry) -> f64| {
+        let at = |dt: f64, df: f64| {
+            let q = Plateau {
+                tau_e: p.tau_e + dt,
+                f_ey: p.f_ey + df,
+                ..p
+            };
+            f(&q.geometry(lever))
+        };
+        Vector2::new(
+            (at(h, 0.0) - at(-h, 0.0)) / (2.0 * h),
+            (at(0.0, h) - at(0.0, -h)) / (2.0 * h),
+        )
+    };
+    let jdx = grad(&|g| g.dx);
+    let jphi = grad(&|g| g.phi);
+    let near = |name: &str, got: f64, want: f64| {
+        assert!(
+            (got - want).abs() <= 1e-6 * want.abs() && want != 0.0,
+            "{name}: {got} vs {want}"
+        );
+    };
+    near("var_dx", g.var_dx, (jdx.transpose() * p.cov * jdx)[0]);
+    near("var_phi", g.var_phi, (jphi.transpose() * p.cov * jphi)[0]);
+    near("cov_tau_phi", g.cov_tau_phi, (p.cov * jphi)[0]);
+}
+
+/// The model of a plateau, the module documentation's lines, and no
+/// prediction where the object is not longer than the height (or its
+/// length is not a number): the tip cannot be on the surface.
+#[test]
+fn the_plateau_model_is_the_documented_one_and_needs_a_length_beyond_the_height() {
+    let pl = Plateau {
+        tau_e: 0.0,
+        f_ey: 0.0,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Z,
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let (k1, theta_0, k3, l, eps) = (0.3, 0.05, 2.0, 0.12, 0.01);
+    let theta_c = (0.07f64 / l).asin();
+    let dx = (l * l - 0.07 * 0.07f64).sqrt();
+    let d = theta_c - 0.3 + theta_0;
+    let f = (k1 * d + k3 * d * d * d) / dx;
+    let tau = f * (dx + eps * 0.3f64.cos());
+    let (t, g) = predict(&[k1, theta_0, k3, l, eps], &pl).expect("a length beyond the height");
+    assert!(
+        (t - tau).abs() < 1e-15 && (g - f).abs() < 1e-15,
+        "{t} {g}: {tau} {f}"
+    );
+    for l in [0.07, 0.05, f64::NAN] {
+        assert_eq!(predict(&[k1, theta_0, k3, l, eps], &pl), None, "L {l}");
+    }
+    let below = Plateau { y_e: -0.07, ..pl };
+    assert_eq!(
+        predict(&[k1, theta_0, k3, 0.07, eps], &below),
+        None,
+        "L = |y_e|"
+    );
+    assert!(predict(&[k1, theta_0, k3, 0.0701, eps], &below).is_some());
+}
+
+/// A fit is only told when every part of it is finite: its parameters,
+/// their covariance and `chi2/dof` (a cost that is not a number gives none).
+#[test]
+fn a_solution_is_finite_in_every_part_or_none() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-4, 1e-3), 1);
+    let w = DMatrix::identity(2 * p.len(), 2 * p.len()) * 1e3;
+    let at = [0.3, 0.08, 0.0, 0.12, 0.0];
+    let (q, cov, fit) = solution(at, 12.0, &p, &w, &[0, 1, 3]).expect("a finite fit");
+    assert_eq!(q, at);
+    assert_eq!(fit, 12.0 / 9.0);
+    assert!(cov.iter().all(|x| x.is_finite()) && cov[(0, 0)] > 0.0);
+    assert_eq!(solution(at, f64::NAN, &p, &w, &[0, 1, 3]), None);
+    assert_eq!(solution(at, f64::INFINITY, &p, &w, &[0, 1, 3]), None);
+}
+
+/// Three plateaus are enough for the linear spring; the working point is
+/// the plateau of the push nearest the working force (its push positive);
+/// the lever's `delta` there is `eps cos theta_e`, its std so scaled.
+#[test]
+fn three_plateaus_fit_and_the_working_point_is_the_push_nearest_the_working_force() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.02, (1e-5, 1e-4), 7);
+    let right = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (1e-6, 1e-5), 7);
+    let three = fit_grasp(&right[..3], &Z, 1.25, false).expect("three plateaus");
+    assert!((three.k1 - 0.3).abs() < 1e-3, "{three:?}");
+    // A working force among the pushes, nearest the third's.
+    let wf = -p[2].f_ey + 1e-3;
+    let f = fit_form(&p, &Z, wf, true, Some((false, true))).unwrap();
+    let nearest = &p[2];
+    assert!(p.iter().any(|q| -q.f_ey > wf) && p.iter().any(|q| -q.f_ey < wf));
+    assert_eq!(
+        f.working_point,
+        (nearest.y_e, nearest.theta_e, -nearest.f_ey)
+    );
+    assert!(f.working_point.2 > 0.0);
+    let d = (nearest.y_e / f.length).asin() - nearest.theta_e + f.theta_0;
+    assert!((f.working_deflection - d).abs() < 1e-12, "{f:?}");
+    // Its score: chi2 (chi2/dof over 12 - 4 degrees of freedom) and 9 a
+    // parameter.
+    let chi2 = f.fit * 8.0;
+    assert!((f.score - (chi2 + 36.0)).abs() < 1e-9 * f.score, "{f:?}");
+    assert!(chi2 > 1.0, "not a test: {chi2}");
+    let (eps, eps_sd) = f.lever.unwrap();
+    let (delta, delta_sd) = f.delta.unwrap();
+    let c = nearest.theta_e.cos();
+    assert!((delta - eps * c).abs() < 1e-15 && (delta_sd - eps_sd * c.abs()).abs() < 1e-15);
+    assert!(
+        eps_sd > 0.0 && (c.abs() - 1.0).abs() > 0.1,
+        "not a test: {c}"
+    );
+}
+
+/// The contact of design §2 needs both a push (`f_ey < 0`) and the tip
+/// beyond the grasp point (`dx > 0`): either alone, or at zero, is refused.
+#[test]
+fn a_plateau_needs_both_a_push_and_the_tip_beyond_the_grasp() {
+    let p = plateaus(0.12, &YS, 1.0, 0.05, 0.3, 0.0, 0.0, (1e-6, 1e-5), 5);
+    assert!(fit_grasp(&p, &Z, 1.25, false).is_ok());
+    assert!(p[1].f_ey < 0.0 && p[1].tau_e < 0.0);
+    for (tau_e, f_ey) in [
+        (-p[1].tau_e, p[1].f_ey),  // a push, the tip behind: dx < 0
+        (-p[1].tau_e, -p[1].f_ey), // dx > 0, no push
+        (0.0, p[1].f_ey),          // dx = 0
+        (0.01, 0.0),               // no push at all (dx infinite)
+    ] {
+        let mut q = p.clone();
+        q[1].tau_e = tau_e;
+        q[1].f_ey = f_ey;
+        assert_eq!(
+            fit_grasp(&q, &Z, 1.25, false),
+            Err(GraspError::NotInContact),
+            "tau_e {tau_e}, f_ey {f_ey}"
+        );
+    }
+}
+
+/// The tag's noise on `y_e` and on `theta_e` reaches the predicted
+/// `(tau_e, f_ey)` each through its own gradient: `J diag(var) J^T`.
+#[test]
+fn the_tags_noise_is_mapped_through_the_models_gradients() {
+    let pl = Plateau {
+        tau_e: 0.0,
+        f_ey: 0.0,
+        y_e: 0.07,
+        theta_e: 0.3,
+        cov: Z,
+        var_ye: 0.0,
+        var_theta_e: 0.0,
+    };
+    let p = [0.3, 0.05, 2.0, 0.12, 0.01];
+    let h = 1e-7;
+    let grad = |dy: f64, dt: f64| {
+        let at = |s: f64| {
+            let q = Plateau {
+                y_e: pl.y_e + s * dy,
+                theta_e: pl.theta_e + s * dt,
+                ..pl
+            };
+            let (t, f) = predict(&p, &q).unwrap();
+            Vector2::new(t, f)
+        };
+        (at(h) - at(-h)) / (2.0 * h)
+    };
+    for (var_ye, var_theta_e) in [(1e-6, 0.0), (0.0, 4e-6), (1e-6, 4e-6)] {
+        let q = Plateau {
+            var_ye,
+            var_theta_e,
+            ..pl
+        };
+        let (jy, jt) = (grad(1.0, 0.0), grad(0.0, 1.0));
+        let want = jy * jy.transpose() * var_ye + jt * jt.transpose() * var_theta_e;
+        let got = geometry_noise(&p, &q).unwrap();
+        assert!(
+            (got - want).norm() <= 1e-6 * want.norm() && want.norm() > 0.0,
+            "{var_ye} {var_theta_e}: {got} vs {want}"
+        );
+    }
+}
+
+/// Without noise and with a linear spring, `tau_e = k1 (phi + theta_0)`
+/// holds at every plateau: the first guess's line is the truth itself,
+/// and the mean length the bar's.
+#[test]
+fn the_first_guess_is_the_line_through_exact_plateaus() {
+    let p = plateaus(0.12, &YS, 1.0, 0.08, 0.3, 0.0, 0.0, (0.0, 0.0), 1);
+    let geo = in_contact(&p).unwrap();
+    let g = first_guess(&p, &geo).unwrap();
+    for (k, want) in [0.3, 0.08, 0.0, 0.12, 0.0].into_iter().enumerate() {
+        assert!((g[k] - want).abs() < 1e-9, "{k}: {g:?}");
+    }
+    // Lengths that differ, known to different precision: their mean
+    // weighted by 1 / var(dx).
+    let mut q = p.clone();
+    for (j, pl) in q.iter_mut().enumerate() {
+        pl.tau_e *= 1.0 + 0.01 * j as f64;
+        pl.cov = Matrix2::new(1e-8 * (1 + j) as f64, 0.0, 0.0, 1e-6);
+    }
+    let geo = in_contact(&q).unwrap();
+    let (sw, sl) = geo.iter().zip(&q).fold((0.0, 0.0), |(sw, sl), (g, pl)| {
+        (sw + 1.0 / g.var_dx, sl + g.dx.hypot(pl.y_e) / g.var_dx)
+    });
+    let l = first_guess(&q, &geo).unwrap()[3];
+    let plain = geo
+        .iter()
+        .zip(&q)
+        .map(|(g, pl)| g.dx.hypot(pl.y_e))
+        .sum::<f64>()
+        / 6.0;
+    assert!(
+        (l - sl / sw).abs() < 1e-12 && (l - plain).abs() > 1e-5,
+        "{l} {} {plain}",
+        sl / sw
+    );
+}
+
+/// The propagated std is `sqrt(g^T C g)`, `g` the gradient in the free
+/// parameters by central differences of steps small beside each
+/// parameter's size: exact for a linear term, near for a curved one.
+#[test]
+fn a_propagated_std_takes_the_gradient_over_small_steps() {
+    let p = [0.3, 0.05, 0.0, 0.12, 0.0];
+    let cov = DMatrix::from_diagonal(&DVector::from_vec(vec![1e-4, 1e-8]));
+    // d/dk1 = 1, d/deps = 1000 at eps = 0.
+    let f = |q: &Params| q[0] + (q[4] * 1e3).exp();
+    let got = propagated_std(&p, &[0, 4], &cov, &f);
+    let want = (1e-4f64 + 1e-8 * 1e6).sqrt();
+    assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+}
