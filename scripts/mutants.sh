@@ -50,7 +50,7 @@ GROUP_TABLE=(
   "health|core/src/health/mod.rs|--lib --test health --test engine_api --test closed_loop"
   "engine|core/src/engine/mod.rs core/src/engine/checks.rs core/src/engine/control.rs core/src/engine/goals.rs core/src/engine/step.rs core/src/engine/tare.rs core/src/engine/view.rs core/src/report.rs core/src/status.rs core/src/types.rs|--lib --test alloc --test bad_input --test closed_loop --test engine_api --test gaps --test health --test properties --test safety"
   "params|core/src/params/mod.rs core/src/params/declare.rs core/src/params/map.rs core/src/params/setting.rs core/src/params/validate.rs core/src/params/value.rs core/src/params/vocab.rs|--lib --test bad_input --test health"
-  "calibrate|core/src/calibrate/mod.rs core/src/calibrate/gravity.rs core/src/calibrate/machine.rs core/src/calibrate/machine/approach.rs core/src/calibrate/machine/excite.rs core/src/calibrate/machine/finish.rs core/src/calibrate/machine/free_space.rs core/src/calibrate/machine/release.rs core/src/calibrate/grasp/mod.rs core/src/calibrate/grasp/tests.rs core/src/engine/calibration.rs|--lib --test calibrate"
+  "calibrate|core/src/calibrate/mod.rs core/src/calibrate/gravity.rs core/src/calibrate/machine.rs core/src/calibrate/machine/approach.rs core/src/calibrate/machine/excite/mod.rs core/src/calibrate/machine/finish.rs core/src/calibrate/machine/free_space.rs core/src/calibrate/machine/release.rs core/src/calibrate/grasp/mod.rs core/src/calibrate/grasp/tests.rs core/src/engine/calibration.rs|--lib --test calibrate"
 )
 while [[ $# -gt 0 ]]; do
   case "$1" in
