@@ -157,6 +157,11 @@ fn contact_wrench(fs: &FreeSpace, i: &CalibrationInput) -> Wrench {
     i.geom.sign * i.raw - fs.fit.free_reading(&g)
 }
 
+/// The hand at `target`, within [`ORIENTATION_TOLERANCE`].
+fn at_orientation(target: &UnitQuaternion<f64>, ee: &Isometry3<f64>) -> bool {
+    (target * ee.rotation.inverse()).angle() < ORIENTATION_TOLERANCE
+}
+
 fn saturate(v: Vector3<f64>, max: f64) -> Vector3<f64> {
     let n = v.norm();
     if n > max { v * (max / n) } else { v }
@@ -215,6 +220,14 @@ impl Calibration {
             saturate(POSITION_GAIN * (self.anchor - grasp), HOLD_SPEED),
             saturate(ORIENTATION_GAIN * e, self.req.rotation_speed),
         )
+    }
+
+    /// Holding still from `now` in `phase` (a holding one): the settling
+    /// clock and the plateau's sums start again.
+    fn start_hold(&mut self, phase: Phase, now: f64) {
+        self.phase = phase;
+        self.since = now;
+        self.sums = Sums::default();
     }
 
     fn feedback(&self, now: f64) -> CalibrationFeedback {

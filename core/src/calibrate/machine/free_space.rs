@@ -1,7 +1,7 @@
 //! The free space (docs/design.md §11): the noise, then still averages at
 //! four orientations; back to the start; the gravity fit and its checks.
 
-use super::{CalibrationInput, CalibrationStep, FreeSpace, NOT_FREE, ORIENTATION_TOLERANCE, Sums};
+use super::{CalibrationInput, CalibrationStep, FreeSpace, NOT_FREE, at_orientation};
 use crate::calibrate::gravity::{self, StaticMean};
 use crate::calibrate::{CheckFailure, Phase};
 use crate::noise::{self, NoiseMeter};
@@ -50,14 +50,13 @@ impl super::Calibration {
         let target = self.targets[index];
         if !holding {
             let tw = self.servo(&i.ee, &grasp, &target);
-            if (target * i.ee.rotation.inverse()).angle() < ORIENTATION_TOLERANCE {
-                self.phase = Phase::FreeSpace {
+            if at_orientation(&target, &i.ee) {
+                let holding = Phase::FreeSpace {
                     index,
                     of,
                     holding: true,
                 };
-                self.since = now;
-                self.sums = Sums::default();
+                self.start_hold(holding, now);
                 if index == 0 {
                     self.meter = Some(NoiseMeter::start(self.req.noise_time, i.period));
                 }
@@ -141,7 +140,7 @@ impl super::Calibration {
     ) -> CalibrationStep {
         let still = Twist::default();
         let tw = self.servo(&i.ee, &grasp, &q0);
-        if (q0 * i.ee.rotation.inverse()).angle() >= ORIENTATION_TOLERANCE {
+        if !at_orientation(&q0, &i.ee) {
             return self.out(now, tw, None);
         }
         match self.free_space(i) {

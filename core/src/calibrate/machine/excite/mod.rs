@@ -5,8 +5,7 @@
 //! release.
 
 use super::{
-    CalibrationInput, CalibrationStep, FreeSpace, Level, MIN_LEVELS, ORIENTATION_TOLERANCE, Sums,
-    contact_wrench,
+    CalibrationInput, CalibrationStep, FreeSpace, Level, MIN_LEVELS, at_orientation, contact_wrench,
 };
 use crate::calibrate::grasp::Plateau;
 use crate::calibrate::{CheckFailure, Phase};
@@ -98,15 +97,13 @@ impl super::Calibration {
         let Level { force, target, .. } = self.schedule[index];
         let n = i.surface.n;
         let e = force - self.push;
-        let turned = (target * i.ee.rotation.inverse()).angle() < ORIENTATION_TOLERANCE;
-        if e.abs() < self.req.force_tolerance && turned {
-            self.phase = Phase::Excite {
+        if e.abs() < self.req.force_tolerance && at_orientation(&target, &i.ee) {
+            let holding = Phase::Excite {
                 index,
                 of,
                 holding: true,
             };
-            self.since = now;
-            self.sums = Sums::default();
+            self.start_hold(holding, now);
             return self.out(now, still, None);
         }
         if now - self.since > self.req.press_timeout {
