@@ -20,14 +20,7 @@ use std::ops::ControlFlow;
 
 /// The short reason of an outcome.
 fn short(o: &GoalOutcome) -> String {
-    /// The variants' names of a Debug string: "Workspace(Height(0.01))" is "Workspace/Height".
-    fn head(s: String) -> String {
-        let s: String = s
-            .chars()
-            .take_while(|c| c.is_alphabetic() || *c == '(' || *c == '_')
-            .collect();
-        s.trim_end_matches('(').replace('(', "/")
-    }
+    use crate::names::variants as head;
     match o {
         GoalOutcome::Succeeded { .. } => "succeeded".into(),
         GoalOutcome::Aborted(AbortReason::Fault(k)) => {

@@ -28,6 +28,8 @@ mod case;
 #[path = "../../tests/common/mod.rs"]
 mod common;
 mod fault;
+#[path = "../shared/names.rs"]
+mod names;
 mod table;
 
 use case::run_all;

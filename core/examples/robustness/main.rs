@@ -26,6 +26,8 @@
 
 #[path = "../../tests/common/mod.rs"]
 mod common;
+#[path = "../shared/names.rs"]
+mod names;
 mod run;
 mod table;
 

@@ -14,14 +14,7 @@ use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3};
 
 /// The short reason of an abort, for counting.
 fn reason(o: &GoalOutcome) -> (String, bool) {
-    /// The variants' names of a Debug string: "Workspace(Height(0.01))" is "Workspace/Height".
-    fn head(s: String) -> String {
-        let s: String = s
-            .chars()
-            .take_while(|c| c.is_alphabetic() || *c == '(' || *c == '_')
-            .collect();
-        s.trim_end_matches('(').replace('(', "/")
-    }
+    use crate::names::variants as head;
     match o {
         GoalOutcome::Succeeded { .. } => ("succeeded".into(), false),
         GoalOutcome::Aborted(AbortReason::Fault(FaultKind::Estimator(p))) => {
