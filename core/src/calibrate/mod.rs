@@ -524,7 +524,7 @@ mod tests {
             bad(|r| r.force_levels = vec![0.2, 0.6, 1.0]),
             Err(CalibrationRefusal::BadRequest("force_levels"))
         );
-        for turn in [-0.1, 0.5, f64::NAN] {
+        for turn in [-0.1, 0.5, 1e300, f64::NAN, f64::INFINITY] {
             assert_eq!(
                 bad_turn(turn),
                 Err(CalibrationRefusal::BadRequest("contact_turn"))
