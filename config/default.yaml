@@ -31,7 +31,9 @@ compliant_pivot:
       tool_mass: 0.0                   # runtime; mass below the sensor [kg]; 0: rely on the tare
       tool_com: [0.0, 0.0, 0.0]        # runtime; its centre of mass, sensor frame [m]
       gravity: [0.0, 0.0, -9.81]       # in the base frame [m/s^2]
-      tare_time: 2.0                   # runtime; ~/tare measures the bias and the noise over this long [s]
+      tare_time: 10.0                  # runtime; ~/tare measures the bias and the noise over this long at least [s]
+      tare_samples: 2000.0             # runtime; ... and on until the bias is the mean of this many independent samples
+      tare_time_max: 60.0              # runtime; ... but never longer than this [s]
       tare_at_start: false             # tare once at start-up (the object held clear of the surface)
       # runtime; covariance of one sample of [fx fy fz tx ty tz] in the sensor
       # frame, row-major [N^2, N^2 m, (N m)^2]: measured and set by every tare.

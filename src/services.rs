@@ -21,13 +21,15 @@ pub fn tare_summary(n: &MeasuredNoise) -> String {
     let [sf, st] = noise_stds(n);
     let ms: Vec<f64> = n.correlation_time.iter().map(|t| t * 1e3).collect();
     format!(
-        "tared: bias force {} N, torque {} N m; noise std force {} N, torque {} N m; correlation time [fx fy fz tx ty tz] {} ms; {} samples, {} outliers rejected",
+        "tared: bias force {} N, torque {} N m; noise std force {} N, torque {} N m; correlation time [fx fy fz tx ty tz] {} ms; {} samples over {:.1} s ({:.0} independent), {} outliers rejected",
         triple(n.bias.force.as_slice(), 3),
         triple(n.bias.torque.as_slice(), 4),
         triple(&sf, 4),
         triple(&st, 5),
         triple(&ms, 2),
         n.samples,
+        n.samples.saturating_sub(1) as f64 * n.period,
+        n.independent_samples(),
         n.rejected
     )
 }
@@ -84,7 +86,11 @@ mod tests {
             m.contains("[1.00, 1.00, 2.00, 16.00, 16.00, 1.00] ms"),
             "{m}"
         );
-        assert!(m.contains("2001 samples, 3 outliers rejected"), "{m}");
+        // 2 s; the 16 ms channels count one sample in 16.
+        assert!(
+            m.contains("2001 samples over 2.0 s (125 independent), 3 outliers rejected"),
+            "{m}"
+        );
     }
 
     #[test]

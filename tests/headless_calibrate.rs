@@ -46,7 +46,10 @@ fn spec(physics: PhysicsParams, calibrate: CalibrateSpec) -> RunSpec {
 }
 
 fn calibrate(physics: PhysicsParams, step: CalibrateSpec) -> (CalibrationRecord, Config) {
-    let cfg = Config::default();
+    // The protocol's fixed 2 s tare (scripts/experiments/protocol.py, SIM_PARAMS).
+    let mut cfg = Config::default();
+    cfg.sensor.tare_time = 2.0;
+    cfg.sensor.tare_samples = 0.0;
     let rec = headless::run(&spec(physics, step), cfg.clone()).expect("the run starts");
     assert!(
         rec.tare.as_ref().is_some_and(|t| t.success),

@@ -65,6 +65,22 @@ impl MeasuredNoise {
     pub fn inflation(&self) -> [f64; 6] {
         inflation(&self.correlation_time, self.period)
     }
+
+    /// The independent samples behind the bias on its most correlated
+    /// channel: the tare's span over that channel's correlation time.
+    pub fn independent_samples(&self) -> f64 {
+        let worth = self.inflation().into_iter().fold(1.0, f64::max);
+        self.samples as f64 / worth
+    }
+
+    /// The tare length that leaves `independent` samples on every channel at
+    /// this noise's rate and correlation (docs/design.md §4, "Measured
+    /// noise"): the bias is their mean, so its error falls as one over the
+    /// square root of their number.
+    pub fn length_for(&self, independent: f64) -> f64 {
+        let worth = self.inflation().into_iter().fold(1.0, f64::max);
+        independent * worth * self.period
+    }
 }
 
 /// `max(1, tau / T_s)` per channel: how many samples count as one.
@@ -144,6 +160,24 @@ impl NoiseMeter {
             first: None,
             last: 0.0,
             length,
+        }
+    }
+
+    /// The length it measures over [s].
+    pub fn length(&self) -> f64 {
+        self.length
+    }
+
+    /// Measure on to `length` seconds from the first stamp (the one
+    /// reallocation of a tare that found its noise slow or coloured).
+    pub fn extend(&mut self, length: f64) {
+        if length > self.length {
+            let more = ((length - self.length) * self.samples.len() as f64
+                / self.length.max(1e-9))
+            .ceil()
+            .min(1e7) as usize;
+            self.samples.reserve_exact(more + 1);
+            self.length = length;
         }
     }
 
@@ -519,6 +553,42 @@ mod tests {
             m.add(k as f64 * 0.125, &Wrench::default());
         }
         assert_eq!(m.samples.capacity(), capacity, "reallocated");
+    }
+
+    #[test]
+    fn the_length_for_a_count_of_independent_samples_follows_the_slowest_channel() {
+        let mut n = NoiseMeter::start(1.0, 1e-3);
+        for k in 0..=1000 {
+            n.add(k as f64 * 1e-3, &Wrench::default());
+        }
+        let mut m = n.finish().unwrap();
+        m.correlation_time = [1e-3, 1e-3, 4e-3, 1e-3, 0.0, 1e-3];
+        assert!((m.independent_samples() - 1001.0 / 4.0).abs() < 1e-9);
+        assert!((m.length_for(500.0) - 2.0).abs() < 1e-12);
+        // White on every channel: one sample counts as one.
+        m.correlation_time = [0.0; 6];
+        assert!((m.length_for(500.0) - 0.5).abs() < 1e-12);
+        assert!((m.independent_samples() - 1001.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_extended_tare_ends_at_its_new_length_after_one_allocation() {
+        let mut m = NoiseMeter::start(0.5, 0.125);
+        for k in 0..5 {
+            m.add(k as f64 * 0.125, &Wrench::default());
+        }
+        m.extend(1.0);
+        assert_eq!(m.length(), 1.0);
+        let capacity = m.samples.capacity();
+        assert!(capacity >= 9, "{capacity}");
+        let done: Vec<bool> = (5..10)
+            .map(|k| m.add(k as f64 * 0.125, &Wrench::default()))
+            .collect();
+        assert_eq!(done, [false, false, false, true, true]);
+        assert_eq!(m.samples.capacity(), capacity, "reallocated");
+        // Never shortened.
+        m.extend(0.25);
+        assert_eq!(m.length(), 1.0);
     }
 
     #[test]

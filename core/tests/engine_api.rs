@@ -562,6 +562,7 @@ fn a_start_up_tare_measures_the_offset_of_a_fresh_sensor_by_itself() {
         let mut cfg = Config::default();
         cfg.sensor.tare_at_start = at_start;
         cfg.sensor.tare_time = 0.1;
+        cfg.sensor.tare_samples = 0.0;
         let mut plant = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
         let mut e = Engine::new(cfg);
         for k in 0..200 {
@@ -583,4 +584,55 @@ fn a_start_up_tare_measures_the_offset_of_a_fresh_sensor_by_itself() {
     // Not asked for: nothing is tared.
     let e = run(false);
     assert!(!e.health().tared && e.last_tare().is_none());
+}
+
+/// The length of one tare with `cfg`, of a white sensor sampled every
+/// `period` out of contact.
+fn tare_length(cfg: Config, period: f64) -> f64 {
+    let mut p = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    p.force_noise = 0.1;
+    p.torque_noise = 0.005;
+    let mut e = Engine::new(cfg);
+    e.step(&p.sample(0.0));
+    e.tare().unwrap();
+    let mut t = 0.0;
+    for _ in 0..1_000_000 {
+        t += period;
+        if e.step(&p.sample(t)).events.tare_done {
+            let n = e.last_tare().unwrap().as_ref().unwrap();
+            // The reply's span is the tare's.
+            assert!((n.samples - 1) as f64 * n.period <= t + 1e-9);
+            return t;
+        }
+    }
+    panic!("the tare never ended");
+}
+
+#[test]
+fn a_slow_sensor_tares_on_until_its_bias_rests_on_enough_samples() {
+    let mut cfg = Config::default();
+    cfg.sensor.tare_time = 2.0;
+    cfg.sensor.tare_samples = 1000.0;
+    cfg.sensor.tare_time_max = 60.0;
+    // 1 kHz: 2 s hold 2000 samples, the tare ends at its shortest length.
+    let fast = tare_length(cfg.clone(), 1e-3);
+    // (The length runs from the first sample, one period after the request.)
+    assert!((2.0..2.0 + 2.5e-3).contains(&fast), "{fast}");
+    // 50 Hz: 100 samples in 2 s; it lengthens once to about 1000 (white
+    // noise's measured correlation time is about one period).
+    let slow = tare_length(cfg.clone(), 0.02);
+    assert!((16.0..26.0).contains(&slow), "{slow}");
+    // Never past tare_time_max.
+    cfg.sensor.tare_time_max = 5.0;
+    let capped = tare_length(cfg.clone(), 0.02);
+    assert!((5.0..5.0 + 0.045).contains(&capped), "{capped}");
+    // A maximum below the shortest length leaves the shortest.
+    cfg.sensor.tare_time_max = 1.0;
+    let shortest = tare_length(cfg.clone(), 0.02);
+    assert!((2.0..2.0 + 0.045).contains(&shortest), "{shortest}");
+    // tare_samples 0 measures over tare_time alone.
+    cfg.sensor.tare_time_max = 60.0;
+    cfg.sensor.tare_samples = 0.0;
+    let plain = tare_length(cfg, 0.02);
+    assert!((2.0..2.0 + 0.045).contains(&plain), "{plain}");
 }

@@ -83,12 +83,13 @@ MACHINE_TIMEOUTS = ("timeouts.wrench:=0.15", "timeouts.ee_pose:=0.25", "timeouts
 SIM_START = 100.0
 SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen, settled)
 # The tare measures the bias and the noise over sensor.tare_time of stamps and
-# answers then; the runs use the node's default (2 s: enough independent
-# samples of a 10 Hz firmware low-pass to measure its colour; 0.5 s left the
-# coloured-noise rows of the robustness table with x_c errors twice as large).
+# answers then. The node's default tare lengthens with the sensor (10 s, more
+# for a slow or low-passed one: docs/design.md §4, "Measured noise"); these
+# runs hold the goal at a fixed sim time, so they tare for a fixed 2 s (at the
+# mock's 1 kHz, 2000 samples: its colour measured, its bias to 3 mN).
 SIM_TARE_TIME = 2.0
 SIM_TARE = SIM_TARE_TIME + 0.6  # s of sim time from the tare to the goal (the tare, + margin)
-SIM_PARAMS = ("use_sim_time:=true",)
+SIM_PARAMS = ("use_sim_time:=true", f"sensor.tare_time:={SIM_TARE_TIME!r}", "sensor.tare_samples:=0.0")
 # Lock-step flow control during the goal: the mock may run at most this far
 # (sim time) ahead of the last ~/state and ground truth the runner has
 # received.  The node's ~/state writer keeps 10 unacknowledged samples (100 Hz)

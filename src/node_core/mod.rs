@@ -364,8 +364,9 @@ impl NodeCore {
         let r = self.engine.tare();
         match &r {
             Ok(()) => {
-                let t = self.engine.config().sensor.tare_time;
-                info!(target: "compliant_pivot", "tare: measuring the bias and the noise over the next {t} s");
+                let s = &self.engine.config().sensor;
+                let (t, n, max) = (s.tare_time, s.tare_samples, s.tare_time_max.max(s.tare_time));
+                info!(target: "compliant_pivot", "tare: measuring the bias and the noise over the next {t} s (up to {max} s if that holds fewer than {n} independent samples)");
             }
             Err(why) => warn!(target: "compliant_pivot", "tare refused: {why}"),
         }

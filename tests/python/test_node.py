@@ -332,8 +332,13 @@ def test_goal_feedback_and_cancel(system):
     assert late and all(is_zero(m) for _, m in late), "non-zero twist after the cancel"
 
 
+# A tare of a fixed 2 s of stamps: the default's lengthening with the
+# sensor's rate and colour is the core's to test (core/tests/engine_api.rs).
+TARE_2S = ("-r", "__ns:=/test", "-p", "sensor.tare_time:=2.0", "-p", "sensor.tare_samples:=0.0")
+
+
 def test_stop_and_tare_services(system):
-    node, peer = system()
+    node, peer = system(ros_args=TARE_2S)
     peer.wait_matched()
     # The reply comes when the tare has ended (sensor.tare_time, 2 s of
     # stamps), saying what it removed and measured.
@@ -359,7 +364,7 @@ def test_tare_answers_at_its_end_sets_the_noise_and_writes_the_noise_file(system
     names = ["sensor.noise_covariance", "sensor.noise_correlation_time"]
     with tempfile.TemporaryDirectory(prefix="cp_noise_") as tmp:
         path = os.path.join(tmp, "noise.yaml")
-        node, peer = system(own_args=("--noise-file", path))
+        node, peer = system(ros_args=TARE_2S, own_args=("--noise-file", path))
         events = peer.record(ParameterEvent, "/parameter_events", reliable_qos(100))
         peer.wait_matched()
         wait_for(lambda: peer.diagnostics or None, 10, "diagnostics")

@@ -386,7 +386,7 @@ def test_use_sim_time_is_not_changed_during_a_tare(node_binary, peer):
     wrench = peer.node.create_publisher(WrenchStamped, "/compliant_pivot/wrench", reliable_qos())
     ee = peer.node.create_publisher(PoseStamped, "/compliant_pivot/ee_pose", reliable_qos())
     surface = peer.node.create_publisher(PoseStamped, "/compliant_pivot/surface_pose", reliable_qos())
-    node = started(node_binary, params=["use_sim_time:=true", "sensor.tare_time:=0.03"])
+    node = started(node_binary, params=["use_sim_time:=true", "sensor.tare_time:=0.03", "sensor.tare_samples:=0.0"])
 
     def step(k):
         clock.publish(Clock(clock=_ns(k)))

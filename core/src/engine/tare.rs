@@ -1,6 +1,7 @@
 //! The tare (docs/design.md §4, "Noise"): `~/tare` and `sensor.tare_at_start`
-//! start it, the samples of `sensor.tare_time` are averaged, and at its end
-//! the bias and the measured noise replace the old ones.
+//! start it, the samples of `sensor.tare_time` are averaged (longer, once,
+//! when they hold fewer than `sensor.tare_samples` independent ones), and
+//! at its end the bias and the measured noise replace the old ones.
 
 use super::{Engine, Sample};
 use crate::modes::Events;
@@ -59,6 +60,17 @@ impl Engine {
             return Events::default();
         }
         let result = t.finish();
+        if let Ok(n) = &result {
+            let sensor = &self.cfg.sensor;
+            let wanted = n
+                .length_for(sensor.tare_samples)
+                .min(sensor.tare_time_max.max(sensor.tare_time));
+            // Once only: the tare's length stays predictable.
+            if t.length() <= sensor.tare_time && wanted > t.length() {
+                t.extend(wanted);
+                return Events::default();
+            }
+        }
         self.tare = None;
         if let Ok(n) = &result {
             let mut next = self.cfg.clone();

@@ -110,10 +110,19 @@ declare_params! {
         tool_com: Vector3<f64> = Vector3::zeros(), runtime, Range(-1.0, 1.0);
         /// Gravity in the base frame [m/s^2].
         gravity: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81), fixed, Range(-20.0, 20.0);
-        /// Length of a tare [s]: the bias and the noise covariance are measured
-        /// over it. 2 s leaves about 60 independent samples behind the slowest
-        /// firmware low-pass supported (10 Hz: a correlation time of 32 ms).
-        tare_time: f64 = 2.0, runtime, Range(1e-3, 60.0);
+        /// Shortest tare [s]: the bias and the noise covariance are measured
+        /// over it (longer if `tare_samples` asks for it). The bias's error is
+        /// the contact point's: through a 0.18 m lever at 1.25 N, 2 s of a
+        /// 0.13 N, 1 kHz sensor leave x_c some 1.3 mm off, 10 s 0.6 mm.
+        tare_time: f64 = 10.0, runtime, Range(1e-3, 60.0);
+        /// Independent samples the tare's bias is the mean of, at least: a
+        /// tare whose `tare_time` holds fewer (a slow or low-passed sensor)
+        /// lengthens once to hold them, up to `tare_time_max`.
+        tare_samples: f64 = 2000.0, runtime, Range(0.0, 1e6);
+        /// Longest tare [s] (at least `tare_time`): 2000 independent samples
+        /// of a 50 Hz sensor take 40 s; behind a 10 Hz firmware low-pass (a
+        /// correlation time of 32 ms) 64 s, cut to 60.
+        tare_time_max: f64 = 60.0, runtime, Range(1e-3, 600.0);
         /// Tare once at start-up, at the second sample (the arm must then be
         /// in free space, the object clear of the surface).
         tare_at_start: bool = false, fixed, Any;
