@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=docs/robustness.md
-ARGS=("--seeds" "7" "--fault-seeds" "20" "--duration" "30" "--jobs" "$(nproc)" "$@")
+ARGS=("--seeds" "20" "--fault-seeds" "20" "--duration" "30" "--jobs" "$(nproc)" "$@")
 cargo build --release --locked -p compliant_pivot_core --example robustness
 TMP=$(mktemp)
 ./target/release/examples/robustness "${ARGS[@]}" --out "$TMP"
