@@ -34,6 +34,7 @@ compliant_pivot:
       tare_time: 10.0                  # runtime; ~/tare measures the bias and the noise over this long at least [s]
       tare_samples: 2000.0             # runtime; ... and on until the bias is the mean of this many independent samples
       tare_time_max: 60.0              # runtime; ... but never longer than this [s]
+      bias_drift: [0.0, 0.0]           # runtime; how far the bias wanders in a minute [N, N m], 1 sigma per axis; 0: it does not
       tare_at_start: false             # tare once at start-up (the object held clear of the surface)
       # runtime; covariance of one sample of [fx fy fz tx ty tz] in the sensor
       # frame, row-major [N^2, N^2 m, (N m)^2]: measured and set by every tare.
@@ -61,7 +62,7 @@ compliant_pivot:
       noise_adapt_time: 2.0            # runtime; its time constant [s]
       bias_window_time: 2.0            # runtime; innovation-bias test over this long: beyond its bound P fades [s]; 0 = off
       fade_time: 0.1                   # runtime; ... P growing e-fold in this long, never past initial_covariance [s]
-      process_noise_density: [1.0e-5, 1.0e-5, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
+      process_noise_density: [1.0e-7, 1.0e-7, 3.0e-4]  # runtime; [xc m^2/s, theta_c rad^2/s, fcy N^2/s]: the model's errors
       adapt_stiffness: true            # runtime; adapt Ks online (the paper's Table I: false)
       stiffness_noise_density: 3.0e-5  # runtime; Ks when adapting [(N m/rad)^2/s]
       initial_covariance: [1.0e-4, 0.09, 0.01, 0.01]  # runtime; [xc m^2, theta_c rad^2, fcy N^2, Ks (N m/rad)^2]

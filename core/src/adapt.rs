@@ -17,7 +17,7 @@ use crate::measurement::wrench_covariance;
 use crate::model::MeasurementForm;
 use crate::noise;
 use crate::params::{Config, WrenchNoise};
-use nalgebra::{Matrix2, Matrix2x6, Matrix4, Vector4};
+use nalgebra::{Matrix2, Matrix2x6, Matrix4, Matrix4x6, Vector4};
 
 /// Rows of the wrench group and of the geometric group.
 const WRENCH: [usize; 2] = [0, 2];
@@ -70,6 +70,25 @@ pub fn base_noise(
     q[(1, 1)] = e.measurement_variance[1] * per_nominal;
     q[(3, 3)] = e.height_variance * per_nominal;
     q
+}
+
+/// The map of a bias of the sensor's wrench into the rows `[y1, theta_e,
+/// f_ey, y_e]` at this sample ([`crate::consider`]): `j`'s rows in the
+/// measurement's form (the ratio's linearised as its noise is). Zero with
+/// `wrench_noise: parameters`, which knows no sensor.
+pub fn bias_rows(cfg: &Config, j: &Matrix2x6<f64>, y1: f64, fey: f64) -> Matrix4x6<f64> {
+    let mut d = Matrix4x6::zeros();
+    if cfg.estimator.wrench_noise == WrenchNoise::Parameters {
+        return d;
+    }
+    let rows = match cfg.estimator.measurement_form {
+        MeasurementForm::Torque => *j,
+        MeasurementForm::Ratio => Matrix2::new(1.0 / fey, -y1 / fey, 0.0, 1.0) * j,
+    };
+    for (a, &i) in WRENCH.iter().enumerate() {
+        d.set_row(i, &rows.row(a));
+    }
+    d
 }
 
 /// The adaptive scale of each group. See the module documentation.

@@ -16,12 +16,13 @@
 //! error and never reaches the state; without adaptation `Ks` is held (its gain
 //! row is zero) so "no adaptation" means exactly that.
 
+use crate::consider::ConsideredBias;
 use crate::fading::{self, Fading};
 use crate::measurement::Planar;
 use crate::model::{self, Input, KS, Meas, MeasJacobian, MeasurementForm, State, THETA};
 use crate::params::EstimatorConfig;
 use crate::types::finite;
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{Matrix4, Matrix4x6, Matrix6, Vector4};
 use thiserror::Error;
 
 /// `theta_c` is kept inside `(-LIMIT, LIMIT)` so `tan` stays finite.
@@ -69,8 +70,9 @@ pub struct UpdateInfo {
     pub innovation: [f64; 3],
     /// All four rows of the innovation (the height row 0 without it).
     pub nu: Vector4<f64>,
-    /// `C P- C^T`: the innovation's covariance less the measurement noise,
-    /// for the covariance matching of [`crate::adapt`].
+    /// `C P- C^T` and the considered bias's terms: the innovation's
+    /// covariance less the measurement noise, for the covariance matching
+    /// of [`crate::adapt`].
     pub predicted: Matrix4<f64>,
     pub nis: f64,
     /// The innovation-bias statistic of [`crate::fading`] (0: off).
@@ -94,6 +96,8 @@ pub struct Ekf {
     /// Time predicted over since the last update [s].
     since_update: f64,
     fading: Fading,
+    /// The sensor's bias the filter considers ([`crate::consider`]).
+    bias: ConsideredBias,
 }
 
 fn finite4(v: &Vector4<f64>) -> bool {
@@ -112,6 +116,7 @@ impl Ekf {
             initialised_once: false,
             since_update: 0.0,
             fading: Fading::default(),
+            bias: ConsideredBias::default(),
         }
     }
 
@@ -133,6 +138,28 @@ impl Ekf {
         self.initialised
     }
 
+    /// The considered bias ([`crate::consider`]).
+    pub fn considered_bias(&self) -> &ConsideredBias {
+        &self.bias
+    }
+
+    /// The sensor's drift, `[N, N m]` per minute on every axis.
+    pub fn set_bias_drift(&mut self, per_minute: &[f64; 2]) {
+        self.bias.set_drift(per_minute);
+    }
+
+    /// A tare ended with a mean of this covariance.
+    pub fn tared(&mut self, mean_covariance: &Matrix6<f64>) {
+        self.bias.tared(mean_covariance);
+    }
+
+    /// `dt` seconds passed: the bias drifts, in contact or not.
+    pub fn drift(&mut self, dt: f64) {
+        if dt > 0.0 && dt.is_finite() {
+            self.bias.drift(dt);
+        }
+    }
+
     /// Forget the contact estimate: the next contact re-initialises (with the
     /// learnt `Ks` only if `keep_ks`).
     pub fn reset(&mut self) {
@@ -142,8 +169,14 @@ impl Ekf {
     /// Initialise from an in-contact measurement (§4):
     /// `xc = xe - tau_e/fey`, `theta_c = theta_e - theta_0 + tau_e/Ks`, `fcy = fey`;
     /// `r` is the noise of `m` in the update's rows (of the mean, if `m`
-    /// is one), which [`Ekf::initial_covariance`] carries into `P0`.
-    pub fn initialise(&mut self, m: &Planar, r: &Matrix4<f64>) -> Result<(), Skip> {
+    /// is one), which [`Ekf::initial_covariance`] carries into `P0`, and `d`
+    /// the map of the sensor's bias into those rows ([`crate::consider`]).
+    pub fn initialise(
+        &mut self,
+        m: &Planar,
+        r: &Matrix4<f64>,
+        d: &Matrix4x6<f64>,
+    ) -> Result<(), Skip> {
         if m.fey.abs() < self.cfg.contact_force_min {
             return Err(Skip::NoContact);
         }
@@ -164,10 +197,15 @@ impl Ekf {
         if !finite4(&x) {
             return Err(Skip::NoContact);
         }
-        let p = self.initial_covariance(m, ks, r);
-        if !finite(p.iter()) {
+        let j = self.initialisation_map(m, ks);
+        let mut bias = self.bias;
+        let p = sym(&(Matrix4::from_diagonal(&self.cfg.initial_covariance)
+            + j * r * j.transpose()
+            + bias.initialised(&j, d)));
+        if !finite(p.iter()) || !finite(bias.p_xb.iter()) {
             return Err(Skip::NoContact);
         }
+        self.bias = bias;
         self.x = x;
         self.p = p;
         self.since_update = 0.0;
@@ -177,16 +215,17 @@ impl Ekf {
         Ok(())
     }
 
-    /// `P0 = diag(initial_covariance) + J r J^T` (§4 "Initialisation"): the
-    /// configured prior plus the noise of the measurement the state was
-    /// formed from, `J` the initialisation's Jacobian in the update's rows
-    /// `[y1, theta_e, f_ey, y_e]`. A few samples of a small first-contact
-    /// force give an `x_c` tens of millimetres off; `P0` now says so.
-    fn initial_covariance(&self, m: &Planar, ks: f64, r: &Matrix4<f64>) -> Matrix4<f64> {
+    /// `J`, the initialisation's Jacobian in the update's rows `[y1,
+    /// theta_e, f_ey, y_e]`, for `P0 = diag(initial_covariance) + J r J^T +
+    /// J D P_bb D^T J^T` (§4 "Initialisation"): the configured prior plus the
+    /// noise and the bias of the measurement the state was formed from. A
+    /// few samples of a small first-contact force give an `x_c` tens of
+    /// millimetres off; `P0` says so.
+    #[rustfmt::skip]
+    fn initialisation_map(&self, m: &Planar, ks: f64) -> Matrix4<f64> {
         let (f, tau) = (m.fey, m.tau_e);
         // Columns: y1, theta_e, f_ey, y_e; rows: xc, theta_c, fcy, Ks.
-        #[rustfmt::skip]
-        let j = match self.cfg.measurement_form {
+        match self.cfg.measurement_form {
             // y1 = tau_e: xc = xe - y1/f, theta_c = theta_e - theta_0 + y1/Ks.
             MeasurementForm::Torque => Matrix4::new(
                 -1.0 / f, 0.0, tau / (f * f), 0.0,
@@ -201,8 +240,7 @@ impl Ekf {
                 0.0,    0.0, 1.0,           0.0,
                 0.0,    0.0, 0.0,           0.0,
             ),
-        };
-        sym(&(Matrix4::from_diagonal(&self.cfg.initial_covariance) + j * r * j.transpose()))
+        }
     }
 
     /// Prediction over `dt` with the grasp-point twist `u`.
@@ -230,13 +268,21 @@ impl Ekf {
         let p = sym(&(f * self.p * f.transpose() + Matrix4::from_diagonal(&r)));
         self.since_update += dt;
         self.clamp(&mut x);
-        self.commit(x, p)
+        self.commit(x, p)?;
+        self.bias.predict(&f);
+        Ok(())
     }
 
-    /// Measurement update with the planar measurement `m` and the noise
-    /// `q` of this sample (full: the wrench rows carry their cross term;
-    /// built by [`crate::adapt`]), one sample (§4).
-    pub fn update(&mut self, m: &Planar, q: &Matrix4<f64>) -> Result<UpdateInfo, EkfError> {
+    /// Measurement update with the planar measurement `m`, the noise `q` of
+    /// this sample (full: the wrench rows carry their cross term; built by
+    /// [`crate::adapt`]) and `d`, the map of the sensor's bias into the rows
+    /// ([`crate::consider`]), one sample (§4).
+    pub fn update(
+        &mut self,
+        m: &Planar,
+        q: &Matrix4<f64>,
+        d: &Matrix4x6<f64>,
+    ) -> Result<UpdateInfo, EkfError> {
         let vals = [m.xe, m.ye, m.theta_e, m.fey, m.tau_e];
         if !finite(&vals) {
             return Err(EkfError::NonFinite("measurement"));
@@ -252,11 +298,16 @@ impl Ekf {
             return Err(EkfError::NonFinite("measurement noise"));
         }
         let (nu, c, q) = self.innovation(m, q);
-        let cp = c * self.p;
-        let predicted = sym(&(cp * c.transpose()));
+        // With the considered bias (its error `e = x_est - x`): `S = C P C^T
+        // - C P_xb D^T - D P_bx C^T + D P_bb D^T + Q`, `K = (P C^T - P_xb
+        // D^T) S^-1`.
+        let (xd, dbd) = self.bias.innovation_terms(d);
+        let cp = c * self.p - xd.transpose();
+        let cxd = c * xd;
+        let predicted = sym(&(c * self.p * c.transpose() - cxd - cxd.transpose() + dbd));
         let s = sym(&(predicted + q));
         // Solved with the Cholesky factor, `S` never inverted:
-        // `NIS = nu^T S^-1 nu`, `K = P C^T S^-1 = (S^-1 C P)^T` (`S` symmetric).
+        // `NIS = nu^T S^-1 nu`, `K = (S^-1 (C P - D P_bx))^T` (`S` symmetric).
         let chol = s.cholesky().ok_or(EkfError::NotPositiveDefinite)?;
         let nis = nu.dot(&chol.solve(&nu));
         let dt = std::mem::take(&mut self.since_update);
@@ -276,7 +327,7 @@ impl Ekf {
                 ..info
             });
         }
-        self.correct(&chol.solve(&cp).transpose(), &c, &q, &nu)?;
+        self.correct(&chol.solve(&cp).transpose(), &c, &q, &nu, d)?;
         let prior = &self.cfg.initial_covariance;
         if let Some(p) = fading::faded(&self.p, bias, dt, self.cfg.fade_time, prior) {
             self.p = p;
@@ -326,13 +377,15 @@ impl Ekf {
     }
 
     /// The correction with the gain `k` (its `Ks` row held without
-    /// adaptation), the covariance in Joseph form (§4).
+    /// adaptation), the covariance in Joseph form with the considered
+    /// bias's terms (§4).
     fn correct(
         &mut self,
         k: &Matrix4<f64>,
         c: &MeasJacobian,
         q: &Matrix4<f64>,
         nu: &Meas,
+        d: &Matrix4x6<f64>,
     ) -> Result<(), EkfError> {
         let mut k = *k;
         if !self.cfg.adapt_stiffness {
@@ -341,9 +394,13 @@ impl Ekf {
         let mut x = self.x + k * nu;
         // Joseph form: valid for any gain, so also for the held Ks row.
         let i_kc = Matrix4::identity() - k * c;
-        let p = sym(&(i_kc * self.p * i_kc.transpose() + k * q * k.transpose()));
+        let mut bias = self.bias;
+        let from_bias = bias.corrected(&i_kc, &k, d);
+        let p = sym(&(i_kc * self.p * i_kc.transpose() + k * q * k.transpose() + from_bias));
         self.clamp(&mut x);
-        self.commit(x, p)
+        self.commit(x, p)?;
+        self.bias = bias;
+        Ok(())
     }
 
     fn clamp(&self, x: &mut State) {

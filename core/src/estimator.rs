@@ -11,7 +11,7 @@ use crate::measurement::Planar;
 use crate::model::{Input, State};
 use crate::params::{EstimatorConfig, HealthConfig};
 use crate::status::UpdateStatus;
-use nalgebra::Matrix4;
+use nalgebra::{Matrix4, Matrix4x6, Matrix6};
 
 /// Time constant of the low-pass on `|fey|` that decides contact loss [s].
 const CONTACT_FILTER_TIME: f64 = 0.01;
@@ -87,6 +87,17 @@ impl Estimator {
             warmup_time: HealthConfig::default().nis_warmup_time,
             scale: NoiseScale::default(),
         }
+    }
+
+    /// The sensor's bias drift, `[N, N m]` per minute on every axis
+    /// (`sensor.bias_drift`, [`crate::consider`]).
+    pub fn set_bias_drift(&mut self, per_minute: &[f64; 2]) {
+        self.ekf.set_bias_drift(per_minute);
+    }
+
+    /// A tare ended: the bias it left has this covariance (its mean's).
+    pub fn tared(&mut self, mean_covariance: &Matrix6<f64>) {
+        self.ekf.tared(mean_covariance);
     }
 
     /// New tuning; the state is kept.
@@ -191,7 +202,8 @@ impl Estimator {
 
     /// One sample at `now`: the measured grasp twist `u` over `dt` (`None`
     /// after a gap or at the first sample), the planar measurement `m` and
-    /// its base noise `q` ([`crate::adapt::base_noise`]). Updates skipped for
+    /// its base noise `q` ([`crate::adapt::base_noise`]), `d` the map of the
+    /// sensor's bias into its rows ([`crate::consider`]). Updates skipped for
     /// `health.skip_time` re-initialise the filter from `m`, every time
     /// (docs/design.md §4, "Health").
     pub fn step(
@@ -200,13 +212,14 @@ impl Estimator {
         u: &Input,
         m: &Planar,
         dt: Option<f64>,
-        q: &Matrix4<f64>,
+        (q, d): (&Matrix4<f64>, &Matrix4x6<f64>),
     ) -> (UpdateStatus, UpdateInfo) {
         if let Some(dt) = dt {
             self.learn_period(dt);
+            self.ekf.drift(dt);
         }
         self.track_contact(now, m);
-        let (mut status, info) = self.estimate(u, m, dt, &self.scale.apply(q));
+        let (mut status, info) = self.estimate(u, m, dt, (&self.scale.apply(q), d));
         match status {
             UpdateStatus::Initialised => self.on_initialised(now, m, false),
             UpdateStatus::Applied => {
@@ -225,7 +238,7 @@ impl Estimator {
                 self.skips_in_a_row += 1;
                 let since = *self.skipping_since.get_or_insert(now);
                 if now - since >= self.skip_time
-                    && self.ekf.initialise(m, &self.scale.apply(q)).is_ok()
+                    && self.ekf.initialise(m, &self.scale.apply(q), d).is_ok()
                 {
                     if self.reinitialised {
                         self.stuck = Some(self.skips_in_a_row);
@@ -264,7 +277,7 @@ impl Estimator {
         u: &Input,
         m: &Planar,
         dt: Option<f64>,
-        q: &Matrix4<f64>,
+        (q, d): (&Matrix4<f64>, &Matrix4x6<f64>),
     ) -> (UpdateStatus, UpdateInfo) {
         let e = &self.cfg;
         if !self.ekf.is_initialised() {
@@ -277,7 +290,7 @@ impl Estimator {
                 InitStatus::Averaging { count, of } => UpdateStatus::Initialising { count, of },
                 // The mean of `samples` samples: its noise is `q / samples`.
                 InitStatus::Ready(mean) => {
-                    match self.ekf.initialise(&mean, &(q / samples as f64)) {
+                    match self.ekf.initialise(&mean, &(q / samples as f64), d) {
                         Ok(()) => {
                             self.initialised_from = Some(mean);
                             UpdateStatus::Initialised
@@ -309,7 +322,7 @@ impl Estimator {
                 break;
             }
         }
-        match predicted.and_then(|_| self.ekf.update(m, q)) {
+        match predicted.and_then(|_| self.ekf.update(m, q, d)) {
             Ok(info) => match info.skipped {
                 None => (UpdateStatus::Applied, info),
                 Some(skip) => (UpdateStatus::Skipped(skip), info),

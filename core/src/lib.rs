@@ -13,6 +13,7 @@
 
 pub mod adapt;
 pub mod calibrate;
+pub mod consider;
 pub mod controller;
 pub mod ekf;
 pub mod engine;

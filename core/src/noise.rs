@@ -66,6 +66,12 @@ impl MeasuredNoise {
         inflation(&self.correlation_time, self.period)
     }
 
+    /// The covariance of the bias, the samples' mean: the long-run
+    /// covariance of one sample over their number.
+    pub fn bias_covariance(&self) -> Matrix6<f64> {
+        long_run(&self.covariance, &self.correlation_time, self.period) / self.samples.max(1) as f64
+    }
+
     /// The independent samples behind the bias on its most correlated
     /// channel: the tare's span over that channel's correlation time.
     pub fn independent_samples(&self) -> f64 {
@@ -172,10 +178,9 @@ impl NoiseMeter {
     /// reallocation of a tare that found its noise slow or coloured).
     pub fn extend(&mut self, length: f64) {
         if length > self.length {
-            let more = ((length - self.length) * self.samples.len() as f64
-                / self.length.max(1e-9))
-            .ceil()
-            .min(1e7) as usize;
+            let more = ((length - self.length) * self.samples.len() as f64 / self.length.max(1e-9))
+                .ceil()
+                .min(1e7) as usize;
             self.samples.reserve_exact(more + 1);
             self.length = length;
         }

@@ -78,7 +78,12 @@ fn initialised_ekf(cfg: compliant_pivot_core::params::EstimatorConfig) -> (Ekf, 
         fex: 0.0,
         tau_e: -0.1,
     };
-    ekf.initialise(&m, &nalgebra::Matrix4::zeros()).unwrap();
+    ekf.initialise(
+        &m,
+        &nalgebra::Matrix4::zeros(),
+        &nalgebra::Matrix4x6::zeros(),
+    )
+    .unwrap();
     (ekf, m)
 }
 
@@ -158,11 +163,17 @@ fn zero_normal_force_skips_the_update_instead_of_dividing_by_it() {
         tau_e: 0.0,
         ..m
     };
-    let info = ekf.update(&zero, &noise(&c)).unwrap();
+    let info = ekf
+        .update(&zero, &noise(&c), &nalgebra::Matrix4x6::zeros())
+        .unwrap();
     assert_eq!(info.skipped, Some(Skip::NoContact));
     assert_eq!(*ekf.state(), before);
     assert_eq!(
-        ekf.initialise(&zero, &nalgebra::Matrix4::zeros()),
+        ekf.initialise(
+            &zero,
+            &nalgebra::Matrix4::zeros(),
+            &nalgebra::Matrix4x6::zeros()
+        ),
         Err(Skip::NoContact)
     );
 }
@@ -175,7 +186,9 @@ fn dx_near_zero_is_skipped_and_prediction_stays_finite() {
     // The grasp point right above the contact point: dx = 0.
     let at = Planar { xe: xc, ..m };
     assert_eq!(
-        ekf.update(&at, &noise(&c)).unwrap().skipped,
+        ekf.update(&at, &noise(&c), &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
         Some(Skip::NearSingularity)
     );
     ekf.predict(&ModelInput::new(0.0, 0.1, 0.05), xc, DT)
@@ -195,7 +208,8 @@ fn the_ekf_rejects_non_finite_values_with_an_error() {
                 tau_e: f64::NAN,
                 ..m
             },
-            &noise(&c)
+            &noise(&c),
+            &nalgebra::Matrix4x6::zeros()
         ),
         Err(EkfError::NonFinite("measurement"))
     );
@@ -204,7 +218,7 @@ fn the_ekf_rejects_non_finite_values_with_an_error() {
         let mut q = noise(&c);
         q[(0, 2)] = bad;
         assert_eq!(
-            ekf.update(&m, &q),
+            ekf.update(&m, &q, &nalgebra::Matrix4x6::zeros()),
             Err(EkfError::NonFinite("measurement noise"))
         );
     }
@@ -214,7 +228,9 @@ fn the_ekf_rejects_non_finite_values_with_an_error() {
     nan[(0, 0)] = f64::NAN;
     let none = Planar { fey: 0.0, ..m };
     assert_eq!(
-        ekf.update(&none, &nan).unwrap().skipped,
+        ekf.update(&none, &nan, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
         Some(compliant_pivot_core::ekf::Skip::NoContact)
     );
     assert_eq!(
@@ -413,7 +429,8 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
         let stiff = Planar { theta_e: 0.9, ..m };
         for _ in 0..3000 {
             ekf.predict(&ModelInput::zeros(), stiff.xe, DT).unwrap();
-            ekf.update(&stiff, &noise(&cfg)).unwrap();
+            ekf.update(&stiff, &noise(&cfg), &nalgebra::Matrix4x6::zeros())
+                .unwrap();
         }
         let learnt = ekf.state()[3];
         assert!(
@@ -421,7 +438,12 @@ fn ks_restarts_at_a_new_contact_unless_kept() {
             "Ks did not move: {learnt}"
         );
         ekf.reset();
-        ekf.initialise(&m, &nalgebra::Matrix4::zeros()).unwrap();
+        ekf.initialise(
+            &m,
+            &nalgebra::Matrix4::zeros(),
+            &nalgebra::Matrix4x6::zeros(),
+        )
+        .unwrap();
         let expected = if keep { learnt } else { cfg.ks_initial };
         assert_eq!(ekf.state()[3], expected, "keep_ks = {keep}");
     }

@@ -61,7 +61,8 @@ fn initialisation_solves_h_for_the_state() {
     c.theta_0 = 0.02;
     let mut ekf = Ekf::new(c.clone());
     let m = meas();
-    ekf.initialise(&m, &Matrix4::zeros()).unwrap();
+    ekf.initialise(&m, &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+        .unwrap();
     let x = ekf.state();
     assert!(near(x[0], m.xe - m.tau_e / m.fey), "{x}");
     assert!(
@@ -108,7 +109,8 @@ fn initial_covariance_carries_the_measurements_noise() {
                 _ => p.ye += d,
             }
             let mut e = Ekf::new(c.clone());
-            e.initialise(&p, &Matrix4::zeros()).unwrap();
+            e.initialise(&p, &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+                .unwrap();
             *e.state()
         };
         let h = 1e-6;
@@ -121,7 +123,8 @@ fn initial_covariance_carries_the_measurements_noise() {
             0.0,  0.0,  0.0,  1e-6,
         );
         let mut ekf = Ekf::new(c.clone());
-        ekf.initialise(&m, &r).unwrap();
+        ekf.initialise(&m, &r, &nalgebra::Matrix4x6::zeros())
+            .unwrap();
         let want = Matrix4::from_diagonal(&c.initial_covariance) + j * r * j.transpose();
         let got = ekf.covariance();
         assert!(
@@ -146,14 +149,17 @@ fn initialisation_guards() {
         tau_e: -0.01,
         ..meas()
     };
-    assert!(ekf.initialise(&at, &Matrix4::zeros()).is_ok());
+    assert!(
+        ekf.initialise(&at, &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+            .is_ok()
+    );
     let mut ekf = Ekf::new(c.clone());
     let below = Planar {
         fey: -0.9 * c.contact_force_min,
         ..at
     };
     assert_eq!(
-        ekf.initialise(&below, &Matrix4::zeros()),
+        ekf.initialise(&below, &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros()),
         Err(Skip::NoContact)
     );
     assert!(!ekf.is_initialised());
@@ -163,7 +169,7 @@ fn initialisation_guards() {
         ..meas()
     };
     assert_eq!(
-        ekf.initialise(&nan, &Matrix4::zeros()),
+        ekf.initialise(&nan, &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros()),
         Err(Skip::NoContact)
     );
     assert!(!ekf.is_initialised());
@@ -172,7 +178,8 @@ fn initialisation_guards() {
 #[test]
 fn a_new_tuning_clamps_ks_into_its_new_bounds() {
     let mut ekf = Ekf::new(cfg());
-    ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
+    ekf.initialise(&meas(), &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+        .unwrap();
     let mut c = cfg();
     c.ks_max = 0.1;
     c.ks_min = 0.05;
@@ -185,7 +192,8 @@ fn one_prediction_is_euler_with_f_equal_i_plus_a_dt() {
     let mut c = cfg();
     c.adapt_stiffness = true;
     let mut ekf = Ekf::new(c.clone());
-    ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
+    ekf.initialise(&meas(), &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+        .unwrap();
     let x0: State = *ekf.state();
     let p0 = *ekf.covariance();
     let u = Input::new(0.004, -0.003, 0.002);
@@ -270,7 +278,8 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
         c.use_height = height;
         c.theta_0 = 0.01;
         let mut ekf = Ekf::new(c.clone());
-        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+            .unwrap();
         let x0 = *ekf.state();
         let p0 = *ekf.covariance();
         // A measurement off the prior so the innovation is not zero.
@@ -287,7 +296,7 @@ fn one_update_is_the_kalman_update_in_joseph_form() {
         } else {
             diagonal_noise(&c)
         };
-        let info = ekf.update(&m, &q).unwrap();
+        let info = ekf.update(&m, &q, &nalgebra::Matrix4x6::zeros()).unwrap();
         assert_eq!(info.skipped, None);
         let (x1, p1, nis) = expected_update(&c, &x0, &p0, &m, &q);
         for i in 0..4 {
@@ -332,7 +341,8 @@ fn update_guards_at_their_boundaries() {
     let c = cfg();
     let init = || {
         let mut ekf = Ekf::new(c.clone());
-        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+            .unwrap();
         ekf
     };
     let q = diagonal_noise(&c);
@@ -345,13 +355,22 @@ fn update_guards_at_their_boundaries() {
         fey: -c.contact_force_min,
         ..meas()
     };
-    assert_eq!(init().update(&at, &q).unwrap().skipped, None);
+    assert_eq!(
+        init()
+            .update(&at, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
+        None
+    );
     let below = Planar {
         fey: -0.99 * c.contact_force_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&below, &q).unwrap().skipped,
+        init()
+            .update(&below, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
         Some(Skip::NoContact)
     );
     // |dx| exactly at dx_min is updated; below it is skipped.
@@ -363,13 +382,22 @@ fn update_guards_at_their_boundaries() {
         xe: xc + 1.0001 * c.dx_min,
         ..meas()
     };
-    assert_eq!(init().update(&at, &q).unwrap().skipped, None);
+    assert_eq!(
+        init()
+            .update(&at, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
+        None
+    );
     let close = Planar {
         xe: xc + 0.5 * c.dx_min,
         ..meas()
     };
     assert_eq!(
-        init().update(&close, &q).unwrap().skipped,
+        init()
+            .update(&close, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped,
         Some(Skip::NearSingularity)
     );
     // The NIS gate: off at 0; a gate below the NIS skips, above applies.
@@ -377,14 +405,18 @@ fn update_guards_at_their_boundaries() {
         tau_e: -0.2,
         ..meas()
     };
-    let nis = init().update(&m, &q).unwrap().nis;
+    let nis = init()
+        .update(&m, &q, &nalgebra::Matrix4x6::zeros())
+        .unwrap()
+        .nis;
     assert!(nis > 0.0);
     for (gate, skipped) in [(0.0, false), (0.5 * nis, true), (2.0 * nis, false)] {
         let mut cg = c.clone();
         cg.nis_gate = gate;
         let mut ekf = Ekf::new(cg);
-        ekf.initialise(&meas(), &Matrix4::zeros()).unwrap();
-        let info = ekf.update(&m, &q).unwrap();
+        ekf.initialise(&meas(), &Matrix4::zeros(), &nalgebra::Matrix4x6::zeros())
+            .unwrap();
+        let info = ekf.update(&m, &q, &nalgebra::Matrix4x6::zeros()).unwrap();
         assert_eq!(info.skipped.is_some(), skipped, "gate {gate}, nis {nis}");
     }
 }
@@ -477,10 +509,11 @@ fn a_biased_innovation_mean_fades_an_overconfident_covariance() {
         let m = meas();
         let mut before = m;
         before.tau_e = m.tau_e + 0.005 * m.fey; // dx 5 mm longer: x_c 5 mm less
-        e.initialise(&before, &q).unwrap();
+        e.initialise(&before, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap();
         let step = |e: &mut Ekf, y: &Planar| {
             e.predict(&Input::zeros(), m.xe, 0.001).unwrap();
-            let info = e.update(y, &q).unwrap();
+            let info = e.update(y, &q, &nalgebra::Matrix4x6::zeros()).unwrap();
             assert!(info.skipped.is_none());
             info.bias
         };
@@ -509,4 +542,45 @@ fn a_biased_innovation_mean_fades_an_overconfident_covariance() {
         bias_on > compliant_pivot_core::fading::BIAS_BOUND,
         "{bias_on}"
     );
+}
+
+/// The tare's bias (docs/design.md §4, "The bias the filter considers"):
+/// it enters `P0` through the initialisation's map, and no number of
+/// samples averages it away, since every sample carries the same one.
+#[test]
+fn a_considered_bias_enters_p0_and_is_never_averaged_away() {
+    let mut c = cfg();
+    c.measurement_form = MeasurementForm::Torque;
+    c.use_height = false;
+    c.process_noise_density = nalgebra::Vector3::zeros();
+    c.adapt_stiffness = false;
+    c.fade_time = 1e-3;
+    c.bias_window_time = 0.0;
+    let m = meas();
+    // A torque bias of 0.005 N m seen one to one on the tau_e row.
+    let pbb = 0.005f64.powi(2);
+    let mut d = nalgebra::Matrix4x6::zeros();
+    d[(0, 5)] = 1.0;
+    let run = |d: &nalgebra::Matrix4x6<f64>| {
+        let mut ekf = Ekf::new(c.clone());
+        ekf.tared(&nalgebra::Matrix6::from_diagonal_element(pbb));
+        ekf.initialise(&m, &Matrix4::zeros(), d).unwrap();
+        let p0 = ekf.covariance()[(0, 0)];
+        let q = diagonal_noise(&c);
+        let u = Input::zeros();
+        for _ in 0..5000 {
+            ekf.predict(&u, m.xe, 1e-3).unwrap();
+            ekf.update(&m, &q, d).unwrap();
+        }
+        (p0, ekf.covariance()[(0, 0)], *ekf.considered_bias())
+    };
+    let floor = pbb / (m.fey * m.fey);
+    let (p0, p_end, bias) = run(&d);
+    // x_c = xe - tau_e / f_ey: the bias moves it by b / f_ey.
+    assert!((p0 - c.initial_covariance[0] - floor).abs() < 1e-12, "{p0}");
+    assert!(p_end > 0.98 * floor, "{p_end} under the bias's {floor}");
+    assert_eq!(bias.p_bb[(5, 5)], pbb, "the bias is never updated");
+    // Without the bias considered the same samples collapse P.
+    let (_, p_plain, _) = run(&nalgebra::Matrix4x6::zeros());
+    assert!(p_plain < 0.1 * floor, "{p_plain}");
 }

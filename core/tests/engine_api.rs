@@ -216,7 +216,7 @@ fn the_prediction_is_driven_by_the_measured_grasp_motion() {
             SurfaceFrame::from_pose(&Isometry3::identity(), geom.tangent_axis, geom.normal_axis);
         let j = geom.wrench_rows(&ee, &surface, &geom.grasp_point(&ee));
         let q = adapt::base_noise(&cfg, &j, m.tau_e, m.fey, est.sample_period());
-        est.step(t, &u, &m, dt, &q);
+        est.step(t, &u, &m, dt, (&q, &nalgebra::Matrix4x6::zeros()));
         let r = e.report();
         let x = est.state();
         let got = [r.x_c, r.theta_c, r.f_c, r.k_s];

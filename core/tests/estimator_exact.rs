@@ -10,7 +10,7 @@ use compliant_pivot_core::measurement::Planar;
 use compliant_pivot_core::model::Input;
 use compliant_pivot_core::params::{Config, EstimatorConfig, HealthConfig};
 use compliant_pivot_core::status::UpdateStatus;
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{Matrix4, Matrix4x6, Vector4};
 
 /// Powers of two, so that stamp differences are exact.
 const LOSS_TIME: f64 = 0.0625;
@@ -47,6 +47,12 @@ fn free() -> Planar {
 
 /// The diagonal noise of one sample from the parameters (the torque form),
 /// as the EKF used before it took the noise as an argument.
+/// No bias considered: these tests are of the estimator's bookkeeping.
+const NO_BIAS: Matrix4x6<f64> = Matrix4x6::new(
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, //
+    0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+);
+
 fn noise() -> Matrix4<f64> {
     let c = cfg();
     let mv = &c.measurement_variance;
@@ -75,7 +81,7 @@ fn not_in_contact_before_the_first_initialisation() {
     let mut e = Estimator::new(cfg());
     assert!(!e.in_contact(), "no contact before any sample");
     // A sample too light to initialise from: still not in contact.
-    e.step(1.0, &STILL, &free(), None, &noise());
+    e.step(1.0, &STILL, &free(), None, (&noise(), &NO_BIAS));
     assert!(!e.is_initialised());
     assert!(!e.in_contact());
 }
@@ -84,7 +90,8 @@ fn not_in_contact_before_the_first_initialisation() {
 fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
     let mut e = Estimator::new(cfg());
     assert_eq!(
-        e.step(1.0, &STILL, &touching(), None, &noise()).0,
+        e.step(1.0, &STILL, &touching(), None, (&noise(), &NO_BIAS))
+            .0,
         UpdateStatus::Initialised
     );
     assert!(e.in_contact() && e.is_initialised());
@@ -92,7 +99,7 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
     // sample's) the normal force is gone: no longer in contact at once, but
     // the estimate is kept for contact_loss_time.
     let lost = 1.5;
-    e.step(lost, &STILL, &free(), Some(0.5), &noise());
+    e.step(lost, &STILL, &free(), Some(0.5), (&noise(), &NO_BIAS));
     assert!(!e.in_contact(), "the force is gone");
     assert!(e.is_initialised(), "kept for contact_loss_time");
     e.step(
@@ -100,7 +107,7 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
         &STILL,
         &free(),
         Some(0.5 * LOSS_TIME),
-        &noise(),
+        (&noise(), &NO_BIAS),
     );
     assert!(e.is_initialised(), "half of contact_loss_time: kept");
     // Exactly contact_loss_time after the loss: reset.
@@ -109,13 +116,14 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
         &STILL,
         &free(),
         Some(0.5 * LOSS_TIME),
-        &noise(),
+        (&noise(), &NO_BIAS),
     );
     assert!(!e.is_initialised(), "contact_loss_time reached: reset");
     assert!(!e.in_contact());
     // The next in-contact sample initialises again (init_time: one sample).
     assert_eq!(
-        e.step(2.0, &STILL, &touching(), None, &noise()).0,
+        e.step(2.0, &STILL, &touching(), None, (&noise(), &NO_BIAS))
+            .0,
         UpdateStatus::Initialised
     );
     assert!(e.in_contact());
@@ -124,14 +132,26 @@ fn a_contact_lost_for_contact_loss_time_resets_the_filter_not_before() {
 #[test]
 fn a_contact_regained_in_time_keeps_the_filter() {
     let mut e = Estimator::new(cfg());
-    e.step(1.0, &STILL, &touching(), None, &noise());
-    e.step(1.5, &STILL, &free(), None, &noise());
+    e.step(1.0, &STILL, &touching(), None, (&noise(), &NO_BIAS));
+    e.step(1.5, &STILL, &free(), None, (&noise(), &NO_BIAS));
     assert!(!e.in_contact());
     // Back before contact_loss_time: in contact, and the loss clock restarts.
-    e.step(1.5 + 0.5 * LOSS_TIME, &STILL, &touching(), None, &noise());
+    e.step(
+        1.5 + 0.5 * LOSS_TIME,
+        &STILL,
+        &touching(),
+        None,
+        (&noise(), &NO_BIAS),
+    );
     assert!(e.in_contact());
-    e.step(2.0, &STILL, &free(), None, &noise());
-    e.step(2.0 + 0.5 * LOSS_TIME, &STILL, &free(), None, &noise());
+    e.step(2.0, &STILL, &free(), None, (&noise(), &NO_BIAS));
+    e.step(
+        2.0 + 0.5 * LOSS_TIME,
+        &STILL,
+        &free(),
+        None,
+        (&noise(), &NO_BIAS),
+    );
     assert!(
         e.is_initialised(),
         "lost since 2.0, not since 1.5: not yet reset"
@@ -144,27 +164,39 @@ fn the_counters_count_applied_and_skipped_updates() {
     let c = e.counters();
     assert_eq!((c.updates, c.skipped, c.last_skip), (0, 0, None));
     // Waiting for contact: a skip.
-    let (s, _) = e.step(0.0, &STILL, &free(), None, &noise());
+    let (s, _) = e.step(0.0, &STILL, &free(), None, (&noise(), &NO_BIAS));
     assert_eq!(s, UpdateStatus::WaitingForContact);
     assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
     // The initialisation is neither.
-    e.step(0.001, &STILL, &touching(), Some(0.001), &noise());
+    e.step(
+        0.001,
+        &STILL,
+        &touching(),
+        Some(0.001),
+        (&noise(), &NO_BIAS),
+    );
     assert_eq!((e.counters().updates, e.counters().skipped), (0, 1));
     // Two applied updates.
     for k in 2..4 {
-        let (s, info) = e.step(0.001 * k as f64, &STILL, &touching(), Some(0.001), &noise());
+        let (s, info) = e.step(
+            0.001 * k as f64,
+            &STILL,
+            &touching(),
+            Some(0.001),
+            (&noise(), &NO_BIAS),
+        );
         assert_eq!(s, UpdateStatus::Applied);
         assert_eq!(e.counters().nis, info.nis);
     }
     assert_eq!((e.counters().updates, e.counters().skipped), (2, 1));
     // A sample without a normal force (contact not yet lost): skipped.
-    let (s, _) = e.step(0.004, &STILL, &free(), Some(0.001), &noise());
+    let (s, _) = e.step(0.004, &STILL, &free(), Some(0.001), (&noise(), &NO_BIAS));
     assert_eq!(s, UpdateStatus::Skipped(Skip::NoContact));
     let c = e.counters();
     assert_eq!((c.updates, c.skipped), (2, 2));
     assert_eq!(c.last_skip, Some(UpdateStatus::Skipped(Skip::NoContact)));
     // A sample after a gap: skipped too.
-    let (s, _) = e.step(0.005, &STILL, &touching(), None, &noise());
+    let (s, _) = e.step(0.005, &STILL, &touching(), None, (&noise(), &NO_BIAS));
     assert_eq!(s, UpdateStatus::AfterGap);
     assert_eq!((e.counters().updates, e.counters().skipped), (2, 3));
     assert_eq!(e.counters().last_skip, Some(UpdateStatus::AfterGap));
@@ -176,21 +208,23 @@ fn a_new_tuning_takes_effect_for_the_next_sample() {
     c.init_time = 0.003;
     let mut e = Estimator::new(c.clone());
     assert_eq!(
-        e.step(0.0, &STILL, &touching(), None, &noise()).0,
+        e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS))
+            .0,
         UpdateStatus::Initialising { count: 1, of: 3 }
     );
     // Now one sample is enough.
     e.set_config(cfg());
     assert_eq!(
-        e.step(0.001, &STILL, &touching(), None, &noise()).0,
+        e.step(0.001, &STILL, &touching(), None, (&noise(), &NO_BIAS))
+            .0,
         UpdateStatus::Initialised
     );
     // A longer contact_loss_time: a loss of 0.0625 s no longer resets.
     let mut slow = cfg();
     slow.contact_loss_time = 4.0 * LOSS_TIME;
     e.set_config(slow);
-    e.step(1.0, &STILL, &free(), None, &noise());
-    e.step(1.0 + LOSS_TIME, &STILL, &free(), None, &noise());
+    e.step(1.0, &STILL, &free(), None, (&noise(), &NO_BIAS));
+    e.step(1.0 + LOSS_TIME, &STILL, &free(), None, (&noise(), &NO_BIAS));
     assert!(e.is_initialised(), "the new contact_loss_time applies");
 }
 
@@ -201,18 +235,18 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     let u = Input::new(0.01, -0.02, 0.1);
     let mut e = Estimator::new(c.clone());
     let mut ekf = Ekf::new(c.clone());
-    e.step(0.0, &u, &m, None, &noise());
-    ekf.initialise(&m, &noise()).unwrap();
+    e.step(0.0, &u, &m, None, (&noise(), &NO_BIAS));
+    ekf.initialise(&m, &noise(), &NO_BIAS).unwrap();
     // Two samples 1 ms apart: the period is 1 ms; one prediction each.
     for k in 1..3 {
-        e.step(0.001 * k as f64, &u, &m, Some(0.001), &noise());
+        e.step(0.001 * k as f64, &u, &m, Some(0.001), (&noise(), &NO_BIAS));
         ekf.predict(&u, m.xe, 0.001).unwrap();
-        ekf.update(&m, &noise()).unwrap();
+        ekf.update(&m, &noise(), &NO_BIAS).unwrap();
     }
     assert_eq!(e.period(), Some(0.001));
     // A 3 ms interval: the period moves by 1 % of the interval clipped to
     // twice the period, and the interval is predicted in three 1 ms steps.
-    let (s, _) = e.step(0.005, &u, &m, Some(0.003), &noise());
+    let (s, _) = e.step(0.005, &u, &m, Some(0.003), (&noise(), &NO_BIAS));
     assert_eq!(s, UpdateStatus::Applied);
     let period = 0.001 + 0.01 * (0.002 - 0.001);
     assert_eq!(e.period(), Some(period));
@@ -220,12 +254,12 @@ fn a_long_interval_is_predicted_in_steps_of_one_period() {
     for _ in 0..3 {
         ekf.predict(&u, m.xe, 0.003 / 3.0).unwrap();
     }
-    ekf.update(&m, &noise()).unwrap();
+    ekf.update(&m, &noise(), &NO_BIAS).unwrap();
     assert_eq!(e.state(), ekf.state());
     assert_eq!(e.covariance(), ekf.covariance());
     // The test sees the difference: one 3 ms step lands elsewhere.
     one_step.predict(&u, m.xe, 0.003).unwrap();
-    one_step.update(&m, &noise()).unwrap();
+    one_step.update(&m, &noise(), &NO_BIAS).unwrap();
     assert_ne!(e.state(), one_step.state());
 }
 
@@ -243,8 +277,14 @@ fn above_the_contact() -> Planar {
 fn feed(e: &mut Estimator, t0: f64, k: usize, m: &Planar) -> Vec<UpdateStatus> {
     (1..=k)
         .map(|i| {
-            e.step(t0 + 0.001 * i as f64, &STILL, m, Some(0.001), &noise())
-                .0
+            e.step(
+                t0 + 0.001 * i as f64,
+                &STILL,
+                m,
+                Some(0.001),
+                (&noise(), &NO_BIAS),
+            )
+            .0
         })
         .collect()
 }
@@ -254,7 +294,8 @@ fn updates_skipped_for_skip_time_re_initialise_from_the_sample() {
     let mut e = Estimator::new(cfg());
     e.set_health(&skip_health());
     assert_eq!(
-        e.step(0.0, &STILL, &touching(), None, &noise()).0,
+        e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS))
+            .0,
         UpdateStatus::Initialised
     );
     let s = feed(&mut e, 0.0, 3, &above_the_contact());
@@ -270,7 +311,7 @@ fn updates_skipped_for_skip_time_re_initialise_from_the_sample() {
 fn an_applied_update_restarts_the_count_of_skips() {
     let mut e = Estimator::new(cfg());
     e.set_health(&skip_health());
-    e.step(0.0, &STILL, &touching(), None, &noise());
+    e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS));
     let skip = UpdateStatus::Skipped(Skip::NearSingularity);
     assert_eq!(feed(&mut e, 0.0, 2, &above_the_contact()), [skip, skip]);
     assert_eq!(feed(&mut e, 0.002, 1, &touching()), [UpdateStatus::Applied]);
@@ -285,7 +326,7 @@ fn an_applied_update_restarts_the_count_of_skips() {
 fn stuck_only_after_a_re_initialisation_did_not_help() {
     let mut e = Estimator::new(cfg());
     e.set_health(&skip_health());
-    e.step(0.0, &STILL, &touching(), None, &noise());
+    e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS));
     // Too light to update or to initialise from: skip_time of skips in a row,
     // no re-initialisation, so not stuck (the loss clock, 62.5 ms, has not run out).
     let light = Planar {
@@ -304,7 +345,7 @@ fn stuck_only_after_a_re_initialisation_did_not_help() {
     // Re-initialised, then skip_time of skips again: stuck.
     let mut e = Estimator::new(cfg());
     e.set_health(&skip_health());
-    e.step(0.0, &STILL, &touching(), None, &noise());
+    e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS));
     feed(&mut e, 0.0, 3, &above_the_contact());
     assert_eq!(e.stuck(), None, "just re-initialised");
     let near = Planar {
@@ -335,7 +376,7 @@ fn skipping_is_timed_by_the_stamps_not_counted() {
         skip_time: 0.005,
         ..HealthConfig::default()
     });
-    e.step(0.0, &STILL, &touching(), None, &noise());
+    e.step(0.0, &STILL, &touching(), None, (&noise(), &NO_BIAS));
     let skip = UpdateStatus::Skipped(Skip::NearSingularity);
     let s: Vec<_> = (1..=2)
         .map(|i| {
@@ -344,7 +385,7 @@ fn skipping_is_timed_by_the_stamps_not_counted() {
                 &STILL,
                 &above_the_contact(),
                 Some(0.01),
-                &noise(),
+                (&noise(), &NO_BIAS),
             )
             .0
         })

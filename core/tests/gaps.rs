@@ -104,10 +104,22 @@ fn the_period_is_measured_and_a_gap_barely_moves_it() {
     let mut t = 0.0;
     for _ in 0..1000 {
         t += 0.002;
-        est.step(t, &Vector3::zeros(), &m, Some(0.002), &q);
+        est.step(
+            t,
+            &Vector3::zeros(),
+            &m,
+            Some(0.002),
+            (&q, &nalgebra::Matrix4x6::zeros()),
+        );
     }
     assert!((est.period().unwrap() - 0.002).abs() < 1e-12);
-    est.step(t + 0.1, &Vector3::zeros(), &m, Some(0.1), &q);
+    est.step(
+        t + 0.1,
+        &Vector3::zeros(),
+        &m,
+        Some(0.1),
+        (&q, &nalgebra::Matrix4x6::zeros()),
+    );
     let p = est.period().unwrap();
     assert!(p > 0.002 && p <= 0.002 * 1.011, "{p}");
 }

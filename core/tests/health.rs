@@ -309,14 +309,28 @@ fn a_locked_up_filter_re_initialises_from_the_measurement() {
     let mut t = 0.0;
     let mut status = UpdateStatus::NoSample;
     for _ in 0..est.init_samples() {
-        status = est.step(t, &Vector3::zeros(), &bad, Some(DT), &q).0;
+        status = est
+            .step(
+                t,
+                &Vector3::zeros(),
+                &bad,
+                Some(DT),
+                (&q, &nalgebra::Matrix4x6::zeros()),
+            )
+            .0;
         t += DT;
     }
     assert_eq!(status, UpdateStatus::Initialised);
     // Now the true torque: |dx| of the state is still 1 mm, the updates skip.
     let mut reinit_at = None;
     for k in 1..=max_skips + 5 {
-        let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT), &q);
+        let (s, _) = est.step(
+            t,
+            &Vector3::zeros(),
+            &good,
+            Some(DT),
+            (&q, &nalgebra::Matrix4x6::zeros()),
+        );
         t += DT;
         if let UpdateStatus::Reinitialised(n) = s {
             reinit_at = Some((k, n));
@@ -332,7 +346,13 @@ fn a_locked_up_filter_re_initialises_from_the_measurement() {
     assert_eq!(n, k as u64);
     assert!((est.state()[0] - (good.xe - good.tau_e / good.fey)).abs() < 1e-12);
     assert_eq!(est.counters().reinitialisations, 1);
-    let (s, _) = est.step(t, &Vector3::zeros(), &good, Some(DT), &q);
+    let (s, _) = est.step(
+        t,
+        &Vector3::zeros(),
+        &good,
+        Some(DT),
+        (&q, &nalgebra::Matrix4x6::zeros()),
+    );
     assert_eq!(s, UpdateStatus::Applied);
     assert_eq!(est.stuck(), None);
 }

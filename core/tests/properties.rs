@@ -97,11 +97,11 @@ proptest! {
         let mut ekf = Ekf::new(cfg.estimator.clone());
         for (m, u, dt) in &steps {
             if !ekf.is_initialised() {
-                let _ = ekf.initialise(m, &nalgebra::Matrix4::zeros());
+                let _ = ekf.initialise(m, &nalgebra::Matrix4::zeros(), &nalgebra::Matrix4x6::zeros());
             }
             let _ = ekf.predict(u, m.xe, *dt);
             assert_healthy(&ekf, &cfg)?;
-            let _ = ekf.update(m, &noise(&cfg, m, *dt, scale));
+            let _ = ekf.update(m, &noise(&cfg, m, *dt, scale), &nalgebra::Matrix4x6::zeros());
             assert_healthy(&ekf, &cfg)?;
         }
     }

@@ -365,7 +365,11 @@ impl NodeCore {
         match &r {
             Ok(()) => {
                 let s = &self.engine.config().sensor;
-                let (t, n, max) = (s.tare_time, s.tare_samples, s.tare_time_max.max(s.tare_time));
+                let (t, n, max) = (
+                    s.tare_time,
+                    s.tare_samples,
+                    s.tare_time_max.max(s.tare_time),
+                );
                 info!(target: "compliant_pivot", "tare: measuring the bias and the noise over the next {t} s (up to {max} s if that holds fewer than {n} independent samples)");
             }
             Err(why) => warn!(target: "compliant_pivot", "tare refused: {why}"),

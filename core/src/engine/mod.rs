@@ -21,7 +21,7 @@ use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Report};
 use crate::types::{Twist, Wrench};
-use nalgebra::{Isometry3, Matrix4, Vector3};
+use nalgebra::{Isometry3, Matrix4, Matrix4x6, Vector3};
 
 mod calibration;
 mod checks;
@@ -59,6 +59,8 @@ struct Formed {
     m: Planar,
     /// The measurement noise before adaptation (§4, "Noise").
     q: Matrix4<f64>,
+    /// The map of the sensor's bias into the rows ([`crate::consider`]).
+    d: Matrix4x6<f64>,
 }
 
 /// The pipeline. See the module documentation.
@@ -109,6 +111,7 @@ impl Engine {
         let health = Monitor::new(&cfg.health);
         let mut est = Estimator::new(cfg.estimator.clone());
         est.set_health(&cfg.health);
+        est.set_bias_drift(&cfg.sensor.bias_drift);
         Engine {
             geom: ToolGeometry::from_config(&cfg),
             est,
@@ -140,6 +143,7 @@ impl Engine {
         self.cfg.set_at_runtime(name, value)?;
         self.geom = ToolGeometry::from_config(&self.cfg);
         self.est.set_config(self.cfg.estimator.clone());
+        self.est.set_bias_drift(&self.cfg.sensor.bias_drift);
         self.health.set_config(&self.cfg.health);
         self.est.set_health(&self.cfg.health);
         Ok(())

@@ -128,7 +128,7 @@ impl Engine {
         self.last_fey = m.fey;
         // Before the noise: a tare that ends here changes the configuration.
         *events = events.and(self.add_to_tare(s));
-        let q = self.base_noise(&m, &s.ee_pose, &surface, &grasp);
+        let (q, d) = self.base_noise(&m, &s.ee_pose, &surface, &grasp);
         // The force's component out of the plane, for the direction check.
         let f_ek = ((s.ee_pose * self.geom.sensor_in_ee).rotation * w.force).dot(&surface.k);
         *events = events.and(self.check_force(s.stamp, &m, f_ek, q[(2, 2)]));
@@ -137,6 +137,7 @@ impl Engine {
             grasp,
             m,
             q,
+            d,
         })
     }
 
@@ -162,7 +163,7 @@ impl Engine {
             return (UpdateStatus::Calibrating, [0.0; 3]);
         }
         let u = self.measured_input(dt, f);
-        let (update, info) = self.est.step(now, &u, &f.m, dt, &f.q);
+        let (update, info) = self.est.step(now, &u, &f.m, dt, (&f.q, &f.d));
         let (ev, standing) = self.check_health(now, &f.m, update, &info, &f.q);
         *events = events.and(ev);
         // A problem standing, whatever the mode: the estimate is dropped.
@@ -336,19 +337,23 @@ impl Engine {
         }
     }
 
-    /// The measurement noise of this sample before adaptation (§4, "Noise").
+    /// The measurement noise of this sample before adaptation (§4, "Noise"),
+    /// and the map of the sensor's bias into its rows ([`crate::consider`]).
     fn base_noise(
         &self,
         m: &crate::measurement::Planar,
         ee: &Isometry3<f64>,
         surface: &SurfaceFrame,
         grasp: &Vector3<f64>,
-    ) -> nalgebra::Matrix4<f64> {
+    ) -> (nalgebra::Matrix4<f64>, nalgebra::Matrix4x6<f64>) {
         let j = self.geom.wrench_rows(ee, surface, grasp);
         let y1 = match self.cfg.estimator.measurement_form {
             MeasurementForm::Ratio => m.tau_e / m.fey,
             MeasurementForm::Torque => m.tau_e,
         };
-        adapt::base_noise(&self.cfg, &j, y1, m.fey, self.est.sample_period())
+        (
+            adapt::base_noise(&self.cfg, &j, y1, m.fey, self.est.sample_period()),
+            adapt::bias_rows(&self.cfg, &j, y1, m.fey),
+        )
     }
 }

@@ -79,6 +79,7 @@ impl Engine {
                 self.cfg = next;
                 self.bias = n.bias;
                 self.tared = true;
+                self.est.tared(&n.bias_covariance());
                 self.est.reset_noise_scale();
                 self.est.reset();
                 self.health.reset();

@@ -123,6 +123,12 @@ declare_params! {
         /// of a 50 Hz sensor take 40 s; behind a 10 Hz firmware low-pass (a
         /// correlation time of 32 ms) 64 s, cut to 60.
         tare_time_max: f64 = 60.0, runtime, Range(1e-3, 600.0);
+        /// How far the bias wanders from a tare in a minute, one sigma on
+        /// every axis [N, N m] (a random walk): the filter counts it, beside
+        /// the tare's own error, in its covariance (docs/design.md §4, "The
+        /// bias the filter considers"). 0: a sensor that does not drift; a
+        /// drifting one told 0 gets a covariance too small for its x_c.
+        bias_drift: [f64; 2] = [0.0, 0.0], runtime, Range(0.0, 100.0);
         /// Tare once at start-up, at the second sample (the arm must then be
         /// in free space, the object clear of the surface).
         tare_at_start: bool = false, fixed, Any;
@@ -185,7 +191,7 @@ declare_params! {
         fade_time: f64 = 0.1, runtime, Range(1e-3, 600.0);
         /// Process noise spectral densities of [xc, theta_c, fcy] [m^2/s, rad^2/s, N^2/s]:
         /// what the model leaves out (the paper's Table I: 1e-2, 1e-2, 1e-3 per 1 ms step).
-        process_noise_density: Vector3<f64> = Vector3::new(1e-5, 1e-5, 3e-4), runtime, Range(0.0, 1e9);
+        process_noise_density: Vector3<f64> = Vector3::new(1e-7, 1e-7, 3e-4), runtime, Range(0.0, 1e9);
         /// Adapt Ks online (a random walk with stiffness_noise_density): the default,
         /// so that a grasp stiffer or softer than ks_initial is learnt.
         adapt_stiffness: bool = true, runtime, Any;
