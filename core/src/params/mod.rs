@@ -121,8 +121,8 @@ declare_params! {
         tare_samples: f64 = 2000.0, runtime, Range(0.0, 1e6);
         /// Longest tare [s] (at least `tare_time`): 2000 independent samples
         /// of a 50 Hz sensor take 40 s; behind a 10 Hz firmware low-pass (a
-        /// correlation time of 32 ms) 64 s, cut to 60.
-        tare_time_max: f64 = 60.0, runtime, Range(1e-3, 600.0);
+        /// correlation time of 32 ms), the slowest supported, 64 s.
+        tare_time_max: f64 = 90.0, runtime, Range(1e-3, 600.0);
         /// How far the bias wanders from a tare in a minute, one sigma on
         /// every axis [N, N m] (a random walk): the filter counts it, beside
         /// the tare's own error, in its covariance (docs/design.md §4, "The
