@@ -68,11 +68,11 @@ def assemble(experiments: Sequence[Path], robustness: Sequence[Path] = (), notes
         head = head or h
         rows += r
     rows.sort(key=label_order)
-    out = ["# Results: the paper's protocol and the robustness table, in lock-step", "",
+    out = ["# Results: the paper's protocol and the robustness table, in simulated time", "",
            "> Assembled by `scripts/assemble_results.py` from the reports of the runs",
            "> below, which printed every figure; the consistency is computed here from",
-           "> those runs' recordings (`scripts/consistency.py`). Lock-step: the same",
-           "> seeds give the same numbers on any machine.", "",
+           "> those runs' recordings (`scripts/consistency.py`). Simulated time (headless,",
+           "> or lock-step over DDS): the same seeds give the same numbers on any machine.", "",
            "## The runs", ""]
     for d, text in reports:
         out += [f"`{d}`:", ""] + [f"- {ln.rstrip(' ')}" for ln in header_lines(text)] + [""]

@@ -110,6 +110,10 @@ def parse_args(argv: List[str]):
                          "--realtime); default: headless, the node's core against the mock's physics in "
                          "one process (target/release/compliant_pivot_headless), the same protocol in "
                          "simulated time")
+    ap.add_argument("--fixed-tare", action="store_true",
+                    help="headless: tare for a fixed 2 s as the runs over DDS do (the goal at a fixed sim "
+                         "time: the same protocol as --dds); default: the node's default tare, the goal "
+                         "after it")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                     help="headless: runs in parallel (default: the cores, %(default)s); the results do "
                          "not depend on it")
@@ -150,7 +154,8 @@ def parse_args(argv: List[str]):
     if args.lockstep:
         if args.node_default_timeouts:
             ap.error("--node-default-timeouts: only with --realtime (lock-step runs with the defaults)")
-        args.node_params = list(protocol.SIM_PARAMS) + args.node_param
+        fixed = protocol.FIXED_TARE if args.dds or args.fixed_tare else ()
+        args.node_params = list(protocol.SIM_PARAMS) + list(fixed) + args.node_param
     else:
         args.node_params = ([] if args.node_default_timeouts else list(protocol.MACHINE_TIMEOUTS)) + args.node_param
     if args.dds and not args.node_bin.exists():
@@ -159,6 +164,21 @@ def parse_args(argv: List[str]):
         ap.error(f"headless binary {args.headless_bin} not found: cargo build --release "
                  "(scripts/demo.sh does it)")
     return args
+
+
+def time_line(args) -> str:
+    """The report's line on the run's time and the protocol's instants."""
+    at = f"tare at +{protocol.SIM_SETTLE:g} s, goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s"
+    if not args.dds:
+        tare = (" (a fixed 2 s tare)" if args.fixed_tare else
+                f" or, while the node's default tare runs on, later by {protocol.TARE_WAIT:g} s steps")
+        return ("Time: headless, simulated (the node's core and the mock's physics in one process, "
+                f"src/headless; {at}{tare}, {args.jobs} job(s))  ")
+    if args.lockstep:
+        return ("Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
+                f"mock_pr2_node.py --lockstep --gate from sim time {protocol.SIM_START:g} s; {at}, "
+                "a fixed 2 s tare)  ")
+    return "Time: real time (--realtime)  "
 
 
 def machine_info() -> Dict[str, str]:
@@ -274,13 +294,7 @@ def results_markdown(args, summaries: Dict[str, Dict], records: Dict[str, List[D
         + (f"; force targets scaled by {args.force_scale:g}" if args.force_scale != 1.0 else "") + "  ",
         f"Seeds: {seeds[0]}..{seeds[-1]} (run k: seed {args.seed}+k for the mock's noise and the targets; "
         "the same in every experiment)  ",
-        ("Time: headless, simulated (the node's core and the mock's physics in one process, "
-         f"src/headless; tare at +{protocol.SIM_SETTLE:g} s, goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s, "
-         f"{args.jobs} job(s))  " if not args.dds else
-         "Time: lock-step, simulated (the node with use_sim_time and its default timeouts; the mock "
-         f"mock_pr2_node.py --lockstep --gate from sim time {protocol.SIM_START:g} s; tare at +{protocol.SIM_SETTLE:g} s, "
-         f"goal at +{protocol.SIM_SETTLE + protocol.SIM_TARE:g} s)  " if args.lockstep else
-         "Time: real time (--realtime)  "),
+        time_line(args),
         f"Node started once per {args.node_per}. Node parameters beyond the experiment's: {' '.join(args.node_params) or 'none'}; "
         f"mock settings: node.ground_truth_every=10 {' '.join(args.mock_set)}  ",
         f"Wall time: {total / 60:.1f} min in all; per experiment: "
@@ -438,7 +452,8 @@ def run_headless(args, out: Path):
     """Every run headless, ``args.jobs`` at a time, with a progress line."""
     cfg = protocol.RunConfig(duration=args.duration, profile=args.profile,
                              mock_extra=tuple(a for s in args.mock_set for a in ("--set", s)),
-                             lockstep=True, start=args.start, force_scale=args.force_scale)
+                             lockstep=True, start=args.start, force_scale=args.force_scale,
+                             fixed_tare=args.fixed_tare)
     seeds = [args.seed + k for k in range(args.runs)]
     tasks, dirs = [], {}
     for key in args.experiment_list:

@@ -40,13 +40,14 @@ fn spec(physics: PhysicsParams, calibrate: CalibrateSpec) -> RunSpec {
         calibrate: Some(calibrate),
         settle: 1.0,
         tare: 2.6,
+        tare_wait: 0.0,
         margin: 10.0,
         probe: 0.5,
     }
 }
 
 fn calibrate(physics: PhysicsParams, step: CalibrateSpec) -> (CalibrationRecord, Config) {
-    // The protocol's fixed 2 s tare (scripts/experiments/protocol.py, SIM_PARAMS).
+    // The DDS protocol's fixed 2 s tare (scripts/experiments/protocol.py, FIXED_TARE).
     let mut cfg = Config::default();
     cfg.sensor.tare_time = 2.0;
     cfg.sensor.tare_samples = 0.0;

@@ -3,7 +3,9 @@ the mock PR2's physics in Rust, in one process
 (target/release/compliant_pivot_headless, src/headless/), stepped in
 simulated time exactly as the lock-step run over DDS steps it
 (protocol._run_lockstep: tare at SIM_START + SIM_SETTLE, the goal
-SIM_TARE later, the states and ground truth from the goal to its result,
+SIM_TARE later, or, while the node's default tare runs on, later by
+TARE_WAIT steps; with ``fixed_tare`` the runs over DDS' fixed 2 s tare),
+the states and ground truth from the goal to its result,
 then the twist watched). Its record has the same fields and metrics as the
 DDS run's; runs are independent, so ``run_many`` runs them in parallel.
 
@@ -58,14 +60,16 @@ def run_spec(exp: Experiment, seed: int, cfg: RunConfig) -> Dict:
                  "f_d": t["f_d"], "duration": float(cfg.duration)},
         "settle": protocol.SIM_SETTLE,
         "tare": protocol.SIM_TARE,
+        "tare_wait": 0.0 if cfg.fixed_tare else protocol.TARE_WAIT,
         "margin": cfg.goal_margin,
     }
 
 
-def node_ros_args(exp: Experiment, extra_params: Sequence[str]) -> List[str]:
-    """The node's --ros-args in a lock-step run (protocol.node_argv's parameters)."""
+def node_ros_args(exp: Experiment, extra_params: Sequence[str], fixed_tare: bool = False) -> List[str]:
+    """The node's --ros-args in a headless run (protocol.node_argv's
+    parameters; with ``fixed_tare``, the runs over DDS' fixed tare)."""
     args = ["--ros-args", *exp.param_args()]
-    for p in [*protocol.SIM_PARAMS, *extra_params]:
+    for p in [*protocol.SIM_PARAMS, *(protocol.FIXED_TARE if fixed_tare else ()), *extra_params]:
         args += ["-p", p]
     return args
 
@@ -83,7 +87,7 @@ def run_once(exp: Experiment, k: int, seed: int, out_dir: Path, cfg: RunConfig,
         yaml.safe_dump(run_spec(exp, seed, cfg), f)
         spec_path = Path(f.name)
     try:
-        r = subprocess.run([str(binary), str(spec_path), *node_ros_args(exp, extra_params)],
+        r = subprocess.run([str(binary), str(spec_path), *node_ros_args(exp, extra_params, cfg.fixed_tare)],
                            capture_output=True, text=True)
     finally:
         spec_path.unlink(missing_ok=True)
@@ -101,7 +105,7 @@ def run_once(exp: Experiment, k: int, seed: int, out_dir: Path, cfg: RunConfig,
         return rec
     rec["tare_message"] = tare["message"]
     res = out["goal"]
-    t_goal = protocol.SIM_START + protocol.SIM_SETTLE + protocol.SIM_TARE
+    t_goal = out["t_goal"]
     t_last = res.get("final_stamp", float("inf"))
     # src/headless writes each sample as an array in the records' field order.
     states = [r for r in map(StateRow._make, out["states"]) if t_goal < r.stamp <= t_last]

@@ -84,12 +84,18 @@ SIM_START = 100.0
 SIM_SETTLE = 1.0        # s of sim time from the start to the tare (inputs seen, settled)
 # The tare measures the bias and the noise over sensor.tare_time of stamps and
 # answers then. The node's default tare lengthens with the sensor (10 s, more
-# for a slow or low-passed one: docs/design.md §4, "Measured noise"); these
-# runs hold the goal at a fixed sim time, so they tare for a fixed 2 s (at the
-# mock's 1 kHz, 2000 samples: its colour measured, its bias to 3 mN).
+# for a slow or low-passed one: docs/design.md §4, "The tare's length"). The
+# runs over DDS hold the goal at a fixed sim time, so they tare for a fixed
+# 2 s (FIXED_TARE; at the mock's 1 kHz, 2000 samples: its colour measured,
+# its bias to 3 mN); the headless runs tare as the node does by default,
+# their goal SIM_TARE after the tare or, while it runs on, later by TARE_WAIT
+# steps (run_experiments.py --fixed-tare: as over DDS).
 SIM_TARE_TIME = 2.0
 SIM_TARE = SIM_TARE_TIME + 0.6  # s of sim time from the tare to the goal (the tare, + margin)
-SIM_PARAMS = ("use_sim_time:=true", f"sensor.tare_time:={SIM_TARE_TIME!r}", "sensor.tare_samples:=0.0")
+TARE_WAIT = 1.0         # s of sim time by which a headless goal waits on while the tare runs
+TARE_TIMEOUT = 120.0    # s a real-time run waits for the tare (sensor.tare_time_max 90 s, + margin)
+SIM_PARAMS = ("use_sim_time:=true",)
+FIXED_TARE = (f"sensor.tare_time:={SIM_TARE_TIME!r}", "sensor.tare_samples:=0.0")
 # Lock-step flow control during the goal: the mock may run at most this far
 # (sim time) ahead of the last ~/state and ground truth the runner has
 # received.  The node's ~/state writer keeps 10 unacknowledged samples (100 Hz)
@@ -239,6 +245,7 @@ class RunConfig:
     mock_extra: Tuple[str, ...] = ()
     force_scale: float = 1.0     # scales the force target drawn from Table I
     lockstep: bool = False       # simulated time (the node with use_sim_time, the mock in lock-step)
+    fixed_tare: bool = False     # headless: FIXED_TARE, the goal at its fixed time (over DDS: always)
     wall_factor: float = 100.0   # lock-step: wall-clock bounds = this x the sim time they cover (+ 30 s); a hang detector, generous: a loaded 2-core machine was seen at 0.017x real time
 
     def __post_init__(self):
@@ -281,7 +288,7 @@ def run_once(client: Client, procs: Processes, exp: Experiment, k: int, seed: in
             rec["failure"] = err if mock.poll() is None else f"mock exited ({mock.returncode}): see {mock_log}"
             return rec
         time.sleep(cfg.settle)
-        r = client.tare()
+        r = client.tare(timeout=TARE_TIMEOUT)
         if r is None or not r.success:
             rec["failure"] = "tare failed: " + ("no answer" if r is None else r.message)
             return rec

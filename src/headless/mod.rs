@@ -4,7 +4,8 @@
 //! tests/python/test_sim_equivalence.py), stepped in simulated time as the
 //! lock-step runs over DDS step it (scripts/experiments/protocol.py,
 //! `_run_lockstep`): the inputs from the mock's start, `~/tare` at
-//! `settle`, the goal at `settle + tare`, the states and the ground truth
+//! `settle`, the goal at `settle + tare` (later by `tare_wait` steps while
+//! the tare runs on), the states and the ground truth
 //! recorded from the goal to its result, then the twist watched for
 //! `probe` seconds. `scripts/run_experiments.py` runs it by default
 //! (`--dds` for the real node over DDS).
@@ -29,6 +30,8 @@ use serde_json::{Value, json};
 
 /// From a calibration's end to the goal that follows it [s].
 pub const AFTER_CALIBRATION: f64 = 0.5;
+/// The longest tare a run waits for (the range of `sensor.tare_time_max`) [s].
+const MAX_TARE: f64 = 600.0;
 
 /// The run: the mock, the goal and the protocol's times [s of sim time].
 #[derive(Debug, Clone, Deserialize)]
@@ -42,8 +45,14 @@ pub struct RunSpec {
     pub calibrate: Option<CalibrateSpec>,
     /// From the mock's start to the tare (protocol.SIM_SETTLE).
     pub settle: f64,
-    /// From the tare to the goal (protocol.SIM_TARE).
+    /// From the tare to the goal (protocol.SIM_TARE), if the tare has
+    /// answered by then.
     pub tare: f64,
+    /// If it has not (the node's tare lengthens on a slow or low-passed
+    /// sensor), the goal waits on in steps of this long (protocol.TARE_WAIT);
+    /// 0: the run ends there.
+    #[serde(default)]
+    pub tare_wait: f64,
     /// After the goal's duration, how long the result may take.
     pub margin: f64,
     /// After the result, how long the twist is watched.
@@ -137,6 +146,8 @@ pub struct RunRecord {
     pub twist_after: Value,
     pub steps: u64,
     pub sim_time: f64,
+    /// When the goal (or the calibration) was sent [s of sim time].
+    pub t_goal: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -361,6 +372,11 @@ impl<'a> Protocol<'a> {
                 self.phase = Phase::Tare;
             }
             Phase::Tare if t >= self.t_goal - 1e-9 => {
+                if self.rec.tare.is_none() && self.spec.tare_wait > 0.0 {
+                    self.t_goal += self.spec.tare_wait;
+                    self.t_limit += self.spec.tare_wait;
+                    return t - self.t_tare < MAX_TARE;
+                }
                 if !self.rec.tare.as_ref().is_some_and(|r| r.success) {
                     return false;
                 }
@@ -534,6 +550,7 @@ impl<'a> Protocol<'a> {
         rec.twist_after =
             json!({"n": probed, "zero": probed > 0 && probe_max == 0.0, "max_abs": probe_max});
         rec.steps = mock.k;
+        rec.t_goal = self.t_goal;
         rec.sim_time = mock.k as f64 * 1e-3;
         rec
     }

@@ -392,7 +392,7 @@ def test_headless_equals_the_lockstep_run_over_dds(ros_environment, node_binary,
         argv = [sys.executable, str(RUNNER), "--runs", "1", "--duration", "2", "--seed", str(SEED),
                 "--experiments", "pivoting_default", "--out", str(out), *QUIET, *RATE]
         argv += (["--dds", "--node-bin", str(node_binary), "--domain", os.environ["ROS_DOMAIN_ID"]]
-                 if mode == "dds" else ["--headless-bin", str(headless_binary)])
+                 if mode == "dds" else ["--headless-bin", str(headless_binary), "--fixed-tare"])
         r = subprocess.run(argv, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, f"{mode}: runner exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}"
         outs[mode] = _trace(out)
