@@ -265,7 +265,8 @@ def markdown(args, results, started: datetime.datetime, wall: float) -> str:
         f"Code: git {info.get('git', '?')}  ",
         f"Per row and experiment: {args.runs} run(s), seeds {args.seed}..{args.seed + args.runs - 1} "
         f"(targets drawn from Table I with the seed, as in the experiment table), {args.duration:g} s after the "
-        "approach, lock-step in simulated time; each row's full report (per-run rows, the node's and the "
+        "approach, " + ("lock-step over DDS (a fixed 2 s tare)" if args.dds else
+                        "headless (the node's default tare)") + ", in simulated time; each row's full report (per-run rows, the node's and the "
         "mock's logs) under its directory.  ",
         f"Targets: mean final estimate and task error at most {TARGET_X * 1e3:g} mm on x_c and "
         f"{TARGET_THETA:g} rad on theta_c, no run lost. Cells: mean / worst over the successful runs. "
