@@ -43,12 +43,12 @@ LIST=0
 # group | files | the tests that reach them (cargo test arguments)
 GROUP_TABLE=(
   "model|core/src/model.rs|--lib --test jacobians --test properties --test ekf_exact --test controller_exact --test closed_loop --test bad_input"
-  "ekf|core/src/ekf.rs core/src/mat4.rs|--lib --test ekf_exact --test bad_input --test properties --test estimator_exact --test jacobians --test closed_loop"
-  "estimator|core/src/estimator.rs core/src/filter.rs|--lib --test estimator_exact --test engine_api --test gaps --test health --test closed_loop"
-  "controller|core/src/controller.rs core/src/modes.rs|--lib --test controller_exact --test closed_loop --test engine_api --test properties"
-  "forming|core/src/measurement.rs core/src/safety.rs|--lib --test forming_exact --test frames --test safety --test bad_input --test engine_api --test closed_loop"
-  "health|core/src/health/mod.rs|--lib --test health --test engine_api --test closed_loop"
-  "engine|core/src/engine/mod.rs core/src/engine/checks.rs core/src/engine/control.rs core/src/engine/goals.rs core/src/engine/step.rs core/src/engine/tare.rs core/src/engine/view.rs core/src/report.rs core/src/status.rs core/src/types.rs|--lib --test alloc --test bad_input --test closed_loop --test engine_api --test gaps --test health --test properties --test safety"
+  "ekf|core/src/ekf.rs core/src/mat4.rs core/src/consider.rs|--lib --test ekf_exact --test bad_input --test properties --test estimator_exact --test jacobians --test closed_loop"
+  "estimator|core/src/estimator.rs core/src/filter.rs|--lib --test estimator_exact --test engine_api --test tare --test gaps --test health --test closed_loop"
+  "controller|core/src/controller.rs core/src/modes.rs|--lib --test controller_exact --test closed_loop --test engine_api --test tare --test properties"
+  "forming|core/src/measurement.rs core/src/safety.rs|--lib --test forming_exact --test frames --test safety --test bad_input --test engine_api --test tare --test closed_loop"
+  "health|core/src/health/mod.rs|--lib --test health --test engine_api --test tare --test closed_loop"
+  "engine|core/src/engine/mod.rs core/src/engine/checks.rs core/src/engine/control.rs core/src/engine/goals.rs core/src/engine/step.rs core/src/engine/tare.rs core/src/engine/view.rs core/src/report.rs core/src/status.rs core/src/types.rs|--lib --test alloc --test bad_input --test closed_loop --test engine_api --test tare --test gaps --test health --test properties --test safety"
   "params|core/src/params/mod.rs core/src/params/declare.rs core/src/params/map.rs core/src/params/setting.rs core/src/params/validate.rs core/src/params/value.rs core/src/params/vocab.rs|--lib --test bad_input --test health"
   "calibrate|core/src/calibrate/mod.rs core/src/calibrate/gravity.rs core/src/calibrate/machine.rs core/src/calibrate/machine/approach.rs core/src/calibrate/machine/excite/mod.rs core/src/calibrate/machine/finish.rs core/src/calibrate/machine/free_space.rs core/src/calibrate/machine/release.rs core/src/calibrate/grasp/mod.rs core/src/calibrate/grasp/tests.rs core/src/engine/calibration.rs|--lib --test calibrate"
 )
