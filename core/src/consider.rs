@@ -133,6 +133,58 @@ mod tests {
         assert!((xd[(0, 0)] - k * pbb).abs() < 1e-12);
     }
 
+    /// With a cross-covariance standing (a second update), the terms and
+    /// the new `P_xb` are those of the joint error `[e; b]` carried
+    /// through `e+ = i_kc e + K D b` (the noise's `K R K^T` aside).
+    #[test]
+    fn the_terms_are_the_joint_errors_covariance_carried_through_the_update() {
+        use nalgebra::{Matrix4x6, SMatrix};
+        let p = Matrix4::new(
+            4.0, 0.5, 0.2, 0.0, //
+            0.5, 3.0, -0.3, 0.1, //
+            0.2, -0.3, 2.0, 0.0, //
+            0.0, 0.1, 0.0, 1.0,
+        );
+        let mut c = ConsideredBias {
+            p_bb: Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 2.0, 0.5, 0.3, 0.7, 0.2)),
+            p_xb: Matrix4x6::from_fn(|i, j| 0.05 * (i as f64 + 1.0) - 0.03 * j as f64),
+            ..Default::default()
+        };
+        let d = Matrix4x6::from_fn(|i, j| {
+            if (i + j) % 3 == 0 {
+                0.4 + 0.1 * i as f64
+            } else {
+                -0.2
+            }
+        });
+        let k = Matrix4::from_fn(|i, j| {
+            0.1 * (i as f64) - 0.05 * (j as f64) + if i == j { 0.3 } else { 0.0 }
+        });
+        let i_kc = Matrix4::from_fn(|i, j| {
+            if i == j {
+                0.6
+            } else {
+                0.02 * (i as f64 - j as f64)
+            }
+        });
+        let (pxb0, pbb) = (c.p_xb, c.p_bb);
+        let terms = c.corrected(&i_kc, &k, &d);
+        let mut joint = SMatrix::<f64, 10, 10>::zeros();
+        joint.fixed_view_mut::<4, 4>(0, 0).copy_from(&p);
+        joint.fixed_view_mut::<4, 6>(0, 4).copy_from(&pxb0);
+        joint
+            .fixed_view_mut::<6, 4>(4, 0)
+            .copy_from(&pxb0.transpose());
+        joint.fixed_view_mut::<6, 6>(4, 4).copy_from(&pbb);
+        let mut map = SMatrix::<f64, 4, 10>::zeros();
+        map.fixed_view_mut::<4, 4>(0, 0).copy_from(&i_kc);
+        map.fixed_view_mut::<4, 6>(0, 4).copy_from(&(k * d));
+        let want = map * joint * map.transpose() - i_kc * p * i_kc.transpose();
+        assert!((terms - want).abs().max() < 1e-12, "{terms} vs {want}");
+        let cross = map * joint.fixed_view::<10, 6>(0, 4);
+        assert!((c.p_xb - cross).abs().max() < 1e-12);
+    }
+
     #[test]
     fn the_drift_grows_the_bias_and_the_tare_resets_it() {
         let mut c = ConsideredBias::default();
