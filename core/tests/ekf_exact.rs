@@ -346,6 +346,12 @@ fn update_guards_at_their_boundaries() {
         ekf
     };
     let q = diagonal_noise(&c);
+    let skipped = |m: &Planar| {
+        init()
+            .update(m, &q, &nalgebra::Matrix4x6::zeros())
+            .unwrap()
+            .skipped
+    };
     assert!(matches!(
         init().predict(&Input::zeros(), 0.31, -0.001),
         Err(EkfError::BadStep(_))
@@ -355,24 +361,12 @@ fn update_guards_at_their_boundaries() {
         fey: -c.contact_force_min,
         ..meas()
     };
-    assert_eq!(
-        init()
-            .update(&at, &q, &nalgebra::Matrix4x6::zeros())
-            .unwrap()
-            .skipped,
-        None
-    );
+    assert_eq!(skipped(&at), None);
     let below = Planar {
         fey: -0.99 * c.contact_force_min,
         ..meas()
     };
-    assert_eq!(
-        init()
-            .update(&below, &q, &nalgebra::Matrix4x6::zeros())
-            .unwrap()
-            .skipped,
-        Some(Skip::NoContact)
-    );
+    assert_eq!(skipped(&below), Some(Skip::NoContact));
     // |dx| exactly at dx_min is updated; below it is skipped.
     let ekf = init();
     let xc = ekf.state()[0];
@@ -382,24 +376,12 @@ fn update_guards_at_their_boundaries() {
         xe: xc + 1.0001 * c.dx_min,
         ..meas()
     };
-    assert_eq!(
-        init()
-            .update(&at, &q, &nalgebra::Matrix4x6::zeros())
-            .unwrap()
-            .skipped,
-        None
-    );
+    assert_eq!(skipped(&at), None);
     let close = Planar {
         xe: xc + 0.5 * c.dx_min,
         ..meas()
     };
-    assert_eq!(
-        init()
-            .update(&close, &q, &nalgebra::Matrix4x6::zeros())
-            .unwrap()
-            .skipped,
-        Some(Skip::NearSingularity)
-    );
+    assert_eq!(skipped(&close), Some(Skip::NearSingularity));
     // The NIS gate: off at 0; a gate below the NIS skips, above applies.
     let m = Planar {
         tau_e: -0.2,
