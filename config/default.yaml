@@ -34,7 +34,7 @@ compliant_pivot:
       tare_time: 10.0                  # runtime; ~/tare measures the bias and the noise over this long at least [s]
       tare_samples: 2000.0             # runtime; ... and on until the bias is the mean of this many independent samples
       tare_time_max: 90.0              # runtime; ... but never longer than this [s]
-      bias_drift: [0.0, 0.0]           # runtime; how far the bias wanders in a minute [N, N m], 1 sigma per axis; 0: it does not
+      bias_drift: [0.0, 0.0]           # runtime; how far the bias wanders in a minute [N, N m], 1 sigma per axis; 0: it does not; a second tare sets it
       tare_at_start: false             # tare once at start-up (the object held clear of the surface)
       # runtime; covariance of one sample of [fx fy fz tx ty tz] in the sensor
       # frame, row-major [N^2, N^2 m, (N m)^2]: measured and set by every tare.

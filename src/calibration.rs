@@ -278,6 +278,7 @@ mod tests {
                 bias: Wrench::default(),
                 samples: 2000,
                 rejected: 0,
+                drift: None,
                 period: 0.001,
             },
         }

@@ -212,6 +212,14 @@ pub fn noise_entry<'a>(name: &'a str, value: &'a ParamValue, sensor_frame: &str)
                 "[fx, fy, fz, tx, ty, tz] [s] (one sample period: white noise).",
             ],
         ),
+        "sensor.bias_drift" => Entry::new(
+            name,
+            value,
+            &[
+                "sensor.bias_drift: how far the bias wandered between two tares, per minute",
+                "[N, N m], one sigma per axis.",
+            ],
+        ),
         _ => Entry::new(name, value, &[]),
     }
 }
@@ -261,6 +269,7 @@ mod tests {
             period: 1e-3,
             samples: 2001,
             rejected: 2,
+            drift: None,
         }
     }
 

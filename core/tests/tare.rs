@@ -259,3 +259,66 @@ fn a_slow_sensor_tares_on_until_its_bias_rests_on_enough_samples() {
     let plain = tare_length(cfg, 0.02);
     assert!((2.0..2.0 + 0.045).contains(&plain), "{plain}");
 }
+
+/// Two tares a minute apart of a sensor in free space whose force bias
+/// drifts by `drift` N per minute (`core/tests/common/sensor.rs`): what the
+/// second learnt, and the `sensor.bias_drift` the engine then holds.
+fn two_tares(drift: f64) -> (compliant_pivot_core::noise::MeasuredNoise, [f64; 2]) {
+    use common::sensor::{Sensor, SensorNoise};
+    let mut p = Plant::new(Isometry3::identity(), 0.26, 0.3, 1.1);
+    p.sensor = Some(Sensor::new(
+        SensorNoise {
+            drift,
+            ..SensorNoise::white(0.13, 0.007)
+        },
+        11,
+    ));
+    let mut cfg = Config::default();
+    cfg.sensor.tare_time = 2.0;
+    cfg.sensor.tare_samples = 0.0;
+    let mut e = Engine::new(cfg);
+    e.step(&p.sample(0.0));
+    e.tare().unwrap();
+    let mut t = finish_tare(&mut e, |t| p.sample(t), 0.0);
+    assert!(
+        e.last_tare().unwrap().as_ref().unwrap().drift.is_none(),
+        "a first tare compares with nothing"
+    );
+    while t < 60.0 {
+        t += DT;
+        e.step(&p.sample(t));
+    }
+    e.tare().unwrap();
+    finish_tare(&mut e, |t| p.sample(t), t);
+    let n = *e.last_tare().unwrap().as_ref().unwrap();
+    (n, e.config().sensor.bias_drift)
+}
+
+#[test]
+fn a_second_tare_learns_the_bias_drift_and_sets_it() {
+    // 0.03 N/min over the 60 s between the tares' means: the bias moved
+    // 0.03 N, against 3 mN of each 2 s tare's own error per axis.
+    let (n, set) = two_tares(0.03);
+    let d = n.drift.expect("the tares compare");
+    assert!((d.over - 60.0).abs() < 0.01, "{}", d.over);
+    assert!((d.moved.force.norm() - 0.03).abs() < 0.01, "{:?}", d.moved);
+    // As a random walk: sqrt(0.03^2 / 3) per minute, less the tares' errors.
+    let rate = d.rate[0].expect("a force drift");
+    assert!((0.012..0.024).contains(&rate), "{rate}");
+    assert_eq!(d.rate[1], None, "the torque did not drift");
+    assert_eq!(set, [rate, 0.0]);
+    assert!(
+        n.parameters()
+            .iter()
+            .any(|(k, _)| *k == "sensor.bias_drift")
+    );
+}
+
+#[test]
+fn a_second_tare_of_a_still_sensor_leaves_the_drift_alone() {
+    let (n, set) = two_tares(0.0);
+    let d = n.drift.expect("the tares compare");
+    assert_eq!((d.rate, d.set), ([None, None], None), "{d:?}");
+    assert_eq!(set, [0.0, 0.0]);
+    assert_eq!(n.parameters().len(), 2);
+}

@@ -249,6 +249,7 @@ fn the_last_tares_noise_is_reported() {
         period: 0.001,
         samples: 2001,
         rejected: 1,
+        drift: None,
     };
     let tared = Snapshot {
         last_tare: Some(Ok(n)),

@@ -161,13 +161,13 @@ impl Runtime {
     }
 
     /// A tare ended: answer the requests waiting for it; when the engine
-    /// applied what it measured, announce the two noise parameters it set on
+    /// applied what it measured, announce the noise parameters it set on
     /// `/parameter_events` (the parameter services serve the engine's
     /// configuration, so `get_parameters` has them already) and write them
     /// to `--noise-file`.
     fn tare_done(&mut self, reply: TriggerResponse, applied: Option<MeasuredNoise>) {
         if let Some(n) = applied {
-            let names = n.parameters().map(|(k, _)| k);
+            let names: Vec<&str> = n.parameters().iter().map(|(k, _)| *k).collect();
             let ep = self.ep.as_ref().expect("endpoints");
             ep.params.announce_changed(self.core.engine(), &names);
             if let Some(path) = &self.noise_file {

@@ -437,6 +437,7 @@ mod tests {
                 period: 0.001,
                 samples: 2000,
                 rejected: 0,
+                drift: None,
             },
             free_space_residual: 1e-4,
             free_space_pivot_bound: 6e-4,

@@ -17,7 +17,7 @@ use crate::health::{Direction, FreeSpace, GeometryProblem, Monitor};
 use crate::lifecycle::Tracker;
 use crate::measurement::{Planar, SurfaceFrame, ToolGeometry};
 use crate::modes::Supervisor;
-use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter};
+use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter, TareMark};
 use crate::params::{Config, ParamError, ParamValue};
 use crate::report::{self, Report};
 use crate::types::{Twist, Wrench};
@@ -74,8 +74,10 @@ pub struct Engine {
     bias: Wrench,
     tared: bool,
     tare: Option<NoiseMeter>,
-    /// How the last tare ended.
+    /// How the last tare ended, and where the last good one left the bias
+    /// (the next one learns the drift against it).
     last_tare: Option<Result<MeasuredNoise, NoiseError>>,
+    tare_mark: Option<TareMark>,
     prev: Option<Previous>,
     surface: Option<SurfaceFrame>,
     last_fey: f64,
@@ -123,6 +125,7 @@ impl Engine {
             tared: false,
             tare: None,
             last_tare: None,
+            tare_mark: None,
             prev: None,
             surface: None,
             last_fey: 0.0,

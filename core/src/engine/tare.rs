@@ -1,11 +1,13 @@
 //! The tare (docs/design.md §4, "Noise"): `~/tare` and `sensor.tare_at_start`
 //! start it, the samples of `sensor.tare_time` are averaged (longer, once,
 //! when they hold fewer than `sensor.tare_samples` independent ones), and
-//! at its end the bias and the measured noise replace the old ones.
+//! at its end the bias and the measured noise replace the old ones, and the
+//! bias's move since the previous tare, beyond both tares' errors, sets its
+//! drift (`sensor.bias_drift`).
 
 use super::{Engine, Sample};
 use crate::modes::Events;
-use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter};
+use crate::noise::{MeasuredNoise, NoiseError, NoiseMeter, TareMark, drift};
 use crate::status::TareRefusal;
 use crate::types::Wrench;
 
@@ -59,7 +61,7 @@ impl Engine {
         if !t.add(s.stamp, &(s.wrench - self.geom.sign * g)) {
             return Events::default();
         }
-        let result = t.finish();
+        let mut result = t.finish();
         if let Ok(n) = &result {
             let sensor = &self.cfg.sensor;
             let wanted = n
@@ -72,14 +74,20 @@ impl Engine {
             }
         }
         self.tare = None;
-        if let Ok(n) = &result {
+        if let Ok(n) = &mut result {
+            let mark = self.tare_mark_of(n, s);
+            n.drift = self
+                .tare_mark
+                .and_then(|before| drift::between(&before, &mark, &self.cfg.sensor.bias_drift));
             let mut next = self.cfg.clone();
             let applied = n.parameters().iter().try_for_each(|(k, v)| next.set(k, v));
             if applied.is_ok() {
                 self.cfg = next;
                 self.bias = n.bias;
                 self.tared = true;
+                self.tare_mark = Some(mark);
                 self.est.tared(&n.bias_covariance());
+                self.est.set_bias_drift(&self.cfg.sensor.bias_drift);
                 self.est.reset_noise_scale();
                 self.est.reset();
                 self.health.reset();
@@ -89,6 +97,18 @@ impl Engine {
         Events {
             tare_done: true,
             ..Events::default()
+        }
+    }
+
+    /// Where the tare `n`, ended at sample `s`, leaves the bias.
+    fn tare_mark_of(&self, n: &MeasuredNoise, s: &Sample) -> TareMark {
+        let span = n.samples.saturating_sub(1) as f64 * n.period;
+        TareMark {
+            time: s.stamp - 0.5 * span,
+            bias: n.bias,
+            covariance: n.bias_covariance(),
+            rotation: s.ee_pose.rotation,
+            tool: (self.cfg.sensor.tool_mass, self.cfg.sensor.tool_com),
         }
     }
 }

@@ -15,8 +15,11 @@
 //! "Monte Carlo methods in statistical mechanics", 1997, §3), which keeps its
 //! bias below `exp(-5)` for an exponential correlation.
 
+pub mod drift;
+
 use crate::params::{ParamType, ParamValue};
 use crate::types::Wrench;
+pub use drift::{Drift, TareMark};
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 /// Squared Mahalanobis distance beyond which a tare sample is an outlier:
@@ -46,19 +49,27 @@ pub struct MeasuredNoise {
     pub period: f64,
     pub samples: usize,
     pub rejected: usize,
+    /// The bias's move since the previous tare, when the two compare
+    /// ([`drift::between`]; the engine fills it).
+    pub drift: Option<Drift>,
 }
 
 impl MeasuredNoise {
     /// The parameters that keep it: `sensor.noise_covariance` and
-    /// `sensor.noise_correlation_time`.
-    pub fn parameters(&self) -> [(&'static str, ParamValue); 2] {
-        [
+    /// `sensor.noise_correlation_time`, and `sensor.bias_drift` when a
+    /// drift was learnt against the previous tare.
+    pub fn parameters(&self) -> Vec<(&'static str, ParamValue)> {
+        let mut p = vec![
             ("sensor.noise_covariance", self.covariance.to_value()),
             (
                 "sensor.noise_correlation_time",
                 self.correlation_time.to_value(),
             ),
-        ]
+        ];
+        if let Some(set) = self.drift.and_then(|d| d.set) {
+            p.push(("sensor.bias_drift", set.to_value()));
+        }
+        p
     }
 
     /// Independent samples each channel's noise is worth, per sample.
@@ -235,6 +246,7 @@ impl NoiseMeter {
             period,
             samples: n,
             rejected: n - used,
+            drift: None,
         })
     }
 }

@@ -317,8 +317,9 @@ fn the_measured_noise_is_kept_as_its_two_parameters() {
         period: 1e-3,
         samples: 100,
         rejected: 0,
+        drift: None,
     };
-    let [(k0, v0), (k1, v1)] = got.parameters();
+    let [(k0, v0), (k1, v1)] = got.parameters().try_into().expect("two parameters");
     assert_eq!(k0, "sensor.noise_covariance");
     let ParamValue::DoubleArray(c) = v0 else {
         panic!("{v0:?}");
@@ -335,6 +336,26 @@ fn the_measured_noise_is_kept_as_its_two_parameters() {
     assert!((f[5] - 6.0).abs() < 1e-12 && f[0] == 1.0, "{f:?}");
     // Without a period every sample counts as one.
     assert_eq!(inflation(&[1e-3; 6], 0.0), [1.0; 6]);
+    // A drift learnt against the previous tare is kept too.
+    let drifted = MeasuredNoise {
+        drift: Some(Drift {
+            moved: Wrench::default(),
+            over: 60.0,
+            rate: [Some(0.02), None],
+            jumped: [false, false],
+            set: Some([0.02, 0.001]),
+        }),
+        ..got
+    };
+    let p = drifted.parameters();
+    assert_eq!(p.len(), 3);
+    assert_eq!(
+        p[2],
+        (
+            "sensor.bias_drift",
+            ParamValue::DoubleArray(vec![0.02, 0.001])
+        )
+    );
 }
 
 #[test]

@@ -127,7 +127,10 @@ declare_params! {
         /// every axis [N, N m] (a random walk): the filter counts it, beside
         /// the tare's own error, in its covariance (docs/design.md §4, "The
         /// bias the filter considers"). 0: a sensor that does not drift; a
-        /// drifting one told 0 gets a covariance too small for its x_c.
+        /// drifting one told 0 gets a covariance too small for its x_c. A
+        /// tare sets it when the bias moved since the previous tare (the
+        /// same pose and tool, 10 s or more before) beyond both tares'
+        /// errors, and slower than 0.2 N, 0.02 N m a minute (faster: a jump).
         bias_drift: [f64; 2] = [0.0, 0.0], runtime, Range(0.0, 100.0);
         /// Tare once at start-up, at the second sample (the arm must then be
         /// in free space, the object clear of the surface).

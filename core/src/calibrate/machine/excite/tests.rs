@@ -67,6 +67,7 @@ fn free_space(geom: &ToolGeometry) -> FreeSpace {
             period: 0.001,
             samples: 2000,
             rejected: 0,
+            drift: None,
         },
         sigma,
         geom: *geom,
