@@ -51,6 +51,10 @@ const CONVERGED: (f64, f64) = (1e-3, 0.01);
 const FREE: f64 = 0.1;
 /// After the goal's duration, how much longer the approach may take [s].
 const SLACK: f64 = 40.0;
+/// From the first tare's end to the second's request, when a run tares twice [s].
+const RETARE_AFTER: f64 = 60.0;
+/// The profile run a second time tared twice (`retared`), and its name then.
+const RETARED: (&str, &str) = ("drift", "drift_retared");
 /// The tasks of every profile and fault.
 const TASKS: [GoalKind; 2] = [GoalKind::Regulate, GoalKind::Pivot];
 /// The health flags in bit order, with short names for the table.
@@ -100,6 +104,9 @@ struct Spec {
     seed: u64,
     fault: Option<Fault>,
     duration: f64,
+    /// Tare twice, [`RETARE_AFTER`] apart, before the goal: the second
+    /// learns the drift (`sensor.bias_drift`) against the first.
+    retare: bool,
 }
 
 /// What one run gave.
@@ -254,8 +261,12 @@ fn chosen_profiles(
 
 /// The main table's runs: every chosen profile, task and seed.
 fn main_specs(chosen: &[(&'static str, Profile)], seeds: u64, duration: f64) -> Vec<Spec> {
+    let retared = chosen
+        .iter()
+        .filter(|(name, _)| *name == RETARED.0)
+        .map(|(_, p)| (RETARED.1, p, true));
     let mut specs = Vec::new();
-    for (name, p) in chosen {
+    for (name, p, retare) in chosen.iter().map(|(n, p)| (*n, p, false)).chain(retared) {
         for kind in TASKS {
             for seed in 0..seeds {
                 specs.push(Spec {
@@ -265,6 +276,7 @@ fn main_specs(chosen: &[(&'static str, Profile)], seeds: u64, duration: f64) -> 
                     seed,
                     fault: None,
                     duration,
+                    retare,
                 });
             }
         }
@@ -296,6 +308,7 @@ fn fault_specs(
                     seed,
                     fault: Some(fault),
                     duration,
+                    retare: false,
                 });
             }
         }
@@ -319,6 +332,7 @@ mod tests {
             seed: 3,
             fault,
             duration: 15.0,
+            retare: false,
         }
     }
 

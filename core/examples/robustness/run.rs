@@ -3,7 +3,9 @@
 
 use crate::common::sensor::Clock;
 use crate::common::{self, Plant, Rng, Truth};
-use crate::{BASE, CHI2_3, CONVERGED, FLAGS, FREE, Fault, RMS_WINDOW, RunOut, SLACK, Spec};
+use crate::{
+    BASE, CHI2_3, CONVERGED, FLAGS, FREE, Fault, RETARE_AFTER, RMS_WINDOW, RunOut, SLACK, Spec,
+};
 use compliant_pivot_core::engine::{Engine, Sample};
 use compliant_pivot_core::modes::{Goal, Mode};
 use compliant_pivot_core::params::{Config, ParamValue};
@@ -84,6 +86,8 @@ struct Run<'a> {
     // Phases: free space, taring, the goal.
     tare_asked: bool,
     tared: bool,
+    /// A second tare to come: at this time (infinite: once the first ends).
+    retare: Option<f64>,
     goal_start: Option<f64>,
     contact_start: Option<f64>,
     /// The contact phase's (t, errors), for the RMS window.
@@ -116,6 +120,7 @@ impl Run<'_> {
             out: RunOut::default(),
             tare_asked: false,
             tared: false,
+            retare: spec.retare.then_some(f64::INFINITY),
             goal_start: None,
             contact_start: None,
             errs: Vec::new(),
@@ -135,7 +140,18 @@ impl Run<'_> {
         let o = self.engine.step(&s);
         let next = match self.goal_start {
             None if !self.tare_asked && t >= FREE => self.tare(),
-            None if self.tare_asked && !self.engine.taring() => self.start_goal(t),
+            None if self.tare_asked && !self.engine.taring() => match self.retare {
+                Some(at) if at.is_infinite() => {
+                    self.retare = Some(t + RETARE_AFTER);
+                    Next::Go
+                }
+                Some(at) if t >= at => {
+                    self.retare = None;
+                    self.tare()
+                }
+                Some(_) => Next::Go,
+                None => self.start_goal(t),
+            },
             None => Next::Go,
             Some(g0) => self.observe(t, g0, &o),
         };

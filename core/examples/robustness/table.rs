@@ -2,7 +2,7 @@
 //! and the faults' table (a row per fault and task).
 
 use crate::common::sensor::Profile;
-use crate::{CHI2_3, FLAGS, Fault, RMS_WINDOW, RunOut, Spec};
+use crate::{CHI2_3, FLAGS, Fault, RETARE_AFTER, RETARED, RMS_WINDOW, RunOut, Spec};
 use compliant_pivot_core::modes::GoalKind;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -227,6 +227,14 @@ pub(crate) fn preamble(
     writeln!(md, "| profile | sensor model |\n|---|---|").unwrap();
     for (name, p) in chosen {
         writeln!(md, "| {name} | {} |", p.describe()).unwrap();
+        if *name == RETARED.0 {
+            writeln!(
+                md,
+                "| {} | the same, tared twice {RETARE_AFTER} s apart before the goal: the second tare learns the drift |",
+                RETARED.1
+            )
+            .unwrap();
+        }
     }
     writeln!(md).unwrap();
 }
