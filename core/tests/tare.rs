@@ -7,7 +7,7 @@ mod common;
 
 use common::Plant;
 use compliant_pivot_core::engine::Engine;
-use compliant_pivot_core::params::Config;
+use compliant_pivot_core::params::{Config, ParamValue};
 use compliant_pivot_core::status::TareRefusal;
 use nalgebra::{Isometry3, Vector3};
 
@@ -288,6 +288,9 @@ fn two_tares(drift: f64) -> (compliant_pivot_core::noise::MeasuredNoise, [f64; 2
         t += DT;
         e.step(&p.sample(t));
     }
+    // A longer second tare: the time between them is their means'.
+    e.set_parameter("sensor.tare_time", &ParamValue::Double(6.0))
+        .unwrap();
     e.tare().unwrap();
     finish_tare(&mut e, |t| p.sample(t), t);
     let n = *e.last_tare().unwrap().as_ref().unwrap();
@@ -296,12 +299,13 @@ fn two_tares(drift: f64) -> (compliant_pivot_core::noise::MeasuredNoise, [f64; 2
 
 #[test]
 fn a_second_tare_learns_the_bias_drift_and_sets_it() {
-    // 0.03 N/min over the 60 s between the tares' means: the bias moved
-    // 0.03 N, against 3 mN of each 2 s tare's own error per axis.
+    // The first tare's mean at 1 s, the second's (6 s from 60 s) at 63 s:
+    // 0.03 N/min moved the bias 0.031 N, against 3 mN of each tare's own
+    // error per axis.
     let (n, set) = two_tares(0.03);
     let d = n.drift.expect("the tares compare");
-    assert!((d.over - 60.0).abs() < 0.01, "{}", d.over);
-    assert!((d.moved.force.norm() - 0.03).abs() < 0.01, "{:?}", d.moved);
+    assert!((d.over - 62.0).abs() < 0.01, "{}", d.over);
+    assert!((d.moved.force.norm() - 0.031).abs() < 0.01, "{:?}", d.moved);
     // As a random walk: sqrt(0.03^2 / 3) per minute, less the tares' errors.
     let rate = d.rate[0].expect("a force drift");
     assert!((0.012..0.024).contains(&rate), "{rate}");

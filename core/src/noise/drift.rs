@@ -138,6 +138,18 @@ mod tests {
     }
 
     #[test]
+    fn the_move_is_the_later_bias_less_the_earlier() {
+        let (a, b) = (
+            mark(0.0, Vector3::new(0.5, 0.0, 0.0)),
+            mark(60.0, Vector3::new(0.52, 0.0, 0.0)),
+        );
+        let d = between(&a, &b, &[0.0, 0.0]).expect("comparable");
+        assert!((d.moved.force.x - 0.02).abs() < 1e-12, "{:?}", d.moved);
+        let want = ((0.0004 - 6e-6) / 3.0_f64).sqrt();
+        assert!((d.rate[0].unwrap() - want).abs() < 1e-12, "{:?}", d.rate);
+    }
+
+    #[test]
     fn a_move_within_the_tares_errors_is_no_drift() {
         // 3 sigma of two tares' errors on one axis: chi-square 9 < 16.27.
         let step = 3.0 * (2e-6_f64).sqrt();
