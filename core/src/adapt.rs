@@ -46,9 +46,8 @@ pub fn base_noise(
             let c = wrench_covariance(j, &sigma);
             match e.measurement_form {
                 MeasurementForm::Torque => c,
-                // d(tau/f) = (d tau - (tau/f) d f) / f
                 MeasurementForm::Ratio => {
-                    let t = Matrix2::new(1.0 / fey, -y1 / fey, 0.0, 1.0);
+                    let t = ratio_map(y1, fey);
                     t * c * t.transpose()
                 }
             }
@@ -72,6 +71,12 @@ pub fn base_noise(
     q
 }
 
+/// The ratio's rows `(y1 = tau_e / f_ey, f_ey)` from `(tau_e, f_ey)`,
+/// linearised: `d(tau/f) = (d tau - (tau/f) d f) / f`.
+fn ratio_map(y1: f64, fey: f64) -> Matrix2<f64> {
+    Matrix2::new(1.0 / fey, -y1 / fey, 0.0, 1.0)
+}
+
 /// The map of a bias of the sensor's wrench into the rows `[y1, theta_e,
 /// f_ey, y_e]` at this sample ([`crate::consider`]): `j`'s rows in the
 /// measurement's form (the ratio's linearised as its noise is). Zero with
@@ -83,7 +88,7 @@ pub fn bias_rows(cfg: &Config, j: &Matrix2x6<f64>, y1: f64, fey: f64) -> Matrix4
     }
     let rows = match cfg.estimator.measurement_form {
         MeasurementForm::Torque => *j,
-        MeasurementForm::Ratio => Matrix2::new(1.0 / fey, -y1 / fey, 0.0, 1.0) * j,
+        MeasurementForm::Ratio => ratio_map(y1, fey) * j,
     };
     for (a, &i) in WRENCH.iter().enumerate() {
         d.set_row(i, &rows.row(a));

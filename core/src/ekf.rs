@@ -302,9 +302,10 @@ impl Ekf {
         // - C P_xb D^T - D P_bx C^T + D P_bb D^T + Q`, `K = (P C^T - P_xb
         // D^T) S^-1`.
         let (xd, dbd) = self.bias.innovation_terms(d);
-        let cp = c * self.p - xd.transpose();
+        let cp_plain = c * self.p;
+        let cp = cp_plain - xd.transpose();
         let cxd = c * xd;
-        let predicted = sym(&(c * self.p * c.transpose() - cxd - cxd.transpose() + dbd));
+        let predicted = sym(&(cp_plain * c.transpose() - cxd - cxd.transpose() + dbd));
         let s = sym(&(predicted + q));
         // Solved with the Cholesky factor, `S` never inverted:
         // `NIS = nu^T S^-1 nu`, `K = (S^-1 (C P - D P_bx))^T` (`S` symmetric).

@@ -86,7 +86,7 @@ impl Engine {
                 self.bias = n.bias;
                 self.tared = true;
                 self.tare_mark = Some(mark);
-                self.est.tared(&n.bias_covariance());
+                self.est.tared(&mark.covariance);
                 self.est.set_bias_drift(&self.cfg.sensor.bias_drift);
                 self.est.reset_noise_scale();
                 self.est.reset();

@@ -7,8 +7,9 @@
 //! in the same orientation (else an untold tool weight turns in the sensor
 //! frame and reads as a move) and the same tool told.
 
+use super::vec6;
 use crate::types::Wrench;
-use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, UnitQuaternion, Vector3};
 
 /// Chi-square with 3 degrees of freedom at 99.9 %: a group's move in units
 /// of its tares' errors beyond which it is drift.
@@ -52,12 +53,6 @@ pub struct Drift {
     /// The `sensor.bias_drift` it sets: the groups with a drift replaced
     /// (`None`: neither has one, the parameter stays).
     pub set: Option<[f64; 2]>,
-}
-
-fn vec6(w: &Wrench) -> Vector6<f64> {
-    Vector6::new(
-        w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z,
-    )
 }
 
 /// The drift between `before` and `after` (with `current` the
@@ -172,6 +167,15 @@ mod tests {
         assert_eq!(d.rate[0], None);
         let torque = d.rate[1].expect("a torque drift");
         assert_eq!(d.set, Some([0.0, torque]));
+    }
+
+    #[test]
+    fn an_absurd_or_non_finite_bias_sets_no_drift() {
+        let a = mark(0.0, Vector3::zeros());
+        let d = between(&a, &mark(60.0, Vector3::new(1e300, 0.0, 0.0)), &[0.0; 2]).unwrap();
+        assert_eq!((d.jumped, d.set), ([true, false], None));
+        let d = between(&a, &mark(60.0, Vector3::new(f64::NAN, 0.0, 0.0)), &[0.0; 2]).unwrap();
+        assert_eq!((d.rate, d.set), ([None, None], None));
     }
 
     #[test]

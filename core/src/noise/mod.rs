@@ -124,7 +124,7 @@ pub fn long_run(
     0.5 * (m + m.transpose())
 }
 
-fn vec6(w: &Wrench) -> Vector6<f64> {
+pub(crate) fn vec6(w: &Wrench) -> Vector6<f64> {
     Vector6::new(
         w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z,
     )
